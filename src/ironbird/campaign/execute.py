@@ -1,0 +1,400 @@
+"""Running a campaign: batches of runs as tasks, on local processes, in this process or on a Dask
+distributed cluster, with the workers writing their own run files.
+
+* default: a ``concurrent.futures.ProcessPoolExecutor`` of ``workers`` processes (default
+  ``os.cpu_count()``; ``spawn`` start, one Numba thread each when they fill the cores); on Linux
+  each worker is killed with the campaign process (``PR_SET_PDEATHSIG``), so a killed campaign
+  leaves nobody writing into its folder;
+* ``workers=0``: every batch in the calling process (no pool; for debugging and small runs);
+* ``scheduler="tcp://HOST:PORT"``: ``dask.distributed.Client(scheduler)`` runs the same task
+  function on the cluster's workers.  They need ironbird installed and the output folder (and any
+  scenario CSV files) under the same path.
+
+A task is one batch (``campaign.batch_size`` runs of one scenario), simulated together by
+:func:`ironbird.batchsim.simulate_batch`; each finished run is written at once, atomically, so a
+kill loses at most the batches in flight.  :func:`run_campaign` plans, prepares or resumes the
+output folder, runs what is missing and returns the summary.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+from ironbird.campaign import dataset as D
+from ironbird.campaign.plan import Run, plan, run_params
+from ironbird.campaign.progress import Progress
+from ironbird.campaign.schedule import (LABEL_SIGNALS, SEVERITY_SOURCE, SEVERITY_UNITS,
+                                        frame_inputs, labels, schedule_text)
+from ironbird.campaign.spec import FAULT_INPUTS, LEVEL, CampaignSpec, load_spec
+from ironbird.errors import InputError, InputErrors
+
+MANIFEST_INTERVAL_S = 2.0
+
+
+# --- the task (runs on a worker) ---------------------------------------------------------------------
+_SCENARIOS: dict = {}
+
+
+def _scenario(payload: dict, name: str):
+    from ironbird.scenarios import Scenario
+    key = (payload["digest"], name)
+    if key not in _SCENARIOS:
+        _SCENARIOS[key] = Scenario.from_dict(payload["scenarios"][name])
+    return _SCENARIOS[key]
+
+
+def _run_meta(payload: dict, run: Run, result, units: dict, scenario) -> dict:
+    from ironbird import __version__
+    fs = run.fault_settings
+    return {
+        "format": D.RUN_FORMAT, "campaign": payload["campaign"], "spec_digest": payload["digest"],
+        "run_id": run.run_id, "index": run.index, "repeat": run.repeat, "seed": list(run.seed),
+        "scenario": run.scenario, "scenario_description": scenario.summary,
+        "duration_s": run.duration_s, "level": LEVEL, "record_rate_hz": payload["rate_hz"],
+        "anti_alias_order": payload["anti_alias_order"],
+        "fault": {"type": run.fault, "input": FAULT_INPUTS.get(run.fault),
+                  "onset_s": fs.get("onset_s"), "severity": fs.get("severity"),
+                  "rate_per_s": fs.get("rate_per_s"), "switch": fs.get("switch"),
+                  "schedule": schedule_text(run),
+                  "label_severity_unit": SEVERITY_UNITS[run.fault],
+                  "label_severity_source": SEVERITY_SOURCE[run.fault]},
+        "case": run.case, "sampled": run.sampled, "params": run.params, "inputs": run.inputs,
+        "base_params": payload["base_source"], "units": units,
+        "status_counts": result.status_counts, "energy_balance": result.energy_balance,
+        "records": int(result.t_s.size), "ironbird_version": __version__, "run": run.to_dict(),
+    }
+
+
+def _one_line(exc: BaseException, limit: int = 2000) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[:limit] + " ..."
+
+
+def _outcome(run: Run, status: str, reason: str | None = None, retryable: bool = False,
+             **extra) -> dict:
+    return {"run_id": run.run_id, "fault": run.fault, "scenario": run.scenario, "status": status,
+            "reason": reason, "retryable": retryable, "sim_s": 0.0, **extra}
+
+
+def run_batch(payload: dict) -> list[dict]:
+    """Simulate one batch of runs and write their files (run file or failure record).  Returns
+    one outcome per run: ``{"run_id", "status": "done" | "failed", "reason", "sim_s", "bytes",
+    "rows", "file", ...}``.  Pure function of the payload: the same payload writes the same files."""
+    from ironbird.batchsim import Instance, simulate_batch
+
+    out = Path(payload["out"])
+    source = payload["source"]
+    outcomes: list[dict] = []
+    ready = []   # (run, instance, frames, params)
+
+    def failed(run: Run, reason: str, retryable: bool = False) -> None:
+        p = D.write_failure(out, run, reason, retryable)
+        outcomes.append(_outcome(run, "failed", reason, retryable, file=str(p.relative_to(out))))
+
+    for rd in payload["runs"]:
+        run = Run.from_dict(rd)
+        if run.invalid is not None:
+            failed(run, run.invalid)
+            continue
+        try:
+            sc = _scenario(payload, run.scenario)
+            ps = run_params(payload["base_params"], run, source)
+            frames = frame_inputs(run, sc, source)
+            inst = Instance(ps, LEVEL, frames, float(sc.initial.get("rod_position_m", 0.0)))
+        except (InputError, InputErrors) as e:
+            failed(run, "; ".join(str(e).splitlines()))
+            continue
+        ready.append((run, inst, frames, ps, sc))
+    signals = list(payload["signals"])
+    wanted = signals + [s for s in dict.fromkeys(LABEL_SIGNALS.values()) if s not in signals]
+    args = (wanted, payload["rate_hz"], payload["anti_alias_order"])
+    try:
+        results = simulate_batch([r[1] for r in ready], *args) if ready else []
+    except Exception:                          # isolate the run that breaks the batch
+        results = []
+        for r in ready:
+            try:
+                results.append(simulate_batch([r[1]], *args)[0])
+            except Exception as e:             # noqa: BLE001 -- recorded as the run's reason
+                results.append(e)
+    for (run, _inst, frames, ps, sc), res in zip(ready, results):
+        if isinstance(res, Exception):
+            # a bad value of this run (e.g. an initial position the linkage cannot reach) is the
+            # run's failure; anything else (a kernel error, no memory) is retried by --resume
+            own = isinstance(res, (InputError, InputErrors, ValueError, ArithmeticError))
+            failed(run, f"simulation: {type(res).__name__}: {_one_line(res)}", not own)
+            continue
+        if not res.ok:
+            failed(run, f"simulation: {res.reason}")
+            continue
+        lab = labels(run, res.t_s, frames, res.signals, ps["kinematics.rod_end_backlash_m"])
+        sig = {s: res.signals[s] for s in signals}
+        units = {s: res.units[s] for s in signals}
+        meta = _run_meta(payload, run, res, units, sc)
+        path, nbytes, rows = D.write_run(out, run, res.t_s, sig, units, lab, meta)
+        outcomes.append(_outcome(run, "done", sim_s=run.duration_s, bytes=nbytes, rows=rows,
+                                 file=str(path.relative_to(out))))
+    return outcomes
+
+
+# --- executors (run in the campaign process) ------------------------------------------------------
+def _batches(runs: list[Run], size: int) -> list[list[Run]]:
+    """Consecutive runs of one scenario, at most ``size`` per batch (plan order)."""
+    out: list[list[Run]] = []
+    for r in runs:
+        if out and len(out[-1]) < size and out[-1][0].scenario == r.scenario:
+            out[-1].append(r)
+        else:
+            out.append([r])
+    return out
+
+
+def _worker_init(parent_pid: int, threads: int) -> None:
+    """Pool worker start: die with the campaign process (Linux), one share of the cores."""
+    try:
+        import ctypes
+        import signal
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent_pid:          # the parent died before prctl took effect
+        os._exit(1)
+    try:
+        import numba
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    except Exception:                        # noqa: BLE001 -- threading is an optimisation
+        pass
+
+
+def _infrastructure_failure(batch: list[Run], exc: BaseException) -> list[dict]:
+    reason = f"worker: {type(exc).__name__}: {_one_line(exc)}".strip()
+    return [_outcome(r, "failed", reason, retryable=True) for r in batch]
+
+
+class InlineExecutor:
+    label = "in this process"
+
+    def run(self, tasks):
+        for batch, payload in tasks:
+            try:
+                yield batch, run_batch(payload)
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except Exception as e:                 # noqa: BLE001 -- recorded, retryable
+                yield batch, _infrastructure_failure(batch, e)
+
+    def close(self):
+        pass
+
+
+class LocalExecutor:
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.label = f"{workers} local worker process{'es' if workers != 1 else ''}"
+        self.pool = None
+
+    def run(self, tasks):
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        tasks = list(tasks)
+        n = max(1, min(self.workers, len(tasks)))
+        threads = max(1, (os.cpu_count() or 1) // n)
+        self.pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
+                                        initializer=_worker_init, initargs=(os.getpid(), threads))
+        futures = {self.pool.submit(run_batch, payload): batch for batch, payload in tasks}
+        for fut in as_completed(futures):
+            batch = futures[fut]
+            try:
+                yield batch, fut.result()
+            except Exception as e:                 # noqa: BLE001 -- a dead worker: retryable
+                yield batch, _infrastructure_failure(batch, e)
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskExecutor:
+    def __init__(self, address: str):
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise InputError("--scheduler", "ADDR", "needs dask.distributed, which is not "
+                             "installed", value=address,
+                             allowed="pip install 'ironbird[campaign]'") from None
+        try:
+            self.client = Client(address, timeout="15s")
+        except (OSError, TimeoutError) as e:
+            raise InputError("--scheduler", "ADDR", f"cannot connect to the Dask scheduler: {e}",
+                             value=address, allowed="the address of a running scheduler, "
+                             "e.g. tcp://10.0.0.5:8786") from None
+        n = len(self.client.scheduler_info().get("workers", {}))
+        self.label = f"Dask scheduler {address} ({n} worker{'s' if n != 1 else ''})"
+        self.futures = []
+
+    def run(self, tasks):
+        from dask.distributed import as_completed
+
+        lookup = {}
+        for i, (batch, payload) in enumerate(tasks):
+            key = f"ironbird-campaign-{payload['digest'][:12]}-{batch[0].run_id}-{i}"
+            fut = self.client.submit(run_batch, payload, key=key, pure=False)
+            lookup[fut.key] = batch
+            self.futures.append(fut)
+        for fut in as_completed(self.futures):
+            batch = lookup[fut.key]
+            try:
+                yield batch, fut.result()
+            except Exception as e:                 # noqa: BLE001 -- a lost task: retryable
+                yield batch, _infrastructure_failure(batch, e)
+
+    def close(self):
+        for f in self.futures:
+            f.cancel()
+        self.client.close()
+
+
+def make_executor(workers: int | None, scheduler: str | None):
+    if scheduler is not None:
+        if workers is not None:
+            raise InputError("--workers", "N", "applies to the local executor; with --scheduler "
+                             "the cluster's workers run the tasks", value=workers)
+        if not isinstance(scheduler, str) or "://" not in scheduler:
+            raise InputError("--scheduler", "ADDR", "not a scheduler address", value=scheduler,
+                             allowed="PROTOCOL://HOST:PORT, e.g. tcp://10.0.0.5:8786")
+        return DaskExecutor(scheduler)
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        raise InputError("--workers", "N", "must be a whole number >= 0", value=workers,
+                         allowed="0 (run in this process) or a number of worker processes")
+    return InlineExecutor() if workers == 0 else LocalExecutor(workers)
+
+
+# --- the campaign --------------------------------------------------------------------------------------
+def _payload(spec: CampaignSpec, batch: list[Run], scenario_dicts: dict) -> dict:
+    return {"out": str(spec.output_dir), "source": spec.source, "digest": spec.digest,
+            "campaign": spec.name, "scenarios": {batch[0].scenario: scenario_dicts[batch[0].scenario]},
+            "base_params": spec.params.values, "base_source": spec.params_ref or "reference",
+            "signals": list(spec.signals), "rate_hz": spec.rate_hz,
+            "anti_alias_order": spec.anti_alias_order, "runs": [r.to_dict() for r in batch]}
+
+
+def run_campaign(spec, *, output_dir=None, workers: int | None = None,
+                 scheduler: str | None = None, resume: bool = False, progress: bool = True,
+                 stream=None) -> dict:
+    """Run (or resume) a campaign; returns the summary (see ``docs/campaign.md``).
+
+    ``spec``: a :class:`CampaignSpec` or a spec file path; ``output_dir`` overrides
+    ``campaign.output_dir``; ``workers`` local processes (None: one per CPU; 0: this process);
+    ``scheduler`` a Dask scheduler address instead; ``resume`` continues an interrupted campaign
+    in its folder (refused if the spec changed).  Failed runs are recorded, not raised.
+    """
+    if not isinstance(spec, CampaignSpec):
+        spec = load_spec(spec, output_dir)
+    elif output_dir is not None:
+        raise InputError("run_campaign", "output_dir", "give the output folder to load_spec "
+                         "(it is part of a loaded spec)", value=str(output_dir))
+    runs = plan(spec)
+    executor = make_executor(workers, scheduler)
+    try:
+        return _run(spec, runs, executor, resume, progress, stream)
+    finally:
+        executor.close()
+
+
+def _run(spec, runs, executor, resume, progress, stream) -> dict:
+    out = Path(spec.output_dir)
+    resumed = D.prepare_output(spec, resume)
+    removed: list[Path] = []
+    sessions: list[dict] = []
+    if resumed:
+        removed += D.clean_temporaries(out)
+        status, gone = D.scan(out, runs, spec.digest)
+        removed += gone
+        try:
+            sessions = json.loads((out / D.MANIFEST_FILE).read_text()).get("sessions", [])
+        except (OSError, ValueError):
+            sessions = []
+    else:
+        status = {r.run_id: {"status": "pending"} for r in runs}
+    pending = [r for r in runs if status[r.run_id]["status"] == "pending"]
+    done0 = sum(1 for s in status.values() if s["status"] == "done")
+    failed0 = sum(1 for s in status.values() if s["status"] == "failed")
+    session = {"started_unix": round(time.time(), 3), "executor": executor.label,
+               "resumed": resumed, "skipped": done0 + failed0, "executed": 0, "done": 0,
+               "failed": 0, "simulated_s": 0.0, "wall_s": 0.0,
+               "removed": [str(p.relative_to(out)) for p in removed]}
+    sessions = sessions + [session]
+    D.write_manifest(spec, runs, status, sessions)
+    scenario_dicts = {s.name: s.scenario.to_dict() for s in spec.scenarios}
+    tasks = [(b, _payload(spec, b, scenario_dicts)) for b in _batches(pending, spec.batch_size)]
+    bar = Progress(spec.name, len(runs), done0, failed0, sum(r.duration_s for r in pending),
+                   stream=stream, enabled=progress)
+    t0 = time.perf_counter()
+    last_manifest = t0
+    failures: list[dict] = []
+    interrupted = False
+    try:
+        for batch, outcomes in executor.run(tasks):
+            d = f = 0
+            sim = skipped = 0.0
+            by_id = {r.run_id: r for r in batch}
+            for o in outcomes:
+                run = by_id[o["run_id"]]
+                if o["status"] == "done":
+                    d += 1
+                    sim += o["sim_s"]
+                    status[run.run_id] = {"status": "done", "file": o["file"], "bytes": o["bytes"],
+                                          "rows": o["rows"]}
+                else:
+                    f += 1
+                    skipped += run.duration_s
+                    if o["retryable"] and "file" not in o:   # the worker could not record it
+                        p = D.write_failure(out, run, o["reason"], True)
+                        o["file"] = str(p.relative_to(out))
+                    status[run.run_id] = {"status": "failed", "file": o["file"],
+                                          "reason": o["reason"]}
+                    failures.append({"run_id": run.run_id, "fault": run.fault,
+                                     "scenario": run.scenario, "reason": o["reason"],
+                                     "retryable": o["retryable"]})
+            session["executed"] += d + f
+            session["done"] += d
+            session["failed"] += f
+            session["simulated_s"] += sim
+            bar.update(d, f, sim, skipped)
+            now = time.perf_counter()
+            if now - last_manifest >= MANIFEST_INTERVAL_S:
+                session["wall_s"] = now - t0
+                D.write_manifest(spec, runs, status, sessions)
+                last_manifest = now
+    except KeyboardInterrupt:
+        interrupted = True
+    wall = time.perf_counter() - t0
+    session["wall_s"] = wall
+    bar.close()
+    manifest = D.write_manifest(spec, runs, status, sessions)
+    seen = {x["run_id"] for x in failures}
+    by_id = {r.run_id: r for r in runs}
+    for rid, st in status.items():           # failures of earlier sessions, for the summary
+        if st["status"] == "failed" and rid not in seen:
+            run = by_id[rid]
+            failures.append({"run_id": rid, "fault": run.fault, "scenario": run.scenario,
+                             "reason": st.get("reason"), "retryable": False})
+    failures.sort(key=lambda x: x["run_id"])
+    return {
+        "campaign": spec.name, "output": str(out), "planned": len(runs),
+        "done": manifest["done"], "failed": manifest["failed"], "pending": manifest["pending"],
+        "executed": session["executed"], "skipped": session["skipped"],
+        "simulated_s": session["simulated_s"], "wall_s": wall,
+        "sim_seconds_per_wall_second": session["simulated_s"] / wall if wall > 0 else 0.0,
+        "bytes": manifest["bytes"], "files": manifest["done"], "executor": executor.label,
+        "resumed": resumed, "removed": session["removed"], "interrupted": interrupted,
+        "by_fault": manifest["by_fault"], "failures": failures,
+        "manifest": str(out / D.MANIFEST_FILE),
+    }
+

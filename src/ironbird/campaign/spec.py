@@ -1,0 +1,942 @@
+"""Campaign specification files (TOML): schema, validation and the validated :class:`CampaignSpec`.
+
+A campaign spec names the scenarios, the fault classes with their grids or sampled distributions,
+the parameter dispersions and input (load) modifiers, what to record at which rate, how many runs
+and where the dataset goes.  ``docs/campaign.md`` is the reference; in short::
+
+    [campaign]
+    name = "balanced"                     # default: the file name without .toml
+    seed = 20240917                       # integer >= 0; same seed -> same dataset
+    output_dir = "balanced_dataset"       # relative to the current directory
+    scenarios = ["position_loop", "tet_sequence"]   # built-ins or .toml paths (relative to this file)
+    duration_s = 0.5                      # optional: simulate only the first 0.5 s of each
+    runs_per_case = 2                     # runs of every (scenario, fault case, grid case)
+    batch_size = 8                        # runs per task (the kernel steps them together)
+    params = "my_actuator.toml"           # optional base parameter set (default: reference)
+
+    [record]
+    signals = ["rod_position_m", "i_q_a"] # any of ironbird.batchsim.RECORDABLE
+    rate_hz = 1000.0                      # divides the 12 kHz step rate; anti-alias filtered
+    anti_alias_order = 4                  # Butterworth order 0..8 (0 = plain decimation)
+
+    [faults]
+    types = ["healthy", "EMDMD", "MBDO"]  # the classes; each fault needs its table below
+
+    [faults.EMDMD]
+    severity = [0.2, 0.5]                 # an array is a grid axis
+    onset_s = { kind = "uniform", low = 0.1, high = 0.3 }   # a table is sampled per run
+    rate_per_s = 0.0                      # a number is fixed
+
+    [dispersion]                          # parameters, by their parameter-file name
+    "motor.resistance_ohm" = { kind = "normal", mean = 1.0, std = 0.05, relative = true }
+
+    [inputs.hinge_moment_nm]              # scale and offset of a scenario input (loads)
+    scale = { kind = "uniform", low = 0.5, high = 1.5 }
+
+Every value is a number (fixed), an array (a grid axis: the runs are the product of all axes) or a
+distribution table (``uniform``, ``normal``, ``lognormal``, ``choice``) sampled per run from the
+run's own seed.  All problems of a file are raised together (:class:`ironbird.errors.InputErrors`),
+each naming the file, the key, the value, the unit and the allowed range, with a close-match
+suggestion for unknown keys.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ironbird import tomlfile
+from ironbird.core import layout
+from ironbird.errors import InputError, InputErrors, close_match
+from ironbird.model import FAULT_LEVELS
+
+FORMAT = "ironbird-campaign/1"
+LEVEL = "full"          # every fault needs the full model (V15-V22 are full + a fault)
+HEALTHY = "healthy"
+#: fault code -> the kernel input that injects it
+FAULT_INPUTS = {code: inputs[0][0] for _v, code, _t, inputs in FAULT_LEVELS}
+FAULT_TYPES = (HEALTHY,) + tuple(FAULT_INPUTS)
+#: value of the injecting input while a fault is active (scale faults: the severity schedule)
+BACKLASH_VALUE = {"MTBCKL": 1.0, "REBCKL": 2.0}
+SCALE_FAULTS = ("EMDMD", "MTEL", "EMSE")
+
+TOP_LEVEL_KEYS = ("campaign", "record", "faults", "dispersion", "inputs")
+CAMPAIGN_KEYS = ("name", "seed", "output_dir", "scenarios", "duration_s", "runs_per_case",
+                 "batch_size", "params")
+RECORD_KEYS = ("signals", "rate_hz", "anti_alias_order")
+INPUT_MODIFIER_KEYS = ("scale", "offset")
+#: inputs whose scenario signal a campaign may scale and offset (continuous, not faults)
+MODIFIABLE_INPUTS = ("position_cmd_m", "speed_cmd_rad_s", "current_cmd_a", "hinge_moment_nm",
+                     "motor_load_torque_nm", "imposed_speed_rad_s")
+MAX_RUNS = 10_000_000
+MAX_SEED = 2 ** 63 - 1
+DISTRIBUTIONS = ("uniform", "normal", "lognormal", "choice")
+DIST_FIELDS = {
+    "uniform": ("low", "high"),
+    "normal": ("mean", "std", "truncate", "clip"),
+    "lognormal": ("median", "sigma", "truncate", "clip"),
+    "choice": ("values", "weights"),
+}
+COMMON_DIST_FIELDS = ("kind", "relative", "reason")
+
+
+# --- settings: what one key of the spec is -------------------------------------------------------
+@dataclass(frozen=True)
+class Setting:
+    """One settable key: unit, type ("float", "int", "bool"), allowed range and how it is used.
+
+    ``lo_open``/``hi_open`` make the range bound exclusive; ``param`` names the parameter a fault
+    setting sets (its range and base value come from the parameter schema and base set).
+    """
+
+    key: str
+    unit: str
+    type: str
+    lo: float | None
+    hi: float | None
+    meaning: str
+    required: bool = False
+    default: Any = None
+    lo_open: bool = False
+    hi_open: bool = False
+    param: str | None = None
+    base: Any = None            # the base value (parameters) that relative distributions scale
+
+    def allowed(self) -> str:
+        if self.type == "bool":
+            return "true or false"
+        left, right = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
+        kind = "integer in " if self.type == "int" else ""
+        return f"{kind}{left}{_num(self.lo)}, {_num(self.hi)}{right}"
+
+    def contains(self, x) -> bool:
+        if self.type == "bool":
+            return isinstance(x, bool)
+        lo_ok = x > self.lo if self.lo_open else x >= self.lo
+        hi_ok = x < self.hi if self.hi_open else x <= self.hi
+        return lo_ok and hi_ok
+
+
+def _num(x) -> str:
+    if isinstance(x, float) and x.is_integer() and abs(x) < 1e15:
+        return repr(x)
+    return f"{x:g}" if isinstance(x, float) else str(x)
+
+
+def _fault_settings(code: str, duration_s: float | None, schema, base) -> dict[str, Setting]:
+    """The keys of ``[faults.<code>]`` (``duration_s``: the shortest simulated scenario)."""
+    hi_onset = duration_s if duration_s is not None else math.inf
+    out = {"onset_s": Setting("onset_s", "s", "float", 0.0, hi_onset,
+                              "fault onset, from the scenario start (rounded up to the 2 ms frame "
+                              "grid); before it the run is healthy", required=True, hi_open=True)}
+    if code in SCALE_FAULTS:
+        lo, hi = layout.INPUT_RANGES[FAULT_INPUTS[code]]
+        out["severity"] = Setting("severity", "1", "float", lo, hi,
+                                  f"{FAULT_INPUTS[code]} at the onset", required=True, lo_open=True)
+        out["rate_per_s"] = Setting("rate_per_s", "1/s", "float", 0.0, 10.0,
+                                    "severity growth after the onset (0 = a step fault); "
+                                    f"clipped at {_num(hi)}", default=0.0)
+    elif code == "MBDO":
+        out["switch"] = Setting("switch", "1", "int", 1, 6, "the open switch: 1/2 phase a "
+                                "upper/lower, 3/4 b, 5/6 c", required=True)
+    elif code == "EMTTS":
+        for key, pname in (("growth_per_s", "faults.tts_reference_growth_per_s"),
+                           ("initial_fraction", "faults.tts_initial_fraction")):
+            out[key] = _param_setting(key, schema[pname], base)
+    else:  # MTBCKL, REBCKL
+        out["wear_rate_m_per_j"] = _param_setting("wear_rate_m_per_j",
+                                                  schema["faults.backlash_wear_rate_m_per_j"], base)
+    return out
+
+
+def _param_setting(key: str, spec, base) -> Setting:
+    lo, hi = (None, None) if spec.type == "bool" else (spec.min, spec.max)
+    return Setting(key, spec.unit, spec.type, lo, hi, f"sets {spec.name}: {spec.meaning}",
+                   param=spec.name, base=None if base is None else base[spec.name])
+
+
+def _input_settings(name: str) -> dict[str, Setting]:
+    lo, hi = layout.INPUT_RANGES[name]
+    unit = dict(zip(layout.INPUT_NAMES, layout.INPUT_UNITS))[name]
+    return {"scale": Setting("scale", "1", "float", -100.0, 100.0,
+                             f"multiplies the scenario's {name}", default=1.0),
+            "offset": Setting("offset", unit, "float", -(hi - lo), hi - lo,
+                              f"added to the scenario's {name} (after the scale)", default=0.0)}
+
+
+# --- values: fixed, grid, distribution -----------------------------------------------------------
+@dataclass(frozen=True)
+class Fixed:
+    value: Any
+
+    def canonical(self):
+        return self.value
+
+
+@dataclass(frozen=True)
+class Grid:
+    values: tuple
+
+    def canonical(self):
+        return {"grid": list(self.values)}
+
+
+@dataclass(frozen=True)
+class Dist:
+    """A distribution sampled per run.  With ``relative`` every number of it is a multiple of the
+    base value (``base``)."""
+
+    kind: str
+    args: tuple                 # ((field, value), ...) in DIST_FIELDS order, given fields only
+    relative: bool = False
+    reason: str | None = None
+    base: Any = None
+
+    def get(self, name: str, default=None):
+        return dict(self.args).get(name, default)
+
+    def canonical(self):
+        out = {"kind": self.kind, **{k: (list(v) if isinstance(v, tuple) else v)
+                                     for k, v in self.args}}
+        if self.relative:
+            out["relative"] = True
+        if self.reason is not None:
+            out["reason"] = self.reason
+        return out
+
+    def _scale(self) -> float:
+        return float(self.base) if self.relative else 1.0
+
+    def center(self) -> float:
+        """mean (normal) or median (lognormal), absolute; default: the base value."""
+        key = "mean" if self.kind == "normal" else "median"
+        v = self.get(key)
+        if v is None:
+            return float(self.base)
+        return v * self._scale()
+
+    def support(self) -> tuple[float, float] | None:
+        """The closed interval every sample lies in, absolute (None: unbounded)."""
+        s = self._scale()
+        if self.kind == "uniform":
+            return tuple(sorted((self.get("low") * s, self.get("high") * s)))
+        if self.kind == "choice":
+            vals = [v for v in self.get("values") if not isinstance(v, bool)]
+            return (min(vals) * s, max(vals) * s) if vals else None
+        bounds = self.get("truncate") or self.get("clip")
+        if bounds is None:
+            return (0.0, math.inf) if self.kind == "lognormal" and s > 0 else None
+        return tuple(sorted((bounds[0] * s, bounds[1] * s)))
+
+    def sample(self, rng):
+        """One draw from ``rng`` (a numpy Generator): a Python float, int or bool."""
+        s = self._scale()
+        if self.kind == "choice":
+            vals = self.get("values")
+            w = self.get("weights")
+            p = None if w is None else [x / sum(w) for x in w]
+            v = vals[int(rng.choice(len(vals), p=p))]
+            return v if isinstance(v, (bool, int)) and not self.relative else float(v * s)
+        if self.kind == "uniform":
+            lo, hi = self.get("low"), self.get("high")
+            return float((lo + (hi - lo) * rng.random()) * s)
+        trunc, clip = self.get("truncate"), self.get("clip")
+        if self.kind == "normal":
+            mean = self.get("mean", 1.0 if self.relative else None)
+            mean = float(self.base) if mean is None else mean
+            std = self.get("std")
+            if trunc is not None:
+                from scipy.stats import truncnorm
+                a, b = (trunc[0] - mean) / std, (trunc[1] - mean) / std
+                x = float(truncnorm.ppf(rng.random(), a, b, loc=mean, scale=std))
+            else:
+                x = float(rng.normal(mean, std))
+        else:  # lognormal: median * exp(sigma * z)
+            med = self.get("median", 1.0 if self.relative else None)
+            med = float(self.base) if med is None else med
+            sigma = self.get("sigma")
+            if trunc is not None:
+                from scipy.stats import truncnorm
+                a, b = (math.log(trunc[0] / med) / sigma, math.log(trunc[1] / med) / sigma)
+                z = float(truncnorm.ppf(rng.random(), a, b))
+            else:
+                z = float(rng.standard_normal())
+            x = med * math.exp(sigma * z)
+        if clip is not None:
+            x = min(max(x, clip[0]), clip[1])
+        return float(x * s)
+
+
+Value = Fixed | Grid | Dist
+
+
+# --- the validated spec --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ScenarioRef:
+    """A scenario of the campaign: the name used in run labels, as written, and the scenario."""
+
+    name: str
+    ref: str
+    scenario: Any               # ironbird.scenarios.Scenario
+    duration_s: float           # simulated duration (the campaign's duration_s or the scenario's)
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A validated campaign specification (see the module docstring)."""
+
+    source: str
+    name: str
+    seed: int
+    output_dir: Path
+    scenarios: tuple[ScenarioRef, ...]
+    runs_per_case: int
+    batch_size: int
+    params: Any                 # the base ParameterSet
+    params_ref: str | None
+    signals: tuple[str, ...]
+    rate_hz: float
+    anti_alias_order: int
+    fault_types: tuple[str, ...]
+    faults: dict                # code -> {key: Value}
+    fault_settings: dict        # code -> {key: Setting}
+    dispersion: dict            # parameter name -> Value
+    inputs: dict                # input name -> {"scale": Value, "offset": Value}
+    text: str = field(repr=False, default="")
+    duration_s: float | None = None
+
+    def canonical(self) -> dict:
+        """Everything that determines the dataset, as plain JSON-ready data (sorted keys where
+        order does not matter).  The output folder is not part of it."""
+        return {
+            "format": FORMAT, "name": self.name, "seed": self.seed, "level": LEVEL,
+            "scenarios": [{"name": s.name, "ref": s.ref, "duration_s": s.duration_s,
+                           "scenario": _without_source(s.scenario.to_dict())}
+                          for s in self.scenarios],
+            "runs_per_case": self.runs_per_case, "batch_size": self.batch_size,
+            "base_params": self.params.values,
+            "record": {"signals": list(self.signals), "rate_hz": self.rate_hz,
+                       "anti_alias_order": self.anti_alias_order},
+            "faults": {"types": list(self.fault_types),
+                       **{code: {k: v.canonical() for k, v in sorted(self.faults[code].items())}
+                          for code in self.fault_types if code != HEALTHY}},
+            "dispersion": {k: v.canonical() for k, v in sorted(self.dispersion.items())},
+            "inputs": {name: {k: v.canonical() for k, v in sorted(mods.items())}
+                       for name, mods in sorted(self.inputs.items())},
+        }
+
+    @property
+    def digest(self) -> str:
+        """sha256 of :meth:`canonical`: two specs with the same digest plan the same dataset."""
+        text = json.dumps(self.canonical(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def scenario(self, name: str) -> ScenarioRef:
+        return next(s for s in self.scenarios if s.name == name)
+
+
+def _without_source(d: dict) -> dict:
+    return {k: v for k, v in d.items() if k != "source"}
+
+
+# --- parsing -------------------------------------------------------------------------------------
+class _Ctx:
+    def __init__(self, source: str):
+        self.source = source
+        self.errors: list[InputError] = []
+
+    def err(self, key: str, problem: str, **kw) -> None:
+        self.errors.append(InputError(self.source, key, problem, **kw))
+
+    def unknown_keys(self, prefix: str, table: dict, allowed, what: str = "key") -> None:
+        for k in table:
+            if k not in allowed:
+                self.err(f"{prefix}.{k}" if prefix else k, f"unknown {what}",
+                         allowed=", ".join(allowed), suggestion=close_match(str(k), allowed))
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _check_scalar(ctx: _Ctx, key: str, raw, s: Setting, what: str = "value"):
+    """``raw`` as a value of setting ``s`` (type and range), or None after recording an error."""
+    if s.type == "bool":
+        if not isinstance(raw, bool):
+            ctx.err(key, f"{what} must be true or false", value=raw, allowed=s.allowed())
+            return None
+        return raw
+    if s.type == "int":
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            ctx.err(key, f"{what} must be an integer", value=raw, unit=s.unit, allowed=s.allowed())
+            return None
+    elif not _is_number(raw):
+        ctx.err(key, f"{what} must be a number, an array of numbers (grid) or a distribution "
+                "table", value=raw, unit=s.unit, allowed=s.allowed())
+        return None
+    elif not math.isfinite(raw):
+        ctx.err(key, f"{what} must be finite", value=raw, unit=s.unit, allowed=s.allowed())
+        return None
+    x = float(raw) if s.type == "float" else raw
+    if not s.contains(x):
+        ctx.err(key, "out of range", value=x, unit=s.unit, allowed=s.allowed())
+        return None
+    return x
+
+
+def _positive(ctx: _Ctx, key: str, raw, unit: str | None = None):
+    if not _is_number(raw) or not math.isfinite(raw) or not raw > 0:
+        ctx.err(key, "must be a positive number", value=raw, unit=unit, allowed="> 0")
+        return None
+    return float(raw)
+
+
+def _finite(ctx: _Ctx, key: str, raw, unit: str | None = None):
+    if not _is_number(raw) or not math.isfinite(raw):
+        ctx.err(key, "must be a finite number", value=raw, unit=unit)
+        return None
+    return float(raw)
+
+
+def _bounds(ctx: _Ctx, key: str, raw, unit: str | None):
+    if (not isinstance(raw, list) or len(raw) != 2 or not all(_is_number(x) and math.isfinite(x)
+                                                               for x in raw)):
+        ctx.err(key, "must be [low, high], two finite numbers", value=raw, unit=unit)
+        return None
+    if not raw[0] < raw[1]:
+        ctx.err(key, "low must be below high", value=raw, unit=unit, allowed="low < high")
+        return None
+    return (float(raw[0]), float(raw[1]))
+
+
+def _read_dist(ctx: _Ctx, key: str, raw: dict, s: Setting):
+    """A distribution table -> Dist, or None after recording errors."""
+    kind = raw.get("kind")
+    if kind is None:
+        ctx.err(f"{key}.kind", "a distribution table needs 'kind'", allowed=", ".join(DISTRIBUTIONS))
+        return None
+    if kind not in DISTRIBUTIONS:
+        ctx.err(f"{key}.kind", "unknown distribution", value=kind, allowed=", ".join(DISTRIBUTIONS),
+                suggestion=close_match(str(kind), DISTRIBUTIONS))
+        return None
+    fields = DIST_FIELDS[kind]
+    n_err = len(ctx.errors)
+    ctx.unknown_keys(key, raw, COMMON_DIST_FIELDS + fields, what=f"field of a '{kind}' distribution")
+    relative = raw.get("relative", False)
+    if not isinstance(relative, bool):
+        ctx.err(f"{key}.relative", "must be true or false", value=relative, allowed="true or false")
+        relative = False
+    if relative and (s.base is None or s.type != "float"):
+        ctx.err(f"{key}.relative", "relative needs a float parameter with a base value "
+                "([dispersion] entries and the parameter keys of [faults.*] only)", value=True)
+        relative = False
+    if relative and s.base == 0:
+        ctx.err(f"{key}.relative", f"the base value of {s.param} is 0; a relative spread of it "
+                "is always 0 (give absolute numbers)", value=True)
+        relative = False
+    reason = raw.get("reason")
+    if reason is not None and (not isinstance(reason, str) or not reason.strip()):
+        ctx.err(f"{key}.reason", "must be a non-empty string", value=reason)
+        reason = None
+    unit = "1 (multiples of the base value)" if relative else s.unit
+    if s.type in ("int", "bool") and kind != "choice":
+        ctx.err(f"{key}.kind", f"{s.type} values take a 'choice' distribution", value=kind,
+                allowed="choice")
+        return None
+    args: dict[str, Any] = {}
+    missing = [f for f in {"uniform": ("low", "high"), "normal": ("std",),
+                           "lognormal": ("sigma",), "choice": ("values",)}[kind] if f not in raw]
+    for f in missing:
+        ctx.err(f"{key}.{f}", f"missing field of a '{kind}' distribution",
+                allowed=", ".join(fields))
+    if kind == "uniform" and not missing:
+        lo, hi = _finite(ctx, f"{key}.low", raw["low"], unit), _finite(ctx, f"{key}.high", raw["high"], unit)
+        if lo is not None and hi is not None:
+            if not lo < hi:
+                ctx.err(f"{key}.high", f"must be above low = {_num(lo)}", value=hi, unit=unit,
+                        allowed=f"> {_num(lo)}")
+            args = {"low": lo, "high": hi}
+    elif kind in ("normal", "lognormal"):
+        center, spread = ("mean", "std") if kind == "normal" else ("median", "sigma")
+        if center in raw:
+            c = (_finite if kind == "normal" else _positive)(ctx, f"{key}.{center}", raw[center], unit)
+            if c is not None:
+                args[center] = c
+        elif s.base is None:
+            ctx.err(f"{key}.{center}", f"missing field of a '{kind}' distribution (no base value "
+                    "to default to)", unit=s.unit)
+        if spread in raw:
+            v = _positive(ctx, f"{key}.{spread}", raw[spread], unit if kind == "normal" else "1")
+            if v is not None:
+                args[spread] = v
+        if "truncate" in raw and "clip" in raw:
+            ctx.err(f"{key}.clip", "give truncate or clip, not both", value=raw["clip"])
+        for bound in ("truncate", "clip"):
+            if bound in raw:
+                b = _bounds(ctx, f"{key}.{bound}", raw[bound], unit)
+                if b is not None:
+                    if kind == "lognormal" and b[0] <= 0:
+                        ctx.err(f"{key}.{bound}", "a lognormal is positive: low must be > 0",
+                                value=list(b), unit=unit, allowed="0 < low < high")
+                    else:
+                        args[bound] = b
+                if reason is None:
+                    ctx.err(f"{key}.reason", f"{bound} needs a reason = \"...\" (why the "
+                            "distribution is bounded; stored with the runs)")
+    elif kind == "choice" and not missing:
+        vals = raw["values"]
+        if not isinstance(vals, list) or not vals:
+            ctx.err(f"{key}.values", "must be a non-empty array", value=vals, unit=s.unit,
+                    allowed=s.allowed())
+        else:
+            checked = [_check_scalar(ctx, f"{key}.values[{i}]", v, s) if not relative
+                       else _finite(ctx, f"{key}.values[{i}]", v, unit) for i, v in enumerate(vals)]
+            if all(c is not None for c in checked):
+                args["values"] = tuple(checked)
+        if "weights" in raw:
+            w = raw["weights"]
+            if (not isinstance(w, list) or not all(_is_number(x) and math.isfinite(x) and x >= 0
+                                                   for x in w) or not sum(w) > 0):
+                ctx.err(f"{key}.weights", "must be an array of non-negative numbers with a "
+                        "positive sum", value=w)
+            elif isinstance(vals, list) and len(w) != len(vals):
+                ctx.err(f"{key}.weights", f"{len(w)} weights for {len(vals)} values", value=w,
+                        allowed=f"{len(vals)} weights (one per value)")
+            else:
+                args["weights"] = tuple(float(x) for x in w)
+    if len(ctx.errors) > n_err:
+        return None
+    d = Dist(kind, tuple((f, args[f]) for f in fields if f in args), relative, reason, s.base)
+    _check_support(ctx, key, d, s)
+    return d if len(ctx.errors) == n_err else None
+
+
+def _check_support(ctx: _Ctx, key: str, d: Dist, s: Setting) -> None:
+    """Bounded distributions must stay inside the allowed range; unbounded ones must be centred
+    inside it (a sample outside makes that run fail, and is recorded as such)."""
+    if s.type == "bool":
+        return
+    if d.kind == "choice":
+        if d.relative:
+            for i, v in enumerate(d.get("values")):
+                if not s.contains(v * d.base):
+                    ctx.err(f"{key}.values[{i}]", f"x base value {_num(d.base)} is out of range",
+                            value=v * d.base, unit=s.unit, allowed=s.allowed())
+        return
+    sup = d.support()
+    if sup is not None and math.isfinite(sup[1]):
+        if not (s.contains(sup[0]) and s.contains(sup[1])):
+            ctx.err(key, f"the '{d.kind}' distribution reaches outside the allowed range "
+                    f"(samples in [{_num(sup[0])}, {_num(sup[1])}])", value=list(sup), unit=s.unit,
+                    allowed=s.allowed())
+        return
+    if d.kind in ("normal", "lognormal"):
+        c = d.center()
+        if not s.contains(c):
+            what = "mean" if d.kind == "normal" else "median"
+            ctx.err(key, f"the {what} of the '{d.kind}' distribution is out of range", value=c,
+                    unit=s.unit, allowed=s.allowed())
+
+
+def read_value(ctx: _Ctx, key: str, raw, s: Setting):
+    """A spec value: number/bool (Fixed), array (Grid) or table (Dist); None after errors."""
+    if isinstance(raw, dict):
+        return _read_dist(ctx, key, raw, s)
+    if isinstance(raw, list):
+        if not raw:
+            ctx.err(key, "a grid needs at least one value", value=raw, unit=s.unit,
+                    allowed=s.allowed())
+            return None
+        vals = [_check_scalar(ctx, f"{key}[{i}]", v, s) for i, v in enumerate(raw)]
+        if any(v is None for v in vals):
+            return None
+        if len(set(vals)) != len(vals):
+            ctx.err(key, "a grid lists a value twice", value=raw, unit=s.unit)
+            return None
+        return Grid(tuple(vals))
+    v = _check_scalar(ctx, key, raw, s)
+    return None if v is None else Fixed(v)
+
+
+def _read_string(ctx: _Ctx, key: str, raw, allowed: str = "a non-empty string"):
+    if not isinstance(raw, str) or not raw.strip():
+        ctx.err(key, "must be a non-empty string", value=raw, allowed=allowed)
+        return None
+    return raw
+
+
+def _int(ctx: _Ctx, key: str, raw, lo: int, hi: int, unit: str | None = None):
+    if isinstance(raw, bool) or not isinstance(raw, int):
+        ctx.err(key, "must be an integer", value=raw, unit=unit, allowed=f"integer in [{lo}, {hi}]")
+        return None
+    if not lo <= raw <= hi:
+        ctx.err(key, "out of range", value=raw, unit=unit, allowed=f"integer in [{lo}, {hi}]")
+        return None
+    return raw
+
+
+def _resolve(base_dir: Path, ref: str) -> Path:
+    p = Path(os.path.expanduser(ref))
+    return p if p.is_absolute() else base_dir / p
+
+
+def _load_scenarios(ctx: _Ctx, raw, base_dir: Path) -> list[tuple[str, str, Any]]:
+    from ironbird.scenarios import builtin_names, load_scenario
+
+    if not isinstance(raw, list) or not raw or not all(isinstance(x, str) and x.strip() for x in raw):
+        ctx.err("campaign.scenarios", "must be a non-empty array of built-in scenario names or "
+                ".toml paths", value=raw, allowed=", ".join(builtin_names()) + " or a path")
+        return []
+    out = []
+    names = builtin_names()
+    for i, ref in enumerate(raw):
+        bare = ref[len("builtin:"):] if ref.startswith("builtin:") else ref
+        if bare in names or ref.startswith("builtin:"):
+            target = ref
+        else:
+            path = _resolve(base_dir, ref)
+            looks_like_path = path.exists() or ref.endswith(".toml") or "/" in ref or os.sep in ref
+            target = path if looks_like_path else ref   # else load_scenario suggests a built-in
+        try:
+            sc = load_scenario(target)
+        except InputErrors as e:
+            ctx.errors.extend(e.errors)
+            continue
+        except InputError as e:
+            if e.source == "scenario":       # a bad name, not a bad file: say where it is
+                ctx.err(f"campaign.scenarios[{i}]", e.problem, value=ref, allowed=e.allowed,
+                        suggestion=e.suggestion)
+            else:
+                ctx.errors.append(e)
+            continue
+        driven = [n for n in sc.signals if n in FAULT_INPUTS.values()]
+        if driven:
+            ctx.err(f"campaign.scenarios[{i}]", f"scenario {sc.name!r} drives the fault input(s) "
+                    f"{', '.join(driven)}; a campaign injects the faults itself (use a healthy "
+                    "scenario)", value=ref)
+            continue
+        if any(sc.name == n for n, _, _ in out):
+            ctx.err(f"campaign.scenarios[{i}]", f"scenario {sc.name!r} is listed twice", value=ref)
+            continue
+        out.append((sc.name, ref, sc))
+    return out
+
+
+def _base_params(ctx: _Ctx, raw, base_dir: Path):
+    from ironbird.params import load_params
+
+    if raw is None:
+        return load_params(), None
+    ref = _read_string(ctx, "campaign.params", raw, "a parameter file (.toml)")
+    if ref is None:
+        return None, None
+    try:
+        return load_params(_resolve(base_dir, ref)), ref
+    except InputErrors as e:
+        ctx.errors.extend(e.errors)
+    except InputError as e:
+        ctx.errors.append(e)
+    return None, ref
+
+
+def _parameter_setting(ctx: _Ctx, key: str, name: str, schema, base, raw=None) -> Setting | None:
+    from ironbird.params.loader import suggest
+
+    spec = schema.get(name)
+    if spec is None:
+        group, dot, k = name.partition(".")
+        hint = suggest(group, k, schema) if dot else suggest("", name, schema)
+        if hint is not None and "." not in hint:
+            hint = f"{group}.{hint}"
+        hs = schema.get(hint) if hint else None
+        ctx.err(key, "unknown parameter" + (f" (range shown is that of {hint})" if hs else ""),
+                value=None if isinstance(raw, dict) else raw, unit=hs.unit if hs else None, allowed=hs.allowed() if hs else None,
+                suggestion=hint)
+        return None
+    return _param_setting(name, spec, base)
+
+
+def _read_dispersion(ctx: _Ctx, table, schema, base) -> dict:
+    """``[dispersion]``: quoted ``"group.key" = value`` or ``[dispersion.group] key = value``."""
+    if not isinstance(table, dict):
+        ctx.err("dispersion", "must be a table of parameters", value=table)
+        return {}
+    flat: dict[str, Any] = {}
+    for k, v in table.items():
+        if isinstance(v, dict) and "kind" not in v:       # a parameter group
+            for kk, vv in v.items():
+                flat[f"{k}.{kk}"] = vv
+        else:
+            flat[k] = v
+    out = {}
+    for name, raw in flat.items():
+        key = f"dispersion.{name}"
+        s = _parameter_setting(ctx, key, name, schema, base, raw)
+        if s is None:
+            continue
+        if name == "controller.step_rate_hz":
+            ctx.err(key, "the step rate is fixed in a campaign (the frames hold their inputs for "
+                    "a whole number of steps and the record rate divides it)", value=raw)
+            continue
+        v = read_value(ctx, key, raw, s)
+        if v is not None:
+            out[name] = v
+    return out
+
+
+def _read_faults(ctx: _Ctx, table, duration_s, schema, base):
+    if not isinstance(table, dict):
+        ctx.err("faults", "must be a table with 'types' and one table per fault", value=table)
+        return (), {}, {}
+    types_raw = table.get("types")
+    types: list[str] = []
+    if types_raw is None:
+        ctx.err("faults.types", "missing: the classes of the campaign", allowed=", ".join(FAULT_TYPES))
+    elif not isinstance(types_raw, list) or not types_raw:
+        ctx.err("faults.types", "must be a non-empty array of fault types", value=types_raw,
+                allowed=", ".join(FAULT_TYPES))
+    else:
+        for i, t in enumerate(types_raw):
+            if t not in FAULT_TYPES:
+                ctx.err(f"faults.types[{i}]", "unknown fault type", value=t,
+                        allowed=", ".join(FAULT_TYPES),
+                        suggestion=close_match(str(t).upper(), FAULT_TYPES)
+                        or close_match(str(t), FAULT_TYPES))
+            elif t in types:
+                ctx.err(f"faults.types[{i}]", "fault type listed twice", value=t)
+            else:
+                types.append(t)
+    faults, settings = {}, {}
+    for k, v in table.items():
+        if k == "types":
+            continue
+        if k not in FAULT_TYPES:
+            ctx.err(f"faults.{k}", "unknown fault table", allowed=", ".join(FAULT_TYPES[1:]),
+                    suggestion=close_match(str(k).upper(), FAULT_TYPES) or close_match(k, FAULT_TYPES))
+        elif k == HEALTHY:
+            ctx.err(f"faults.{k}", "healthy runs take no settings (list 'healthy' in faults.types)")
+        elif not (isinstance(types_raw, list) and k in types_raw):
+            ctx.err(f"faults.{k}", "table of a fault type that faults.types does not list",
+                    value=k, allowed=", ".join(types) or "(none listed)")
+    for code in types:
+        if code == HEALTHY:
+            continue
+        sub = table.get(code)
+        key = f"faults.{code}"
+        sets = _fault_settings(code, duration_s, schema, base)
+        settings[code] = sets
+        if not isinstance(sub, dict):
+            ctx.err(key, f"missing table [faults.{code}] (required: "
+                    f"{', '.join(k for k, s in sets.items() if s.required)})" if sub is None
+                    else "must be a table", value=sub, allowed=", ".join(sets))
+            continue
+        ctx.unknown_keys(key, sub, tuple(sets))
+        values = {}
+        for name, s in sets.items():
+            if name in sub:
+                v = read_value(ctx, f"{key}.{name}", sub[name], s)
+                if v is not None:
+                    values[name] = v
+            elif s.required:
+                ctx.err(f"{key}.{name}", "missing required setting", unit=s.unit,
+                        allowed=s.allowed())
+            elif s.default is not None:
+                values[name] = Fixed(s.default)
+        faults[code] = values
+    return tuple(types), faults, settings
+
+
+def _read_inputs(ctx: _Ctx, table) -> dict:
+    if not isinstance(table, dict):
+        ctx.err("inputs", "must be a table of [inputs.<name>] tables", value=table)
+        return {}
+    out = {}
+    for name, mods in table.items():
+        key = f"inputs.{name}"
+        if name not in MODIFIABLE_INPUTS:
+            reason = ("a fault input: the campaign sets it from [faults]"
+                      if name in FAULT_INPUTS.values() else
+                      "not an input a campaign can scale" if name in layout.INPUT_NAMES else
+                      "unknown input")
+            ctx.err(key, reason, allowed=", ".join(MODIFIABLE_INPUTS),
+                    suggestion=close_match(name, MODIFIABLE_INPUTS))
+            continue
+        if not isinstance(mods, dict):
+            ctx.err(key, "must be a table with scale and/or offset", value=mods,
+                    allowed=", ".join(INPUT_MODIFIER_KEYS))
+            continue
+        ctx.unknown_keys(key, mods, INPUT_MODIFIER_KEYS)
+        sets = _input_settings(name)
+        vals = {}
+        for k, s in sets.items():
+            if k in mods:
+                v = read_value(ctx, f"{key}.{k}", mods[k], s)
+                if v is not None:
+                    vals[k] = v
+        if vals:
+            out[name] = vals
+    return out
+
+
+def _read_record(ctx: _Ctx, table, step_rate_hz: float):
+    from ironbird.batchsim import RECORDABLE
+
+    if not isinstance(table, dict):
+        ctx.err("record", "missing [record] table" if table is None else "must be a table",
+                allowed=", ".join(RECORD_KEYS))
+        return (), None, 4
+    ctx.unknown_keys("record", table, RECORD_KEYS)
+    sigs = table.get("signals")
+    signals: list[str] = []
+    if sigs is None:
+        ctx.err("record.signals", "missing: the signals to record", allowed=", ".join(RECORDABLE))
+    elif not isinstance(sigs, list) or not sigs:
+        ctx.err("record.signals", "must be a non-empty array of signal names", value=sigs,
+                allowed=", ".join(RECORDABLE))
+    else:
+        for i, s in enumerate(sigs):
+            if s not in RECORDABLE:
+                ctx.err(f"record.signals[{i}]", "unknown signal", value=s,
+                        allowed=", ".join(RECORDABLE),
+                        suggestion=close_match(str(s), RECORDABLE))
+            elif s in signals:
+                ctx.err(f"record.signals[{i}]", "signal listed twice", value=s)
+            else:
+                signals.append(s)
+    rate = table.get("rate_hz")
+    allowed = f"{step_rate_hz:g}/k for a whole k >= 1 (e.g. 4000, 2000, 1000, 500)"
+    if rate is None:
+        ctx.err("record.rate_hz", "missing: the record rate", unit="Hz", allowed=allowed)
+    elif not _is_number(rate) or not math.isfinite(rate) or rate <= 0:
+        ctx.err("record.rate_hz", "must be a positive number", value=rate, unit="Hz", allowed=allowed)
+        rate = None
+    else:
+        n = step_rate_hz / rate
+        if n < 1.0 - 1e-12 or abs(n - round(n)) > 1e-9:
+            ctx.err("record.rate_hz", f"must divide the step rate {step_rate_hz:g} Hz",
+                    value=rate, unit="Hz", allowed=allowed)
+            rate = None
+        else:
+            rate = float(rate)
+    order = table.get("anti_alias_order", 4)
+    order = _int(ctx, "record.anti_alias_order", order, 0, 8)
+    return tuple(signals), rate, 4 if order is None else order
+
+
+def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "campaign",
+               text: str = "", output_dir: str | os.PathLike | None = None) -> CampaignSpec:
+    """Validate a parsed spec document; raise InputError(s) with every problem found.
+
+    Scenario and parameter paths are relative to ``base_dir`` (the spec file's folder); the
+    output folder is relative to the current directory (``output_dir`` overrides the spec's).
+    """
+    from ironbird.params.schema import load_schema
+
+    ctx = _Ctx(source)
+    ctx.unknown_keys("", doc, TOP_LEVEL_KEYS, what="top-level table")
+    camp = doc.get("campaign")
+    if not isinstance(camp, dict):
+        ctx.err("campaign", "missing [campaign] table" if camp is None else "must be a table",
+                allowed=", ".join(CAMPAIGN_KEYS))
+        camp = {}
+    ctx.unknown_keys("campaign", camp, CAMPAIGN_KEYS)
+    name = camp.get("name", default_name)
+    name = _read_string(ctx, "campaign.name", name) or default_name
+    seed = camp.get("seed")
+    if seed is None:
+        ctx.err("campaign.seed", "missing: the campaign seed (same seed -> same dataset)",
+                allowed=f"integer in [0, {MAX_SEED}]")
+    else:
+        seed = _int(ctx, "campaign.seed", seed, 0, MAX_SEED)
+    out = output_dir if output_dir is not None else camp.get("output_dir")
+    if out is None:
+        ctx.err("campaign.output_dir", "missing: the folder the dataset is written to",
+                allowed="a path (relative to the current directory)")
+    elif output_dir is None:
+        out = _read_string(ctx, "campaign.output_dir", out, "a path")
+    runs_per_case = _int(ctx, "campaign.runs_per_case", camp.get("runs_per_case", 1), 1, MAX_RUNS)
+    batch_size = _int(ctx, "campaign.batch_size", camp.get("batch_size", 8), 1, 4096)
+    params, params_ref = _base_params(ctx, camp.get("params"), base_dir)
+    scen = _load_scenarios(ctx, camp.get("scenarios"), base_dir) if "scenarios" in camp else []
+    if "scenarios" not in camp:
+        ctx.err("campaign.scenarios", "missing: the scenarios to run",
+                allowed="built-in names (ironbird scenarios) or .toml paths")
+    duration = camp.get("duration_s")
+    shortest = min((sc.duration_s for _, _, sc in scen), default=None)
+    if duration is not None:
+        hi = shortest if shortest is not None else 86400.0
+        if not _is_number(duration) or not math.isfinite(duration) or not 0 < duration <= hi:
+            who = f" (the shortest scenario, {min(scen, key=lambda x: x[2].duration_s)[0]})" \
+                if shortest is not None else ""
+            ctx.err("campaign.duration_s", "must be positive and at most the duration of every "
+                    "scenario" + who, value=duration, unit="s", allowed=f"(0, {_num(hi)}]")
+            duration = None
+        else:
+            duration = float(duration)
+    refs = tuple(ScenarioRef(n, r, sc, duration if duration is not None else sc.duration_s)
+                 for n, r, sc in scen)
+    sim_min = min((s.duration_s for s in refs), default=None)
+    schema = load_schema()
+    step_rate = params["controller.step_rate_hz"] if params is not None else 12000.0
+    signals, rate, order = _read_record(ctx, doc.get("record"), step_rate)
+    if "faults" not in doc:
+        ctx.err("faults", "missing [faults] table with types = [...]", allowed=", ".join(FAULT_TYPES))
+        types, faults, settings = (), {}, {}
+    else:
+        types, faults, settings = _read_faults(ctx, doc["faults"], sim_min, schema, params)
+    dispersion = _read_dispersion(ctx, doc.get("dispersion", {}), schema, params)
+    for code, vals in faults.items():
+        for k, s in settings[code].items():
+            if s.param is not None and k in vals and s.param in dispersion:
+                ctx.err(f"faults.{code}.{k}", f"sets {s.param}, which [dispersion] also sets; "
+                        "give it in one place", value=s.param)
+    inputs = _read_inputs(ctx, doc.get("inputs", {}))
+    if not ctx.errors:
+        n = count_runs_of(refs, types, faults, dispersion, inputs, runs_per_case)
+        if n > MAX_RUNS:
+            ctx.err("campaign.runs_per_case", f"the grid expands to {n} runs", value=runs_per_case,
+                    allowed=f"at most {MAX_RUNS} runs in all")
+    if ctx.errors:
+        if len(ctx.errors) == 1:
+            raise ctx.errors[0]
+        raise InputErrors(ctx.errors)
+    return CampaignSpec(source=source, name=name, seed=seed, output_dir=Path(out).expanduser().absolute(),
+                        scenarios=refs, runs_per_case=runs_per_case, batch_size=batch_size,
+                        params=params, params_ref=params_ref, signals=signals, rate_hz=rate,
+                        anti_alias_order=order, fault_types=types, faults=faults,
+                        fault_settings=settings, dispersion=dispersion, inputs=inputs, text=text,
+                        duration_s=duration)
+
+
+def count_runs_of(scenarios, types, faults, dispersion, inputs, runs_per_case) -> int:
+    """Number of runs the grid expands to."""
+    common = 1
+    for v in list(dispersion.values()) + [v for m in inputs.values() for v in m.values()]:
+        if isinstance(v, Grid):
+            common *= len(v.values)
+    per_type = 0
+    for code in types:
+        n = 1
+        for v in faults.get(code, {}).values():
+            if isinstance(v, Grid):
+                n *= len(v.values)
+        per_type += n
+    return len(scenarios) * per_type * common * runs_per_case
+
+
+def load_spec(path: str | os.PathLike, output_dir: str | os.PathLike | None = None) -> CampaignSpec:
+    """Read and validate a campaign spec file (see the module docstring); ``output_dir``
+    overrides ``campaign.output_dir``.  Raises InputError / InputErrors."""
+    path = Path(path).expanduser()
+    doc = tomlfile.read_toml(path, "campaign spec")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        text = ""
+    return parse_spec(doc, str(path), path.resolve().parent, default_name=path.stem, text=text,
+                      output_dir=output_dir)
