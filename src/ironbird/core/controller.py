@@ -13,20 +13,25 @@ from ironbird.core.jit import kernel
 def pi_step(err, integ, kp, ki, dt, u_max):
     """One P-I update at sample period dt [s]. Returns (u, new integrator, saturated)."""
     u = kp * err + integ
+    sat = True
     if u > u_max:
         if err < 0.0:
             integ += ki * err * dt
-        return u_max, min(integ, u_max), True
-    if u < -u_max:
+        u = u_max
+        integ = min(integ, u_max)
+    elif u < -u_max:
         if err > 0.0:
             integ += ki * err * dt
-        return -u_max, max(integ, -u_max), True
-    integ += ki * err * dt
-    if integ > u_max:
-        integ = u_max
-    elif integ < -u_max:
-        integ = -u_max
-    return u, integ, False
+        u = -u_max
+        integ = max(integ, -u_max)
+    else:
+        sat = False
+        integ += ki * err * dt
+        if integ > u_max:
+            integ = u_max
+        elif integ < -u_max:
+            integ = -u_max
+    return u, integ, sat
 
 
 @kernel

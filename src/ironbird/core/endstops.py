@@ -11,24 +11,27 @@ from ironbird.core.jit import kernel
 @kernel
 def limit_acceleration(pos, acc, pos_min, pos_max):
     """Table 4: returns (transmitted acceleration, contact: +1 positive, -1 negative, 0 none)."""
+    contact = 0
     if pos >= pos_max:
+        contact = 1
         if acc > 0.0:
-            return 0.0, 1
-        return acc, 1
-    if pos <= pos_min:
+            acc = 0.0
+    elif pos <= pos_min:
+        contact = -1
         if acc < 0.0:
-            return 0.0, -1
-        return acc, -1
-    return acc, 0
+            acc = 0.0
+    return acc, contact
 
 
 @kernel
 def saturate_motion(pos, vel, pos_min, pos_max):
     """Saturating position integrator with speed hard reset. Returns (pos, vel)."""
     if pos > pos_max:
-        return pos_max, min(vel, 0.0)
-    if pos < pos_min:
-        return pos_min, max(vel, 0.0)
+        vel = min(vel, 0.0)
+        pos = pos_max
+    elif pos < pos_min:
+        vel = max(vel, 0.0)
+        pos = pos_min
     return pos, vel
 
 
@@ -46,7 +49,8 @@ def integrate_with_stops(pos, vel, acc, dt, pos_min, pos_max, stops):
     elif contact < 0 and vel1 < 0.0:
         vel1 = 0.0
     pos1 = pos + dt * vel1
-    if not stops:
-        return pos1, vel1, False
-    pos1, vel1 = saturate_motion(pos1, vel1, pos_min, pos_max)
-    return pos1, vel1, contact != 0 or pos1 >= pos_max or pos1 <= pos_min
+    at_stop = False
+    if stops:
+        pos1, vel1 = saturate_motion(pos1, vel1, pos_min, pos_max)
+        at_stop = contact != 0 or pos1 >= pos_max or pos1 <= pos_min
+    return pos1, vel1, at_stop

@@ -37,10 +37,15 @@ def dynamic_friction(s, t_ds, eta_d, eta_i, t_nld, t_ndb):
     """Table 3 friction magnitude for motion in direction ``s`` (+1/-1): returns (T_f, mode)."""
     tau = t_ds * s
     if tau > 0.0:
-        return s * ((1.0 / eta_d - 1.0) * tau + t_nld), MODE_OPPOSING
-    if tau < -t_ndb:
-        return s * ((eta_i - 1.0) * tau + t_ndb * eta_i), MODE_AIDING
-    return s * (t_nld + (t_nld / t_ndb - 1.0) * tau), MODE_TRANSITION
+        t_f = s * ((1.0 / eta_d - 1.0) * tau + t_nld)
+        mode = MODE_OPPOSING
+    elif tau < -t_ndb:
+        t_f = s * ((eta_i - 1.0) * tau + t_ndb * eta_i)
+        mode = MODE_AIDING
+    else:
+        t_f = s * (t_nld + (t_nld / t_ndb - 1.0) * tau)
+        mode = MODE_TRANSITION
+    return t_f, mode
 
 
 @kernel
@@ -56,20 +61,25 @@ def karnopp(omega, t_a, t_ds, omega0, eta_d, eta_i, t_nld, t_ndb, stiction, extr
     Returns (t_f, stick, mode): t_f opposes motion (or equals t_a when sticking); stick True
     means the caller must hold the speed at zero for this step.
     """
-    if omega >= omega0 or omega <= -omega0:
+    # sliding: friction opposes the motion; inside the Karnopp window: static limit in the
+    # direction of the net active torque
+    sliding = omega >= omega0 or omega <= -omega0
+    if sliding:
         s = 1.0 if omega > 0.0 else -1.0
-        if load_dependent:
-            t_f, mode = dynamic_friction(s, t_ds, eta_d, eta_i, t_nld, t_ndb)
-        else:
-            t_f, mode = s * t_nld, MODE_OPPOSING
-        return t_f + s * extra_coulomb, False, mode
-    # inside the Karnopp window: static limit in the direction of the net active torque
-    s = 1.0 if t_a >= 0.0 else -1.0
-    if load_dependent:
-        t_lim, mode = dynamic_friction(s, t_ds, eta_d, eta_i, t_nld, t_ndb)
     else:
-        t_lim, mode = s * t_nld, MODE_OPPOSING
-    t_lim = stiction * t_lim + s * extra_coulomb
-    if t_a * s <= t_lim * s:
-        return t_a, True, MODE_STICK
-    return t_lim, False, mode
+        s = 1.0 if t_a >= 0.0 else -1.0
+    if load_dependent:
+        t_x, mode = dynamic_friction(s, t_ds, eta_d, eta_i, t_nld, t_ndb)
+    else:
+        t_x = s * t_nld
+        mode = MODE_OPPOSING
+    stick = False
+    if sliding:
+        t_f = t_x + s * extra_coulomb
+    else:
+        t_f = stiction * t_x + s * extra_coulomb
+        if t_a * s <= t_f * s:
+            t_f = t_a
+            stick = True
+            mode = MODE_STICK
+    return t_f, stick, mode

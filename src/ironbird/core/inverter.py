@@ -29,10 +29,12 @@ INV_SQRT3 = 0.5773502691896258
 def limit_circle(v_d, v_q, v_max):
     """Scale (v_d, v_q) into the circle of radius v_max. Returns (v_d, v_q, saturated)."""
     mag2 = v_d * v_d + v_q * v_q
-    if mag2 > v_max * v_max:
+    sat = mag2 > v_max * v_max
+    if sat:
         k = v_max / math.sqrt(mag2)
-        return v_d * k, v_q * k, True
-    return v_d, v_q, False
+        v_d = v_d * k
+        v_q = v_q * k
+    return v_d, v_q, sat
 
 
 @kernel
@@ -41,9 +43,11 @@ def limit_hexagon(v_a, v_b, v_c, span_max):
     hi = max(v_a, max(v_b, v_c))
     lo = min(v_a, min(v_b, v_c))
     span = hi - lo
-    if span > span_max:
-        return span_max / span, True
-    return 1.0, False
+    sat = span > span_max
+    k = 1.0
+    if sat:
+        k = span_max / span
+    return k, sat
 
 
 @kernel

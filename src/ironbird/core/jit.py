@@ -8,3 +8,7 @@ divides by a value that can be zero; this removes the check and the branch).
 from numba import njit
 
 kernel = njit(cache=True, error_model="numpy")
+
+# Large scalar helpers whose callers must vectorise across lanes (``core.soa``): inlined at Numba IR
+# level, so LLVM sees the loop body whole instead of a call it cannot vectorise.
+inline_kernel = njit(cache=True, error_model="numpy", inline="always")

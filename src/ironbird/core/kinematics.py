@@ -57,11 +57,17 @@ def compliance_force(delta, ddelta, half_gap, k, b):
     Positive F pushes the surface towards positive deflection and resists rod extension.
     Returns (F, elastic deflection [m], damping force [N]).
     """
+    e = 0.0
+    f = 0.0
+    fd = 0.0
+    engaged = True
     if delta > half_gap:
         e = delta - half_gap
     elif delta < -half_gap:
         e = delta + half_gap
     else:
-        return 0.0, 0.0, 0.0
-    fd = b * ddelta
-    return k * e + fd, e, fd
+        engaged = False
+    if engaged:
+        fd = b * ddelta
+        f = k * e + fd
+    return f, e, fd

@@ -7,7 +7,7 @@ Taylor polynomials of degree 15 (sin) and 16 (cos) on r: truncation error < 1e-1
 checked against math.sin/cos in tests/core/test_trig.py.
 """
 
-import math
+import numpy as np
 
 from ironbird.core.jit import kernel
 
@@ -35,17 +35,20 @@ _C16 = 1.0 / 20922789888000.0
 
 @kernel
 def sincos(a):
-    """(sin a, cos a) for |a| < 1e6 rad without a library call."""
-    k = math.floor(a * _TWO_OVER_PI + 0.5)
+    """(sin a, cos a) for |a| < 1e6 rad without a library call.
+
+    Branch-free: the quadrant q = k mod 4 (k = nearest integer to 2a/pi, kept as a float) picks
+    and negates the polynomials through selects, so a loop over many angles vectorises
+    (``core.soa``); the values are those of the textbook quadrant table."""
+    k = np.floor(a * _TWO_OVER_PI + 0.5)
     r = ((a - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_3
     r2 = r * r
     s = r + r * r2 * (_S3 + r2 * (_S5 + r2 * (_S7 + r2 * (_S9 + r2 * (_S11 + r2 * (_S13 + r2 * _S15))))))
     c = 1.0 + r2 * (_C2 + r2 * (_C4 + r2 * (_C6 + r2 * (_C8 + r2 * (_C10 + r2 * (_C12 + r2 * (_C14 + r2 * _C16)))))))
-    q = int(k) & 3
-    if q == 0:
-        return s, c
-    if q == 1:
-        return c, -s
-    if q == 2:
-        return -s, -c
-    return -c, s
+    q = k - 4.0 * np.floor(0.25 * k)          # 0, 1, 2 or 3 exactly
+    odd = q == 1.0 or q == 3.0
+    sn = c if odd else s                      # q: 0 (s, c)  1 (c, -s)  2 (-s, -c)  3 (-c, s)
+    cs = s if odd else c
+    sn = -sn if q >= 2.0 else sn
+    cs = -cs if (q == 1.0 or q == 2.0) else cs
+    return sn, cs

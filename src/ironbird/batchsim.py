@@ -1,0 +1,175 @@
+"""Many recorded runs at once: the bridge between campaign runs and the recording kernels.
+
+An :class:`Instance` is one actuator run: a validated parameter set, a fidelity level and one
+input row per 2 ms frame (500 Hz, the rig's exchange rate), each held for the frame's steps.
+:func:`simulate_batch` records the requested outputs, anti-alias filtered (Butterworth, cutoff
+0.8 x the record Nyquist frequency, at the step rate) and decimated to ``record_rate_hz``.
+
+Two kernels give bit-identical records:
+
+* ``"single"`` -- each instance after the other through ``core.record.record_run``, which calls
+  the real-time step ``core.step.step`` (the reference);
+* ``"batch"`` -- ``core.soa``: instances in lanes of a structure of arrays, stepped together so
+  the compiler vectorises across them, blocks of lanes in parallel across cores.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ironbird.core import layout as L
+from ironbird.core import record as R
+from ironbird.model import Model, energy_balance
+
+FRAME_RATE_HZ = 500.0
+_ENERGY = ("energy_dc_j", "energy_losses_j", "energy_stored_j", "energy_load_j")
+RECORDABLE = tuple(n for n in L.OUTPUT_NAMES if n not in _ENERGY)
+DISCRETE = ("friction_mode", "status")        # sampled at the record instant, never filtered
+UNITS = dict(zip(L.OUTPUT_NAMES, L.OUTPUT_UNITS))
+KERNELS = ("single", "batch")
+
+
+@dataclass
+class Instance:
+    """One run: parameters, level, frame inputs (n_frames, N_INPUTS) and the initial rod position."""
+
+    params: object
+    level: str
+    frame_inputs: np.ndarray
+    rod_position_m: float = 0.0
+
+
+@dataclass
+class InstanceResult:
+    ok: bool
+    reason: str | None
+    t_s: np.ndarray
+    signals: dict[str, np.ndarray]
+    units: dict[str, str]
+    status_counts: dict[str, int] = field(default_factory=dict)
+    energy_balance: float = float("nan")
+
+    @property
+    def simulated_s(self) -> float:
+        return float(self.t_s[-1]) if self.t_s.size else 0.0
+
+
+def anti_alias_sos(order: int, record_rate_hz: float, step_rate_hz: float) -> np.ndarray:
+    """Butterworth low-pass of ``order`` at 0.4 x record_rate_hz as (n_sec, 5) rows
+    (b0, b1, b2, a1, a2) for ``core.record.sos_filter``; order 0 gives no section."""
+    if order == 0:
+        return np.zeros((0, 5))
+    from scipy.signal import butter
+    sos = butter(order, 0.4 * record_rate_hz, fs=step_rate_hz, output="sos")
+    return np.ascontiguousarray(sos[:, [0, 1, 2, 4, 5]])
+
+
+def decimation(record_rate_hz: float, step_rate_hz: float) -> int:
+    """Steps per record; the record rate must divide the step rate."""
+    n = step_rate_hz / record_rate_hz
+    if not (math.isfinite(n) and n >= 1.0 and abs(n - round(n)) < 1e-9):
+        raise ValueError(f"record_rate_hz: {record_rate_hz!r} Hz must divide the step rate "
+                         f"{step_rate_hz:g} Hz (allowed: {step_rate_hz:g}/k Hz, k = 1, 2, ...)")
+    return int(round(n))
+
+
+def _signal_indices(signals) -> tuple[np.ndarray, np.ndarray]:
+    bad = [s for s in signals if s not in RECORDABLE]
+    if bad:
+        raise ValueError(f"signals: unknown signal(s) {bad}; allowed: {', '.join(RECORDABLE)}")
+    if len(set(signals)) != len(signals):
+        raise ValueError(f"signals: listed twice: {sorted(s for s in set(signals) if list(signals).count(s) > 1)}")
+    sig = np.array([L.OUTPUT_NAMES.index(s) for s in signals], dtype=np.int64)
+    flt = np.array([0 if s in DISCRETE else 1 for s in signals], dtype=np.int64)
+    return sig, flt
+
+
+class Prepared:
+    """The packed arrays of one instance, at rest at its initial position."""
+
+    def __init__(self, inst: Instance):
+        frames = np.ascontiguousarray(inst.frame_inputs, dtype=np.float64)
+        if frames.ndim != 2 or frames.shape[1] != L.N_INPUTS or frames.shape[0] < 1:
+            raise ValueError(f"frame_inputs: shape {frames.shape}; expected (n_frames >= 1, "
+                             f"{L.N_INPUTS})")
+        m = Model(inst.params, inst.level, rod_position_m=inst.rod_position_m)
+        self.model = m
+        self.frames = frames
+        self.stored0 = m.stored_energy()
+        self.step_rate_hz = m.step_rate_hz
+
+
+def _result(p: Prepared, n_written: int, n_rec: int, n_dec: int, out: np.ndarray, signals,
+            throughput_j: float) -> InstanceResult:
+    m = p.model
+    dt = 1.0 / p.step_rate_hz
+    t = ((np.arange(n_written) + 1) * n_dec - 1) * dt
+    data = {s: np.ascontiguousarray(out[:n_written, j]) for j, s in enumerate(signals)}
+    units = {s: UNITS[s] for s in signals}
+    counts = m.status_counts()
+    if n_written < n_rec:
+        bad = [n for n, v in zip(L.STATE_NAMES, m.x) if not math.isfinite(v)]
+        t_bad = (n_written + 1) * n_dec * dt
+        return InstanceResult(False, f"non-finite state {', '.join(bad[:4])} by t = {t_bad:.4f} s "
+                              f"(run diverged)", t, data, units, counts)
+    breakdown = m.energy_breakdown()
+    losses = sum(v for k, v in breakdown.items() if k not in ("e_dc", "e_load"))
+    bal = energy_balance(breakdown["e_dc"], losses, p.stored0, m.stored_energy(),
+                         breakdown["e_load"], throughput_j)
+    return InstanceResult(True, None, t, data, units, counts, float(bal))
+
+
+def simulate_batch(instances, signals, record_rate_hz: float, anti_alias_order: int = 4,
+                   kernel: str = "batch") -> list[InstanceResult]:
+    """Record ``signals`` of every instance at ``record_rate_hz``; results in instance order."""
+    if kernel not in KERNELS:
+        raise ValueError(f"kernel: {kernel!r}; allowed: {', '.join(KERNELS)}")
+    if not (isinstance(anti_alias_order, int) and 0 <= anti_alias_order <= 8):
+        raise ValueError(f"anti_alias_order: {anti_alias_order!r}; allowed: integer 0..8")
+    signals = list(signals)
+    sig, flt = _signal_indices(signals)
+    prepared = [Prepared(inst) for inst in instances]
+    results: list[InstanceResult | None] = [None] * len(prepared)
+    # instances that can share one call: same step rate and number of frames
+    groups: dict[tuple, list[int]] = {}
+    for i, p in enumerate(prepared):
+        groups.setdefault((p.step_rate_hz, p.frames.shape[0]), []).append(i)
+    for (rate, n_frames), idx in groups.items():
+        n_frame = int(round(rate / FRAME_RATE_HZ))
+        if abs(rate / FRAME_RATE_HZ - n_frame) > 1e-9:
+            raise ValueError(f"controller.step_rate_hz: {rate:g} Hz is not a multiple of the "
+                             f"{FRAME_RATE_HZ:g} Hz frame rate")
+        n_dec = decimation(record_rate_hz, rate)
+        n_rec = n_frames * n_frame // n_dec
+        sos = anti_alias_sos(anti_alias_order, record_rate_hz, rate)
+        group = [prepared[i] for i in idx]
+        if kernel == "single":
+            outs, written, acc = _run_single(group, sig, flt, sos, n_rec, n_frame, n_dec)
+        else:
+            from ironbird.soa import run_soa
+            outs, written, acc = run_soa(group, sig, flt, sos, n_rec, n_frame, n_dec)
+        for k, i in enumerate(idx):
+            results[i] = _result(prepared[i], int(written[k]), n_rec, n_dec, outs[k], signals,
+                                 float(acc[k]))
+    return results
+
+
+def _run_single(group, sig, flt, sos, n_rec, n_frame, n_dec):
+    """The reference: one ``record_run`` call per instance, one after the other."""
+    n = len(group)
+    outs = np.zeros((n, n_rec, sig.size))
+    written = np.zeros(n, dtype=np.int64)
+    acc = np.zeros((n, 1))
+    for k, p in enumerate(group):
+        m = p.model
+        z = np.zeros((sig.size, sos.shape[0], 2))
+        written[k] = R.record_run(m.x, m.ks, p.frames, m.coefficients, m.flags, m.y, sig, flt,
+                                  sos, z, outs[k], n_frame, n_dec, acc[k])
+    return outs, written, acc[:, 0]
+
+
+__all__ = ["Instance", "InstanceResult", "simulate_batch", "RECORDABLE", "FRAME_RATE_HZ",
+           "anti_alias_sos", "decimation"]

@@ -1,0 +1,74 @@
+"""Recording for data campaigns: anti-alias filter, decimation and a divergence guard.
+
+A campaign run feeds one input row per frame (``n_frame`` steps, the 500 Hz exchange rate of the
+rig), filters the recorded outputs at the step rate with a cascade of second-order sections and
+keeps every ``n_dec``-th filtered sample.
+
+Filter (direct form II transposed, one section, coefficients normalised to a0 = 1)::
+
+    y  = b0 u + z1
+    z1 = b1 u - a1 y + z2
+    z2 = b2 u - a2 y
+
+``sos`` rows are ``(b0, b1, b2, a1, a2)``; the filter state ``z`` is ``(n_sig, n_sec, 2)``.
+A non-finite state (a diverging run) stops the run at the record where it is found; the number of
+records written tells the caller where.
+"""
+
+import math
+
+from ironbird.core import layout as L
+from ironbird.core.jit import kernel
+from ironbird.core.step import step
+
+
+@kernel
+def sos_filter(u, sos, z, j):
+    """One sample of signal j through the section cascade; returns the filtered value."""
+    v = u
+    for s in range(sos.shape[0]):
+        y = sos[s, 0] * v + z[j, s, 0]
+        z[j, s, 0] = sos[s, 1] * v - sos[s, 3] * y + z[j, s, 1]
+        z[j, s, 1] = sos[s, 2] * v - sos[s, 4] * y
+        v = y
+    return v
+
+
+@kernel
+def states_finite(x):
+    """True if every float state is finite."""
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return False
+    return True
+
+
+@kernel
+def record_run(x, ks, frames, c, fl, y, sig, flt, sos, z, out, n_frame, n_dec, acc):
+    """Run one actuator: frame f's input row ``frames[f]`` drives steps ``f*n_frame ..``; signal
+    ``y[sig[j]]``, filtered through ``sos`` where ``flt[j] != 0`` (continuous signals) and sampled
+    otherwise (status words), is written to ``out[r, j]`` at every ``n_dec``-th step.
+    ``acc[0]`` accumulates the DC energy throughput sum |p_dc| dt [J].  Returns the number of
+    records written (``out.shape[0]`` unless a state became non-finite)."""
+    dt = c[L.C_DT]
+    n_rec = out.shape[0]
+    r = 0
+    left = n_dec
+    for f in range(frames.shape[0]):
+        u = frames[f]
+        for _ in range(n_frame):
+            step(x, ks, u, c, fl, y)
+            acc[0] += abs(y[L.Y_PDC]) * dt
+            for j in range(sig.shape[0]):
+                if flt[j] != 0:
+                    y[sig[j]] = sos_filter(y[sig[j]], sos, z, j)
+            left -= 1
+            if left == 0:
+                left = n_dec
+                if r < n_rec:
+                    if not states_finite(x):
+                        return r
+                    for j in range(sig.shape[0]):
+                        out[r, j] = y[sig[j]]
+                    r += 1
+    return r

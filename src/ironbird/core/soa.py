@@ -1,0 +1,653 @@
+"""The real-time step for many actuators in lanes: structure of arrays, vectorised across lanes.
+
+Every array holds one lane (actuator) per column: ``X (N_STATES, n)``, ``KS (N_KSTATES, n)``
+int64, ``U (N_INPUTS, n)``, ``C (C_TTS_MAP, n)`` (the scalar coefficients and input bounds),
+``Y (N_OUTPUTS, n)``; ``CA (n, N_COEFFS)`` keeps each lane's whole coefficient vector for the
+fault maps.  The level flags are the same for all lanes of a call.
+
+The step is ``core.step.step`` reorganised, not re-derived: the same component functions in the
+same order with the same operands, so every lane gives the bit pattern the single-instance step
+gives (``tests/core/test_soa.py``).  What changes is the loop order: each phase is one loop over
+the lanes whose body has no inner loop, no call that is not inlined and only branches LLVM can
+turn into selects or masked stores, so it compiles to AVX-512/AVX2 code that steps 8 (4) lanes
+per instruction.  The parts that do not pay as selects -- the fault maps of EMSE and EMTTS and the
+open-switch correction of MBDO -- run lane by lane, and only on the lanes where that fault is on
+(the count comes out of the vector phase).
+
+Phases of one step (the line numbers of the single step follow the same order)::
+
+    _inputs      sanitise inputs, sample clock, imposed rotor, kinematics, compliance, sin/cos
+    _faults_em   EMSE flux perturbation, EMTTS map and growth          (lanes with the fault)
+    _control     sensors, quantisation, EACU cascade, current loop, voltage limit
+    _faults_sw   MBDO open-switch correction                           (lanes with the fault)
+    _plant       motor, torque, friction, rotor, loading actuator, surface, energy, thermal, y
+"""
+
+import math
+
+from numba import njit, prange
+
+from ironbird.core import layout as L
+from ironbird.core.controller import biquad
+from ironbird.core.eacu import cascade_update, countdown, voltage_demand
+from ironbird.core.endstops import integrate_with_stops
+from ironbird.core.faults import (common_node_current, eccentricity_flux,
+                                  open_switch_correction, tts_gains, tts_growth_rate)
+from ironbird.core.friction import karnopp
+from ironbird.core.inverter import dc_power, limit_circle, limit_hexagon
+from ironbird.core.jit import kernel
+from ironbird.core.kinematics import (compliance_force, lever_arm_exact, lever_arm_poly,
+                                      rod_position_poly)
+from ironbird.core.loading import loader_step
+from ironbird.core.motor import cogging, dq_derivatives, inverse_park, park, torque
+from ironbird.core.sensors import prbs_next, quantize
+from ironbird.core.surface import pivot_friction
+from ironbird.core.thermal import thermal_derivatives
+from ironbird.core.trig import sincos
+
+N_SCALAR_COEFFS = L.C_TTS_MAP          # rows of C: coefficients and input bounds, no fault maps
+
+# float scratch rows (T) carried between the phases of a step
+(T_LA, T_XS, T_FROD, T_FDAMP, T_SIN, T_COS, T_I0, T_DP, T_PSID, T_PSIQ, T_DPSID, T_DPSIQ,
+ T_IA, T_IB, T_IC, T_VA, T_VB, T_VC, T_VD, T_VQ, T_ED, T_EQ, T_XMEAS, T_WMEAS) = range(24)
+N_T = 24
+# int scratch rows (TI)
+TI_STATUS, TI_POS, TI_SPD, TI_VSAT, TI_FINITE = range(5)
+N_TI = 5
+
+# One block of up to W lanes is one flat float64 array: row r of lane l at B[r * W + l].  The row
+# stride W is a compile-time constant, so LLVM knows that rows never overlap and vectorises the
+# lane loops without run-time alias checks.  Rows: states, counters (as exact float integers),
+# float scratch, int scratch (as floats), outputs.
+W = 64
+R_K = L.N_STATES
+R_T = R_K + L.N_KSTATES
+R_TI = R_T + N_T
+R_Y = R_TI + N_TI
+N_ROWS = R_Y + L.N_OUTPUTS
+
+
+@kernel
+def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
+    """Inputs, sampling clock, imposed rotor, kinematics, compliance, electrical angle.
+    Returns the number of lanes with an electromagnetic fault (EMSE or EMTTS) on."""
+    for l in range(n):
+        B[(R_TI + TI_STATUS) * W + l] = 0.0
+    for i in range(L.N_INPUTS):            # the held-input update of core.step._sanitize_inputs
+        for l in range(n):
+            v = U[(i) * W + l]
+            lo = C[(L.C_IN_LO + i) * W + l]
+            hi = C[(L.C_IN_HI + i) * W + l]
+            ok = v >= lo and v <= hi
+            fin = math.isfinite(v)
+            old = B[(L.S_U0 + i) * W + l]
+            B[(L.S_U0 + i) * W + l] = v if ok else (old if not fin else (lo if v < lo else hi))
+            B[(R_K + L.K_NONFINITE) * W + l] += 0 if (ok or fin) else 1
+            B[(R_K + L.K_CLAMPED) * W + l] += 1 if (fin and not ok) else 0
+            st = B[(R_TI + TI_STATUS) * W + l]
+            B[(R_TI + TI_STATUS) * W + l] = st if ok else float(L.ST_INPUT)
+    for l in range(n):
+        # sample_clock
+        pos_cmd = B[(L.S_U0 + L.IN_POSITION_CMD) * W + l]
+        old = B[(L.S_POS_SP) * W + l]
+        if not sampled:
+            B[(L.S_POS_SP) * W + l] = pos_cmd
+            B[(R_TI + TI_POS) * W + l] = 1
+            B[(R_TI + TI_SPD) * W + l] = 1
+        else:
+            sp_tick, B[(R_K + L.K_SP_CNT) * W + l] = countdown(int(B[(R_K + L.K_SP_CNT) * W + l]), int(C[(L.C_NSP) * W + l]))
+            B[(L.S_POS_SP) * W + l] = pos_cmd if sp_tick else old
+            pos_tick, B[(R_K + L.K_POS_CNT) * W + l] = countdown(int(B[(R_K + L.K_POS_CNT) * W + l]), int(C[(L.C_NPOS) * W + l]))
+            spd_tick, B[(R_K + L.K_SPD_CNT) * W + l] = countdown(int(B[(R_K + L.K_SPD_CNT) * W + l]), int(C[(L.C_NSPD) * W + l]))
+            B[(R_TI + TI_POS) * W + l] = 1 if pos_tick else 0
+            B[(R_TI + TI_SPD) * W + l] = 1 if spd_tick else 0
+    if poly:                               # kinematics: one loop per form (the exact one calls libm)
+        for l in range(n):
+            beta = B[(L.S_BETA_S) * W + l]
+            B[(R_T + T_LA) * W + l] = lever_arm_poly(beta, C[(L.C_P1) * W + l], C[(L.C_P2) * W + l], C[(L.C_P3) * W + l],
+                                        C[(L.C_P4) * W + l])
+            B[(R_T + T_XS) * W + l] = rod_position_poly(beta, C[(L.C_P1) * W + l], C[(L.C_P2) * W + l], C[(L.C_P3) * W + l],
+                                           C[(L.C_P4) * W + l])
+    else:
+        for l in range(n):
+            B[(R_T + T_LA) * W + l] = lever_arm_exact(B[(L.S_BETA_S) * W + l], C[(L.C_ES) * W + l], C[(L.C_RS) * W + l],
+                                         C[(L.C_BETA0) * W + l])
+            B[(R_T + T_XS) * W + l] = B[(L.S_XS) * W + l]
+    n_em = 0
+    for l in range(n):
+        # imposed rotor: rotor_condition 0 free, 1 blocked, 2 imposed (int(v + 0.5) as compares)
+        rc = B[(L.S_U0 + L.IN_ROTOR_CONDITION) * W + l] + 0.5
+        imposed = rc >= 1.0
+        blocked = rc < 2.0
+        lead_k = C[(L.C_LEADK) * W + l]
+        j_e = C[(L.C_JE) * W + l]
+        w0 = B[(L.S_OMEGA_M) * W + l]
+        w_imp = 0.0 if blocked else B[(L.S_U0 + L.IN_IMPOSED_SPEED) * W + l]
+        e_load = B[(L.S_E_LOAD) * W + l]
+        B[(L.S_E_LOAD) * W + l] = e_load - 0.5 * j_e * (w_imp * w_imp - w0 * w0) if imposed else e_load
+        w = w_imp if imposed else w0
+        B[(L.S_OMEGA_M) * W + l] = w
+        th = B[(L.S_THETA_M) * W + l]
+        la = B[(R_T + T_LA) * W + l]
+        x_s = B[(R_T + T_XS) * W + l]
+        x_r = th * lead_k
+        v_r = w * lead_k
+        v_s = la * B[(L.S_OMEGA_S) * W + l]
+        half_gap = 0.5 * B[(L.S_BACKLASH) * W + l] if stops else 0.0
+        f_rod, e_el, f_damp = compliance_force(x_r - x_s, v_r - v_s, half_gap, C[(L.C_KT) * W + l],
+                                               C[(L.C_BT) * W + l])
+        B[(L.S_EL_PREV) * W + l] = e_el
+        th_e = C[(L.C_P) * W + l] * th
+        sin_e, cos_e = sincos(th_e)
+        B[(R_T + T_FROD) * W + l] = f_rod
+        B[(R_T + T_FDAMP) * W + l] = f_damp
+        B[(R_T + T_SIN) * W + l] = sin_e if dq else 0.0
+        B[(R_T + T_COS) * W + l] = cos_e if dq else 1.0
+        B[(R_T + T_I0) * W + l] = 0.0
+        B[(R_T + T_DP) * W + l] = 0.0
+        B[(R_T + T_PSID) * W + l] = C[(L.C_PSI) * W + l] * (1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l])
+        B[(R_T + T_PSIQ) * W + l] = 0.0
+        B[(R_T + T_DPSID) * W + l] = 0.0
+        B[(R_T + T_DPSIQ) * W + l] = 0.0
+        tts_on = B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
+        old = B[(L.S_TTS) * W + l]
+        B[(L.S_TTS) * W + l] = 0.0 if (abc and not tts_on) else old
+        n_em += 1 if (abc and (tts_on or B[(L.S_U0 + L.IN_ECCENTRICITY) * W + l] > 0.0)) else 0
+    return n_em
+
+
+@kernel
+def _faults_em(B, C, CA, n, dq):
+    """EMSE flux perturbation and the EMTTS common-node current, lane by lane where they are on."""
+    for l in range(n):
+        ecc = B[(L.S_U0 + L.IN_ECCENTRICITY) * W + l]
+        tts_on = B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
+        if not (ecc > 0.0 or tts_on):
+            continue
+        c = CA[l]
+        flux_scale = 1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l]
+        psi = c[L.C_PSI] * flux_scale
+        cos_e = B[(R_T + T_COS) * W + l]
+        sin_e = B[(R_T + T_SIN) * W + l]
+        if ecc > 0.0:                                                 # EMSE
+            e_d, e_q, de_d, de_q = eccentricity_flux(c, L.C_ECC_MAP, ecc, cos_e, sin_e)
+            B[(R_T + T_PSID) * W + l] += flux_scale * e_d
+            B[(R_T + T_PSIQ) * W + l] = flux_scale * e_q
+            B[(R_T + T_DPSID) * W + l] = flux_scale * de_d
+            B[(R_T + T_DPSIQ) * W + l] = flux_scale * de_q
+        if tts_on:                                                    # EMTTS
+            p = c[L.C_P]
+            w = B[(L.S_OMEGA_M) * W + l]
+            i_d = B[(L.S_ID) * W + l] if dq else 0.0
+            i_q = B[(L.S_IQ) * W + l]
+            g = L.S_TTS_G
+            wf = B[(L.S_TTS) * W + l]
+            if wf <= 0.0:
+                wf = c[L.C_TTS_WINIT]
+                B[(R_TI + TI_SPD) * W + l] = 1
+            if B[(R_TI + TI_SPD) * W + l] != 0:
+                (B[(g) * W + l], B[(g + 1) * W + l], B[(g + 2) * W + l], B[(g + 3) * W + l], B[(g + 4) * W + l], B[(g + 5) * W + l],
+                 B[(g + 6) * W + l], B[(g + 7) * W + l]) = tts_gains(c, L.C_TTS_MAP, wf, c[L.C_TTS_WMAX], p * w,
+                                                       c[L.C_TTS_WEMAX])
+            B[(R_T + T_I0) * W + l], B[(R_T + T_DP) * W + l] = common_node_current(
+                B[(g) * W + l], B[(g + 1) * W + l], B[(g + 2) * W + l], B[(g + 3) * W + l], B[(g + 4) * W + l], B[(g + 5) * W + l],
+                B[(g + 6) * W + l], B[(g + 7) * W + l], i_d, i_q, p * w * psi, cos_e, sin_e)
+            if B[(R_TI + TI_POS) * W + l] != 0:
+                wf += c[L.C_DT] * c[L.C_NPOS] * tts_growth_rate(B[(L.S_TW) * W + l], c[L.C_TTS_KREF],
+                                                                c[L.C_TTS_EA], c[L.C_TTS_TREF])
+            B[(L.S_TTS) * W + l] = min(wf, c[L.C_TTS_WMAX])
+
+
+@kernel
+def _control(B, C, n, stops, sampled, dq, abc):
+    """Sensors, EACU cascade, current loop and voltage limit.  Returns the number of lanes with
+    an open switch (MBDO)."""
+    n_sw = 0
+    for l in range(n):
+        dt = C[(L.C_DT) * W + l]
+        mf = B[(L.S_U0 + L.IN_MODE) * W + l] + 0.5           # int(mode + 0.5) == 0 / == 2 as compares
+        position_mode = mf < 1.0
+        current_mode = mf >= 2.0
+        brake = stops and B[(L.S_U0 + L.IN_BRAKE_RELEASE) * W + l] < 0.5
+        bf = B[(L.S_U0 + L.IN_BACKLASH_FAULT) * W + l] + 0.5
+        ball_screw_backlash = stops and bf >= 1.0 and bf < 2.0     # MTBCKL: LVDT downstream
+        p = C[(L.C_P) * W + l]
+        lead_k = C[(L.C_LEADK) * W + l]
+        w = B[(L.S_OMEGA_M) * W + l]
+        th = B[(L.S_THETA_M) * W + l]
+        i_d = B[(L.S_ID) * W + l] if dq else 0.0
+        i_q = B[(L.S_IQ) * W + l]
+        x_r = th * lead_k
+        x_lvdt = B[(R_T + T_XS) * W + l] if ball_screw_backlash else x_r
+        cos_e = B[(R_T + T_COS) * W + l]
+        sin_e = B[(R_T + T_SIN) * W + l]
+        i0 = B[(R_T + T_I0) * W + l]
+        ia = 0.0
+        ib = 0.0
+        ic = 0.0
+        if sampled:
+            amp = C[(L.C_NOISE) * W + l]
+            noisy = amp > 0.0
+            reg0 = int(B[(R_K + L.K_PRBS) * W + l])
+            reg, n_lvdt = prbs_next(reg0)
+            reg, n_spd = prbs_next(reg)
+            reg, n_res = prbs_next(reg)
+            reg, n_a = prbs_next(reg)
+            reg, n_b = prbs_next(reg)
+            reg, n_c = prbs_next(reg)
+            B[(R_K + L.K_PRBS) * W + l] = reg if noisy else reg0
+            n_lvdt = n_lvdt if noisy else 0.0
+            n_spd = n_spd if noisy else 0.0
+            n_res = n_res if noisy else 0.0
+            n_a = n_a if noisy else 0.0
+            n_b = n_b if noisy else 0.0
+            n_c = n_c if noisy else 0.0
+            lsb = C[(L.C_LVDT_LSB) * W + l]
+            x_meas = quantize(x_lvdt + amp * n_lvdt * lsb, lsb)
+            lsb = C[(L.C_SPD_LSB) * W + l]
+            w_meas = quantize(w + amp * n_spd * lsb, lsb)
+            lsb = C[(L.C_CUR_LSB) * W + l]
+            if abc:
+                lsb_r = C[(L.C_RES_LSB) * W + l]
+                d = p * (quantize(th + amp * n_res * lsb_r, lsb_r) - th)
+                cd = 1.0 - 0.5 * d * d
+                sd = d - d * d * d / 6.0
+                cos_m = cos_e * cd - sin_e * sd
+                sin_m = sin_e * cd + cos_e * sd
+                ia, ib, ic = inverse_park(i_d, i_q, cos_e, sin_e)
+                ia += i0
+                ib += i0
+                ic += i0
+                ia_m = quantize(ia + amp * n_a * lsb, lsb)
+                ib_m = quantize(ib + amp * n_b * lsb, lsb)
+                ic_m = quantize(ic + amp * n_c * lsb, lsb)
+                id_m, iq_m, _ = park(ia_m, ib_m, ic_m, cos_m, sin_m)
+            else:
+                cd = 1.0
+                sd = 0.0
+                cos_m = cos_e
+                sin_m = sin_e
+                id_m = quantize(i_d + amp * n_a * lsb, lsb)
+                iq_m = quantize(i_q + amp * n_b * lsb, lsb)
+        else:
+            x_meas = x_lvdt
+            w_meas = w
+            id_m = i_d
+            iq_m = i_q
+            cd = 1.0
+            sd = 0.0
+            cos_m = cos_e
+            sin_m = sin_e
+
+        # EACU: speed feedback, position/speed cascade, current demand
+        aa1 = B[(L.S_AA1) * W + l]
+        aa2 = B[(L.S_AA2) * W + l]
+        w_aa, aa1n, aa2n = biquad(w_meas, aa1, aa2, C[(L.C_AA_B0) * W + l], C[(L.C_AA_B1) * W + l],
+                                  C[(L.C_AA_B2) * W + l], C[(L.C_AA_A1) * W + l], C[(L.C_AA_A2) * W + l])
+        w_fb = w_aa if sampled else w_meas
+        B[(L.S_AA1) * W + l] = aa1n if sampled else aa1
+        B[(L.S_AA2) * W + l] = aa2n if sampled else aa2
+        (B[(L.S_INT_POS) * W + l], B[(L.S_INT_SPD) * W + l], B[(L.S_SM1) * W + l], B[(L.S_SPD_CMD) * W + l],
+         B[(L.S_SPD_REF) * W + l], B[(L.S_IQ_CMD) * W + l], isat) = cascade_update(
+            B[(L.S_INT_POS) * W + l], B[(L.S_INT_SPD) * W + l], B[(L.S_SM1) * W + l], B[(L.S_POS_SP) * W + l],
+            B[(L.S_SPD_CMD) * W + l], B[(L.S_SPD_REF) * W + l], B[(L.S_IQ_CMD) * W + l], position_mode,
+            current_mode, brake, sampled,
+            B[(R_TI + TI_POS) * W + l] != 0, B[(R_TI + TI_SPD) * W + l] != 0, B[(L.S_U0 + L.IN_SPEED_CMD) * W + l],
+            B[(L.S_U0 + L.IN_CURRENT_CMD) * W + l], x_meas, w_fb, C[(L.C_WLIM) * W + l], C[(L.C_ILIM) * W + l],
+            lead_k, C[(L.C_KX) * W + l], C[(L.C_KIX) * W + l], C[(L.C_DTPOS) * W + l], C[(L.C_KPW) * W + l], C[(L.C_KIW) * W + l],
+            C[(L.C_DTSPD) * W + l], C[(L.C_SM_B0) * W + l], C[(L.C_SM_B1) * W + l], C[(L.C_SM_A1) * W + l])
+        B[(R_K + L.K_ISAT) * W + l] += 1 if isat else 0
+        status = int(B[(R_TI + TI_STATUS) * W + l]) | (L.ST_ISAT if isat else 0)
+        vd_c, vq_c, e_d, e_q = voltage_demand(B[(L.S_IQ_CMD) * W + l], B[(L.S_INT_IQ) * W + l],
+                                              B[(L.S_INT_ID) * W + l], id_m, iq_m, w_fb, dq,
+                                              C[(L.C_KPI) * W + l], C[(L.C_FF) * W + l], p, C[(L.C_PSI) * W + l],
+                                              C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l])
+        v_max = C[(L.C_VMAX) * W + l]
+        v_a = 0.0
+        v_b = 0.0
+        v_c = 0.0
+        if abc:
+            va_c, vb_c, vc_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
+            kv, vsat = limit_hexagon(va_c, vb_c, vc_c, v_max * 1.7320508075688772)
+            v_a = kv * va_c
+            v_b = kv * vb_c
+            v_c = kv * vc_c
+            vd_k = kv * vd_c
+            vq_k = kv * vq_c
+            v_d = vd_k * cd - vq_k * sd
+            v_q = vd_k * sd + vq_k * cd
+        elif dq:
+            v_d, v_q, vsat = limit_circle(vd_c, vq_c, v_max)
+        else:
+            v_d = 0.0
+            v_q = min(max(vq_c, -v_max), v_max)
+            vsat = v_q != vq_c
+        # the conditional integration of the current loop (core.eacu.current_integrate)
+        kii_dt = C[(L.C_KII) * W + l]
+        old_q = B[(L.S_INT_IQ) * W + l]
+        old_d = B[(L.S_INT_ID) * W + l]
+        B[(L.S_INT_IQ) * W + l] = old_q if vsat else old_q + kii_dt * e_q * dt
+        B[(L.S_INT_ID) * W + l] = old_d if (vsat or not dq) else old_d + kii_dt * e_d * dt
+        B[(R_K + L.K_VSAT) * W + l] += 1 if vsat else 0
+        n_sw += 1 if (abc and B[(L.S_U0 + L.IN_SWITCH_OPEN) * W + l] + 0.5 >= 1.0) else 0
+        B[(R_TI + TI_STATUS) * W + l] = status | (L.ST_VSAT if vsat else 0)
+        B[(R_T + T_IA) * W + l] = ia
+        B[(R_T + T_IB) * W + l] = ib
+        B[(R_T + T_IC) * W + l] = ic
+        B[(R_T + T_VA) * W + l] = v_a
+        B[(R_T + T_VB) * W + l] = v_b
+        B[(R_T + T_VC) * W + l] = v_c
+        B[(R_T + T_VD) * W + l] = v_d
+        B[(R_T + T_VQ) * W + l] = v_q
+        B[(R_T + T_XMEAS) * W + l] = x_meas
+        B[(R_T + T_WMEAS) * W + l] = w_meas
+    return n_sw
+
+
+@kernel
+def _faults_sw(B, C, n):
+    """MBDO: the open-switch correction of the applied voltages, lane by lane where it is on."""
+    for l in range(n):
+        sw = int(B[(L.S_U0 + L.IN_SWITCH_OPEN) * W + l] + 0.5)
+        if sw == 0:
+            continue
+        dv_d, dv_q, dv_a, dv_b, dv_c = open_switch_correction(
+            B[(R_T + T_VA) * W + l], B[(R_T + T_VB) * W + l], B[(R_T + T_VC) * W + l], B[(R_T + T_IA) * W + l], B[(R_T + T_IB) * W + l], B[(R_T + T_IC) * W + l], sw,
+            C[(L.C_VDC) * W + l], B[(R_T + T_COS) * W + l], B[(R_T + T_SIN) * W + l])
+        B[(R_T + T_VD) * W + l] += dv_d
+        B[(R_T + T_VQ) * W + l] += dv_q
+        B[(R_T + T_VA) * W + l] += dv_a
+        B[(R_T + T_VB) * W + l] += dv_b
+        B[(R_T + T_VC) * W + l] += dv_c
+
+
+@kernel
+def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc):
+    """Motor, torque, friction, rotor and surface motion, loads, energy, thermal, outputs."""
+    for l in range(n):
+        dt = C[(L.C_DT) * W + l]
+        status = int(B[(R_TI + TI_STATUS) * W + l])
+        free = B[(L.S_U0 + L.IN_ROTOR_CONDITION) * W + l] + 0.5 < 1.0
+        brake = stops and B[(L.S_U0 + L.IN_BRAKE_RELEASE) * W + l] < 0.5
+        eff = 1.0 - B[(L.S_U0 + L.IN_EFFICIENCY_LOSS) * W + l]
+        wear = stops and B[(L.S_U0 + L.IN_BACKLASH_FAULT) * W + l] + 0.5 >= 1.0
+        eta_d = C[(L.C_ETAD) * W + l] * eff
+        eta_i = C[(L.C_ETAI) * W + l] * eff
+        lead_k = C[(L.C_LEADK) * W + l]
+        p = C[(L.C_P) * W + l]
+        j_e = C[(L.C_JE) * W + l]
+        w = B[(L.S_OMEGA_M) * W + l]
+        th = B[(L.S_THETA_M) * W + l]
+        i_d = B[(L.S_ID) * W + l] if dq else 0.0
+        i_q = B[(L.S_IQ) * W + l]
+        beta = B[(L.S_BETA_S) * W + l]
+        ws = B[(L.S_OMEGA_S) * W + l]
+        la = B[(R_T + T_LA) * W + l]
+        f_rod = B[(R_T + T_FROD) * W + l]
+        f_damp = B[(R_T + T_FDAMP) * W + l]
+        t_ds = f_rod * lead_k
+        x_r = th * lead_k
+        v_r = w * lead_k
+        psi_d = B[(R_T + T_PSID) * W + l]
+        psi_q = B[(R_T + T_PSIQ) * W + l]
+        dpsi_d = B[(R_T + T_DPSID) * W + l]
+        dpsi_q = B[(R_T + T_DPSIQ) * W + l]
+        dp_fault = B[(R_T + T_DP) * W + l]
+        v_d = B[(R_T + T_VD) * W + l]
+        v_q = B[(R_T + T_VQ) * W + l]
+
+        # motor electrical dynamics (forward Euler)
+        r_tot = C[(L.C_R) * W + l] + C[(L.C_RC) * W + l]
+        did, diq = dq_derivatives(v_d, v_q, i_d, i_q, w, r_tot, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l],
+                                  psi_d, psi_q, dpsi_d, dpsi_q, p, C[(L.C_INV_LD) * W + l],
+                                  C[(L.C_INV_LQ) * W + l])
+        i_d1 = i_d + dt * did if dq else 0.0
+        i_q1 = i_q + dt * diq
+        im_d = 0.5 * (i_d + i_d1)
+        im_q = 0.5 * (i_q + i_q1)
+        p_dc, p_fe = dc_power(v_d, v_q, im_d, im_q, C[(L.C_VDC) * W + l], C[(L.C_KFE) * W + l])
+        p_dc += dp_fault
+        i2 = 1.5 * (i_d * im_d + i_q * im_q)
+        p_cu = C[(L.C_R) * W + l] * i2
+        p_cond = C[(L.C_RC) * W + l] * i2
+        B[(L.S_ID) * W + l] = i_d1
+        B[(L.S_IQ) * W + l] = i_q1
+        t_em = torque(im_d, im_q, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l], psi_d, psi_q, dpsi_d, dpsi_q, p)
+        t_cog, _ = cogging(th, C[(L.C_TCOG) * W + l], C[(L.C_NCOG) * W + l])
+        t_em = t_em + t_cog if (dq and C[(L.C_TCOG) * W + l] > 0.0) else t_em
+
+        # rotor: screw friction, brake, rod endstops
+        t_load = B[(L.S_U0 + L.IN_MOTOR_LOAD) * W + l]
+        t_a = t_em - t_ds - t_load
+        t_brake = C[(L.C_BRAKET) * W + l] if brake else 0.0
+        t_f, stick, fmode = karnopp(w, t_a, t_ds, C[(L.C_W0) * W + l], eta_d, eta_i, C[(L.C_TNLD) * W + l],
+                                    C[(L.C_TNDB) * W + l], C[(L.C_STICTION) * W + l], t_brake, loaddep)
+        th_free, w_free, at_stop = integrate_with_stops(th, w, (t_a - t_f) * C[(L.C_INV_JE) * W + l], dt,
+                                                        C[(L.C_THMIN) * W + l], C[(L.C_THMAX) * W + l], stops)
+        if not free:
+            w1 = w
+            th1 = th + dt * w
+        elif stick:
+            w1 = 0.0
+            th1 = th
+        else:
+            w1 = w_free
+            th1 = th_free
+        stuck = free and stick
+        rod_stop = free and (not stick) and at_stop
+        B[(R_K + L.K_STICK) * W + l] += 1 if stuck else 0
+        B[(R_K + L.K_ENDSTOP) * W + l] += 1 if rod_stop else 0
+        status |= (L.ST_STICK if stuck else 0) | (L.ST_ROD_STOP if rod_stop else 0)
+        wm = 0.5 * (w + w1)
+        d_ke = 0.5 * j_e * (w1 * w1 - w * w)
+        w_forces = dt * (t_a - t_f) * wm
+        w_reset = d_ke - w_forces
+        e_load = B[(L.S_E_LOAD) * W + l]
+        e_brake = B[(L.S_E_BRAKE) * W + l]
+        e_screw = B[(L.S_E_SCREW) * W + l]
+        e_stop = B[(L.S_E_STOP) * W + l]
+        e_load = e_load - w_reset if not free else e_load
+        e_brake = e_brake - w_reset if (stuck and brake) else e_brake
+        e_screw = e_screw - w_reset if (stuck and not brake) else e_screw
+        e_stop = e_stop - w_reset if (free and not stick) else e_stop
+        e_f = dt * t_f * wm
+        e_b = dt * t_brake * abs(wm)
+        e_brake = e_brake + e_b if brake else e_brake
+        e_screw = e_screw + (e_f - e_b) if brake else e_screw + e_f
+        B[(R_K + L.K_BRAKE) * W + l] += 1 if brake else 0
+        status |= L.ST_BRAKE if brake else 0
+        e_load += dt * t_load * wm
+        B[(L.S_OMEGA_M) * W + l] = w1
+        B[(L.S_THETA_M) * W + l] = th1
+
+        # loading actuator and surface
+        m_sp = B[(L.S_U0 + L.IN_HINGE_MOMENT) * W + l]
+        m1 = B[(L.S_MLOAD) * W + l]
+        m2 = B[(L.S_MLOAD2) * W + l]
+        m1n, m2n = loader_step(m_sp, m1, m2, C[(L.C_LDA11) * W + l], C[(L.C_LDA12) * W + l],
+                               C[(L.C_LDA21) * W + l], C[(L.C_LDA22) * W + l], C[(L.C_LDB1) * W + l], C[(L.C_LDB2) * W + l])
+        m_app = m1 if loader else m_sp
+        B[(L.S_MLOAD) * W + l] = m1n if loader else m1
+        B[(L.S_MLOAD2) * W + l] = m2n if loader else m2
+        t_piv = pivot_friction(ws, C[(L.C_PIVB) * W + l], C[(L.C_PIVC) * W + l], C[(L.C_PIVW0) * W + l]) if stops else 0.0
+        t_net_s = la * f_rod - m_app - t_piv
+        beta1, ws1, s_stop = integrate_with_stops(beta, ws, t_net_s * C[(L.C_INV_JS) * W + l], dt,
+                                                  C[(L.C_BSMIN) * W + l], C[(L.C_BSMAX) * W + l], stops)
+        B[(R_K + L.K_ENDSTOP) * W + l] += 1 if s_stop else 0
+        status |= L.ST_SURF_STOP if s_stop else 0
+        wsm = 0.5 * (ws + ws1)
+        js = C[(L.C_JS) * W + l]
+        e_stop -= 0.5 * js * (ws1 * ws1 - ws * ws) - dt * t_net_s * wsm
+        B[(L.S_E_PIVOT) * W + l] += dt * t_piv * wsm
+        e_load += dt * m_app * wsm
+        B[(L.S_E_LOAD) * W + l] = e_load
+        B[(L.S_E_BRAKE) * W + l] = e_brake
+        B[(L.S_E_SCREW) * W + l] = e_screw
+        B[(L.S_E_STOP) * W + l] = e_stop
+        xs = B[(L.S_XS) * W + l]
+        B[(L.S_XS) * W + l] = xs if poly else xs + dt * la * ws1
+        B[(L.S_OMEGA_S) * W + l] = ws1
+        B[(L.S_BETA_S) * W + l] = beta1
+        B[(L.S_E_DAMP) * W + l] += dt * f_damp * (wm * lead_k - la * wsm)
+
+        # electrical energy and heat
+        B[(L.S_E_DC) * W + l] += dt * p_dc
+        B[(L.S_E_CU) * W + l] += dt * p_cu
+        B[(L.S_E_COND) * W + l] += dt * p_cond
+        B[(L.S_E_FE) * W + l] += dt * p_fe
+        B[(L.S_E_FAULT) * W + l] += dt * dp_fault
+        gap = B[(L.S_BACKLASH) * W + l]
+        B[(L.S_BACKLASH) * W + l] = (min(gap + dt * C[(L.C_BK_RATE) * W + l] * abs(v_r * f_rod), C[(L.C_BK_MAX) * W + l])
+                              if wear else gap)
+        ia = B[(R_T + T_IA) * W + l]
+        ib = B[(R_T + T_IB) * W + l]
+        ic = B[(R_T + T_IC) * W + l]
+        a = C[(L.C_OFA) * W + l]
+        fa = B[(L.S_IA_F) * W + l]
+        fb = B[(L.S_IB_F) * W + l]
+        fc = B[(L.S_IC_F) * W + l]
+        B[(L.S_IA_F) * W + l] = fa + a * (ia - fa) if abc else fa
+        B[(L.S_IB_F) * W + l] = fb + a * (ib - fb) if abc else fb
+        B[(L.S_IC_F) * W + l] = fc + a * (ic - fc) if abc else fc
+        tw = B[(L.S_TW) * W + l]
+        th_h = B[(L.S_TH) * W + l]
+        tp = B[(L.S_TP) * W + l]
+        dtw, dth, dtp = thermal_derivatives(tw, th_h, tp, p_cu + dp_fault, p_fe, p_cond,
+                                            C[(L.C_TAMB) * W + l], C[(L.C_INV_CW) * W + l], C[(L.C_G_WH) * W + l],
+                                            C[(L.C_INV_CH) * W + l], C[(L.C_G_HA) * W + l], C[(L.C_INV_CP) * W + l],
+                                            C[(L.C_G_PA) * W + l])
+        B[(L.S_TW) * W + l] = tw + dt * dtw if abc else tw
+        B[(L.S_TH) * W + l] = th_h + dt * dth if abc else th_h
+        B[(L.S_TP) * W + l] = tp + dt * dtp if abc else tp
+        B[(R_K + L.K_STEP) * W + l] += 1
+
+        B[(R_Y + L.Y_XR) * W + l] = x_r
+        B[(R_Y + L.Y_BETA) * W + l] = beta
+        B[(R_Y + L.Y_OMEGA_S) * W + l] = ws
+        B[(R_Y + L.Y_OMEGA_M) * W + l] = w
+        B[(R_Y + L.Y_THETA) * W + l] = th
+        B[(R_Y + L.Y_ID) * W + l] = i_d
+        B[(R_Y + L.Y_IQ) * W + l] = i_q
+        B[(R_Y + L.Y_VD) * W + l] = v_d
+        B[(R_Y + L.Y_VQ) * W + l] = v_q
+        B[(R_Y + L.Y_TM) * W + l] = t_em
+        B[(R_Y + L.Y_TF) * W + l] = t_f
+        B[(R_Y + L.Y_F) * W + l] = f_rod
+        B[(R_Y + L.Y_MLOAD) * W + l] = m_app
+        B[(R_Y + L.Y_LA) * W + l] = la
+        B[(R_Y + L.Y_IDC) * W + l] = p_dc * C[(L.C_INV_VDC) * W + l]
+        B[(R_Y + L.Y_PDC) * W + l] = p_dc
+        B[(R_Y + L.Y_FMODE) * W + l] = fmode
+        B[(R_Y + L.Y_STATUS) * W + l] = status
+
+
+@kernel
+def _outputs(B, n):
+    """The outputs that are copies of state and scratch rows (a separate loop: one loop with all
+    of them has more memory dependences than LLVM's loop vectoriser analyses)."""
+    for l in range(n):
+        B[(R_Y + L.Y_XR_MEAS) * W + l] = B[(R_T + T_XMEAS) * W + l]
+        B[(R_Y + L.Y_POS_CMD) * W + l] = B[(L.S_POS_SP) * W + l]
+        B[(R_Y + L.Y_OMEGA_MEAS) * W + l] = B[(R_T + T_WMEAS) * W + l]
+        B[(R_Y + L.Y_SPD_REF) * W + l] = B[(L.S_SPD_REF) * W + l]
+        B[(R_Y + L.Y_IQ_CMD) * W + l] = B[(L.S_IQ_CMD) * W + l]
+        B[(R_Y + L.Y_IA) * W + l] = B[(L.S_IA_F) * W + l]
+        B[(R_Y + L.Y_IB) * W + l] = B[(L.S_IB_F) * W + l]
+        B[(R_Y + L.Y_IC) * W + l] = B[(L.S_IC_F) * W + l]
+        B[(R_Y + L.Y_VA) * W + l] = B[(R_T + T_VA) * W + l]
+        B[(R_Y + L.Y_VB) * W + l] = B[(R_T + T_VB) * W + l]
+        B[(R_Y + L.Y_VC) * W + l] = B[(R_T + T_VC) * W + l]
+        B[(R_Y + L.Y_TW) * W + l] = B[(L.S_TW) * W + l]
+        B[(R_Y + L.Y_TH) * W + l] = B[(L.S_TH) * W + l]
+        B[(R_Y + L.Y_TP) * W + l] = B[(L.S_TP) * W + l]
+        B[(R_Y + L.Y_I0) * W + l] = B[(R_T + T_I0) * W + l]
+        B[(R_Y + L.Y_TTS) * W + l] = B[(L.S_TTS) * W + l]
+        B[(R_Y + L.Y_BACKLASH) * W + l] = B[(L.S_BACKLASH) * W + l]
+
+
+@kernel
+def soa_step(B, U, C, CA, n, fl):
+    """One step of lanes 0..n-1 of block B (``core.step.step`` for each lane)."""
+    poly = fl[L.F_POLY] != 0
+    loaddep = fl[L.F_LOADDEP] != 0
+    loader = fl[L.F_LOADER] != 0
+    stops = fl[L.F_STOPS] != 0
+    sampled = fl[L.F_SAMPLED] != 0
+    dq = fl[L.F_DQ] != 0
+    abc = fl[L.F_ABC] != 0
+    if _inputs(B, U, C, n, poly, stops, sampled, dq, abc) > 0:
+        _faults_em(B, C, CA, n, dq)
+    if _control(B, C, n, stops, sampled, dq, abc) > 0:
+        _faults_sw(B, C, n)
+    _plant(B, C, n, poly, loaddep, loader, stops, dq, abc)
+    _outputs(B, n)
+
+
+@kernel
+def _filter_outputs(B, n, sig, flt, sos, Z):
+    """The anti-alias sections (``core.record.sos_filter``) on the recorded output rows."""
+    for j in range(sig.shape[0]):
+        if flt[j] == 0:
+            continue
+        row = (R_Y + sig[j]) * W
+        for s in range(sos.shape[0]):
+            b0 = sos[s, 0]
+            b1 = sos[s, 1]
+            b2 = sos[s, 2]
+            a1 = sos[s, 3]
+            a2 = sos[s, 4]
+            z1 = ((j * sos.shape[0] + s) * 2) * W
+            z2 = z1 + W
+            for l in range(n):
+                v = B[row + l]
+                y = b0 * v + Z[z1 + l]
+                Z[z1 + l] = b1 * v - a1 * y + Z[z2 + l]
+                Z[z2 + l] = b2 * v - a2 * y
+                B[row + l] = y
+
+
+@kernel
+def soa_record_block(B, F, C, CA, n, fl, sig, flt, sos, Z, OUT, n_frame, n_dec, ACC, WRITTEN):
+    """``core.record.record_run`` for lanes 0..n-1 of block B: frame f's inputs ``F[f]``
+    (flat N_INPUTS x W) held ``n_frame`` steps; records ``OUT[r, j, l]``; a lane whose state
+    turns non-finite stops recording (``WRITTEN[l]`` records) but keeps stepping with the others.
+    ``Z`` holds the filter states (flat n_sig x n_sec x 2 x W)."""
+    n_rec = OUT.shape[0]
+    n_sig = sig.shape[0]
+    for l in range(n):
+        WRITTEN[l] = -1
+    r = 0
+    left = n_dec
+    for f in range(F.shape[0]):
+        U = F[f]
+        for _ in range(n_frame):
+            soa_step(B, U, C, CA, n, fl)
+            for l in range(n):
+                ACC[l] += abs(B[(R_Y + L.Y_PDC) * W + l]) * C[L.C_DT * W + l]
+            _filter_outputs(B, n, sig, flt, sos, Z)
+            left -= 1
+            if left == 0:
+                left = n_dec
+                if r < n_rec:
+                    for l in range(n):
+                        if WRITTEN[l] < 0:
+                            for i in range(L.N_STATES):
+                                if not math.isfinite(B[i * W + l]):
+                                    WRITTEN[l] = r
+                                    break
+                    for j in range(n_sig):
+                        row = (R_Y + sig[j]) * W
+                        for l in range(n):
+                            OUT[r, j, l] = B[row + l]
+                    r += 1
+    for l in range(n):
+        if WRITTEN[l] < 0:
+            WRITTEN[l] = r
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def soa_record(BB, FB, CB, CAB, NL, fl, sig, flt, sos, ZB, OUTB, n_frame, n_dec, ACCB, WB):
+    """Blocks of lanes in parallel across cores (Numba threads); block b has NL[b] lanes."""
+    for b in prange(BB.shape[0]):
+        soa_record_block(BB[b], FB[b], CB[b], CAB[b], NL[b], fl, sig, flt, sos, ZB[b], OUTB[b],
+                         n_frame, n_dec, ACCB[b], WB[b])

@@ -1,0 +1,88 @@
+"""The lane kernel (core.soa) records exactly what the single-instance kernel records.
+
+Every case runs the same instances through ``simulate_batch(kernel="single")`` (one
+``core.record.record_run`` call per instance, i.e. ``core.step.step``) and ``kernel="batch"``
+(``core.soa``, several lanes per block, several blocks) and demands bit-identical records,
+counters and final states.
+"""
+
+import numpy as np
+import pytest
+
+from ironbird.batchsim import Instance, RECORDABLE, simulate_batch
+from ironbird.core import layout as L
+from ironbird.params import load_params
+from ironbird.scenarios import load_scenario
+
+FAULTS = (("magnet_degradation", 0.3), ("eccentricity", 0.4), ("tts_onset", 1.0),
+          ("switch_open", 1.0), ("switch_open", 4.0), ("backlash_fault", 1.0),
+          ("efficiency_loss", 0.3), ("backlash_fault", 2.0))
+
+
+def _frames(name, duration_s):
+    sc = load_scenario(name)
+    n = int(round(duration_s * 500))
+    return sc.inputs_at(np.arange(n) / 500.0)
+
+
+def _compare(instances, lanes=None, monkeypatch=None):
+    if lanes is not None:
+        import ironbird.soa as S
+        monkeypatch.setattr(S, "lanes_for", lambda n, threads: lanes)
+    a = simulate_batch(instances, RECORDABLE, 1000.0, kernel="single")
+    b = simulate_batch(instances, RECORDABLE, 1000.0, kernel="batch")
+    bad = []
+    for i, (ra, rb) in enumerate(zip(a, b)):
+        if ra.ok != rb.ok or ra.status_counts != rb.status_counts:
+            bad.append((i, "status"))
+        for s in RECORDABLE:
+            if ra.signals[s].tobytes() != rb.signals[s].tobytes():
+                bad.append((i, s))
+                break
+    return a, b, bad
+
+
+def test_full_level_with_every_fault_and_dispersed_parameters(monkeypatch):
+    base = load_params()
+    frames = _frames("flight_profile", 0.4)
+    insts = []
+    for i in range(11):
+        ps = base.with_overrides([f"motor.resistance_ohm={1.0 * (1 + 0.03 * i)}"])
+        f = frames.copy()
+        if i < len(FAULTS):
+            name, sev = FAULTS[i]
+            f[len(f) // 3:, L.INPUT_NAMES.index(name)] = sev      # onset mid-run
+        f[:, L.IN_HINGE_MOMENT] += 25.0 * i
+        insts.append(Instance(ps, "full", f))
+    a, b, bad = _compare(insts, lanes=4, monkeypatch=monkeypatch)      # 3 blocks, last partial
+    assert bad == []
+    assert all(r.ok for r in a)
+    # the faults did something: the EMTTS run's shorted fraction and the MTBCKL gap grew
+    assert a[2].signals["tts_fraction"][-1] > 0.0
+    assert a[5].signals["backlash_m"][-1] > a[8 % 11].signals["backlash_m"][0]
+
+
+@pytest.mark.parametrize("level", ["reference", "V8", "V9", "lean", "V22"])
+def test_other_levels(level):
+    insts = [Instance(load_params(), level, _frames(sc, 0.25))
+             for sc in ("position_loop", "position_loop")]
+    insts[1].frame_inputs[:, L.IN_POSITION_CMD] *= -0.5
+    _, _, bad = _compare(insts)
+    assert bad == []
+
+
+def test_noise_bad_inputs_and_imposed_rotor():
+    ps = load_params(overrides=["sensors.noise_enabled=true"])
+    f = _frames("speed_loop", 0.2)
+    g = f.copy()
+    g[10:20, L.IN_POSITION_CMD] = np.nan          # rejected: the last valid value is held
+    g[30:40, L.IN_SPEED_CMD] = 1e9                # clamped
+    g[50:, L.IN_ROTOR_CONDITION] = 2.0            # speed-imposing rig
+    g[50:, L.IN_IMPOSED_SPEED] = 50.0
+    h = f.copy()
+    h[:, L.IN_ROTOR_CONDITION] = 1.0              # blocked rotor
+    h[:, L.IN_BRAKE_RELEASE] = 0.0                # and the brake engaged
+    a, _, bad = _compare([Instance(ps, "full", f), Instance(ps, "full", g),
+                          Instance(ps, "full", h)])
+    assert bad == []
+    assert a[1].status_counts["nonfinite_inputs"] > 0 and a[1].status_counts["clamped_inputs"] > 0
