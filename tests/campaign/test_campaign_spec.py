@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from ironbird.campaign import load_spec
-from ironbird.campaign.spec import Dist, Fixed, Grid
+from ironbird.campaign.values import Dist, Fixed, Grid
 from ironbird.errors import InputError, InputErrors
 
 from campaign_helpers import TINY, tiny_text, write_spec

@@ -400,14 +400,14 @@ def load(path, *, faults=None, columns=None, backend: str = "pandas") -> Campaig
     if backend == "pyarrow":
         return CampaignData(records, runs)
     try:
-        import pandas  # noqa: F401
+        import pandas as pd
     except ImportError:
         raise ImportError("ironbird.campaign.load(backend='pandas') needs pandas "
                           "(pip install pandas), or use backend='pyarrow'") from None
     df = records.to_pandas()
     for c in ("run_id", "fault", "label_fault"):
         if c in df and df[c].dtype == object:
-            df[c] = df[c].astype("category")
+            df[c] = df[c].astype(pd.CategoricalDtype())
     df.attrs["units"] = units
     return CampaignData(df, runs.to_pandas())
 

@@ -218,6 +218,31 @@ class LocalExecutor:
             self.pool.shutdown(wait=True, cancel_futures=True)
 
 
+def _reachable(address: str, timeout_s: float = 5.0) -> None:
+    """Fail fast with a clear message when nothing listens at a tcp:// scheduler address (the
+    Dask client would retry until its timeout)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address)
+    if parts.scheme != "tcp":
+        return                      # tls://, inproc://, ...: left to dask
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        host = port = None
+    if not host or port is None:
+        raise InputError("--scheduler", "ADDR", "not a scheduler address", value=address,
+                         allowed="tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786")
+    try:
+        socket.create_connection((host, port), timeout=timeout_s).close()
+    except OSError as e:
+        raise InputError("--scheduler", "ADDR", f"cannot connect to the Dask scheduler: "
+                         f"{e.strerror or e}", value=address,
+                         allowed="the address of a running scheduler, e.g. tcp://10.0.0.5:8786") \
+            from None
+
+
 class DaskExecutor:
     def __init__(self, address: str):
         try:
@@ -226,6 +251,7 @@ class DaskExecutor:
             raise InputError("--scheduler", "ADDR", "needs dask.distributed, which is not "
                              "installed", value=address,
                              allowed="pip install 'ironbird[campaign]'") from None
+        _reachable(address)
         try:
             self.client = Client(address, timeout="15s")
         except (OSError, TimeoutError) as e:

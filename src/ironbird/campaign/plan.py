@@ -21,7 +21,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ironbird.campaign.spec import HEALTHY, CampaignSpec, Dist, Fixed, Grid
+from ironbird.campaign.spec import HEALTHY, CampaignSpec, input_settings
+from ironbird.campaign.values import Dist, Fixed, Grid
 from ironbird.errors import InputError
 
 FRAME_RATE_HZ = 500.0   # ironbird.batchsim.FRAME_RATE_HZ (kept here: planning needs no kernel)
@@ -104,8 +105,7 @@ def _check_setting(spec: CampaignSpec, run_id: str, code: str, key: str, value,
 
 
 def _check_input_mod(spec: CampaignSpec, run_id: str, name: str, k: str, value) -> str | None:
-    from ironbird.campaign.spec import _input_settings
-    s = _input_settings(name)[k]
+    s = input_settings(name)[k]
     if not s.contains(value):
         return str(InputError(f"{spec.source} run {run_id}", f"inputs.{name}.{k}",
                               "sampled value out of range", value=value, unit=s.unit,
