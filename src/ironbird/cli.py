@@ -167,12 +167,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live beside their library code (each module has ``register(sub)``)."""
+    from ironbird.analysis.batchbench import register as bench_batch
     from ironbird.analysis.cli_validation import register as validation
     from ironbird.campaign.cli import register as campaign
     from ironbird.fmu.cli import register as fmu
     from ironbird.link.cli import register as link
     from ironbird.rt.cli import register as rt
-    return (rt, validation, fmu, link, campaign)
+    return (rt, validation, fmu, link, campaign, bench_batch)
 
 
 def main(argv=None) -> int:
