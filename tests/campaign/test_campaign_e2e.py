@@ -264,3 +264,66 @@ def test_example_spec_is_valid_and_balanced():
     assert set(counts) == set(FAULT_TYPES) and len(set(counts.values())) == 1
     assert all(r.invalid is None for r in runs)
     assert sum(r.duration_s for r in runs) <= 120
+
+
+def test_ctrl_c_stops_cleanly_with_a_consistent_manifest(tmp_path):
+    spec_path = _kill_spec(tmp_path)
+    out = tmp_path / "interrupted"
+    cmd = [sys.executable, "-m", "ironbird", "campaign", str(spec_path), "--workers", "2",
+           "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 120
+    while not list(out.glob("fault=*/run-*.parquet")):
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "no run file within 120 s"
+        time.sleep(0.005)
+    os.killpg(proc.pid, signal.SIGINT)             # Ctrl-C reaches the whole process group
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "interrupted: continue with" in stdout and "--resume" in stdout
+    m = manifest(out)
+    files = {p.stem[len("run-"):] for p in out.glob("fault=*/run-*.parquet")}
+    assert {r["run_id"] for r in m["runs"] if r["status"] == "done"} == files
+    assert 0 < m["done"] < KILL_RUNS and m["failed"] == 0 and not m["complete"]
+    assert not list(out.rglob("*.tmp"))
+
+
+def test_kernel_errors_fail_only_their_run_and_resume_retries_the_retryable(tiny_reference,
+                                                                           tmp_path, monkeypatch):
+    """A batch whose kernel call raises is rerun run by run: only the culprit fails.  A kernel
+    error (not the run's fault) is retryable, a diverged run is not."""
+    import ironbird.batchsim as B
+    from ironbird.campaign import plan
+
+    _spec, ref, _s = tiny_reference
+    spec = load_spec(TINY, output_dir=tmp_path / "out")
+    runs = plan(spec)
+    amb = "thermal.ambient_temperature_k"
+    explode = runs[2].params[amb]             # MTEL: the kernel raises
+    diverge = runs[5].params[amb]             # MBDO: the run diverges
+    real = B.simulate_batch
+
+    def fake(instances, *args, **kw):
+        if any(i.params[amb] == explode for i in instances):
+            raise RuntimeError("kernel exploded")
+        out = real(instances, *args, **kw)
+        for i, r in zip(instances, out):
+            if i.params[amb] == diverge:
+                r.ok, r.reason = False, "non-finite state i_q by t = 0.1000 s (run diverged)"
+        return out
+
+    monkeypatch.setattr(B, "simulate_batch", fake)
+    s = run_campaign(spec, workers=0, progress=False)
+    assert (s["done"], s["failed"]) == (6, 2)
+    why = {f["run_id"]: f for f in s["failures"]}
+    assert why["000002"]["retryable"] and "RuntimeError: kernel exploded" in why["000002"]["reason"]
+    assert not why["000005"]["retryable"] and "run diverged" in why["000005"]["reason"]
+    monkeypatch.setattr(B, "simulate_batch", real)
+    again = run_campaign(spec, workers=0, progress=False, resume=True)
+    assert again["executed"] == 1 and (again["done"], again["failed"]) == (7, 1)
+    d, r = dataset_digest(tmp_path / "out"), dataset_digest(ref)
+    assert {k: v for k, v in d.items() if "000005" not in k} == \
+        {k: v for k, v in r.items() if "000005" not in k}
+    assert "failed/run-000005.json" in d

@@ -85,7 +85,8 @@ def cmd_campaign(args) -> int:
         if len(s["failures"]) > 20:
             print(f"    ... {len(s['failures']) - 20} more in {s['output']}/failed/")
     if s["interrupted"]:
-        print(f"  interrupted: continue with  ironbird campaign {args.spec} --resume")
+        again = f"ironbird campaign {args.spec}" + (f" --out {args.out}" if args.out else "")
+        print(f"  interrupted: continue with  {again} --resume")
     return code
 
 

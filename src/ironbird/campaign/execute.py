@@ -162,6 +162,8 @@ def _worker_init(parent_pid: int, threads: int) -> None:
         pass
     if os.getppid() != parent_pid:          # the parent died before prctl took effect
         os._exit(1)
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C: the campaign process stops the pool
     try:
         import numba
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
@@ -216,6 +218,7 @@ class LocalExecutor:
     def close(self):
         if self.pool is not None:
             self.pool.shutdown(wait=True, cancel_futures=True)
+            self.pool = None
 
 
 def _reachable(address: str, timeout_s: float = 5.0) -> None:
@@ -281,6 +284,7 @@ class DaskExecutor:
     def close(self):
         for f in self.futures:
             f.cancel()
+        self.futures = []
         self.client.close()
 
 
@@ -400,6 +404,16 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
                 last_manifest = now
     except KeyboardInterrupt:
         interrupted = True
+        # the batches in flight finish and write their files; the files are the truth
+        executor.close()
+        before = dict(status)
+        status, _ = D.scan(out, runs, spec.digest)
+        late = [r for r in runs if status[r.run_id]["status"] != before[r.run_id]["status"]]
+        for r in late:
+            ok = status[r.run_id]["status"] == "done"
+            session["executed"] += 1
+            session["done" if ok else "failed"] += 1
+            session["simulated_s"] += r.duration_s if ok else 0.0
     wall = time.perf_counter() - t0
     session["wall_s"] = wall
     bar.close()
