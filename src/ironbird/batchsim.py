@@ -95,7 +95,12 @@ class Prepared:
         if frames.ndim != 2 or frames.shape[1] != L.N_INPUTS or frames.shape[0] < 1:
             raise ValueError(f"frame_inputs: shape {frames.shape}; expected (n_frames >= 1, "
                              f"{L.N_INPUTS})")
-        m = Model(inst.params, inst.level, rod_position_m=inst.rod_position_m)
+        # the fault maps this run can read (the frames are its only inputs): a fault input that
+        # never turns on leaves its map unread, so it is not computed
+        maps = tuple(name for name, on in (("tts", np.any(frames[:, L.IN_TTS_ONSET] >= 0.5)),
+                                           ("ecc", np.any(frames[:, L.IN_ECCENTRICITY] > 0.0)))
+                     if on)
+        m = Model(inst.params, inst.level, rod_position_m=inst.rod_position_m, fault_maps=maps)
         self.model = m
         self.frames = frames
         self.stored0 = m.stored_energy()

@@ -111,8 +111,15 @@ def get_level(name: str) -> Level:
 
 
 # ---- coefficients -------------------------------------------------------------------------------------
-def build_coefficients(ps, level: Level) -> np.ndarray:
-    """Pack a parameter set into the kernel's coefficient vector (layout.COEFFS)."""
+FAULT_MAPS = ("tts", "ecc")
+
+
+def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
+    """Pack a parameter set into the kernel's coefficient vector (layout.COEFFS).
+
+    ``fault_maps`` names the fault maps to compute ("tts": EMTTS, "ecc": EMSE); a map left out is
+    zero, which is exact for a run whose fault input stays off (the step never reads the map of a
+    fault that is off) and saves its cost (the EMTTS map takes ~40 ms) in campaigns."""
     g = ps.__getitem__
     c = np.zeros(L.N_COEFFS)
     f_step = g("controller.step_rate_hz")
@@ -125,8 +132,11 @@ def build_coefficients(ps, level: Level) -> np.ndarray:
     sm_b, sm_a = smoothing_filter(g("controller.command_filter_cutoff_hz"),
                                   g("controller.speed_loop_rate_hz"))
     fit = lever_arm_fit(ps)
-    tts_table, tts_w_max, tts_we_max = tts_map_for(ps)
-    ecc_table = eccentricity_map_for(ps)
+    if "tts" in fault_maps:
+        tts_table, tts_w_max, tts_we_max = tts_map_for(ps)
+    else:
+        tts_table, tts_w_max, tts_we_max = np.zeros(L.C_ECC_MAP - L.C_TTS_MAP), 0.0, 0.0
+    ecc_table = eccentricity_map_for(ps) if "ecc" in fault_maps else None
     ad, bd = loading_actuator(g("loading_actuator.natural_frequency_hz"),
                               g("loading_actuator.damping_ratio"), dt)
     lead = g("screw.lead_m")
@@ -196,7 +206,8 @@ def build_coefficients(ps, level: Level) -> np.ndarray:
     for i, name in enumerate(L.INPUT_NAMES):
         c[L.C_IN_LO + i], c[L.C_IN_HI + i] = L.INPUT_RANGES[name]
     c[L.C_TTS_MAP:L.C_ECC_MAP] = tts_table.ravel()
-    c[L.C_ECC_MAP:L.N_COEFFS] = eccentricity_fourier(ecc_table).ravel()
+    if ecc_table is not None:
+        c[L.C_ECC_MAP:L.N_COEFFS] = eccentricity_fourier(ecc_table).ravel()
     return c
 
 
@@ -249,11 +260,12 @@ class Model:
     >>> m.outputs["rod_position_m"]         # doctest: +SKIP
     """
 
-    def __init__(self, params=None, level: str = "full", rod_position_m: float = 0.0):
+    def __init__(self, params=None, level: str = "full", rod_position_m: float = 0.0,
+                 fault_maps=FAULT_MAPS):
         from ironbird.params import load_params
         self.params = params if params is not None else load_params()
         self.level = get_level(level)
-        self.coefficients = build_coefficients(self.params, self.level)
+        self.coefficients = build_coefficients(self.params, self.level, fault_maps)
         self.flags = np.array(self.level.flags, dtype=np.int64)
         self.x = np.zeros(L.N_STATES)
         self.ks = np.zeros(L.N_KSTATES, dtype=np.int64)

@@ -86,3 +86,13 @@ def test_noise_bad_inputs_and_imposed_rotor():
                           Instance(ps, "full", h)])
     assert bad == []
     assert a[1].status_counts["nonfinite_inputs"] > 0 and a[1].status_counts["clamped_inputs"] > 0
+
+
+def test_fault_maps_left_out_change_nothing_while_the_faults_are_off():
+    """batchsim builds a fault map only for runs whose input turns that fault on."""
+    from ironbird.model import Model
+    inputs = load_scenario("flight_profile").inputs(12000.0)[:3000]
+    a = Model(level="full").run(inputs)
+    b = Model(level="full", fault_maps=()).run(inputs)
+    assert a.tobytes() == b.tobytes()
+    assert Model(level="full", fault_maps=()).coefficients[L.C_TTS_MAP:].any() == False  # noqa: E712
