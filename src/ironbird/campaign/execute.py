@@ -179,7 +179,7 @@ def _infrastructure_failure(batch: list[Run], exc: BaseException) -> list[dict]:
 class InlineExecutor:
     label = "in this process"
 
-    def run(self, tasks):
+    def run(self, tasks, n_tasks: int):
         for batch, payload in tasks:
             try:
                 yield batch, run_batch(payload)
@@ -193,27 +193,41 @@ class InlineExecutor:
 
 
 class LocalExecutor:
+    """A process pool; at most ``3 x workers`` batches submitted at a time (bounded memory for
+    campaigns of any size)."""
+
     def __init__(self, workers: int):
         self.workers = workers
         self.label = f"{workers} local worker process{'es' if workers != 1 else ''}"
         self.pool = None
 
-    def run(self, tasks):
+    def run(self, tasks, n_tasks: int):
         import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-        tasks = list(tasks)
-        n = max(1, min(self.workers, len(tasks)))
+        n = max(1, min(self.workers, n_tasks))
         threads = max(1, (os.cpu_count() or 1) // n)
         self.pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
                                         initializer=_worker_init, initargs=(os.getpid(), threads))
-        futures = {self.pool.submit(run_batch, payload): batch for batch, payload in tasks}
-        for fut in as_completed(futures):
-            batch = futures[fut]
-            try:
-                yield batch, fut.result()
-            except Exception as e:                 # noqa: BLE001 -- a dead worker: retryable
-                yield batch, _infrastructure_failure(batch, e)
+        tasks = iter(tasks)
+        pending: dict = {}
+
+        def fill():
+            for batch, payload in tasks:
+                pending[self.pool.submit(run_batch, payload)] = batch
+                if len(pending) >= 3 * n:
+                    return
+
+        fill()
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                batch = pending.pop(fut)
+                try:
+                    yield batch, fut.result()
+                except Exception as e:             # noqa: BLE001 -- a dead worker: retryable
+                    yield batch, _infrastructure_failure(batch, e)
+            fill()
 
     def close(self):
         if self.pool is not None:
@@ -265,21 +279,35 @@ class DaskExecutor:
         self.label = f"Dask scheduler {address} ({n} worker{'s' if n != 1 else ''})"
         self.futures = []
 
-    def run(self, tasks):
+    def run(self, tasks, n_tasks: int):
         from dask.distributed import as_completed
 
+        threads = sum(w.get("nthreads", 1) for w in
+                      self.client.scheduler_info().get("workers", {}).values())
+        window = max(8, 3 * threads)
+        tasks = enumerate(tasks)
         lookup = {}
-        for i, (batch, payload) in enumerate(tasks):
-            key = f"ironbird-campaign-{payload['digest'][:12]}-{batch[0].run_id}-{i}"
-            fut = self.client.submit(run_batch, payload, key=key, pure=False)
-            lookup[fut.key] = batch
-            self.futures.append(fut)
-        for fut in as_completed(self.futures):
-            batch = lookup[fut.key]
+        running = as_completed()
+
+        def fill():
+            for i, (batch, payload) in tasks:
+                key = f"ironbird-campaign-{payload['digest'][:12]}-{batch[0].run_id}-{i}"
+                fut = self.client.submit(run_batch, payload, key=key, pure=False)
+                lookup[fut.key] = batch
+                self.futures.append(fut)
+                running.add(fut)
+                if len(lookup) >= window:
+                    return
+
+        fill()
+        for fut in running:
+            batch = lookup.pop(fut.key)
+            self.futures.remove(fut)
             try:
                 yield batch, fut.result()
             except Exception as e:                 # noqa: BLE001 -- a lost task: retryable
                 yield batch, _infrastructure_failure(batch, e)
+            fill()
 
     def close(self):
         for f in self.futures:
@@ -362,7 +390,8 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
     sessions = sessions + [session]
     D.write_manifest(spec, runs, status, sessions)
     scenario_dicts = {s.name: s.scenario.to_dict() for s in spec.scenarios}
-    tasks = [(b, _payload(spec, b, scenario_dicts)) for b in _batches(pending, spec.batch_size)]
+    batches = _batches(pending, spec.batch_size)
+    tasks = ((b, _payload(spec, b, scenario_dicts)) for b in batches)
     bar = Progress(spec.name, len(runs), done0, failed0, sum(r.duration_s for r in pending),
                    stream=stream, enabled=progress)
     t0 = time.perf_counter()
@@ -370,7 +399,7 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
     failures: list[dict] = []
     interrupted = False
     try:
-        for batch, outcomes in executor.run(tasks):
+        for batch, outcomes in executor.run(tasks, len(batches)):
             d = f = 0
             sim = skipped = 0.0
             by_id = {r.run_id: r for r in batch}
