@@ -4,7 +4,7 @@ Each 2 ms frame (the 500 Hz rig exchange) writes the newest commands into the mo
 view, advances 24 steps of 1/12000 s inside compiled code and reads the outputs.
 """
 
-from ironbird.model import Model
+from ironbird.sim.model import Model
 
 model = Model(level="full")                  # reference parameter set, final model V14
 model.inputs["position_cmd_m"] = 0.002       # FCC: extend the rod by 2 mm

@@ -92,7 +92,7 @@ def test_dynamics_json_has_sixteen_rows_within_ten_percent(capsys):
 
 
 def test_bench_json_reports_every_level(capsys):
-    from ironbird.model import LEVELS
+    from ironbird.sim.levels import LEVELS
     code, out, _ = run(capsys, "bench", "--quick", "--runs", "1", "--json")
     assert code == 0
     d = json.loads(out)

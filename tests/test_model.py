@@ -8,8 +8,11 @@ import pytest
 from scipy import signal
 
 from ironbird.core import layout as L
-from ironbird.design import exact_lever_arm
-from ironbird.model import LEVELS, Model, get_level, lever_arm_fit, simulate
+from ironbird.sim.design import exact_lever_arm
+from ironbird.sim.levels import LEVELS, get_level
+from ironbird.sim.model import Model
+from ironbird.sim.coefficients import lever_arm_fit
+from ironbird.sim.simulate import simulate
 from ironbird.params import load_params
 from ironbird.scenarios import builtin_names
 

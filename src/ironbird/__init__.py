@@ -10,6 +10,6 @@ __all__ = ["Model", "simulate", "__version__"]
 
 def __getattr__(name):
     if name in ("Model", "simulate"):
-        from ironbird import model
-        return getattr(model, name)
+        from ironbird.sim import model, simulate
+        return model.Model if name == "Model" else simulate.simulate
     raise AttributeError(f"module 'ironbird' has no attribute {name!r}")

@@ -16,7 +16,7 @@ def _load_params(args):
 
 
 def cmd_simulate(args) -> int:
-    from ironbird.model import simulate
+    from ironbird.sim.simulate import simulate
     params = _load_params(args)
     t0 = time.perf_counter()
     res = simulate(args.scenario, params, level=args.level)
@@ -81,7 +81,7 @@ def cmd_scenarios(args) -> int:
 
 
 def cmd_levels(args) -> int:
-    from ironbird.model import LEVELS
+    from ironbird.sim.levels import LEVELS
     for lev in LEVELS.values():
         print(f"{lev.name:9s} {lev.version:4s} {len(lev.states):2d} states  {lev.description}")
         print(f"{'':15s}states: {', '.join(lev.states)}")
@@ -98,7 +98,7 @@ def cmd_dynamics(args) -> int:
         return 0
     print(f"position closed-loop time constant (simulated 0.5 mm step, 63 %): "
           f"{rep['tau_position_s'] * 1e3:.3f} ms")
-    from ironbird.model import lever_arm_fit
+    from ironbird.sim.coefficients import lever_arm_fit
     fit = lever_arm_fit(_load_params(args))
     print(f"lever arm: {fit.lever_arm_ratio:.3f} ratio over the stroke; cubic fit (eq. 5) max "
           f"relative error {fit.max_relative_error * 100:.3f} % (paper: 0.2 %), rms "
@@ -112,7 +112,7 @@ def cmd_dynamics(args) -> int:
 
 
 def _level_help() -> str:
-    from ironbird.model import LEVELS
+    from ironbird.sim.levels import LEVELS
     plain = ", ".join(n for n, lev in LEVELS.items() if not lev.fault_inputs)
     faults = "; ".join(f"{n} = {lev.description[len('full + '):]} "
                        f"({', '.join(f'{k}={v:g}' for k, v in lev.fault_inputs)})"
@@ -167,7 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live beside their library code (each module has ``register(sub)``)."""
-    from ironbird.analysis.batchbench import register as bench_batch
+    from ironbird.bench.batch import register as bench_batch
     from ironbird.analysis.cli_validation import register as validation
     from ironbird.campaign.cli import register as campaign
     from ironbird.fmu.cli import register as fmu

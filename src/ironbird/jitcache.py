@@ -1,7 +1,7 @@
 """Keep the on-disk Numba cache of kernels that call the step consistent with ``core/`` sources.
 
 Numba validates a cached function only against the modification stamp of the file that defines
-it.  A kernel that calls ``core.step.step`` (``core.timed``, ``core.batch``, ``rt.frame``, ...)
+it.  A kernel that calls ``core.step.step`` (``core.drivers.timed``, ``core.drivers.batch``, ``rt.frame``, ...)
 embeds the machine code of the step it was compiled with, so after an edit of ``core/step.py``
 (or of any component it calls) its cache would keep running the *old* step -- the bench would
 time it and the executive would run it.  :func:`bind_cache_to_core` extends the cache stamp of
@@ -28,8 +28,9 @@ def core_sources_digest() -> str:
     if _DIGEST is None:
         import ironbird.core
         h = hashlib.sha256(numba.__version__.encode())
-        for p in sorted(Path(ironbird.core.__file__).parent.glob("*.py")):
-            h.update(p.name.encode())
+        root = Path(ironbird.core.__file__).parent
+        for p in sorted(root.rglob("*.py")):
+            h.update(p.relative_to(root).as_posix().encode())
             h.update(p.read_bytes())
         _DIGEST = h.hexdigest()
     return _DIGEST
@@ -41,8 +42,8 @@ def core_modules():
     import pkgutil
 
     import ironbird.core
-    return tuple(importlib.import_module(f"ironbird.core.{m.name}")
-                 for m in pkgutil.iter_modules(ironbird.core.__path__))
+    return tuple(importlib.import_module(m.name)
+                 for m in pkgutil.walk_packages(ironbird.core.__path__, "ironbird.core."))
 
 
 def bind_cache_to_core(modules=None) -> int:

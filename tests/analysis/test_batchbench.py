@@ -3,7 +3,7 @@ speed goals live in the command, not in tests)."""
 
 import json
 
-from ironbird.analysis.batchbench import format_report, measure
+from ironbird.bench.batch import format_report, measure
 from ironbird.cli import main
 
 

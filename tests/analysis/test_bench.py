@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from ironbird.analysis import bench
-from ironbird.model import LEVELS
+from ironbird.bench import step as bench
+from ironbird.sim.levels import LEVELS
 from ironbird.params import load_params
 from ironbird.rt.timebase import calibrate
 from ironbird.scenarios import load_scenario

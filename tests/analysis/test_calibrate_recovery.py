@@ -3,7 +3,7 @@
 import pytest
 
 from ironbird.analysis.calibrate import calibrate, format_calibration
-from ironbird.model import simulate
+from ironbird.sim.simulate import simulate
 from ironbird.params import load_params
 
 TRUE = load_params()

@@ -54,7 +54,7 @@ def _cli(argv):
 def test_measured_comparison_json_has_exactly_the_documented_keys(tmp_path, capsys, monkeypatch):
     from ironbird.analysis import validate as V
     from ironbird.io import write_csv
-    from ironbird.model import simulate
+    from ironbird.sim.simulate import simulate
     from ironbird.results import Results
     rt = simulate("full_stroke")
     t = rt.time_s[::24]

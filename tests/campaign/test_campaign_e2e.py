@@ -294,7 +294,7 @@ def test_kernel_errors_fail_only_their_run_and_resume_retries_the_retryable(tiny
                                                                            tmp_path, monkeypatch):
     """A batch whose kernel call raises is rerun run by run: only the culprit fails.  A kernel
     error (not the run's fault) is retryable, a diverged run is not."""
-    import ironbird.batchsim as B
+    import ironbird.sim.batch as B
     from ironbird.campaign import plan
 
     _spec, ref, _s = tiny_reference

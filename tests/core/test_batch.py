@@ -6,15 +6,15 @@ import math
 import numpy as np
 import pytest
 
-from ironbird.core import batch as B
+from ironbird.core.drivers import batch as B
 from ironbird.core import layout as L
-from ironbird.core import servo as SV
-from ironbird.core import step as K
-from ironbird.core import timed as T
-from ironbird.core.ablations import (N_TRACE, TR_ETAD, TR_ETAI, TR_EXTRA, TR_OMEGA, TR_TA,
-                                     TR_TDS, friction_trace_compare, karnopp_masked)
-from ironbird.core.friction import karnopp
-from ironbird.model import LEVELS, Model
+from ironbird.core.physics import servo as SV
+from ironbird.core.drivers import run as K
+from ironbird.core.drivers import timed as T
+from ironbird.bench.ablations import N_TRACE, TR_ETAD, TR_ETAI, TR_EXTRA, TR_OMEGA, TR_TA, TR_TDS, friction_trace_compare, karnopp_masked
+from ironbird.core.physics.friction import karnopp
+from ironbird.sim.levels import LEVELS
+from ironbird.sim.model import Model
 from ironbird.rt.batch import ModelBatch, ServoBank, servo_params_row
 
 

@@ -40,8 +40,8 @@ def test_boundary_check_detects_a_forbidden_import(tmp_path):
 
 
 def test_the_eacu_state_blocks_match_core_eacu_order():
-    """RT step and hifi model run the same EACU on blocks laid out in core.eacu's order."""
-    from ironbird.core import eacu
+    """RT step and hifi model run the same EACU on blocks laid out in core.physics.eacu's order."""
+    from ironbird.core.physics import eacu
     from ironbird.core import layout as L
     from ironbird.hifi import layout as H
     names = ("int_pos", "int_spd", "int_iq", "int_id", "aa_z1", "aa_z2", "sm_z1", "pos_sp",

@@ -6,12 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from ironbird.core.controller import biquad, pi_step
-from ironbird.core.endstops import limit_acceleration, saturate_motion
-from ironbird.core.inverter import dc_power, limit_circle, limit_hexagon
-from ironbird.core.kinematics import compliance_force, lever_arm_exact, rod_length
-from ironbird.core.motor import cogging, dq_derivatives, inverse_park, park, torque
-from ironbird.core.sensors import prbs_next, quantize
+from ironbird.core.physics.controller import biquad, pi_step
+from ironbird.core.physics.endstops import limit_acceleration, saturate_motion
+from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
+from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, rod_length
+from ironbird.core.physics.motor import cogging, dq_derivatives, inverse_park, park, torque
+from ironbird.core.physics.sensors import prbs_next, quantize
 
 
 def test_park_inverts_inverse_park_and_has_no_homopolar_part():

@@ -2,8 +2,7 @@
 
 import pytest
 
-from ironbird.core.friction import (MODE_AIDING, MODE_OPPOSING, MODE_STICK, MODE_TRANSITION,
-                                    dynamic_friction, karnopp)
+from ironbird.core.physics.friction import MODE_AIDING, MODE_OPPOSING, MODE_STICK, MODE_TRANSITION, dynamic_friction, karnopp
 
 ETA_D, ETA_I, T_NLD, T_NDB = 0.9, 0.8, 0.1, 0.15
 W0 = 1.0

@@ -1,7 +1,7 @@
 """The lane kernel (core.soa) records exactly what the single-instance kernel records.
 
 Every case runs the same instances through ``simulate_batch(kernel="single")`` (one
-``core.record.record_run`` call per instance, i.e. ``core.step.step``) and ``kernel="batch"``
+``core.drivers.record.record_run`` call per instance, i.e. ``core.step.step``) and ``kernel="batch"``
 (``core.soa``, several lanes per block, several blocks) and demands bit-identical records,
 counters and final states.
 """
@@ -9,7 +9,7 @@ counters and final states.
 import numpy as np
 import pytest
 
-from ironbird.batchsim import Instance, RECORDABLE, simulate_batch
+from ironbird.sim.batch import Instance, RECORDABLE, simulate_batch
 from ironbird.core import layout as L
 from ironbird.params import load_params
 from ironbird.scenarios import load_scenario
@@ -27,7 +27,7 @@ def _frames(name, duration_s):
 
 def _compare(instances, lanes=None, monkeypatch=None):
     if lanes is not None:
-        import ironbird.soa as S
+        import ironbird.sim.lanes as S
         monkeypatch.setattr(S, "lanes_for", lambda n, threads: lanes)
     a = simulate_batch(instances, RECORDABLE, 1000.0, kernel="single")
     b = simulate_batch(instances, RECORDABLE, 1000.0, kernel="batch")
@@ -90,7 +90,7 @@ def test_noise_bad_inputs_and_imposed_rotor():
 
 def test_fault_maps_left_out_change_nothing_while_the_faults_are_off():
     """batchsim builds a fault map only for runs whose input turns that fault on."""
-    from ironbird.model import Model
+    from ironbird.sim.model import Model
     inputs = load_scenario("flight_profile").inputs(12000.0)[:3000]
     a = Model(level="full").run(inputs)
     b = Model(level="full", fault_maps=()).run(inputs)

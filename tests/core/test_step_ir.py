@@ -5,7 +5,7 @@ import re
 from numba import njit
 
 from ironbird.core import step as kernel
-from ironbird.model import Model
+from ironbird.sim.model import Model
 
 FORBIDDEN = ("NRT_", "Py", "numba_", ".const.picklebuf")
 

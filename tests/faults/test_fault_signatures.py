@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from ironbird.core import layout as L
-from ironbird.model import Model, simulate
+from ironbird.sim.model import Model
+from ironbird.sim.simulate import simulate
 from ironbird.params import load_params
 from ironbird.scenarios import load_scenario
 

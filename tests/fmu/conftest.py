@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from ironbird.core import layout as L
-from ironbird.model import Model, get_level
+from ironbird.sim.model import Model
+from ironbird.sim.levels import get_level
 
 fmpy = pytest.importorskip("fmpy")
 

@@ -11,7 +11,7 @@ from ironbird.core import layout as L
 from ironbird.errors import InputError
 from ironbird.fmu import build, exporter
 from ironbird.fmu.exporter import parse_faults, si_exponents, steps_per_call, variable_names
-from ironbird.model import get_level
+from ironbird.sim.levels import get_level
 
 
 @pytest.mark.parametrize("level, faults", [("full", ()), ("reference", ()), ("V22", ()),

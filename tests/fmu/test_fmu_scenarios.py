@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ironbird.core import layout as L
-from ironbird.model import Model
+from ironbird.sim.model import Model
 from ironbird.scenarios import builtin_names
 
 N_SUB = 24

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from ironbird.core.friction import dynamic_friction
-from ironbird.core.kinematics import lever_arm_exact
+from ironbird.core.physics.friction import dynamic_friction
+from ironbird.core.physics.kinematics import lever_arm_exact
 from ironbird.hifi import simulate_hifi, state_names
 from ironbird.hifi.contact import dead_band, ramp, ramp_potential
 from ironbird.hifi.kinematics import lever_arm_rate, linkage

@@ -5,7 +5,7 @@ import textwrap
 import pytest
 
 from ironbird.errors import InputError, InputErrors
-from ironbird.model import LEVELS
+from ironbird.sim.levels import LEVELS
 from ironbird.rt import load_rig, rig_names
 
 GOOD_ACT = """

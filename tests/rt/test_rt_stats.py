@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ironbird.core import timed as T
+from ironbird.core.drivers import timed as T
 from ironbird.rt.stats import Histogram, summarize
 
 

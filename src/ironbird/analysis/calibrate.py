@@ -121,7 +121,7 @@ def _with(ps, names, values, tied):
 
 
 def _residuals(ps, scenario, ref, signals):
-    from ironbird.model import simulate
+    from ironbird.sim.simulate import simulate
     res = simulate(scenario, ps, level="full")
     parts = []
     for s in signals:
@@ -185,7 +185,7 @@ def fit_stage(stage, ref, ps, progress=None) -> dict:
                      "relative_sigma": float(sig[i])})
 
     def per_signal(pset):
-        from ironbird.model import simulate
+        from ironbird.sim.simulate import simulate
         res = simulate(scenario, pset, level="full")
         return {s: nrmse(*resample(ref.time_s, ref[s], res.time_s, res[s])[1:]) for s in signals}
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ironbird.core import layout as L
-from ironbird.model import Model
+from ironbird.sim.model import Model
 from ironbird.params import table2_rows
 
 STEP_M = 5e-4          # the paper's 0.5 mm position-loop test step

@@ -82,7 +82,7 @@ def _signals_for(name, ref, model):
 
 
 def _rt(scenario, ps):
-    from ironbird.model import simulate
+    from ironbird.sim.simulate import simulate
     t0 = time.perf_counter()
     res = simulate(scenario, ps, level="full")
     return res, time.perf_counter() - t0
@@ -107,7 +107,7 @@ def compare_scenario(name, ps, progress=None, hifi=None, rt=None) -> dict:
 def compute_saving(ps, progress=None, hifi_flight=None, rt_flight=None, slice_s=1.0) -> dict:
     """1 - t_rt / t_hifi on flight_profile (whole run if given, else its first ``slice_s``)."""
     from ironbird.hifi import simulate_hifi
-    from ironbird.model import simulate
+    from ironbird.sim.simulate import simulate
     simulate("current_loop", ps)                       # warm up / load the compiled kernels
     if hifi_flight is not None:
         t_hifi = float(hifi_flight.metadata["wall_s"])
@@ -131,8 +131,9 @@ def compute_saving(ps, progress=None, hifi_flight=None, rt_flight=None, slice_s=
 def _coefficients_at(ps, level, factor):
     """Real-time coefficients of ``level`` with the integration step divided by ``factor``."""
     from ironbird.core import layout as L
-    from ironbird.design import loading_actuator
-    from ironbird.model import build_coefficients, get_level
+    from ironbird.sim.design import loading_actuator
+    from ironbird.sim.coefficients import build_coefficients
+    from ironbird.sim.levels import get_level
     lev = get_level(level)
     if lev.flags[L.F_SAMPLED]:
         raise ValueError("the Euler comparison needs a level without sampling logic")
@@ -150,7 +151,7 @@ def _coefficients_at(ps, level, factor):
 def euler_vs_continuous(ps, scenario="flight_profile", level="V7", factor=10) -> dict:
     """Forward Euler at the step rate vs the same equations at ``factor`` x the rate."""
     from ironbird.core import layout as L
-    from ironbird.model import Model
+    from ironbird.sim.model import Model
     from ironbird.scenarios import load_scenario
     sc = load_scenario(scenario)
     x0 = float(sc.initial.get("rod_position_m", 0.0))
@@ -168,7 +169,7 @@ def euler_vs_continuous(ps, scenario="flight_profile", level="V7", factor=10) ->
 
 
 def lever_arm_error(ps) -> float:
-    from ironbird.model import lever_arm_fit
+    from ironbird.sim.coefficients import lever_arm_fit
     return float(lever_arm_fit(ps).max_relative_error)
 
 

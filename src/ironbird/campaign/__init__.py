@@ -3,7 +3,7 @@
 A campaign spec (TOML, ``docs/campaign.md``) names scenarios, fault classes (the seven failure
 modes and healthy) with grids or sampled distributions of severity, onset time and wear rate,
 seeded parameter dispersions, load modifiers, the signals to record and their rate.  The runs are
-simulated in batches (:mod:`ironbird.batchsim`) on local processes or a Dask cluster and written
+simulated in batches (:mod:`ironbird.sim.batch`) on local processes or a Dask cluster and written
 as a Parquet dataset partitioned by fault type, one file per run, with ground-truth labels::
 
     from ironbird.campaign import load_spec, run_campaign, load

@@ -11,7 +11,7 @@ distributed cluster, with the workers writing their own run files.
   scenario CSV files) under the same path.
 
 A task is one batch (``campaign.batch_size`` runs of one scenario), simulated together by
-:func:`ironbird.batchsim.simulate_batch`; each finished run is written at once, atomically, so a
+:func:`ironbird.sim.batch.simulate_batch`; each finished run is written at once, atomically, so a
 kill loses at most the batches in flight.  :func:`run_campaign` plans, prepares or resumes the
 output folder, runs what is missing and returns the summary.
 """
@@ -83,7 +83,7 @@ def run_batch(payload: dict) -> list[dict]:
     """Simulate one batch of runs and write their files (run file or failure record).  Returns
     one outcome per run: ``{"run_id", "status": "done" | "failed", "reason", "sim_s", "bytes",
     "rows", "file", ...}``.  Pure function of the payload: the same payload writes the same files."""
-    from ironbird.batchsim import Instance, simulate_batch
+    from ironbird.sim.batch import Instance, simulate_batch
 
     out = Path(payload["out"])
     source = payload["source"]

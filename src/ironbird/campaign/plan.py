@@ -25,7 +25,7 @@ from ironbird.campaign.spec import HEALTHY, CampaignSpec, input_settings
 from ironbird.campaign.values import Dist, Fixed, Grid
 from ironbird.errors import InputError
 
-FRAME_RATE_HZ = 500.0   # ironbird.batchsim.FRAME_RATE_HZ (kept here: planning needs no kernel)
+FRAME_RATE_HZ = 500.0   # ironbird.sim.batch.FRAME_RATE_HZ (kept here: planning needs no kernel)
 
 
 @dataclass(frozen=True)

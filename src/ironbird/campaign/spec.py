@@ -15,7 +15,7 @@ and where the dataset goes.  ``docs/campaign.md`` is the reference; in short::
     params = "my_actuator.toml"           # optional base parameter set (default: reference)
 
     [record]
-    signals = ["rod_position_m", "i_q_a"] # any of ironbird.batchsim.RECORDABLE
+    signals = ["rod_position_m", "i_q_a"] # any of ironbird.sim.batch.RECORDABLE
     rate_hz = 1000.0                      # divides the 12 kHz step rate; anti-alias filtered
     anti_alias_order = 4                  # Butterworth order 0..8 (0 = plain decimation)
 
@@ -50,11 +50,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ironbird import tomlfile
+from ironbird.config import toml as tomlfile
 from ironbird.campaign.values import Ctx, Fixed, Grid, Setting, is_number, num_text, read_value
 from ironbird.core import layout
 from ironbird.errors import InputError, InputErrors, close_match
-from ironbird.model import FAULT_LEVELS
+from ironbird.sim.levels import FAULT_LEVELS
 
 FORMAT = "ironbird-campaign/1"
 LEVEL = "full"          # every fault needs the full model (V15-V22 are full + a fault)
@@ -410,7 +410,7 @@ def _read_inputs(ctx: Ctx, table) -> dict:
 
 
 def _read_record(ctx: Ctx, table, step_rate_hz: float):
-    from ironbird.batchsim import RECORDABLE
+    from ironbird.sim.batch import RECORDABLE
 
     if not isinstance(table, dict):
         ctx.err("record", "missing [record] table" if table is None else "must be a table",

@@ -53,7 +53,7 @@ def cycles_pair():
 
 @kernel
 def empty_timed_loop(cyc):
-    """The timed loop of ``core.timed`` with nothing inside: cyc[k] = cost of the bracketing
+    """The timed loop of ``core.drivers.timed`` with nothing inside: cyc[k] = cost of the bracketing
     itself (the bias each per-step TET reading carries)."""
     for k in range(cyc.shape[0]):
         t0 = read_cycles()

@@ -5,7 +5,7 @@ One place defines the layout of every array the kernels read or write:
 * ``u``  per-step inputs (``INPUTS``), float64[N_INPUTS]
 * ``x``  float state: physical states, controller states, held inputs, energy integrators
 * ``ks`` int64 state: step counter, PRBS register, event counters
-* ``c``  float coefficients derived offline from a parameter set (``ironbird.model``)
+* ``c``  float coefficients derived offline from a parameter set (``ironbird.sim.coefficients``)
 * ``fl`` int64 feature flags of the fidelity level
 * ``y``  recorded outputs (``OUTPUTS``)
 
@@ -132,7 +132,7 @@ STATES = (
 STATE_NAMES = tuple(n for n, _, _ in STATES)
 STATE_UNITS = tuple(u for _, u, _ in STATES)
 S_ID, S_IQ, S_OMEGA_M, S_THETA_M, S_BETA_S, S_OMEGA_S, S_XS = 0, 1, 2, 3, 4, 5, 6
-S_EACU = 7                     # the EACU's state block, in core.eacu's E_* order
+S_EACU = 7                     # the EACU's state block, in core.physics.eacu's E_* order
 S_INT_POS, S_INT_SPD, S_INT_IQ, S_INT_ID = 7, 8, 9, 10
 S_AA1, S_AA2, S_SM1 = 11, 12, 13
 S_POS_SP, S_SPD_CMD, S_SPD_REF, S_IQ_CMD = 14, 15, 16, 17
@@ -159,7 +159,7 @@ K_ISAT = 5           # speed-loop samples with the current demand saturated
 K_STICK = 6          # steps with the screw sticking
 K_ENDSTOP = 7        # steps in contact with an endstop (rod or surface)
 K_BRAKE = 8          # steps with the brake engaged
-K_EACU = 9           # the EACU's countdown block, in core.eacu's EK_* order
+K_EACU = 9           # the EACU's countdown block, in core.physics.eacu's EK_* order
 K_SP_CNT = 9         # steps until the next FCC setpoint sample
 K_POS_CNT = 10       # steps until the next position-loop sample
 K_SPD_CNT = 11       # steps until the next speed-loop sample
@@ -178,7 +178,7 @@ F_DQ = 5          # V10+: dq PMSM, inverter vector limit, cogging, Clarke/Park, 
 F_ABC = 6         # V12+: abc PDU (hexagon limit), abc phase outputs and output filter, thermal
 N_FLAGS = 7
 
-# --- coefficients (built by ironbird.model from a parameter set) ------------------------------------
+# --- coefficients (built by ironbird.sim.coefficients from a parameter set) ------------------------------------
 COEFFS = (
     "dt", "v_dc", "r_c", "k_fe", "v_max", "p", "r", "l_d", "l_q", "psi", "j_e", "t_cog", "n_cog",
     "n_sp", "n_pos", "n_spd", "k_x", "ki_x", "dt_pos", "kp_w", "ki_w", "dt_spd", "kp_i", "ki_i",
@@ -215,7 +215,7 @@ COEFFS = (
  C_BK_RATE, C_BK_MAX) = range(len(COEFFS))
 C_IN_LO = len(COEFFS)              # N_INPUTS lower input bounds
 C_IN_HI = C_IN_LO + N_INPUTS       # N_INPUTS upper input bounds
-C_TTS_MAP = C_IN_HI + N_INPUTS     # EMTTS map (core.faults.TTS_NF x TTS_NW x TTS_NV)
+C_TTS_MAP = C_IN_HI + N_INPUTS     # EMTTS map (core.physics.faults.TTS_NF x TTS_NW x TTS_NV)
 C_ECC_MAP = C_TTS_MAP + 16 * 32 * 8   # EMSE map in Fourier form (ECC_NE x 6)
 N_COEFFS = C_ECC_MAP + 10 * 6
 

@@ -28,21 +28,19 @@ import math
 from numba import njit, prange
 
 from ironbird.core import layout as L
-from ironbird.core.controller import biquad
-from ironbird.core.eacu import cascade_update, countdown, voltage_demand
-from ironbird.core.endstops import integrate_with_stops
-from ironbird.core.faults import (common_node_current, eccentricity_flux,
-                                  open_switch_correction, tts_gains, tts_growth_rate)
-from ironbird.core.friction import karnopp
-from ironbird.core.inverter import dc_power, limit_circle, limit_hexagon
+from ironbird.core.physics.controller import biquad
+from ironbird.core.physics.eacu import cascade_update, countdown, voltage_demand
+from ironbird.core.physics.endstops import integrate_with_stops
+from ironbird.core.physics.faults import common_node_current, eccentricity_flux, open_switch_correction, tts_gains, tts_growth_rate
+from ironbird.core.physics.friction import karnopp
+from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
 from ironbird.core.jit import kernel
-from ironbird.core.kinematics import (compliance_force, lever_arm_exact, lever_arm_poly,
-                                      rod_position_poly)
-from ironbird.core.loading import loader_step
-from ironbird.core.motor import cogging, dq_derivatives, inverse_park, park, torque
-from ironbird.core.sensors import prbs_next, quantize
-from ironbird.core.surface import pivot_friction
-from ironbird.core.thermal import thermal_derivatives
+from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, lever_arm_poly, rod_position_poly
+from ironbird.core.physics.loading import loader_step
+from ironbird.core.physics.motor import cogging, dq_derivatives, inverse_park, park, torque
+from ironbird.core.physics.sensors import prbs_next, quantize
+from ironbird.core.physics.surface import pivot_friction
+from ironbird.core.physics.thermal import thermal_derivatives
 from ironbird.core.trig import sincos
 
 N_SCALAR_COEFFS = L.C_TTS_MAP          # rows of C: coefficients and input bounds, no fault maps
@@ -322,7 +320,7 @@ def _control(B, C, n, stops, sampled, dq, abc):
             v_d = 0.0
             v_q = min(max(vq_c, -v_max), v_max)
             vsat = v_q != vq_c
-        # the conditional integration of the current loop (core.eacu.current_integrate)
+        # the conditional integration of the current loop (core.physics.eacu.current_integrate)
         kii_dt = C[(L.C_KII) * W + l]
         old_q = B[(L.S_INT_IQ) * W + l]
         old_d = B[(L.S_INT_ID) * W + l]
@@ -585,7 +583,7 @@ def soa_step(B, U, C, CA, n, fl):
 
 @kernel
 def _filter_outputs(B, n, sig, flt, sos, Z):
-    """The anti-alias sections (``core.record.sos_filter``) on the recorded output rows."""
+    """The anti-alias sections (``core.drivers.record.sos_filter``) on the recorded output rows."""
     for j in range(sig.shape[0]):
         if flt[j] == 0:
             continue
@@ -608,7 +606,7 @@ def _filter_outputs(B, n, sig, flt, sos, Z):
 
 @kernel
 def soa_record_block(B, F, C, CA, n, fl, sig, flt, sos, Z, OUT, n_frame, n_dec, ACC, WRITTEN):
-    """``core.record.record_run`` for lanes 0..n-1 of block B: frame f's inputs ``F[f]``
+    """``core.drivers.record.record_run`` for lanes 0..n-1 of block B: frame f's inputs ``F[f]``
     (flat N_INPUTS x W) held ``n_frame`` steps; records ``OUT[r, j, l]``; a lane whose state
     turns non-finite stops recording (``WRITTEN[l]`` records) but keeps stepping with the others.
     ``Z`` holds the filter states (flat n_sig x n_sec x 2 x W)."""

@@ -26,21 +26,18 @@ keep their last valid value, out-of-range inputs are clamped; both are counted i
 import math
 
 from ironbird.core import layout as L
-from ironbird.core.eacu import (cascade, current_demand, current_integrate, sample_clock,
-                                speed_feedback)
-from ironbird.core.endstops import integrate_with_stops
-from ironbird.core.faults import (common_node_current, eccentricity_flux,
-                                  open_switch_correction, tts_gains, tts_growth_rate)
-from ironbird.core.friction import karnopp
-from ironbird.core.inverter import dc_power, limit_circle, limit_hexagon
+from ironbird.core.physics.eacu import cascade, current_demand, current_integrate, sample_clock, speed_feedback
+from ironbird.core.physics.endstops import integrate_with_stops
+from ironbird.core.physics.faults import common_node_current, eccentricity_flux, open_switch_correction, tts_gains, tts_growth_rate
+from ironbird.core.physics.friction import karnopp
+from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
 from ironbird.core.jit import kernel
-from ironbird.core.kinematics import (compliance_force, lever_arm_exact, lever_arm_poly,
-                                      rod_position_poly)
-from ironbird.core.loading import loader_step
-from ironbird.core.motor import cogging, dq_derivatives, inverse_park, park, torque
-from ironbird.core.sensors import prbs_next, quantize
-from ironbird.core.surface import pivot_friction
-from ironbird.core.thermal import thermal_derivatives
+from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, lever_arm_poly, rod_position_poly
+from ironbird.core.physics.loading import loader_step
+from ironbird.core.physics.motor import cogging, dq_derivatives, inverse_park, park, torque
+from ironbird.core.physics.sensors import prbs_next, quantize
+from ironbird.core.physics.surface import pivot_friction
+from ironbird.core.physics.thermal import thermal_derivatives
 from ironbird.core.trig import sincos
 
 
@@ -471,29 +468,3 @@ def energy_outputs(x, c, fl, y):
                     + x[L.S_E_PIVOT] + x[L.S_E_DAMP] + x[L.S_E_STOP] + x[L.S_E_FAULT])
     y[L.Y_ELOAD] = x[L.S_E_LOAD]
     y[L.Y_ESTORED] = stored_energy(x, c, fl)
-
-
-@kernel
-def run(x, ks, inputs, c, fl, out):
-    """Whole scenario inside compiled code: row k of ``inputs`` drives step k; row k of ``out``
-    records the signals of step k (states and energies at the start of the step)."""
-    for k in range(inputs.shape[0]):
-        energy_outputs(x, c, fl, out[k])
-        step(x, ks, inputs[k], c, fl, out[k])
-
-
-@kernel
-def step_n(x, ks, u, c, fl, y, n):
-    """Advance n steps with the same (held) input vector u.  y holds the signals of the last
-    step, its energy entries those after it."""
-    for _ in range(n):
-        step(x, ks, u, c, fl, y)
-    energy_outputs(x, c, fl, y)
-
-
-@kernel
-def run_silent(x, ks, inputs, c, fl, y):
-    """Like ``run`` but without recording: y receives each step's outputs in turn (benchmarks,
-    batch runs that only need the final state)."""
-    for k in range(inputs.shape[0]):
-        step(x, ks, inputs[k], c, fl, y)

@@ -1,6 +1,6 @@
 """Failure modes for PHM (paper section 5.6): offline maps and their generators.
 
-The run-time effects live in the compiled step (``ironbird.core.faults``); this package builds,
+The run-time effects live in the compiled step (``ironbird.core.physics.faults``); this package builds,
 offline, the maps the step interpolates:
 
 * ``tts_map``  -- EMTTS: common-node current and extra dissipation of a turn-to-turn short, from a

@@ -1,7 +1,7 @@
 """FMI 2.0 co-simulation export of the real-time model (Linux x86_64).
 
 ``export_fmu(params, level, faults, step_s, out_path) -> Path`` builds an FMU whose shared library
-is the compiled step kernel (``ironbird.core.export`` -> LLVM IR -> object, linked with the FMI
+is the compiled step kernel (``ironbird.core.drivers.export`` -> LLVM IR -> object, linked with the FMI
 wrapper ``fmi2_wrapper.c``); ``ironbird.fmu.cli.register`` adds ``ironbird export-fmu``;
 ``ironbird.fmu.bench`` measures doStep from a C host and from FMPy.  See ``docs/fmu.md``.
 """

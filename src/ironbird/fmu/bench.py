@@ -9,7 +9,7 @@ outputs read after each step.  Figures (ns per 2 ms frame unless said otherwise)
 * ``fmpy_frame``: FMPy's FMU2Slave, setReal + doStep + getReal per frame (ctypes per call);
 * ``fmpy_do_step``: FMPy's doStep alone (perf_counter_ns around each call);
 * ``in_process_step_n``: ``Model.step_n(24)`` from Python per frame (the Numba dispatcher call);
-* ``in_process_kernel``: the compiled kernel alone, ``step.run_silent`` over the same inputs inside
+* ``in_process_kernel``: the compiled kernel alone, ``drivers.run.run_silent`` over the same inputs inside
   compiled code (24 x ns per step): the lower bound of all the above.
 
 ``python -m ironbird.fmu.bench [--level full] [--frames 5000] [--repeats 10] [--json]``
@@ -57,10 +57,10 @@ def run_fmu_bench(level: str = "full", frames: int = 5000, repeats: int = 10, pa
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    from ironbird.core import step as kernel
+    from ironbird.core.drivers import run as kernel
     from ironbird.fmu import build
     from ironbird.fmu.exporter import export_fmu
-    from ironbird.model import Model
+    from ironbird.sim.model import Model
 
     n_sub, h = 24, 0.002
     with tempfile.TemporaryDirectory(prefix="ironbird_fmu_bench_") as tmp:

@@ -1,6 +1,6 @@
 """Native build of the FMU's shared library: Numba LLVM IR -> object (llvmlite) -> .so (cc).
 
-1. ``ironbird.core.export.compile_step_n_entry`` compiles the current kernel's ``step_n`` behind
+1. ``ironbird.core.drivers.export.compile_step_n_entry`` compiles the current kernel's ``step_n`` behind
    a raw-pointer entry and returns the optimised LLVM module (every kernel function linked in).
 2. :func:`kernel_object` renames the entry to ``ironbird_kernel_step_n``, makes every other
    definition internal and deletes what the entry cannot reach (global DCE).  What Numba puts into
@@ -93,7 +93,7 @@ def _ptr(t: str) -> bool:
 
 
 def _check_entry(fn, arguments) -> None:
-    """The entry must have Numba's native signature for the argument list of core.export."""
+    """The entry must have Numba's native signature for the argument list of core.drivers.export."""
     types = [str(a.type) for a in fn.arguments]
     ftype = str(fn.type)
     expected = 2 + len(arguments)
@@ -117,7 +117,7 @@ def kernel_object(cpu: str = DEFAULT_CPU) -> tuple[bytes, dict]:
     Cached per process: the object does not depend on the parameter set, level or faults.
     """
     check_platform()
-    from ironbird.core import export
+    from ironbird.core.drivers import export
 
     from numba.core.errors import NumbaError
     try:
@@ -125,7 +125,7 @@ def kernel_object(cpu: str = DEFAULT_CPU) -> tuple[bytes, dict]:
     except NumbaError as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise _fail("cannot be exported: Numba could not compile the pointer entry of "
-                    f"step.step_n ({first}); core/export.py calls step_n(x, ks, u, c, fl, y, n)"
+                    f"drivers.run.step_n ({first}); core/drivers/export.py calls step_n(x, ks, u, c, fl, y, n)"
                     " on the layout's array sizes") from err
     return object_from_ir(ir, mangled, cpu)
 
@@ -136,7 +136,7 @@ def object_from_ir(ir: str, mangled: str, cpu: str = DEFAULT_CPU) -> tuple[bytes
     import llvmlite.binding as llvm
     import numba
 
-    from ironbird.core import export
+    from ironbird.core.drivers import export
 
     try:
         llvm.initialize()          # llvmlite < 0.45; later versions initialise by themselves

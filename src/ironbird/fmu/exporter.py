@@ -133,7 +133,7 @@ def si_exponents(unit: str) -> dict[str, int]:
 # ---- faults and step ------------------------------------------------------------------------------
 def _fault_codes() -> dict[str, tuple[str, float]]:
     """Fault code (EMSE, ...) -> (input name, the input value of the code switched on)."""
-    from ironbird.model import FAULT_LEVELS
+    from ironbird.sim.levels import FAULT_LEVELS
     return {code: inputs[0] for _v, code, _t, inputs in FAULT_LEVELS}
 
 
@@ -229,7 +229,7 @@ def _supply_voltage_parameter(ps, level, c_base):
     the very coefficient vector (bit for bit) that the parameter set with that voltage gives.
     Returns (parameter dict or None, reason).
     """
-    from ironbird.model import build_coefficients
+    from ironbird.sim.coefficients import build_coefficients
     from ironbird.params import load_schema
     spec = load_schema()["supply.voltage_v"]
     v0 = ps["supply.voltage_v"]
@@ -285,7 +285,7 @@ def _c_string(s: str) -> str:
 
 
 def _config_h(guid, model_name, rate_hz, n_sub, step_s, params, status_ok) -> str:
-    from ironbird.core import export
+    from ironbird.core.drivers import export
     proto = ", ".join(["void **retptr", "void **excinfo"]
                       + [f"{ctype} {'*' if size is not None else ''}{name}"
                          for name, ctype, size in export.ARGUMENTS])
@@ -313,7 +313,7 @@ def _config_h(guid, model_name, rate_hz, n_sub, step_s, params, status_ok) -> st
         "extern const double ib_param_max[IB_N_PARAMS_ALLOC];",
         "extern const char *const ib_param_names[IB_N_PARAMS_ALLOC];",
         "void ib_apply_parameters(double *c, const double *p);",
-        "/* the kernel: core.export's entry, Numba's native calling convention, from its LLVM IR */",
+        "/* the kernel: core.drivers.export's entry, Numba's native calling convention, from its LLVM IR */",
         f"int32_t {build.ENTRY}({proto});",
         "#endif", ""])
 
@@ -435,8 +435,9 @@ def export_fmu(params=None, level: str = "full", faults=None, step_s: float = DE
     initial rod position (the state is at rest there, as ``Model(..., rod_position_m)``).
     ``cpu``: LLVM target CPU of the kernel object (default the x86-64 baseline).
     """
-    from ironbird.core import export
-    from ironbird.model import Model, get_level
+    from ironbird.core.drivers import export
+    from ironbird.sim.model import Model
+    from ironbird.sim.levels import get_level
 
     out_path = Path(out_path)
     if out_path.suffix != ".fmu":

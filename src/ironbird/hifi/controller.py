@@ -1,11 +1,11 @@
 """The digital EACU, sampled at its true rates with zero-order hold (section 3.4, 5.4).
 
 The controller is digital in reality, so it is the real-time model's own EACU
-(``ironbird.core.eacu``, called here on this model's state arrays, full level): setpoint sampling at 200 Hz, position P-I at 500 Hz, speed
+(``ironbird.core.physics.eacu``, called here on this model's state arrays, full level): setpoint sampling at 200 Hz, position P-I at 500 Hz, speed
 P-I at 1.5 kHz behind the anti-alias biquad (run every current-loop sample) and the smoothing
 filter, dq current P-I at 12 kHz with back-EMF/decoupling feedforward and conditional
 integration while the inverter limit is active, the hexagon limit, the brake inhibit.  It reuses
-the pure kernels of ``ironbird.core.controller``/``sensors``/``motor``/``inverter``.  What
+the pure kernels of ``ironbird.core.physics.controller``/``sensors``/``motor``/``inverter``.  What
 differs is its input: the ADC samples the *sensor outputs* (LVDT demodulator, resolver tracking
 loop, current sensors), not the true states, with the same quantisation and PRBS noise (drawn in
 the same order, so a hifi and a real-time run with the same seed see the same noise sequence).
@@ -16,11 +16,10 @@ import math
 from numba import njit
 
 from ironbird.core import layout as L
-from ironbird.core.eacu import (cascade, current_demand, current_integrate, sample_clock,
-                                speed_feedback)
-from ironbird.core.inverter import limit_hexagon
-from ironbird.core.motor import inverse_park, park
-from ironbird.core.sensors import prbs_next, quantize
+from ironbird.core.physics.eacu import cascade, current_demand, current_integrate, sample_clock, speed_feedback
+from ironbird.core.physics.inverter import limit_hexagon
+from ironbird.core.physics.motor import inverse_park, park
+from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.hifi import layout as H
 
 # positions of the inputs in the index array ``ii`` (built from layout.INPUT_NAMES by name)
@@ -77,7 +76,7 @@ def eacu_sample(y, u, ii, c, cs, ks, q, ideal):
     cs[H.CS_ID_M] = id_m
     cs[H.CS_IQ_M] = iq_m
 
-    # ---- the EACU of the real-time model, on this model's state arrays (core.eacu) ------------
+    # ---- the EACU of the real-time model, on this model's state arrays (core.physics.eacu) ------------
     pos_tick, spd_tick = sample_clock(cs, H.CS_EACU, ks, H.KS_EACU, c, u[ii[I_POS]], True)
     w_fb = speed_feedback(cs, H.CS_EACU, c, w_meas, True)
     if brake:

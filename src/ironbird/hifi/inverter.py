@@ -1,7 +1,7 @@
 """Averaged two-level inverter with dead time, from a constant DC source.
 
 The modulator realises the EACU's phase-voltage demand v_k* (already inside the hexagon, the same
-limit as the real-time V12 PDU: span max - min <= m V_dc, ``ironbird.core.inverter``).  During the
+limit as the real-time V12 PDU: span max - min <= m V_dc, ``ironbird.core.physics.inverter``).  During the
 dead time of each switching transition both switches of a leg are off and the freewheeling diode
 sets the leg voltage by the sign of the phase current, so each averaged leg voltage carries the
 error

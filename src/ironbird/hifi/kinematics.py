@@ -1,6 +1,6 @@
 """Exact 3-bar linkage (paper eqs. 2-4), no polynomial fit, rod position from the angle.
 
-x_s(beta) = L(beta) - L(0) with L from eq. 3, lever arm from eq. 2 (``ironbird.core.kinematics``),
+x_s(beta) = L(beta) - L(0) with L from eq. 3, lever arm from eq. 2 (``ironbird.core.physics.kinematics``),
 and its time derivative from eq. 4 (reported; the model uses dx_s/dt = l_a dbeta/dt, eq. 1).
 """
 
@@ -8,7 +8,7 @@ import math
 
 from numba import njit
 
-from ironbird.core.kinematics import lever_arm_exact, rod_length
+from ironbird.core.physics.kinematics import lever_arm_exact, rod_length
 
 
 @njit(cache=True)

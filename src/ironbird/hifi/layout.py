@@ -84,14 +84,14 @@ N_Q = 10
 # --- digital EACU state -----------------------------------------------------------------------------
 (CS_INT_POS, CS_INT_SPD, CS_INT_IQ, CS_INT_ID, CS_AA1, CS_AA2, CS_SM1, CS_POS_SP, CS_SPD_CMD,
  CS_SPD_REF, CS_IQ_CMD, CS_X_MEAS, CS_W_MEAS, CS_ID_M, CS_IQ_M) = range(15)
-CS_EACU = CS_INT_POS        # the EACU state block (core.eacu E_* order) starts here
+CS_EACU = CS_INT_POS        # the EACU state block (core.physics.eacu E_* order) starts here
 N_CS = 15
 CS_NAMES = ("int_pos", "int_spd", "int_iq", "int_id", "aa_z1", "aa_z2", "sm_z1", "pos_sp",
             "spd_cmd", "spd_ref", "iq_cmd")   # the digital states (the rest are sample values)
 
 (KS_PRBS, KS_SP_CNT, KS_POS_CNT, KS_SPD_CNT, KS_VSAT, KS_ISAT, KS_ROD_STOP, KS_SURF_STOP,
  KS_BRAKE, KS_STEPS) = range(10)
-KS_EACU = KS_SP_CNT         # the EACU countdown block (core.eacu EK_* order) starts here
+KS_EACU = KS_SP_CNT         # the EACU countdown block (core.physics.eacu EK_* order) starts here
 N_KS = 10
 
 # --- recorded hifi-only signals (besides the real-time OUTPUTS names) -------------------------------

@@ -22,7 +22,7 @@ from scipy.optimize import brentq
 
 from ironbird import __version__
 from ironbird.core import layout as L
-from ironbird.core.kinematics import rod_length
+from ironbird.core.physics.kinematics import rod_length
 from ironbird.errors import InputError
 from ironbird.hifi import layout as H
 from ironbird.hifi import rhs as R
@@ -60,7 +60,7 @@ def build_hifi_coefficients(ps, phase_resistance_factors=(1.0, 1.0, 1.0),
     b_s = max(g("kinematics.damping_n_s_per_m") * (k_s / kt) ** 2, 1.0)
     es, rs, b0 = (g("kinematics.hinge_to_airframe_m"), g("kinematics.hinge_to_rod_end_m"),
                   g("kinematics.neutral_angle_rad"))
-    from ironbird.core.kinematics import lever_arm_exact
+    from ironbird.core.physics.kinematics import lever_arm_exact
     la0 = lever_arm_exact(0.0, es, rs, b0)
     wc = g("hifi.contact_smoothing_m")
     v = {
@@ -223,7 +223,8 @@ def simulate_hifi(scenario, params=None, *, overrides=(), rtol=None, atol=None,
     method name restarted every period (comparison only); phase factors scale R and L of each
     phase (1 = healthy); ``progress`` a stream for a progress line every ~5 % of the run.
     """
-    from ironbird.model import build_coefficients, get_level
+    from ironbird.sim.coefficients import build_coefficients
+    from ironbird.sim.levels import get_level
     from ironbird.results import Results
     from ironbird.scenarios import Scenario, load_scenario
 

@@ -9,7 +9,7 @@ unbalanced phase is possible; the star point is floating:
 The neutral voltage v_n follows from sum_k di_k/dt = 0 (three current states, the constraint
 holds on their derivatives; Runge-Kutta methods keep a linear invariant).  Torque
 T_em = sum_k e_k i_k / omega = -p psi sum_k sin(theta_e - 2 pi k/3) i_k; with balanced phases
-this is exactly the dq model of ``ironbird.core.motor`` (1.5 p psi i_q, amplitude-invariant
+this is exactly the dq model of ``ironbird.core.physics.motor`` (1.5 p psi i_q, amplitude-invariant
 Park with i_a = i_d cos theta_e - i_q sin theta_e).  Magnetic energy 0.5 sum L_k i_k^2.
 Copper resistance R_k(T_w) = R_k (1 + alpha (T_w - T_ref)).
 """

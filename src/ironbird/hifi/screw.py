@@ -7,7 +7,7 @@ c_th = 2 zeta sqrt(k_th J_r J_n / (J_r + J_n)).
 
 Friction (Table 3 with engineering parameters) acts at the screw/nut contact, on the nut-side
 speed omega_n, with the downstream torque t_ds of the rod (and endstop) force.  The real-time
-Karnopp model (``ironbird.core.friction``) is replaced by a smooth law a variable-step solver can
+Karnopp model (``ironbird.core.physics.friction``) is replaced by a smooth law a variable-step solver can
 integrate:
 
     M_+ , M_-  = |Table 3| for motion in + / - direction at load t_ds          (>= 0)
@@ -27,7 +27,7 @@ import math
 
 from numba import njit
 
-from ironbird.core.friction import MODE_STICK, dynamic_friction
+from ironbird.core.physics.friction import MODE_STICK, dynamic_friction
 
 
 @njit(cache=True)

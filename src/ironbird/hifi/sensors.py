@@ -1,5 +1,5 @@
 """Sensor dynamics the real-time model neglects (section 5.4), ahead of the same ADC sampling,
-quantisation and PRBS noise (``ironbird.core.sensors``):
+quantisation and PRBS noise (``ironbird.core.physics.sensors``):
 
 * LVDT: first-order demodulator, dx_l/dt = w_l (x_r - x_l);
 * resolver-to-digital converter: type-II tracking loop on the angle error (sin/cos demodulation

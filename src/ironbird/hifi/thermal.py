@@ -1,7 +1,7 @@
 """Lumped thermal network (winding, housing, PDU) -- the real-time network of
-``ironbird.core.thermal`` -- here with feedback: the winding temperature sets the copper
+``ironbird.core.physics.thermal`` -- here with feedback: the winding temperature sets the copper
 resistance (``ironbird.hifi.motor.winding_resistance``)."""
 
-from ironbird.core.thermal import thermal_derivatives
+from ironbird.core.physics.thermal import thermal_derivatives
 
 __all__ = ["thermal_derivatives"]

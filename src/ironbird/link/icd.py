@@ -45,10 +45,10 @@ from pathlib import Path
 import numpy as np
 
 from ironbird.core import layout as L
-from ironbird.core import servo as SV
+from ironbird.core.physics import servo as SV
 from ironbird.errors import InputError, InputErrors, close_match
 from ironbird.link.codec import MAX_VALUES, TYPE_CODES, frame_bytes
-from ironbird.tomlfile import read_toml
+from ironbird.config.toml import read_toml
 
 ICD_VERSION = 1
 FORMAT = "villas.binary"

@@ -38,8 +38,8 @@ import numpy as np
 from numba import njit
 
 from ironbird.core import layout as L
-from ironbird.core import servo as SV
-from ironbird.core import timed as T
+from ironbird.core.physics import servo as SV
+from ironbird.core.drivers import timed as T
 from ironbird.errors import InputError
 from ironbird.link import codec as C
 from ironbird.link import icd as I

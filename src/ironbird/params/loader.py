@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-from ironbird import tomlfile
+from ironbird.config import toml as tomlfile
 from ironbird.errors import InputError, InputErrors, close_match
 from ironbird.params.checks import check_consistency, check_value
 from ironbird.params.paramset import ParameterSet

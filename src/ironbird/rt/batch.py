@@ -1,18 +1,18 @@
 """Python side of batched stepping: stacked arrays of many models and of simplified servos.
 
-``ModelBatch.from_models(models)`` copies the arrays of each :class:`ironbird.model.Model` into
-rows of 2-D arrays (``X, KS, U, C, FL, Y``) that ``core.batch`` steps in one compiled call;
+``ModelBatch.from_models(models)`` copies the arrays of each :class:`ironbird.sim.model.Model` into
+rows of 2-D arrays (``X, KS, U, C, FL, Y``) that ``core.drivers.batch`` steps in one compiled call;
 row a then evolves exactly as ``models[a].step_n`` would (bit for bit).  ``ServoBank`` does the
-same for the simplified servos of ``core.servo``.
+same for the simplified servos of ``core.physics.servo``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ironbird.core import batch as K
+from ironbird.core.drivers import batch as K
 from ironbird.core import layout as L
-from ironbird.core import servo as SV
+from ironbird.core.physics import servo as SV
 
 
 class ModelBatch:
@@ -70,7 +70,7 @@ class ModelBatch:
 
 
 class ServoBank:
-    """Rows of simplified servos (``core.servo``)."""
+    """Rows of simplified servos (``core.physics.servo``)."""
 
     def __init__(self, params_rows, initial_positions, names):
         n = len(names)
@@ -103,7 +103,7 @@ class ServoBank:
 def servo_params_row(order: int, bandwidth_hz: float, damping_ratio: float, rate_limit: float,
                      stroke_min: float, stroke_max: float, efficiency: float, idle_power_w: float,
                      dt: float, load_max: float) -> np.ndarray:
-    """The ``core.servo`` parameter row of one servo."""
+    """The ``core.physics.servo`` parameter row of one servo."""
     p = np.zeros(SV.N_SV_PARAMS)
     p[SV.SP_ORDER] = float(order)
     p[SV.SP_WN] = 2.0 * np.pi * bandwidth_hz

@@ -71,7 +71,7 @@ def cmd_rt(args) -> int:
 
 # ---- ironbird bench -----------------------------------------------------------------------------------
 def cmd_bench(args) -> int:
-    from ironbird.analysis.bench import format_bench, plot_bench, run_bench, to_json
+    from ironbird.bench.step import format_bench, plot_bench, run_bench, to_json
     from ironbird.params import load_params
     params = load_params(args.params, args.set or ())
     rep = run_bench(levels=args.levels, runs=args.runs, params=params, progress=sys.stderr,

@@ -20,7 +20,7 @@ Measurement (per frame, into a ring buffer and histograms preallocated before th
     work       cycle-counter ticks of the compiled EMA stepping, in ns
     sleep      how far the absolute sleep overshot its target (the OS wake-up latency)
     and per step: the TET of every step of every EMA, read with the CPU cycle counter inside
-    compiled code (``core.timed``).
+    compiled code (``core.drivers.timed``).
 
 Overruns
     An overrun is a frame whose work ended after its deadline.  Policy (:class:`OverrunPolicy`):
@@ -46,7 +46,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from ironbird.core import timed as T
+from ironbird.core.drivers import timed as T
 from ironbird.errors import InputError
 from ironbird.rt import frame as F
 from ironbird.rt.sched import RealtimeSettings

@@ -15,8 +15,8 @@ little (mostly opposing, aiding near the reversals).  Inputs are set once per fr
 import math
 
 from ironbird.core.jit import kernel
-from ironbird.core.servo import SU_CMD, SU_LOAD, servo_batch_step_n
-from ironbird.core.timed import hist_add, hist_add_cycles, timed_batch_step_n
+from ironbird.core.physics.servo import SU_CMD, SU_LOAD, servo_batch_step_n
+from ironbird.core.drivers.timed import hist_add, hist_add_cycles, timed_batch_step_n
 
 M_X0, M_AMP, M_LOAD, M_OMEGA, M_PHASE = 0, 1, 2, 3, 4
 N_MAN = 5

@@ -11,17 +11,17 @@ A rig file::
     frequency_hz = 0.5                 # phase-shifted smooth sines, one phase per unit
     ramp_s = 1.0                       # amplitudes ramp in smoothly over this time
 
-    [[actuator]]                       # a full EMA model (ironbird.model.Model)
+    [[actuator]]                       # a full EMA model (ironbird.sim.model.Model)
     name = "aileron_inboard"           # unique, letters/digits/underscore
     params = "reference"               # "reference" or a parameter file (relative to this file)
     set = ["motor.resistance_ohm=0.4"] # optional overrides of that parameter set
-    level = "full"                     # a fidelity level of ironbird.model.LEVELS (or V1/V11/V14)
+    level = "full"                     # a fidelity level of ironbird.sim.levels.LEVELS (or V1/V11/V14)
     rod_position_m = 0.0               # initial rod position (at rest), inside the rod endstops
     command_amplitude_m = 0.004        # manoeuvre: rod command amplitude around rod_position_m
     hinge_moment_amplitude_nm = 100.0  # manoeuvre: hinge-moment amplitude
     phase_deg = 0.0                    # manoeuvre phase (default: spread evenly over the units)
 
-    [[servo]]                          # a simplified rate-limited position servo (core.servo)
+    [[servo]]                          # a simplified rate-limited position servo (core.physics.servo)
     name = "elevator_left"
     order = 2                          # 1 or 2
     bandwidth_hz = 4.0                 # first order: 1/(2 pi tau); second order: natural frequency
@@ -55,7 +55,7 @@ from pathlib import Path
 from typing import Any
 
 from ironbird.errors import InputError, InputErrors, close_match
-from ironbird.tomlfile import read_toml
+from ironbird.config.toml import read_toml
 
 RIGS_DIR = Path(__file__).with_name("rigs")
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
@@ -194,7 +194,7 @@ def _read_field(ctx: _Ctx, key: str, rule, raw: Any):
         if not isinstance(raw, str):
             ctx.err(key, "must be a level name (string)", value=raw, allowed=_level_choices())
             return None
-        from ironbird.model import get_level
+        from ironbird.sim.levels import get_level
         try:
             return get_level(raw).name
         except InputError as exc:
@@ -222,7 +222,7 @@ def _read_field(ctx: _Ctx, key: str, rule, raw: Any):
 
 
 def _level_choices() -> str:
-    from ironbird.model import LEVELS
+    from ironbird.sim.levels import LEVELS
     return ", ".join(LEVELS)
 
 

@@ -47,7 +47,7 @@ class RigRuntime:
     # ---- construction ---------------------------------------------------------------------------
     @classmethod
     def from_rig(cls, rig) -> "RigRuntime":
-        from ironbird.model import Model
+        from ironbird.sim.model import Model
         units = len(rig.actuators) + len(rig.servos)
         w = 2.0 * math.pi * rig.frequency_hz
         models, names, man = [], [], []
@@ -126,7 +126,7 @@ class RigRuntime:
             out[name] = {"kind": "ema", "level": self.batch.levels[a],
                          "rod_position_m": float(self.batch.Y[a, ix]),
                          "dc_power_w": float(self.batch.Y[a, ip])}
-        from ironbird.core import servo as SV
+        from ironbird.core.physics import servo as SV
         for j, name in enumerate(self.servos.names):
             out[name] = {"kind": "servo", "position_m": float(self.servos.Y[j, SV.SY_POS]),
                          "power_w": float(self.servos.Y[j, SV.SY_POWER])}

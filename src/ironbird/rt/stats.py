@@ -1,4 +1,4 @@
-"""Statistics of timing samples: a preallocated log-linear histogram (``core.timed.hist_*``) with
+"""Statistics of timing samples: a preallocated log-linear histogram (``core.drivers.timed.hist_*``) with
 exact mean/min/max and quantiles within one bin (<= 1.6 % relative), and exact summaries of arrays.
 """
 
@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from ironbird.core import timed as T
+from ironbird.core.drivers import timed as T
 
 QUANTILES = (("p50", 0.50), ("p99", 0.99), ("p99.9", 0.999))
 

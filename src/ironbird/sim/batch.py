@@ -7,7 +7,7 @@ input row per 2 ms frame (500 Hz, the rig's exchange rate), each held for the fr
 
 Two kernels give bit-identical records:
 
-* ``"single"`` -- each instance after the other through ``core.record.record_run``, which calls
+* ``"single"`` -- each instance after the other through ``core.drivers.record.record_run``, which calls
   the real-time step ``core.step.step`` (the reference);
 * ``"batch"`` -- ``core.soa``: instances in lanes of a structure of arrays, stepped together so
   the compiler vectorises across them, blocks of lanes in parallel across cores.
@@ -21,8 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ironbird.core import layout as L
-from ironbird.core import record as R
-from ironbird.model import Model, energy_balance
+from ironbird.core.drivers import record as R
+from ironbird.sim.model import Model
+from ironbird.sim.simulate import energy_balance
 
 FRAME_RATE_HZ = 500.0
 _ENERGY = ("energy_dc_j", "energy_losses_j", "energy_stored_j", "energy_load_j")
@@ -59,7 +60,7 @@ class InstanceResult:
 
 def anti_alias_sos(order: int, record_rate_hz: float, step_rate_hz: float) -> np.ndarray:
     """Butterworth low-pass of ``order`` at 0.4 x record_rate_hz as (n_sec, 5) rows
-    (b0, b1, b2, a1, a2) for ``core.record.sos_filter``; order 0 gives no section."""
+    (b0, b1, b2, a1, a2) for ``core.drivers.record.sos_filter``; order 0 gives no section."""
     if order == 0:
         return np.zeros((0, 5))
     from scipy.signal import butter
@@ -154,7 +155,7 @@ def simulate_batch(instances, signals, record_rate_hz: float, anti_alias_order: 
         if kernel == "single":
             outs, written, acc = _run_single(group, sig, flt, sos, n_rec, n_frame, n_dec)
         else:
-            from ironbird.soa import run_soa
+            from ironbird.sim.lanes import run_soa
             outs, written, acc = run_soa(group, sig, flt, sos, n_rec, n_frame, n_dec)
         for k, i in enumerate(idx):
             results[i] = _result(prepared[i], int(written[k]), n_rec, n_dec, outs[k], signals,

@@ -19,7 +19,7 @@ starting at ``k0`` (order: ``EK_*``).
 """
 
 from ironbird.core import layout as L
-from ironbird.core.controller import biquad, first_order, pi_step
+from ironbird.core.physics.controller import biquad, first_order, pi_step
 from ironbird.core.jit import inline_kernel, kernel
 
 (E_INT_POS, E_INT_SPD, E_INT_IQ, E_INT_ID, E_AA1, E_AA2, E_SM1, E_POS_SP, E_SPD_CMD, E_SPD_REF,

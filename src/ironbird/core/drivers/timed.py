@@ -125,7 +125,7 @@ def hist_quantile(h, acc, q):
 # ---- timed stepping ----------------------------------------------------------------------------------
 @kernel
 def timed_run(x, ks, inputs, c, fl, y, cyc):
-    """Like ``step.run_silent`` (row k of inputs drives step k) with cyc[k] = ticks of step k."""
+    """Like ``drivers.run.run_silent`` (row k of inputs drives step k) with cyc[k] = ticks of step k."""
     for k in range(inputs.shape[0]):
         t0 = read_cycles()
         step(x, ks, inputs[k], c, fl, y)
@@ -147,7 +147,7 @@ def timed_step_n(x, ks, u, c, fl, y, n, cyc):
 
 @kernel
 def timed_batch_step_n(X, KS, U, C, FL, Y, n, cyc):
-    """Batch of actuators (rows of the 2-D arrays, see ``core.batch``), n steps each with held
+    """Batch of actuators (rows of the 2-D arrays, see ``core.drivers.batch``), n steps each with held
     inputs; cyc[a, k] = ticks of step k of actuator a.  Returns the total ticks of the call."""
     t_start = read_cycles()
     for a in range(X.shape[0]):

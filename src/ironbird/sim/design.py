@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from ironbird.core.kinematics import lever_arm_exact, rod_length
+from ironbird.core.physics.kinematics import lever_arm_exact, rod_length
 
 
 @dataclass(frozen=True)

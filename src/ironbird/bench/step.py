@@ -4,7 +4,7 @@ What is measured (all on our code, compiled with Numba, one core):
 
 * **TET per level** -- for every level of ``model.LEVELS`` the built-in 3 s ``tet_sequence``
   runs ``runs`` times (default 100, like the paper) at 12 kHz; every step is bracketed by two
-  readings of the CPU cycle counter inside compiled code (``core.timed.timed_run``) and converted
+  readings of the CPU cycle counter inside compiled code (``core.drivers.timed.timed_run``) and converted
   to ns with a calibration against ``time.perf_counter_ns``.  Reported: mean, p50, p99, p99.9,
   max TET, counter ticks per step, number of states, beside the paper's Table 5 value (compiled
   Simulink on an i3-8100 under VeriStand).  The bracket itself costs ``counter_overhead_ns``
@@ -15,11 +15,11 @@ What is measured (all on our code, compiled with Numba, one core):
 * **ablations** (section 4), each baseline = what the model does, variant = the alternative:
   lever arm exact (eqs. 2-4) vs polynomial (eqs. 5-6) on the full level with only the poly flag
   toggled on a copy of the flags; friction masked (Figure 9: all branches every step, combined
-  with masks, ``core.ablations.karnopp_masked``) vs nested if (Figure 10) timed alone on the
+  with masks, ``bench.ablations.karnopp_masked``) vs nested if (Figure 10) timed alone on the
   friction inputs recorded from the sequence; RK4 vs forward Euler on the 3-state
   electrical+mechanical ODE subset driven by the recorded voltage and load torque.
 * **real-time capacity** -- how many full-level actuators one core steps per 2 ms frame (24
-  steps each, ``core.timed.timed_batch_frames``) with the p99 frame work below 50 % of the frame.
+  steps each, ``core.drivers.timed.timed_batch_frames``) with the p99 frame work below 50 % of the frame.
 * **start-up** -- process start to the end of the first real-time frame of the ``half_wing``
   rig, with a warm Numba cache and with a fresh ``NUMBA_CACHE_DIR`` (cold compile).
 
@@ -41,8 +41,9 @@ import numpy as np
 
 import ironbird.rt  # noqa: F401  (binds the cache of the timed kernels to the core sources)
 from ironbird.core import layout as L
-from ironbird.core import timed as T
-from ironbird.model import LEVELS, Model, get_level
+from ironbird.core.drivers import timed as T
+from ironbird.sim.levels import LEVELS, get_level
+from ironbird.sim.model import Model
 
 # Table 5 of the paper: mean TET [us] and number of state variables per model version
 PAPER_TET_US = {"V1": 1.625, "V2": 1.293, "V3": 1.435, "V4": 1.485, "V5": 1.180, "V6": 1.235,
@@ -209,8 +210,7 @@ def ablation_lever_arm(params, sc, runs, cal) -> dict:
 
 def record_trace(params, sc):
     """Friction and ODE inputs as the full-level step saw them on the sequence."""
-    from ironbird.core.ablations import (N_TRACE, TR_ETAD, TR_ETAI, TR_EXTRA, TR_OMEGA, TR_TA,
-                                         TR_TDS, TR_TLOAD, TR_VQ)
+    from ironbird.bench.ablations import N_TRACE, TR_ETAD, TR_ETAI, TR_EXTRA, TR_OMEGA, TR_TA, TR_TDS, TR_TLOAD, TR_VQ
     rod0 = float(sc.initial.get("rod_position_m", 0.0))
     model = Model(params, "full", rod_position_m=rod0)
     inputs = sc.inputs(model.step_rate_hz)
@@ -233,8 +233,7 @@ def record_trace(params, sc):
 
 
 def ablation_friction(model, trace, out, repeats, cal) -> dict:
-    from ironbird.core.ablations import (friction_trace_compare, friction_trace_masked,
-                                         friction_trace_nested)
+    from ironbird.bench.ablations import friction_trace_compare, friction_trace_masked, friction_trace_nested
     c = model.coefficients
     args = (c[L.C_W0], c[L.C_TNLD], c[L.C_TNDB], c[L.C_STICTION], True)
     res = np.empty(trace.shape[0])
@@ -250,8 +249,8 @@ def ablation_friction(model, trace, out, repeats, cal) -> dict:
     n = trace.shape[0]
     modes = out[:, L.Y_FMODE]
     return {"name": "friction_masked_vs_nested_if",
-            "baseline": "nested if (Figure 10, core.friction.karnopp)",
-            "variant": "all branches + masks (Figure 9, core.ablations.karnopp_masked)",
+            "baseline": "nested if (Figure 10, core.physics.friction.karnopp)",
+            "variant": "all branches + masks (Figure 9, bench.ablations.karnopp_masked)",
             "scope": f"friction alone on the {n} recorded friction inputs of the sequence "
                      "(full level), per call",
             "baseline_us": float(np.median(nested)) / n * cal.ns_per_tick * 1e-3,
@@ -262,7 +261,7 @@ def ablation_friction(model, trace, out, repeats, cal) -> dict:
 
 
 def ablation_integration(model, trace, repeats, cal) -> dict:
-    from ironbird.core.ablations import ode_trace_euler, ode_trace_rk4
+    from ironbird.bench.ablations import ode_trace_euler, ode_trace_rk4
     c = model.coefficients
     p = c[L.C_P]
     psi = c[L.C_PSI]
@@ -361,10 +360,10 @@ _INTERP = r"""
 import json, sys, time
 cfg = json.loads(sys.argv[1])
 import numba
-from ironbird.model import Model
+from ironbird.sim.model import Model
 from ironbird.params import load_params
 from ironbird.scenarios import load_scenario
-from ironbird.core import step as kernel
+from ironbird.core.drivers import run as kernel
 ps = load_params(cfg["params"], cfg["overrides"])
 sc = load_scenario(cfg["scenario"])
 rod0 = float(sc.initial.get("rod_position_m", 0.0))
@@ -404,7 +403,7 @@ def interpreted_vs_compiled(params, sc, level: str = "full", steps: int | None =
                             repeats: int = 2) -> dict:
     """Interpreted (subprocess, NUMBA_DISABLE_JIT=1) vs compiled ``run_silent`` on the same
     steps (default: the whole sequence); best of ``repeats`` / 30 runs."""
-    from ironbird.core import step as kernel
+    from ironbird.core.drivers import run as kernel
     path, overrides = _params_spec(params)
     n_all = sc.n_steps(Model(params, level).step_rate_hz)
     steps = n_all if steps is None else min(int(steps), n_all)

@@ -3,7 +3,7 @@
 The cascade is position -> speed -> current.  Each P-I has output saturation and conditional
 integration (the integrator freezes while the output is saturated and the error pushes it further
 into saturation), and its integrator is additionally clamped to the output range.  Filters are
-designed offline with scipy.signal (``ironbird.model``) and arrive here as coefficients.
+designed offline with scipy.signal (``ironbird.sim.coefficients``) and arrive here as coefficients.
 """
 
 from ironbird.core.jit import kernel

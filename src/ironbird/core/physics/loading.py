@@ -2,7 +2,7 @@
 
     M'' + 2 zeta w_n M' + w_n^2 M = w_n^2 M_sp
 
-discretised offline with zero-order hold (scipy.signal.cont2discrete in ``ironbird.model``) into
+discretised offline with zero-order hold (scipy.signal.cont2discrete in ``ironbird.sim.design``) into
 z[k+1] = A z[k] + B M_sp[k], M = z_1 (states z_1 = M, z_2 = M'/w_n).
 """
 

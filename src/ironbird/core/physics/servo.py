@@ -1,7 +1,7 @@
 """Simplified position servo for the surfaces a rig does not model in full (elevators, rudder,
 landing gear, ...): a rate-limited first- or second-order position loop with a power-draw estimate.
 
-Per servo (rows of 2-D arrays, like ``core.batch``):
+Per servo (rows of 2-D arrays, like ``core.drivers.batch``):
 
 * ``S`` float state  (``SV_*``): position, velocity, held valid inputs, energy drawn
 * ``KS`` int64 counters (``SK_*``): steps, non-finite inputs, clamped inputs, rate-limited steps

@@ -4,7 +4,7 @@
 signals at 1 kHz through the 4th-order anti-alias filter) three ways, in one process so that the
 ratios compare like with like on a noisy machine:
 
-* ``single``  -- one ``core.record.record_run`` call per instance, one after the other (1 thread);
+* ``single``  -- one ``core.drivers.record.record_run`` call per instance, one after the other (1 thread);
 * ``batch``   -- ``core.soa`` lanes, 1 Numba thread: the per-core gain of vectorising across lanes;
 * ``batch``   -- ``core.soa`` with every core's thread (blocks of lanes in parallel).
 
@@ -23,12 +23,12 @@ import time
 import numba
 import numpy as np
 
-from ironbird.batchsim import FRAME_RATE_HZ, Instance, Prepared, _run_single, _signal_indices
-from ironbird.batchsim import anti_alias_sos, decimation
+from ironbird.sim.batch import FRAME_RATE_HZ, Instance, Prepared, _run_single, _signal_indices
+from ironbird.sim.batch import anti_alias_sos, decimation
 from ironbird.core import layout as L
 from ironbird.params import load_params
 from ironbird.scenarios import load_scenario
-from ironbird.soa import run_soa
+from ironbird.sim.lanes import run_soa
 
 DEFAULT_SIGNALS = ("rod_position_m", "rod_position_measured_m", "i_q_a", "i_a_a", "i_b_a",
                    "i_c_a", "rotor_speed_rad_s", "motor_torque_nm", "rod_force_n",

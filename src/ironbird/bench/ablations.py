@@ -1,6 +1,6 @@
 """Variants of model parts for the section-4 ablations of ``ironbird bench`` (never used by the step).
 
-* ``karnopp_masked``: the screw friction of ``core.friction.karnopp`` written like the paper's
+* ``karnopp_masked``: the screw friction of ``core.physics.friction.karnopp`` written like the paper's
   first implementation (Figure 9): the static limit and all three dynamic branches (opposing,
   aiding, transition) are computed every call, the slip condition is evaluated several times,
   and the result is a sum of branches multiplied by 0/1 masks.  It returns the same numbers as
@@ -18,7 +18,7 @@ Trace columns (``TR_*``): rotor speed, net active torque, downstream torque, ext
 """
 
 from ironbird.core.clock import read_cycles
-from ironbird.core.friction import karnopp
+from ironbird.core.physics.friction import karnopp
 from ironbird.core.jit import kernel
 
 TR_OMEGA, TR_TA, TR_TDS, TR_EXTRA, TR_ETAD, TR_ETAI, TR_VQ, TR_TLOAD = range(8)

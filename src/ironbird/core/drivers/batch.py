@@ -9,7 +9,7 @@ allocated.  A real-time frame is ``batch_step_n(..., 24)`` (2 ms at 12 kHz).
 """
 
 from ironbird.core.jit import kernel
-from ironbird.core.step import step_n
+from ironbird.core.drivers.run import step_n
 
 
 @kernel

@@ -1,7 +1,7 @@
 """A C-callable entry of the compiled step, for native export (``ironbird.fmu``).
 
 ``compile_step_n_entry()`` compiles, with Numba, a thin wrapper that views six raw pointers as the
-kernel's flat arrays (``numba.carray``, no copy, no allocation) and calls ``step.step_n`` -- the
+kernel's flat arrays (``numba.carray``, no copy, no allocation) and calls ``drivers.run.step_n`` -- the
 current kernel, whatever it is: nothing of the kernel is copied here.  The wrapper is compiled
 without the CPython and cfunc wrappers (``no_cpython_wrapper``/``no_cfunc_wrapper``), so its LLVM
 module holds only the native code: the entry keeps Numba's native calling convention
@@ -23,7 +23,7 @@ from numba import carray, njit, types
 from numba.core import callconv
 
 from ironbird.core import layout as L
-from ironbird.core import step as K
+from ironbird.core.drivers import run as K
 
 #: argument order of the entry after (retptr, excinfo), and the element type behind each pointer
 ARGUMENTS = (("x", "double", L.N_STATES), ("ks", "int64_t", L.N_KSTATES),

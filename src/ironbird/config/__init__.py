@@ -1,0 +1,1 @@
+"""Configuration: reading the project's TOML files (parameters, scenarios, rigs, ICDs, campaigns)."""
