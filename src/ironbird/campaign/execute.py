@@ -130,7 +130,7 @@ def run_batch(payload: dict) -> list[dict]:
         if not res.ok:
             failed(run, f"simulation: {res.reason}")
             continue
-        lab = labels(run, res.t_s, frames, res.signals, ps["kinematics.rod_end_backlash_m"])
+        lab = labels(run, res.t_s, frames, res.signals, ps)
         sig = {s: res.signals[s] for s in signals}
         units = {s: res.units[s] for s in signals}
         meta = _run_meta(payload, run, res, units, sc)

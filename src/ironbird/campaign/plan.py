@@ -23,9 +23,8 @@ import numpy as np
 
 from ironbird.campaign.spec import HEALTHY, CampaignSpec, input_settings
 from ironbird.campaign.values import Dist, Fixed, Grid
+from ironbird.core.catalog import FRAME_RATE_HZ
 from ironbird.errors import InputError
-
-FRAME_RATE_HZ = 500.0   # ironbird.sim.batch.FRAME_RATE_HZ (kept here: planning needs no kernel)
 
 
 @dataclass(frozen=True)

@@ -1,46 +1,54 @@
 """A run's frame inputs (the scenario, its input modifiers and the fault schedule) and the
 ground-truth label columns of its records.
 
-Fault schedule (frame ``k`` covers ``[k/500, (k+1)/500)`` s; the onset is on that grid):
+Fault schedule (frame ``k`` covers ``[k/500, (k+1)/500)`` s; the onset is on that grid), by the
+fault's ``injection`` in ``core.catalog.FAULTS``:
 
-* EMDMD, MTEL, EMSE: severity ``0`` before the onset, then ``severity + rate_per_s * (t - onset)``
-  clipped to the input's range (``core.layout.INPUT_RANGES``), evaluated at each frame's start;
-* EMTTS: ``tts_onset`` switches to 1 at the onset (the shorted fraction then grows by the model's
-  Arrhenius law from ``faults.tts_initial_fraction``);
-* MBDO: ``switch_open`` switches to the run's switch (1..6) at the onset;
-* MTBCKL / REBCKL: ``backlash_fault`` switches to 1 / 2 at the onset (the gap then grows by the
-  model's wear law, ``faults.backlash_wear_rate_m_per_j``).
+* ``scale`` (EMDMD, MTEL, EMSE): severity ``0`` before the onset, then ``severity + rate_per_s *
+  (t - onset)`` clipped to the input's range (``core.layout.INPUT_RANGES``), evaluated at each
+  frame's start;
+* ``switch`` (MBDO): the input (``switch_open``) switches to the run's ``switch`` (1..6) at the onset;
+* ``step``: the input switches to the fault's ``on_value`` at the onset -- EMTTS: ``tts_onset`` 1
+  (the shorted fraction then grows by the model's Arrhenius law from
+  ``faults.tts_initial_fraction``); MTBCKL / REBCKL: ``backlash_fault`` 1 / 2 (the gap then grows
+  by the model's wear law, ``faults.backlash_wear_rate_m_per_j``).
 
 Every other fault input is 0 for the whole run.  Labels, per record (the record at ``t_s`` was
 produced by the step that starts at ``t_s``, inside frame ``floor(t_s * 500)``):
 
 * ``label_fault_active``: that frame is at or after the onset (always False for healthy runs);
 * ``label_fault``: the run's fault type while active, ``"healthy"`` otherwise;
-* ``label_severity``: 0 while inactive; while active, the severity input of that frame (EMDMD,
-  MTEL, EMSE), 1.0 (MBDO: the switch is open), the recorded ``tts_fraction`` (EMTTS) or the
-  recorded ``backlash_m`` minus the healthy gap ``kinematics.rod_end_backlash_m`` (MTBCKL,
-  REBCKL: the wear, in m; records are anti-alias filtered, negative filter ripple is cut at 0).
+* ``label_severity``: 0 while inactive; while active, the recorded ``label`` output of the fault
+  minus its ``label_baseline`` parameter (EMTTS: ``tts_fraction``; MTBCKL, REBCKL: ``backlash_m``
+  minus the healthy gap ``kinematics.rod_end_backlash_m``, the wear in m; records are anti-alias
+  filtered, negative filter ripple is cut at 0), else the severity input of that frame
+  (``scale``) or 1.0 (MBDO: the switch is open).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ironbird.campaign.plan import FRAME_RATE_HZ, Run
-from ironbird.campaign.spec import BACKLASH_VALUE, FAULT_INPUTS, HEALTHY, SCALE_FAULTS
+from ironbird.campaign.plan import Run
+from ironbird.campaign.spec import FAULTS, HEALTHY
 from ironbird.core import layout
+from ironbird.core.catalog import FRAME_RATE_HZ
 from ironbird.errors import InputError
 
 #: signals the labels need (recorded for every run; stored only if the spec asks for them)
-LABEL_SIGNALS = {"EMTTS": "tts_fraction", "MTBCKL": "backlash_m", "REBCKL": "backlash_m"}
-SEVERITY_UNITS = {"EMDMD": "1", "MTEL": "1", "EMSE": "1", "EMTTS": "1", "MBDO": "1",
-                  "MTBCKL": "m", "REBCKL": "m", HEALTHY: "1"}
-SEVERITY_SOURCE = {
-    "EMDMD": "magnet_degradation input of the frame", "MTEL": "efficiency_loss input of the frame",
-    "EMSE": "eccentricity input of the frame", "MBDO": "1 while the switch is open",
-    "EMTTS": "recorded tts_fraction", "MTBCKL": "recorded backlash_m minus the healthy gap",
-    "REBCKL": "recorded backlash_m minus the healthy gap", HEALTHY: "always 0",
-}
+LABEL_SIGNALS = {code: f.label for code, f in FAULTS.items() if f.label is not None}
+SEVERITY_UNITS = {HEALTHY: "1", **{code: f.severity_unit for code, f in FAULTS.items()}}
+
+
+def _severity_source(f) -> str:
+    if f.label is not None:
+        return f"recorded {f.label}" + (f" minus {f.label_baseline}" if f.label_baseline else "")
+    if f.injection == "scale":
+        return f"{f.input} input of the frame"
+    return "1 while active"
+
+
+SEVERITY_SOURCE = {HEALTHY: "always 0", **{code: _severity_source(f) for code, f in FAULTS.items()}}
 _COL = {name: i for i, name in enumerate(layout.INPUT_NAMES)}
 
 
@@ -60,15 +68,14 @@ def severity_at(run: Run, t: np.ndarray) -> np.ndarray:
     fs = run.fault_settings
     k = np.floor(t * FRAME_RATE_HZ + 1e-6)
     active = k >= onset_frame(run)
-    if run.fault in SCALE_FAULTS:
-        lo, hi = layout.INPUT_RANGES[FAULT_INPUTS[run.fault]]
+    f = FAULTS[run.fault]
+    if f.injection == "scale":
+        lo, hi = layout.INPUT_RANGES[f.input]
         s = np.clip(fs["severity"] + fs.get("rate_per_s", 0.0) * (t - fs["onset_s"]), lo, hi)
-    elif run.fault == "MBDO":
+    elif f.injection == "switch":
         s = np.full_like(t, float(fs["switch"]))
-    elif run.fault == "EMTTS":
-        s = np.ones_like(t)
     else:
-        s = np.full_like(t, BACKLASH_VALUE[run.fault])
+        s = np.full_like(t, f.on_value)
     return np.where(active, s, 0.0)
 
 
@@ -90,17 +97,18 @@ def frame_inputs(run: Run, scenario, source: str = "campaign") -> np.ndarray:
                              f"scale {mods['scale']!r} and offset {mods['offset']!r} take the "
                              f"scenario's {name} out of range at t = {t[k]:.6g} s",
                              value=float(u[k, j]), unit=unit, allowed=f"[{lo:g}, {hi:g}]")
-    for name in set(FAULT_INPUTS.values()):
-        u[:, _COL[name]] = 0.0
+    for f in FAULTS.values():
+        u[:, _COL[f.input]] = 0.0
     if run.fault != HEALTHY:
-        u[:, _COL[FAULT_INPUTS[run.fault]]] = severity_at(run, t)
+        u[:, _COL[FAULTS[run.fault].input]] = severity_at(run, t)
     return u
 
 
 def labels(run: Run, t_s: np.ndarray, frames: np.ndarray, recorded: dict,
-           healthy_backlash_m: float) -> dict[str, np.ndarray]:
+           params) -> dict[str, np.ndarray]:
     """``label_fault`` (str), ``label_fault_active`` (bool), ``label_severity`` (float64) of the
-    records at ``t_s`` (see the module docstring)."""
+    records at ``t_s`` (see the module docstring); ``params``: the run's parameter set (the
+    healthy value a label is measured from)."""
     t_s = np.asarray(t_s, dtype=np.float64)
     k = np.clip(np.floor(t_s * FRAME_RATE_HZ + 1e-6).astype(np.int64), 0, frames.shape[0] - 1)
     if run.fault == HEALTHY:
@@ -108,15 +116,15 @@ def labels(run: Run, t_s: np.ndarray, frames: np.ndarray, recorded: dict,
         sev = np.zeros(t_s.shape)
     else:
         active = k >= onset_frame(run)
-        if run.fault in SCALE_FAULTS:
-            sev = frames[k, _COL[FAULT_INPUTS[run.fault]]].copy()
-        elif run.fault == "MBDO":
-            sev = np.ones(t_s.shape)
-        elif run.fault == "EMTTS":
-            sev = np.asarray(recorded["tts_fraction"], dtype=np.float64).copy()
+        f = FAULTS[run.fault]
+        if f.label is not None:
+            sev = np.asarray(recorded[f.label], dtype=np.float64).copy()
+            if f.label_baseline is not None:
+                sev = np.maximum(sev - params[f.label_baseline], 0.0)
+        elif f.injection == "scale":
+            sev = frames[k, _COL[f.input]].copy()
         else:
-            sev = np.maximum(np.asarray(recorded["backlash_m"], dtype=np.float64)
-                             - healthy_backlash_m, 0.0)
+            sev = np.ones(t_s.shape)
         sev = np.where(active, sev, 0.0)
     names = np.where(active, run.fault, HEALTHY)
     return {"label_fault": names, "label_fault_active": active, "label_severity": sev}
@@ -127,14 +135,12 @@ def schedule_text(run: Run) -> str:
     fs = run.fault_settings
     if run.fault == HEALTHY:
         return "healthy: every fault input 0"
-    inp = FAULT_INPUTS[run.fault]
-    if run.fault in SCALE_FAULTS:
+    f = FAULTS[run.fault]
+    inp = f.input
+    if f.injection == "scale":
         hi = layout.INPUT_RANGES[inp][1]
         return (f"{inp} = 0 for t < {fs['onset_s']:g} s, then min({fs['severity']:g} + "
                 f"{fs.get('rate_per_s', 0.0):g}/s * (t - {fs['onset_s']:g} s), {hi:g})")
-    value = fs["switch"] if run.fault == "MBDO" else 1 if run.fault == "EMTTS" \
-        else int(BACKLASH_VALUE[run.fault])
-    grows = {"EMTTS": "; the shorted fraction grows by the model's Arrhenius law",
-             "MTBCKL": "; the gap grows by the model's wear law",
-             "REBCKL": "; the gap grows by the model's wear law"}.get(run.fault, "")
+    value = fs["switch"] if f.injection == "switch" else f"{f.on_value:g}"
+    grows = f"; {f.label} then grows by the model" if f.label is not None else ""
     return f"{inp} = 0 for t < {fs['onset_s']:g} s, then {value}{grows}"

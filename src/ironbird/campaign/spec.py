@@ -52,19 +52,17 @@ from typing import Any
 
 from ironbird.config import toml as tomlfile
 from ironbird.campaign.values import Ctx, Fixed, Grid, Setting, is_number, num_text, read_value
-from ironbird.core import layout
+from ironbird.core import catalog, layout
 from ironbird.errors import InputError, InputErrors, close_match
-from ironbird.sim.levels import FAULT_LEVELS
 
 FORMAT = "ironbird-campaign/1"
 LEVEL = "full"          # every fault needs the full model (V15-V22 are full + a fault)
 HEALTHY = "healthy"
+#: the fault classes of core.catalog.FAULTS by code
+FAULTS = {f.code: f for f in catalog.FAULTS}
 #: fault code -> the kernel input that injects it
-FAULT_INPUTS = {code: inputs[0][0] for _v, code, _t, inputs in FAULT_LEVELS}
-FAULT_TYPES = (HEALTHY,) + tuple(FAULT_INPUTS)
-#: value of the injecting input while a fault is active (scale faults: the severity schedule)
-BACKLASH_VALUE = {"MTBCKL": 1.0, "REBCKL": 2.0}
-SCALE_FAULTS = ("EMDMD", "MTEL", "EMSE")
+FAULT_INPUTS = {code: f.input for code, f in FAULTS.items()}
+FAULT_TYPES = (HEALTHY,) + tuple(FAULTS)
 
 TOP_LEVEL_KEYS = ("campaign", "record", "faults", "dispersion", "inputs")
 CAMPAIGN_KEYS = ("name", "seed", "output_dir", "scenarios", "duration_s", "runs_per_case",
@@ -72,8 +70,8 @@ CAMPAIGN_KEYS = ("name", "seed", "output_dir", "scenarios", "duration_s", "runs_
 RECORD_KEYS = ("signals", "rate_hz", "anti_alias_order")
 INPUT_MODIFIER_KEYS = ("scale", "offset")
 #: inputs whose scenario signal a campaign may scale and offset (continuous, not faults)
-MODIFIABLE_INPUTS = ("position_cmd_m", "speed_cmd_rad_s", "current_cmd_a", "hinge_moment_nm",
-                     "motor_load_torque_nm", "imposed_speed_rad_s")
+MODIFIABLE_INPUTS = tuple(s.name for s in catalog.INPUTS
+                          if s.kind == "continuous" and s.name not in FAULT_INPUTS.values())
 MAX_RUNS = 10_000_000
 MAX_SEED = 2 ** 63 - 1
 
@@ -82,25 +80,24 @@ def _fault_settings(code: str, duration_s: float | None, schema, base) -> dict[s
     """The keys of ``[faults.<code>]`` (``duration_s``: the shortest simulated scenario)."""
     hi_onset = duration_s if duration_s is not None else math.inf
     out = {"onset_s": Setting("onset_s", "s", "float", 0.0, hi_onset,
-                              "fault onset, from the scenario start (rounded up to the 2 ms frame "
-                              "grid); before it the run is healthy", required=True, hi_open=True)}
-    if code in SCALE_FAULTS:
-        lo, hi = layout.INPUT_RANGES[FAULT_INPUTS[code]]
-        out["severity"] = Setting("severity", "1", "float", lo, hi,
-                                  f"{FAULT_INPUTS[code]} at the onset", required=True, lo_open=True)
+                              "fault onset, from the scenario start (rounded up to the "
+                              f"{1e3 / catalog.FRAME_RATE_HZ:g} ms frame grid); before it the run "
+                              "is healthy", required=True, hi_open=True)}
+    f = FAULTS[code]
+    lo, hi = layout.INPUT_RANGES[f.input]
+    if f.injection == "scale":
+        unit = layout.INPUT_UNITS[layout.INPUT_NAMES.index(f.input)]
+        out["severity"] = Setting("severity", unit, "float", lo, hi,
+                                  f"{f.input} at the onset", required=True, lo_open=True)
         out["rate_per_s"] = Setting("rate_per_s", "1/s", "float", 0.0, 10.0,
                                     "severity growth after the onset (0 = a step fault); "
                                     f"clipped at {num_text(hi)}", default=0.0)
-    elif code == "MBDO":
-        out["switch"] = Setting("switch", "1", "int", 1, 6, "the open switch: 1/2 phase a "
-                                "upper/lower, 3/4 b, 5/6 c", required=True)
-    elif code == "EMTTS":
-        for key, pname in (("growth_per_s", "faults.tts_reference_growth_per_s"),
-                           ("initial_fraction", "faults.tts_initial_fraction")):
-            out[key] = _param_setting(key, schema[pname], base)
-    else:  # MTBCKL, REBCKL
-        out["wear_rate_m_per_j"] = _param_setting("wear_rate_m_per_j",
-                                                  schema["faults.backlash_wear_rate_m_per_j"], base)
+    elif f.injection == "switch":
+        meaning = next(s.meaning for s in catalog.INPUTS if s.name == f.input)
+        out["switch"] = Setting("switch", "1", "int", 1, int(hi),
+                                f"{f.input} from the onset ({meaning})", required=True)
+    for key, pname in f.settings:
+        out[key] = _param_setting(key, schema[pname], base)
     return out
 
 

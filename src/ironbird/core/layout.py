@@ -10,48 +10,36 @@ One place defines the layout of every array the kernels read or write:
 * ``y``  recorded outputs (``OUTPUTS``)
 
 Kernels use the integer constants; Python code uses the ``*_NAMES``/``*_UNITS`` tuples to build
-named views.  Sign conventions: rod position ``x_r`` positive = extension; surface angle
-``beta_s`` positive in the direction an extending rod drives it; external loads (shaft torque,
-hinge moment) positive = opposing positive motion.
+named views.  Inputs and outputs are the tables of ``core.catalog`` (names, units, ranges,
+defaults, meanings): the tuples here and the ``IN_*``/``Y_*`` indices (looked up by name, plain
+ints the compiled code folds in) are derived from them.  Sign conventions: rod position ``x_r``
+positive = extension; surface angle ``beta_s`` positive in the direction an extending rod drives
+it; external loads (shaft torque, hinge moment) positive = opposing positive motion.
 """
 
-# --- inputs: one row per step -------------------------------------------------------------------
-INPUTS = (
-    ("mode", "1", "control mode: 0 position, 1 speed, 2 current (q-axis)"),
-    ("position_cmd_m", "m", "rod position setpoint from the flight control computer"),
-    ("speed_cmd_rad_s", "rad/s", "rotor speed demand (speed mode)"),
-    ("current_cmd_a", "A", "q-axis current demand (current mode)"),
-    ("brake_release", "1", "1 = brake coil energised (released), 0 = normally-closed brake engaged"),
-    ("hinge_moment_nm", "N*m", "hinge-moment setpoint of the loading actuator; positive opposes positive deflection"),
-    ("motor_load_torque_nm", "N*m", "external torque on the motor shaft; positive opposes positive rotation"),
-    ("rotor_condition", "1", "0 free rotor, 1 blocked rotor, 2 imposed rotor speed"),
-    ("imposed_speed_rad_s", "rad/s", "rotor speed when rotor_condition = 2"),
-    ("magnet_degradation", "1", "EMDMD severity 0..0.95 (flux scaled by 1 - severity)"),
-    ("efficiency_loss", "1", "MTEL severity 0..0.95 (screw efficiencies scaled by 1 - severity)"),
-    ("eccentricity", "1", "EMSE relative static eccentricity 0..0.9"),
-    ("tts_onset", "1", "EMTTS: 1 = turn-to-turn short present in phase a (grows with temperature), 0 = healthy"),
-    ("switch_open", "1", "MBDO: open inverter switch 0 none, 1/2 phase a upper/lower, 3/4 b, 5/6 c"),
-    ("backlash_fault", "1", "backlash wear: 0 none, 1 MTBCKL (ball screw), 2 REBCKL (rod end)"),
-)
-INPUT_NAMES = tuple(n for n, _, _ in INPUTS)
-INPUT_UNITS = tuple(u for _, u, _ in INPUTS)
+from ironbird.core import catalog
+
+# --- inputs: one row per step (the table is core.catalog.INPUTS) ----------------------------------
+INPUTS = tuple((s.name, s.unit, s.meaning) for s in catalog.INPUTS)    # (name, unit, meaning)
+INPUT_NAMES = tuple(s.name for s in catalog.INPUTS)
+INPUT_UNITS = tuple(s.unit for s in catalog.INPUTS)
 N_INPUTS = len(INPUTS)
 
-IN_MODE = 0
-IN_POSITION_CMD = 1
-IN_SPEED_CMD = 2
-IN_CURRENT_CMD = 3
-IN_BRAKE_RELEASE = 4
-IN_HINGE_MOMENT = 5
-IN_MOTOR_LOAD = 6
-IN_ROTOR_CONDITION = 7
-IN_IMPOSED_SPEED = 8
-IN_MAGNET_DEGRADATION = 9
-IN_EFFICIENCY_LOSS = 10
-IN_ECCENTRICITY = 11
-IN_TTS_ONSET = 12
-IN_SWITCH_OPEN = 13
-IN_BACKLASH_FAULT = 14
+IN_MODE = INPUT_NAMES.index("mode")
+IN_POSITION_CMD = INPUT_NAMES.index("position_cmd_m")
+IN_SPEED_CMD = INPUT_NAMES.index("speed_cmd_rad_s")
+IN_CURRENT_CMD = INPUT_NAMES.index("current_cmd_a")
+IN_BRAKE_RELEASE = INPUT_NAMES.index("brake_release")
+IN_HINGE_MOMENT = INPUT_NAMES.index("hinge_moment_nm")
+IN_MOTOR_LOAD = INPUT_NAMES.index("motor_load_torque_nm")
+IN_ROTOR_CONDITION = INPUT_NAMES.index("rotor_condition")
+IN_IMPOSED_SPEED = INPUT_NAMES.index("imposed_speed_rad_s")
+IN_MAGNET_DEGRADATION = INPUT_NAMES.index("magnet_degradation")
+IN_EFFICIENCY_LOSS = INPUT_NAMES.index("efficiency_loss")
+IN_ECCENTRICITY = INPUT_NAMES.index("eccentricity")
+IN_TTS_ONSET = INPUT_NAMES.index("tts_onset")
+IN_SWITCH_OPEN = INPUT_NAMES.index("switch_open")
+IN_BACKLASH_FAULT = INPUT_NAMES.index("backlash_fault")
 
 MODE_POSITION = 0
 MODE_SPEED = 1
@@ -61,25 +49,9 @@ ROTOR_BLOCKED = 1
 ROTOR_IMPOSED = 2
 
 # Allowed closed range of each input; outside it the step clamps and counts (status word).
-INPUT_RANGES = {
-    "mode": (0.0, 2.0),
-    "position_cmd_m": (-2.0, 2.0),
-    "speed_cmd_rad_s": (-5000.0, 5000.0),
-    "current_cmd_a": (-1000.0, 1000.0),
-    "brake_release": (0.0, 1.0),
-    "hinge_moment_nm": (-1e6, 1e6),
-    "motor_load_torque_nm": (-1e4, 1e4),
-    "rotor_condition": (0.0, 2.0),
-    "imposed_speed_rad_s": (-5000.0, 5000.0),
-    "magnet_degradation": (0.0, 0.95),
-    "efficiency_loss": (0.0, 0.95),
-    "eccentricity": (0.0, 0.9),
-    "tts_onset": (0.0, 1.0),
-    "switch_open": (0.0, 6.0),
-    "backlash_fault": (0.0, 2.0),
-}
-# Values an input holds before any valid sample arrived.
-INPUT_DEFAULTS = {"brake_release": 1.0}
+INPUT_RANGES = {s.name: s.range for s in catalog.INPUTS}
+# Values an input holds before any valid sample arrived (the others start at 0).
+INPUT_DEFAULTS = {s.name: s.default for s in catalog.INPUTS if s.default != 0.0}
 
 # --- float state ---------------------------------------------------------------------------------
 # (name, unit, meaning).  Physical and controller states first, then bookkeeping.
@@ -219,54 +191,22 @@ C_TTS_MAP = C_IN_HI + N_INPUTS     # EMTTS map (core.physics.faults.TTS_NF x TTS
 C_ECC_MAP = C_TTS_MAP + 16 * 32 * 8   # EMSE map in Fourier form (ECC_NE x 6)
 N_COEFFS = C_ECC_MAP + 10 * 6
 
-# --- recorded outputs ----------------------------------------------------------------------------
-OUTPUTS = (
-    ("rod_position_m", "m", "rod position x_r (upstream of the rod-end compliance)"),
-    ("rod_position_measured_m", "m", "LVDT reading (quantised, optional noise)"),
-    ("position_cmd_m", "m", "position setpoint as sampled from the FCC"),
-    ("surface_angle_rad", "rad", "surface deflection"),
-    ("surface_rate_rad_s", "rad/s", "surface angular rate"),
-    ("rotor_speed_rad_s", "rad/s", "rotor speed"),
-    ("rotor_speed_measured_rad_s", "rad/s", "resolver speed reading"),
-    ("rotor_angle_rad", "rad", "rotor mechanical angle"),
-    ("speed_cmd_rad_s", "rad/s", "speed reference of the speed loop (after smoothing)"),
-    ("current_cmd_a", "A", "q current demand"),
-    ("i_d_a", "A", "d-axis current"),
-    ("i_q_a", "A", "q-axis current"),
-    ("v_d_v", "V", "d-axis voltage applied"),
-    ("v_q_v", "V", "q-axis voltage applied"),
-    ("i_a_a", "A", "phase a current (after the abc output filter)"),
-    ("i_b_a", "A", "phase b current (after the abc output filter)"),
-    ("i_c_a", "A", "phase c current (after the abc output filter)"),
-    ("v_a_v", "V", "phase a voltage (zero-sequence free)"),
-    ("v_b_v", "V", "phase b voltage"),
-    ("v_c_v", "V", "phase c voltage"),
-    ("motor_torque_nm", "N*m", "electromagnetic plus cogging torque"),
-    ("friction_torque_nm", "N*m", "nut/screw friction torque"),
-    ("rod_force_n", "N", "rod/surface attachment force (positive pushes the surface)"),
-    ("hinge_moment_applied_nm", "N*m", "moment applied by the loading actuator"),
-    ("lever_arm_m", "m", "lever arm of the 3-bar linkage"),
-    ("dc_current_a", "A", "current drawn from the DC source"),
-    ("dc_power_w", "W", "power drawn from the DC source"),
-    ("winding_temperature_k", "K", "winding temperature"),
-    ("housing_temperature_k", "K", "motor housing temperature"),
-    ("pdu_temperature_k", "K", "power drive unit temperature"),
-    ("friction_mode", "1", "0 stick, 1 opposing, 2 aiding, 3 transition (Table 3)"),
-    ("status", "1", "bit flags: 1 voltage sat, 2 current sat, 4 stick, 8 rod endstop, 16 surface endstop, 32 brake engaged, 64 input rejected"),
-    ("energy_dc_j", "J", "energy drawn from the DC source"),
-    ("energy_losses_j", "J", "all losses (copper, conduction, iron, friction, brake, damping, endstops)"),
-    ("energy_stored_j", "J", "kinetic + magnetic + elastic + cogging energy"),
-    ("energy_load_j", "J", "work done on the external loads"),
-    ("common_node_current_a", "A", "EMTTS common-node current i_0 added to each phase current"),
-    ("tts_fraction", "1", "EMTTS shorted-turn fraction of phase a"),
-    ("backlash_m", "m", "equivalent rod-end/ball-screw backlash"),
-)
-OUTPUT_NAMES = tuple(n for n, _, _ in OUTPUTS)
-OUTPUT_UNITS = tuple(u for _, u, _ in OUTPUTS)
+# --- recorded outputs (the table is core.catalog.OUTPUTS) ---------------------------------------
+OUTPUTS = tuple((s.name, s.unit, s.meaning) for s in catalog.OUTPUTS)  # (name, unit, meaning)
+OUTPUT_NAMES = tuple(s.name for s in catalog.OUTPUTS)
+OUTPUT_UNITS = tuple(s.unit for s in catalog.OUTPUTS)
+N_OUTPUTS = len(OUTPUTS)
 (Y_XR, Y_XR_MEAS, Y_POS_CMD, Y_BETA, Y_OMEGA_S, Y_OMEGA_M, Y_OMEGA_MEAS, Y_THETA, Y_SPD_REF,
  Y_IQ_CMD, Y_ID, Y_IQ, Y_VD, Y_VQ, Y_IA, Y_IB, Y_IC, Y_VA, Y_VB, Y_VC, Y_TM, Y_TF, Y_F, Y_MLOAD,
  Y_LA, Y_IDC, Y_PDC, Y_TW, Y_TH, Y_TP, Y_FMODE, Y_STATUS, Y_EDC, Y_ELOSS, Y_ESTORED,
- Y_ELOAD, Y_I0, Y_TTS, Y_BACKLASH) = range(len(OUTPUTS))
-N_OUTPUTS = len(OUTPUTS)
+ Y_ELOAD, Y_I0, Y_TTS, Y_BACKLASH) = (OUTPUT_NAMES.index(n) for n in (
+    "rod_position_m", "rod_position_measured_m", "position_cmd_m", "surface_angle_rad",
+    "surface_rate_rad_s", "rotor_speed_rad_s", "rotor_speed_measured_rad_s", "rotor_angle_rad",
+    "speed_cmd_rad_s", "current_cmd_a", "i_d_a", "i_q_a", "v_d_v", "v_q_v", "i_a_a", "i_b_a",
+    "i_c_a", "v_a_v", "v_b_v", "v_c_v", "motor_torque_nm", "friction_torque_nm", "rod_force_n",
+    "hinge_moment_applied_nm", "lever_arm_m", "dc_current_a", "dc_power_w",
+    "winding_temperature_k", "housing_temperature_k", "pdu_temperature_k", "friction_mode",
+    "status", "energy_dc_j", "energy_losses_j", "energy_stored_j", "energy_load_j",
+    "common_node_current_a", "tts_fraction", "backlash_m"))
 
 ST_VSAT, ST_ISAT, ST_STICK, ST_ROD_STOP, ST_SURF_STOP, ST_BRAKE, ST_INPUT = 1, 2, 4, 8, 16, 32, 64

@@ -15,7 +15,7 @@ import json
 
 
 def cmd_export_fmu(args) -> int:
-    from ironbird.fmu.exporter import export_fmu, fmu_metadata
+    from ironbird.fmu.exporter import FAULT_INPUTS, export_fmu, fmu_metadata
     from ironbird.params import load_params
 
     params = load_params(args.params, args.set or ())
@@ -28,8 +28,7 @@ def cmd_export_fmu(args) -> int:
             "steps_per_communication_step", "requires_glibc")} | {"fmu": str(path)}))
         return 0
     faults = ", ".join(f"{k}={v:g}" for k, v in meta["start_values"].items()
-                       if k in ("magnet_degradation", "efficiency_loss", "eccentricity",
-                                "tts_onset", "switch_open", "backlash_fault") and v)
+                       if k in FAULT_INPUTS and v)
     print(f"wrote {path}: FMI 2.0 co-simulation, level {meta['level']} ({meta['version']}), "
           f"{meta['steps_per_communication_step']} steps of 1/{meta['step_rate_hz']:g} s per "
           f"{meta['communication_step_s']:g} s communication step"
@@ -42,7 +41,8 @@ def cmd_export_fmu(args) -> int:
 
 def register(subparsers) -> None:
     """Add ``export-fmu`` to the ``ironbird`` subcommands."""
-    from ironbird.fmu.exporter import DEFAULT_STEP_S
+    from ironbird.core.catalog import FAULTS
+    from ironbird.fmu.exporter import DEFAULT_STEP_S, FAULT_INPUTS
     s = subparsers.add_parser(
         "export-fmu", help="export the real-time model as an FMI 2.0 co-simulation FMU",
         description="Build an FMI 2.0 co-simulation FMU (Linux x86_64 shared library) of one "
@@ -56,9 +56,9 @@ def register(subparsers) -> None:
                         "value (see `ironbird levels`)")
     s.add_argument("--fault", action="append", metavar="NAME=SEVERITY",
                    help="start value of a fault input (repeatable): NAME is an input "
-                        "(magnet_degradation, efficiency_loss, eccentricity, tts_onset, "
-                        "switch_open, backlash_fault) or a fault code (EMDMD, MTEL, EMSE, EMTTS, "
-                        "MBDO = switch 1..6, MTBCKL=1, REBCKL=1)")
+                        f"({', '.join(FAULT_INPUTS)}) or a fault code "
+                        f"({', '.join(f.code for f in FAULTS)}); MBDO = switch 1..6, "
+                        "MTBCKL=1, REBCKL=1")
     s.add_argument("--step", type=float, default=DEFAULT_STEP_S, metavar="SECONDS",
                    help="communication step, a whole multiple of the model step 1/12000 s "
                         "(default 0.002 s = 24 steps)")

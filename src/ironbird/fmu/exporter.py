@@ -3,8 +3,9 @@
 The FMU is the compiled step of this process's kernel (``ironbird.fmu.build``) with a parameter
 set, a level and fault start values baked in:
 
-* ``modelDescription.xml``: every input of ``layout.INPUTS`` (causality input, start value) and
-  every output of ``layout.OUTPUTS`` (causality output), named and with units as in the layout --
+* ``modelDescription.xml``: every input of ``core.catalog.INPUTS`` (causality input, start value)
+  and every output of ``core.catalog.OUTPUTS`` (causality output), named and with units, ranges,
+  variability (discrete: the whole-valued ones) and descriptions as in the catalogue --
   the names of the iron-bird ICD; the supply voltage as a fixed parameter; UnitDefinitions;
   ModelStructure (outputs and initial unknowns, no direct feedthrough: an output after doStep is
   the signal of the last kernel step of that communication step).
@@ -34,6 +35,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from ironbird import __version__
+from ironbird.core import catalog as C
 from ironbird.core import layout as L
 from ironbird.errors import InputError, close_match
 from ironbird.fmu import build
@@ -44,15 +46,9 @@ DEFAULT_STEP_S = 0.002
 MAX_SECONDS_PER_CALL = 60.0           # bound of one doStep (the kernel loop runs h * rate steps)
 
 #: inputs that only take whole values (modes, switches) -> variability "discrete"
-DISCRETE_INPUTS = ("mode", "brake_release", "rotor_condition", "tts_onset", "switch_open",
-                   "backlash_fault")
-DISCRETE_OUTPUTS = ("friction_mode", "status")
-#: level flag an input needs to have an effect (docs/faults.md "level" column)
-_FAULT_NEEDS = {"efficiency_loss": (L.F_LOADDEP, "V7"), "eccentricity": (L.F_ABC, "full"),
-                "tts_onset": (L.F_ABC, "full"), "switch_open": (L.F_ABC, "full"),
-                "backlash_fault": (L.F_STOPS, "V8")}
-FAULT_INPUTS = ("magnet_degradation", "efficiency_loss", "eccentricity", "tts_onset",
-                "switch_open", "backlash_fault")
+DISCRETE_INPUTS = tuple(s.name for s in C.INPUTS if s.kind != "continuous")
+#: the inputs that inject a fault (core.catalog.FAULTS), in input order
+FAULT_INPUTS = tuple(n for n in L.INPUT_NAMES if any(f.input == n for f in C.FAULTS))
 
 
 # ---- variable names ---------------------------------------------------------------------------------
@@ -131,23 +127,18 @@ def si_exponents(unit: str) -> dict[str, int]:
 
 
 # ---- faults and step ------------------------------------------------------------------------------
-def _fault_codes() -> dict[str, tuple[str, float]]:
-    """Fault code (EMSE, ...) -> (input name, the input value of the code switched on)."""
-    from ironbird.sim.levels import FAULT_LEVELS
-    return {code: inputs[0] for _v, code, _t, inputs in FAULT_LEVELS}
-
-
 def parse_faults(faults, level) -> dict[str, float]:
     """``--fault NAME=SEVERITY`` items (strings, pairs or a mapping) -> {input name: start value}.
 
-    NAME is an input (``eccentricity``) or a fault code (``EMSE``).  For the codes whose input
-    selects a variant (MTBCKL -> backlash_fault 1, REBCKL -> 2) SEVERITY is 0 (off) or 1 (on);
-    MBDO's SEVERITY is the open switch (1..6), EMTTS's the onset (0/1).
+    NAME is an input (``eccentricity``) or a fault code (``EMSE``, ``core.catalog.FAULTS``).
+    For the codes whose input selects one of several faults (MTBCKL -> backlash_fault 1,
+    REBCKL -> 2) SEVERITY is 0 (off) or 1 (on); for the others it is the input's value (MBDO:
+    the open switch 1..6, EMTTS: the onset 0/1).  A fault is refused below its ``min_level``.
     """
     if faults is None:
         return {}
     items = list(faults.items()) if isinstance(faults, Mapping) else list(faults)
-    codes = _fault_codes()
+    codes = {f.code: f for f in C.FAULTS}
     codes_upper = {k.upper(): k for k in codes}
     out: dict[str, float] = {}
     origin: dict[str, str] = {}
@@ -168,12 +159,13 @@ def parse_faults(faults, level) -> dict[str, float]:
             severity = float(severity)
         if name.upper() in codes_upper:
             code = codes_upper[name.upper()]
-            inp, on_value = codes[code]
-            if inp == "backlash_fault":
+            fault = codes[code]
+            inp = fault.input
+            if sum(f.input == inp for f in C.FAULTS) > 1:
                 if severity not in (0.0, 1.0):
-                    raise InputError("--fault", code, "selects a backlash variant: 0 off, 1 on",
+                    raise InputError("--fault", code, f"selects a {inp} variant: 0 off, 1 on",
                                      value=severity, allowed="0 or 1")
-                severity *= on_value
+                severity *= fault.on_value
             label = code
         elif name in FAULT_INPUTS:
             inp, label = name, name
@@ -191,15 +183,22 @@ def parse_faults(faults, level) -> dict[str, float]:
         if inp in origin:
             raise InputError("--fault", label, f"sets {inp} again (already set by "
                              f"{origin[inp]})", value=severity)
-        need = _FAULT_NEEDS.get(inp)
-        if need is not None and severity != 0.0 and level.flags[need[0]] == 0:
+        need = _min_level(inp)
+        if severity != 0.0 and any(a < b for a, b in zip(level.flags, need.flags)):
             raise InputError("--fault", label, f"has no effect at level {level.name} "
-                             f"({level.version}): {inp} is modelled from level {need[1]} on",
-                             value=severity, allowed=f"--level {need[1]} or above (V15-V22: "
+                             f"({level.version}): {inp} is modelled from level {need.name} on",
+                             value=severity, allowed=f"--level {need.name} or above (V15-V22: "
                              "full with a fault)")
         origin[inp] = label
         out[inp] = severity
     return out
+
+
+def _min_level(inp: str):
+    """The lowest level that models every fault ``inp`` injects (its kernel flags)."""
+    from ironbird.sim.levels import get_level
+    levels = [get_level(f.min_level) for f in C.FAULTS if f.input == inp]
+    return max(levels, key=lambda lev: sum(lev.flags))
 
 
 def steps_per_call(step_s: float, rate_hz: float) -> int:
@@ -382,17 +381,17 @@ def _model_description(guid, model_name, description, u0, step_s, params) -> str
         x.append('    </ScalarVariable>')
         return index
 
-    for i, (name, unit, desc) in enumerate(L.INPUTS):
-        lo, hi = L.INPUT_RANGES[name]
-        var(name, VR_INPUT0 + i, "input",
-            "discrete" if name in DISCRETE_INPUTS else "continuous",
-            desc + " (out-of-range values are clamped, non-finite ones hold the last value)",
-            f'unit={quoteattr(unit)} min="{_num(lo)}" max="{_num(hi)}" start="{_num(u0[i])}"')
+    for i, s in enumerate(C.INPUTS):
+        lo, hi = s.range
+        var(s.name, VR_INPUT0 + i, "input",
+            "continuous" if s.kind == "continuous" else "discrete",
+            s.meaning + " (out-of-range values are clamped, non-finite ones hold the last value)",
+            f'unit={quoteattr(s.unit)} min="{_num(lo)}" max="{_num(hi)}" start="{_num(u0[i])}"')
     out_names = variable_names()[1]
-    for i, (_, unit, desc) in enumerate(L.OUTPUTS):
+    for i, s in enumerate(C.OUTPUTS):
         outputs.append(var(out_names[i], VR_OUTPUT0 + i, "output",
-                           "discrete" if name in DISCRETE_OUTPUTS else "continuous",
-                           desc, f'unit={quoteattr(unit)}', initial="calculated"))
+                           "continuous" if s.kind == "continuous" else "discrete",
+                           s.meaning, f'unit={quoteattr(s.unit)}', initial="calculated"))
     for k, p in enumerate(params):
         var(p["name"], VR_PARAM0 + k, "parameter", "fixed", p["description"],
             f'unit={quoteattr(p["unit"])} min="{_num(p["min"])}" max="{_num(p["max"])}"'

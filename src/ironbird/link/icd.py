@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ironbird.core import layout as L
+from ironbird.core import catalog as C
 from ironbird.core.physics import servo as SV
 from ironbird.errors import InputError, InputErrors, close_match
 from ironbird.link.codec import MAX_VALUES, TYPE_CODES, frame_bytes
@@ -81,30 +81,16 @@ class SignalDef:
     description: str
 
 
-def _short(name: str) -> str:
-    for suffix in ("_rad_s", "_m_s", "_rad", "_nm", "_m", "_a", "_v", "_n", "_w", "_k", "_j"):
-        if name.endswith(suffix):
-            return name[: -len(suffix)]
-    return name
-
-
-_INT_INPUTS = {"mode", "brake_release", "rotor_condition", "tts_onset", "switch_open", "backlash_fault"}
-_INT_OUTPUTS = {"status", "friction_mode"}
+def _types(sig) -> tuple[str, ...]:
+    """Wire types of a catalogue signal: whole values also as integers (the first is generated)."""
+    return ("float",) if sig.kind == "continuous" else ("integer", "float")
 
 
 def _catalogs():
-    ema_in, ema_out = {}, {}
-    for i, (name, unit, text) in enumerate(L.INPUTS):
-        types = ("integer", "float") if name in _INT_INPUTS else ("float",)
-        short = {"hinge_moment_nm": "hinge_moment", "motor_load_torque_nm": "motor_load_torque"}.get(
-            name, _short(name))
-        ema_in[short] = SignalDef(short, unit, types, KIND_EMA, i, text)
-    renamed = {"position_cmd_m": "position_setpoint", "speed_cmd_rad_s": "speed_reference",
-               "current_cmd_a": "current_demand"}      # input names stay unique per actuator
-    for i, (name, unit, text) in enumerate(L.OUTPUTS):
-        short = renamed.get(name, _short(name))
-        types = ("integer", "float") if short in _INT_OUTPUTS else ("float",)
-        ema_out[short] = SignalDef(short, unit, types, KIND_EMA, i, text)
+    ema_in = {s.icd: SignalDef(s.icd, s.unit, _types(s), KIND_EMA, i, s.meaning)
+              for i, s in enumerate(C.INPUTS)}
+    ema_out = {s.icd: SignalDef(s.icd, s.unit, _types(s), KIND_EMA, i, s.meaning)
+               for i, s in enumerate(C.OUTPUTS)}
     flags = SignalDef("flags", "1", ("integer", "float"), KIND_GLOBAL, G_FLAGS,
                       "link flags: 1 safe state (peer timeout), 2 waiting for the first peer frame, "
                       "4 this frame overran its deadline, 8 no new input this frame")
@@ -154,16 +140,18 @@ def _catalogs():
 
 
 EMA_INPUTS, EMA_OUTPUTS, SERVO_INPUTS, SERVO_OUTPUTS, LINK_OUTPUTS, BUS_OUTPUTS = _catalogs()
-assert len(EMA_INPUTS) == L.N_INPUTS and len(EMA_OUTPUTS) == L.N_OUTPUTS + 1
+assert len(EMA_INPUTS) == len(C.INPUTS) and len(EMA_OUTPUTS) == len(C.OUTPUTS) + 1
 
-# what the generator writes, in this order
-DEFAULT_EMA_INPUTS = ("position_cmd", "brake_release", "mode", "speed_cmd", "current_cmd",
-                      "hinge_moment", "magnet_degradation", "efficiency_loss", "eccentricity",
-                      "tts_onset", "switch_open", "backlash_fault")
-DEFAULT_EMA_OUTPUTS = ("rod_position", "surface_angle", "surface_rate", "rotor_speed", "i_a", "i_b",
-                       "i_c", "i_d", "i_q", "dc_current", "dc_power", "winding_temperature",
-                       "housing_temperature", "pdu_temperature", "hinge_moment_applied",
-                       "rod_force", "status", "flags")
+
+def _generated(signals) -> tuple[str, ...]:
+    """ICD names of the catalogue signals with a ``slot``, in slot order."""
+    return tuple(s.icd for s in sorted((s for s in signals if s.slot is not None),
+                                       key=lambda s: s.slot))
+
+
+# what the generator writes, in this order (the EMA's: core.catalog's ``slot``)
+DEFAULT_EMA_INPUTS = _generated(C.INPUTS)
+DEFAULT_EMA_OUTPUTS = _generated(C.OUTPUTS) + ("flags",)
 DEFAULT_SERVO_INPUTS = ("position_cmd", "load")
 DEFAULT_SERVO_OUTPUTS = ("position", "velocity", "power", "load_applied", "flags")
 DEFAULT_LINK_OUTPUTS = tuple(LINK_OUTPUTS)

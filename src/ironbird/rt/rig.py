@@ -56,6 +56,7 @@ from typing import Any
 
 from ironbird.errors import InputError, InputErrors, close_match
 from ironbird.config.toml import read_toml
+from ironbird.core.catalog import FRAME_RATE_HZ
 
 RIGS_DIR = Path(__file__).with_name("rigs")
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
@@ -99,7 +100,7 @@ class Rig:
     name: str
     source: str
     description: str = ""
-    frame_rate_hz: float = 500.0
+    frame_rate_hz: float = FRAME_RATE_HZ
     frequency_hz: float = 0.5
     ramp_s: float = 1.0
     actuators: list[ActuatorSpec] = field(default_factory=list)
@@ -123,7 +124,7 @@ class Rig:
 _RIG_KEYS = {
     "name": ("str", None, None, None, None),
     "description": ("str", None, None, None, ""),
-    "frame_rate_hz": ("float", "Hz", 1.0, 100000.0, 500.0),
+    "frame_rate_hz": ("float", "Hz", 1.0, 100000.0, FRAME_RATE_HZ),
 }
 _MANOEUVRE_KEYS = {
     "frequency_hz": ("float", "Hz", 0.001, 50.0, 0.5),
@@ -344,7 +345,7 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
 
     rig = Rig(name=rig_v.get("name", default_name), source=source,
               description=rig_v.get("description", ""),
-              frame_rate_hz=rig_v.get("frame_rate_hz", 500.0),
+              frame_rate_hz=rig_v.get("frame_rate_hz", FRAME_RATE_HZ),
               frequency_hz=man_v.get("frequency_hz", 0.5), ramp_s=man_v.get("ramp_s", 1.0),
               actuators=actuators, servos=servos)
 

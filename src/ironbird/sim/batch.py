@@ -20,16 +20,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ironbird.core import catalog as C
 from ironbird.core import layout as L
 from ironbird.core.drivers import record as R
 from ironbird.sim.model import Model
 from ironbird.sim.simulate import energy_balance
 
-FRAME_RATE_HZ = 500.0
-_ENERGY = ("energy_dc_j", "energy_losses_j", "energy_stored_j", "energy_load_j")
-RECORDABLE = tuple(n for n in L.OUTPUT_NAMES if n not in _ENERGY)
-DISCRETE = ("friction_mode", "status")        # sampled at the record instant, never filtered
+FRAME_RATE_HZ = C.FRAME_RATE_HZ
+#: outputs the lane kernel computes (core.catalog.OUTPUTS with ``recordable``)
+RECORDABLE = tuple(s.name for s in C.OUTPUTS if s.recordable)
+#: whole-valued outputs: sampled at the record instant, never filtered
+DISCRETE = tuple(s.name for s in C.OUTPUTS if s.kind != "continuous")
 UNITS = dict(zip(L.OUTPUT_NAMES, L.OUTPUT_UNITS))
+#: (fault map, input column, graded) of the faults whose kernel code reads an offline map
+_MAPS = tuple((f.fault_map, L.INPUT_NAMES.index(f.input), f.injection == "scale")
+              for f in C.FAULTS if f.fault_map is not None)
 KERNELS = ("single", "batch")
 
 
@@ -98,9 +103,9 @@ class Prepared:
                              f"{L.N_INPUTS})")
         # the fault maps this run can read (the frames are its only inputs): a fault input that
         # never turns on leaves its map unread, so it is not computed
-        maps = tuple(name for name, on in (("tts", np.any(frames[:, L.IN_TTS_ONSET] >= 0.5)),
-                                           ("ecc", np.any(frames[:, L.IN_ECCENTRICITY] > 0.0)))
-                     if on)
+        # (the kernel: a graded severity acts above 0, a whole-valued input once it rounds to 1)
+        maps = tuple(name for name, col, graded in _MAPS
+                     if np.any(frames[:, col] > 0.0 if graded else frames[:, col] >= 0.5))
         m = Model(inst.params, inst.level, rod_position_m=inst.rod_position_m, fault_maps=maps)
         self.model = m
         self.frames = frames

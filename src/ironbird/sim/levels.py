@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ironbird.core import catalog as C
 from ironbird.core import layout as L
 
 
@@ -58,26 +59,20 @@ LEVELS = {
                   " abc phase outputs with output filter, thermal network (V12-V14)"),
 }
 _FULL = LEVELS["full"]
-_FULL_FAULT_STATES = _V14 + ("tts_fraction",)
-# Table 5, V15-V22: the final model with one fault (default severity), then all at once
-FAULT_LEVELS = (
-    ("V15", "EMDMD", "distributed magnet degradation, flux -20 %", (("magnet_degradation", 0.2),)),
-    ("V16", "EMSE", "static eccentricity 30 % of the air gap", (("eccentricity", 0.3),)),
-    ("V17", "EMTTS", "turn-to-turn short in phase a from t = 0, growing with temperature",
-     (("tts_onset", 1.0),)),
-    ("V18", "MBDO", "base-drive open circuit of the phase-a upper switch", (("switch_open", 1.0),)),
-    ("V19", "MTBCKL", "ball-screw backlash wear (LVDT downstream)", (("backlash_fault", 1.0),)),
-    ("V20", "MTEL", "screw efficiency loss 20 % (bearing jamming onset)",
-     (("efficiency_loss", 0.2),)),
-    ("V21", "REBCKL", "rod-end backlash wear (LVDT upstream)", (("backlash_fault", 2.0),)),
-)
-for _v, _code, _text, _inputs in FAULT_LEVELS:
-    LEVELS[_v] = Level(_v, _v, _FULL.flags, _FULL_FAULT_STATES if _code == "EMTTS" else _V14,
-                       f"full + {_code}: {_text}", _inputs)
-LEVELS["V22"] = Level("V22", "V22", _FULL.flags, _FULL_FAULT_STATES,
-                      "full + all faults at once (backlash as MTBCKL)",
-                      tuple(kv for _v, code, _t, inputs in FAULT_LEVELS if code != "REBCKL"
-                            for kv in inputs))
+# Table 5, V15-V22: the final model with one fault of core.catalog.FAULTS held at its level's
+# value, then all at once (of the faults sharing an input, the first)
+for _f in C.FAULTS:
+    LEVELS[_f.level] = Level(_f.level, _f.level, _FULL.flags, _V14 + _f.states,
+                             f"full + {_f.code}: {_f.text}", ((_f.input, _f.on_value),))
+_FIRST = {}                    # input -> the first fault it injects (V22 holds that one)
+for _f in C.FAULTS:
+    _FIRST.setdefault(_f.input, _f)
+_SHARED = ", ".join(f"{f.input} as {f.code}" for f in _FIRST.values()
+                    if sum(g.input == f.input for g in C.FAULTS) > 1)
+LEVELS["V22"] = Level("V22", "V22", _FULL.flags,
+                      _V14 + tuple(s for f in _FIRST.values() for s in f.states),
+                      "full + all faults at once" + (f" ({_SHARED})" if _SHARED else ""),
+                      tuple((f.input, f.on_value) for f in _FIRST.values()))
 _ALIASES = {"V1": "reference", "V11": "lean", "V14": "full"}
 
 
