@@ -53,6 +53,8 @@ def test_signal_entries_are_complete_and_consistent():
             suffix = next((k for k in _SUFFIX_UNITS if s.name.endswith(k)), None)
             if suffix is not None:                     # the unit in the name is the unit
                 assert s.unit == _SUFFIX_UNITS[suffix], s.name
+    # ICD names are unique over both directions (an ICD's names are, whatever the pattern)
+    assert not {s.icd for s in C.INPUTS} & {s.icd for s in C.OUTPUTS}
     for s in C.INPUTS:
         lo, hi = s.range
         assert lo < hi and lo <= s.default <= hi

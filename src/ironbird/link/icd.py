@@ -27,7 +27,9 @@ An ICD is a TOML file generated from a rig (``ironbird icd --rig F --out F.toml`
 
 ``index`` is the position in the datagram (0 .. count-1, each once); ``name`` is free (unique over
 both directions; the generator makes it from ``pattern``, e.g. ``"EMA_{ACTUATOR}_{SIGNAL}"``);
-``actuator`` + ``signal`` say what the value is.  A signal left out of the ICD is not exchanged
+``actuator`` + ``signal`` say what the value is: an EMA's signals are the step's inputs and
+outputs of ``core.catalog`` under their ICD names (``Signal.icd``; ``Signal.slot`` orders the
+generated ones), whole-valued ones also as integers.  A signal left out of the ICD is not exchanged
 (an input keeps its initial value).  Loading checks every entry against the rig and reports every
 problem of the file at once, each naming the file, the key, the value, what is allowed and the
 closest match.
