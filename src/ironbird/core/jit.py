@@ -1,14 +1,121 @@
-"""The one compilation policy of every kernel: nopython, cached, numpy error model.
+"""The one compilation policy of the package: every compiled function is decorated here.
 
-``error_model="numpy"`` makes float division by zero return inf/nan instead of raising
-ZeroDivisionError, so that no compiled step contains an exception path (the step itself never
-divides by a value that can be zero; this removes the check and the branch).
+Decorators (each keeps the flags its kernels had before they were gathered here, so the machine
+code, and every result, is unchanged):
+
+* ``kernel``               nopython, cached, numpy error model: float division by zero returns
+                           inf/nan instead of raising ZeroDivisionError, so no compiled step
+                           contains an exception path (the step never divides by a value that can
+                           be zero; this removes the check and the branch).
+* ``inline_kernel``        the same, inlined at Numba IR level into its callers: large scalar
+                           helpers whose callers vectorise across lanes (``core.soa``), so LLVM
+                           sees the loop body whole instead of a call it cannot vectorise.
+* ``parallel_kernel``      the same, with ``prange`` loops run across Numba threads.
+* ``python_error_kernel``  nopython, cached, Python error model (a division by zero raises): the
+                           high-fidelity model (``hifi``) and the link codec and server (``link``).
+* ``native_entry(sig)``    compiled at once for ``sig``, without the on-disk cache and without the
+                           CPython and cfunc wrappers: the native entry of ``core.drivers.export``.
+
+Every decorated function is registered in ``KERNELS`` (``"module.qualname"`` -> dispatcher).
+
+Cache binding.  Numba validates a cached function only against the modification stamp of the
+file that defines it, yet a kernel embeds the code of every kernel it calls or inlines: after an
+edit of ``core/physics/eacu.py`` a cached ``core/drivers/run.py`` step or ``hifi/controller.py``
+sample would keep running the old controller.  So at decoration time the cache stamp of every
+cached kernel is extended with :func:`sources_digest` of its defining file: a digest of every
+``ironbird/core/**.py`` and, for a kernel outside ``core``, of every source of its own subpackage
+(``ironbird/hifi/**.py``, ``ironbird/link/**.py``, ...).  Any change there invalidates those
+cache entries; the next call compiles and caches them again.  Only Numba's in-memory cache
+objects are touched, never a file.  A compiled function may therefore call or read (as a frozen
+global) only ``core`` and its own subpackage (``tests/core/test_jit.py`` checks it).
+
+This module imports only numba and the standard library, so that ``core`` can use it.
 """
 
-from numba import njit
+import hashlib
+from pathlib import Path
 
-kernel = njit(cache=True, error_model="numpy")
+import numba
+from numba import njit, prange  # noqa: F401  (prange: the loop of parallel_kernel functions)
+from numba.core.dispatcher import Dispatcher
 
-# Large scalar helpers whose callers must vectorise across lanes (``core.soa``): inlined at Numba IR
-# level, so LLVM sees the loop body whole instead of a call it cannot vectorise.
-inline_kernel = njit(cache=True, error_model="numpy", inline="always")
+CORE = Path(__file__).resolve().parent
+PACKAGE = CORE.parent
+
+#: every compiled function of the package: ``"module.qualname"`` -> Numba dispatcher
+KERNELS: dict[str, Dispatcher] = {}
+
+_TREE_DIGESTS: dict[Path, str] = {}
+
+
+def tree_digest(root: Path) -> str:
+    """sha256 of the names (relative to ``root``'s parent) and contents of every ``*.py`` file
+    under the folder ``root``, or of the file ``root`` itself."""
+    h = hashlib.sha256()
+    for p in [root] if root.is_file() else sorted(root.rglob("*.py")):
+        h.update(p.relative_to(root.parent).as_posix().encode() + b"\0")
+        h.update(p.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def source_scope(path) -> tuple[Path, ...]:
+    """The sources a kernel defined in the file ``path`` may compile in: ``ironbird/core``, and
+    for a file elsewhere in the package its top-level subpackage folder (or the file itself when
+    it is a top-level module, or outside the package)."""
+    path = Path(path).resolve()
+    try:
+        parts = path.relative_to(PACKAGE).parts
+    except ValueError:
+        return (CORE, path)
+    if parts[0] == CORE.name:
+        return (CORE,)
+    return (CORE, PACKAGE / parts[0] if len(parts) > 1 else path)
+
+
+def sources_digest(path) -> str:
+    """Digest of every source in :func:`source_scope` of ``path`` (read once per process)."""
+    h = hashlib.sha256()
+    for root in source_scope(path):
+        if root not in _TREE_DIGESTS:
+            _TREE_DIGESTS[root] = tree_digest(root)
+        h.update(_TREE_DIGESTS[root].encode())
+    return h.hexdigest()
+
+
+def _bind_cache(disp: Dispatcher, name: str) -> None:
+    """Extend the cache stamp of ``disp`` with the digest of the sources it may compile in."""
+    cache_file = getattr(getattr(disp, "_cache", None), "_cache_file", None)
+    if not hasattr(cache_file, "_source_stamp"):
+        raise RuntimeError(f"cannot bind the Numba cache of {name} to its sources: the internals "
+                           f"of Numba {numba.__version__} differ from those of 0.60/0.61")
+    stamp = cache_file._source_stamp
+    cache_file._source_stamp = (stamp, "ironbird-sources",
+                                sources_digest(disp.py_func.__code__.co_filename))
+
+
+def _policy(*args, **flags):
+    """A decorator compiling with ``njit(*args, **flags)``, registering the dispatcher and, when
+    cached, binding its cache to its sources."""
+    def decorate(fn):
+        name = f"{fn.__module__}.{fn.__qualname__}"
+        disp = njit(*args, **flags)(fn)
+        if not isinstance(disp, Dispatcher):        # NUMBA_DISABLE_JIT: the Python function
+            return disp
+        if flags.get("cache"):
+            _bind_cache(disp, name)
+        KERNELS[name] = disp
+        return disp
+    return decorate
+
+
+kernel = _policy(cache=True, error_model="numpy")
+inline_kernel = _policy(cache=True, error_model="numpy", inline="always")
+parallel_kernel = _policy(cache=True, error_model="numpy", parallel=True)
+python_error_kernel = _policy(cache=True)
+
+
+def native_entry(signature):
+    """Decorator: compile at once for ``signature``, uncached (a cached library cannot show its
+    LLVM IR), numpy error model, without the CPython and cfunc wrappers, so the LLVM module holds
+    only native code with Numba's native calling convention (``core.drivers.export``)."""
+    return _policy(signature, no_cpython_wrapper=True, no_cfunc_wrapper=True, error_model="numpy")

@@ -25,8 +25,6 @@ Phases of one step (the line numbers of the single step follow the same order)::
 
 import math
 
-from numba import njit, prange
-
 from ironbird.core import layout as L
 from ironbird.core.physics.controller import biquad
 from ironbird.core.physics.eacu import cascade_update, countdown, voltage_demand
@@ -34,7 +32,7 @@ from ironbird.core.physics.endstops import integrate_with_stops
 from ironbird.core.physics.faults import common_node_current, eccentricity_flux, open_switch_correction, tts_gains, tts_growth_rate
 from ironbird.core.physics.friction import karnopp
 from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
-from ironbird.core.jit import kernel
+from ironbird.core.jit import kernel, parallel_kernel, prange
 from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, lever_arm_poly, rod_position_poly
 from ironbird.core.physics.loading import loader_step
 from ironbird.core.physics.motor import cogging, dq_derivatives, inverse_park, park, torque
@@ -643,7 +641,7 @@ def soa_record_block(B, F, C, CA, n, fl, sig, flt, sos, Z, OUT, n_frame, n_dec, 
             WRITTEN[l] = r
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@parallel_kernel
 def soa_record(BB, FB, CB, CAB, NL, fl, sig, flt, sos, ZB, OUTB, n_frame, n_dec, ACCB, WB):
     """Blocks of lanes in parallel across cores (Numba threads); block b has NL[b] lanes."""
     for b in prange(BB.shape[0]):

@@ -11,29 +11,29 @@ Its slope s_w(x) = r_w'(x) in (0, 1) gates the contact damping.
 
 import math
 
-from numba import njit
+from ironbird.core.jit import python_error_kernel
 
 
-@njit(cache=True)
+@python_error_kernel
 def ramp(x, w):
     """Smooth max(x, 0)."""
     return 0.5 * (x + math.sqrt(x * x + w * w))
 
 
-@njit(cache=True)
+@python_error_kernel
 def ramp_slope(x, w):
     """d ramp / dx in (0, 1): the smooth contact indicator."""
     return 0.5 * (1.0 + x / math.sqrt(x * x + w * w))
 
 
-@njit(cache=True)
+@python_error_kernel
 def ramp_potential(x, w):
     """Integral of ``ramp`` (an additive constant aside)."""
     q = math.sqrt(x * x + w * w)
     return 0.25 * (x * x + x * q + w * w * math.asinh(x / w))
 
 
-@njit(cache=True)
+@python_error_kernel
 def endstop(pos, vel, lo, hi, k, b, w):
     """Force of two elastic endstops at lo/hi on a body at pos moving at vel.
     Returns (force, elastic energy, damping power, contact indicator -1/0/+1)."""
@@ -48,7 +48,7 @@ def endstop(pos, vel, lo, hi, k, b, w):
     return f, e, p_d, contact
 
 
-@njit(cache=True)
+@python_error_kernel
 def dead_band(g, half_gap, k, w):
     """Force and energy of a contact spring k with free play +-half_gap on deflection g."""
     f = k * (ramp(g - half_gap, w) - ramp(-g - half_gap, w))

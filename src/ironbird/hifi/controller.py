@@ -13,9 +13,8 @@ the same order, so a hifi and a real-time run with the same seed see the same no
 
 import math
 
-from numba import njit
-
 from ironbird.core import layout as L
+from ironbird.core.jit import python_error_kernel
 from ironbird.core.physics.eacu import cascade, current_demand, current_integrate, sample_clock, speed_feedback
 from ironbird.core.physics.inverter import limit_hexagon
 from ironbird.core.physics.motor import inverse_park, park
@@ -29,7 +28,7 @@ INPUT_KEYS = ("mode", "position_cmd_m", "speed_cmd_rad_s", "current_cmd_a", "bra
               "magnet_degradation", "efficiency_loss")
 
 
-@njit(cache=True)
+@python_error_kernel
 def eacu_sample(y, u, ii, c, cs, ks, q, ideal):
     """One current-loop sample at the start of a period: read the ADCs, run the cascade, write
     the held phase-voltage demand into q.  Returns the status bits of the sample.  ``ideal``:

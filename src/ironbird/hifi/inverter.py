@@ -17,10 +17,10 @@ the common mode of the leg voltages.  Iron losses as in the real-time model: P_f
 
 import math
 
-from numba import njit
+from ironbird.core.jit import python_error_kernel
 
 
-@njit(cache=True)
+@python_error_kernel
 def dead_time_error(i, v_dead, i_window):
     """Averaged leg-voltage error [V] of one phase carrying current i [A]."""
     if v_dead == 0.0:
@@ -28,7 +28,7 @@ def dead_time_error(i, v_dead, i_window):
     return -v_dead * math.tanh(i / i_window)
 
 
-@njit(cache=True)
+@python_error_kernel
 def current_magnitude(i_a, i_b, i_c):
     """dq current magnitude sqrt(2/3 sum i_k^2), smoothed at zero (1 uA) for the solver."""
     return math.sqrt((i_a * i_a + i_b * i_b + i_c * i_c) * (2.0 / 3.0) + 1e-12)

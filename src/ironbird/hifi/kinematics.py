@@ -6,18 +6,17 @@ and its time derivative from eq. 4 (reported; the model uses dx_s/dt = l_a dbeta
 
 import math
 
-from numba import njit
-
+from ironbird.core.jit import python_error_kernel
 from ironbird.core.physics.kinematics import lever_arm_exact, rod_length
 
 
-@njit(cache=True)
+@python_error_kernel
 def linkage(beta, es, rs, beta0, x0):
     """(x_s, l_a): kinematic rod position [m] relative to L(0) = x0 and lever arm [m]."""
     return rod_length(beta, es, rs, beta0) - x0, lever_arm_exact(beta, es, rs, beta0)
 
 
-@njit(cache=True)
+@python_error_kernel
 def lever_arm_rate(beta, beta_rate, es, rs, beta0):
     """Eq. 4: d l_a / dt [m/s]."""
     cb = math.cos(beta0 + beta)

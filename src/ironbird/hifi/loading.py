@@ -5,10 +5,10 @@
 (the real-time model integrates the ZOH discretisation of the same system).
 """
 
-from numba import njit
+from ironbird.core.jit import python_error_kernel
 
 
-@njit(cache=True)
+@python_error_kernel
 def loader_derivatives(m_sp, m, m_d, w_n, zeta):
     """(dM/dt, d(M'/w_n)/dt)."""
     return w_n * m_d, w_n * (m_sp - m) - 2.0 * zeta * w_n * m_d

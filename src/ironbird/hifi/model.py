@@ -17,11 +17,11 @@ import math
 import time
 
 import numpy as np
-from numba import njit
 from scipy.optimize import brentq
 
 from ironbird import __version__
 from ironbird.core import layout as L
+from ironbird.core.jit import python_error_kernel
 from ironbird.core.physics.kinematics import rod_length
 from ironbird.errors import InputError
 from ironbird.hifi import layout as H
@@ -120,7 +120,7 @@ def initial_state(ps, c, x_r0: float, brake_engaged: bool) -> np.ndarray:
     return y
 
 
-@njit(cache=True)
+@python_error_kernel
 def _record(y, c, h, q, cs, status, n_steps, out, extra):
     dy = np.empty(y.size)
     aux = np.empty(R.N_A)

@@ -16,24 +16,24 @@ Copper resistance R_k(T_w) = R_k (1 + alpha (T_w - T_ref)).
 
 import math
 
-from numba import njit
+from ironbird.core.jit import python_error_kernel
 
 TWO_PI_3 = 2.0943951023931953
 
 
-@njit(cache=True)
+@python_error_kernel
 def emf_shapes(theta_e):
     """sin(theta_e - 2 pi k/3), k = 0, 1, 2."""
     return math.sin(theta_e), math.sin(theta_e - TWO_PI_3), math.sin(theta_e + TWO_PI_3)
 
 
-@njit(cache=True)
+@python_error_kernel
 def winding_resistance(r0, alpha, t_w, t_ref):
     """Copper resistance at winding temperature t_w [K]."""
     return r0 * (1.0 + alpha * (t_w - t_ref))
 
 
-@njit(cache=True)
+@python_error_kernel
 def star_derivatives(u_a, u_b, u_c, l_a, l_b, l_c):
     """Phase current derivatives for the driving voltages u_k = v_k - R_k i_k - e_k of a floating
     star; returns (di_a, di_b, di_c, v_n)."""
@@ -44,13 +44,13 @@ def star_derivatives(u_a, u_b, u_c, l_a, l_b, l_c):
     return (u_a - v_n) * ga, (u_b - v_n) * gb, (u_c - v_n) * gc, v_n
 
 
-@njit(cache=True)
+@python_error_kernel
 def electromagnetic_torque(s_a, s_b, s_c, i_a, i_b, i_c, psi, p):
     """T_em = -p psi sum sin(theta_e - 2 pi k/3) i_k [N*m]."""
     return -p * psi * (s_a * i_a + s_b * i_b + s_c * i_c)
 
 
-@njit(cache=True)
+@python_error_kernel
 def abc_to_dq(a, b, c, theta_e):
     """Amplitude-invariant Park of phase quantities at electrical angle theta_e: (d, q)."""
     alpha = (2.0 * a - b - c) / 3.0

@@ -20,9 +20,9 @@ the shaft load, the hinge moment and the speed-imposing rig.
 import math
 
 import numpy as np
-from numba import njit
 
 from ironbird.core import layout as L
+from ironbird.core.jit import python_error_kernel
 from ironbird.hifi import layout as H
 from ironbird.hifi.contact import dead_band, endstop
 from ironbird.hifi.inverter import current_magnitude, dead_time_error
@@ -39,7 +39,7 @@ from ironbird.hifi.thermal import thermal_derivatives
 N_A = 24
 
 
-@njit(cache=True)
+@python_error_kernel
 def evaluate(y, c, h, q, dy, aux):
     """Fill dy with dy/dt and aux with the algebraic signals at state y, held inputs q."""
     i_a = y[H.Y_IA]
@@ -179,7 +179,7 @@ def evaluate(y, c, h, q, dy, aux):
     aux[A_PRIG] = p_rig
 
 
-@njit(cache=True)
+@python_error_kernel
 def rhs(y, c, h, q):
     dy = np.empty(y.size)
     aux = np.empty(N_A)
@@ -187,7 +187,7 @@ def rhs(y, c, h, q):
     return dy
 
 
-@njit(cache=True)
+@python_error_kernel
 def jacobian(y, c, h, q, scale):
     """Forward-difference Jacobian, one compiled call (the energy columns are zero)."""
     n = y.size
@@ -208,7 +208,7 @@ def jacobian(y, c, h, q, scale):
     return jac
 
 
-@njit(cache=True)
+@python_error_kernel
 def stored_energy(y, c, h):
     """Kinetic + magnetic + elastic + cogging potential energy [J] of state y."""
     w = y[H.Y_W]

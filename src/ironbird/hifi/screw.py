@@ -25,12 +25,11 @@ engagement e_b following the brake command through a first-order lag.
 
 import math
 
-from numba import njit
-
+from ironbird.core.jit import python_error_kernel
 from ironbird.core.physics.friction import MODE_STICK, dynamic_friction
 
 
-@njit(cache=True)
+@python_error_kernel
 def screw_friction(w, t_ds, eta_d, eta_i, t_nld, t_ndb, stiction, w_eps, w_strib):
     """Smoothed Table 3 friction torque [N*m] at screw speed w; returns (T_f, mode)."""
     m_pos, mode_pos = dynamic_friction(1.0, t_ds, eta_d, eta_i, t_nld, t_ndb)
@@ -47,13 +46,13 @@ def screw_friction(w, t_ds, eta_d, eta_i, t_nld, t_ndb, stiction, w_eps, w_strib
     return th * mag * strib, mode
 
 
-@njit(cache=True)
+@python_error_kernel
 def compliance_torque(twist, twist_rate, k_th, c_th):
     """Torque [N*m] the screw compliance transmits from rotor to nut, and its elastic energy."""
     return k_th * twist + c_th * twist_rate, 0.5 * k_th * twist * twist
 
 
-@njit(cache=True)
+@python_error_kernel
 def brake_torque(w, engagement, t_hold, w_brake):
     """Smooth brake friction torque on the rotor [N*m] (same sign as w)."""
     return engagement * t_hold * math.tanh(w / w_brake)

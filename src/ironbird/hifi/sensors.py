@@ -10,15 +10,15 @@ quantisation and PRBS noise (``ironbird.core.physics.sensors``):
 
 import math
 
-from numba import njit
+from ironbird.core.jit import python_error_kernel
 
 
-@njit(cache=True)
+@python_error_kernel
 def first_order_rate(x, target, w):
     return w * (target - x)
 
 
-@njit(cache=True)
+@python_error_kernel
 def resolver_rates(eps, w_res, omega_m, wn, zeta):
     """(d eps/dt, d w_res/dt) of the tracking loop."""
     se = math.sin(eps)

@@ -11,23 +11,17 @@ API::
     RealtimeSettings                                    # SCHED_FIFO / affinity / mlockall (sched.py)
     calibrate(), AbsoluteSleeper, now_ns()              # time base (timebase.py)
     Histogram, summarize                                # statistics (stats.py)
-    bind_cache_to_core(modules)                         # cache of kernels follows core/ (ironbird/jitcache.py)
 
 The documentation with measured figures: docs/realtime.md.
 """
 
-from ironbird.jitcache import bind_cache_to_core, core_modules
-from ironbird.rt import frame as _frame
-
-bind_cache_to_core(core_modules() + (_frame,))   # before any kernel that calls the step runs
-
-from ironbird.rt.batch import ModelBatch, ServoBank  # noqa: E402
-from ironbird.rt.executive import Executive, OverrunPolicy, RunReport, run_rig  # noqa: E402
-from ironbird.rt.rig import Rig, load_rig, parse_rig, rig_names  # noqa: E402
-from ironbird.rt.sched import RealtimeSettings  # noqa: E402
-from ironbird.rt.stats import Histogram, summarize  # noqa: E402
-from ironbird.rt.timebase import AbsoluteSleeper, calibrate, now_ns  # noqa: E402
+from ironbird.rt.batch import ModelBatch, ServoBank
+from ironbird.rt.executive import Executive, OverrunPolicy, RunReport, run_rig
+from ironbird.rt.rig import Rig, load_rig, parse_rig, rig_names
+from ironbird.rt.sched import RealtimeSettings
+from ironbird.rt.stats import Histogram, summarize
+from ironbird.rt.timebase import AbsoluteSleeper, calibrate, now_ns
 
 __all__ = ["AbsoluteSleeper", "Executive", "Histogram", "ModelBatch", "OverrunPolicy",
-           "RealtimeSettings", "Rig", "RunReport", "ServoBank", "bind_cache_to_core", "calibrate",
-           "load_rig", "now_ns", "parse_rig", "rig_names", "run_rig", "summarize"]
+           "RealtimeSettings", "Rig", "RunReport", "ServoBank", "calibrate", "load_rig", "now_ns",
+           "parse_rig", "rig_names", "run_rig", "summarize"]

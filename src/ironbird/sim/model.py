@@ -11,13 +11,9 @@ from ironbird.core import layout as L
 from ironbird.core.drivers import run as D
 from ironbird.core.physics.kinematics import rod_position_poly
 from ironbird.core.step import stored_energy
-from ironbird.jitcache import bind_cache_to_core
 from ironbird.sim.coefficients import FAULT_MAPS, build_coefficients
 from ironbird.sim.design import exact_rod_position
 from ironbird.sim.levels import get_level
-
-# a cached kernel embeds the code of the kernels it calls: tie every cache entry to all of core/
-bind_cache_to_core()
 
 
 class NamedView:

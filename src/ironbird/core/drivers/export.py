@@ -19,11 +19,12 @@ cache (a cached library cannot show its LLVM IR); the kernel functions it calls 
 own cache.
 """
 
-from numba import carray, njit, types
+from numba import carray, types
 from numba.core import callconv
 
 from ironbird.core import layout as L
 from ironbird.core.drivers import run as K
+from ironbird.core.jit import native_entry
 
 #: argument order of the entry after (retptr, excinfo), and the element type behind each pointer
 ARGUMENTS = (("x", "double", L.N_STATES), ("ks", "int64_t", L.N_KSTATES),
@@ -54,8 +55,7 @@ def compile_step_n_entry():
     ``llvm_ir`` is the whole optimised LLVM module of the entry with every kernel function it
     calls linked in; ``entry_symbol`` the name of the entry in it.
     """
-    disp = njit(SIGNATURE, no_cpython_wrapper=True, no_cfunc_wrapper=True,
-                error_model="numpy")(_step_n_pointers)
+    disp = native_entry(SIGNATURE)(_step_n_pointers)
     sig = disp.signatures[0]
     cres = disp.overloads[sig]
     return cres.library.get_llvm_str(), cres.fndesc.mangled_name
