@@ -7,6 +7,8 @@ import ironbird.core
 
 CORE = Path(ironbird.core.__file__).parent
 ALLOWED_TOP = {"math", "numba", "numpy", "__future__"}
+# the compile policy digests the sources it binds the kernel cache to
+ALLOWED_EXTRA = {"jit.py": {"hashlib", "pathlib"}}
 
 
 def _imports(path):
@@ -24,12 +26,14 @@ def _imports(path):
 
 def test_core_modules_import_only_numerics_and_core():
     offenders = []
-    for path in sorted(CORE.glob("*.py")):
+    for path in sorted(CORE.rglob("*.py")):
+        rel = path.relative_to(CORE).as_posix()
         for name in _imports(path):
             top = name.split(".")[0]
-            if top in ALLOWED_TOP or name == "ironbird.core" or name.startswith("ironbird.core."):
+            if top in ALLOWED_TOP | ALLOWED_EXTRA.get(rel, set()) or name == "ironbird.core" \
+                    or name.startswith("ironbird.core."):
                 continue
-            offenders.append(f"{path.name}: {name}")
+            offenders.append(f"{rel}: {name}")
     assert offenders == []
 
 
