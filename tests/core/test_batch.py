@@ -46,33 +46,9 @@ def _compare_batch_with_models():
 
 
 def test_batch_equals_independent_models_bit_for_bit():
-    bad = _compare_batch_with_models()
-    if not bad:
-        return
-    # Numba's cache checks only each function's own file: after an edit of a callee module the
-    # caches of its callers (step.py's step_n, batch.py) may hold different generations of the
-    # step.  Decide with a fresh cache in a subprocess: a real divergence fails, a stale cache
-    # only warns.
-    import os
-    import subprocess
-    import sys
-    import tempfile
-    import warnings
-    from pathlib import Path
-    src = str(Path(__file__).resolve().parents[2] / "src")
-    code = ("import sys; sys.path.insert(0, %r); sys.path.insert(0, %r); "
-            "import test_batch as t; print(t._compare_batch_with_models())"
-            % (src, str(Path(__file__).parent)))
-    with tempfile.TemporaryDirectory() as d:
-        env = dict(os.environ, NUMBA_CACHE_DIR=d)
-        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                             text=True, timeout=600)
-    assert out.returncode == 0, out.stderr[-2000:]
-    fresh = out.stdout.strip().splitlines()[-1]
-    assert fresh == "[]", f"batch rows differ from Model.step_n with a fresh cache: {fresh}"
-    warnings.warn(f"stale Numba cache: batch and Model.step_n differ in this process for {bad} "
-                  "but agree with a fresh NUMBA_CACHE_DIR; delete src/ironbird/**/__pycache__/"
-                  "*.nbi/*.nbc after editing core modules")
+    # both sides run cached kernels that embed the step: their caches follow every core source
+    # (ironbird.core.jit), so no stale generation of the step can make them differ
+    assert _compare_batch_with_models() == []
 
 
 def test_masked_batch_steps_only_active_rows():
