@@ -16,7 +16,8 @@ code, and every result, is unchanged):
 * ``native_entry(sig)``    compiled at once for ``sig``, without the on-disk cache and without the
                            CPython and cfunc wrappers: the native entry of ``core.drivers.export``.
 
-Every decorated function is registered in ``KERNELS`` (``"module.qualname"`` -> dispatcher).
+Every decorated function is registered in ``KERNELS`` (``"module.qualname"`` -> dispatcher;
+under ``NUMBA_DISABLE_JIT`` nothing is compiled and the plain Python function is returned).
 
 Cache binding.  Numba validates a cached function only against the modification stamp of the
 file that defines it, yet a kernel embeds the code of every kernel it calls or inlines: after an
