@@ -12,7 +12,10 @@ code, and every result, is unchanged):
                            sees the loop body whole instead of a call it cannot vectorise.
 * ``parallel_kernel``      the same, with ``prange`` loops run across Numba threads.
 * ``python_error_kernel``  nopython, cached, Python error model (a division by zero raises): the
-                           high-fidelity model (``hifi``) and the link codec and server (``link``).
+                           high-fidelity reference model (``hifi``), offline only, where a
+                           division by zero is a defect to surface, not a value to carry on with.
+                           Everything that runs in the real-time loop (core, rt, link) uses
+                           ``kernel``: no exception path.
 * ``native_entry(sig)``    compiled at once for ``sig``, without the on-disk cache and without the
                            CPython and cfunc wrappers: the native entry of ``core.drivers.export``.
 

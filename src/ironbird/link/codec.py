@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ironbird.core.jit import python_error_kernel
+from ironbird.core.jit import kernel
 
 HEADER_BYTES = 16
 VERSION = 2
@@ -87,7 +87,7 @@ def type_codes(types) -> np.ndarray:
 
 
 # ---- compiled kernels ----------------------------------------------------------------------------
-@python_error_kernel
+@kernel
 def _put_u32(b, o, x):
     b[o] = (x >> 24) & 0xFF
     b[o + 1] = (x >> 16) & 0xFF
@@ -95,13 +95,13 @@ def _put_u32(b, o, x):
     b[o + 3] = x & 0xFF
 
 
-@python_error_kernel
+@kernel
 def _get_u32(b, o):
     return ((np.int64(b[o]) << 24) | (np.int64(b[o + 1]) << 16) | (np.int64(b[o + 2]) << 8)
             | np.int64(b[o + 3]))
 
 
-@python_error_kernel
+@kernel
 def write_header(b, msg_type, source, count, seq, sec, nsec):
     """The 16 header bytes (version 2, reserved bits 0)."""
     b[0] = (VERSION << 4) | ((msg_type & 3) << 2)
@@ -113,7 +113,7 @@ def write_header(b, msg_type, source, count, seq, sec, nsec):
     _put_u32(b, 12, nsec & 0xFFFFFFFF)
 
 
-@python_error_kernel
+@kernel
 def encode_values(b, values, types, n, scratch):
     """values[0:n] (float64) into the payload: float -> binary32 (round to nearest), integer ->
     nearest int64 taken modulo 2**32 (so uint32 quantities such as sequence numbers survive)."""
@@ -135,7 +135,7 @@ def encode_values(b, values, types, n, scratch):
             _put_u32(b, o, iv & 0xFFFFFFFF)
 
 
-@python_error_kernel
+@kernel
 def encode_frame(b, values, types, n, scratch, msg_type, source, seq, sec, nsec):
     """A whole message into b[0:16+4n]; returns its length in bytes."""
     write_header(b, msg_type, source, n, seq, sec, nsec)
@@ -143,7 +143,7 @@ def encode_frame(b, values, types, n, scratch, msg_type, source, seq, sec, nsec)
     return HEADER_BYTES + 4 * n
 
 
-@python_error_kernel
+@kernel
 def decode_frame(b, nbytes, n_expected, types, out, meta, scratch, want_source):
     """Check a received datagram b[0:nbytes] against the expected layout and decode its values
     into out[0:n] (float64; integers as signed int32).  Returns OK or the first R_* reason found

@@ -39,7 +39,7 @@ import numpy as np
 from ironbird.core import layout as L
 from ironbird.core.physics import servo as SV
 from ironbird.core.drivers import timed as T
-from ironbird.core.jit import python_error_kernel
+from ironbird.core.jit import kernel
 from ironbird.errors import InputError
 from ironbird.link import codec as C
 from ironbird.link import icd as I
@@ -64,13 +64,13 @@ N_SEQ_STATE = 8
 V_NEW, V_LATE, V_MALFORMED = 0, 1, 2
 
 
-@python_error_kernel
+@kernel
 def _clear_window(seen):
     for i in range(seen.shape[0]):
         seen[i] = 0
 
 
-@python_error_kernel
+@kernel
 def rx_datagram(b, nbytes, n_in, types, stage, pending, meta, scratch, want_source, q, seen, cnt,
                 now_ns, max_age_ns):
     """Classify one datagram from the peer, update the counters; a new valid frame is copied into
@@ -145,7 +145,7 @@ def rx_datagram(b, nbytes, n_in, types, stage, pending, meta, scratch, want_sour
     return V_NEW
 
 
-@python_error_kernel
+@kernel
 def scatter_inputs(vals, kind, row, col, U, SU):
     for i in range(vals.shape[0]):
         if kind[i] == I.KIND_EMA:
@@ -154,7 +154,7 @@ def scatter_inputs(vals, kind, row, col, U, SU):
             SU[row[i], col[i]] = vals[i]
 
 
-@python_error_kernel
+@kernel
 def tx_frame(b, vals, kind, row, col, types, Y, SY, G, scratch, source, seq, sec, nsec):
     """Bus totals into G, gather every output, encode the datagram; returns its size."""
     p = 0.0
