@@ -194,6 +194,7 @@ COEFFS = (
     # reciprocals and derived limits, so that the step multiplies instead of dividing
     "inv_ld", "inv_lq", "inv_je", "inv_js", "inv_vdc", "th_min", "th_max",
     "ff",         # 1.0: dq decoupling / back-EMF feedforward in the current loop
+    "we_fe",      # electrical speed [rad/s] above which the currents integrate trapezoidally
     # faults: Arrhenius growth of the short, its map grid, backlash wear
     "tts_k_ref", "tts_ea_ev", "tts_t_ref", "tts_w_init", "tts_w_max", "tts_we_max",
     "bk_rate", "bk_max",
@@ -210,7 +211,7 @@ COEFFS = (
  C_XRMIN, C_XRMAX, C_BSMIN, C_BSMAX, C_BRAKET,
  C_TAMB, C_INV_CW, C_G_WH, C_INV_CH, C_G_HA, C_INV_CP, C_G_PA, C_OFA,
  C_INV_LD, C_INV_LQ, C_INV_JE, C_INV_JS, C_INV_VDC, C_THMIN, C_THMAX,
- C_FF,
+ C_FF, C_WE_FE,
  C_TTS_KREF, C_TTS_EA, C_TTS_TREF, C_TTS_WINIT, C_TTS_WMAX, C_TTS_WEMAX,
  C_BK_RATE, C_BK_MAX) = range(len(COEFFS))
 C_IN_LO = len(COEFFS)              # N_INPUTS lower input bounds

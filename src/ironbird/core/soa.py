@@ -37,7 +37,8 @@ from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
 from ironbird.core.jit import kernel
 from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, lever_arm_poly, rod_position_poly
 from ironbird.core.physics.loading import loader_step
-from ironbird.core.physics.motor import cogging, dq_derivatives, inverse_park, park, torque
+from ironbird.core.physics.motor import (cogging, dq_derivatives, dq_trapezoid_rates, inverse_park,
+                                         park, torque)
 from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.core.physics.surface import pivot_friction
 from ironbird.core.physics.thermal import thermal_derivatives
@@ -394,18 +395,25 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc):
         v_d = B[(R_T + T_VD) * W + l]
         v_q = B[(R_T + T_VQ) * W + l]
 
-        # motor electrical dynamics (forward Euler)
+        # motor electrical dynamics (forward Euler; trapezoidal past its stability)
         r_tot = C[(L.C_R) * W + l] + C[(L.C_RC) * W + l]
         did, diq = dq_derivatives(v_d, v_q, i_d, i_q, w, r_tot, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l],
                                   psi_d, psi_q, dpsi_d, dpsi_q, p, C[(L.C_INV_LD) * W + l],
                                   C[(L.C_INV_LQ) * W + l])
+        trap = dq and abs(p * w) > C[(L.C_WE_FE) * W + l]
+        td, tq = dq_trapezoid_rates(did, diq, p * w, r_tot, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l],
+                                    C[(L.C_INV_LD) * W + l], C[(L.C_INV_LQ) * W + l], dt)
+        did = td if trap else did
+        diq = tq if trap else diq
         i_d1 = i_d + dt * did if dq else 0.0
         i_q1 = i_q + dt * diq
         im_d = 0.5 * (i_d + i_d1)
         im_q = 0.5 * (i_q + i_q1)
         p_dc, p_fe = dc_power(v_d, v_q, im_d, im_q, C[(L.C_VDC) * W + l], C[(L.C_KFE) * W + l])
         p_dc += dp_fault
-        i2 = 1.5 * (i_d * im_d + i_q * im_q)
+        ie_d = im_d if trap else i_d
+        ie_q = im_q if trap else i_q
+        i2 = 1.5 * (ie_d * im_d + ie_q * im_q)
         p_cu = C[(L.C_R) * W + l] * i2
         p_cond = C[(L.C_RC) * W + l] * i2
         B[(L.S_ID) * W + l] = i_d1

@@ -34,7 +34,8 @@ from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
 from ironbird.core.jit import kernel
 from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, lever_arm_poly, rod_position_poly
 from ironbird.core.physics.loading import loader_step
-from ironbird.core.physics.motor import cogging, dq_derivatives, inverse_park, park, torque
+from ironbird.core.physics.motor import (cogging, dq_derivatives, dq_trapezoid_rates, inverse_park,
+                                         park, torque)
 from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.core.physics.surface import pivot_friction
 from ironbird.core.physics.thermal import thermal_derivatives
@@ -294,17 +295,24 @@ def step(x, ks, u, c, fl, y):
     else:
         current_integrate(x, L.S_EACU, c, e_d, e_q, dq)
 
-    # ---- motor electrical dynamics (forward Euler) ----------------------------------------------
+    # ---- motor electrical dynamics (forward Euler; trapezoidal past its stability) --------------
     r_tot = c[L.C_R] + c[L.C_RC]
     did, diq = dq_derivatives(v_d, v_q, i_d, i_q, w, r_tot, c[L.C_LD], c[L.C_LQ], psi_d, psi_q,
                               dpsi_d, dpsi_q, p, c[L.C_INV_LD], c[L.C_INV_LQ])
+    trap = dq and abs(p * w) > c[L.C_WE_FE]
+    if trap:
+        did, diq = dq_trapezoid_rates(did, diq, p * w, r_tot, c[L.C_LD], c[L.C_LQ],
+                                      c[L.C_INV_LD], c[L.C_INV_LQ], dt)
     i_d1 = i_d + dt * did if dq else 0.0
     i_q1 = i_q + dt * diq
     im_d = 0.5 * (i_d + i_d1)
     im_q = 0.5 * (i_q + i_q1)
     p_dc, p_fe = dc_power(v_d, v_q, im_d, im_q, c[L.C_VDC], c[L.C_KFE])
     p_dc += dp_fault               # the drive supplies the extra dissipation of a short
-    i2 = 1.5 * (i_d * im_d + i_q * im_q)
+    # resistive losses at the current the rates were evaluated at (start or mean of the step)
+    ie_d = im_d if trap else i_d
+    ie_q = im_q if trap else i_q
+    i2 = 1.5 * (ie_d * im_d + ie_q * im_q)
     p_cu = c[L.C_R] * i2
     p_cond = c[L.C_RC] * i2
     x[L.S_ID] = i_d1

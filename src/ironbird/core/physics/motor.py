@@ -16,6 +16,19 @@ energy 0.75 (L_d i_d^2 + L_q i_q^2).  The DC-equivalent motor of the reference m
 alone with i_d = 0: L di/dt = v - R i - K_e omega with K_e = p psi and torque 1.5 p psi i.
 Cogging torque: T_cog = T_c sin(N_c theta_m), a conservative torque with potential
 U = (T_c / N_c) cos(N_c theta_m).
+
+Integration of the currents.  With the voltages, the speed and the flux held over a step h the dq
+equations are linear, di/dt = A i + b with
+
+    A = [[-R/L_d, w_e L_q/L_d], [-w_e L_d/L_q, -R/L_q]],   w_e = p omega,
+
+a damped rotation at w_e.  Forward Euler (the paper's scheme, section 4.3) multiplies the error per
+step by |1 + h A|, which is below 1 only while (w_e h)^2 < 2 a h - (a h)^2 (a = R/L, equal
+inductances): a rotor driven fast enough (an imposed speed, a back-driven actuator) makes it
+diverge.  Past ``w_e > sqrt(a / h)`` (FE keeps less than half its resistive damping there) the step
+uses the trapezoidal rule instead (``dq_trapezoid_rates``): A-stable, it keeps the magnitude of the
+discrete rotation at any w_e h and evaluates the derivative at the mean current of the step, so the
+energy booked with that mean current closes exactly.
 """
 
 from ironbird.core.jit import kernel
@@ -37,6 +50,19 @@ def dq_derivatives(v_d, v_q, i_d, i_q, omega, r, l_d, l_q, psi_d, psi_q, dpsi_d,
     did = (v_d - r * i_d + we * (l_q * i_q + psi_q) - we * dpsi_d) * inv_ld
     diq = (v_q - r * i_q - we * (l_d * i_d + psi_d) - we * dpsi_q) * inv_lq
     return did, diq
+
+
+@kernel
+def dq_trapezoid_rates(did, diq, w_e, r, l_d, l_q, inv_ld, inv_lq, h):
+    """Mean current rates [A/s] of a trapezoidal step of the dq equations from the forward-Euler
+    rates (did, diq) = A i0 + b: the solution delta of (I - h A / 2) delta = A i0 + b, so that
+    i1 = i0 + h delta.  The determinant is (1 + h a_d/2)(1 + h a_q/2) + (h w_e / 2)^2 >= 1."""
+    a_d = 0.5 * h * r * inv_ld
+    a_q = 0.5 * h * r * inv_lq
+    beta = 0.5 * h * w_e * l_q * inv_ld
+    gamma = -0.5 * h * w_e * l_d * inv_lq
+    inv_det = 1.0 / ((1.0 + a_d) * (1.0 + a_q) - beta * gamma)
+    return ((1.0 + a_q) * did + beta * diq) * inv_det, (gamma * did + (1.0 + a_d) * diq) * inv_det
 
 
 @kernel
