@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from ironbird.core import layout as L
+from ironbird.core.physics.kinematics import lever_arm_exact, linkage_poly, rod_length
 from ironbird.params import load_params
 from ironbird.scenarios.scenario import parse_scenario
 from ironbird.sim.levels import LEVELS
@@ -120,3 +121,113 @@ def test_lane_kernel_integrates_the_fast_rotor_bit_identically():
         for s in RECORDABLE:
             assert ra.signals[s].tobytes() == rb.signals[s].tobytes(), s
     assert np.max(np.hypot(a[3].signals["i_d_a"], a[3].signals["i_q_a"])) > 40.0   # ran hard
+
+
+# ---- the last line of defence: a non-finite state resets the actuator, NaN never leaves -----------
+def test_a_non_finite_state_resets_to_the_safe_state_counts_and_flags_it():
+    m = Model(PS, "full", rod_position_m=0.005)
+    m.inputs["position_cmd_m"] = 0.005
+    m.step_n(1200)
+    theta, beta = m.state["theta_m"], m.state["beta_s"]
+    m.x[L.S_IQ] = np.nan                        # a state corrupted (a divergence, a bad patch)
+    inputs = np.tile(m.u, (240, 1))
+    out = m.run(inputs)
+    assert np.all(np.isfinite(out)) and np.all(np.isfinite(m.x))
+    assert m.status_counts()["nonfinite_resets"] == 1
+    assert int(out[0, L.Y_STATUS]) & L.ST_RESET and not int(out[1, L.Y_STATUS]) & L.ST_RESET
+    # positions kept (they were finite), the drive restarted from rest and holds the command
+    assert abs(m.state["theta_m"] - theta) < 0.05 and abs(m.state["beta_s"] - beta) < 1e-3
+    assert abs(m.outputs["rod_position_m"] - 0.005) < 2e-4
+
+
+def test_a_persistent_non_finite_source_is_reset_every_step_and_never_leaves_the_model():
+    m = Model(PS, "lean")
+    m.coefficients[L.C_KT] = np.inf            # a broken coefficient: every step diverges
+    out = m.run(np.tile(m.u, (100, 1)))
+    assert np.all(np.isfinite(out))
+    assert m.status_counts()["nonfinite_resets"] == 100
+    assert np.all(out[:, L.Y_STATUS].astype(int) & L.ST_RESET)
+
+
+def test_lane_kernel_guard_is_bit_identical_to_the_step():
+    from ironbird.sim.batch import Instance, Prepared, RECORDABLE, _run_single, _signal_indices
+    from ironbird.sim.lanes import run_soa
+
+    f = imposed_speed(0.0, "position").inputs_at(np.arange(20) / 500.0)
+    groups = []
+    for _ in range(2):
+        group = [Prepared(Instance(PS, "full", f)) for _ in range(3)]
+        group[1].model.x[L.S_OMEGA_S] = np.inf
+        group[2].model.x[L.S_TW] = np.nan
+        groups.append(group)
+    sig, flt = _signal_indices(RECORDABLE)
+    sos = np.zeros((0, 5))
+    a = _run_single(groups[0], sig, flt, sos, 20 * 24, 24, 1)
+    b = run_soa(groups[1], sig, flt, sos, 20 * 24, 24, 1)
+    assert a[0].tobytes() == b[0].tobytes() and np.all(np.isfinite(a[0]))
+    for pa, pb in zip(*groups):
+        assert pa.model.x.tobytes() == pb.model.x.tobytes()
+        assert pa.model.ks.tobytes() == pb.model.ks.tobytes()
+    assert [p.model.status_counts()["nonfinite_resets"] for p in groups[0]] == [0, 1, 1]
+    assert groups[0][2].model.state["t_winding"] >= PS["thermal.ambient_temperature_k"] - 1e-9
+
+
+# ---- the linkage's working range ---------------------------------------------------------------------
+@pytest.mark.parametrize("level", ["reference", "V2", "V7", "V8", "full"])
+def test_leaving_the_linkage_range_is_flagged_and_the_lever_arm_keeps_its_sign(level):
+    """A large aiding hinge moment on a level without endstops drives the surface far past its
+    working range: the status bit and the counter say so; the lever arm never changes sign before
+    the toggle point (the exact linkage, beyond +-1 rad here) and stays finite."""
+    sc = parse_scenario({
+        "scenario": {"name": "overload", "duration_s": 0.3},
+        "inputs": {"mode": {"kind": "constant", "value": "current"},
+                   "current_cmd_a": {"kind": "constant", "value": 0.0},
+                   "hinge_moment_nm": {"kind": "constant", "value": 2500.0}}}, "test")
+    res = simulate(sc, PS, level=level)
+    beta, la = res["surface_angle_rad"], res["lever_arm_m"]
+    hi = PS["kinematics.max_surface_angle_rad"]
+    lo = PS["kinematics.min_surface_angle_rad"]
+    outside = (beta > hi) | (beta < lo)
+    flagged = (res["status"].astype(int) & L.ST_LINKAGE) != 0
+    counts = res.metadata["status_counts"]["linkage_range_steps"]
+    if LEVELS[level].flags[L.F_STOPS]:
+        assert not outside.any() and counts == 0     # the surface stops hold it inside
+    else:
+        assert outside.any()
+        np.testing.assert_array_equal(flagged, outside)
+        assert counts == int(outside.sum())
+        below_toggle = np.abs(beta) < 1.0
+        assert np.all(la[below_toggle] > 0.0)
+        # beyond the cubic's range the exact linkage (eq. 2) takes over
+        exact = [lever_arm_exact(b, PS["kinematics.hinge_to_airframe_m"],
+                                 PS["kinematics.hinge_to_rod_end_m"],
+                                 PS["kinematics.neutral_angle_rad"]) for b in beta[outside]]
+        np.testing.assert_allclose(la[outside], exact, rtol=1e-12)
+    assert np.all(np.isfinite(la))
+
+
+def test_the_real_time_linkage_is_continuous_at_the_edges_of_the_cubic_and_signed_past_the_toggle():
+    es, rs, b0 = (PS["kinematics.hinge_to_airframe_m"], PS["kinematics.hinge_to_rod_end_m"],
+                  PS["kinematics.neutral_angle_rad"])
+    m = Model(PS, "V2")
+    c = m.coefficients
+    p = [c[L.C_P1], c[L.C_P2], c[L.C_P3], c[L.C_P4]]
+    lo, hi = c[L.C_BETA_LO], c[L.C_BETA_HI]
+    for edge, side in ((lo, -1.0), (hi, 1.0)):
+        la_in, xs_in = linkage_poly(edge, *p, lo, hi, es, rs, b0)
+        la_out, xs_out = linkage_poly(edge + side * 1e-9, *p, lo, hi, es, rs, b0)
+        assert abs(xs_out - xs_in) < 1e-9 * 1.01 * abs(la_in) + 1e-15     # continuous x_s
+        assert abs(la_out / la_in - 1.0) < 0.005      # l_a jumps by the fit error only (< 0.5 %)
+    # dx_s/dbeta = l_a beyond the range, by central differences
+    for beta in (-1.5, -0.6, 0.6, 1.5, 2.5):
+        h = 1e-6
+        d = (linkage_poly(beta + h, *p, lo, hi, es, rs, b0)[1]
+             - linkage_poly(beta - h, *p, lo, hi, es, rs, b0)[1]) / (2 * h)
+        assert abs(d - linkage_poly(beta, *p, lo, hi, es, rs, b0)[0]) < 1e-7
+    # past the toggle point (beta + beta0 > pi) the rod shortens: the lever arm is negative
+    toggle = math.pi - b0
+    assert lever_arm_exact(toggle + 0.1, es, rs, b0) < 0.0 < lever_arm_exact(toggle - 0.1, es, rs, b0)
+    h = 1e-6
+    b = toggle + 0.1
+    assert abs((rod_length(b + h, es, rs, b0) - rod_length(b - h, es, rs, b0)) / (2 * h)
+               - lever_arm_exact(b, es, rs, b0)) < 1e-8

@@ -163,10 +163,13 @@ K_EACU = 9           # the EACU's countdown block, in core.physics.eacu's EK_* o
 K_SP_CNT = 9         # steps until the next FCC setpoint sample
 K_POS_CNT = 10       # steps until the next position-loop sample
 K_SPD_CNT = 11       # steps until the next speed-loop sample
-N_KSTATES = 12
+K_LINKAGE = 12       # steps with the surface outside the linkage's working range
+K_RESET = 13         # safe-state resets after a state turned non-finite
+N_KSTATES = 14
 KSTATE_NAMES = ("steps", "prbs", "nonfinite_inputs", "clamped_inputs", "voltage_saturated_steps",
                 "current_saturated_samples", "stick_steps", "endstop_steps", "brake_engaged_steps",
-                "setpoint_countdown", "position_countdown", "speed_countdown")
+                "setpoint_countdown", "position_countdown", "speed_countdown",
+                "linkage_range_steps", "nonfinite_resets")
 
 # --- level flags ---------------------------------------------------------------------------------
 F_POLY = 0        # V2+: polynomial lever arm (eq. 5-6) instead of exact 3-bar (eq. 2-4)
@@ -195,6 +198,7 @@ COEFFS = (
     "inv_ld", "inv_lq", "inv_je", "inv_js", "inv_vdc", "th_min", "th_max",
     "ff",         # 1.0: dq decoupling / back-EMF feedforward in the current loop
     "we_fe",      # electrical speed [rad/s] above which the currents integrate trapezoidally
+    "beta_lo", "beta_hi",   # the linkage's working range [rad] (kinematics.min/max_surface_angle)
     # faults: Arrhenius growth of the short, its map grid, backlash wear
     "tts_k_ref", "tts_ea_ev", "tts_t_ref", "tts_w_init", "tts_w_max", "tts_we_max",
     "bk_rate", "bk_max",
@@ -211,7 +215,7 @@ COEFFS = (
  C_XRMIN, C_XRMAX, C_BSMIN, C_BSMAX, C_BRAKET,
  C_TAMB, C_INV_CW, C_G_WH, C_INV_CH, C_G_HA, C_INV_CP, C_G_PA, C_OFA,
  C_INV_LD, C_INV_LQ, C_INV_JE, C_INV_JS, C_INV_VDC, C_THMIN, C_THMAX,
- C_FF, C_WE_FE,
+ C_FF, C_WE_FE, C_BETA_LO, C_BETA_HI,
  C_TTS_KREF, C_TTS_EA, C_TTS_TREF, C_TTS_WINIT, C_TTS_WMAX, C_TTS_WEMAX,
  C_BK_RATE, C_BK_MAX) = range(len(COEFFS))
 C_IN_LO = len(COEFFS)              # N_INPUTS lower input bounds
@@ -271,3 +275,5 @@ OUTPUT_UNITS = tuple(u for _, u, _ in OUTPUTS)
 N_OUTPUTS = len(OUTPUTS)
 
 ST_VSAT, ST_ISAT, ST_STICK, ST_ROD_STOP, ST_SURF_STOP, ST_BRAKE, ST_INPUT = 1, 2, 4, 8, 16, 32, 64
+ST_LINKAGE = 128     # the surface is outside the linkage's working range (lever arm extrapolated)
+ST_RESET = 256       # a state turned non-finite: the actuator was reset to its safe state

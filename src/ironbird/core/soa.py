@@ -35,21 +35,24 @@ from ironbird.core.physics.faults import common_node_current, eccentricity_flux,
 from ironbird.core.physics.friction import karnopp
 from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
 from ironbird.core.jit import kernel
-from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, lever_arm_poly, rod_position_poly
+from ironbird.core.physics.kinematics import (compliance_force, lever_arm_exact, lever_arm_poly,
+                                              linkage_poly, rod_position_poly)
 from ironbird.core.physics.loading import loader_step
 from ironbird.core.physics.motor import (cogging, dq_derivatives, dq_trapezoid_rates, inverse_park,
                                          park, torque)
 from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.core.physics.surface import pivot_friction
 from ironbird.core.physics.thermal import thermal_derivatives
+from ironbird.core.step import safe_state
 from ironbird.core.trig import sincos
 
 N_SCALAR_COEFFS = L.C_TTS_MAP          # rows of C: coefficients and input bounds, no fault maps
 
 # float scratch rows (T) carried between the phases of a step
 (T_LA, T_XS, T_FROD, T_FDAMP, T_SIN, T_COS, T_I0, T_DP, T_PSID, T_PSIQ, T_DPSID, T_DPSIQ,
- T_IA, T_IB, T_IC, T_VA, T_VB, T_VC, T_VD, T_VQ, T_ED, T_EQ, T_XMEAS, T_WMEAS) = range(24)
-N_T = 24
+ T_IA, T_IB, T_IC, T_VA, T_VB, T_VC, T_VD, T_VQ, T_ED, T_EQ, T_XMEAS, T_WMEAS, T_CHK, T_TH0,
+ T_BETA0) = range(27)
+N_T = 27
 # int scratch rows (TI)
 TI_STATUS, TI_POS, TI_SPD, TI_VSAT, TI_FINITE = range(5)
 N_TI = 5
@@ -112,6 +115,24 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
             B[(R_T + T_LA) * W + l] = lever_arm_exact(B[(L.S_BETA_S) * W + l], C[(L.C_ES) * W + l], C[(L.C_RS) * W + l],
                                          C[(L.C_BETA0) * W + l])
             B[(R_T + T_XS) * W + l] = B[(L.S_XS) * W + l]
+    n_out = 0
+    for l in range(n):                     # the surface outside the linkage's working range
+        beta = B[(L.S_BETA_S) * W + l]
+        B[(R_T + T_BETA0) * W + l] = beta           # start-of-step positions for _guard
+        B[(R_T + T_TH0) * W + l] = B[(L.S_THETA_M) * W + l]
+        out = beta < C[(L.C_BETA_LO) * W + l] or beta > C[(L.C_BETA_HI) * W + l]
+        n_out += 1 if out else 0
+        B[(R_K + L.K_LINKAGE) * W + l] += 1 if out else 0
+        st = B[(R_TI + TI_STATUS) * W + l]
+        B[(R_TI + TI_STATUS) * W + l] = float(int(st) | L.ST_LINKAGE) if out else st
+    if poly and n_out > 0:                 # the exact linkage beyond the cubic's range (libm)
+        for l in range(n):
+            beta = B[(L.S_BETA_S) * W + l]
+            if beta < C[(L.C_BETA_LO) * W + l] or beta > C[(L.C_BETA_HI) * W + l]:
+                B[(R_T + T_LA) * W + l], B[(R_T + T_XS) * W + l] = linkage_poly(
+                    beta, C[(L.C_P1) * W + l], C[(L.C_P2) * W + l], C[(L.C_P3) * W + l],
+                    C[(L.C_P4) * W + l], C[(L.C_BETA_LO) * W + l], C[(L.C_BETA_HI) * W + l],
+                    C[(L.C_ES) * W + l], C[(L.C_RS) * W + l], C[(L.C_BETA0) * W + l])
     n_em = 0
     for l in range(n):
         # imposed rotor: rotor_condition 0 free, 1 blocked, 2 imposed (int(v + 0.5) as compares)
@@ -587,6 +608,32 @@ def soa_step(B, U, C, CA, n, fl):
         _faults_sw(B, C, n)
     _plant(B, C, n, poly, loaddep, loader, stops, dq, abc)
     _outputs(B, n)
+    _guard(B, C, n)
+
+
+@kernel
+def _guard(B, C, n):
+    """``core.step``'s non-finite guard for each lane: the states summed row by row (vector
+    adds, the step's order), the safe state and clean outputs on the lanes whose sum is not
+    finite."""
+    for l in range(n):
+        B[(R_T + T_CHK) * W + l] = 0.0
+    for i in range(L.S_U0):
+        for l in range(n):
+            B[(R_T + T_CHK) * W + l] += B[i * W + l]
+    bad = 0
+    for l in range(n):
+        bad += 0 if math.isfinite(B[(R_T + T_CHK) * W + l]) else 1
+    if bad > 0:
+        for l in range(n):
+            if not math.isfinite(B[(R_T + T_CHK) * W + l]):
+                safe_state(B, l, W, C[(L.C_TAMB) * W + l], B[(R_T + T_TH0) * W + l],
+                           B[(R_T + T_BETA0) * W + l], B[(R_T + T_XS) * W + l])
+                B[(R_K + L.K_RESET) * W + l] += 1
+                for i in range(L.N_OUTPUTS):
+                    if not math.isfinite(B[(R_Y + i) * W + l]):
+                        B[(R_Y + i) * W + l] = 0.0
+                B[(R_Y + L.Y_STATUS) * W + l] = float(int(B[(R_Y + L.Y_STATUS) * W + l]) | L.ST_RESET)
 
 
 @kernel

@@ -32,7 +32,7 @@ from ironbird.core.physics.faults import common_node_current, eccentricity_flux,
 from ironbird.core.physics.friction import karnopp
 from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
 from ironbird.core.jit import kernel
-from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, lever_arm_poly, rod_position_poly
+from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, linkage_poly
 from ironbird.core.physics.loading import loader_step
 from ironbird.core.physics.motor import (cogging, dq_derivatives, dq_trapezoid_rates, inverse_park,
                                          park, torque)
@@ -68,9 +68,42 @@ def _kinematics(x, c, poly):
     """Lever arm and kinematic rod-end position at the current surface angle."""
     beta = x[L.S_BETA_S]
     if poly:
-        return (lever_arm_poly(beta, c[L.C_P1], c[L.C_P2], c[L.C_P3], c[L.C_P4]),
-                rod_position_poly(beta, c[L.C_P1], c[L.C_P2], c[L.C_P3], c[L.C_P4]))
+        return linkage_poly(beta, c[L.C_P1], c[L.C_P2], c[L.C_P3], c[L.C_P4], c[L.C_BETA_LO],
+                            c[L.C_BETA_HI], c[L.C_ES], c[L.C_RS], c[L.C_BETA0])
     return lever_arm_exact(beta, c[L.C_ES], c[L.C_RS], c[L.C_BETA0]), x[L.S_XS]
+
+
+@kernel
+def states_finite_sum(x, base, stride):
+    """True if the float states x[base + i * stride], i < S_U0 (every integrated, filtered and
+    accumulated quantity) are finite: one sum, since any inf or NaN makes the sum non-finite."""
+    acc = 0.0
+    for i in range(L.S_U0):
+        acc += x[base + i * stride]
+    return math.isfinite(acc)
+
+
+@kernel
+def safe_state(x, base, stride, t_amb, theta0, beta0, xs0):
+    """The last line of defence after a state turned non-finite: the drive restarts from rest at
+    the positions of the start of the step (theta0, beta0, xs0: rotor angle, surface angle and
+    kinematic rod position; zero where not finite).  Currents, speeds, controller integrators,
+    filters and demands go to zero; every other state keeps its value if finite and goes to zero
+    otherwise, temperatures to ambient."""
+    for i in range(L.S_U0):
+        k = base + i * stride
+        v = x[k]
+        if i == L.S_THETA_M:
+            x[k] = theta0 if math.isfinite(theta0) else 0.0
+        elif i == L.S_BETA_S:
+            x[k] = beta0 if math.isfinite(beta0) else 0.0
+        elif i == L.S_XS:
+            x[k] = xs0 if math.isfinite(xs0) else 0.0
+        elif i in (L.S_ID, L.S_IQ, L.S_OMEGA_M, L.S_OMEGA_S) or L.S_INT_POS <= i <= L.S_SM1 \
+                or L.S_SPD_CMD <= i <= L.S_IQ_CMD or L.S_IA_F <= i <= L.S_IC_F:
+            x[k] = 0.0
+        elif not math.isfinite(v):
+            x[k] = t_amb if L.S_TW <= i <= L.S_TP else 0.0
 
 
 @kernel
@@ -140,6 +173,9 @@ def step(x, ks, u, c, fl, y):
 
     # ---- rod / surface kinematics and compliance --------------------------------------------
     la, x_s = _kinematics(x, c, poly)
+    if beta < c[L.C_BETA_LO] or beta > c[L.C_BETA_HI]:
+        ks[L.K_LINKAGE] += 1
+        status |= L.ST_LINKAGE
     x_r = th * lead_k
     v_r = w * lead_k
     v_s = la * ws
@@ -466,6 +502,13 @@ def step(x, ks, u, c, fl, y):
     y[L.Y_I0] = i0
     y[L.Y_TTS] = x[L.S_TTS]
     y[L.Y_BACKLASH] = x[L.S_BACKLASH]
+    if not states_finite_sum(x, 0, 1):
+        safe_state(x, 0, 1, c[L.C_TAMB], th, beta, x_s)
+        ks[L.K_RESET] += 1
+        for i in range(L.N_OUTPUTS):
+            if not math.isfinite(y[i]):
+                y[i] = 0.0
+        y[L.Y_STATUS] = status | L.ST_RESET
 
 
 @kernel

@@ -454,8 +454,14 @@ class LinkServer:
         self.status.write(
             f"\r[serve {self.runtime.name}] {(k + 1) * self.period_s:8.2f} s  link {state:7s} "
             f"rx {c[K_RECEIVED]} lost {c[K_LOST]} late {c[K_LATE]} bad {c[K_MALFORMED]} "
-            f"foreign {c[K_FOREIGN]}  tx {c[K_SENT]}  TET {tet:6.1f} us  overruns {c[K_OVERRUNS]} ")
+            f"foreign {c[K_FOREIGN]}  tx {c[K_SENT]}  TET {tet:6.1f} us  overruns {c[K_OVERRUNS]} "
+            + (f" MODEL RESETS {resets} " if (resets := self.model_resets()) else ""))
         self.status.flush()
+
+    def model_resets(self) -> int:
+        """Safe-state resets of the EMA models after a non-finite state (``core.step``)."""
+        b = self.runtime.batch
+        return int(b.KS[:, L.K_RESET].sum()) if len(b) else 0
 
     def stats(self) -> dict:
         c = self.cnt
@@ -481,6 +487,7 @@ class LinkServer:
             "overruns_at_send": int(c[K_OVERRUNS]),
             "input_age_us": self.age.summary(1e-3),
             "link_tet_us": self.tet.summary(1e-3),
+            "model_resets": self.model_resets(),
         }
 
 

@@ -109,6 +109,7 @@ class RunReport:
     spin_us: float = 0.0
     tick_hz: float = float("nan")
     input_counts: dict = field(default_factory=dict)
+    health_counts: dict = field(default_factory=dict)
     t0_ns: int = 0
     first_frame_end_ns: int | None = None
     record_k: np.ndarray | None = field(default=None, repr=False)     # frame index per slot
@@ -141,7 +142,7 @@ class RunReport:
             "sleep_overshoot_us": four(self.sleep_overshoot_us),
             "sleep_method": self.sleep_method, "spin_us": self.spin_us,
             "cycle_counter_hz": self.tick_hz, "realtime": self.realtime,
-            "input_counts": self.input_counts,
+            "input_counts": self.input_counts, "health_counts": self.health_counts,
         }
 
     def format(self) -> str:
@@ -169,6 +170,7 @@ class RunReport:
             f"  sleep: {self.sleep_method}, spin {self.spin_us:g} us before each release; "
             f"cycle counter {self.tick_hz / 1e9:.4f} GHz",
             f"  inputs rejected: {self.input_counts}",
+            f"  model events: {self.health_counts}",
         ]
         return "\n".join(lines)
 
@@ -276,6 +278,7 @@ class Executive:
         busy = hists[F.R_TET].total
         rep.cpu_utilisation = busy / max(rep.elapsed_s * 1e9, 1.0)
         rep.input_counts = rt.input_counts()
+        rep.health_counts = rt.health_counts()
         return rep
 
     def _warm(self, H, A) -> None:

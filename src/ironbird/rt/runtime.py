@@ -117,6 +117,12 @@ class RigRuntime:
         return {"nonfinite_inputs": m.get("nonfinite_inputs", 0) + s["nonfinite_inputs"],
                 "clamped_inputs": m.get("clamped_inputs", 0) + s["clamped_inputs"]}
 
+    def health_counts(self) -> dict[str, int]:
+        """Model events over all EMAs that a test engineer must see: safe-state resets after a
+        non-finite state, steps with a surface outside its linkage's working range."""
+        m = self.batch.status_totals() if len(self.batch) else {}
+        return {k: m.get(k, 0) for k in ("nonfinite_resets", "linkage_range_steps")}
+
     def snapshot(self) -> dict:
         """Final positions and power of every unit."""
         out = {}

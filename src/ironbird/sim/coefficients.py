@@ -101,6 +101,8 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
         "th_min": g("endstops.rod_min_m") / (lead / (2.0 * math.pi)),
         "th_max": g("endstops.rod_max_m") / (lead / (2.0 * math.pi)),
         "ff": 1.0 if g("controller.back_emf_feedforward") else 0.0,
+        "beta_lo": g("kinematics.min_surface_angle_rad"),
+        "beta_hi": g("kinematics.max_surface_angle_rad"),
         # forward Euler keeps at least half its resistive damping below this electrical speed
         # (core.physics.motor: (w_e dt)^2 < a dt with a = R_tot / max(L_d, L_q))
         "we_fe": math.sqrt((g("motor.resistance_ohm") + g("inverter.conduction_resistance_ohm"))

@@ -10,11 +10,19 @@ C to line AB, is
 
     l_a(beta) = sqrt(E_s^2 - ((E_s^2 - R_s^2 + L^2) / (2 L))^2) = dL/dbeta             [m]
 
-so that (eq. 1) dx_s/dt = l_a dbeta/dt and the hinge torque is T_s = l_a F_r.  The real-time
-levels replace eq. 2 by a cubic fitted offline (eq. 5) and x_s by its exact integral (eq. 6):
+so that (eq. 1) dx_s/dt = l_a dbeta/dt and the hinge torque is T_s = l_a F_r.  As dL/dbeta the
+lever arm carries the sign of sin(beta + beta_s0): past the toggle point (the linkage straight,
+beta + beta_s0 = 0 or pi) the rod shortens as the surface turns on.  The real-time levels replace
+eq. 2 by a cubic fitted offline over the working range [beta_lo, beta_hi] (eq. 5) and x_s by its
+exact integral (eq. 6):
 
     l_a(beta) ~ p1 + p2 beta + p3 beta^2 + p4 beta^3
     x_s(beta) = p1 beta + p2 beta^2/2 + p3 beta^3/3 + p4 beta^4/4
+
+Outside the working range the cubic is not extrapolated (it was fitted there only and can
+change sign beyond): ``linkage_poly`` continues with the exact linkage from the edge of the range,
+x_s = x_s,poly(edge) + L(beta) - L(edge) and l_a = dL/dbeta (eq. 2 with its sign), so that
+x_s stays continuous and dx_s/dbeta = l_a still holds.
 """
 
 import math
@@ -33,7 +41,7 @@ def lever_arm_exact(beta, es, rs, beta0):
     """Eq. 2: exact lever arm [m] at surface deflection ``beta`` [rad]."""
     l0 = rod_length(beta, es, rs, beta0)
     proj = (es * es - rs * rs + l0 * l0) / (2.0 * l0)
-    return math.sqrt(max(es * es - proj * proj, 0.0))
+    return math.copysign(math.sqrt(max(es * es - proj * proj, 0.0)), math.sin(beta + beta0))
 
 
 @kernel
@@ -46,6 +54,20 @@ def lever_arm_poly(beta, p1, p2, p3, p4):
 def rod_position_poly(beta, p1, p2, p3, p4):
     """Eq. 6: kinematic rod position [m], the integral of the cubic lever arm from beta = 0."""
     return beta * (p1 + beta * (p2 * 0.5 + beta * (p3 / 3.0 + beta * p4 * 0.25)))
+
+
+@kernel
+def linkage_poly(beta, p1, p2, p3, p4, beta_lo, beta_hi, es, rs, beta0):
+    """Lever arm [m] and kinematic rod position [m] of the real-time levels: the cubic (eqs. 5-6)
+    inside [beta_lo, beta_hi], the exact linkage continued from the nearest edge outside."""
+    la = lever_arm_poly(beta, p1, p2, p3, p4)
+    xs = rod_position_poly(beta, p1, p2, p3, p4)
+    if beta < beta_lo or beta > beta_hi:
+        edge = beta_lo if beta < beta_lo else beta_hi
+        la = lever_arm_exact(beta, es, rs, beta0)
+        xs = (rod_position_poly(edge, p1, p2, p3, p4) + rod_length(beta, es, rs, beta0)
+              - rod_length(edge, es, rs, beta0))
+    return la, xs
 
 
 @kernel
