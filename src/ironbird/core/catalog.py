@@ -42,6 +42,20 @@ KINDS = ("continuous", "discrete", "status")
 INJECTIONS = ("scale", "switch", "step")
 
 
+#: the bits of the ``status`` output word: (name, value, meaning); ``core.layout.ST_*`` are these
+STATUS_BITS = (
+    ("voltage_saturated", 1, "voltage sat"),
+    ("current_saturated", 2, "current sat"),
+    ("stick", 4, "stick"),
+    ("rod_endstop", 8, "rod endstop"),
+    ("surface_endstop", 16, "surface endstop"),
+    ("brake", 32, "brake engaged"),
+    ("input_rejected", 64, "input rejected"),
+    ("linkage_range", 128, "surface outside the linkage's working range"),
+    ("nonfinite_reset", 256, "safe-state reset after a non-finite state"),
+)
+
+
 class Signal:
     """One input or output of the step.
 
@@ -208,8 +222,8 @@ OUTPUTS = (
     Signal("friction_mode", "1", _D, None, "0 stick, 1 opposing, 2 aiding, 3 transition (Table 3)",
            icd="friction_mode"),
     Signal("status", "1", _S, None,
-           "bit flags: 1 voltage sat, 2 current sat, 4 stick, 8 rod endstop, 16 surface endstop, "
-           "32 brake engaged, 64 input rejected", icd="status", slot=16),
+           "bit flags: " + ", ".join(f"{bit} {text}" for _, bit, text in STATUS_BITS),
+           icd="status", slot=16),
     Signal("energy_dc_j", "J", _C, None, "energy drawn from the DC source", icd="energy_dc",
            recordable=False),
     Signal("energy_losses_j", "J", _C, None,

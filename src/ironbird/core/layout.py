@@ -214,6 +214,10 @@ N_OUTPUTS = len(OUTPUTS)
     "status", "energy_dc_j", "energy_losses_j", "energy_stored_j", "energy_load_j",
     "common_node_current_a", "tts_fraction", "backlash_m"))
 
-ST_VSAT, ST_ISAT, ST_STICK, ST_ROD_STOP, ST_SURF_STOP, ST_BRAKE, ST_INPUT = 1, 2, 4, 8, 16, 32, 64
-ST_LINKAGE = 128     # the surface is outside the linkage's working range (lever arm extrapolated)
-ST_RESET = 256       # a state turned non-finite: the actuator was reset to its safe state
+# status word bits (catalog.STATUS_BITS): ST_LINKAGE, the surface is outside the linkage's working
+# range; ST_RESET, a state turned non-finite and the actuator was reset to its safe state
+_BITS = {name: bit for name, bit, _ in catalog.STATUS_BITS}
+(ST_VSAT, ST_ISAT, ST_STICK, ST_ROD_STOP, ST_SURF_STOP, ST_BRAKE, ST_INPUT, ST_LINKAGE,
+ ST_RESET) = (_BITS[n] for n in ("voltage_saturated", "current_saturated", "stick", "rod_endstop",
+                                 "surface_endstop", "brake", "input_rejected", "linkage_range",
+                                 "nonfinite_reset"))
