@@ -4,7 +4,8 @@
 the entry points (imported lazily, so that ``import ironbird`` does not load Numba).
 """
 
-__version__ = "0.1.0"
+from ironbird._version import __version__
+
 __all__ = ["Model", "simulate", "__version__"]
 
 

@@ -29,6 +29,7 @@ import sys
 from pathlib import Path
 
 from ironbird.errors import InputError
+from ironbird.fmu.references import VR_INPUT0, VR_OUTPUT0
 
 WRAPPER_C = Path(__file__).with_name("fmi2_wrapper.c")
 HOST_C = Path(__file__).with_name("fmi2_host.c")
@@ -249,7 +250,6 @@ def link_shared_library(workdir: Path, config_h: str, data_c: str, obj: bytes,
 def compile_host(out_exe: Path) -> Path:
     """Compile the C test/benchmark host ``fmi2_host.c`` (dlopen, FMI 2.0 co-simulation calls)."""
     from ironbird.core import layout as L
-    from ironbird.fmu.exporter import VR_INPUT0, VR_OUTPUT0
     cc = find_c_compiler()
     cmd = [cc, "-O2", "-g", "-std=c99", "-Wall", "-I", str(fmi2_headers()),
            f"-DVR_POSITION_CMD={VR_INPUT0 + L.IN_POSITION_CMD}u", f"-DVR_OUT0={VR_OUTPUT0}u",

@@ -37,9 +37,9 @@ from ironbird import __version__
 from ironbird.core import layout as L
 from ironbird.errors import InputError, close_match
 from ironbird.fmu import build
+from ironbird.fmu.references import VR_INPUT0, VR_OUTPUT0, VR_PARAM0
 
 MODEL_IDENTIFIER = "ironbird_ema"
-VR_INPUT0, VR_OUTPUT0, VR_PARAM0 = 0, 1000, 2000
 DEFAULT_STEP_S = 0.002
 MAX_SECONDS_PER_CALL = 60.0           # bound of one doStep (the kernel loop runs h * rate steps)
 

@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 from scipy.optimize import brentq
 
-from ironbird import __version__
+from ironbird._version import __version__
 from ironbird.core import layout as L
 from ironbird.core.physics.kinematics import rod_length
 from ironbird.errors import InputError

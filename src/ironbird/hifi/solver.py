@@ -4,7 +4,7 @@ The controller output is a zero-order hold, so the right-hand side is smooth ins
 current-loop period and jumps at its ends: the integration must restart at every sample instant
 (120 000 restarts for the 10 s flight profile).  Measured on this model (reference parameters,
 rtol = 1e-6, first 80 ms of speed_loop -- acceleration at the current limit --, 2 cores, warm;
-``compare_methods`` and a rtol = 1e-9 Radau run as the accuracy reference):
+``tools/hifi_solver_methods.py`` and a rtol = 1e-9 Radau run as the accuracy reference):
 
 ======================  ===========  =====================  ===================
 method                  ms / period  max |speed error|      max |i_q error|
@@ -30,8 +30,6 @@ The right-hand side and a finite-difference Jacobian are single compiled (numba)
 """
 
 from __future__ import annotations
-
-import time
 
 import numpy as np
 from scipy.integrate import Radau, solve_ivp
@@ -118,21 +116,3 @@ class FreshSolveIvp:
         n = sol.t.size - 1
         self.steps += n
         return n
-
-
-def compare_methods(scenario="speed_loop", duration_s=0.05, params=None,
-                    methods=("zoh-Radau", "Radau", "BDF", "LSODA")) -> dict:
-    """Wall time per current-loop period and the final rotor speed of each integration method
-    (documentation of the solver choice)."""
-    from ironbird.hifi.model import simulate_hifi
-
-    out = {}
-    for m in methods:
-        t0 = time.perf_counter()
-        res = simulate_hifi(scenario, params, method=m, duration_s=duration_s)
-        wall = time.perf_counter() - t0
-        out[m] = {"wall_s": wall, "ms_per_period": wall / len(res) * 1e3,
-                  "final_rotor_speed_rad_s": float(res["rotor_speed_rad_s"][-1]),
-                  "final_rod_position_m": float(res["rod_position_m"][-1]),
-                  "solver_steps": int(np.sum(res["solver_steps"]))}
-    return out

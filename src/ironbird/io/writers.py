@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ironbird import __version__
+from ironbird._version import __version__
 from ironbird.results import TIME_NAME, TIME_UNIT, Results, json_default
 
 SUFFIXES = (".parquet", ".csv", ".mat")

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from ironbird import __version__
+from ironbird._version import __version__
 from ironbird.core import layout as L
 from ironbird.sim.coefficients import lever_arm_fit
 from ironbird.sim.model import Model

@@ -1,0 +1,8 @@
+"""Value references of the FMU's variables, shared by the model description, the generated C
+configuration of the wrapper (``fmi2_wrapper.c``) and the C host (``fmi2_host.c``).
+
+Input ``i`` of ``layout.INPUTS`` is ``VR_INPUT0 + i``, output ``i`` of ``layout.OUTPUTS`` is
+``VR_OUTPUT0 + i`` and exported parameter ``k`` is ``VR_PARAM0 + k``.
+"""
+
+VR_INPUT0, VR_OUTPUT0, VR_PARAM0 = 0, 1000, 2000
