@@ -6,7 +6,6 @@ import math
 import numpy as np
 import pytest
 
-from ironbird.core.drivers import batch as B
 from ironbird.core import layout as L
 from ironbird.core.physics import servo as SV
 from ironbird.core.drivers import run as K
@@ -73,17 +72,6 @@ def test_batch_equals_independent_models_bit_for_bit():
     warnings.warn(f"stale Numba cache: batch and Model.step_n differ in this process for {bad} "
                   "but agree with a fresh NUMBA_CACHE_DIR; delete src/ironbird/**/__pycache__/"
                   "*.nbi/*.nbc after editing core modules")
-
-
-def test_masked_batch_steps_only_active_rows():
-    models = _models()[:3]
-    batch = ModelBatch.from_models(models)
-    x1 = batch.X[1].copy()
-    B.batch_step_n_masked(batch.X, batch.KS, batch.U, batch.C, batch.FL, batch.Y, 24,
-                          np.array([1, 0, 1], dtype=np.int64))
-    assert np.array_equal(batch.X[1], x1)
-    models[0].step_n(24)
-    assert np.array_equal(batch.X[0], models[0].x)
 
 
 def test_timed_run_gives_the_same_trajectory_and_positive_cycles():
@@ -156,7 +144,7 @@ def test_servo_tracks_rate_limited_and_draws_power(order):
     assert bank.Y[0, SV.SY_POWER] == pytest.approx(10.0 + 2000.0 * bank.Y[0, SV.SY_VEL] / 0.7)
     bank.step_n(12000)
     assert bank.Y[0, SV.SY_POS] == pytest.approx(0.02, abs=2e-4)
-    assert bank.energy_j() > 10.0 * 1.0                    # idle draw over > 1 s
+    assert bank.S[:, SV.SV_ENERGY].sum() > 10.0 * 1.0      # idle draw over > 1 s
 
 
 def test_servo_holds_nonfinite_and_clamps_out_of_stroke_inputs():

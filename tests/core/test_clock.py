@@ -4,13 +4,14 @@ import time
 
 import numpy as np
 
-from ironbird.core.clock import counter_works, cycles, cycles_pair, empty_timed_loop
+from ironbird.core.clock import counter_works, cycles, empty_timed_loop
 from ironbird.rt.timebase import calibrate
 
 
 def test_counter_advances():
     assert counter_works()
-    t0, t1 = cycles_pair()
+    t0 = cycles()
+    t1 = cycles()
     assert t1 >= t0 > 0
 
 

@@ -99,22 +99,6 @@ def counter_overhead(cal, n: int = 200_000) -> dict:
 INTERRUPTED_NS = 20_000.0      # a step this long was interrupted (IRQ, preemption), not computing
 
 
-def _timed_runs(model, inputs, runs, rod0, fl=None, pause_s: float = 0.002) -> np.ndarray:
-    """(runs, steps) ticks; one extra warm-up run first (compilation, caches).  A short sleep
-    after each run keeps a SCHED_FIFO bench below the kernel's real-time throttling budget."""
-    fl = model.flags if fl is None else fl
-    n = inputs.shape[0]
-    cyc = np.empty((runs, n), dtype=np.int64)
-    scratch = np.empty(n, dtype=np.int64)
-    for r in range(runs + 1):
-        model.reset(rod0)
-        T.timed_run(model.x, model.ks, inputs, model.coefficients, fl, model.y,
-                    scratch if r == 0 else cyc[r - 1])
-        if pause_s:
-            time.sleep(pause_s)
-    return cyc
-
-
 def _uninterrupted_mean(ns: np.ndarray) -> tuple[float, int]:
     keep = ns <= INTERRUPTED_NS
     return float(ns[keep].mean()), int(ns.size - keep.sum())

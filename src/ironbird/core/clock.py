@@ -44,14 +44,6 @@ def cycles():
 
 
 @kernel
-def cycles_pair():
-    """Two back-to-back readings (t0, t1): t1 - t0 is the cost of one reading."""
-    t0 = read_cycles()
-    t1 = read_cycles()
-    return t0, t1
-
-
-@kernel
 def empty_timed_loop(cyc):
     """The timed loop of ``core.drivers.timed`` with nothing inside: cyc[k] = cost of the bracketing
     itself (the bias each per-step TET reading carries)."""

@@ -48,13 +48,3 @@ def star_derivatives(u_a, u_b, u_c, l_a, l_b, l_c):
 def electromagnetic_torque(s_a, s_b, s_c, i_a, i_b, i_c, psi, p):
     """T_em = -p psi sum sin(theta_e - 2 pi k/3) i_k [N*m]."""
     return -p * psi * (s_a * i_a + s_b * i_b + s_c * i_c)
-
-
-@njit(cache=True)
-def abc_to_dq(a, b, c, theta_e):
-    """Amplitude-invariant Park of phase quantities at electrical angle theta_e: (d, q)."""
-    alpha = (2.0 * a - b - c) / 3.0
-    beta = (b - c) * 0.5773502691896258
-    co = math.cos(theta_e)
-    si = math.sin(theta_e)
-    return alpha * co + beta * si, -alpha * si + beta * co

@@ -14,11 +14,6 @@ from numba import njit
 
 
 @njit(cache=True)
-def first_order_rate(x, target, w):
-    return w * (target - x)
-
-
-@njit(cache=True)
 def resolver_rates(eps, w_res, omega_m, wn, zeta):
     """(d eps/dt, d w_res/dt) of the tracking loop."""
     se = math.sin(eps)

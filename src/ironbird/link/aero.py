@@ -30,10 +30,6 @@ class SurfaceAero:
     ch_delta_per_rad: float
     ch_alpha_per_rad: float
 
-    def hinge_moment(self, q_pa, delta_rad, alpha_rad):
-        return q_pa * self.area_m2 * self.chord_m * (self.ch_delta_per_rad * delta_rad
-                                                     + self.ch_alpha_per_rad * alpha_rad)
-
 
 # regional turboprop class (wing area ~61 m^2); per actuated surface segment
 SURFACES = {

@@ -22,7 +22,6 @@ import math
 import select
 import socket
 import struct
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -490,7 +489,3 @@ def _results(icd, rec, extra, rate, player, peer, server_view):
                 "by then (held between frames)",
     }
     return Results(np.arange(n) / rate, signals, dict(zip(names, units)), meta)
-
-
-def default_status_stream():
-    return sys.stderr

@@ -57,12 +57,6 @@ class ModelBatch:
     def index(self, name: str) -> int:
         return self.names.index(name)
 
-    def set_input(self, a: int, name: str, value: float) -> None:
-        self.U[a, L.INPUT_NAMES.index(name)] = value
-
-    def output(self, a: int, name: str) -> float:
-        return float(self.Y[a, L.OUTPUT_NAMES.index(name)])
-
     def status_totals(self) -> dict[str, int]:
         """Event counters summed over the batch (steps, rejected inputs, saturations, ...)."""
         return {n: int(self.KS[:, i].sum()) for i, n in enumerate(L.KSTATE_NAMES)
@@ -95,9 +89,6 @@ class ServoBank:
 
     def status_totals(self) -> dict[str, int]:
         return {n: int(self.KS[:, i].sum()) for i, n in enumerate(SV.SERVO_KSTATE_NAMES)}
-
-    def energy_j(self) -> float:
-        return float(self.S[:, SV.SV_ENERGY].sum())
 
 
 def servo_params_row(order: int, bandwidth_hz: float, damping_ratio: float, rate_limit: float,

@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import gc
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -402,7 +401,3 @@ def run_rig(rig="half_wing", duration_s: float = 10.0, pacing: str = "frame", **
             rig = "single" if pacing == "step" else "half_wing"
         rig = load_rig(rig)
     return Executive(rig.build(), pacing=pacing, **kw).run(duration_s)
-
-
-def default_status_stream():
-    return sys.stderr

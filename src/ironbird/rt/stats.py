@@ -85,15 +85,6 @@ class Histogram:
                    count=self.count)
         return out
 
-    def edges_counts(self) -> tuple[np.ndarray, np.ndarray]:
-        """(lower edges [ns], counts) of the non-empty range, for plots."""
-        nz = np.nonzero(self.bins)[0]
-        if nz.size == 0:
-            return np.zeros(0), np.zeros(0, dtype=np.int64)
-        idx = np.arange(nz[0], nz[-1] + 1)
-        edges = np.array([T.hist_bin_edges(int(i))[0] for i in idx])
-        return edges, self.bins[idx].copy()
-
 
 def summarize(values, scale: float = 1.0) -> dict:
     """Exact mean, p50, p99, p99.9, max, min, std of an array (times ``scale``)."""

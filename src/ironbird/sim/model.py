@@ -47,9 +47,6 @@ class NamedView:
     def names(self):
         return tuple(self._index)
 
-    def as_dict(self) -> dict[str, float]:
-        return {n: float(self.array[i]) for n, i in self._index.items()}
-
 
 # ---- the model -------------------------------------------------------------------------------------------
 class Model:

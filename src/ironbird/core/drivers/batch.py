@@ -17,11 +17,3 @@ def batch_step_n(X, KS, U, C, FL, Y, n):
     """Advance every actuator of the batch by n steps with its held input row."""
     for a in range(X.shape[0]):
         step_n(X[a], KS[a], U[a], C[a], FL[a], Y[a], n)
-
-
-@kernel
-def batch_step_n_masked(X, KS, U, C, FL, Y, n, active):
-    """Like ``batch_step_n`` for the rows with ``active[a] != 0`` only."""
-    for a in range(X.shape[0]):
-        if active[a] != 0:
-            step_n(X[a], KS[a], U[a], C[a], FL[a], Y[a], n)

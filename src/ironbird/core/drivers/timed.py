@@ -134,18 +134,6 @@ def timed_run(x, ks, inputs, c, fl, y, cyc):
 
 
 @kernel
-def timed_step_n(x, ks, u, c, fl, y, n, cyc):
-    """n steps with the held input u; cyc[k] = ticks of step k.  Returns the total ticks."""
-    t_start = read_cycles()
-    for k in range(n):
-        t0 = read_cycles()
-        step(x, ks, u, c, fl, y)
-        t1 = read_cycles()
-        cyc[k] = t1 - t0
-    return read_cycles() - t_start
-
-
-@kernel
 def timed_batch_step_n(X, KS, U, C, FL, Y, n, cyc):
     """Batch of actuators (rows of the 2-D arrays, see ``core.drivers.batch``), n steps each with held
     inputs; cyc[a, k] = ticks of step k of actuator a.  Returns the total ticks of the call."""
