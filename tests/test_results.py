@@ -140,3 +140,43 @@ def test_summary():
     assert s["rod_position_m"]["max"] == pytest.approx(0.01)
     assert s["rod_position_m"]["min"] == pytest.approx(-0.01)
     json.dumps(s)
+
+
+# ---- jsonable: the one JSON cleaner of the package (results metadata, writers, campaign manifests,
+# rt / serve / peer / bench / calibrate --json) ---------------------------------------------------------
+SAMPLE = {"a": np.float64(1.5), "b": np.int64(3), "c": np.float32(0.1), "d": np.bool_(True),
+          "e": np.array([[1.0, np.nan], [np.inf, 2.0]]), "f": (1, np.int32(2), [np.float64(-np.inf)]),
+          "g": {"h": float("nan"), "i": "txt", "j": None}, "k": np.arange(3, dtype=np.int16),
+          "s": {3}}
+
+
+def test_jsonable_writes_strict_json_with_nonfinite_as_null():
+    from ironbird.results import jsonable
+    assert json.dumps(jsonable(SAMPLE), allow_nan=False) == (
+        '{"a": 1.5, "b": 3, "c": 0.10000000149011612, "d": true, "e": [[1.0, null], [null, 2.0]], '
+        '"f": [1, 2, [null]], "g": {"h": null, "i": "txt", "j": null}, "k": [0, 1, 2], "s": [3]}')
+
+
+def test_jsonable_keeps_nonfinite_floats_when_asked():
+    from ironbird.results import jsonable
+    assert json.dumps(jsonable(SAMPLE, finite=False)) == (
+        '{"a": 1.5, "b": 3, "c": 0.10000000149011612, "d": true, "e": [[1.0, NaN], [Infinity, 2.0]], '
+        '"f": [1, 2, [-Infinity]], "g": {"h": NaN, "i": "txt", "j": null}, "k": [0, 1, 2], "s": [3]}')
+
+
+def test_jsonable_leaves_unknown_objects_to_json_to_refuse():
+    from ironbird.results import jsonable
+    with pytest.raises(TypeError):
+        json.dumps(jsonable({"x": object()}))
+    with pytest.raises(ValueError, match="not JSON-serialisable"):
+        make(meta={"x": object()})
+
+
+def test_the_json_documents_of_writers_campaign_and_bench_use_it():
+    from ironbird.bench.step import to_json
+    from ironbird.campaign.dataset import dumps
+    from ironbird.io.writers import _dumps
+    assert _dumps({"b": np.int64(3), "a": [np.nan]}) == '{"b":3,"a":[NaN]}'
+    assert dumps({"b": np.int64(3), "a": {2, 1}}) == '{"a":[1,2],"b":3}'
+    assert to_json({"levels": [{"x": np.float64(np.inf), "_sample_us": np.arange(2.0)}]}) == \
+        {"levels": [{"x": None}]}

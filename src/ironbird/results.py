@@ -9,6 +9,7 @@ the writers in :mod:`ironbird.io` store next to the data.
 from __future__ import annotations
 
 import json
+import math
 import re
 from collections.abc import Iterable, Mapping
 
@@ -24,13 +25,22 @@ _BAD_NAME = re.compile(r"[\s,\[\]\"'#]")
 _BAD_UNIT = re.compile(r"[\r\n,\[\]\"]")
 
 
-def json_default(obj):
-    """``json.dumps`` fallback turning NumPy scalars/arrays into plain Python values."""
-    if isinstance(obj, np.generic):
-        return obj.item()
+def jsonable(obj, *, finite: bool = True):
+    """``obj`` in JSON's types, for ``json.dumps``: dicts rebuilt (keys kept), lists, tuples, sets
+    and NumPy arrays as lists, NumPy scalars as Python numbers and bools.  With ``finite`` NaN and
+    +/-inf become None (strict JSON); without, they stay floats (``NaN``/``Infinity`` tokens).
+    Anything else is returned as is (``json.dumps`` refuses what it cannot write)."""
+    if isinstance(obj, dict):
+        return {k: jsonable(v, finite=finite) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, set, frozenset)):
+        return [jsonable(v, finite=finite) for v in obj]
     if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"{type(obj).__name__} is not JSON-serialisable")
+        return jsonable(obj.tolist(), finite=finite)
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if finite and isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
 
 
 def _readonly_f64(values, what: str) -> np.ndarray:
@@ -88,7 +98,7 @@ class Results:
 
         meta = dict(metadata) if metadata is not None else {}
         try:
-            json.dumps(meta, default=json_default, allow_nan=True)
+            json.dumps(jsonable(meta, finite=False))
         except (TypeError, ValueError) as exc:
             raise ValueError(f"Results: metadata is not JSON-serialisable ({exc})") from None
 

@@ -31,7 +31,8 @@ def cmd_calibrate(args) -> int:
     rep = calibrate(args.data, stages=stages, params=args.params, out=args.out,
                     scenario=args.scenario, progress=sys.stderr)
     if args.json:
-        print(json.dumps({k: v for k, v in rep.items() if k != "params"}, default=float))
+        from ironbird.results import jsonable
+        print(json.dumps(jsonable({k: v for k, v in rep.items() if k != "params"}, finite=False)))
     else:
         print(format_calibration(rep))
     return 0

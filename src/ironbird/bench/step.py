@@ -42,6 +42,7 @@ import numpy as np
 import ironbird.rt  # noqa: F401  (binds the cache of the timed kernels to the core sources)
 from ironbird.core import layout as L
 from ironbird.core.drivers import timed as T
+from ironbird.results import jsonable
 from ironbird.sim.levels import LEVELS, get_level
 from ironbird.sim.model import Model
 
@@ -534,20 +535,14 @@ def evaluate_goals(rep: dict) -> list[dict]:
 
 
 def to_json(rep: dict) -> dict:
-    """The report without plot samples and with NaN/inf as null."""
-    def clean(v):
+    """The report without plot samples (keys starting with "_") and with NaN/inf as null."""
+    def public(v):
         if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items() if not k.startswith("_")}
+            return {k: public(x) for k, x in v.items() if not k.startswith("_")}
         if isinstance(v, (list, tuple)):
-            return [clean(x) for x in v]
-        if isinstance(v, np.ndarray):
-            return clean(v.tolist())
-        if isinstance(v, (float, np.floating)):
-            return float(v) if math.isfinite(v) else None
-        if isinstance(v, np.integer):
-            return int(v)
+            return [public(x) for x in v]
         return v
-    return clean(rep)
+    return jsonable(public(rep))
 
 
 def format_bench(rep: dict) -> str:

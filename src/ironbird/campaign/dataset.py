@@ -28,6 +28,7 @@ from typing import NamedTuple
 
 from ironbird.campaign.plan import Run
 from ironbird.errors import InputError
+from ironbird.results import jsonable
 
 RUN_META_KEY = b"ironbird.campaign.run"
 UNITS_KEY = b"ironbird.units"
@@ -40,19 +41,8 @@ TMP_SUFFIX = ".tmp"
 LABEL_COLUMNS = ("label_fault", "label_fault_active", "label_severity")
 
 
-def _json_default(o):
-    import numpy as np
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (tuple, set)):
-        return list(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
 def dumps(obj, indent=None) -> str:
-    return json.dumps(obj, default=_json_default, sort_keys=True, indent=indent,
+    return json.dumps(jsonable(obj, finite=False), sort_keys=True, indent=indent,
                       separators=(",", ":") if indent is None else (",", ": "))
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ironbird._version import __version__
-from ironbird.results import TIME_NAME, TIME_UNIT, Results, json_default
+from ironbird.results import TIME_NAME, TIME_UNIT, Results, jsonable
 
 SUFFIXES = (".parquet", ".csv", ".mat")
 
@@ -30,7 +30,7 @@ _KEY_PANDAS_ATTRS = b"PANDAS_ATTRS"
 
 
 def _dumps(obj) -> str:
-    return json.dumps(obj, default=json_default, allow_nan=True, separators=(",", ":"))
+    return json.dumps(jsonable(obj, finite=False), separators=(",", ":"))
 
 
 def _all_units(results: Results) -> dict[str, str]:

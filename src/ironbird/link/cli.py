@@ -149,8 +149,8 @@ def cmd_peer(args) -> int:
         from ironbird.io import write_results
         write_results(res.results, args.record)
     if args.json:
-        from ironbird.link.server import clean_json
-        print(json.dumps(clean_json(res.to_json_dict())))
+        from ironbird.results import jsonable
+        print(json.dumps(jsonable(res.to_json_dict())))
     else:
         print(res.format())
         if args.record:

@@ -43,6 +43,7 @@ from ironbird.core.drivers import timed as T
 from ironbird.errors import InputError
 from ironbird.link import codec as C
 from ironbird.link import icd as I
+from ironbird.results import jsonable
 from ironbird.rt.stats import Histogram
 
 DEFAULT_BIND = ("127.0.0.1", 12000)
@@ -580,17 +581,5 @@ def _tet_histogram(rep) -> dict:
     return {"edges_us": edges.tolist(), "counts": counts.tolist(), "frames_recorded": int(tet_us.size)}
 
 
-def clean_json(v):
-    if isinstance(v, dict):
-        return {k: clean_json(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [clean_json(x) for x in v]
-    if isinstance(v, np.generic):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
-
-
 def dumps(report: ServeReport) -> str:
-    return json.dumps(clean_json(report.to_json_dict()))
+    return json.dumps(jsonable(report.to_json_dict()))

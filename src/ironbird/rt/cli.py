@@ -13,22 +13,6 @@ import sys
 
 
 
-def _clean(v):
-    """JSON-safe: NaN/inf -> null, numpy scalars -> Python."""
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    if hasattr(v, "item") and not isinstance(v, (str, bytes)):
-        try:
-            v = v.item()
-        except (TypeError, ValueError):
-            pass
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
-
-
 def _positive(text: str) -> float:
     try:
         v = float(text)
@@ -53,6 +37,7 @@ def _count(text: str) -> int:
 def cmd_rt(args) -> int:
     from ironbird.rt.executive import Executive, OverrunPolicy
     from ironbird.rt.rig import load_rig
+    from ironbird.results import jsonable
     rig_name = args.rig or ("single" if args.pacing == "step" else "half_wing")
     rig = load_rig(rig_name)
     runtime = rig.build()
@@ -63,7 +48,7 @@ def cmd_rt(args) -> int:
                    spin_us=args.spin_us, status=status)
     rep = ex.run(args.duration)
     if args.json:
-        print(json.dumps(_clean(rep.to_json_dict())))
+        print(json.dumps(jsonable(rep.to_json_dict())))
     else:
         print(rep.format())
     return 0
