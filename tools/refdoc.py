@@ -1,9 +1,13 @@
 """Generator of ``docs/reference-actuator.md``: every reference parameter, its value, unit and reason.
 
-Numbers quoted in the reasons are computed from the parameter set with the formulas stated, so the
-document follows the reference values.  Regenerate after changing ``sets/reference.toml``::
+Numbers quoted in the reasons are computed from the parameter set with the formulas stated, and
+the figures that describe a behaviour come from running the code that shows it (:func:`simulated`:
+the position step of ``ironbird dynamics``, the current-loop test with and without the back-EMF
+feedforward, the high-fidelity model at two tolerances), so the document follows the reference
+values and the models.  Regenerate after changing ``src/ironbird/params/sets/reference.toml`` or
+the model (``tests/tools/test_refdoc.py`` fails while the committed document differs)::
 
-    PYTHONPATH=src python -m ironbird.params.refdoc docs/reference-actuator.md
+    python tools/refdoc.py docs/reference-actuator.md
 
 A new schema key needs a reason in :func:`render` (it raises KeyError otherwise).
 """
@@ -13,25 +17,76 @@ from __future__ import annotations
 import math
 import sys
 
+import numpy as np
+from scipy.optimize import brentq
+
+from ironbird.analysis.dynamics import dynamics_report
+from ironbird.core.physics.faults import tts_growth_rate
+from ironbird.hifi import simulate_hifi
+from ironbird.params import ParameterSet, load_params
 from ironbird.params.checks import lever_arm, rod_position
-from ironbird.params.dynamics import format_table2, table2_rows
-from ironbird.params.loader import load_params
-from ironbird.params.paramset import ParameterSet
+from ironbird.params.dynamics import TABLE2, format_table2
 from ironbird.params.schema import format_number
+from ironbird.sim.simulate import simulate
 
-TAU_POSITION_S = 0.02283  # 83.33 us / 3.65e-3: position closed-loop time constant of the design
+SPEED_STEP_S = 0.005          # current_loop: the rotor speed is imposed from 5 ms
+HIFI_TOLERANCE_S = 0.04       # speed_loop span of the high-fidelity tolerance comparison
 
 
-def render(ps: ParameterSet | None = None) -> str:
-    """Markdown text of the reference-actuator document for ``ps`` (default: the reference set)."""
+def design_tau(ps: ParameterSet) -> float:
+    """tau_pos [s] of the design: one integration step is the Table 2 ratio of the current-loop
+    sampling period (3.65e-3) of the position closed-loop time constant."""
+    ratio = next(r for effect, r, _, _ in TABLE2 if effect.startswith("Sampling period of the current"))
+    return 1.0 / (ps["controller.step_rate_hz"] * ratio)
+
+
+def simulated(ps: ParameterSet) -> dict:
+    """The figures of the document that come from running the models on ``ps``.
+
+    ``dynamics``: ``ironbird dynamics`` (position step, 63 % time, and Table 2 against it);
+    ``iq_min_on/off``, ``iq_end_on/off`` [A]: i_q of the current-loop test from the speed step on
+    (minimum, and at the end of the test, ``iq_end_after_s`` after the step) with and without
+    ``controller.back_emf_feedforward``;
+    ``hifi_dw``, ``hifi_di``: largest rotor-speed [rad/s] and i_q [A] differences of the
+    high-fidelity model on ``speed_loop`` between rtol 1e-5 and rtol 1e-7 (atol 1e-8).
+    """
+    out = {"dynamics": dynamics_report(ps)}
+    for ff in ("on", "off"):
+        res = simulate("current_loop", ps.with_overrides(
+            [f"controller.back_emf_feedforward={'true' if ff == 'on' else 'false'}"]))
+        iq = res["i_q_a"][res.time_s >= SPEED_STEP_S]
+        out[f"iq_min_{ff}"], out[f"iq_end_{ff}"] = float(iq.min()), float(iq[-1])
+    out["iq_end_after_s"] = float(res.time_s[-1] - SPEED_STEP_S)
+    a = simulate_hifi("speed_loop", ps, duration_s=HIFI_TOLERANCE_S, rtol=1e-5)
+    b = simulate_hifi("speed_loop", ps, duration_s=HIFI_TOLERANCE_S, rtol=1e-7, atol=1e-8)
+    out["hifi_dw"] = float(np.max(np.abs(a["rotor_speed_rad_s"] - b["rotor_speed_rad_s"])))
+    out["hifi_di"] = float(np.max(np.abs(a["i_q_a"] - b["i_q_a"])))
+    return out
+
+
+def doubling_interval_k(ps: ParameterSet, t_k: float) -> float:
+    """Temperature rise [K] above ``t_k`` that doubles the turn-to-turn-short growth rate of the
+    step's Arrhenius law (``core.physics.faults.tts_growth_rate``)."""
+    args = (ps["faults.tts_reference_growth_per_s"], ps["faults.tts_activation_energy_ev"],
+            ps["faults.tts_reference_temperature_k"])
+    base = tts_growth_rate(t_k, *args)
+    return brentq(lambda dt: tts_growth_rate(t_k + dt, *args) - 2.0 * base, 1e-3, 200.0)
+
+
+def render(ps: ParameterSet | None = None, sims: dict | None = None) -> str:
+    """Markdown text of the reference-actuator document for ``ps`` (default: the reference set);
+    ``sims`` is :func:`simulated` of ``ps`` (computed when not given)."""
     ps = load_params() if ps is None else ps
+    sims = simulated(ps) if sims is None else sims
     g = ps.__getitem__
-    TAU = TAU_POSITION_S
+    TAU = design_tau(ps)
+    tau_sim = sims["dynamics"]["tau_position_s"]
     p, R, L, psi, J = g("motor.pole_pairs"), g("motor.resistance_ohm"), g("motor.q_inductance_h"), g("motor.flux_linkage_wb"), g("motor.ema_inertia_kg_m2")
     wmax, imax, vdc = g("motor.max_speed_rad_s"), g("motor.max_current_a"), g("supply.voltage_v")
     kt = 1.5 * p * psi
     rpm = lambda w: w * 60 / (2 * math.pi)
     w2000 = 2000 * 2 * math.pi / 60
+    emf1000 = p * psi * 1000 * 2 * math.pi / 60
     vph = vdc / math.sqrt(3)
     emf_max = p * psi * wmax
     emf2, ri2, lwi2 = p * psi * w2000, R * imax, L * p * w2000 * imax
@@ -91,16 +146,16 @@ def render(ps: ParameterSet | None = None) -> str:
      "motor.cogging_torque_nm": f"cogging amplitude {100*g('motor.cogging_torque_nm')/(kt*imax):.2f} % of peak torque, typical of a skewed PMSM.",
      "motor.cogging_periods_per_rev": f"36 = LCM(36 slots, 6 poles), i.e. {g('motor.cogging_periods_per_rev')//p} periods per electrical period; period at max speed {cog*1e3:.3f} ms = {cog/TAU:.4f} * tau_pos (Table 2: 0.027, {100*(cog/TAU/0.027-1):+.1f} %).",
      "controller.step_rate_hz": f"12 kHz integration step = current-loop sampling (paper 3.2, 5.4): 1/12000 s = 83.33 us = 3.65e-3 * tau_pos, which defines tau_pos = {TAU*1e3:.2f} ms.",
-     "controller.setpoint_rate_hz": f"200 Hz = {fs/g('controller.setpoint_rate_hz'):.0f} steps: 5.00 ms = {5e-3/TAU:.3f} * tau_pos (Table 2: 0.220).",
-     "controller.position_loop_rate_hz": f"500 Hz = {fs/g('controller.position_loop_rate_hz'):.0f} steps: 2.00 ms = {2e-3/TAU:.4f} * tau_pos (Table 2: 0.088); also the rig data-exchange rate.",
-     "controller.speed_loop_rate_hz": f"1.5 kHz = {fs/g('controller.speed_loop_rate_hz'):.0f} steps: 0.667 ms = {1/1500/TAU:.4f} * tau_pos (Table 2: 0.029).",
-     "controller.position_gain_per_s": f"tuned by simulation so that the 63 % time of a small (0.5 mm) rod step equals tau_pos = {TAU*1e3:.2f} ms; 1/K = {1e3/kpos:.1f} ms is only the estimate with ideal inner loops (speed-loop dynamics and sampling change the response). Tuned by simulating the step with `ironbird dynamics` (measured 22.81 ms at K = 36 1/s).",
+     "controller.setpoint_rate_hz": f"200 Hz = {fs/g('controller.setpoint_rate_hz'):.0f} steps: {1e3/g('controller.setpoint_rate_hz'):.2f} ms = {1/g('controller.setpoint_rate_hz')/TAU:.3f} * tau_pos (Table 2: 0.220).",
+     "controller.position_loop_rate_hz": f"500 Hz = {fs/g('controller.position_loop_rate_hz'):.0f} steps: {1e3/g('controller.position_loop_rate_hz'):.2f} ms = {1/g('controller.position_loop_rate_hz')/TAU:.4f} * tau_pos (Table 2: 0.088); also the rig data-exchange rate.",
+     "controller.speed_loop_rate_hz": f"1.5 kHz = {fs/g('controller.speed_loop_rate_hz'):.0f} steps: {1e3/g('controller.speed_loop_rate_hz'):.3f} ms = {1/g('controller.speed_loop_rate_hz')/TAU:.4f} * tau_pos (Table 2: 0.029).",
+     "controller.position_gain_per_s": f"tuned by simulation so that the 63 % time of a small (0.5 mm) rod step equals tau_pos = {TAU*1e3:.2f} ms; 1/K = {1e3/kpos:.1f} ms is only the estimate with ideal inner loops (speed-loop dynamics and sampling change the response). Tuned by simulating the step with `ironbird dynamics` (measured {tau_sim*1e3:.2f} ms at K = {kpos:g} 1/s).",
      "controller.position_integral_gain_per_s2": "0: pure P position loop (the speed PI already rejects constant load torque).",
      "controller.speed_kp_a_s_per_rad": f"Kp = J_e * 250 rad/s / K_t = {J*250/kt:.4f} A*s/rad (250 rad/s speed-loop crossover).",
      "controller.speed_ki_a_per_rad": f"Ki = Kp / 13.72 ms = {J*250/kt/13.72e-3:.1f} A/rad; Kp/Ki = {kp_s/ki_s*1e3:.2f} ms = {kp_s/ki_s/TAU:.3f} * tau_pos (Table 2: 0.601).",
      "controller.current_kp_v_per_a": f"Kp = L * 2000 rad/s = {L*2000:.2f} V/A (2000 rad/s current-loop crossover).",
      "controller.current_ki_v_per_a_s": f"Ki = Kp / 2.81 ms = {L*2000/2.81e-3:.0f} V/(A*s); Kp/Ki = {kp_c/ki_c*1e3:.3f} ms = {kp_c/ki_c/TAU:.4f} * tau_pos (Table 2: 0.123). The PI zero is placed below the electrical pole (2.81 ms vs L/R = 2.19 ms), as Table 2 says.",
-     "controller.back_emf_feedforward": "on: the current loop adds the dq decoupling and back-EMF terms p*omega*(psi + L_d i_d) on q and -p*omega*L_q i_q on d from the anti-aliased measured speed and the nominal flux, as EACUs do; without it the 1000 rpm speed step of the current-loop test (48 V of back-EMF) pulls i_q from +1 A to -6.5 A and the P-I needs more than 10 ms to recover. The nominal flux is used, so a degraded magnet (EMDMD) leaves a visible current error.",
+     "controller.back_emf_feedforward": f"on: the current loop adds the dq decoupling and back-EMF terms p*omega*(psi + L_d i_d) on q and -p*omega*L_q i_q on d from the anti-aliased measured speed and the nominal flux, as EACUs do; without it the 1000 rpm speed step of the current-loop test ({emf1000:.0f} V of back-EMF) pulls i_q from +1 A to {sims['iq_min_off']:.1f} A and {1e3*sims['iq_end_after_s']:.0f} ms later i_q is still {sims['iq_end_off']:.2f} A (with it: {sims['iq_min_on']:.1f} A and {sims['iq_end_on']:.2f} A; the feedforward uses the filtered speed, so the instantaneous speed step still shows). The nominal flux is used, so a degraded magnet (EMDMD) leaves a visible current error.",
      "controller.speed_limit_rad_s": f"{g('controller.speed_limit_rad_s'):g} rad/s, {100*g('controller.speed_limit_rad_s')/wmax:.1f} % of max speed (margin for overshoot); rod speed {rod_speed*1e3:.0f} mm/s, surface rate about {rod_speed/a0:.1f} rad/s at neutral.",
      "controller.current_limit_a": f"= motor peak rating ({imax:g} A).",
      "controller.speed_filter_cutoff_hz": f"2nd-order Butterworth anti-alias on speed feedback: 300 Hz, below the {g('controller.speed_loop_rate_hz')/2:g} Hz Nyquist frequency of the speed loop and well above its 250 rad/s ({250/(2*math.pi):.0f} Hz) crossover.",
@@ -149,7 +204,7 @@ def render(ps: ParameterSet | None = None) -> str:
      "thermal.housing_to_ambient_k_per_w": f"sets the housing time constant {th:.1f} s.",
      "thermal.pdu_capacitance_j_per_k": f"with PDU-to-ambient resistance: tau = {tp:.1f} s = {tp/TAU:.0f} * tau_pos (Table 2: 5278).",
      "thermal.pdu_to_ambient_k_per_w": f"sets the PDU time constant {tp:.1f} s.",
-     "faults.tts_activation_energy_ev": "0.9 eV: typical of polymer winding insulation ageing (Arrhenius, IEEE 101 / class F data lie at 0.8-1.1 eV); doubles the growth rate about every 8 K near 150 C.",
+     "faults.tts_activation_energy_ev": f"0.9 eV: typical of polymer winding insulation ageing (Arrhenius, IEEE 101 / class F data lie at 0.8-1.1 eV); doubles the growth rate about every {doubling_interval_k(ps, 423.15):.0f} K near 150 C.",
      "faults.tts_reference_temperature_k": "428.15 K = 155 C, the class F insulation limit: the rate is quoted where the insulation is rated.",
      "faults.tts_reference_growth_per_s": "0.002 1/s at 155 C: an accelerated rate so that a short grows visibly within a test of minutes (PHM data generation); scale it down for life studies.",
      "faults.tts_initial_fraction": "2 % of the turns of phase a shorted at onset: a first turn-to-turn breakdown in a winding of a few tens of turns.",
@@ -159,7 +214,7 @@ def render(ps: ParameterSet | None = None) -> str:
      "faults.backlash_wear_rate_m_per_j": "2e-8 m/J: at 0.05 m/s and 3 kN (150 W of transmitted power) the backlash grows by 3 um/s, 0.3 mm in 100 s of heavy use: accelerated wear for PHM data.",
      "faults.backlash_max_m": "2 mm: the equivalent backlash at which a rod end or ball nut would be replaced long before; wear stops growing there.",
     }
-    R_.update(hifi_reasons(ps))
+    R_.update(hifi_reasons(ps, sims))
     missing = [k for k in ps if k not in R_]
     extra = [k for k in R_ if k not in ps]
     if missing or extra:
@@ -178,8 +233,9 @@ def render(ps: ParameterSet | None = None) -> str:
     w = out.append
     w("# The ironbird reference actuator")
     w("")
-    w("<!-- Generated from src/ironbird/params/sets/reference.toml; every number below is computed from")
-    w("     the reference set with the formulas quoted.  Regenerate after changing a reference value. -->")
+    w("<!-- Generated by tools/refdoc.py from src/ironbird/params/sets/reference.toml; every number below")
+    w("     is computed from the reference set with the formulas quoted or by running the model named.")
+    w("     Regenerate (python tools/refdoc.py docs/reference-actuator.md) after changing either. -->")
     w("")
     w("The shipped parameter set `src/ironbird/params/sets/reference.toml` describes a direct-drive linear")
     w("EMA of a winglet/wingtip surface of a regional turboprop: 3-phase surface-magnet PMSM on a 270 V DC")
@@ -220,14 +276,16 @@ def render(ps: ParameterSet | None = None) -> str:
             name = f"{group}.{key}"
             w(f"| `{key}` | {format_number(value)} | {ps.unit(name)} | {R_[name]} |")
         w("")
-    w(f"## Table 2 from the reference set (tau_pos = {TAU*1e3:.2f} ms)")
+    w(f"## Table 2 from the reference set (simulated tau_pos = {tau_sim*1e3:.2f} ms)")
     w("")
-    w("Generated with `ironbird.params.dynamics.table2_rows(load_params(), 0.02283)`.  The position row is")
-    w("the design target itself (checked by simulation of a small step); the LVDT carrier and PWM timer")
-    w("rows are hardware properties that are not simulated in real time.  The requirement is every row")
-    w("within +/-10 % of the paper ratio; `tests/params/test_params_dynamics.py` enforces it.")
+    w("What `ironbird dynamics` prints (`ironbird.analysis.dynamics.dynamics_report(load_params())`):")
+    w(f"the position row is the simulated 63 % time of a 0.5 mm rod step, {tau_sim*1e3:.2f} ms against the")
+    w(f"design target {TAU*1e3:.2f} ms ({100*(tau_sim/TAU-1):+.1f} %), and every ratio is taken against it; the")
+    w("LVDT carrier and PWM timer rows are hardware properties that are not simulated in real time.  The")
+    w("requirement is every row within +/-10 % of the paper ratio; `tests/params/test_params_dynamics.py`")
+    w("enforces it.")
     w("")
-    out.append(format_table2(table2_rows(ps, TAU)).rstrip())
+    out.append(format_table2(sims["dynamics"]["rows"]).rstrip())
     w("")
     w("## Consistency rules checked on every parameter set")
     w("")
@@ -265,9 +323,15 @@ def main(argv: list[str] | None = None) -> int:
 
 
 
-def hifi_reasons(ps: ParameterSet) -> dict:
-    """Reasons for the ``[hifi]`` keys (parameters of the high-fidelity model ``ironbird.hifi``)."""
+def hifi_reasons(ps: ParameterSet, sims: dict) -> dict:
+    """Reasons for the ``[hifi]`` keys (parameters of the high-fidelity model ``ironbird.hifi``);
+    ``sims`` as :func:`simulated` returns."""
     g = ps.__getitem__
+    kt_m = 1.5 * g("motor.pole_pairs") * g("motor.flux_linkage_wb")
+    f_speed = g("controller.speed_kp_a_s_per_rad") * kt_m / g("motor.ema_inertia_kg_m2") / (2 * math.pi)
+    f_current = g("controller.current_kp_v_per_a") / g("motor.q_inductance_h") / (2 * math.pi)
+    f_cs = g("hifi.current_sensor_bandwidth_hz")
+    lvdt_lsb = g("sensors.lvdt_range_m") / 2 ** g("sensors.lvdt_bits")
     lead_k = g("screw.lead_m") / (2 * math.pi)
     je, share = g("motor.ema_inertia_kg_m2"), g("hifi.rotor_inertia_share")
     k_th = g("hifi.screw_stiffness_n_per_m") * lead_k ** 2
@@ -285,23 +349,23 @@ def hifi_reasons(ps: ParameterSet) -> dict:
      "hifi.dead_time_s": f"200 ns, typical of a SiC MOSFET leg at 20 kHz: error V_dc*t_dead*f_pwm = {dv:.2f} V per phase, opposing the phase current (paper 6.3 lists dead time as not modelled in real time).",
      "hifi.dead_time_current_window_a": f"about half the peak-to-peak PWM current ripple V_dc/(4 L f_pwm) = {ripple:.2f} A: within the ripple the averaged dead-time error changes sign gradually, so sign(i) is tanh(i/{g('hifi.dead_time_current_window_a'):g} A).",
      "hifi.rotor_inertia_share": f"{100*share:.0f} % of J_e ({jr:.3g} kg*m^2) on the rotor side (rotor, coupling), {j2:.3g} kg*m^2 on the screw/nut side (screw shaft, nut, rod reflected).",
-     "hifi.screw_stiffness_n_per_m": f"1 kN/um, a preloaded precision ball screw with its bearings: torsional {k_th:.0f} N*m/rad, rotor/nut mode at {f_screw:.0f} Hz, above the speed and current loop bandwidths (40 Hz, 320 Hz).",
+     "hifi.screw_stiffness_n_per_m": f"1 kN/um, a preloaded precision ball screw with its bearings: torsional {k_th:.0f} N*m/rad, rotor/nut mode at {f_screw:.0f} Hz, above the speed and current loop crossovers ({f_speed:.0f} Hz, {f_current:.0f} Hz: Kp_speed*K_t/J_e and Kp_current/L).",
      "hifi.screw_damping_ratio": "5 % of critical: lightly damped metallic structure with lubricated contacts.",
      "hifi.backlash_contact_stiffness_n_per_m": f"pin/bore contact 20x stiffer than the lumped compliance; the structure in series is then k_s = 1/(1/k_t - 1/k_c) = {ks:.4g} N/m so that the series stiffness equals kinematics.stiffness_n_per_m when in contact.",
      "hifi.endstop_stiffness_n_per_m": f"1e9 N/m steel-on-steel stop with a small elastomer ring: contact mode with the EMA mass ({me:.0f} kg reflected at the rod) at {f_stop:.0f} Hz.",
      "hifi.endstop_damping_n_s_per_m": f"2e5 N*s/m, about {100*g('hifi.endstop_damping_n_s_per_m')/(2*math.sqrt(g('hifi.endstop_stiffness_n_per_m')*me)):.0f} % of critical for that contact mode (impact energy mostly absorbed).",
-     "hifi.contact_smoothing_m": "1 um: contact forces are smoothed over 1 um (of the order of the 0.92 um LVDT LSB), enough for a continuous Jacobian; with zero backlash the rod-end law is exactly linear.",
-     "hifi.friction_velocity_window_rad_s": f"tanh window {w_eps:g} rad/s, 50x inside the Karnopp window of the real-time model (screw.karnopp_window_rad_s): beyond 3x the window the friction equals Table 3 to 0.5 %; at rest it acts as a {t_nld/w_eps:.0f} N*m*s/rad viscous term.",
+     "hifi.contact_smoothing_m": f"1 um: contact forces are smoothed over 1 um (of the order of the {lvdt_lsb*1e6:.2f} um LVDT LSB), enough for a continuous Jacobian; with zero backlash the rod-end law is exactly linear.",
+     "hifi.friction_velocity_window_rad_s": f"tanh window {w_eps:g} rad/s, {g('screw.karnopp_window_rad_s')/w_eps:.0f}x inside the Karnopp window of the real-time model (screw.karnopp_window_rad_s): beyond 3x the window the friction equals Table 3 to {100*(1-math.tanh(3)):.1f} % (1 - tanh 3); at rest it acts as a {t_nld/w_eps:.0f} N*m*s/rad viscous term.",
      "hifi.stribeck_velocity_rad_s": "0.2 rad/s: the stiction peak (screw.stiction_ratio) decays inside the real-time Karnopp window, so outside it both models have the same dynamic friction.",
      "hifi.brake_velocity_window_rad_s": f"0.01 rad/s: the engaged brake creeps at most 0.01*atanh(T/T_hold) rad/s below its holding torque ({g('brake.holding_torque_nm'):g} N*m).",
      "hifi.brake_time_constant_s": "5 ms armature engagement/release of a small spring-applied brake.",
      "hifi.lvdt_bandwidth_hz": f"500 Hz demodulator low-pass, a quarter of the {g('sensors.lvdt_carrier_frequency_hz'):g} Hz carrier (Table 2 row: the carrier limits the demodulator).",
      "hifi.resolver_bandwidth_hz": "1 kHz type-II tracking loop of the resolver-to-digital converter (typical 0.5-2 kHz).",
      "hifi.resolver_damping_ratio": "0.7, the usual tracking-loop damping.",
-     "hifi.current_sensor_bandwidth_hz": "10 kHz: Hall sensor (>100 kHz) behind a first-order ADC anti-alias filter at 10 kHz, above the 6 kHz Nyquist frequency of the 12 kHz current loop (16 us of lag: 1.8 deg at the 318 Hz current-loop crossover).",
+     "hifi.current_sensor_bandwidth_hz": f"10 kHz: Hall sensor (>100 kHz) behind a first-order ADC anti-alias filter at 10 kHz, above the {g('controller.step_rate_hz')/2e3:g} kHz Nyquist frequency of the 12 kHz current loop ({1e6/(2*math.pi*f_cs):.0f} us of lag: {math.degrees(math.atan(f_current/f_cs)):.1f} deg at the {f_current:.0f} Hz current-loop crossover).",
      "hifi.copper_temperature_coefficient_per_k": "copper, 0.00393 1/K at 20 degC.",
      "hifi.resistance_reference_temperature_k": "motor.resistance_ohm is the value at 20 degC, the ambient temperature of the reference set.",
-     "hifi.rtol": "1e-6: tight for a reference model; going from 1e-5 to 1e-7 moves rotor speed and current by less than 0.05 rad/s and 0.05 A (tests/hifi), far below the model differences under study.",
+     "hifi.rtol": f"1e-6: tight for a reference model; going from 1e-5 to 1e-7 (atol 1e-8) moves rotor speed and current by at most {sims['hifi_dw']:.2g} rad/s and {sims['hifi_di']:.2g} A over the first {HIFI_TOLERANCE_S*1e3:.0f} ms of speed_loop (tests/hifi requires < 0.05 of each), far below the model differences under study.",
      "hifi.atol": "1e-6 of each state's nominal scale (1 A, 1 rad, 1 mm, 1 N*m, 1 K, 1 J): 1 nm on positions.",
     }
 
