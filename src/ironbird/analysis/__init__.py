@@ -1,1 +1,2 @@
-"""Analyses built on simulation results: Table 2 dynamics, benchmarks."""
+"""Analyses built on simulation results: Table 2 dynamics, validation against the high-fidelity model
+or measurements, calibration, metrics."""

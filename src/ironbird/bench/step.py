@@ -2,7 +2,7 @@
 
 What is measured (all on our code, compiled with Numba, one core):
 
-* **TET per level** -- for every level of ``model.LEVELS`` the built-in 3 s ``tet_sequence``
+* **TET per level** -- for every level of ``sim.levels.LEVELS`` the built-in 3 s ``tet_sequence``
   runs ``runs`` times (default 100, like the paper) at 12 kHz; every step is bracketed by two
   readings of the CPU cycle counter inside compiled code (``core.drivers.timed.timed_run``) and converted
   to ns with a calibration against ``time.perf_counter_ns``.  Reported: mean, p50, p99, p99.9,
@@ -19,7 +19,8 @@ What is measured (all on our code, compiled with Numba, one core):
   friction inputs recorded from the sequence; RK4 vs forward Euler on the 3-state
   electrical+mechanical ODE subset driven by the recorded voltage and load torque.
 * **real-time capacity** -- how many full-level actuators one core steps per 2 ms frame (24
-  steps each, ``core.drivers.timed.timed_batch_frames``) with the p99 frame work below 50 % of the frame.
+  steps each, ``core.drivers.timed.timed_batch_frames``) with the median frame work within 50 % of
+  the frame (the p99 and the frames over budget reported beside it).
 * **start-up** -- process start to the end of the first real-time frame of the ``half_wing``
   rig, with a warm Numba cache and with a fresh ``NUMBA_CACHE_DIR`` (cold compile).
 

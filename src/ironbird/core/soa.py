@@ -1,9 +1,11 @@
 """The real-time step for many actuators in lanes: structure of arrays, vectorised across lanes.
 
-Every array holds one lane (actuator) per column: ``X (N_STATES, n)``, ``KS (N_KSTATES, n)``
-int64, ``U (N_INPUTS, n)``, ``C (C_TTS_MAP, n)`` (the scalar coefficients and input bounds),
-``Y (N_OUTPUTS, n)``; ``CA (n, N_COEFFS)`` keeps each lane's whole coefficient vector for the
-fault maps.  The level flags are the same for all lanes of a call.
+A block of up to ``W`` lanes (actuators) is held in flat float64 arrays, row r of lane l at index
+``r * W + l``: ``B`` the states, the counters (as exact float integers), the scratch rows carried
+between the phases and the outputs (``N_ROWS`` rows); ``U`` the inputs (``N_INPUTS`` rows); ``C``
+the scalar coefficients and input bounds (``N_SCALAR_COEFFS`` rows); ``CA (n, N_COEFFS)`` keeps
+each lane's whole coefficient vector for the fault maps.  The level flags are the same for all
+lanes of a call.
 
 The step is ``core.step.step`` reorganised, not re-derived: the same component functions in the
 same order with the same operands, so every lane gives the bit pattern the single-instance step

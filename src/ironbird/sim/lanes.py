@@ -24,7 +24,7 @@ def lanes_for(n: int, threads: int) -> int:
 
 
 def run_soa(group, sig, flt, sos, n_rec, n_frame, n_dec, lanes: int | None = None):
-    """Record a group of ``batchsim.Prepared`` instances (same level, step rate and frame count).
+    """Record a group of ``sim.batch.Prepared`` instances (same level, step rate and frame count).
     Returns (records (n, n_rec, n_sig), records written (n,), DC throughput [J] (n,)) and leaves
     each instance's model arrays in their final state."""
     n = len(group)
