@@ -1,5 +1,5 @@
 """Batched stepping equals independent models bit for bit; timed loops change nothing; the
-masked (Figure 9) friction equals the nested-if one; the simplified servo kernel."""
+simplified servo kernel."""
 
 import math
 
@@ -10,8 +10,6 @@ from ironbird.core import layout as L
 from ironbird.core.physics import servo as SV
 from ironbird.core.drivers import run as K
 from ironbird.core.drivers import timed as T
-from ironbird.bench.ablations import N_TRACE, TR_ETAD, TR_ETAI, TR_EXTRA, TR_OMEGA, TR_TA, TR_TDS, friction_trace_compare, karnopp_masked
-from ironbird.core.physics.friction import karnopp
 from ironbird.sim.levels import LEVELS
 from ironbird.sim.model import Model
 from ironbird.rt.batch import ModelBatch, ServoBank, servo_params_row
@@ -109,23 +107,6 @@ def test_timed_batch_frames_runs_every_actuator_every_frame():
                          24, cyc)
     assert np.all(b.KS[:, L.K_STEP] == 7 * 24) and np.all(cyc > 0)
     assert not np.array_equal(b.X[0], b.X[4])            # phase-shifted inputs
-
-
-def test_masked_friction_equals_nested_if():
-    rng = np.random.default_rng(3)
-    n = 20000
-    tr = np.zeros((n, N_TRACE))
-    tr[:, TR_OMEGA] = rng.choice([-1.0, 1.0], n) * rng.choice([0.0, 0.3, 0.99, 1.0, 5.0, 300.0], n)
-    tr[:, TR_TA] = rng.normal(0, 0.4, n)
-    tr[:, TR_TDS] = rng.normal(0, 0.6, n)
-    tr[:, TR_EXTRA] = rng.choice([0.0, 5.0], n)
-    tr[:, TR_ETAD] = 0.9
-    tr[:, TR_ETAI] = 0.8
-    for ld in (True, False):
-        assert friction_trace_compare(tr, 1.0, 0.05, 0.08, 1.2, ld) == 0
-    r = tr[7]
-    assert karnopp_masked(r[0], r[1], r[2], 1.0, 0.9, 0.8, 0.05, 0.08, 1.2, 0.0, True) == \
-        karnopp(r[0], r[1], r[2], 1.0, 0.9, 0.8, 0.05, 0.08, 1.2, 0.0, True)
 
 
 def _servo(order=2, rate=0.05):

@@ -4,7 +4,7 @@
   first implementation (Figure 9): the static limit and all three dynamic branches (opposing,
   aiding, transition) are computed every call, the slip condition is evaluated several times,
   and the result is a sum of branches multiplied by 0/1 masks.  It returns the same numbers as
-  the nested-if version (Figure 10) -- tests/core/test_batch.py checks it on a trace.
+  the nested-if version (Figure 10) -- tests/bench/test_ablations.py checks it on a trace.
 * ``friction_trace_*``: friction alone over a recorded input trace, timed with the cycle counter.
 * ``ode_trace_euler`` / ``ode_trace_rk4``: the electrical + mechanical ODE subset (q-axis
   current, rotor speed, rotor angle of the DC-equivalent motor; no friction, constraints or
