@@ -143,8 +143,9 @@ def test_chirp_instantaneous_frequency_sweeps_linearly(tmp_path):
     """, duration=4.0)
     chirp = sc.signals["hinge_moment_nm"][0]
     assert isinstance(chirp, Chirp)
-    np.testing.assert_allclose(chirp.instantaneous_frequency_hz(np.array([1.0, 2.0, 3.0])),
-                               [1.0, 5.0, 9.0])
+    t, h = np.array([1.0, 2.0, 3.0]), 1e-6        # instantaneous frequency: phase rate / (2 pi)
+    np.testing.assert_allclose((chirp.phase(t + h) - chirp.phase(t - h)) / (4 * math.pi * h),
+                               [1.0, 5.0, 9.0], rtol=1e-6)
     # hand phase at tau = 0.5 s: 2*pi*(1*0.5 + 4*0.25/2) = 2*pi -> value = offset
     # at tau = 0.25: 2*pi*(0.25 + 4*0.0625/2) = 2*pi*0.375 -> sin = sin(0.75*pi)
     v = at(sc, "hinge_moment_nm", 0.5, 1.0, 1.25, 1.5, 3.0, 3.5)

@@ -179,11 +179,6 @@ class Chirp:
         rate = (self.f1_hz - self.f0_hz) / (self.end_s - self.start_s)
         return self.phase_rad + 2.0 * np.pi * (self.f0_hz * tau + 0.5 * rate * tau * tau)
 
-    def instantaneous_frequency_hz(self, t: np.ndarray) -> np.ndarray:
-        """``f0 + (f1 - f0)*(t - start_s)/(end_s - start_s)``: the phase derivative / (2 pi)."""
-        tau = np.asarray(t, dtype=np.float64) - self.start_s
-        return self.f0_hz + (self.f1_hz - self.f0_hz) * tau / (self.end_s - self.start_s)
-
     def evaluate(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=np.float64)
         wave = self.amplitude * np.sin(self.phase(t))
