@@ -26,8 +26,8 @@ def _positive(text: str) -> float:
 
 
 def _interruptible(fn):
-    """Ctrl-C outside the real-time loops (set-up, waiting for the server): a clean exit 130,
-    under ``ironbird.cli.main`` as well as ``ironbird.link.cli.main``."""
+    """Ctrl-C outside the real-time loops (set-up, waiting for the server): a clean exit 130
+    under ``ironbird.cli.main``."""
     import functools
 
     @functools.wraps(fn)
