@@ -3,7 +3,7 @@
 The graph is read from the sources (AST), so every import statement counts wherever it stands:
 module level, inside a function (a lazy import is still a dependency), under ``if TYPE_CHECKING``.
 ``from package import name`` depends on the submodule ``package.name`` when there is one, else on
-the package's ``__init__``.
+the package's ``__init__``.  The parent packages Python runs before a submodule are not counted.
 
 Layers, top to bottom.  A module may import its own container and the containers of lower layers;
 the containers of one layer are independent of each other.  A container is a package (with its
