@@ -12,7 +12,9 @@ above it, except that ``ironbird`` (the public namespace, ``__init__.py``) conta
 
   0  python -m ironbird   ironbird.__main__
   1  command line         ironbird.cli: parse, call the library, print
-  2  subcommands          analysis.cli_validation | campaign.cli | fmu.cli | link.cli | rt.cli
+  2  subcommands          analysis.cli_validation | campaign.cli | fmu.cli | link.cli | rt.cli,
+                          and ironbird.doctables (``python -m``: the docs tables from ICD, FMU,
+                          campaign and parameter schema)
   3  applications         analysis | bench | campaign | fmu | link
                           (link serves a rig through the rt executive; bench times rt frames)
   4  consumers of a model rt | hifi | io | plots | ironbird (the namespace: simulate, Model)
@@ -41,7 +43,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("ironbird.__main__",),
     ("ironbird.cli",),
     ("ironbird.analysis.cli_validation", "ironbird.campaign.cli", "ironbird.fmu.cli",
-     "ironbird.link.cli", "ironbird.rt.cli"),
+     "ironbird.link.cli", "ironbird.rt.cli", "ironbird.doctables"),
     ("ironbird.analysis", "ironbird.bench", "ironbird.campaign", "ironbird.fmu", "ironbird.link"),
     ("ironbird.rt", "ironbird.hifi", "ironbird.io", "ironbird.plots", ROOT),
     ("ironbird.sim",),

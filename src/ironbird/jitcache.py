@@ -7,7 +7,7 @@ embeds the machine code of the step it was compiled with, so after an edit of ``
 time it and the executive would run it.  :func:`bind_cache_to_core` extends the cache stamp of
 every cached kernel of the given modules with a digest of all ``ironbird/core/*.py`` sources
 (and the Numba version): any change there invalidates those entries, and the next call compiles
-and caches them again.  It must run before the kernels are first called: ``ironbird.sim.model``
+and caches them again.  It must run before the kernels are first called: ``ironbird.model``
 does it on import for every core kernel, ``ironbird.rt`` for its own.  It touches only Numba's in-memory cache objects, never a file.
 """
 

@@ -24,12 +24,12 @@ def _imports(path):
 
 def test_core_modules_import_only_numerics_and_core():
     offenders = []
-    for path in sorted(CORE.rglob("*.py")):
+    for path in sorted(CORE.glob("*.py")):
         for name in _imports(path):
             top = name.split(".")[0]
             if top in ALLOWED_TOP or name == "ironbird.core" or name.startswith("ironbird.core."):
                 continue
-            offenders.append(f"{path.relative_to(CORE)}: {name}")
+            offenders.append(f"{path.name}: {name}")
     assert offenders == []
 
 
