@@ -14,6 +14,18 @@ from ironbird.core import catalog as C
 from ironbird.core import layout as L
 from ironbird.sim.levels import LEVELS, get_level
 
+def _doctables():
+    """tools/doctables.py, the generator of the docs tables (outside the package)."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "tools" / "doctables.py"
+    spec = importlib.util.spec_from_file_location("doctables", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+
 _SUFFIX_UNITS = {"_rad_s": "rad/s", "_nm": "N*m", "_rad": "rad", "_m": "m", "_a": "A", "_v": "V",
                  "_n": "N", "_w": "W", "_k": "K", "_j": "J"}
 
@@ -215,12 +227,12 @@ def test_a_new_signal_and_fault_reach_icd_fmu_and_campaign(tmp_path):
 
 
 def test_committed_docs_tables_are_the_generated_ones():
-    from ironbird import doctables
-    assert doctables.update(check=True) == [], "run: python -m ironbird.doctables"
+    doctables = _doctables()
+    assert doctables.update(check=True) == [], "run: python tools/doctables.py"
 
 
 def test_doctables_rewrites_a_block_and_refuses_a_missing_one():
-    from ironbird import doctables
+    doctables = _doctables()
     begin = doctables._BEGIN.format(name="faults")
     end = doctables._END.format(name="faults")
     text = f"intro\n{begin}\n| old |\n{end}\nrest\n"

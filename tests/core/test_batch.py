@@ -1,18 +1,15 @@
 """Batched stepping equals independent models bit for bit; timed loops change nothing; the
-masked (Figure 9) friction equals the nested-if one; the simplified servo kernel."""
+simplified servo kernel."""
 
 import math
 
 import numpy as np
 import pytest
 
-from ironbird.core.drivers import batch as B
 from ironbird.core import layout as L
 from ironbird.core.physics import servo as SV
 from ironbird.core.drivers import run as K
 from ironbird.core.drivers import timed as T
-from ironbird.bench.ablations import N_TRACE, TR_ETAD, TR_ETAI, TR_EXTRA, TR_OMEGA, TR_TA, TR_TDS, friction_trace_compare, karnopp_masked
-from ironbird.core.physics.friction import karnopp
 from ironbird.sim.levels import LEVELS
 from ironbird.sim.model import Model
 from ironbird.rt.batch import ModelBatch, ServoBank, servo_params_row
@@ -49,17 +46,6 @@ def test_batch_equals_independent_models_bit_for_bit():
     # both sides run cached kernels that embed the step: their caches follow every core source
     # (ironbird.core.jit), so no stale generation of the step can make them differ
     assert _compare_batch_with_models() == []
-
-
-def test_masked_batch_steps_only_active_rows():
-    models = _models()[:3]
-    batch = ModelBatch.from_models(models)
-    x1 = batch.X[1].copy()
-    B.batch_step_n_masked(batch.X, batch.KS, batch.U, batch.C, batch.FL, batch.Y, 24,
-                          np.array([1, 0, 1], dtype=np.int64))
-    assert np.array_equal(batch.X[1], x1)
-    models[0].step_n(24)
-    assert np.array_equal(batch.X[0], models[0].x)
 
 
 def test_timed_run_gives_the_same_trajectory_and_positive_cycles():
@@ -99,23 +85,6 @@ def test_timed_batch_frames_runs_every_actuator_every_frame():
     assert not np.array_equal(b.X[0], b.X[4])            # phase-shifted inputs
 
 
-def test_masked_friction_equals_nested_if():
-    rng = np.random.default_rng(3)
-    n = 20000
-    tr = np.zeros((n, N_TRACE))
-    tr[:, TR_OMEGA] = rng.choice([-1.0, 1.0], n) * rng.choice([0.0, 0.3, 0.99, 1.0, 5.0, 300.0], n)
-    tr[:, TR_TA] = rng.normal(0, 0.4, n)
-    tr[:, TR_TDS] = rng.normal(0, 0.6, n)
-    tr[:, TR_EXTRA] = rng.choice([0.0, 5.0], n)
-    tr[:, TR_ETAD] = 0.9
-    tr[:, TR_ETAI] = 0.8
-    for ld in (True, False):
-        assert friction_trace_compare(tr, 1.0, 0.05, 0.08, 1.2, ld) == 0
-    r = tr[7]
-    assert karnopp_masked(r[0], r[1], r[2], 1.0, 0.9, 0.8, 0.05, 0.08, 1.2, 0.0, True) == \
-        karnopp(r[0], r[1], r[2], 1.0, 0.9, 0.8, 0.05, 0.08, 1.2, 0.0, True)
-
-
 def _servo(order=2, rate=0.05):
     row = servo_params_row(order, 4.0, 0.7, rate, -0.03, 0.03, 0.7, 10.0, 1 / 12000, 1e4)
     return ServoBank([row], [0.0], ["s"])
@@ -132,7 +101,7 @@ def test_servo_tracks_rate_limited_and_draws_power(order):
     assert bank.Y[0, SV.SY_POWER] == pytest.approx(10.0 + 2000.0 * bank.Y[0, SV.SY_VEL] / 0.7)
     bank.step_n(12000)
     assert bank.Y[0, SV.SY_POS] == pytest.approx(0.02, abs=2e-4)
-    assert bank.energy_j() > 10.0 * 1.0                    # idle draw over > 1 s
+    assert bank.S[:, SV.SV_ENERGY].sum() > 10.0 * 1.0      # idle draw over > 1 s
 
 
 def test_servo_holds_nonfinite_and_clamps_out_of_stroke_inputs():

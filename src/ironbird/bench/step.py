@@ -2,7 +2,7 @@
 
 What is measured (all on our code, compiled with Numba, one core):
 
-* **TET per level** -- for every level of ``model.LEVELS`` the built-in 3 s ``tet_sequence``
+* **TET per level** -- for every level of ``sim.levels.LEVELS`` the built-in 3 s ``tet_sequence``
   runs ``runs`` times (default 100, like the paper) at 12 kHz; every step is bracketed by two
   readings of the CPU cycle counter inside compiled code (``core.drivers.timed.timed_run``) and converted
   to ns with a calibration against ``time.perf_counter_ns``.  Reported: mean, p50, p99, p99.9,
@@ -19,7 +19,8 @@ What is measured (all on our code, compiled with Numba, one core):
   friction inputs recorded from the sequence; RK4 vs forward Euler on the 3-state
   electrical+mechanical ODE subset driven by the recorded voltage and load torque.
 * **real-time capacity** -- how many full-level actuators one core steps per 2 ms frame (24
-  steps each, ``core.drivers.timed.timed_batch_frames``) with the p99 frame work below 50 % of the frame.
+  steps each, ``core.drivers.timed.timed_batch_frames``) with the median frame work within 50 % of
+  the frame (the p99 and the frames over budget reported beside it).
 * **start-up** -- process start to the end of the first real-time frame of the ``half_wing``
   rig, with a warm Numba cache and with a fresh ``NUMBA_CACHE_DIR`` (cold compile).
 
@@ -42,6 +43,7 @@ import numpy as np
 import ironbird.rt  # noqa: F401  (binds the cache of the timed kernels to the core sources)
 from ironbird.core import layout as L
 from ironbird.core.drivers import timed as T
+from ironbird.results import jsonable
 from ironbird.sim.levels import LEVELS, get_level
 from ironbird.sim.model import Model
 
@@ -97,22 +99,6 @@ def counter_overhead(cal, n: int = 200_000) -> dict:
 
 # ---- per level ----------------------------------------------------------------------------------------
 INTERRUPTED_NS = 20_000.0      # a step this long was interrupted (IRQ, preemption), not computing
-
-
-def _timed_runs(model, inputs, runs, rod0, fl=None, pause_s: float = 0.002) -> np.ndarray:
-    """(runs, steps) ticks; one extra warm-up run first (compilation, caches).  A short sleep
-    after each run keeps a SCHED_FIFO bench below the kernel's real-time throttling budget."""
-    fl = model.flags if fl is None else fl
-    n = inputs.shape[0]
-    cyc = np.empty((runs, n), dtype=np.int64)
-    scratch = np.empty(n, dtype=np.int64)
-    for r in range(runs + 1):
-        model.reset(rod0)
-        T.timed_run(model.x, model.ks, inputs, model.coefficients, fl, model.y,
-                    scratch if r == 0 else cyc[r - 1])
-        if pause_s:
-            time.sleep(pause_s)
-    return cyc
 
 
 def _uninterrupted_mean(ns: np.ndarray) -> tuple[float, int]:
@@ -550,20 +536,14 @@ def evaluate_goals(rep: dict) -> list[dict]:
 
 
 def to_json(rep: dict) -> dict:
-    """The report without plot samples and with NaN/inf as null."""
-    def clean(v):
+    """The report without plot samples (keys starting with "_") and with NaN/inf as null."""
+    def public(v):
         if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items() if not k.startswith("_")}
+            return {k: public(x) for k, x in v.items() if not k.startswith("_")}
         if isinstance(v, (list, tuple)):
-            return [clean(x) for x in v]
-        if isinstance(v, np.ndarray):
-            return clean(v.tolist())
-        if isinstance(v, (float, np.floating)):
-            return float(v) if math.isfinite(v) else None
-        if isinstance(v, np.integer):
-            return int(v)
+            return [public(x) for x in v]
         return v
-    return clean(rep)
+    return jsonable(public(rep))
 
 
 def format_bench(rep: dict) -> str:

@@ -11,7 +11,7 @@ Three tables and one rate, plain data (no kernel code):
 signal tables; ``sim.levels`` derives the fault levels V15-V22 from the fault table; the ICD
 generator (``link.icd``), the FMU model description (``fmu.exporter``), the campaign spec and
 schedule (``campaign``), the batch simulator (``sim.batch``) and the generated tables of the docs
-(``ironbird.doctables``) read these tables.
+(``tools/doctables.py``) read these tables.
 
 Adding a signal or a fault
 --------------------------
@@ -21,7 +21,7 @@ name) and the kernel code that reads or writes it (``core/step.py`` and the lane
 ``core/soa.py``).  It then appears in ``ironbird icd --list`` (``slot`` puts it into generated
 ICDs), in the FMU model description, in ``sim.batch.RECORDABLE`` (outputs with ``recordable``),
 in campaign ``[record] signals`` and ``[inputs.*]`` modifiers (continuous inputs that inject no
-fault) and in the generated docs tables (``python -m ironbird.doctables``).
+fault) and in the generated docs tables (``python tools/doctables.py``).
 
 *A fault*: its kernel input must exist (above); append a :class:`Fault` with the next Table-5
 level.  It then is a level (``ironbird levels``), a ``--fault CODE=...`` of ``export-fmu``, a

@@ -19,7 +19,7 @@ import time
 import numpy as np
 from scipy.optimize import brentq
 
-from ironbird import __version__
+from ironbird._version import __version__
 from ironbird.core import layout as L
 from ironbird.core.jit import python_error_kernel
 from ironbird.core.physics.kinematics import rod_length

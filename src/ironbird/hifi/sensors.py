@@ -14,11 +14,6 @@ from ironbird.core.jit import python_error_kernel
 
 
 @python_error_kernel
-def first_order_rate(x, target, w):
-    return w * (target - x)
-
-
-@python_error_kernel
 def resolver_rates(eps, w_res, omega_m, wn, zeta):
     """(d eps/dt, d w_res/dt) of the tracking loop."""
     se = math.sin(eps)

@@ -26,8 +26,8 @@ def _positive(text: str) -> float:
 
 
 def _interruptible(fn):
-    """Ctrl-C outside the real-time loops (set-up, waiting for the server): a clean exit 130,
-    under ``ironbird.cli.main`` as well as ``ironbird.link.cli.main``."""
+    """Ctrl-C outside the real-time loops (set-up, waiting for the server): a clean exit 130
+    under ``ironbird.cli.main``."""
     import functools
 
     @functools.wraps(fn)
@@ -149,8 +149,8 @@ def cmd_peer(args) -> int:
         from ironbird.io import write_results
         write_results(res.results, args.record)
     if args.json:
-        from ironbird.link.server import clean_json
-        print(json.dumps(clean_json(res.to_json_dict())))
+        from ironbird.results import jsonable
+        print(json.dumps(jsonable(res.to_json_dict())))
     else:
         print(res.format())
         if args.record:

@@ -2,11 +2,11 @@
 
 A generated table sits in its Markdown file between two marker lines::
 
-    <!-- generated: NAME (python -m ironbird.doctables; edit src/ironbird/core/catalog.py) -->
+    <!-- generated: NAME (python tools/doctables.py; edit src/ironbird/core/catalog.py) -->
     | ... |
     <!-- end generated: NAME -->
 
-``python -m ironbird.doctables`` rewrites every such block of ``docs/*.md`` from the catalogue;
+``python tools/doctables.py`` rewrites every such block of ``docs/*.md`` from the catalogue;
 ``--check`` only reports the blocks that differ (exit code 1).  ``tests/test_catalog.py`` checks
 that the committed docs equal the generated ones.
 """
@@ -19,7 +19,7 @@ from pathlib import Path
 
 from ironbird.core import catalog as C
 
-_BEGIN = "<!-- generated: {name} (python -m ironbird.doctables; edit src/ironbird/core/catalog.py) -->"
+_BEGIN = "<!-- generated: {name} (python tools/doctables.py; edit src/ironbird/core/catalog.py) -->"
 _END = "<!-- end generated: {name} -->"
 #: generated table -> the docs file it lives in
 FILES = {"signals": "model.md", "faults": "faults.md", "icd": "link.md", "fmu": "fmu.md",
@@ -142,7 +142,7 @@ TABLES = {"signals": signals_table, "faults": faults_table, "icd": icd_table, "f
 
 def docs_dir() -> Path:
     """``docs/`` of the source tree this module belongs to."""
-    return Path(__file__).resolve().parents[2] / "docs"
+    return Path(__file__).resolve().parents[1] / "docs"
 
 
 def render(text: str, name: str, table: str, source: str = "<text>") -> str:
