@@ -23,7 +23,6 @@ from scipy.optimize import brentq
 from ironbird import __version__
 from ironbird.core import layout as L
 from ironbird.core.physics.kinematics import rod_length
-from ironbird.errors import InputError
 from ironbird.hifi import layout as H
 from ironbird.hifi import rhs as R
 from ironbird.hifi.controller import INPUT_KEYS, eacu_sample
@@ -49,11 +48,8 @@ def build_hifi_coefficients(ps, phase_resistance_factors=(1.0, 1.0, 1.0),
     jr, jn = share * je, (1.0 - share) * je
     k_th = g("hifi.screw_stiffness_n_per_m") * lead_k ** 2
     c_th = 2.0 * g("hifi.screw_damping_ratio") * math.sqrt(k_th * jr * jn / (jr + jn))
+    # kc > kt: a rule of every parameter set (ironbird.params.checks)
     kt, kc = g("kinematics.stiffness_n_per_m"), g("hifi.backlash_contact_stiffness_n_per_m")
-    if not kc > kt:
-        raise InputError(ps.source, "hifi.backlash_contact_stiffness_n_per_m",
-                         "must exceed kinematics.stiffness_n_per_m (the structure in series makes up "
-                         "the rest of the compliance)", value=kc, unit="N/m", allowed=f"> {kt:g}")
     k_s = 1.0 / (1.0 / kt - 1.0 / kc)
     # the real-time damper acts across the whole compliance; here it is across the structure:
     # scale it so that the modal damping of the series pair stays that of k_t, b_t

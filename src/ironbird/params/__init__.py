@@ -15,7 +15,8 @@ All values are SI.  Bad input raises :class:`ironbird.errors.InputError` (one pr
 """
 
 from ironbird.params.dynamics import table2_rows
-from ironbird.params.loader import REFERENCE_PATH, load_params, parse_override
+from ironbird.params.checks import parse_override
+from ironbird.params.loader import REFERENCE_PATH, load_params
 from ironbird.params.paramset import ParameterSet
 from ironbird.params.report import check_file, format_params
 from ironbird.params.schema import Spec, load_schema

@@ -1,46 +1,24 @@
-"""Validation of parameter values: one value against its Spec, and combinations of values.
+"""Validation of parameter values: each value against its field, and combinations of values.
 
-:func:`check_value` coerces and checks a single value (type, finiteness, closed range).
-:func:`check_consistency` runs the cross-parameter rules (endstops vs linkage, controller rates,
-limits vs motor ratings, filter cutoffs vs Nyquist, sensor range) and returns every violation.
+:func:`check_flat` checks a flat ``{"group.key": value}`` mapping against the schema (unknown keys
+with a close match, missing keys, type, finiteness, closed range); :func:`parse_override` reads
+one ``--set group.key=value``; :func:`check_consistency` runs the cross-parameter rules (endstops
+vs linkage, controller rates, limits vs motor ratings, filter cutoffs vs Nyquist, sensor range,
+series compliance of the high-fidelity backlash contact) and returns every violation;
+:func:`validate_flat` and :func:`merge_overrides` combine them for :class:`ParameterSet`.
 Each message names the keys and values involved; units are SI (m, rad, Hz, A, rad/s).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 
-from ironbird.errors import InputError
-from ironbird.params.schema import Spec, format_number as _f
+from ironbird.config.fields import BAD, Errors
+from ironbird.errors import InputError, close_match
+from ironbird.params.schema import Spec, format_number as _f, groups, load_schema
 
 RATE_RATIO_RTOL = 1e-9  # relative tolerance on "step_rate / loop_rate is a whole number"
-
-
-def check_value(spec: Spec, value, source: str):
-    """``value`` coerced to ``spec.type`` (int -> float for float keys), or raise InputError.
-
-    bool is never a number; a float is never an int; NaN/inf are rejected; range is closed.
-    """
-    def bad(problem: str):
-        return InputError(source, spec.name, problem, value=value, unit=spec.unit, allowed=spec.allowed())
-
-    if spec.type == "bool":
-        if not isinstance(value, bool):
-            raise bad("must be a boolean (true or false)")
-        return value
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise bad("must be an integer" if spec.type == "int" else "must be a number")
-    if spec.type == "int":
-        if not isinstance(value, int):
-            raise bad("must be an integer, not a float")
-    else:
-        value = float(value)
-        if not math.isfinite(value):
-            raise bad("must be a finite number")
-    if not spec.min <= value <= spec.max:
-        raise bad("out of range")
-    return value
 
 
 # --- linkage geometry (eq. 2-3 of the paper) -----------------------------------------------------
@@ -173,7 +151,16 @@ def _filters(c: _Ctx) -> None:
                    f"< {_f(c.v[loop] / 2.0)}", loop)
 
 
-RULES: tuple[Callable[[_Ctx], None], ...] = (_endstops, _linkage, _rates, _limits, _filters)
+def _hifi(c: _Ctx) -> None:
+    """The high-fidelity model puts the structure in series with the backlash contact: the
+    contact must be stiffer than the whole compliance (kinematics.stiffness_n_per_m)."""
+    kc, kt = "hifi.backlash_contact_stiffness_n_per_m", "kinematics.stiffness_n_per_m"
+    if c.has(kc, kt) and not c.v[kc] > c.v[kt]:
+        c.fail(kc, f"must exceed {c.kv(kt)} (the structure in series with the contact makes up "
+               "the rest of the compliance)", f"> {_f(c.v[kt])}", kt)
+
+
+RULES: tuple[Callable[[_Ctx], None], ...] = (_endstops, _linkage, _rates, _limits, _filters, _hifi)
 
 
 def check_consistency(values: Mapping, specs: Mapping[str, Spec], source: str,
@@ -188,3 +175,141 @@ def check_consistency(values: Mapping, specs: Mapping[str, Spec], source: str,
     for rule in RULES:
         rule(ctx)
     return ctx.errors
+
+
+# --- values against the schema --------------------------------------------------------------------
+
+def suggest(group: str, key: str, schema: Mapping[str, Spec]) -> str | None:
+    """Best guess for an unknown ``group.key``: a key of the same group, else a dotted key elsewhere."""
+    by_group = groups(schema)
+    elsewhere = [f"{g}.{key}" for g, keys in by_group.items() if key in keys and g != group]
+    if elsewhere:  # right key, wrong group
+        return elsewhere[0]
+    if group in by_group:
+        hit = close_match(key, by_group[group])
+        if hit:
+            return hit
+    bare = {s.key: s.name for s in schema.values()}
+    hit = close_match(key, bare)
+    if hit:
+        return bare[hit]
+    return close_match(f"{group}.{key}", schema)
+
+
+def unknown_parameter(source: str, name: str, value, hint: str | None, group: str,
+                      schema: Mapping[str, Spec]) -> InputError:
+    """Unknown-key error; with a suggestion, it also shows the suggested key's unit and range."""
+    spec = schema.get(hint if hint and "." in hint else f"{group}.{hint}") if hint else None
+    if spec is None:
+        return InputError(source, name, "unknown parameter", value=value, suggestion=hint)
+    return InputError(source, name, f"unknown parameter (range shown is that of {spec.name})",
+                      value=value, unit=spec.unit, allowed=spec.allowed(), suggestion=hint)
+
+
+def check_flat(flat: Mapping, source: str, schema: Mapping[str, Spec]) -> tuple[dict, list[InputError]]:
+    """Valid values of a flat mapping and the errors of the rest (unknown, missing, type, range)."""
+    values: dict = {}
+    errors = Errors(source)
+    for name, raw in flat.items():
+        spec = schema.get(name)
+        if spec is None:
+            group, _, key = str(name).partition(".")
+            errors.errors.append(unknown_parameter(source, str(name), raw, suggest(group, key, schema),
+                                                   group, schema))
+            continue
+        value = spec.read(errors, name, raw)
+        if value is not BAD:
+            values[name] = value
+    present = {str(n).partition(".")[0] for n in flat}
+    for group, keys in groups(schema).items():
+        if group not in present:
+            errors.add(group, f"missing table [{group}] and its parameter(s): " + ", ".join(keys))
+            continue
+        for key in keys:
+            spec = schema[f"{group}.{key}"]
+            if spec.name not in flat:
+                errors.add(spec.name, "missing parameter", unit=spec.unit, allowed=spec.allowed())
+    return values, errors.errors
+
+
+def validate_flat(values: Mapping, source: str = "<memory>") -> dict:
+    """A complete flat ``{"group.key": value}`` mapping, checked and coerced; raises InputError(s)."""
+    schema = load_schema()
+    errors = Errors(source)
+    checked, value_errors = check_flat(values, source, schema)
+    errors.extend(value_errors)
+    errors.extend(check_consistency(checked, schema, source))
+    errors.raise_if_any()
+    return checked
+
+
+def _parse_text(spec: Spec, text: str, source: str):
+    """Override text -> typed value (not yet range-checked)."""
+    def bad(problem: str):
+        return InputError(source, spec.name, problem, value=text, unit=spec.unit, allowed=spec.allowed())
+
+    if spec.type == "bool":
+        if text.lower() in ("true", "false"):
+            return text.lower() == "true"
+        raise bad("must be true or false")
+    if spec.type == "int":
+        try:
+            return int(text)
+        except ValueError:
+            pass
+        try:
+            number = float(text)
+        except ValueError:
+            raise bad("must be an integer") from None
+        if number.is_integer():
+            return int(number)
+        raise bad("must be an integer")
+    try:
+        return float(text)
+    except ValueError:
+        raise bad("must be a number") from None
+
+
+def parse_override(text: str, schema: Mapping[str, Spec] | None = None) -> tuple[str, object]:
+    """``"motor.resistance_ohm=0.4"`` -> ``("motor.resistance_ohm", 0.4)``, checked; raises InputError.
+
+    The error source is ``"--set <text>"``.
+    """
+    schema = load_schema() if schema is None else schema
+    source = f"--set {text}"
+    name, eq, value_text = str(text).partition("=")
+    name, value_text = name.strip(), value_text.strip()
+    if not eq or not name:
+        raise InputError(source, name or "(none)", "malformed override, expected GROUP.KEY=VALUE",
+                         allowed="e.g. motor.resistance_ohm=0.4")
+    spec = schema.get(name)
+    if spec is None:
+        group, dot, key = name.partition(".")
+        hint = suggest(group, key, schema) if dot else suggest("", name, schema)
+        if hint is not None and "." not in hint:
+            hint = f"{group}.{hint}"
+        raise unknown_parameter(source, name, value_text, hint, group, schema)
+    errors = Errors(source)
+    value = spec.read(errors, name, _parse_text(spec, value_text, source))
+    errors.raise_if_any()
+    return name, value
+
+
+def merge_overrides(values: dict, source: str, base: tuple[str, ...], overrides: Iterable[str],
+                    errors: list[InputError]) -> tuple[dict, tuple[str, ...]]:
+    """Apply overrides to ``values`` (in place), check the result, append every problem to
+    ``errors``; returns the values and every override applied (``base`` first)."""
+    schema = load_schema()
+    applied = list(base)
+    origins: dict[str, str] = {}
+    for text in overrides:
+        try:
+            name, value = parse_override(text, schema)
+        except InputError as err:
+            errors.append(err)
+            continue
+        values[name] = value
+        origins[name] = f"--set {text}"
+        applied.append(str(text))
+    errors += check_consistency(values, schema, source, origins)
+    return values, tuple(applied)

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Mapping
 
+from ironbird.config.fields import Errors
 from ironbird.errors import close_match
+from ironbird.params.checks import merge_overrides, validate_flat
 from ironbird.params.schema import Spec, format_number, load_schema
 
 
@@ -25,8 +27,6 @@ class ParameterSet:
 
     def __init__(self, values: Mapping[str, object], source: str = "<memory>", overrides: Iterable[str] = ()):
         """Validate ``values`` (flat ``"group.key"`` mapping, every key) like a file; raise InputError(s)."""
-        from ironbird.params.loader import validate_flat  # loader imports this module
-
         checked = validate_flat(values, source)
         self._setup(checked, source, tuple(overrides))
 
@@ -109,9 +109,11 @@ class ParameterSet:
     # --- derived sets -------------------------------------------------------------------------------
     def with_overrides(self, overrides: Iterable[str]) -> "ParameterSet":
         """A new set with ``"group.key=value"`` overrides applied (validated; raises InputError(s))."""
-        from ironbird.params.loader import apply_overrides
-
-        return apply_overrides(self, overrides)
+        errors = Errors(self._source)
+        values, applied = merge_overrides(self.values, self._source, self._overrides, overrides,
+                                          errors.errors)
+        errors.raise_if_any()
+        return ParameterSet._trusted(values, self._source, applied)
 
     def to_toml(self) -> str:
         """TOML text that :func:`ironbird.params.load_params` reads back to identical values."""

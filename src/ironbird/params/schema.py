@@ -2,58 +2,26 @@
 
 ``schema.toml`` holds one table per parameter, ``[group.key]``, with ``type`` ("float", "int" or
 "bool"), ``unit`` (SI; "1" = dimensionless), ``min``/``max`` (closed range; absent for bool) and a
-one-line ``meaning``.  :func:`load_schema` turns it into ``{"group.key": Spec}`` in file order.
+one-line ``meaning``.  :func:`load_schema` turns it into ``{"group.key": Spec}`` in file order,
+each a :class:`ironbird.config.fields.Field`; :func:`json_schema` is the JSON Schema of a
+parameter file (every group and key required, nothing else allowed).
 """
 
 from __future__ import annotations
 
 import functools
 import math
-import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 
+from ironbird.config.toml import read_toml
+from ironbird.config.fields import Field, format_number, table_schema
 from ironbird.errors import InputError
 
 SCHEMA_PATH = Path(__file__).with_name("schema.toml")
 TYPES = ("float", "int", "bool")
 
 
-def format_number(x) -> str:
-    """Exact, compact text of a parameter value: ``repr`` for floats, ``str`` for ints, TOML bools."""
-    if isinstance(x, bool):
-        return "true" if x else "false"
-    if isinstance(x, float):
-        return repr(x)
-    return str(x)
-
-
-@dataclass(frozen=True)
-class Spec:
-    """One parameter of the schema.
-
-    ``min``/``max`` are the closed allowed range in ``unit`` (None for bool parameters).
-    """
-
-    group: str
-    key: str
-    type: str
-    unit: str
-    min: float | int | None
-    max: float | int | None
-    meaning: str
-
-    @property
-    def name(self) -> str:
-        """The full dotted key, e.g. ``"motor.resistance_ohm"``."""
-        return f"{self.group}.{self.key}"
-
-    def allowed(self) -> str:
-        """The allowed values as text, e.g. ``"[0.0001, 100.0]"`` or ``"true or false"``."""
-        if self.type == "bool":
-            return "true or false"
-        kind = "integer in " if self.type == "int" else ""
-        return f"{kind}[{format_number(self.min)}, {format_number(self.max)}]"
+Spec = Field   # a parameter's field: name "group.key", type float/int/bool, SI unit, closed range
 
 
 def _parse_spec(source: str, group: str, key: str, table: dict) -> Spec:
@@ -76,14 +44,13 @@ def _parse_spec(source: str, group: str, key: str, table: dict) -> Spec:
             raise InputError(source, name, "schema: min > max", value=(lo, hi))
         if typ == "float":
             lo, hi = float(lo), float(hi)
-    return Spec(group, key, typ, unit, lo, hi, meaning)
+    return Field(name, typ, unit, lo, hi, meaning)
 
 
 def parse_schema(path: str | Path = SCHEMA_PATH) -> dict[str, Spec]:
     """Read a schema file into ``{"group.key": Spec}`` (file order).  Raises InputError if malformed."""
     source = str(path)
-    with open(path, "rb") as fh:
-        doc = tomllib.load(fh)
+    doc = read_toml(path, "parameter schema")
     specs: dict[str, Spec] = {}
     for group, keys in doc.items():
         if not isinstance(keys, dict):
@@ -112,3 +79,17 @@ def groups(schema: dict[str, Spec]) -> dict[str, list[str]]:
     for spec in schema.values():
         out.setdefault(spec.group, []).append(spec.key)
     return out
+
+
+def json_schema() -> dict:
+    """JSON Schema (draft 2020-12 body) of a complete parameter file: ``[group]`` tables of keys."""
+    by_group: dict[str, list[Field]] = {}
+    for spec in _shipped_schema().values():
+        by_group.setdefault(spec.group, []).append(spec)
+    props = {}
+    for group, specs in by_group.items():
+        table = table_schema([Field(s.key, s.type, s.unit, s.min, s.max, s.meaning) for s in specs])
+        props[group] = table
+    return {"type": "object", "properties": props, "required": list(props),
+            "additionalProperties": False,
+            "description": "ironbird parameter set: every group and parameter of the schema, SI units"}
