@@ -87,7 +87,7 @@ def test_unknown_level_lists_the_levels_and_suggests(tmp_path):
 
 def test_wrong_type(tmp_path):
     e = _one(_write(tmp_path, GOOD_ACT + 'rod_position_m = "zero"\n'), "actuator[0] (a1).rod_position_m")
-    assert "must be a number" in str(e) and "m" == e.unit and e.allowed == "[-2, 2]"
+    assert "must be a number" in str(e) and "m" == e.unit and e.allowed == "[-2.0, 2.0]"
     e = _one(_write(tmp_path, GOOD_ACT + 'rod_position_m = true\n'), "actuator[0] (a1).rod_position_m")
     assert "must be a number" in str(e)
 

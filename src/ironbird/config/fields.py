@@ -149,7 +149,8 @@ class Field:
         if self.type == "bool":
             return "true or false"
         if self.type == "choice":
-            return ", ".join(map(str, self.choices))
+            names = [str(c) for c in self.choices]
+            return " or ".join(names) if len(names) <= 2 else ", ".join(names[:-1]) + " or " + names[-1]
         if self.type == "name":
             return _NAME_TEXT
         if self.type == "strlist":
@@ -184,7 +185,7 @@ class Field:
         if t == "bool":
             return raw if isinstance(raw, bool) else bad("must be a boolean (true or false)")
         if t == "choice":
-            if raw in self.choices and not isinstance(raw, bool):
+            if any(raw == c and type(raw) is type(c) for c in self.choices):
                 return raw
             return errors.add(key, what + "unknown choice", value=raw, allowed=allowed,
                               suggestion=close_match(str(raw), map(str, self.choices)))

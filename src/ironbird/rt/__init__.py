@@ -16,18 +16,24 @@ API::
 The documentation with measured figures: docs/realtime.md.
 """
 
-from ironbird.jitcache import bind_cache_to_core, core_modules
-from ironbird.rt import frame as _frame
+import importlib
 
-bind_cache_to_core(core_modules() + (_frame,))   # before any kernel that calls the step runs
+_EXPORTS = {
+    "AbsoluteSleeper": "timebase", "calibrate": "timebase", "now_ns": "timebase",
+    "Executive": "executive", "OverrunPolicy": "executive", "RunReport": "executive",
+    "run_rig": "executive", "Histogram": "stats", "summarize": "stats",
+    "ModelBatch": "batch", "ServoBank": "batch", "RealtimeSettings": "sched",
+    "Rig": "rig", "load_rig": "rig", "parse_rig": "rig", "rig_names": "rig",
+}
+__all__ = sorted(_EXPORTS) + ["bind_cache_to_core"]
 
-from ironbird.rt.batch import ModelBatch, ServoBank  # noqa: E402
-from ironbird.rt.executive import Executive, OverrunPolicy, RunReport, run_rig  # noqa: E402
-from ironbird.rt.rig import Rig, load_rig, parse_rig, rig_names  # noqa: E402
-from ironbird.rt.sched import RealtimeSettings  # noqa: E402
-from ironbird.rt.stats import Histogram, summarize  # noqa: E402
-from ironbird.rt.timebase import AbsoluteSleeper, calibrate, now_ns  # noqa: E402
 
-__all__ = ["AbsoluteSleeper", "Executive", "Histogram", "ModelBatch", "OverrunPolicy",
-           "RealtimeSettings", "Rig", "RunReport", "ServoBank", "bind_cache_to_core", "calibrate",
-           "load_rig", "now_ns", "parse_rig", "rig_names", "run_rig", "summarize"]
+def __getattr__(name):
+    """The names above, imported on first use: ``import ironbird.rt.rig`` (a configuration parser)
+    does not load Numba; ``ironbird.rt.frame`` binds its kernels' cache when it is imported."""
+    if name == "bind_cache_to_core":
+        from ironbird.jitcache import bind_cache_to_core
+        return bind_cache_to_core
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f"ironbird.rt.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module 'ironbird.rt' has no attribute {name!r}")

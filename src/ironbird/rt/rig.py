@@ -48,17 +48,15 @@ turboprop half wing plus simplified servos for the other surfaces and the landin
 
 from __future__ import annotations
 
-import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-from ironbird.errors import InputError, InputErrors, close_match
+from ironbird.config.fields import Errors, Field, read_table, table_schema
 from ironbird.config.toml import read_toml
+from ironbird.errors import InputError, InputErrors, close_match, cut
+from ironbird.sim.levels import get_level
 
 RIGS_DIR = Path(__file__).with_name("rigs")
-_NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
 # ---- specs -------------------------------------------------------------------------------------------
@@ -118,43 +116,54 @@ class Rig:
         return RigRuntime.from_rig(self)
 
 
-# ---- field rules ---------------------------------------------------------------------------------------
-# key -> (kind, unit, lo, hi, default); kind: "float", "int", "str", "strlist", "level", "order"
-_RIG_KEYS = {
-    "name": ("str", None, None, None, None),
-    "description": ("str", None, None, None, ""),
-    "frame_rate_hz": ("float", "Hz", 1.0, 100000.0, 500.0),
-}
-_MANOEUVRE_KEYS = {
-    "frequency_hz": ("float", "Hz", 0.001, 50.0, 0.5),
-    "ramp_s": ("float", "s", 0.0, 3600.0, 1.0),
-}
-_ACTUATOR_KEYS = {
-    "name": ("name", None, None, None, None),
-    "params": ("str", None, None, None, "reference"),
-    "set": ("strlist", None, None, None, ()),
-    "level": ("level", None, None, None, "full"),
-    "rod_position_m": ("float", "m", -2.0, 2.0, 0.0),
-    "command_amplitude_m": ("float", "m", 0.0, 2.0, 0.004),
-    "hinge_moment_amplitude_nm": ("float", "N*m", 0.0, 1e6, 100.0),
-    "phase_deg": ("float", "deg", -360.0, 360.0, None),
-}
-_SERVO_KEYS = {
-    "name": ("name", None, None, None, None),
-    "order": ("order", None, 1, 2, 2),
-    "bandwidth_hz": ("float", "Hz", 0.01, 500.0, 4.0),
-    "damping_ratio": ("float", "1", 0.05, 10.0, 0.7),
-    "rate_limit_m_s": ("float", "m/s", 1e-6, 100.0, 0.1),
-    "stroke_min_m": ("float", "m", -100.0, 100.0, -0.05),
-    "stroke_max_m": ("float", "m", -100.0, 100.0, 0.05),
-    "position_m": ("float", "m", -100.0, 100.0, 0.0),
-    "efficiency": ("float", "1", 0.01, 1.0, 0.7),
-    "idle_power_w": ("float", "W", 0.0, 1e5, 15.0),
-    "load_max_n": ("float", "N", 0.0, 1e8, 1e5),
-    "command_amplitude_m": ("float", "m", 0.0, 100.0, 0.01),
-    "load_amplitude_n": ("float", "N", 0.0, 1e8, 0.0),
-    "phase_deg": ("float", "deg", -360.0, 360.0, None),
-}
+# ---- fields ----------------------------------------------------------------------------------------
+def _level_choices() -> tuple[str, ...]:
+    """Every name a level may be given by: the levels and the paper versions (V1, V11, V14)."""
+    from ironbird.sim import levels
+    return tuple(levels.LEVELS) + tuple(levels._ALIASES)
+
+
+def _f(name, lo, hi, default, unit="1", meaning="") -> Field:
+    return Field(name, "float", unit, lo, hi, meaning, default)
+
+
+RIG_FIELDS = {f.name: f for f in (
+    Field("name", "str", meaning="rig name (default: the file name without .toml)", default=None),
+    Field("description", "str", meaning="free text", default=""),
+    _f("frame_rate_hz", 1.0, 100000.0, 500.0, "Hz",
+       "data exchange rate; the step rate divided by it must be an integer"),
+)}
+MANOEUVRE_FIELDS = {f.name: f for f in (
+    _f("frequency_hz", 0.001, 50.0, 0.5, "Hz", "frequency of the phase-shifted manoeuvre sines"),
+    _f("ramp_s", 0.0, 3600.0, 1.0, "s", "the amplitudes ramp in smoothly over this time"),
+)}
+ACTUATOR_FIELDS = {f.name: f for f in (
+    Field("name", "name", meaning="unique name of the unit"),
+    Field("params", "str", meaning='"reference" or a parameter file (relative to the rig file)',
+          default="reference"),
+    Field("set", "strlist", meaning='overrides "group.key=value" of that parameter set', default=()),
+    Field("level", "choice", choices=_level_choices(), meaning="fidelity level", default="full"),
+    _f("rod_position_m", -2.0, 2.0, 0.0, "m", "initial rod position (at rest), inside the rod endstops"),
+    _f("command_amplitude_m", 0.0, 2.0, 0.004, "m", "manoeuvre: rod command amplitude around rod_position_m"),
+    _f("hinge_moment_amplitude_nm", 0.0, 1e6, 100.0, "N*m", "manoeuvre: hinge-moment amplitude"),
+    _f("phase_deg", -360.0, 360.0, None, "deg", "manoeuvre phase (default: spread evenly over the units)"),
+)}
+SERVO_FIELDS = {f.name: f for f in (
+    Field("name", "name", meaning="unique name of the unit"),
+    Field("order", "choice", choices=(1, 2), meaning="order of the servo (1 or 2)", default=2),
+    _f("bandwidth_hz", 0.01, 500.0, 4.0, "Hz", "first order: 1/(2 pi tau); second order: natural frequency"),
+    _f("damping_ratio", 0.05, 10.0, 0.7, "1", "second order only"),
+    _f("rate_limit_m_s", 1e-6, 100.0, 0.1, "m/s", "rate limit of the position"),
+    _f("stroke_min_m", -100.0, 100.0, -0.05, "m", "lower end of the stroke"),
+    _f("stroke_max_m", -100.0, 100.0, 0.05, "m", "upper end of the stroke"),
+    _f("position_m", -100.0, 100.0, 0.0, "m", "initial position"),
+    _f("efficiency", 0.01, 1.0, 0.7, "1", "overall electrical-to-mechanical efficiency"),
+    _f("idle_power_w", 0.0, 1e5, 15.0, "W", "electronics and holding draw"),
+    _f("load_max_n", 0.0, 1e8, 1e5, "N", "load-force input clamp"),
+    _f("command_amplitude_m", 0.0, 100.0, 0.01, "m", "manoeuvre: command amplitude"),
+    _f("load_amplitude_n", 0.0, 1e8, 0.0, "N", "manoeuvre: load amplitude (positive opposes extension)"),
+    _f("phase_deg", -360.0, 360.0, None, "deg", "manoeuvre phase (default: spread evenly over the units)"),
+)}
 _TOP = {"rig": "table", "manoeuvre": "table", "actuator": "array", "servo": "array"}
 
 
@@ -162,97 +171,24 @@ def _fmt(x) -> str:
     return f"{x:g}" if isinstance(x, float) else str(x)
 
 
-class _Ctx:
-    def __init__(self, source: str):
-        self.source = source
-        self.errors: list[InputError] = []
-
-    def err(self, key: str, problem: str, **kw) -> None:
-        self.errors.append(InputError(self.source, key, problem, **kw))
-
-
-def _read_field(ctx: _Ctx, key: str, rule, raw: Any):
-    """The checked value of one field, or None (error recorded)."""
-    kind, unit, lo, hi, _ = rule
-    if kind in ("str", "name"):
-        if not isinstance(raw, str) or not raw.strip():
-            ctx.err(key, "must be a non-empty string", value=raw)
-            return None
-        if kind == "name" and not _NAME_RE.match(raw):
-            ctx.err(key, "invalid name", value=raw,
-                    allowed="a letter followed by letters, digits or underscores")
-            return None
-        return raw
-    if kind == "strlist":
-        if isinstance(raw, str):
-            raw = [raw]
-        if not isinstance(raw, list) or not all(isinstance(s, str) for s in raw):
-            ctx.err(key, "must be a list of \"group.key=value\" strings", value=raw)
-            return None
-        return tuple(raw)
-    if kind == "level":
-        if not isinstance(raw, str):
-            ctx.err(key, "must be a level name (string)", value=raw, allowed=_level_choices())
-            return None
-        from ironbird.sim.levels import get_level
-        try:
-            return get_level(raw).name
-        except InputError as exc:
-            ctx.err(key, "unknown fidelity level", value=raw, allowed=exc.allowed,
-                    suggestion=exc.suggestion)
-            return None
-    if kind == "order":
-        if isinstance(raw, bool) or not isinstance(raw, int) or raw not in (1, 2):
-            ctx.err(key, "invalid servo order", value=raw, allowed="1 or 2")
-            return None
-        return raw
-    # float
-    allowed = f"[{_fmt(lo)}, {_fmt(hi)}]"
-    if isinstance(raw, bool) or not isinstance(raw, (int, float)):
-        ctx.err(key, "must be a number", value=raw, unit=unit, allowed=allowed)
-        return None
-    v = float(raw)
-    if not math.isfinite(v):
-        ctx.err(key, "must be finite", value=raw, unit=unit, allowed=allowed)
-        return None
-    if v < lo or v > hi:
-        ctx.err(key, "out of range", value=raw, unit=unit, allowed=allowed)
-        return None
-    return v
-
-
-def _level_choices() -> str:
-    from ironbird.sim.levels import LEVELS
-    return ", ".join(LEVELS)
-
-
-def _read_table(ctx: _Ctx, prefix: str, table: dict, rules: dict, required=("name",)) -> dict:
-    out: dict = {}
-    for key, raw in table.items():
-        rule = rules.get(key)
-        full = f"{prefix}.{key}"
-        if rule is None:
-            hint = close_match(key, rules)
-            ctx.err(full, "unknown key", value=raw, allowed=", ".join(rules), suggestion=hint)
-            continue
-        v = _read_field(ctx, full, rule, raw)
-        if v is not None:
-            out[key] = v
-    for key in required:
-        if key not in table:
-            ctx.err(f"{prefix}.{key}", "missing key", allowed=_describe_rule(rules[key]))
-    return out
-
-
-def _describe_rule(rule) -> str:
-    kind = rule[0]
-    return {"name": "a letter followed by letters, digits or underscores",
-            "str": "a non-empty string"}.get(kind, kind)
-
-
 def _label(kind: str, i: int, table) -> str:
     name = table.get("name") if isinstance(table, dict) else None
-    return f"{kind}[{i}] ({name})" if isinstance(name, str) and name else f"{kind}[{i}]"
+    return f"{kind}[{i}] ({cut(name)})" if isinstance(name, str) and name else f"{kind}[{i}]"
+
+
+def json_schema() -> dict:
+    """JSON Schema (draft 2020-12 body) of a rig file."""
+    def units(fields, what):
+        return {"type": "array", "items": table_schema(fields), "description": what}
+
+    return {"type": "object", "additionalProperties": False,
+            "description": "ironbird rig: the actuators the real-time executive runs",
+            "properties": {
+                "rig": table_schema(RIG_FIELDS),
+                "manoeuvre": table_schema(MANOEUVRE_FIELDS, "the built-in scripted manoeuvre"),
+                "actuator": units(ACTUATOR_FIELDS, "full EMA models"),
+                "servo": units(SERVO_FIELDS, "simplified rate-limited position servos")},
+            "anyOf": [{"required": ["actuator"]}, {"required": ["servo"]}]}
 
 
 # ---- loading ------------------------------------------------------------------------------------------
@@ -291,48 +227,50 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
     """A rig from an already parsed TOML document."""
     from ironbird.params import load_params
 
-    ctx = _Ctx(source)
+    ctx = Errors(source)
     for key, val in doc.items():
         if key not in _TOP:
-            ctx.err(key, "unknown top-level key or table", value=val if not isinstance(val, (dict, list)) else None,
+            ctx.add(key, "unknown top-level key or table", value=val if not isinstance(val, (dict, list)) else None,
                     allowed="[rig], [manoeuvre], [[actuator]], [[servo]]",
                     suggestion=close_match(key, _TOP))
     rig_t = doc.get("rig", {})
     if not isinstance(rig_t, dict):
-        ctx.err("rig", "must be a table [rig]", value=rig_t)
+        ctx.add("rig", "must be a table [rig]", value=rig_t)
         rig_t = {}
-    rig_v = _read_table(ctx, "rig", rig_t, _RIG_KEYS, required=())
+    rig_v = read_table(ctx, "rig", rig_t, RIG_FIELDS)
     man_t = doc.get("manoeuvre", {})
     if not isinstance(man_t, dict):
-        ctx.err("manoeuvre", "must be a table [manoeuvre]", value=man_t)
+        ctx.add("manoeuvre", "must be a table [manoeuvre]", value=man_t)
         man_t = {}
-    man_v = _read_table(ctx, "manoeuvre", man_t, _MANOEUVRE_KEYS, required=())
+    man_v = read_table(ctx, "manoeuvre", man_t, MANOEUVRE_FIELDS)
 
     def array_of_tables(kind):
         raw = doc.get(kind, [])
         if isinstance(raw, dict):
-            ctx.err(kind, f"must be an array of tables [[{kind}]] (write [[{kind}]], not [{kind}])")
+            ctx.add(kind, f"must be an array of tables [[{kind}]] (write [[{kind}]], not [{kind}])")
             return []
         if not isinstance(raw, list) or not all(isinstance(t, dict) for t in raw):
-            ctx.err(kind, f"must be an array of tables [[{kind}]]", value=raw)
+            ctx.add(kind, f"must be an array of tables [[{kind}]]", value=raw)
             return []
         return raw
 
     actuators: list[ActuatorSpec] = []
     servos: list[ServoSpec] = []
     seen: dict[str, str] = {}
-    for kind, tables, rules, cls, out in (("actuator", array_of_tables("actuator"), _ACTUATOR_KEYS,
-                                           ActuatorSpec, actuators),
-                                          ("servo", array_of_tables("servo"), _SERVO_KEYS,
-                                           ServoSpec, servos)):
+    for kind, tables, fields, cls, out in (("actuator", array_of_tables("actuator"), ACTUATOR_FIELDS,
+                                            ActuatorSpec, actuators),
+                                           ("servo", array_of_tables("servo"), SERVO_FIELDS,
+                                            ServoSpec, servos)):
         for i, table in enumerate(tables):
             label = _label(kind, i, table)
-            vals = _read_table(ctx, label, table, rules)
+            vals = read_table(ctx, label, table, fields)
             if "name" not in vals:
                 continue
+            if "level" in vals:
+                vals["level"] = get_level(vals["level"]).name
             name = vals["name"]
             if name in seen:
-                ctx.err(f"{label}.name", f"duplicate name (already used by {seen[name]})",
+                ctx.add(f"{label}.name", f"duplicate name (already used by {seen[name]})",
                         value=name)
                 continue
             seen[name] = label
@@ -340,7 +278,7 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
                 vals["overrides"] = vals.pop("set")
             out.append(cls(**vals, label=label))
     if not doc.get("actuator") and not doc.get("servo") and "actuator" not in [e.key for e in ctx.errors]:
-        ctx.err("actuator", "a rig needs at least one [[actuator]] or [[servo]]")
+        ctx.add("actuator", "a rig needs at least one [[actuator]] or [[servo]]")
 
     rig = Rig(name=rig_v.get("name", default_name), source=source,
               description=rig_v.get("description", ""),
@@ -360,7 +298,7 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
             if not ppath.is_absolute() and base_dir is not None:
                 ppath = base_dir / ppath
             if not ppath.exists():
-                ctx.err(key_p, f"no such parameter file ({ppath})", value=a.params,
+                ctx.add(key_p, f"no such parameter file ({ppath})", value=a.params,
                         allowed="\"reference\" or a parameter .toml file (relative to the rig file)")
                 continue
         ck = (str(ppath), a.overrides)
@@ -371,7 +309,7 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
                 inner = exc.errors if isinstance(exc, InputErrors) else [exc]
                 for e in inner:
                     from_set = a.overrides and str(e.source).startswith("--set")
-                    ctx.err(f"{a.label}.set" if from_set else key_p,
+                    ctx.add(f"{a.label}.set" if from_set else key_p,
                             f"invalid parameter set: {e}",
                             value=list(a.overrides) if from_set else a.params)
                 cache[ck] = None
@@ -383,47 +321,43 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
         rates.setdefault(rate, a.label)
         lo, hi = float(ps["endstops.rod_min_m"]), float(ps["endstops.rod_max_m"])
         if not lo <= a.rod_position_m <= hi:
-            ctx.err(f"{a.label}.rod_position_m", "outside the rod endstops of its parameter set",
+            ctx.add(f"{a.label}.rod_position_m", "outside the rod endstops of its parameter set",
                     value=a.rod_position_m, unit="m", allowed=f"[{_fmt(lo)}, {_fmt(hi)}]")
         else:
             amax = min(a.rod_position_m - lo, hi - a.rod_position_m)
             if a.command_amplitude_m > amax:
-                ctx.err(f"{a.label}.command_amplitude_m",
+                ctx.add(f"{a.label}.command_amplitude_m",
                         "the manoeuvre would command the rod beyond an endstop",
                         value=a.command_amplitude_m, unit="m", allowed=f"[0, {amax:.6g}]")
     if len(rates) > 1:
         desc = ", ".join(f"{r:g} Hz ({lab})" for r, lab in rates.items())
-        ctx.err("actuator", "all actuators of a rig must share one step rate", value=desc)
+        ctx.add("actuator", "all actuators of a rig must share one step rate", value=desc)
     if rates:
         rig.step_rate_hz = next(iter(rates))
     spf = rig.step_rate_hz / rig.frame_rate_hz
-    if "frame_rate_hz" not in [e.key.split(".")[-1] for e in ctx.errors] and (
-            spf < 1.0 or abs(spf - round(spf)) > 1e-9):
+    if "frame_rate_hz" in rig_v and (spf < 1.0 or abs(spf - round(spf)) > 1e-9):  # else reported
         step = rig.step_rate_hz
         divisors = [d for d in (1000, 500, 250, 200, 100, 50) if (step / d).is_integer()]
-        ctx.err("rig.frame_rate_hz", f"the step rate {step:g} Hz is not an integer multiple of it",
+        ctx.add("rig.frame_rate_hz", f"the step rate {step:g} Hz is not an integer multiple of it",
                 value=rig.frame_rate_hz, unit="Hz",
                 allowed=f"{step:g} Hz divided by an integer"
                 + (f", e.g. {', '.join(map(str, divisors))}" if divisors else ""))
     for s in servos:
         if s.stroke_min_m >= s.stroke_max_m:
-            ctx.err(f"{s.label}.stroke_max_m", "must be greater than stroke_min_m",
+            ctx.add(f"{s.label}.stroke_max_m", "must be greater than stroke_min_m",
                     value=s.stroke_max_m, unit="m", allowed=f"> {s.stroke_min_m:g}")
             continue
         if not s.stroke_min_m <= s.position_m <= s.stroke_max_m:
-            ctx.err(f"{s.label}.position_m", "outside the stroke", value=s.position_m, unit="m",
+            ctx.add(f"{s.label}.position_m", "outside the stroke", value=s.position_m, unit="m",
                     allowed=f"[{s.stroke_min_m:g}, {s.stroke_max_m:g}]")
             continue
         amax = min(s.position_m - s.stroke_min_m, s.stroke_max_m - s.position_m)
         if s.command_amplitude_m > amax:
-            ctx.err(f"{s.label}.command_amplitude_m",
+            ctx.add(f"{s.label}.command_amplitude_m",
                     "the manoeuvre would command the servo beyond its stroke",
                     value=s.command_amplitude_m, unit="m", allowed=f"[0, {amax:.6g}]")
         if s.load_amplitude_n > s.load_max_n:
-            ctx.err(f"{s.label}.load_amplitude_n", "exceeds load_max_n",
+            ctx.add(f"{s.label}.load_amplitude_n", "exceeds load_max_n",
                     value=s.load_amplitude_n, unit="N", allowed=f"[0, {s.load_max_n:g}]")
-    if len(ctx.errors) == 1:
-        raise ctx.errors[0]
-    if ctx.errors:
-        raise InputErrors(ctx.errors)
+    ctx.raise_if_any()
     return rig
