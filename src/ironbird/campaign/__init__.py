@@ -19,10 +19,19 @@ Modules: :mod:`~ironbird.campaign.spec` (format, validation), :mod:`~ironbird.ca
 :mod:`~ironbird.campaign.cli` (``ironbird campaign``).
 """
 
-from ironbird.campaign.dataset import CampaignData, load
-from ironbird.campaign.execute import run_campaign
-from ironbird.campaign.plan import Run, plan
-from ironbird.campaign.spec import FAULT_TYPES, CampaignSpec, load_spec, parse_spec
+import importlib
 
-__all__ = ["FAULT_TYPES", "CampaignData", "CampaignSpec", "Run", "load", "load_spec",
-           "parse_spec", "plan", "run_campaign"]
+_EXPORTS = {"CampaignData": "dataset", "load": "dataset", "run_campaign": "execute",
+            "Run": "plan", "plan": "plan", "FAULT_TYPES": "spec", "CampaignSpec": "spec",
+            "load_spec": "spec", "parse_spec": "spec"}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    """The names above, imported on first use, so that the spec parser
+    (``ironbird.campaign.spec``) does not load the compiled model."""
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f"ironbird.campaign.{_EXPORTS[name]}"), name)
+        globals()[name] = value   # also over a submodule of the same name (plan)
+        return value
+    raise AttributeError(f"module 'ironbird.campaign' has no attribute {name!r}")

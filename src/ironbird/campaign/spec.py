@@ -51,7 +51,8 @@ from pathlib import Path
 from typing import Any
 
 from ironbird.config import toml as tomlfile
-from ironbird.campaign.values import Ctx, Fixed, Grid, Setting, is_number, num_text, read_value
+from ironbird.config.fields import BAD, Errors, Field, finite_float, table_schema
+from ironbird.campaign.values import Fixed, Grid, Setting, num_text, read_value
 from ironbird.core import layout
 from ironbird.errors import InputError, InputErrors, close_match
 from ironbird.sim.levels import FAULT_LEVELS
@@ -67,9 +68,6 @@ BACKLASH_VALUE = {"MTBCKL": 1.0, "REBCKL": 2.0}
 SCALE_FAULTS = ("EMDMD", "MTEL", "EMSE")
 
 TOP_LEVEL_KEYS = ("campaign", "record", "faults", "dispersion", "inputs")
-CAMPAIGN_KEYS = ("name", "seed", "output_dir", "scenarios", "duration_s", "runs_per_case",
-                 "batch_size", "params")
-RECORD_KEYS = ("signals", "rate_hz", "anti_alias_order")
 INPUT_MODIFIER_KEYS = ("scale", "offset")
 #: inputs whose scenario signal a campaign may scale and offset (continuous, not faults)
 MODIFIABLE_INPUTS = ("position_cmd_m", "speed_cmd_rad_s", "current_cmd_a", "hinge_moment_nm",
@@ -77,23 +75,52 @@ MODIFIABLE_INPUTS = ("position_cmd_m", "speed_cmd_rad_s", "current_cmd_a", "hing
 MAX_RUNS = 10_000_000
 MAX_SEED = 2 ** 63 - 1
 
+_STRINGS = {"type": "array", "minItems": 1, "items": {"type": "string", "pattern": r"\S"}}
+#: [campaign] keys; "scenarios" and "duration_s" are checked against the scenarios they name
+CAMPAIGN_FIELDS = {f.name: f for f in (
+    Field("name", "str", meaning="campaign name (default: the file name without .toml)", default=None),
+    Field("seed", "int", min=0, max=MAX_SEED, meaning="same seed -> same dataset"),
+    Field("output_dir", "str", meaning="folder the dataset is written to (relative to the current "
+          "directory)"),
+    Field("scenarios", "scenarios", meaning="built-in scenario names or .toml paths (relative to "
+          "this file)", schema=_STRINGS),
+    Field("duration_s", "duration", "s", meaning="simulate only the first duration_s of each "
+          "scenario", default=None, schema={"type": "number", "exclusiveMinimum": 0}),
+    Field("runs_per_case", "int", min=1, max=MAX_RUNS, default=1,
+          meaning="runs of every (scenario, fault case, grid case)"),
+    Field("batch_size", "int", min=1, max=4096, default=8,
+          meaning="runs per task (the kernel steps them together)"),
+    Field("params", "str", meaning="base parameter file (default: the reference set)", default=None),
+)}
+#: [record] keys; "rate_hz" must divide the step rate of the base parameter set
+RECORD_FIELDS = {f.name: f for f in (
+    Field("signals", "signals", meaning="signals to record (ironbird.sim.batch.RECORDABLE)",
+          schema=_STRINGS),
+    Field("rate_hz", "rate", "Hz", meaning="record rate; divides the step rate",
+          schema={"type": "number", "exclusiveMinimum": 0}),
+    Field("anti_alias_order", "int", min=0, max=8, default=4,
+          meaning="Butterworth order of the anti-alias filter (0 = plain decimation)"),
+)}
+CAMPAIGN_KEYS = tuple(CAMPAIGN_FIELDS)
+RECORD_KEYS = tuple(RECORD_FIELDS)
+
 
 def _fault_settings(code: str, duration_s: float | None, schema, base) -> dict[str, Setting]:
     """The keys of ``[faults.<code>]`` (``duration_s``: the shortest simulated scenario)."""
     hi_onset = duration_s if duration_s is not None else math.inf
-    out = {"onset_s": Setting("onset_s", "s", "float", 0.0, hi_onset,
+    out = {"onset_s": Setting("onset_s", "float", "s", 0.0, hi_onset,
                               "fault onset, from the scenario start (rounded up to the 2 ms frame "
-                              "grid); before it the run is healthy", required=True, hi_open=True)}
+                              "grid); before it the run is healthy", hi_open=True)}
     if code in SCALE_FAULTS:
         lo, hi = layout.INPUT_RANGES[FAULT_INPUTS[code]]
-        out["severity"] = Setting("severity", "1", "float", lo, hi,
-                                  f"{FAULT_INPUTS[code]} at the onset", required=True, lo_open=True)
-        out["rate_per_s"] = Setting("rate_per_s", "1/s", "float", 0.0, 10.0,
+        out["severity"] = Setting("severity", "float", "1", lo, hi,
+                                  f"{FAULT_INPUTS[code]} at the onset", lo_open=True)
+        out["rate_per_s"] = Setting("rate_per_s", "float", "1/s", 0.0, 10.0,
                                     "severity growth after the onset (0 = a step fault); "
                                     f"clipped at {num_text(hi)}", default=0.0)
     elif code == "MBDO":
-        out["switch"] = Setting("switch", "1", "int", 1, 6, "the open switch: 1/2 phase a "
-                                "upper/lower, 3/4 b, 5/6 c", required=True)
+        out["switch"] = Setting("switch", "int", "1", 1, 6, "the open switch: 1/2 phase a "
+                                "upper/lower, 3/4 b, 5/6 c")
     elif code == "EMTTS":
         for key, pname in (("growth_per_s", "faults.tts_reference_growth_per_s"),
                            ("initial_fraction", "faults.tts_initial_fraction")):
@@ -106,16 +133,16 @@ def _fault_settings(code: str, duration_s: float | None, schema, base) -> dict[s
 
 def _param_setting(key: str, spec, base) -> Setting:
     lo, hi = (None, None) if spec.type == "bool" else (spec.min, spec.max)
-    return Setting(key, spec.unit, spec.type, lo, hi, f"sets {spec.name}: {spec.meaning}",
-                   param=spec.name, base=None if base is None else base[spec.name])
+    return Setting(key, spec.type, spec.unit, lo, hi, f"sets {spec.name}: {spec.meaning}",
+                   default=None, param=spec.name, base=None if base is None else base[spec.name])
 
 
 def input_settings(name: str) -> dict[str, Setting]:
     lo, hi = layout.INPUT_RANGES[name]
     unit = dict(zip(layout.INPUT_NAMES, layout.INPUT_UNITS))[name]
-    return {"scale": Setting("scale", "1", "float", -100.0, 100.0,
+    return {"scale": Setting("scale", "float", "1", -100.0, 100.0,
                              f"multiplies the scenario's {name}", default=1.0),
-            "offset": Setting("offset", unit, "float", -(hi - lo), hi - lo,
+            "offset": Setting("offset", "float", unit, -(hi - lo), hi - lo,
                               f"added to the scenario's {name} (after the scale)", default=0.0)}
 
 
@@ -189,21 +216,10 @@ def _without_source(d: dict) -> dict:
 
 
 # --- parsing -------------------------------------------------------------------------------------
-def _read_string(ctx: Ctx, key: str, raw, allowed: str = "a non-empty string"):
-    if not isinstance(raw, str) or not raw.strip():
-        ctx.err(key, "must be a non-empty string", value=raw, allowed=allowed)
-        return None
-    return raw
-
-
-def read_int(ctx: Ctx, key: str, raw, lo: int, hi: int, unit: str | None = None):
-    if isinstance(raw, bool) or not isinstance(raw, int):
-        ctx.err(key, "must be an integer", value=raw, unit=unit, allowed=f"integer in [{lo}, {hi}]")
-        return None
-    if not lo <= raw <= hi:
-        ctx.err(key, "out of range", value=raw, unit=unit, allowed=f"integer in [{lo}, {hi}]")
-        return None
-    return raw
+def _read(ctx: Errors, key: str, raw, field: Field):
+    """``raw`` checked against ``field`` (key ``key``), or None after recording an error."""
+    value = field.read(ctx, key, raw)
+    return None if value is BAD else value
 
 
 def _resolve(base_dir: Path, ref: str) -> Path:
@@ -211,11 +227,11 @@ def _resolve(base_dir: Path, ref: str) -> Path:
     return p if p.is_absolute() else base_dir / p
 
 
-def _load_scenarios(ctx: Ctx, raw, base_dir: Path) -> list[tuple[str, str, Any]]:
+def _load_scenarios(ctx: Errors, raw, base_dir: Path) -> list[tuple[str, str, Any]]:
     from ironbird.scenarios import builtin_names, load_scenario
 
     if not isinstance(raw, list) or not raw or not all(isinstance(x, str) and x.strip() for x in raw):
-        ctx.err("campaign.scenarios", "must be a non-empty array of built-in scenario names or "
+        ctx.add("campaign.scenarios", "must be a non-empty array of built-in scenario names or "
                 ".toml paths", value=raw, allowed=", ".join(builtin_names()) + " or a path")
         return []
     out = []
@@ -231,47 +247,45 @@ def _load_scenarios(ctx: Ctx, raw, base_dir: Path) -> list[tuple[str, str, Any]]
         try:
             sc = load_scenario(target)
         except InputErrors as e:
-            ctx.errors.extend(e.errors)
+            ctx.absorb(e)
             continue
         except InputError as e:
             if e.source == "scenario":       # a bad name, not a bad file: say where it is
-                ctx.err(f"campaign.scenarios[{i}]", e.problem, value=ref, allowed=e.allowed,
+                ctx.add(f"campaign.scenarios[{i}]", e.problem, value=ref, allowed=e.allowed,
                         suggestion=e.suggestion)
             else:
                 ctx.errors.append(e)
             continue
         driven = [n for n in sc.signals if n in FAULT_INPUTS.values()]
         if driven:
-            ctx.err(f"campaign.scenarios[{i}]", f"scenario {sc.name!r} drives the fault input(s) "
+            ctx.add(f"campaign.scenarios[{i}]", f"scenario {sc.name!r} drives the fault input(s) "
                     f"{', '.join(driven)}; a campaign injects the faults itself (use a healthy "
                     "scenario)", value=ref)
             continue
         if any(sc.name == n for n, _, _ in out):
-            ctx.err(f"campaign.scenarios[{i}]", f"scenario {sc.name!r} is listed twice", value=ref)
+            ctx.add(f"campaign.scenarios[{i}]", f"scenario {sc.name!r} is listed twice", value=ref)
             continue
         out.append((sc.name, ref, sc))
     return out
 
 
-def _base_params(ctx: Ctx, raw, base_dir: Path):
+def _base_params(ctx: Errors, raw, base_dir: Path):
     from ironbird.params import load_params
 
     if raw is None:
         return load_params(), None
-    ref = _read_string(ctx, "campaign.params", raw, "a parameter file (.toml)")
+    ref = _read(ctx, "campaign.params", raw, CAMPAIGN_FIELDS["params"])
     if ref is None:
         return None, None
     try:
         return load_params(_resolve(base_dir, ref)), ref
-    except InputErrors as e:
-        ctx.errors.extend(e.errors)
-    except InputError as e:
-        ctx.errors.append(e)
+    except (InputError, InputErrors) as e:
+        ctx.absorb(e)
     return None, ref
 
 
-def _parameter_setting(ctx: Ctx, key: str, name: str, schema, base, raw=None) -> Setting | None:
-    from ironbird.params.loader import suggest
+def _parameter_setting(ctx: Errors, key: str, name: str, schema, base, raw=None) -> Setting | None:
+    from ironbird.params.checks import suggest
 
     spec = schema.get(name)
     if spec is None:
@@ -280,17 +294,17 @@ def _parameter_setting(ctx: Ctx, key: str, name: str, schema, base, raw=None) ->
         if hint is not None and "." not in hint:
             hint = f"{group}.{hint}"
         hs = schema.get(hint) if hint else None
-        ctx.err(key, "unknown parameter" + (f" (range shown is that of {hint})" if hs else ""),
+        ctx.add(key, "unknown parameter" + (f" (range shown is that of {hint})" if hs else ""),
                 value=None if isinstance(raw, dict) else raw, unit=hs.unit if hs else None, allowed=hs.allowed() if hs else None,
                 suggestion=hint)
         return None
     return _param_setting(name, spec, base)
 
 
-def _read_dispersion(ctx: Ctx, table, schema, base) -> dict:
+def _read_dispersion(ctx: Errors, table, schema, base) -> dict:
     """``[dispersion]``: quoted ``"group.key" = value`` or ``[dispersion.group] key = value``."""
     if not isinstance(table, dict):
-        ctx.err("dispersion", "must be a table of parameters", value=table)
+        ctx.add("dispersion", "must be a table of parameters", value=table)
         return {}
     flat: dict[str, Any] = {}
     for k, v in table.items():
@@ -306,7 +320,7 @@ def _read_dispersion(ctx: Ctx, table, schema, base) -> dict:
         if s is None:
             continue
         if name == "controller.step_rate_hz":
-            ctx.err(key, "the step rate is fixed in a campaign (the frames hold their inputs for "
+            ctx.add(key, "the step rate is fixed in a campaign (the frames hold their inputs for "
                     "a whole number of steps and the record rate divides it)", value=raw)
             continue
         v = read_value(ctx, key, raw, s)
@@ -315,26 +329,26 @@ def _read_dispersion(ctx: Ctx, table, schema, base) -> dict:
     return out
 
 
-def _read_faults(ctx: Ctx, table, duration_s, schema, base):
+def _read_faults(ctx: Errors, table, duration_s, schema, base):
     if not isinstance(table, dict):
-        ctx.err("faults", "must be a table with 'types' and one table per fault", value=table)
+        ctx.add("faults", "must be a table with 'types' and one table per fault", value=table)
         return (), {}, {}
     types_raw = table.get("types")
     types: list[str] = []
     if types_raw is None:
-        ctx.err("faults.types", "missing: the classes of the campaign", allowed=", ".join(FAULT_TYPES))
+        ctx.add("faults.types", "missing: the classes of the campaign", allowed=", ".join(FAULT_TYPES))
     elif not isinstance(types_raw, list) or not types_raw:
-        ctx.err("faults.types", "must be a non-empty array of fault types", value=types_raw,
+        ctx.add("faults.types", "must be a non-empty array of fault types", value=types_raw,
                 allowed=", ".join(FAULT_TYPES))
     else:
         for i, t in enumerate(types_raw):
             if t not in FAULT_TYPES:
-                ctx.err(f"faults.types[{i}]", "unknown fault type", value=t,
+                ctx.add(f"faults.types[{i}]", "unknown fault type", value=t,
                         allowed=", ".join(FAULT_TYPES),
                         suggestion=close_match(str(t).upper(), FAULT_TYPES)
                         or close_match(str(t), FAULT_TYPES))
             elif t in types:
-                ctx.err(f"faults.types[{i}]", "fault type listed twice", value=t)
+                ctx.add(f"faults.types[{i}]", "fault type listed twice", value=t)
             else:
                 types.append(t)
     faults, settings = {}, {}
@@ -342,12 +356,12 @@ def _read_faults(ctx: Ctx, table, duration_s, schema, base):
         if k == "types":
             continue
         if k not in FAULT_TYPES:
-            ctx.err(f"faults.{k}", "unknown fault table", allowed=", ".join(FAULT_TYPES[1:]),
+            ctx.add(f"faults.{k}", "unknown fault table", allowed=", ".join(FAULT_TYPES[1:]),
                     suggestion=close_match(str(k).upper(), FAULT_TYPES) or close_match(k, FAULT_TYPES))
         elif k == HEALTHY:
-            ctx.err(f"faults.{k}", "healthy runs take no settings (list 'healthy' in faults.types)")
+            ctx.add(f"faults.{k}", "healthy runs take no settings (list 'healthy' in faults.types)")
         elif not (isinstance(types_raw, list) and k in types_raw):
-            ctx.err(f"faults.{k}", "table of a fault type that faults.types does not list",
+            ctx.add(f"faults.{k}", "table of a fault type that faults.types does not list",
                     value=k, allowed=", ".join(types) or "(none listed)")
     for code in types:
         if code == HEALTHY:
@@ -357,11 +371,11 @@ def _read_faults(ctx: Ctx, table, duration_s, schema, base):
         sets = _fault_settings(code, duration_s, schema, base)
         settings[code] = sets
         if not isinstance(sub, dict):
-            ctx.err(key, f"missing table [faults.{code}] (required: "
+            ctx.add(key, f"missing table [faults.{code}] (required: "
                     f"{', '.join(k for k, s in sets.items() if s.required)})" if sub is None
                     else "must be a table", value=sub, allowed=", ".join(sets))
             continue
-        ctx.unknown_keys(key, sub, tuple(sets))
+        ctx.unknown(key, sub, tuple(sets))
         values = {}
         for name, s in sets.items():
             if name in sub:
@@ -369,7 +383,7 @@ def _read_faults(ctx: Ctx, table, duration_s, schema, base):
                 if v is not None:
                     values[name] = v
             elif s.required:
-                ctx.err(f"{key}.{name}", "missing required setting", unit=s.unit,
+                ctx.add(f"{key}.{name}", "missing required setting", unit=s.unit,
                         allowed=s.allowed())
             elif s.default is not None:
                 values[name] = Fixed(s.default)
@@ -377,9 +391,9 @@ def _read_faults(ctx: Ctx, table, duration_s, schema, base):
     return tuple(types), faults, settings
 
 
-def _read_inputs(ctx: Ctx, table) -> dict:
+def _read_inputs(ctx: Errors, table) -> dict:
     if not isinstance(table, dict):
-        ctx.err("inputs", "must be a table of [inputs.<name>] tables", value=table)
+        ctx.add("inputs", "must be a table of [inputs.<name>] tables", value=table)
         return {}
     out = {}
     for name, mods in table.items():
@@ -389,14 +403,14 @@ def _read_inputs(ctx: Ctx, table) -> dict:
                       if name in FAULT_INPUTS.values() else
                       "not an input a campaign can scale" if name in layout.INPUT_NAMES else
                       "unknown input")
-            ctx.err(key, reason, allowed=", ".join(MODIFIABLE_INPUTS),
+            ctx.add(key, reason, allowed=", ".join(MODIFIABLE_INPUTS),
                     suggestion=close_match(name, MODIFIABLE_INPUTS))
             continue
         if not isinstance(mods, dict):
-            ctx.err(key, "must be a table with scale and/or offset", value=mods,
+            ctx.add(key, "must be a table with scale and/or offset", value=mods,
                     allowed=", ".join(INPUT_MODIFIER_KEYS))
             continue
-        ctx.unknown_keys(key, mods, INPUT_MODIFIER_KEYS)
+        ctx.unknown(key, mods, INPUT_MODIFIER_KEYS)
         sets = input_settings(name)
         vals = {}
         for k, s in sets.items():
@@ -409,48 +423,48 @@ def _read_inputs(ctx: Ctx, table) -> dict:
     return out
 
 
-def _read_record(ctx: Ctx, table, step_rate_hz: float):
+def _read_record(ctx: Errors, table, step_rate_hz: float):
     from ironbird.sim.batch import RECORDABLE
 
     if not isinstance(table, dict):
-        ctx.err("record", "missing [record] table" if table is None else "must be a table",
+        ctx.add("record", "missing [record] table" if table is None else "must be a table",
                 allowed=", ".join(RECORD_KEYS))
         return (), None, 4
-    ctx.unknown_keys("record", table, RECORD_KEYS)
+    ctx.unknown("record", table, RECORD_KEYS)
     sigs = table.get("signals")
     signals: list[str] = []
     if sigs is None:
-        ctx.err("record.signals", "missing: the signals to record", allowed=", ".join(RECORDABLE))
+        ctx.add("record.signals", "missing: the signals to record", allowed=", ".join(RECORDABLE))
     elif not isinstance(sigs, list) or not sigs:
-        ctx.err("record.signals", "must be a non-empty array of signal names", value=sigs,
+        ctx.add("record.signals", "must be a non-empty array of signal names", value=sigs,
                 allowed=", ".join(RECORDABLE))
     else:
         for i, s in enumerate(sigs):
             if s not in RECORDABLE:
-                ctx.err(f"record.signals[{i}]", "unknown signal", value=s,
+                ctx.add(f"record.signals[{i}]", "unknown signal", value=s,
                         allowed=", ".join(RECORDABLE),
                         suggestion=close_match(str(s), RECORDABLE))
             elif s in signals:
-                ctx.err(f"record.signals[{i}]", "signal listed twice", value=s)
+                ctx.add(f"record.signals[{i}]", "signal listed twice", value=s)
             else:
                 signals.append(s)
     rate = table.get("rate_hz")
     allowed = f"{step_rate_hz:g}/k for a whole k >= 1 (e.g. 4000, 2000, 1000, 500)"
     if rate is None:
-        ctx.err("record.rate_hz", "missing: the record rate", unit="Hz", allowed=allowed)
-    elif not is_number(rate) or not math.isfinite(rate) or rate <= 0:
-        ctx.err("record.rate_hz", "must be a positive number", value=rate, unit="Hz", allowed=allowed)
+        ctx.add("record.rate_hz", "missing: the record rate", unit="Hz", allowed=allowed)
+    elif finite_float(rate) is None or rate <= 0:
+        ctx.add("record.rate_hz", "must be a positive number", value=rate, unit="Hz", allowed=allowed)
         rate = None
     else:
         n = step_rate_hz / rate
         if n < 1.0 - 1e-12 or abs(n - round(n)) > 1e-9:
-            ctx.err("record.rate_hz", f"must divide the step rate {step_rate_hz:g} Hz",
+            ctx.add("record.rate_hz", f"must divide the step rate {step_rate_hz:g} Hz",
                     value=rate, unit="Hz", allowed=allowed)
             rate = None
         else:
             rate = float(rate)
     order = table.get("anti_alias_order", 4)
-    order = read_int(ctx, "record.anti_alias_order", order, 0, 8)
+    order = _read(ctx, "record.anti_alias_order", order, RECORD_FIELDS["anti_alias_order"])
     return tuple(signals), rate, 4 if order is None else order
 
 
@@ -463,43 +477,44 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
     """
     from ironbird.params.schema import load_schema
 
-    ctx = Ctx(source)
-    ctx.unknown_keys("", doc, TOP_LEVEL_KEYS, what="top-level table")
+    ctx = Errors(source)
+    ctx.unknown("", doc, TOP_LEVEL_KEYS, what="top-level table")
     camp = doc.get("campaign")
     if not isinstance(camp, dict):
-        ctx.err("campaign", "missing [campaign] table" if camp is None else "must be a table",
+        ctx.add("campaign", "missing [campaign] table" if camp is None else "must be a table",
                 allowed=", ".join(CAMPAIGN_KEYS))
         camp = {}
-    ctx.unknown_keys("campaign", camp, CAMPAIGN_KEYS)
+    ctx.unknown("campaign", camp, CAMPAIGN_KEYS)
     name = camp.get("name", default_name)
-    name = _read_string(ctx, "campaign.name", name) or default_name
+    name = _read(ctx, "campaign.name", name, CAMPAIGN_FIELDS["name"]) or default_name
     seed = camp.get("seed")
     if seed is None:
-        ctx.err("campaign.seed", "missing: the campaign seed (same seed -> same dataset)",
+        ctx.add("campaign.seed", "missing: the campaign seed (same seed -> same dataset)",
                 allowed=f"integer in [0, {MAX_SEED}]")
     else:
-        seed = read_int(ctx, "campaign.seed", seed, 0, MAX_SEED)
+        seed = _read(ctx, "campaign.seed", seed, CAMPAIGN_FIELDS["seed"])
     out = output_dir if output_dir is not None else camp.get("output_dir")
     if out is None:
-        ctx.err("campaign.output_dir", "missing: the folder the dataset is written to",
+        ctx.add("campaign.output_dir", "missing: the folder the dataset is written to",
                 allowed="a path (relative to the current directory)")
     elif output_dir is None:
-        out = _read_string(ctx, "campaign.output_dir", out, "a path")
-    runs_per_case = read_int(ctx, "campaign.runs_per_case", camp.get("runs_per_case", 1), 1, MAX_RUNS)
-    batch_size = read_int(ctx, "campaign.batch_size", camp.get("batch_size", 8), 1, 4096)
+        out = _read(ctx, "campaign.output_dir", out, CAMPAIGN_FIELDS["output_dir"])
+    runs_per_case = _read(ctx, "campaign.runs_per_case", camp.get("runs_per_case", 1),
+                          CAMPAIGN_FIELDS["runs_per_case"])
+    batch_size = _read(ctx, "campaign.batch_size", camp.get("batch_size", 8), CAMPAIGN_FIELDS["batch_size"])
     params, params_ref = _base_params(ctx, camp.get("params"), base_dir)
     scen = _load_scenarios(ctx, camp.get("scenarios"), base_dir) if "scenarios" in camp else []
     if "scenarios" not in camp:
-        ctx.err("campaign.scenarios", "missing: the scenarios to run",
+        ctx.add("campaign.scenarios", "missing: the scenarios to run",
                 allowed="built-in names (ironbird scenarios) or .toml paths")
     duration = camp.get("duration_s")
     shortest = min((sc.duration_s for _, _, sc in scen), default=None)
     if duration is not None:
         hi = shortest if shortest is not None else 86400.0
-        if not is_number(duration) or not math.isfinite(duration) or not 0 < duration <= hi:
+        if finite_float(duration) is None or not 0 < duration <= hi:
             who = f" (the shortest scenario, {min(scen, key=lambda x: x[2].duration_s)[0]})" \
                 if shortest is not None else ""
-            ctx.err("campaign.duration_s", "must be positive and at most the duration of every "
+            ctx.add("campaign.duration_s", "must be positive and at most the duration of every "
                     "scenario" + who, value=duration, unit="s", allowed=f"(0, {num_text(hi)}]")
             duration = None
         else:
@@ -511,7 +526,7 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
     step_rate = params["controller.step_rate_hz"] if params is not None else 12000.0
     signals, rate, order = _read_record(ctx, doc.get("record"), step_rate)
     if "faults" not in doc:
-        ctx.err("faults", "missing [faults] table with types = [...]", allowed=", ".join(FAULT_TYPES))
+        ctx.add("faults", "missing [faults] table with types = [...]", allowed=", ".join(FAULT_TYPES))
         types, faults, settings = (), {}, {}
     else:
         types, faults, settings = _read_faults(ctx, doc["faults"], sim_min, schema, params)
@@ -519,18 +534,15 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
     for code, vals in faults.items():
         for k, s in settings[code].items():
             if s.param is not None and k in vals and s.param in dispersion:
-                ctx.err(f"faults.{code}.{k}", f"sets {s.param}, which [dispersion] also sets; "
+                ctx.add(f"faults.{code}.{k}", f"sets {s.param}, which [dispersion] also sets; "
                         "give it in one place", value=s.param)
     inputs = _read_inputs(ctx, doc.get("inputs", {}))
     if not ctx.errors:
         n = count_runs_of(refs, types, faults, dispersion, inputs, runs_per_case)
         if n > MAX_RUNS:
-            ctx.err("campaign.runs_per_case", f"the grid expands to {n} runs", value=runs_per_case,
+            ctx.add("campaign.runs_per_case", f"the grid expands to {n} runs", value=runs_per_case,
                     allowed=f"at most {MAX_RUNS} runs in all")
-    if ctx.errors:
-        if len(ctx.errors) == 1:
-            raise ctx.errors[0]
-        raise InputErrors(ctx.errors)
+    ctx.raise_if_any()
     return CampaignSpec(source=source, name=name, seed=seed, output_dir=Path(out).expanduser().absolute(),
                         scenarios=refs, runs_per_case=runs_per_case, batch_size=batch_size,
                         params=params, params_ref=params_ref, signals=signals, rate_hz=rate,

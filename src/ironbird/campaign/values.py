@@ -18,7 +18,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from ironbird.errors import InputError, close_match
+from ironbird.config.fields import BAD, Errors, Field, finite_float, is_number
+from ironbird.errors import close_match
 
 DISTRIBUTIONS = ("uniform", "normal", "lognormal", "choice")
 DIST_FIELDS = {
@@ -32,39 +33,14 @@ COMMON_DIST_FIELDS = ("kind", "relative", "reason")
 
 # --- settings: what one key of the spec is -------------------------------------------------------
 @dataclass(frozen=True)
-class Setting:
-    """One settable key: unit, type ("float", "int", "bool"), allowed range and how it is used.
+class Setting(Field):
+    """One settable key: a :class:`ironbird.config.fields.Field` (unit, type "float"/"int"/"bool",
+    allowed range, default, meaning) and, for a fault setting that sets a parameter, ``param`` (its
+    range comes from the parameter schema) and ``base`` (the base set's value, that relative
+    distributions scale)."""
 
-    ``lo_open``/``hi_open`` make the range bound exclusive; ``param`` names the parameter a fault
-    setting sets (its range and base value come from the parameter schema and base set).
-    """
-
-    key: str
-    unit: str
-    type: str
-    lo: float | None
-    hi: float | None
-    meaning: str
-    required: bool = False
-    default: Any = None
-    lo_open: bool = False
-    hi_open: bool = False
     param: str | None = None
-    base: Any = None            # the base value (parameters) that relative distributions scale
-
-    def allowed(self) -> str:
-        if self.type == "bool":
-            return "true or false"
-        left, right = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
-        kind = "integer in " if self.type == "int" else ""
-        return f"{kind}{left}{num_text(self.lo)}, {num_text(self.hi)}{right}"
-
-    def contains(self, x) -> bool:
-        if self.type == "bool":
-            return isinstance(x, bool)
-        lo_ok = x > self.lo if self.lo_open else x >= self.lo
-        hi_ok = x < self.hi if self.hi_open else x <= self.hi
-        return lo_ok and hi_ok
+    base: Any = None
 
 
 def num_text(x) -> str:
@@ -180,120 +156,85 @@ Value = Fixed | Grid | Dist
 
 
 # --- validation ------------------------------------------------------------------------------------
-class Ctx:
-    def __init__(self, source: str):
-        self.source = source
-        self.errors: list[InputError] = []
-
-    def err(self, key: str, problem: str, **kw) -> None:
-        self.errors.append(InputError(self.source, key, problem, **kw))
-
-    def unknown_keys(self, prefix: str, table: dict, allowed, what: str = "key") -> None:
-        for k in table:
-            if k not in allowed:
-                self.err(f"{prefix}.{k}" if prefix else k, f"unknown {what}",
-                         allowed=", ".join(allowed), suggestion=close_match(str(k), allowed))
-
-
-def is_number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
-
-
-def _check_scalar(ctx: Ctx, key: str, raw, s: Setting, what: str = "value"):
+def _check_scalar(ctx: Errors, key: str, raw, s: Setting, what: str = "value"):
     """``raw`` as a value of setting ``s`` (type and range), or None after recording an error."""
-    if s.type == "bool":
-        if not isinstance(raw, bool):
-            ctx.err(key, f"{what} must be true or false", value=raw, allowed=s.allowed())
-            return None
-        return raw
-    if s.type == "int":
-        if isinstance(raw, bool) or not isinstance(raw, int):
-            ctx.err(key, f"{what} must be an integer", value=raw, unit=s.unit, allowed=s.allowed())
-            return None
-    elif not is_number(raw):
-        ctx.err(key, f"{what} must be a number, an array of numbers (grid) or a distribution "
+    if s.type == "float" and not is_number(raw):
+        ctx.add(key, f"{what} must be a number, an array of numbers (grid) or a distribution "
                 "table", value=raw, unit=s.unit, allowed=s.allowed())
         return None
-    elif not math.isfinite(raw):
-        ctx.err(key, f"{what} must be finite", value=raw, unit=s.unit, allowed=s.allowed())
-        return None
-    x = float(raw) if s.type == "float" else raw
-    if not s.contains(x):
-        ctx.err(key, "out of range", value=x, unit=s.unit, allowed=s.allowed())
-        return None
-    return x
+    x = s.read(ctx, key, raw, what=f"{what} ")
+    return None if x is BAD else x
 
 
-def _positive(ctx: Ctx, key: str, raw, unit: str | None = None):
-    if not is_number(raw) or not math.isfinite(raw) or not raw > 0:
-        ctx.err(key, "must be a positive number", value=raw, unit=unit, allowed="> 0")
+def _positive(ctx: Errors, key: str, raw, unit: str | None = None):
+    if finite_float(raw) is None or not raw > 0:
+        ctx.add(key, "must be a positive number", value=raw, unit=unit, allowed="> 0")
         return None
     return float(raw)
 
 
-def _finite(ctx: Ctx, key: str, raw, unit: str | None = None):
-    if not is_number(raw) or not math.isfinite(raw):
-        ctx.err(key, "must be a finite number", value=raw, unit=unit)
+def _finite(ctx: Errors, key: str, raw, unit: str | None = None):
+    if finite_float(raw) is None:
+        ctx.add(key, "must be a finite number", value=raw, unit=unit)
         return None
     return float(raw)
 
 
-def _bounds(ctx: Ctx, key: str, raw, unit: str | None):
-    if (not isinstance(raw, list) or len(raw) != 2 or not all(is_number(x) and math.isfinite(x)
-                                                               for x in raw)):
-        ctx.err(key, "must be [low, high], two finite numbers", value=raw, unit=unit)
+def _bounds(ctx: Errors, key: str, raw, unit: str | None):
+    if not isinstance(raw, list) or len(raw) != 2 or any(finite_float(x) is None for x in raw):
+        ctx.add(key, "must be [low, high], two finite numbers", value=raw, unit=unit)
         return None
     if not raw[0] < raw[1]:
-        ctx.err(key, "low must be below high", value=raw, unit=unit, allowed="low < high")
+        ctx.add(key, "low must be below high", value=raw, unit=unit, allowed="low < high")
         return None
     return (float(raw[0]), float(raw[1]))
 
 
-def _read_dist(ctx: Ctx, key: str, raw: dict, s: Setting):
+def _read_dist(ctx: Errors, key: str, raw: dict, s: Setting):
     """A distribution table -> Dist, or None after recording errors."""
     kind = raw.get("kind")
     if kind is None:
-        ctx.err(f"{key}.kind", "a distribution table needs 'kind'", allowed=", ".join(DISTRIBUTIONS))
+        ctx.add(f"{key}.kind", "a distribution table needs 'kind'", allowed=", ".join(DISTRIBUTIONS))
         return None
     if kind not in DISTRIBUTIONS:
-        ctx.err(f"{key}.kind", "unknown distribution", value=kind, allowed=", ".join(DISTRIBUTIONS),
+        ctx.add(f"{key}.kind", "unknown distribution", value=kind, allowed=", ".join(DISTRIBUTIONS),
                 suggestion=close_match(str(kind), DISTRIBUTIONS))
         return None
     fields = DIST_FIELDS[kind]
     n_err = len(ctx.errors)
-    ctx.unknown_keys(key, raw, COMMON_DIST_FIELDS + fields, what=f"field of a '{kind}' distribution")
+    ctx.unknown(key, raw, COMMON_DIST_FIELDS + fields, what=f"field of a '{kind}' distribution")
     relative = raw.get("relative", False)
     if not isinstance(relative, bool):
-        ctx.err(f"{key}.relative", "must be true or false", value=relative, allowed="true or false")
+        ctx.add(f"{key}.relative", "must be true or false", value=relative, allowed="true or false")
         relative = False
     if relative and (s.base is None or s.type != "float"):
-        ctx.err(f"{key}.relative", "relative needs a float parameter with a base value "
+        ctx.add(f"{key}.relative", "relative needs a float parameter with a base value "
                 "([dispersion] entries and the parameter keys of [faults.*] only)", value=True)
         relative = False
     if relative and s.base == 0:
-        ctx.err(f"{key}.relative", f"the base value of {s.param} is 0; a relative spread of it "
+        ctx.add(f"{key}.relative", f"the base value of {s.param} is 0; a relative spread of it "
                 "is always 0 (give absolute numbers)", value=True)
         relative = False
     reason = raw.get("reason")
     if reason is not None and (not isinstance(reason, str) or not reason.strip()):
-        ctx.err(f"{key}.reason", "must be a non-empty string", value=reason)
+        ctx.add(f"{key}.reason", "must be a non-empty string", value=reason)
         reason = None
     unit = "1 (multiples of the base value)" if relative else s.unit
     if s.type in ("int", "bool") and kind != "choice":
-        ctx.err(f"{key}.kind", f"{s.type} values take a 'choice' distribution", value=kind,
+        ctx.add(f"{key}.kind", f"{s.type} values take a 'choice' distribution", value=kind,
                 allowed="choice")
         return None
     args: dict[str, Any] = {}
     missing = [f for f in {"uniform": ("low", "high"), "normal": ("std",),
                            "lognormal": ("sigma",), "choice": ("values",)}[kind] if f not in raw]
     for f in missing:
-        ctx.err(f"{key}.{f}", f"missing field of a '{kind}' distribution",
+        ctx.add(f"{key}.{f}", f"missing field of a '{kind}' distribution",
                 allowed=", ".join(fields))
     if kind == "uniform" and not missing:
         lo, hi = _finite(ctx, f"{key}.low", raw["low"], unit), _finite(ctx, f"{key}.high", raw["high"], unit)
         if lo is not None and hi is not None:
             if not lo < hi:
-                ctx.err(f"{key}.high", f"must be above low = {num_text(lo)}", value=hi, unit=unit,
+                ctx.add(f"{key}.high", f"must be above low = {num_text(lo)}", value=hi, unit=unit,
                         allowed=f"> {num_text(lo)}")
             args = {"low": lo, "high": hi}
     elif kind in ("normal", "lognormal"):
@@ -303,30 +244,30 @@ def _read_dist(ctx: Ctx, key: str, raw: dict, s: Setting):
             if c is not None:
                 args[center] = c
         elif s.base is None:
-            ctx.err(f"{key}.{center}", f"missing field of a '{kind}' distribution (no base value "
+            ctx.add(f"{key}.{center}", f"missing field of a '{kind}' distribution (no base value "
                     "to default to)", unit=s.unit)
         if spread in raw:
             v = _positive(ctx, f"{key}.{spread}", raw[spread], unit if kind == "normal" else "1")
             if v is not None:
                 args[spread] = v
         if "truncate" in raw and "clip" in raw:
-            ctx.err(f"{key}.clip", "give truncate or clip, not both", value=raw["clip"])
+            ctx.add(f"{key}.clip", "give truncate or clip, not both", value=raw["clip"])
         for bound in ("truncate", "clip"):
             if bound in raw:
                 b = _bounds(ctx, f"{key}.{bound}", raw[bound], unit)
                 if b is not None:
                     if kind == "lognormal" and b[0] <= 0:
-                        ctx.err(f"{key}.{bound}", "a lognormal is positive: low must be > 0",
+                        ctx.add(f"{key}.{bound}", "a lognormal is positive: low must be > 0",
                                 value=list(b), unit=unit, allowed="0 < low < high")
                     else:
                         args[bound] = b
                 if reason is None:
-                    ctx.err(f"{key}.reason", f"{bound} needs a reason = \"...\" (why the "
+                    ctx.add(f"{key}.reason", f"{bound} needs a reason = \"...\" (why the "
                             "distribution is bounded; stored with the runs)")
     elif kind == "choice" and not missing:
         vals = raw["values"]
         if not isinstance(vals, list) or not vals:
-            ctx.err(f"{key}.values", "must be a non-empty array", value=vals, unit=s.unit,
+            ctx.add(f"{key}.values", "must be a non-empty array", value=vals, unit=s.unit,
                     allowed=s.allowed())
         else:
             checked = [_check_scalar(ctx, f"{key}.values[{i}]", v, s) if not relative
@@ -335,12 +276,12 @@ def _read_dist(ctx: Ctx, key: str, raw: dict, s: Setting):
                 args["values"] = tuple(checked)
         if "weights" in raw:
             w = raw["weights"]
-            if (not isinstance(w, list) or not all(is_number(x) and math.isfinite(x) and x >= 0
-                                                   for x in w) or not sum(w) > 0):
-                ctx.err(f"{key}.weights", "must be an array of non-negative numbers with a "
+            if (not isinstance(w, list) or not all(finite_float(x) is not None and x >= 0 for x in w)
+                    or not sum(w) > 0):
+                ctx.add(f"{key}.weights", "must be an array of non-negative numbers with a "
                         "positive sum", value=w)
             elif isinstance(vals, list) and len(w) != len(vals):
-                ctx.err(f"{key}.weights", f"{len(w)} weights for {len(vals)} values", value=w,
+                ctx.add(f"{key}.weights", f"{len(w)} weights for {len(vals)} values", value=w,
                         allowed=f"{len(vals)} weights (one per value)")
             else:
                 args["weights"] = tuple(float(x) for x in w)
@@ -351,7 +292,7 @@ def _read_dist(ctx: Ctx, key: str, raw: dict, s: Setting):
     return d if len(ctx.errors) == n_err else None
 
 
-def _check_support(ctx: Ctx, key: str, d: Dist, s: Setting) -> None:
+def _check_support(ctx: Errors, key: str, d: Dist, s: Setting) -> None:
     """Bounded distributions must stay inside the allowed range; unbounded ones must be centred
     inside it (a sample outside makes that run fail, and is recorded as such)."""
     if s.type == "bool":
@@ -360,13 +301,13 @@ def _check_support(ctx: Ctx, key: str, d: Dist, s: Setting) -> None:
         if d.relative:
             for i, v in enumerate(d.get("values")):
                 if not s.contains(v * d.base):
-                    ctx.err(f"{key}.values[{i}]", f"x base value {num_text(d.base)} is out of range",
+                    ctx.add(f"{key}.values[{i}]", f"x base value {num_text(d.base)} is out of range",
                             value=v * d.base, unit=s.unit, allowed=s.allowed())
         return
     sup = d.support()
     if sup is not None and math.isfinite(sup[1]):
         if not (s.contains(sup[0]) and s.contains(sup[1])):
-            ctx.err(key, f"the '{d.kind}' distribution reaches outside the allowed range "
+            ctx.add(key, f"the '{d.kind}' distribution reaches outside the allowed range "
                     f"(samples in [{num_text(sup[0])}, {num_text(sup[1])}])", value=list(sup), unit=s.unit,
                     allowed=s.allowed())
         return
@@ -374,24 +315,24 @@ def _check_support(ctx: Ctx, key: str, d: Dist, s: Setting) -> None:
         c = d.center()
         if not s.contains(c):
             what = "mean" if d.kind == "normal" else "median"
-            ctx.err(key, f"the {what} of the '{d.kind}' distribution is out of range", value=c,
+            ctx.add(key, f"the {what} of the '{d.kind}' distribution is out of range", value=c,
                     unit=s.unit, allowed=s.allowed())
 
 
-def read_value(ctx: Ctx, key: str, raw, s: Setting):
+def read_value(ctx: Errors, key: str, raw, s: Setting):
     """A spec value: number/bool (Fixed), array (Grid) or table (Dist); None after errors."""
     if isinstance(raw, dict):
         return _read_dist(ctx, key, raw, s)
     if isinstance(raw, list):
         if not raw:
-            ctx.err(key, "a grid needs at least one value", value=raw, unit=s.unit,
+            ctx.add(key, "a grid needs at least one value", value=raw, unit=s.unit,
                     allowed=s.allowed())
             return None
         vals = [_check_scalar(ctx, f"{key}[{i}]", v, s) for i, v in enumerate(raw)]
         if any(v is None for v in vals):
             return None
         if len(set(vals)) != len(vals):
-            ctx.err(key, "a grid lists a value twice", value=raw, unit=s.unit)
+            ctx.add(key, "a grid lists a value twice", value=raw, unit=s.unit)
             return None
         return Grid(tuple(vals))
     v = _check_scalar(ctx, key, raw, s)

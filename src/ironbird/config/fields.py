@@ -93,6 +93,18 @@ def is_number(x) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
+def finite_float(raw) -> float | None:
+    """``raw`` as a finite float, or None (not a number, an integer too large for a float, NaN,
+    infinite)."""
+    if not is_number(raw):
+        return None
+    try:
+        x = float(raw)
+    except OverflowError:
+        return None
+    return x if math.isfinite(x) else None
+
+
 def read_number(errors: Errors, key: str, raw, unit: str | None, allowed: str | None,
                 what: str = "a number") -> float | _Marker:
     """``raw`` as a finite float, or :data:`BAD` after recording why not (not a number, an

@@ -35,5 +35,7 @@ def __getattr__(name):
         from ironbird.jitcache import bind_cache_to_core
         return bind_cache_to_core
     if name in _EXPORTS:
-        return getattr(importlib.import_module(f"ironbird.rt.{_EXPORTS[name]}"), name)
+        value = getattr(importlib.import_module(f"ironbird.rt.{_EXPORTS[name]}"), name)
+        globals()[name] = value   # also over a submodule of the same name (plan)
+        return value
     raise AttributeError(f"module 'ironbird.rt' has no attribute {name!r}")
