@@ -105,7 +105,7 @@ def test_non_finite_values_are_rejected(tmp_path, literal):
         frequency_hz = 2.0
     """)
     e = the(errs, "inputs.speed_cmd_rad_s.amplitude")
-    assert "must be finite" in str(e) and e.unit == "rad/s"
+    assert "must be a finite number" in str(e) and e.unit == "rad/s"
     assert str(float(literal)) in str(e) and "allowed: [-10000, 10000] rad/s" in str(e)
 
 
@@ -163,7 +163,7 @@ def test_table_values_must_match_the_times(tmp_path):
 def test_negative_duration_is_reported_in_seconds_with_the_allowed_range(tmp_path):
     _, errs = errors_of(tmp_path, "", head='[scenario]\nname = "bad"\nduration_s = -0.5\n')
     e = the(errs, "scenario.duration_s")
-    assert "must be positive" in str(e) and "got -0.5 s" in str(e) and "allowed: (0, 86400] s" in str(e)
+    assert "must be positive" in str(e) and "got -0.5 s" in str(e) and "allowed: (0.0, 86400.0] s" in str(e)
 
 
 def test_missing_duration_and_missing_scenario_table_are_reported(tmp_path):
@@ -327,7 +327,7 @@ def test_unknown_top_level_scenario_key_and_initial_condition_are_reported(tmp_p
 def test_initial_condition_out_of_range_is_reported(tmp_path):
     _, errs = errors_of(tmp_path, "[initial]\nrod_position_m = 3.0\n")
     e = the(errs, "initial.rod_position_m")
-    assert "got 3.0 m" in str(e) and "allowed: [-2, 2] m" in str(e)
+    assert "got 3.0 m" in str(e) and "allowed: [-2.0, 2.0] m" in str(e)
 
 
 def test_all_problems_of_one_file_are_reported_together(tmp_path):

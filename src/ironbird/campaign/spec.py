@@ -519,6 +519,13 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
             duration = None
         else:
             duration = float(duration)
+    for _, ref, sc in scen:
+        if params is not None:
+            try:
+                sc.check_initial(params)
+            except InputError as e:
+                ctx.add("campaign.scenarios", f"scenario {ref!r}: {e.key}: {e.problem}",
+                        value=e.value, unit=e.unit, allowed=e.allowed)
     refs = tuple(ScenarioRef(n, r, sc, duration if duration is not None else sc.duration_s)
                  for n, r, sc in scen)
     sim_min = min((s.duration_s for s in refs), default=None)

@@ -12,7 +12,6 @@ import hashlib
 import io
 import math
 import os
-import tomllib
 import types
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -21,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from ironbird.config.fields import BAD, REQUIRED, Errors, Field, read_number, table_schema
+from ironbird.config.toml import parse_toml
 from ironbird.core import layout
 from ironbird.errors import InputError, InputErrors, close_match
 from ironbird.scenarios.signals import (
@@ -59,42 +60,82 @@ CHOICES = {
 #: signal kinds that can drive a discrete input (the others would produce in-between values)
 DISCRETE_KINDS = ("constant", "step", "table", "csv")
 
-#: [initial] keys: unit, allowed closed range, default, meaning
-INITIAL_CONDITIONS = {
-    "rod_position_m": ("m", (-2.0, 2.0), 0.0,
-                       "rod position at t = 0; the model starts at rest there, the surface follows "
-                       "through the linkage"),
-}
+#: the whole input array (steps x inputs) of one run is bounded: a duration_s at a step rate that
+#: would need more is refused with a clear error instead of a MemoryError (2**27 float64 = 1 GiB;
+#: at 12 kHz, 745 s of the 15 inputs)
+MAX_INPUT_VALUES = 2 ** 27
 
-SCENARIO_KEYS = ("name", "description", "duration_s", "key_signals", "format_version")
 TOP_LEVEL_KEYS = ("scenario", "initial", "inputs")
+#: [scenario] keys
+SCENARIO_FIELDS = {f.name: f for f in (
+    Field("name", "str", meaning="scenario name (default: the file name without .toml)", default=None),
+    Field("description", "description", meaning="first line: a one-line summary", default="",
+          schema={"type": "string"}),
+    Field("duration_s", "float", "s", 0.0, MAX_DURATION_S, "simulated time span [0, duration_s]",
+          lo_open=True),
+    Field("key_signals", "key_signals", meaning="what a plot shows (free strings)", default=(),
+          schema={"type": "array", "items": {"type": "string", "pattern": r"\S"}}),
+    Field("format_version", "choice", choices=(FORMAT_VERSION,), default=FORMAT_VERSION,
+          meaning="version of this file format"),
+)}
+SCENARIO_KEYS = tuple(SCENARIO_FIELDS)
+#: [initial] keys
+INITIAL_CONDITIONS = {f.name: f for f in (
+    Field("rod_position_m", "float", "m", -2.0, 2.0,
+          "rod position at t = 0; the model starts at rest there, the surface follows through the "
+          "linkage; inside the rod endstops of the parameter set it runs with", 0.0),
+)}
 
-# --- signal field schema ------------------------------------------------------------------------
-_REQUIRED = object()   # the field must be given
+# --- signal fields ----------------------------------------------------------------------------------
 _DURATION = object()   # default: the scenario duration
 _INTERP = object()     # default: "previous" on discrete inputs, "linear" otherwise
 _INPUT_DEFAULT = object()  # default: the driven input's DEFAULTS value (0; brake_release 1)
-_BAD = object()        # a field that failed to parse
 
-# kind -> {field: (field type, default)}
-SIGNAL_FIELDS = {
-    "constant": {"value": ("value", _REQUIRED)},
-    "step": {"time_s": ("time", _REQUIRED), "final": ("value", _REQUIRED),
-             "initial": ("value", _INPUT_DEFAULT), "end_time_s": ("time", None)},
-    "ramp": {"start_s": ("time", _REQUIRED), "end_s": ("time", _REQUIRED),
-             "final": ("value", _REQUIRED), "initial": ("value", _INPUT_DEFAULT)},
-    "sine": {"amplitude": ("amplitude", _REQUIRED), "frequency_hz": ("frequency", _REQUIRED),
-             "offset": ("value", 0.0), "phase_rad": ("phase", 0.0), "start_s": ("time", 0.0),
-             "end_s": ("time", _DURATION)},
-    "chirp": {"amplitude": ("amplitude", _REQUIRED), "f0_hz": ("frequency", _REQUIRED),
-              "f1_hz": ("frequency", _REQUIRED), "start_s": ("time", 0.0),
-              "end_s": ("time", _DURATION), "offset": ("value", 0.0), "phase_rad": ("phase", 0.0)},
-    "table": {"times_s": ("times", _REQUIRED), "values": ("values", _REQUIRED),
-              "interpolation": ("interpolation", _INTERP)},
-    "csv": {"file": ("text", _REQUIRED), "column": ("text", _REQUIRED),
-            "time_column": ("text", "time_s"), "interpolation": ("interpolation", _INTERP),
-            "sha256": ("text", None)},
+_NUMBER = {"type": "number"}
+_VALUE = {"type": ["number", "string"]}
+#: JSON Schema of each signal field type; the reader checks more (times inside the duration,
+#: values inside the input's range, names of discrete values)
+_FIELD_TYPES = {
+    "time": ("s", {"type": "number", "minimum": 0}),
+    "value": ("input unit", _VALUE),
+    "amplitude": ("input unit", _NUMBER),
+    "frequency": ("Hz", {"type": "number", "exclusiveMinimum": 0}),
+    "phase": ("rad", {"type": "number", "minimum": -2 * math.pi, "maximum": 2 * math.pi}),
+    "times": ("s", {"type": "array", "minItems": 1, "items": {"type": "number", "minimum": 0}}),
+    "values": ("input unit", {"type": "array", "minItems": 1, "items": _VALUE}),
+    "interpolation": ("1", {"enum": list(INTERPOLATIONS)}),
+    "text": ("1", {"type": "string", "pattern": r"\S"}),
 }
+
+
+def _sf(name: str, ftype: str, default=REQUIRED, meaning: str = "") -> Field:
+    unit, schema = _FIELD_TYPES[ftype]
+    return Field(name, ftype, unit, meaning=meaning, default=default, schema=schema)
+
+
+#: kind -> {field: Field}; Field.type is the signal field type (a key of _FIELD_TYPES)
+SIGNAL_FIELDS = {kind: {f.name: f for f in fields} for kind, fields in {
+    "constant": (_sf("value", "value"),),
+    "step": (_sf("time_s", "time"), _sf("final", "value"),
+             _sf("initial", "value", _INPUT_DEFAULT, "value before time_s (default: the input's default)"),
+             _sf("end_time_s", "time", None, "back to initial here (default: never)")),
+    "ramp": (_sf("start_s", "time"), _sf("end_s", "time"), _sf("final", "value"),
+             _sf("initial", "value", _INPUT_DEFAULT, "value before start_s (default: the input's default)")),
+    "sine": (_sf("amplitude", "amplitude"), _sf("frequency_hz", "frequency"),
+             _sf("offset", "value", 0.0), _sf("phase_rad", "phase", 0.0), _sf("start_s", "time", 0.0),
+             _sf("end_s", "time", _DURATION, "default: the scenario duration")),
+    "chirp": (_sf("amplitude", "amplitude"), _sf("f0_hz", "frequency"), _sf("f1_hz", "frequency"),
+              _sf("start_s", "time", 0.0), _sf("end_s", "time", _DURATION, "default: the scenario duration"),
+              _sf("offset", "value", 0.0), _sf("phase_rad", "phase", 0.0)),
+    "table": (_sf("times_s", "times"), _sf("values", "values"),
+              _sf("interpolation", "interpolation", _INTERP,
+                  "default: previous on discrete inputs, linear otherwise")),
+    "csv": (_sf("file", "text", meaning="CSV file (relative to the scenario file)"),
+            _sf("column", "text"), _sf("time_column", "text", "time_s"),
+            _sf("interpolation", "interpolation", _INTERP,
+                "default: previous on discrete inputs, linear otherwise"),
+            _sf("sha256", "text", None, "digest of the CSV file (checked when given)")),
+}.items()}
 assert set(SIGNAL_FIELDS) == set(SIGNAL_KINDS)
 
 _CHECK_RATE_HZ = 12000.0        # load-time range check: at least this dense ...
@@ -110,50 +151,34 @@ def _choices_text(name: str) -> str:
     return ", ".join(f"{k} ({v})" for k, v in CHOICES[name].items())
 
 
-class _Ctx:
+class _Ctx(Errors):
     """What the parser of one file knows: where it reads from, the duration, the errors so far."""
 
     def __init__(self, source: str, base_dir: Path | None):
-        self.source = source
+        super().__init__(source)
         self.base_dir = base_dir
         self.duration: float | None = None
-        self.errors: list[InputError] = []
 
-    def err(self, key: str, problem: str, **kw) -> None:
-        self.errors.append(InputError(self.source, key, problem, **kw))
-
-    # --- scalar readers; each returns _BAD after recording an error ---------------------------
+    # --- scalar readers; each returns BAD after recording an error ----------------------------
     def number(self, key: str, raw: Any, unit: str | None, allowed: str | None,
                what: str = "a number"):
-        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
-            self.err(key, f"must be {what}", value=raw, unit=unit, allowed=allowed)
-            return _BAD
-        try:
-            x = float(raw)
-        except OverflowError:
-            self.err(key, "number too large", value=raw, unit=unit, allowed=allowed)
-            return _BAD
-        if not math.isfinite(x):
-            self.err(key, "must be finite", value=x, unit=unit, allowed=allowed)
-            return _BAD
-        return x
+        return read_number(self, key, raw, unit, allowed, what)
 
     def bounded(self, key: str, raw: Any, unit: str, lo: float, hi: float, allowed: str,
                 problem: str = "out of range"):
         x = self.number(key, raw, unit, allowed)
-        if x is not _BAD and not lo <= x <= hi:
-            self.err(key, problem, value=x, unit=unit, allowed=allowed)
-            return _BAD
+        if x is not BAD and not lo <= x <= hi:
+            return self.add(key, problem, value=x, unit=unit, allowed=allowed)
         return x
 
     def text(self, key: str, raw: Any, allowed: str = "a non-empty string"):
         if not isinstance(raw, str) or not raw.strip():
-            self.err(key, "must be a non-empty string", value=raw, allowed=allowed)
-            return _BAD
+            self.add(key, "must be a non-empty string", value=raw, allowed=allowed)
+            return BAD
         return raw
 
 
-# --- field readers: (ctx, key, raw, input name) -> value or _BAD ----------------------------------
+# --- field readers: (ctx, key, raw, input name) -> value or BAD ----------------------------------
 def _read_time(ctx: _Ctx, key: str, raw: Any, name: str):
     if ctx.duration is None:
         return ctx.bounded(key, raw, "s", 0.0, math.inf, ">= 0", "time before the scenario start")
@@ -169,13 +194,13 @@ def _read_value(ctx: _Ctx, key: str, raw: Any, name: str):
         if isinstance(raw, str):
             if raw in choices:
                 return float(choices[raw])
-            ctx.err(key, f"unknown {name} name", value=raw, allowed=allowed,
+            ctx.add(key, f"unknown {name} name", value=raw, allowed=allowed,
                     suggestion=close_match(raw.lower(), choices))
-            return _BAD
+            return BAD
         x = ctx.number(key, raw, unit, allowed, what="a number or a name")
-        if x is not _BAD and x not in choices.values():
-            ctx.err(key, f"not one of the {name} values", value=x, unit=unit, allowed=allowed)
-            return _BAD
+        if x is not BAD and x not in choices.values():
+            ctx.add(key, f"not one of the {name} values", value=x, unit=unit, allowed=allowed)
+            return BAD
         return x
     lo, hi = layout.INPUT_RANGES[name]
     return ctx.number(key, raw, unit, _fmt_range(lo, hi))
@@ -190,9 +215,9 @@ def _read_amplitude(ctx: _Ctx, key: str, raw: Any, name: str):
 
 def _read_frequency(ctx: _Ctx, key: str, raw: Any, name: str):
     x = ctx.number(key, raw, "Hz", "> 0")
-    if x is not _BAD and not x > 0.0:
-        ctx.err(key, "frequency must be positive", value=x, unit="Hz", allowed="> 0")
-        return _BAD
+    if x is not BAD and not x > 0.0:
+        ctx.add(key, "frequency must be positive", value=x, unit="Hz", allowed="> 0")
+        return BAD
     return x
 
 
@@ -203,39 +228,39 @@ def _read_phase(ctx: _Ctx, key: str, raw: Any, name: str):
 
 def _read_times(ctx: _Ctx, key: str, raw: Any, name: str):
     if not isinstance(raw, list) or not raw:
-        ctx.err(key, "must be a non-empty array of times", value=raw, unit="s",
+        ctx.add(key, "must be a non-empty array of times", value=raw, unit="s",
                 allowed=_fmt_range(0.0, ctx.duration) if ctx.duration else ">= 0")
-        return _BAD
+        return BAD
     out, ok = [], True
     for i, item in enumerate(raw):
         t = _read_time(ctx, f"{key}[{i}]", item, name)
-        if t is _BAD:
+        if t is BAD:
             ok = False
             continue
         if out and t <= out[-1]:
             upper = f"{ctx.duration:g}]" if ctx.duration is not None else "inf)"
-            ctx.err(f"{key}[{i}]",
+            ctx.add(f"{key}[{i}]",
                     f"times must be strictly increasing ({key}[{i - 1}] = {out[-1]!r})",
                     value=t, unit="s", allowed=f"({out[-1]:g}, {upper}")
             ok = False
         out.append(t)
-    return tuple(out) if ok else _BAD
+    return tuple(out) if ok else BAD
 
 
 def _read_values(ctx: _Ctx, key: str, raw: Any, name: str):
     if not isinstance(raw, list) or not raw:
-        ctx.err(key, "must be a non-empty array of values", value=raw, unit=UNITS[name])
-        return _BAD
+        ctx.add(key, "must be a non-empty array of values", value=raw, unit=UNITS[name])
+        return BAD
     out = [_read_value(ctx, f"{key}[{i}]", item, name) for i, item in enumerate(raw)]
-    return _BAD if any(v is _BAD for v in out) else tuple(out)
+    return BAD if any(v is BAD for v in out) else tuple(out)
 
 
 def _read_interpolation(ctx: _Ctx, key: str, raw: Any, name: str):
     if isinstance(raw, str) and raw in INTERPOLATIONS:
         return raw
-    ctx.err(key, "unknown interpolation", value=raw, allowed=", ".join(INTERPOLATIONS),
+    ctx.add(key, "unknown interpolation", value=raw, allowed=", ".join(INTERPOLATIONS),
             suggestion=close_match(raw, INTERPOLATIONS) if isinstance(raw, str) else None)
-    return _BAD
+    return BAD
 
 
 def _read_text(ctx: _Ctx, key: str, raw: Any, name: str):
@@ -268,28 +293,28 @@ def _allowed_for(ctx: _Ctx, ftype: str, name: str) -> tuple[str | None, str | No
 # --- CSV ------------------------------------------------------------------------------------------
 def _read_csv(ctx: _Ctx, key: str, f: dict, name: str):
     """Read ``f["column"]`` against ``f["time_column"]`` of ``f["file"]``; (times, values, path,
-    sha256) or _BAD."""
+    sha256) or BAD."""
     path = Path(os.path.expanduser(f["file"]))
     if not path.is_absolute() and ctx.base_dir is not None:
         path = ctx.base_dir / path
     try:
         data = path.read_bytes()
     except FileNotFoundError:
-        ctx.err(f"{key}.file", f"CSV file not found: {path}", value=f["file"])
-        return _BAD
+        ctx.add(f"{key}.file", f"CSV file not found: {path}", value=f["file"])
+        return BAD
     except OSError as e:
-        ctx.err(f"{key}.file", f"cannot read CSV file {path}: {e.strerror or e}", value=f["file"])
-        return _BAD
+        ctx.add(f"{key}.file", f"cannot read CSV file {path}: {e.strerror or e}", value=f["file"])
+        return BAD
     digest = hashlib.sha256(data).hexdigest()
     if f["sha256"] is not None and f["sha256"].lower() != digest:
-        ctx.err(f"{key}.sha256", f"CSV file {path} has changed since the digest was recorded",
+        ctx.add(f"{key}.sha256", f"CSV file {path} has changed since the digest was recorded",
                 value=f["sha256"], allowed=digest)
-        return _BAD
+        return BAD
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as e:
-        ctx.err(f"{key}.file", f"CSV file {path} is not UTF-8 text ({e.reason})", value=f["file"])
-        return _BAD
+        ctx.add(f"{key}.file", f"CSV file {path} is not UTF-8 text ({e.reason})", value=f["file"])
+        return BAD
     reader = csv.reader(io.StringIO(text))
     header = None
     rows: list[tuple[int, list[str]]] = []
@@ -301,21 +326,21 @@ def _read_csv(ctx: _Ctx, key: str, f: dict, name: str):
         else:
             rows.append((reader.line_num, row))
     if header is None:
-        ctx.err(f"{key}.file", f"CSV file {path} is empty (no header row)", value=f["file"])
-        return _BAD
+        ctx.add(f"{key}.file", f"CSV file {path} is empty (no header row)", value=f["file"])
+        return BAD
     cols = {}
     for field in ("time_column", "column"):
         col = f[field]
         if col not in header:
-            ctx.err(f"{key}.{field}", f"no such column in CSV file {path}", value=col,
+            ctx.add(f"{key}.{field}", f"no such column in CSV file {path}", value=col,
                     allowed=", ".join(header), suggestion=close_match(col, header))
         else:
             cols[field] = header.index(col)
     if len(cols) < 2:
-        return _BAD
+        return BAD
     if not rows:
-        ctx.err(f"{key}.file", f"CSV file {path} has a header but no data rows", value=f["file"])
-        return _BAD
+        ctx.add(f"{key}.file", f"CSV file {path} has a header but no data rows", value=f["file"])
+        return BAD
     parsed = {}
     for field, j in cols.items():
         unit = "s" if field == "time_column" else UNITS[name]
@@ -330,53 +355,54 @@ def _read_csv(ctx: _Ctx, key: str, f: dict, name: str):
             else:
                 problem = f"{path} line {line}: non-finite value in column {f[field]!r}"
             if not math.isfinite(v):
-                ctx.err(f"{key}.{field}", problem, value=cell, unit=unit, allowed="finite numbers")
-                return _BAD
+                ctx.add(f"{key}.{field}", problem, value=cell, unit=unit, allowed="finite numbers")
+                return BAD
             vals[k] = v
         parsed[field] = vals
     times, values = parsed["time_column"], parsed["column"]
     bad = np.nonzero(np.diff(times) <= 0.0)[0]
     if bad.size:
         k = int(bad[0]) + 1
-        ctx.err(f"{key}.time_column",
+        ctx.add(f"{key}.time_column",
                 f"{path} line {rows[k][0]}: times in column {f['time_column']!r} must be strictly "
                 f"increasing (previous {times[k - 1]!r})", value=float(times[k]), unit="s",
                 allowed=f"> {times[k - 1]:g}")
-        return _BAD
+        return BAD
     return tuple(times.tolist()), tuple(values.tolist()), str(path), digest
 
 
 # --- one signal component -------------------------------------------------------------------------
 def _parse_signal(ctx: _Ctx, key: str, raw: dict, name: str) -> Signal | None:
-    kind = raw.get("kind", _REQUIRED)
+    kind = raw.get("kind", REQUIRED)
     kinds = ", ".join(SIGNAL_KINDS)
-    if kind is _REQUIRED:
-        ctx.err(f"{key}.kind", "missing field 'kind'", allowed=kinds)
+    if kind is REQUIRED:
+        ctx.add(f"{key}.kind", "missing field 'kind'", allowed=kinds)
         return None
     if not isinstance(kind, str) or kind not in SIGNAL_KINDS:
-        ctx.err(f"{key}.kind", "unknown signal kind", value=kind, allowed=kinds,
+        ctx.add(f"{key}.kind", "unknown signal kind", value=kind, allowed=kinds,
                 suggestion=close_match(kind, SIGNAL_KINDS) if isinstance(kind, str) else None)
         return None
     if name in CHOICES and kind not in DISCRETE_KINDS:
-        ctx.err(f"{key}.kind", f"a '{kind}' signal cannot drive the discrete input {name!r}",
+        ctx.add(f"{key}.kind", f"a '{kind}' signal cannot drive the discrete input {name!r}",
                 value=kind, allowed=", ".join(DISCRETE_KINDS))
         return None
     fields = SIGNAL_FIELDS[kind]
     ok = True
     for field in raw:
         if field != "kind" and field not in fields:
-            ctx.err(f"{key}.{field}", f"unknown field of a '{kind}' signal",
+            ctx.add(f"{key}.{field}", f"unknown field of a '{kind}' signal",
                     allowed=", ".join(["kind", *fields]), suggestion=close_match(field, fields))
             ok = False
     f: dict[str, Any] = {}
-    for field, (ftype, default) in fields.items():
+    for field, spec in fields.items():
+        ftype, default = spec.type, spec.default
         if field in raw:
             value = _READERS[ftype](ctx, f"{key}.{field}", raw[field], name)
-        elif default is _REQUIRED:
+        elif default is REQUIRED:
             allowed, unit = _allowed_for(ctx, ftype, name)
-            ctx.err(f"{key}.{field}", f"missing required field of a '{kind}' signal",
+            ctx.add(f"{key}.{field}", f"missing required field of a '{kind}' signal",
                     unit=unit, allowed=allowed)
-            value = _BAD
+            value = BAD
         elif default is _DURATION:
             value = ctx.duration if ctx.duration is not None else math.inf
         elif default is _INTERP:
@@ -385,7 +411,7 @@ def _parse_signal(ctx: _Ctx, key: str, raw: dict, name: str) -> Signal | None:
             value = DEFAULTS[name]
         else:
             value = default
-        if value is _BAD:
+        if value is BAD:
             ok = False
         f[field] = value
     if not ok:
@@ -394,7 +420,7 @@ def _parse_signal(ctx: _Ctx, key: str, raw: dict, name: str) -> Signal | None:
     def after(later: str, earlier: str) -> bool:
         if f[later] is not None and not f[later] > f[earlier]:
             upper = f"{ctx.duration:g}]" if ctx.duration is not None else "inf)"
-            ctx.err(f"{key}.{later}", f"must be after {earlier} = {f[earlier]!r} s", value=f[later],
+            ctx.add(f"{key}.{later}", f"must be after {earlier} = {f[earlier]!r} s", value=f[later],
                     unit="s", allowed=f"({f[earlier]:g}, {upper}")
             return False
         return True
@@ -415,13 +441,13 @@ def _parse_signal(ctx: _Ctx, key: str, raw: dict, name: str) -> Signal | None:
                      f["phase_rad"]) if after("end_s", "start_s") else None
     if kind == "table":
         if len(f["values"]) != len(f["times_s"]):
-            ctx.err(f"{key}.values", f"{len(f['values'])} values for {len(f['times_s'])} times",
+            ctx.add(f"{key}.values", f"{len(f['values'])} values for {len(f['times_s'])} times",
                     value=len(f["values"]), allowed=f"{len(f['times_s'])} values (one per time)")
             return None
         return Table(f["times_s"], f["values"], f["interpolation"])
     # csv
     got = _read_csv(ctx, key, f, name)
-    if got is _BAD:
+    if got is BAD:
         return None
     times, values, path, digest = got
     return Csv(f["file"], f["column"], f["time_column"], f["interpolation"], path, digest,
@@ -516,7 +542,33 @@ class Scenario:
         if n < 1:
             raise InputError(self.source, "step_rate_hz", "too low for the scenario duration",
                              value=step_rate_hz, unit="Hz", allowed=allowed)
+        if n * layout.N_INPUTS > MAX_INPUT_VALUES:
+            longest = MAX_INPUT_VALUES // layout.N_INPUTS / float(step_rate_hz)
+            raise InputError(self.source, "scenario.duration_s",
+                             f"at {float(step_rate_hz):g} Hz, {n} steps x {layout.N_INPUTS} inputs "
+                             f"would need {n * layout.N_INPUTS} input values; one run holds at most "
+                             f"{MAX_INPUT_VALUES} ({MAX_INPUT_VALUES * 8 // 2 ** 20} MiB): shorten "
+                             "or split the scenario", value=self.duration_s, unit="s",
+                             allowed=f"(0, {longest:.6g}]")
         return n
+
+    def check_params(self, params) -> None:
+        """Raise InputError when the scenario cannot run with ``params`` (a ParameterSet): the
+        input array at its step rate must fit :data:`MAX_INPUT_VALUES` (:meth:`n_steps`) and the
+        initial rod position must suit it (:meth:`check_initial`)."""
+        self.n_steps(params["controller.step_rate_hz"])
+        self.check_initial(params)
+
+    def check_initial(self, params) -> None:
+        """Raise InputError unless the initial rod position lies inside the rod endstops of
+        ``params`` (which the parameter rules keep inside the linkage range)."""
+        x0 = self.initial.get("rod_position_m", 0.0)
+        lo, hi = params["endstops.rod_min_m"], params["endstops.rod_max_m"]
+        if not lo <= x0 <= hi:
+            raise InputError(self.source, "initial.rod_position_m",
+                             f"outside the rod endstops of the parameter set {params.source} "
+                             "(endstops.rod_min_m, endstops.rod_max_m)", value=x0, unit="m",
+                             allowed=f"[{lo!r}, {hi!r}]")
 
     def times(self, step_rate_hz: float) -> np.ndarray:
         """``t_k = k / step_rate_hz`` for ``k = 0 .. n_steps - 1``."""
@@ -588,83 +640,79 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
     ctx = _Ctx(source, base_dir)
     for k in data:
         if k not in TOP_LEVEL_KEYS:
-            ctx.err(k, "unknown top-level table", allowed=", ".join(TOP_LEVEL_KEYS),
+            ctx.add(k, "unknown top-level table", allowed=", ".join(TOP_LEVEL_KEYS),
                     suggestion=close_match(k, TOP_LEVEL_KEYS))
 
     # [scenario]
     head = data.get("scenario")
     name, description, duration, key_signals = default_name, "", None, ()
     if head is None:
-        ctx.err("scenario", "missing [scenario] table", allowed=", ".join(SCENARIO_KEYS))
+        ctx.add("scenario", "missing [scenario] table", allowed=", ".join(SCENARIO_KEYS))
         head = {}
     elif not isinstance(head, dict):
-        ctx.err("scenario", "must be a table", value=head, allowed=", ".join(SCENARIO_KEYS))
+        ctx.add("scenario", "must be a table", value=head, allowed=", ".join(SCENARIO_KEYS))
         head = {}
-    for k in head:
-        if k not in SCENARIO_KEYS:
-            ctx.err(f"scenario.{k}", "unknown key", allowed=", ".join(SCENARIO_KEYS),
-                    suggestion=close_match(k, SCENARIO_KEYS))
+    ctx.unknown("scenario", head, SCENARIO_KEYS)
     if "format_version" in head and (isinstance(head["format_version"], bool)
                                      or head["format_version"] != FORMAT_VERSION):
-        ctx.err("scenario.format_version", "unsupported format version",
+        ctx.add("scenario.format_version", "unsupported format version",
                 value=head["format_version"], allowed=str(FORMAT_VERSION))
     if "name" in head:
-        got = ctx.text("scenario.name", head["name"])
-        name = None if got is _BAD else got.strip()
+        got = SCENARIO_FIELDS["name"].read(ctx, "scenario.name", head["name"])
+        name = None if got is BAD else got.strip()
     elif name is None:
-        ctx.err("scenario.name", "missing required key", allowed="a non-empty string")
+        ctx.add("scenario.name", "missing required key", allowed=SCENARIO_FIELDS["name"].allowed())
     if "description" in head:
         if isinstance(head["description"], str):
             description = head["description"].strip()
         else:
-            ctx.err("scenario.description", "must be a string", value=head["description"])
-    allowed_d = f"(0, {MAX_DURATION_S:g}]"
+            ctx.add("scenario.description", "must be a string", value=head["description"])
+    allowed_d = SCENARIO_FIELDS["duration_s"].allowed()
     if "duration_s" not in head:
-        ctx.err("scenario.duration_s", "missing required key", unit="s", allowed=allowed_d)
+        ctx.add("scenario.duration_s", "missing required key", unit="s", allowed=allowed_d)
     else:
         d = ctx.number("scenario.duration_s", head["duration_s"], "s", allowed_d)
-        if d is not _BAD:
+        if d is not BAD:
             if 0.0 < d <= MAX_DURATION_S:
                 duration = ctx.duration = d
             else:
-                ctx.err("scenario.duration_s", "duration must be positive" if d <= 0 else
+                ctx.add("scenario.duration_s", "duration must be positive" if d <= 0 else
                         "duration too long", value=d, unit="s", allowed=allowed_d)
     if "key_signals" in head:
         ks = head["key_signals"]
         if not isinstance(ks, list) or not all(isinstance(s, str) and s.strip() for s in ks):
-            ctx.err("scenario.key_signals", "must be an array of non-empty strings", value=ks)
+            ctx.add("scenario.key_signals", "must be an array of non-empty strings", value=ks)
         else:
             key_signals = tuple(s.strip() for s in ks)
 
     # [initial]
-    initial = {k: spec[2] for k, spec in INITIAL_CONDITIONS.items()}
+    initial = {k: f.default for k, f in INITIAL_CONDITIONS.items()}
     raw_initial = data.get("initial", {})
     if not isinstance(raw_initial, dict):
-        ctx.err("initial", "must be a table", value=raw_initial,
+        ctx.add("initial", "must be a table", value=raw_initial,
                 allowed=", ".join(INITIAL_CONDITIONS))
         raw_initial = {}
     for k, raw in raw_initial.items():
         if k not in INITIAL_CONDITIONS:
-            ctx.err(f"initial.{k}", "unknown initial condition",
+            ctx.add(f"initial.{k}", "unknown initial condition",
                     allowed=", ".join(INITIAL_CONDITIONS),
                     suggestion=close_match(k, INITIAL_CONDITIONS))
             continue
-        unit, (lo, hi), _, _ = INITIAL_CONDITIONS[k]
-        x = ctx.bounded(f"initial.{k}", raw, unit, lo, hi, _fmt_range(lo, hi))
-        if x is not _BAD:
+        x = INITIAL_CONDITIONS[k].read(ctx, f"initial.{k}", raw)
+        if x is not BAD:
             initial[k] = x
 
     # [inputs]
     signals: dict[str, tuple[Signal, ...]] = {}
     raw_inputs = data.get("inputs", {})
     if not isinstance(raw_inputs, dict):
-        ctx.err("inputs", "must be a table of input signals", value=raw_inputs,
+        ctx.add("inputs", "must be a table of input signals", value=raw_inputs,
                 allowed=", ".join(layout.INPUT_NAMES))
         raw_inputs = {}
     for input_name, raw in raw_inputs.items():
         key = f"inputs.{input_name}"
         if input_name not in UNITS:
-            ctx.err(key, "unknown input", allowed=", ".join(layout.INPUT_NAMES),
+            ctx.add(key, "unknown input", allowed=", ".join(layout.INPUT_NAMES),
                     suggestion=close_match(input_name, layout.INPUT_NAMES))
             continue
         if isinstance(raw, dict):
@@ -674,12 +722,12 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
         elif isinstance(raw, (int, float, str)) and not isinstance(raw, list):
             items = None
         else:
-            ctx.err(key, "must be a signal table, a non-empty array of signal tables (summed) or "
+            ctx.add(key, "must be a signal table, a non-empty array of signal tables (summed) or "
                     "a constant", value=raw, allowed="kind = " + " | ".join(SIGNAL_KINDS))
             continue
         if items is None:   # shorthand: input = <number or name>
             v = _read_value(ctx, key, raw, input_name)
-            comps = None if v is _BAD else (Constant(v),)
+            comps = None if v is BAD else (Constant(v),)
         else:
             parsed = [_parse_signal(ctx, k, r, input_name) for k, r in items]
             comps = None if any(p is None for p in parsed) else tuple(parsed)
@@ -692,7 +740,7 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
             if e is not None:
                 ctx.errors.append(e)
 
-    if ctx.errors:
+    if ctx.errors:   # always InputErrors, even for one problem
         raise InputErrors(ctx.errors)
     return Scenario(name=name, description=description, duration_s=duration,
                     key_signals=key_signals, initial=types.MappingProxyType(initial),
@@ -710,13 +758,7 @@ def _load_file(path: Path, source: str) -> Scenario:
     except OSError as e:
         raise InputError(source, "(file)", f"cannot read the scenario file: {e.strerror or e}",
                          value=str(path)) from None
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError as e:
-        raise InputError(source, "(file)", f"not UTF-8 text ({e.reason})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(source, "(syntax)", f"TOML syntax error: {e}") from None
-    return parse_scenario(data, source, base_dir=path.resolve().parent, default_name=path.stem)
+    return parse_scenario(parse_toml(raw, source), source, base_dir=path.resolve().parent, default_name=path.stem)
 
 
 def builtin_names() -> list[str]:
@@ -756,3 +798,26 @@ def describe_builtins() -> list[tuple[str, float, str]]:
         sc = load_scenario(n)
         out.append((n, sc.duration_s, sc.summary))
     return out
+
+
+def json_schema() -> dict:
+    """JSON Schema (draft 2020-12 body) of a scenario file.  The loader checks more: times inside
+    the duration, generated values inside each input's range, CSV files and columns."""
+    kinds = []
+    for kind, fields in SIGNAL_FIELDS.items():
+        table = table_schema([Field("kind", "choice", choices=(kind,), meaning=f"a '{kind}' signal"),
+                              *fields.values()])
+        table["properties"]["kind"] = {"const": kind}
+        kinds.append(table)
+    signal = {"oneOf": kinds}
+    one_input = {"anyOf": [_VALUE, signal, {"type": "array", "minItems": 1, "items": signal}]}
+    inputs = {name: {**one_input, "description": f"{text} [{unit}]"}
+              for name, unit, text in layout.INPUTS}
+    return {"type": "object", "additionalProperties": False, "required": ["scenario"],
+            "description": "ironbird scenario: what is commanded and imposed over [0, duration_s]",
+            "properties": {
+                "scenario": table_schema(SCENARIO_FIELDS),
+                "initial": table_schema(INITIAL_CONDITIONS, "initial conditions"),
+                "inputs": {"type": "object", "properties": inputs, "additionalProperties": False,
+                           "description": "one signal (or constant, or array of summed signals) "
+                                          "per input"}}}

@@ -30,6 +30,7 @@ def simulate(scenario, params=None, level: str = "full", overrides=()):
         params = load_params(params, overrides)
     elif overrides:
         params = params.with_overrides(list(overrides))
+    scenario.check_params(params)   # InputError before any compilation or allocation
     model = Model(params, level, rod_position_m=float(scenario.initial.get("rod_position_m", 0.0)))
     inputs = scenario.inputs(model.step_rate_hz)
     for name, value in model.level.fault_inputs:      # V15-V22: the level's fault, held on
