@@ -36,7 +36,6 @@ closest match.
 from __future__ import annotations
 
 import json
-import math
 import re
 import string
 from dataclasses import dataclass, field, replace
@@ -46,8 +45,9 @@ import numpy as np
 
 from ironbird.core import layout as L
 from ironbird.core.physics import servo as SV
-from ironbird.errors import InputError, InputErrors, close_match
+from ironbird.errors import InputError, close_match
 from ironbird.link.codec import MAX_VALUES, TYPE_CODES, frame_bytes
+from ironbird.config.fields import Errors, Field, finite_float, read_table, table_schema
 from ironbird.config.toml import read_toml
 
 ICD_VERSION = 1
@@ -427,21 +427,58 @@ def describe_catalog() -> str:
 
 
 # ---- loading -------------------------------------------------------------------------------------------
-_ICD_KEYS = {"format": "str", "version": "int", "rig": "str", "pattern": "str", "frame_rate_hz": "float"}
-_LINK_KEYS = {"timeout_s": ("float", 0.002, 3600.0), "safe_state": ("choice", SAFE_STATES, None),
-              "max_age_s": ("float", 0.0, 3600.0), "peer_source_index": ("int", -1, 255),
-              "source_index": ("int", 0, 255)}
+#: [icd] keys; rig and frame_rate_hz are checked against the rig the ICD is loaded with
+ICD_FIELDS = {f.name: f for f in (
+    Field("format", "choice", choices=(FORMAT,), default=FORMAT, meaning="the wire format"),
+    Field("version", "choice", choices=(ICD_VERSION,), default=ICD_VERSION,
+          meaning="version of this ICD layout"),
+    Field("rig", "str", meaning="the rig it was made for (checked when loaded)"),
+    Field("pattern", "str", default=DEFAULT_PATTERN, meaning="how the signal names were made"),
+    Field("frame_rate_hz", "float", "Hz", 0.0, None, "one datagram per frame and direction; the "
+          "rig's frame rate", None, lo_open=True),
+)}
+#: [link] keys
+LINK_FIELDS = {f.name: f for f in (
+    Field("timeout_s", "float", "s", 0.002, 3600.0, "peer silence beyond this -> safe state", 0.1),
+    Field("safe_state", "choice", choices=SAFE_STATES, default="hold_brake",
+          meaning="what the actuators do in the safe state"),
+    Field("max_age_s", "float", "s", 0.0, 3600.0, "> 0: input frames whose peer timestamp is "
+          "older are late (same clock)", 0.0),
+    Field("peer_source_index", "int", min=-1, max=255, default=-1,
+          meaning="accept only this VILLAS source index (-1: any)"),
+    Field("source_index", "int", min=0, max=255, default=0,
+          meaning="VILLAS source index of the server's frames"),
+)}
+#: keys of one entry of [inputs] / [outputs] signals (checked against the rig and the catalogue)
+SIGNAL_FIELDS = {f.name: f for f in (
+    Field("index", "int", min=0, max=MAX_VALUES - 1, meaning="position in the datagram, each of "
+          "0 .. count-1 once"),
+    Field("name", "name", pattern=_NAME_RE.pattern, meaning="free, unique over both directions"),
+    Field("actuator", "str", meaning="an actuator or servo of the rig (outputs also: link, bus)"),
+    Field("signal", "str", meaning="a signal of that actuator (ironbird icd --list)"),
+    Field("unit", "str", meaning="the signal's unit"),
+    Field("type", "choice", choices=tuple(TYPE_CODES), meaning="wire type"),
+    Field("description", "description", default=None, meaning="free text",
+          schema={"type": "string"}),
+)}
 _SIGNAL_KEYS = ("index", "name", "actuator", "signal", "unit", "type")
 _TOP = ("icd", "link", "inputs", "outputs")
 
 
-class _Ctx:
-    def __init__(self, source):
-        self.source = source
-        self.errors: list[InputError] = []
-
-    def err(self, key, problem, **kw):
-        self.errors.append(InputError(self.source, key, problem, **kw))
+def json_schema() -> dict:
+    """JSON Schema (draft 2020-12 body) of an ICD file.  The loader checks more: each index once,
+    the actuators and signals against the rig, units and types against the catalogue."""
+    signal = table_schema(SIGNAL_FIELDS, required=_SIGNAL_KEYS)
+    signal["properties"]["unit"] = {"type": "string", "description": "the signal's unit"}
+    direction = {"type": "object", "additionalProperties": False, "required": ["signals"],
+                 "properties": {"signals": {"type": "array", "minItems": 1, "maxItems": MAX_VALUES,
+                                            "items": signal}}}
+    return {"type": "object", "additionalProperties": False,
+            "description": "ironbird interface control document: the values of the link's datagrams",
+            "required": ["icd", "inputs", "outputs"],
+            "properties": {"icd": table_schema(ICD_FIELDS), "link": table_schema(LINK_FIELDS),
+                           "inputs": {**direction, "description": "peer -> server"},
+                           "outputs": {**direction, "description": "server -> peer"}}}
 
 
 def _read_file(path: Path, source: str) -> dict:
@@ -456,52 +493,42 @@ def load_icd(path, rig) -> Icd:
 
 def parse_icd(doc: dict, source: str, rig) -> Icd:
     rig = _as_rig(rig)
-    ctx = _Ctx(source)
+    ctx = Errors(source)
     for key in doc:
         if key not in _TOP:
-            ctx.err(key, "unknown top-level table", allowed=", ".join(f"[{t}]" for t in _TOP),
+            ctx.add(key, "unknown top-level table", allowed=", ".join(f"[{t}]" for t in _TOP),
                     suggestion=close_match(key, _TOP))
     head = _table(ctx, doc, "icd")
     for key, val in head.items():
-        if key not in _ICD_KEYS:
-            ctx.err(f"icd.{key}", "unknown key", value=val, allowed=", ".join(_ICD_KEYS),
-                    suggestion=close_match(key, _ICD_KEYS))
+        if key not in ICD_FIELDS:
+            ctx.add(f"icd.{key}", "unknown key", value=val, allowed=", ".join(ICD_FIELDS),
+                    suggestion=close_match(key, ICD_FIELDS))
     fmt = head.get("format", FORMAT)
     if fmt != FORMAT:
-        ctx.err("icd.format", "unsupported wire format", value=fmt, allowed=_q(FORMAT))
+        ctx.add("icd.format", "unsupported wire format", value=fmt, allowed=_q(FORMAT))
     ver = head.get("version", ICD_VERSION)
     if ver != ICD_VERSION or isinstance(ver, bool):
-        ctx.err("icd.version", "unsupported ICD version", value=ver, allowed=str(ICD_VERSION))
+        ctx.add("icd.version", "unsupported ICD version", value=ver, allowed=str(ICD_VERSION))
     rig_name = head.get("rig")
     if rig_name is None:
-        ctx.err("icd.rig", "missing key", allowed=f"the rig name, {_q(rig.name)}")
+        ctx.add("icd.rig", "missing key", allowed=f"the rig name, {_q(rig.name)}")
     elif rig_name != rig.name:
-        ctx.err("icd.rig", "the ICD was made for another rig", value=rig_name,
+        ctx.add("icd.rig", "the ICD was made for another rig", value=rig_name,
                 allowed=_q(rig.name) + f" (the rig {rig.source})")
     pattern = head.get("pattern", DEFAULT_PATTERN)
     if not isinstance(pattern, str):
-        ctx.err("icd.pattern", "must be a string", value=pattern)
+        ctx.add("icd.pattern", "must be a string", value=pattern)
         pattern = DEFAULT_PATTERN
     rate = head.get("frame_rate_hz", rig.frame_rate_hz)
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not math.isfinite(rate):
-        ctx.err("icd.frame_rate_hz", "must be a number", value=rate, unit="Hz",
+    if finite_float(rate) is None:
+        ctx.add("icd.frame_rate_hz", "must be a number", value=rate, unit="Hz",
                 allowed=f"{rig.frame_rate_hz:g} (the rig's)")
         rate = rig.frame_rate_hz
     elif abs(float(rate) - rig.frame_rate_hz) > 1e-9:
-        ctx.err("icd.frame_rate_hz", "differs from the rig's frame rate", value=rate, unit="Hz",
+        ctx.add("icd.frame_rate_hz", "differs from the rig's frame rate", value=rate, unit="Hz",
                 allowed=f"{rig.frame_rate_hz:g}")
 
-    link = LinkSettings()
-    lt = _table(ctx, doc, "link")
-    for key, val in lt.items():
-        rule = _LINK_KEYS.get(key)
-        if rule is None:
-            ctx.err(f"link.{key}", "unknown key", value=val, allowed=", ".join(_LINK_KEYS),
-                    suggestion=close_match(key, _LINK_KEYS))
-            continue
-        v = _check_value(ctx, f"link.{key}", val, rule, "s" if key.endswith("_s") else None)
-        if v is not None:
-            setattr(link, key, v)
+    link = LinkSettings(**read_table(ctx, "link", _table(ctx, doc, "link"), LINK_FIELDS))
 
     units = {a.name: "ema" for a in rig.actuators}
     units.update({s.name: "servo" for s in rig.servos})
@@ -509,67 +536,39 @@ def parse_icd(doc: dict, source: str, rig) -> Icd:
     lists = {}
     for direction in ("inputs", "outputs"):
         lists[direction] = _read_signals(ctx, doc, direction, units, names_seen)
-    if len(ctx.errors) == 1:
-        raise ctx.errors[0]
-    if ctx.errors:
-        raise InputErrors(ctx.errors)
+    ctx.raise_if_any()
     return Icd(rig.name, float(rate), lists["inputs"], lists["outputs"], pattern, link, source)
 
 
 def _table(ctx, doc, name) -> dict:
     t = doc.get(name, {})
     if not isinstance(t, dict):
-        ctx.err(name, f"must be a table [{name}]", value=t)
+        ctx.add(name, f"must be a table [{name}]", value=t)
         return {}
     return t
-
-
-def _check_value(ctx, key, val, rule, unit):
-    kind, lo, hi = rule
-    if kind == "choice":
-        if val not in lo:
-            ctx.err(key, "unknown choice", value=val, allowed=", ".join(lo),
-                    suggestion=close_match(str(val), lo))
-            return None
-        return val
-    if kind == "int":
-        if isinstance(val, bool) or not isinstance(val, int):
-            ctx.err(key, "must be an integer", value=val, allowed=f"[{lo}, {hi}]")
-            return None
-        if not lo <= val <= hi:
-            ctx.err(key, "out of range", value=val, allowed=f"[{lo}, {hi}]")
-            return None
-        return val
-    if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-        ctx.err(key, "must be a finite number", value=val, unit=unit, allowed=f"[{lo:g}, {hi:g}]")
-        return None
-    if not lo <= val <= hi:
-        ctx.err(key, "out of range", value=val, unit=unit, allowed=f"[{lo:g}, {hi:g}]")
-        return None
-    return float(val)
 
 
 def _read_signals(ctx, doc, direction, units, names_seen) -> list[IcdSignal]:
     t = _table(ctx, doc, direction)
     for key in t:
         if key != "signals":
-            ctx.err(f"{direction}.{key}", "unknown key", allowed="signals",
+            ctx.add(f"{direction}.{key}", "unknown key", allowed="signals",
                     suggestion=close_match(key, ["signals"]))
     raw = t.get("signals")
     if raw is None:
-        ctx.err(f"{direction}.signals", "missing key",
+        ctx.add(f"{direction}.signals", "missing key",
                 allowed="an array of { index, name, actuator, signal, unit, type } tables")
         return []
     if not isinstance(raw, list) or not all(isinstance(e, dict) for e in raw):
-        ctx.err(f"{direction}.signals", "must be an array of inline tables",
+        ctx.add(f"{direction}.signals", "must be an array of inline tables",
                 allowed="{ index = 0, name = \"...\", actuator = \"...\", signal = \"...\", "
                 "unit = \"...\", type = \"float\" }")
         return []
     n = len(raw)
     if n == 0:
-        ctx.err(f"{direction}.signals", "no signals", allowed="at least one")
+        ctx.add(f"{direction}.signals", "no signals", allowed="at least one")
     if n > MAX_VALUES:
-        ctx.err(f"{direction}.signals", "too many signals for one frame", value=n,
+        ctx.add(f"{direction}.signals", "too many signals for one frame", value=n,
                 allowed=f"at most {MAX_VALUES}")
     out: list[IcdSignal] = []
     by_index: dict[int, str] = {}
@@ -580,60 +579,60 @@ def _read_signals(ctx, doc, direction, units, names_seen) -> list[IcdSignal]:
         label = f"{direction}.signals[{i}]" + (f" ({e['name']})" if isinstance(e.get("name"), str) else "")
         ok = True
         for key in e:
-            if key not in _SIGNAL_KEYS and key != "description":
-                ctx.err(f"{label}.{key}", "unknown key", value=e[key], allowed=", ".join(_SIGNAL_KEYS),
+            if key not in SIGNAL_FIELDS:
+                ctx.add(f"{label}.{key}", "unknown key", value=e[key], allowed=", ".join(_SIGNAL_KEYS),
                         suggestion=close_match(key, _SIGNAL_KEYS))
         for key in _SIGNAL_KEYS:
             if key not in e:
-                ctx.err(f"{label}.{key}", "missing key")
+                ctx.add(f"{label}.{key}", "missing key")
                 ok = False
         if not ok:
             continue
         idx, name, act, sig, unit, typ = (e[k] for k in _SIGNAL_KEYS)
         if isinstance(idx, bool) or not isinstance(idx, int) or not 0 <= idx < n:
-            ctx.err(f"{label}.index", "invalid index", value=idx, allowed=f"an integer in [0, {n - 1}]")
+            ctx.add(f"{label}.index", "invalid index", value=idx, allowed=f"an integer in [0, {n - 1}]")
             ok = False
         elif idx in by_index:
-            ctx.err(f"{label}.index", f"duplicate index (already used by {by_index[idx]})", value=idx,
+            ctx.add(f"{label}.index", f"duplicate index (already used by {by_index[idx]})", value=idx,
                     allowed=f"each of 0..{n - 1} once")
             ok = False
         else:
             by_index[idx] = label
         if not isinstance(name, str) or not _NAME_RE.match(name):
-            ctx.err(f"{label}.name", "invalid signal name", value=name,
+            ctx.add(f"{label}.name", "invalid signal name", value=name,
                     allowed="a letter or _ then letters, digits and _ . : / - (no spaces)")
             ok = False
         elif name in names_seen:
-            ctx.err(f"{label}.name", f"duplicate name (already used by {names_seen[name]})", value=name)
+            ctx.add(f"{label}.name", f"duplicate name (already used by {names_seen[name]})", value=name)
             ok = False
         else:
             names_seen[name] = label
         if not isinstance(act, str):
-            ctx.err(f"{label}.actuator", "must be a string", value=act, allowed=", ".join(choices))
+            ctx.add(f"{label}.actuator", "must be a string", value=act, allowed=", ".join(choices))
             continue
         kind = units.get(act) or (act if act in (LINK, BUS) else None)
         if kind not in kinds_allowed:
             problem = ("global outputs cannot be inputs" if act in (LINK, BUS)
                        else "no such actuator or servo in the rig")
-            ctx.err(f"{label}.actuator", problem, value=act, allowed=", ".join(choices),
+            ctx.add(f"{label}.actuator", problem, value=act, allowed=", ".join(choices),
                     suggestion=close_match(act, choices))
             continue
         cat = catalog_for(kind, direction)
         if not isinstance(sig, str) or sig not in cat:
-            ctx.err(f"{label}.signal", f"unknown {direction[:-1]} signal of {'an EMA' if kind == 'ema' else 'a ' + kind}",
+            ctx.add(f"{label}.signal", f"unknown {direction[:-1]} signal of {'an EMA' if kind == 'ema' else 'a ' + kind}",
                     value=sig, allowed=", ".join(cat), suggestion=close_match(str(sig), cat))
             continue
         d = cat[sig]
         if unit != d.unit:
-            ctx.err(f"{label}.unit", f"wrong unit for {sig}", value=unit, allowed=_q(d.unit))
+            ctx.add(f"{label}.unit", f"wrong unit for {sig}", value=unit, allowed=_q(d.unit))
             ok = False
         if typ not in d.types:
-            ctx.err(f"{label}.type", f"wrong type for {sig}", value=typ,
+            ctx.add(f"{label}.type", f"wrong type for {sig}", value=typ,
                     allowed=", ".join(_q(t) for t in d.types),
                     suggestion=close_match(str(typ), d.types))
             ok = False
         if (act, sig) in pairs:
-            ctx.err(f"{label}.signal", f"{act}.{sig} appears twice (already at {pairs[(act, sig)]})",
+            ctx.add(f"{label}.signal", f"{act}.{sig} appears twice (already at {pairs[(act, sig)]})",
                     value=sig)
             ok = False
         else:
@@ -649,10 +648,9 @@ def with_link(icd: Icd, **changes) -> Icd:
     for key, val in changes.items():
         if val is None:
             continue
-        ctx = _Ctx("command line")
-        rule = _LINK_KEYS[key]
+        ctx = Errors("command line")
         flag = {"timeout_s": "--timeout", "safe_state": "--safe-state"}.get(key, "--" + key)
-        v = _check_value(ctx, flag, val, rule, "s" if key.endswith("_s") else None)
+        v = LINK_FIELDS[key].read(ctx, flag, val)
         if ctx.errors:
             raise ctx.errors[0]
         icd = replace(icd, link=replace(icd.link, **{key: v}))
