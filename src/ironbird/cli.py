@@ -111,6 +111,18 @@ def cmd_dynamics(args) -> int:
     return 0
 
 
+def cmd_schema(args) -> int:
+    from ironbird.config.schema import dumps
+    text = dumps(args.kind)
+    if args.out:
+        from pathlib import Path
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out}")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
 def _level_help() -> str:
     from ironbird.sim.levels import LEVELS
     plain = ", ".join(n for n, lev in LEVELS.items() if not lev.fault_inputs)
@@ -159,6 +171,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--level", default="full")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_dynamics)
+
+    from ironbird.config.schema import KINDS
+    s = sub.add_parser("schema", help="write the JSON Schema of a configuration file kind",
+                       description="JSON Schema (draft 2020-12) of a file kind, for editors to "
+                       "complete and check the TOML files: " + "; ".join(
+                           f"{k}: {what}" for k, (_, what) in KINDS.items()))
+    s.add_argument("kind", choices=tuple(KINDS))
+    s.add_argument("--out", metavar="FILE.json", help="write to this file (default: standard output)")
+    s.set_defaults(func=cmd_schema)
 
     for register in _extensions():
         register(sub)

@@ -52,7 +52,7 @@ from typing import Any
 
 from ironbird.config import toml as tomlfile
 from ironbird.config.fields import BAD, Errors, Field, finite_float, table_schema
-from ironbird.campaign.values import Fixed, Grid, Setting, num_text, read_value
+from ironbird.campaign.values import DIST_FIELDS, Fixed, Grid, Setting, num_text, read_value
 from ironbird.core import layout
 from ironbird.errors import InputError, InputErrors, close_match
 from ironbird.sim.levels import FAULT_LEVELS
@@ -556,6 +556,62 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
                         anti_alias_order=order, fault_types=types, faults=faults,
                         fault_settings=settings, dispersion=dispersion, inputs=inputs, text=text,
                         duration_s=duration)
+
+
+def _value_schema(s: Setting) -> dict:
+    """A spec value of setting ``s``: a number (fixed), an array (grid) or a distribution table."""
+    scalar = s.json_schema()
+    return {"anyOf": [scalar, {"type": "array", "minItems": 1, "items": scalar},
+                      {"$ref": "#/$defs/distribution"}], "description": scalar.get("description", "")}
+
+
+def _distribution_schema() -> dict:
+    """A distribution table of any kind (the ranges are checked by the loader)."""
+    number = {"type": "number"}
+    bounds = {"type": "array", "items": number, "minItems": 2, "maxItems": 2}
+    fields = {"low": number, "high": number, "mean": number, "std": number, "median": number,
+              "sigma": number, "values": {"type": "array", "minItems": 1},
+              "weights": {"type": "array", "items": {"type": "number", "minimum": 0}},
+              "truncate": bounds, "clip": bounds}
+    required = {"uniform": ["low", "high"], "normal": ["std"], "lognormal": ["sigma"],
+                "choice": ["values"]}
+    common = {"relative": {"type": "boolean"}, "reason": {"type": "string", "pattern": r"\S"}}
+    return {"oneOf": [{"type": "object", "additionalProperties": False,
+                       "required": ["kind", *required[k]],
+                       "properties": {"kind": {"const": k}, **common, **{f: fields[f] for f in names}}}
+                      for k, names in DIST_FIELDS.items()]}
+
+
+def json_schema() -> dict:
+    """JSON Schema (draft 2020-12 body) of a campaign spec file.  The loader checks more: the
+    scenarios and parameter file it names, onsets inside the scenario durations, record signals
+    and rate, distributions inside the allowed ranges."""
+    from ironbird.params.schema import load_schema
+
+    schema = load_schema()
+    faults = {code: table_schema({k: Field(k, "value", schema=_value_schema(st), default=st.default)
+                                  for k, st in _fault_settings(code, None, schema, None).items()})
+              for code in FAULT_TYPES if code != HEALTHY}
+    faults["types"] = {"type": "array", "minItems": 1, "items": {"enum": list(FAULT_TYPES)}}
+    params = {name: _value_schema(_param_setting(name, spec, None)) for name, spec in schema.items()}
+    groups: dict[str, dict] = {}
+    for name, spec in schema.items():
+        groups.setdefault(spec.group, {})[spec.key] = params[name]
+    dispersion = {**params, **{g: {"type": "object", "properties": keys, "additionalProperties": False}
+                               for g, keys in groups.items()}}
+    inputs = {name: table_schema({k: Field(k, "value", schema=_value_schema(st), default=None)
+                                  for k, st in input_settings(name).items()})
+              for name in MODIFIABLE_INPUTS}
+    return {"$defs": {"distribution": _distribution_schema()},
+            "type": "object", "additionalProperties": False, "required": ["campaign", "record", "faults"],
+            "description": "ironbird campaign spec: scenarios x fault classes x dispersions -> dataset",
+            "properties": {
+                "campaign": table_schema(CAMPAIGN_FIELDS),
+                "record": table_schema(RECORD_FIELDS),
+                "faults": {"type": "object", "properties": faults, "required": ["types"],
+                           "additionalProperties": False},
+                "dispersion": {"type": "object", "properties": dispersion, "additionalProperties": False},
+                "inputs": {"type": "object", "properties": inputs, "additionalProperties": False}}}
 
 
 def count_runs_of(scenarios, types, faults, dispersion, inputs, runs_per_case) -> int:

@@ -809,11 +809,13 @@ def json_schema() -> dict:
                               *fields.values()])
         table["properties"]["kind"] = {"const": kind}
         kinds.append(table)
-    signal = {"oneOf": kinds}
-    one_input = {"anyOf": [_VALUE, signal, {"type": "array", "minItems": 1, "items": signal}]}
-    inputs = {name: {**one_input, "description": f"{text} [{unit}]"}
+    signal = {"$ref": "#/$defs/signal"}
+    inputs = {name: {"$ref": "#/$defs/input", "description": f"{text} [{unit}]"}
               for name, unit, text in layout.INPUTS}
-    return {"type": "object", "additionalProperties": False, "required": ["scenario"],
+    return {"$defs": {"signal": {"oneOf": kinds},
+                      "input": {"anyOf": [_VALUE, signal,
+                                          {"type": "array", "minItems": 1, "items": signal}]}},
+            "type": "object", "additionalProperties": False, "required": ["scenario"],
             "description": "ironbird scenario: what is commanded and imposed over [0, duration_s]",
             "properties": {
                 "scenario": table_schema(SCENARIO_FIELDS),
