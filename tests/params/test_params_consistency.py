@@ -169,3 +169,29 @@ def test_lever_arm_equals_the_papers_equation_2_over_the_kinematic_range():
         l0 = math.sqrt(es**2 + rs**2 - 2 * es * rs * math.cos(beta + b0))  # eq. 3
         paper = math.sqrt(es**2 - ((es**2 - rs**2 + l0**2) / (2 * l0)) ** 2)  # eq. 2
         assert lever_arm(es, rs, b0, beta) == pytest.approx(paper, rel=1e-9)
+
+
+def test_backlash_contact_must_be_stiffer_than_the_whole_attachment(write_params, ref):
+    """The high-fidelity model's rule is a parameter rule: `params check` and every load apply it."""
+    path = write_params({"kinematics.stiffness_n_per_m": "5e8",
+                         "hifi.backlash_contact_stiffness_n_per_m": "4e8"})
+    msg = error_text(load_params, path)
+    assert_mentions(msg, str(path), "hifi.backlash_contact_stiffness_n_per_m",
+                    "must exceed kinematics.stiffness_n_per_m = 500000000.0 N/m", "got 400000000.0 N/m",
+                    "allowed: > 500000000.0 N/m")
+    from ironbird.params import check_file
+    assert_mentions(error_text(check_file, path), "hifi.backlash_contact_stiffness_n_per_m")
+    msg = error_text(ref.with_overrides, ["kinematics.stiffness_n_per_m=1e10"])
+    assert_mentions(msg, "--set kinematics.stiffness_n_per_m=1e10", "must exceed")
+
+
+def test_validation_modules_do_not_import_the_loader():
+    """loader imports paramset and checks; neither imports the loader back (no import cycle)."""
+    import ast
+    from pathlib import Path
+
+    import ironbird.params as P
+    for name in ("paramset.py", "checks.py", "schema.py"):
+        tree = ast.parse((Path(P.__file__).parent / name).read_text())
+        imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+        assert "ironbird.params.loader" not in imported, name
