@@ -16,7 +16,8 @@ SHIPPED = {
     "params": sorted((PKG / "params" / "sets").glob("*.toml")),
     "scenario": sorted((PKG / "scenarios" / "builtin").glob("*.toml")),
     "rig": sorted((PKG / "rt" / "rigs").glob("*.toml")),
-    "campaign": sorted(ROOT.glob("examples/**/*.toml")) + sorted((ROOT / "tests" / "campaign" / "data").glob("*.toml")),
+    "campaign": sorted(ROOT.glob("examples/**/*.toml"))
+    + sorted((ROOT / "tests" / "campaign" / "data").glob("*.toml")),
 }
 
 

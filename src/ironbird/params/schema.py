@@ -13,8 +13,8 @@ import functools
 import math
 from pathlib import Path
 
+from ironbird.config.fields import Field, format_number, table_schema  # noqa: F401 (re-export)
 from ironbird.config.toml import read_toml
-from ironbird.config.fields import Field, format_number, table_schema
 from ironbird.errors import InputError
 
 SCHEMA_PATH = Path(__file__).with_name("schema.toml")

@@ -758,7 +758,8 @@ def _load_file(path: Path, source: str) -> Scenario:
     except OSError as e:
         raise InputError(source, "(file)", f"cannot read the scenario file: {e.strerror or e}",
                          value=str(path)) from None
-    return parse_scenario(parse_toml(raw, source), source, base_dir=path.resolve().parent, default_name=path.stem)
+    return parse_scenario(parse_toml(raw, source), source, base_dir=path.resolve().parent,
+                          default_name=path.stem)
 
 
 def builtin_names() -> list[str]:
