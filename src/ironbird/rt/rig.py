@@ -54,7 +54,7 @@ from pathlib import Path
 from ironbird.config.fields import Errors, Field, read_table, table_schema
 from ironbird.config.toml import read_toml
 from ironbird.errors import InputError, InputErrors, close_match, cut
-from ironbird.sim.levels import get_level
+from ironbird.sim import levels
 
 RIGS_DIR = Path(__file__).with_name("rigs")
 
@@ -117,10 +117,8 @@ class Rig:
 
 
 # ---- fields ----------------------------------------------------------------------------------------
-def _level_choices() -> tuple[str, ...]:
-    """Every name a level may be given by: the levels and the paper versions (V1, V11, V14)."""
-    from ironbird.sim import levels
-    return tuple(levels.LEVELS) + tuple(levels._ALIASES)
+#: every name a level may be given by: the levels and the paper versions (V1, V11, V14)
+LEVEL_NAMES = tuple(levels.LEVELS) + tuple(levels._ALIASES)
 
 
 def _f(name, lo, hi, default, unit="1", meaning="") -> Field:
@@ -142,7 +140,7 @@ ACTUATOR_FIELDS = {f.name: f for f in (
     Field("params", "str", meaning='"reference" or a parameter file (relative to the rig file)',
           default="reference"),
     Field("set", "strlist", meaning='overrides "group.key=value" of that parameter set', default=()),
-    Field("level", "choice", choices=_level_choices(), meaning="fidelity level", default="full"),
+    Field("level", "choice", choices=LEVEL_NAMES, meaning="fidelity level", default="full"),
     _f("rod_position_m", -2.0, 2.0, 0.0, "m", "initial rod position (at rest), inside the rod endstops"),
     _f("command_amplitude_m", 0.0, 2.0, 0.004, "m", "manoeuvre: rod command amplitude around rod_position_m"),
     _f("hinge_moment_amplitude_nm", 0.0, 1e6, 100.0, "N*m", "manoeuvre: hinge-moment amplitude"),
@@ -267,7 +265,7 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
             if "name" not in vals:
                 continue
             if "level" in vals:
-                vals["level"] = get_level(vals["level"]).name
+                vals["level"] = levels.get_level(vals["level"]).name
             name = vals["name"]
             if name in seen:
                 ctx.add(f"{label}.name", f"duplicate name (already used by {seen[name]})",
