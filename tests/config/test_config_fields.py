@@ -68,7 +68,7 @@ def test_read_table_reports_unknown_with_close_match_missing_and_fills_defaults(
 def test_errors_raise_one_or_all_and_absorb_other_errors():
     errors = Errors("a.toml")
     errors.raise_if_any()
-    errors.add("k", "bad")
+    errors.err("k", "bad")
     with pytest.raises(InputError):
         errors.raise_if_any()
     errors.absorb(InputErrors([InputError("b.toml", "x", "worse"), InputError("b.toml", "y", "worst")]))

@@ -21,17 +21,19 @@ Modules: :mod:`~ironbird.campaign.spec` (format, validation), :mod:`~ironbird.ca
 
 import importlib
 
-_EXPORTS = {"CampaignData": "dataset", "load": "dataset", "run_campaign": "execute",
-            "Run": "plan", "plan": "plan", "FAULT_TYPES": "spec", "CampaignSpec": "spec",
-            "load_spec": "spec", "parse_spec": "spec"}
-__all__ = sorted(_EXPORTS)
+from ironbird.campaign.plan import Run, plan
+from ironbird.campaign.spec import FAULT_TYPES, CampaignSpec, load_spec, parse_spec
+
+_LAZY = {"CampaignData": "dataset", "load": "dataset", "run_campaign": "execute"}
+__all__ = ["FAULT_TYPES", "CampaignData", "CampaignSpec", "Run", "load", "load_spec",
+           "parse_spec", "plan", "run_campaign"]
 
 
 def __getattr__(name):
-    """The names above, imported on first use, so that the spec parser
-    (``ironbird.campaign.spec``) does not load the compiled model."""
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(f"ironbird.campaign.{_EXPORTS[name]}"), name)
-        globals()[name] = value   # also over a submodule of the same name (plan)
+    """The dataset and executor names, imported on first use, so that the spec parser and the
+    planner (``ironbird.campaign.spec``, ``.plan``) do not load the compiled model."""
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f"ironbird.campaign.{_LAZY[name]}"), name)
+        globals()[name] = value
         return value
     raise AttributeError(f"module 'ironbird.campaign' has no attribute {name!r}")

@@ -231,7 +231,7 @@ def _load_scenarios(ctx: Errors, raw, base_dir: Path) -> list[tuple[str, str, An
     from ironbird.scenarios import builtin_names, load_scenario
 
     if not isinstance(raw, list) or not raw or not all(isinstance(x, str) and x.strip() for x in raw):
-        ctx.add("campaign.scenarios", "must be a non-empty array of built-in scenario names or "
+        ctx.err("campaign.scenarios", "must be a non-empty array of built-in scenario names or "
                 ".toml paths", value=raw, allowed=", ".join(builtin_names()) + " or a path")
         return []
     out = []
@@ -251,19 +251,19 @@ def _load_scenarios(ctx: Errors, raw, base_dir: Path) -> list[tuple[str, str, An
             continue
         except InputError as e:
             if e.source == "scenario":       # a bad name, not a bad file: say where it is
-                ctx.add(f"campaign.scenarios[{i}]", e.problem, value=ref, allowed=e.allowed,
+                ctx.err(f"campaign.scenarios[{i}]", e.problem, value=ref, allowed=e.allowed,
                         suggestion=e.suggestion)
             else:
                 ctx.errors.append(e)
             continue
         driven = [n for n in sc.signals if n in FAULT_INPUTS.values()]
         if driven:
-            ctx.add(f"campaign.scenarios[{i}]", f"scenario {sc.name!r} drives the fault input(s) "
+            ctx.err(f"campaign.scenarios[{i}]", f"scenario {sc.name!r} drives the fault input(s) "
                     f"{', '.join(driven)}; a campaign injects the faults itself (use a healthy "
                     "scenario)", value=ref)
             continue
         if any(sc.name == n for n, _, _ in out):
-            ctx.add(f"campaign.scenarios[{i}]", f"scenario {sc.name!r} is listed twice", value=ref)
+            ctx.err(f"campaign.scenarios[{i}]", f"scenario {sc.name!r} is listed twice", value=ref)
             continue
         out.append((sc.name, ref, sc))
     return out
@@ -294,7 +294,7 @@ def _parameter_setting(ctx: Errors, key: str, name: str, schema, base, raw=None)
         if hint is not None and "." not in hint:
             hint = f"{group}.{hint}"
         hs = schema.get(hint) if hint else None
-        ctx.add(key, "unknown parameter" + (f" (range shown is that of {hint})" if hs else ""),
+        ctx.err(key, "unknown parameter" + (f" (range shown is that of {hint})" if hs else ""),
                 value=None if isinstance(raw, dict) else raw, unit=hs.unit if hs else None, allowed=hs.allowed() if hs else None,
                 suggestion=hint)
         return None
@@ -304,7 +304,7 @@ def _parameter_setting(ctx: Errors, key: str, name: str, schema, base, raw=None)
 def _read_dispersion(ctx: Errors, table, schema, base) -> dict:
     """``[dispersion]``: quoted ``"group.key" = value`` or ``[dispersion.group] key = value``."""
     if not isinstance(table, dict):
-        ctx.add("dispersion", "must be a table of parameters", value=table)
+        ctx.err("dispersion", "must be a table of parameters", value=table)
         return {}
     flat: dict[str, Any] = {}
     for k, v in table.items():
@@ -320,7 +320,7 @@ def _read_dispersion(ctx: Errors, table, schema, base) -> dict:
         if s is None:
             continue
         if name == "controller.step_rate_hz":
-            ctx.add(key, "the step rate is fixed in a campaign (the frames hold their inputs for "
+            ctx.err(key, "the step rate is fixed in a campaign (the frames hold their inputs for "
                     "a whole number of steps and the record rate divides it)", value=raw)
             continue
         v = read_value(ctx, key, raw, s)
@@ -331,24 +331,24 @@ def _read_dispersion(ctx: Errors, table, schema, base) -> dict:
 
 def _read_faults(ctx: Errors, table, duration_s, schema, base):
     if not isinstance(table, dict):
-        ctx.add("faults", "must be a table with 'types' and one table per fault", value=table)
+        ctx.err("faults", "must be a table with 'types' and one table per fault", value=table)
         return (), {}, {}
     types_raw = table.get("types")
     types: list[str] = []
     if types_raw is None:
-        ctx.add("faults.types", "missing: the classes of the campaign", allowed=", ".join(FAULT_TYPES))
+        ctx.err("faults.types", "missing: the classes of the campaign", allowed=", ".join(FAULT_TYPES))
     elif not isinstance(types_raw, list) or not types_raw:
-        ctx.add("faults.types", "must be a non-empty array of fault types", value=types_raw,
+        ctx.err("faults.types", "must be a non-empty array of fault types", value=types_raw,
                 allowed=", ".join(FAULT_TYPES))
     else:
         for i, t in enumerate(types_raw):
             if t not in FAULT_TYPES:
-                ctx.add(f"faults.types[{i}]", "unknown fault type", value=t,
+                ctx.err(f"faults.types[{i}]", "unknown fault type", value=t,
                         allowed=", ".join(FAULT_TYPES),
                         suggestion=close_match(str(t).upper(), FAULT_TYPES)
                         or close_match(str(t), FAULT_TYPES))
             elif t in types:
-                ctx.add(f"faults.types[{i}]", "fault type listed twice", value=t)
+                ctx.err(f"faults.types[{i}]", "fault type listed twice", value=t)
             else:
                 types.append(t)
     faults, settings = {}, {}
@@ -356,12 +356,12 @@ def _read_faults(ctx: Errors, table, duration_s, schema, base):
         if k == "types":
             continue
         if k not in FAULT_TYPES:
-            ctx.add(f"faults.{k}", "unknown fault table", allowed=", ".join(FAULT_TYPES[1:]),
+            ctx.err(f"faults.{k}", "unknown fault table", allowed=", ".join(FAULT_TYPES[1:]),
                     suggestion=close_match(str(k).upper(), FAULT_TYPES) or close_match(k, FAULT_TYPES))
         elif k == HEALTHY:
-            ctx.add(f"faults.{k}", "healthy runs take no settings (list 'healthy' in faults.types)")
+            ctx.err(f"faults.{k}", "healthy runs take no settings (list 'healthy' in faults.types)")
         elif not (isinstance(types_raw, list) and k in types_raw):
-            ctx.add(f"faults.{k}", "table of a fault type that faults.types does not list",
+            ctx.err(f"faults.{k}", "table of a fault type that faults.types does not list",
                     value=k, allowed=", ".join(types) or "(none listed)")
     for code in types:
         if code == HEALTHY:
@@ -371,11 +371,11 @@ def _read_faults(ctx: Errors, table, duration_s, schema, base):
         sets = _fault_settings(code, duration_s, schema, base)
         settings[code] = sets
         if not isinstance(sub, dict):
-            ctx.add(key, f"missing table [faults.{code}] (required: "
+            ctx.err(key, f"missing table [faults.{code}] (required: "
                     f"{', '.join(k for k, s in sets.items() if s.required)})" if sub is None
                     else "must be a table", value=sub, allowed=", ".join(sets))
             continue
-        ctx.unknown(key, sub, tuple(sets))
+        ctx.unknown_keys(key, sub, tuple(sets))
         values = {}
         for name, s in sets.items():
             if name in sub:
@@ -383,7 +383,7 @@ def _read_faults(ctx: Errors, table, duration_s, schema, base):
                 if v is not None:
                     values[name] = v
             elif s.required:
-                ctx.add(f"{key}.{name}", "missing required setting", unit=s.unit,
+                ctx.err(f"{key}.{name}", "missing required setting", unit=s.unit,
                         allowed=s.allowed())
             elif s.default is not None:
                 values[name] = Fixed(s.default)
@@ -393,7 +393,7 @@ def _read_faults(ctx: Errors, table, duration_s, schema, base):
 
 def _read_inputs(ctx: Errors, table) -> dict:
     if not isinstance(table, dict):
-        ctx.add("inputs", "must be a table of [inputs.<name>] tables", value=table)
+        ctx.err("inputs", "must be a table of [inputs.<name>] tables", value=table)
         return {}
     out = {}
     for name, mods in table.items():
@@ -403,14 +403,14 @@ def _read_inputs(ctx: Errors, table) -> dict:
                       if name in FAULT_INPUTS.values() else
                       "not an input a campaign can scale" if name in layout.INPUT_NAMES else
                       "unknown input")
-            ctx.add(key, reason, allowed=", ".join(MODIFIABLE_INPUTS),
+            ctx.err(key, reason, allowed=", ".join(MODIFIABLE_INPUTS),
                     suggestion=close_match(name, MODIFIABLE_INPUTS))
             continue
         if not isinstance(mods, dict):
-            ctx.add(key, "must be a table with scale and/or offset", value=mods,
+            ctx.err(key, "must be a table with scale and/or offset", value=mods,
                     allowed=", ".join(INPUT_MODIFIER_KEYS))
             continue
-        ctx.unknown(key, mods, INPUT_MODIFIER_KEYS)
+        ctx.unknown_keys(key, mods, INPUT_MODIFIER_KEYS)
         sets = input_settings(name)
         vals = {}
         for k, s in sets.items():
@@ -427,38 +427,38 @@ def _read_record(ctx: Errors, table, step_rate_hz: float):
     from ironbird.sim.batch import RECORDABLE
 
     if not isinstance(table, dict):
-        ctx.add("record", "missing [record] table" if table is None else "must be a table",
+        ctx.err("record", "missing [record] table" if table is None else "must be a table",
                 allowed=", ".join(RECORD_KEYS))
         return (), None, 4
-    ctx.unknown("record", table, RECORD_KEYS)
+    ctx.unknown_keys("record", table, RECORD_KEYS)
     sigs = table.get("signals")
     signals: list[str] = []
     if sigs is None:
-        ctx.add("record.signals", "missing: the signals to record", allowed=", ".join(RECORDABLE))
+        ctx.err("record.signals", "missing: the signals to record", allowed=", ".join(RECORDABLE))
     elif not isinstance(sigs, list) or not sigs:
-        ctx.add("record.signals", "must be a non-empty array of signal names", value=sigs,
+        ctx.err("record.signals", "must be a non-empty array of signal names", value=sigs,
                 allowed=", ".join(RECORDABLE))
     else:
         for i, s in enumerate(sigs):
             if s not in RECORDABLE:
-                ctx.add(f"record.signals[{i}]", "unknown signal", value=s,
+                ctx.err(f"record.signals[{i}]", "unknown signal", value=s,
                         allowed=", ".join(RECORDABLE),
                         suggestion=close_match(str(s), RECORDABLE))
             elif s in signals:
-                ctx.add(f"record.signals[{i}]", "signal listed twice", value=s)
+                ctx.err(f"record.signals[{i}]", "signal listed twice", value=s)
             else:
                 signals.append(s)
     rate = table.get("rate_hz")
     allowed = f"{step_rate_hz:g}/k for a whole k >= 1 (e.g. 4000, 2000, 1000, 500)"
     if rate is None:
-        ctx.add("record.rate_hz", "missing: the record rate", unit="Hz", allowed=allowed)
+        ctx.err("record.rate_hz", "missing: the record rate", unit="Hz", allowed=allowed)
     elif finite_float(rate) is None or rate <= 0:
-        ctx.add("record.rate_hz", "must be a positive number", value=rate, unit="Hz", allowed=allowed)
+        ctx.err("record.rate_hz", "must be a positive number", value=rate, unit="Hz", allowed=allowed)
         rate = None
     else:
         n = step_rate_hz / rate
         if n < 1.0 - 1e-12 or abs(n - round(n)) > 1e-9:
-            ctx.add("record.rate_hz", f"must divide the step rate {step_rate_hz:g} Hz",
+            ctx.err("record.rate_hz", f"must divide the step rate {step_rate_hz:g} Hz",
                     value=rate, unit="Hz", allowed=allowed)
             rate = None
         else:
@@ -478,24 +478,24 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
     from ironbird.params.schema import load_schema
 
     ctx = Errors(source)
-    ctx.unknown("", doc, TOP_LEVEL_KEYS, what="top-level table")
+    ctx.unknown_keys("", doc, TOP_LEVEL_KEYS, what="top-level table")
     camp = doc.get("campaign")
     if not isinstance(camp, dict):
-        ctx.add("campaign", "missing [campaign] table" if camp is None else "must be a table",
+        ctx.err("campaign", "missing [campaign] table" if camp is None else "must be a table",
                 allowed=", ".join(CAMPAIGN_KEYS))
         camp = {}
-    ctx.unknown("campaign", camp, CAMPAIGN_KEYS)
+    ctx.unknown_keys("campaign", camp, CAMPAIGN_KEYS)
     name = camp.get("name", default_name)
     name = _read(ctx, "campaign.name", name, CAMPAIGN_FIELDS["name"]) or default_name
     seed = camp.get("seed")
     if seed is None:
-        ctx.add("campaign.seed", "missing: the campaign seed (same seed -> same dataset)",
+        ctx.err("campaign.seed", "missing: the campaign seed (same seed -> same dataset)",
                 allowed=f"integer in [0, {MAX_SEED}]")
     else:
         seed = _read(ctx, "campaign.seed", seed, CAMPAIGN_FIELDS["seed"])
     out = output_dir if output_dir is not None else camp.get("output_dir")
     if out is None:
-        ctx.add("campaign.output_dir", "missing: the folder the dataset is written to",
+        ctx.err("campaign.output_dir", "missing: the folder the dataset is written to",
                 allowed="a path (relative to the current directory)")
     elif output_dir is None:
         out = _read(ctx, "campaign.output_dir", out, CAMPAIGN_FIELDS["output_dir"])
@@ -505,7 +505,7 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
     params, params_ref = _base_params(ctx, camp.get("params"), base_dir)
     scen = _load_scenarios(ctx, camp.get("scenarios"), base_dir) if "scenarios" in camp else []
     if "scenarios" not in camp:
-        ctx.add("campaign.scenarios", "missing: the scenarios to run",
+        ctx.err("campaign.scenarios", "missing: the scenarios to run",
                 allowed="built-in names (ironbird scenarios) or .toml paths")
     duration = camp.get("duration_s")
     shortest = min((sc.duration_s for _, _, sc in scen), default=None)
@@ -514,7 +514,7 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
         if finite_float(duration) is None or not 0 < duration <= hi:
             who = f" (the shortest scenario, {min(scen, key=lambda x: x[2].duration_s)[0]})" \
                 if shortest is not None else ""
-            ctx.add("campaign.duration_s", "must be positive and at most the duration of every "
+            ctx.err("campaign.duration_s", "must be positive and at most the duration of every "
                     "scenario" + who, value=duration, unit="s", allowed=f"(0, {num_text(hi)}]")
             duration = None
         else:
@@ -524,7 +524,7 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
             try:
                 sc.check_initial(params)
             except InputError as e:
-                ctx.add("campaign.scenarios", f"scenario {ref!r}: {e.key}: {e.problem}",
+                ctx.err("campaign.scenarios", f"scenario {ref!r}: {e.key}: {e.problem}",
                         value=e.value, unit=e.unit, allowed=e.allowed)
     refs = tuple(ScenarioRef(n, r, sc, duration if duration is not None else sc.duration_s)
                  for n, r, sc in scen)
@@ -533,7 +533,7 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
     step_rate = params["controller.step_rate_hz"] if params is not None else 12000.0
     signals, rate, order = _read_record(ctx, doc.get("record"), step_rate)
     if "faults" not in doc:
-        ctx.add("faults", "missing [faults] table with types = [...]", allowed=", ".join(FAULT_TYPES))
+        ctx.err("faults", "missing [faults] table with types = [...]", allowed=", ".join(FAULT_TYPES))
         types, faults, settings = (), {}, {}
     else:
         types, faults, settings = _read_faults(ctx, doc["faults"], sim_min, schema, params)
@@ -541,13 +541,13 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
     for code, vals in faults.items():
         for k, s in settings[code].items():
             if s.param is not None and k in vals and s.param in dispersion:
-                ctx.add(f"faults.{code}.{k}", f"sets {s.param}, which [dispersion] also sets; "
+                ctx.err(f"faults.{code}.{k}", f"sets {s.param}, which [dispersion] also sets; "
                         "give it in one place", value=s.param)
     inputs = _read_inputs(ctx, doc.get("inputs", {}))
     if not ctx.errors:
         n = count_runs_of(refs, types, faults, dispersion, inputs, runs_per_case)
         if n > MAX_RUNS:
-            ctx.add("campaign.runs_per_case", f"the grid expands to {n} runs", value=runs_per_case,
+            ctx.err("campaign.runs_per_case", f"the grid expands to {n} runs", value=runs_per_case,
                     allowed=f"at most {MAX_RUNS} runs in all")
     ctx.raise_if_any()
     return CampaignSpec(source=source, name=name, seed=seed, output_dir=Path(out).expanduser().absolute(),

@@ -159,7 +159,7 @@ Value = Fixed | Grid | Dist
 def _check_scalar(ctx: Errors, key: str, raw, s: Setting, what: str = "value"):
     """``raw`` as a value of setting ``s`` (type and range), or None after recording an error."""
     if s.type == "float" and not is_number(raw):
-        ctx.add(key, f"{what} must be a number, an array of numbers (grid) or a distribution "
+        ctx.err(key, f"{what} must be a number, an array of numbers (grid) or a distribution "
                 "table", value=raw, unit=s.unit, allowed=s.allowed())
         return None
     x = s.read(ctx, key, raw, what=f"{what} ")
@@ -168,24 +168,24 @@ def _check_scalar(ctx: Errors, key: str, raw, s: Setting, what: str = "value"):
 
 def _positive(ctx: Errors, key: str, raw, unit: str | None = None):
     if finite_float(raw) is None or not raw > 0:
-        ctx.add(key, "must be a positive number", value=raw, unit=unit, allowed="> 0")
+        ctx.err(key, "must be a positive number", value=raw, unit=unit, allowed="> 0")
         return None
     return float(raw)
 
 
 def _finite(ctx: Errors, key: str, raw, unit: str | None = None):
     if finite_float(raw) is None:
-        ctx.add(key, "must be a finite number", value=raw, unit=unit)
+        ctx.err(key, "must be a finite number", value=raw, unit=unit)
         return None
     return float(raw)
 
 
 def _bounds(ctx: Errors, key: str, raw, unit: str | None):
     if not isinstance(raw, list) or len(raw) != 2 or any(finite_float(x) is None for x in raw):
-        ctx.add(key, "must be [low, high], two finite numbers", value=raw, unit=unit)
+        ctx.err(key, "must be [low, high], two finite numbers", value=raw, unit=unit)
         return None
     if not raw[0] < raw[1]:
-        ctx.add(key, "low must be below high", value=raw, unit=unit, allowed="low < high")
+        ctx.err(key, "low must be below high", value=raw, unit=unit, allowed="low < high")
         return None
     return (float(raw[0]), float(raw[1]))
 
@@ -194,47 +194,47 @@ def _read_dist(ctx: Errors, key: str, raw: dict, s: Setting):
     """A distribution table -> Dist, or None after recording errors."""
     kind = raw.get("kind")
     if kind is None:
-        ctx.add(f"{key}.kind", "a distribution table needs 'kind'", allowed=", ".join(DISTRIBUTIONS))
+        ctx.err(f"{key}.kind", "a distribution table needs 'kind'", allowed=", ".join(DISTRIBUTIONS))
         return None
     if kind not in DISTRIBUTIONS:
-        ctx.add(f"{key}.kind", "unknown distribution", value=kind, allowed=", ".join(DISTRIBUTIONS),
+        ctx.err(f"{key}.kind", "unknown distribution", value=kind, allowed=", ".join(DISTRIBUTIONS),
                 suggestion=close_match(str(kind), DISTRIBUTIONS))
         return None
     fields = DIST_FIELDS[kind]
     n_err = len(ctx.errors)
-    ctx.unknown(key, raw, COMMON_DIST_FIELDS + fields, what=f"field of a '{kind}' distribution")
+    ctx.unknown_keys(key, raw, COMMON_DIST_FIELDS + fields, what=f"field of a '{kind}' distribution")
     relative = raw.get("relative", False)
     if not isinstance(relative, bool):
-        ctx.add(f"{key}.relative", "must be true or false", value=relative, allowed="true or false")
+        ctx.err(f"{key}.relative", "must be true or false", value=relative, allowed="true or false")
         relative = False
     if relative and (s.base is None or s.type != "float"):
-        ctx.add(f"{key}.relative", "relative needs a float parameter with a base value "
+        ctx.err(f"{key}.relative", "relative needs a float parameter with a base value "
                 "([dispersion] entries and the parameter keys of [faults.*] only)", value=True)
         relative = False
     if relative and s.base == 0:
-        ctx.add(f"{key}.relative", f"the base value of {s.param} is 0; a relative spread of it "
+        ctx.err(f"{key}.relative", f"the base value of {s.param} is 0; a relative spread of it "
                 "is always 0 (give absolute numbers)", value=True)
         relative = False
     reason = raw.get("reason")
     if reason is not None and (not isinstance(reason, str) or not reason.strip()):
-        ctx.add(f"{key}.reason", "must be a non-empty string", value=reason)
+        ctx.err(f"{key}.reason", "must be a non-empty string", value=reason)
         reason = None
     unit = "1 (multiples of the base value)" if relative else s.unit
     if s.type in ("int", "bool") and kind != "choice":
-        ctx.add(f"{key}.kind", f"{s.type} values take a 'choice' distribution", value=kind,
+        ctx.err(f"{key}.kind", f"{s.type} values take a 'choice' distribution", value=kind,
                 allowed="choice")
         return None
     args: dict[str, Any] = {}
     missing = [f for f in {"uniform": ("low", "high"), "normal": ("std",),
                            "lognormal": ("sigma",), "choice": ("values",)}[kind] if f not in raw]
     for f in missing:
-        ctx.add(f"{key}.{f}", f"missing field of a '{kind}' distribution",
+        ctx.err(f"{key}.{f}", f"missing field of a '{kind}' distribution",
                 allowed=", ".join(fields))
     if kind == "uniform" and not missing:
         lo, hi = _finite(ctx, f"{key}.low", raw["low"], unit), _finite(ctx, f"{key}.high", raw["high"], unit)
         if lo is not None and hi is not None:
             if not lo < hi:
-                ctx.add(f"{key}.high", f"must be above low = {num_text(lo)}", value=hi, unit=unit,
+                ctx.err(f"{key}.high", f"must be above low = {num_text(lo)}", value=hi, unit=unit,
                         allowed=f"> {num_text(lo)}")
             args = {"low": lo, "high": hi}
     elif kind in ("normal", "lognormal"):
@@ -244,30 +244,30 @@ def _read_dist(ctx: Errors, key: str, raw: dict, s: Setting):
             if c is not None:
                 args[center] = c
         elif s.base is None:
-            ctx.add(f"{key}.{center}", f"missing field of a '{kind}' distribution (no base value "
+            ctx.err(f"{key}.{center}", f"missing field of a '{kind}' distribution (no base value "
                     "to default to)", unit=s.unit)
         if spread in raw:
             v = _positive(ctx, f"{key}.{spread}", raw[spread], unit if kind == "normal" else "1")
             if v is not None:
                 args[spread] = v
         if "truncate" in raw and "clip" in raw:
-            ctx.add(f"{key}.clip", "give truncate or clip, not both", value=raw["clip"])
+            ctx.err(f"{key}.clip", "give truncate or clip, not both", value=raw["clip"])
         for bound in ("truncate", "clip"):
             if bound in raw:
                 b = _bounds(ctx, f"{key}.{bound}", raw[bound], unit)
                 if b is not None:
                     if kind == "lognormal" and b[0] <= 0:
-                        ctx.add(f"{key}.{bound}", "a lognormal is positive: low must be > 0",
+                        ctx.err(f"{key}.{bound}", "a lognormal is positive: low must be > 0",
                                 value=list(b), unit=unit, allowed="0 < low < high")
                     else:
                         args[bound] = b
                 if reason is None:
-                    ctx.add(f"{key}.reason", f"{bound} needs a reason = \"...\" (why the "
+                    ctx.err(f"{key}.reason", f"{bound} needs a reason = \"...\" (why the "
                             "distribution is bounded; stored with the runs)")
     elif kind == "choice" and not missing:
         vals = raw["values"]
         if not isinstance(vals, list) or not vals:
-            ctx.add(f"{key}.values", "must be a non-empty array", value=vals, unit=s.unit,
+            ctx.err(f"{key}.values", "must be a non-empty array", value=vals, unit=s.unit,
                     allowed=s.allowed())
         else:
             checked = [_check_scalar(ctx, f"{key}.values[{i}]", v, s) if not relative
@@ -278,10 +278,10 @@ def _read_dist(ctx: Errors, key: str, raw: dict, s: Setting):
             w = raw["weights"]
             if (not isinstance(w, list) or not all(finite_float(x) is not None and x >= 0 for x in w)
                     or not sum(w) > 0):
-                ctx.add(f"{key}.weights", "must be an array of non-negative numbers with a "
+                ctx.err(f"{key}.weights", "must be an array of non-negative numbers with a "
                         "positive sum", value=w)
             elif isinstance(vals, list) and len(w) != len(vals):
-                ctx.add(f"{key}.weights", f"{len(w)} weights for {len(vals)} values", value=w,
+                ctx.err(f"{key}.weights", f"{len(w)} weights for {len(vals)} values", value=w,
                         allowed=f"{len(vals)} weights (one per value)")
             else:
                 args["weights"] = tuple(float(x) for x in w)
@@ -301,13 +301,13 @@ def _check_support(ctx: Errors, key: str, d: Dist, s: Setting) -> None:
         if d.relative:
             for i, v in enumerate(d.get("values")):
                 if not s.contains(v * d.base):
-                    ctx.add(f"{key}.values[{i}]", f"x base value {num_text(d.base)} is out of range",
+                    ctx.err(f"{key}.values[{i}]", f"x base value {num_text(d.base)} is out of range",
                             value=v * d.base, unit=s.unit, allowed=s.allowed())
         return
     sup = d.support()
     if sup is not None and math.isfinite(sup[1]):
         if not (s.contains(sup[0]) and s.contains(sup[1])):
-            ctx.add(key, f"the '{d.kind}' distribution reaches outside the allowed range "
+            ctx.err(key, f"the '{d.kind}' distribution reaches outside the allowed range "
                     f"(samples in [{num_text(sup[0])}, {num_text(sup[1])}])", value=list(sup), unit=s.unit,
                     allowed=s.allowed())
         return
@@ -315,7 +315,7 @@ def _check_support(ctx: Errors, key: str, d: Dist, s: Setting) -> None:
         c = d.center()
         if not s.contains(c):
             what = "mean" if d.kind == "normal" else "median"
-            ctx.add(key, f"the {what} of the '{d.kind}' distribution is out of range", value=c,
+            ctx.err(key, f"the {what} of the '{d.kind}' distribution is out of range", value=c,
                     unit=s.unit, allowed=s.allowed())
 
 
@@ -325,14 +325,14 @@ def read_value(ctx: Errors, key: str, raw, s: Setting):
         return _read_dist(ctx, key, raw, s)
     if isinstance(raw, list):
         if not raw:
-            ctx.add(key, "a grid needs at least one value", value=raw, unit=s.unit,
+            ctx.err(key, "a grid needs at least one value", value=raw, unit=s.unit,
                     allowed=s.allowed())
             return None
         vals = [_check_scalar(ctx, f"{key}[{i}]", v, s) for i, v in enumerate(raw)]
         if any(v is None for v in vals):
             return None
         if len(set(vals)) != len(vals):
-            ctx.add(key, "a grid lists a value twice", value=raw, unit=s.unit)
+            ctx.err(key, "a grid lists a value twice", value=raw, unit=s.unit)
             return None
         return Grid(tuple(vals))
     v = _check_scalar(ctx, key, raw, s)

@@ -56,9 +56,9 @@ class Errors:
         self.source = source
         self.errors: list[InputError] = []
 
-    def add(self, key: str, problem: str, **kw) -> _Marker:
+    def err(self, key: str, problem: str, **kw) -> _Marker:
         """Record a problem of ``key`` (InputError keywords: value, unit, allowed, suggestion);
-        returns :data:`BAD` so that a reader can ``return errors.add(...)``."""
+        returns :data:`BAD` so that a reader can ``return errors.err(...)``."""
         self.errors.append(InputError(self.source, key, problem, **kw))
         return BAD
 
@@ -69,12 +69,13 @@ class Errors:
         """Keep the error(s) of an exception raised by another reader (a referenced file)."""
         self.errors.extend(exc.errors if isinstance(exc, InputErrors) else [exc])
 
-    def unknown(self, prefix: str, table: Mapping, allowed: Iterable[str], what: str = "key") -> None:
+    def unknown_keys(self, prefix: str, table: Mapping, allowed: Iterable[str],
+                     what: str = "key") -> None:
         """An error for every key of ``table`` not in ``allowed``, with a close match."""
         allowed = tuple(allowed)
         for k in table:
             if k not in allowed:
-                self.add(f"{prefix}.{k}" if prefix else str(k), f"unknown {what}",
+                self.err(f"{prefix}.{k}" if prefix else str(k), f"unknown {what}",
                          allowed=", ".join(allowed), suggestion=close_match(str(k), allowed))
 
     def __len__(self) -> int:
@@ -110,13 +111,13 @@ def read_number(errors: Errors, key: str, raw, unit: str | None, allowed: str | 
     """``raw`` as a finite float, or :data:`BAD` after recording why not (not a number, an
     integer too large for a float, NaN or infinite)."""
     if not is_number(raw):
-        return errors.add(key, f"must be {what}", value=raw, unit=unit, allowed=allowed)
+        return errors.err(key, f"must be {what}", value=raw, unit=unit, allowed=allowed)
     try:
         x = float(raw)
     except OverflowError:
-        return errors.add(key, "number too large", value=raw, unit=unit, allowed=allowed)
+        return errors.err(key, "number too large", value=raw, unit=unit, allowed=allowed)
     if not math.isfinite(x):
-        return errors.add(key, "must be a finite number", value=raw, unit=unit, allowed=allowed)
+        return errors.err(key, "must be a finite number", value=raw, unit=unit, allowed=allowed)
     return x
 
 
@@ -162,7 +163,7 @@ class Field:
             return "true or false"
         if self.type == "choice":
             names = [str(c) for c in self.choices]
-            return " or ".join(names) if len(names) <= 2 else ", ".join(names[:-1]) + " or " + names[-1]
+            return " or ".join(names) if len(names) <= 2 else f"{', '.join(names[:-1])} or {names[-1]}"
         if self.type == "name":
             return _NAME_TEXT
         if self.type == "strlist":
@@ -191,7 +192,7 @@ class Field:
         unit, allowed = self.unit, self.allowed()
 
         def bad(problem: str, value=raw):
-            return errors.add(key, what + problem, value=value, unit=unit, allowed=allowed)
+            return errors.err(key, what + problem, value=value, unit=unit, allowed=allowed)
 
         t = self.type
         if t == "bool":
@@ -199,13 +200,13 @@ class Field:
         if t == "choice":
             if any(raw == c and type(raw) is type(c) for c in self.choices):
                 return raw
-            return errors.add(key, what + "unknown choice", value=raw, allowed=allowed,
+            return errors.err(key, what + "unknown choice", value=raw, allowed=allowed,
                               suggestion=close_match(str(raw), map(str, self.choices)))
         if t in ("str", "name"):
             if not isinstance(raw, str) or not raw.strip():
-                return errors.add(key, what + "must be a non-empty string", value=raw)
+                return errors.err(key, what + "must be a non-empty string", value=raw)
             if t == "name" and not re.match(self.pattern, raw):
-                return errors.add(key, what + "invalid name", value=raw, allowed=allowed)
+                return errors.err(key, what + "invalid name", value=raw, allowed=allowed)
             return raw
         if t == "strlist":
             raw = [raw] if isinstance(raw, str) else raw
@@ -265,7 +266,7 @@ def read_table(errors: Errors, prefix: str, table: Mapping, fields: Mapping[str,
         full = f"{prefix}.{key}" if prefix else str(key)
         field = fields.get(key)
         if field is None:
-            errors.add(full, "unknown key", value=None if isinstance(raw, (dict, list)) else raw,
+            errors.err(full, "unknown key", value=None if isinstance(raw, (dict, list)) else raw,
                        allowed=", ".join(fields), suggestion=close_match(str(key), fields))
             continue
         value = field.read(errors, full, raw)
@@ -275,7 +276,7 @@ def read_table(errors: Errors, prefix: str, table: Mapping, fields: Mapping[str,
         if key in table:
             continue
         if field.required:
-            errors.add(f"{prefix}.{key}" if prefix else key, "missing key",
+            errors.err(f"{prefix}.{key}" if prefix else key, "missing key",
                        unit=field.unit if field.type in ("float", "int") else None,
                        allowed=field.allowed())
         elif defaults and field.default is not None:

@@ -496,36 +496,36 @@ def parse_icd(doc: dict, source: str, rig) -> Icd:
     ctx = Errors(source)
     for key in doc:
         if key not in _TOP:
-            ctx.add(key, "unknown top-level table", allowed=", ".join(f"[{t}]" for t in _TOP),
+            ctx.err(key, "unknown top-level table", allowed=", ".join(f"[{t}]" for t in _TOP),
                     suggestion=close_match(key, _TOP))
     head = _table(ctx, doc, "icd")
     for key, val in head.items():
         if key not in ICD_FIELDS:
-            ctx.add(f"icd.{key}", "unknown key", value=val, allowed=", ".join(ICD_FIELDS),
+            ctx.err(f"icd.{key}", "unknown key", value=val, allowed=", ".join(ICD_FIELDS),
                     suggestion=close_match(key, ICD_FIELDS))
     fmt = head.get("format", FORMAT)
     if fmt != FORMAT:
-        ctx.add("icd.format", "unsupported wire format", value=fmt, allowed=_q(FORMAT))
+        ctx.err("icd.format", "unsupported wire format", value=fmt, allowed=_q(FORMAT))
     ver = head.get("version", ICD_VERSION)
     if ver != ICD_VERSION or isinstance(ver, bool):
-        ctx.add("icd.version", "unsupported ICD version", value=ver, allowed=str(ICD_VERSION))
+        ctx.err("icd.version", "unsupported ICD version", value=ver, allowed=str(ICD_VERSION))
     rig_name = head.get("rig")
     if rig_name is None:
-        ctx.add("icd.rig", "missing key", allowed=f"the rig name, {_q(rig.name)}")
+        ctx.err("icd.rig", "missing key", allowed=f"the rig name, {_q(rig.name)}")
     elif rig_name != rig.name:
-        ctx.add("icd.rig", "the ICD was made for another rig", value=rig_name,
+        ctx.err("icd.rig", "the ICD was made for another rig", value=rig_name,
                 allowed=_q(rig.name) + f" (the rig {rig.source})")
     pattern = head.get("pattern", DEFAULT_PATTERN)
     if not isinstance(pattern, str):
-        ctx.add("icd.pattern", "must be a string", value=pattern)
+        ctx.err("icd.pattern", "must be a string", value=pattern)
         pattern = DEFAULT_PATTERN
     rate = head.get("frame_rate_hz", rig.frame_rate_hz)
     if finite_float(rate) is None:
-        ctx.add("icd.frame_rate_hz", "must be a number", value=rate, unit="Hz",
+        ctx.err("icd.frame_rate_hz", "must be a number", value=rate, unit="Hz",
                 allowed=f"{rig.frame_rate_hz:g} (the rig's)")
         rate = rig.frame_rate_hz
     elif abs(float(rate) - rig.frame_rate_hz) > 1e-9:
-        ctx.add("icd.frame_rate_hz", "differs from the rig's frame rate", value=rate, unit="Hz",
+        ctx.err("icd.frame_rate_hz", "differs from the rig's frame rate", value=rate, unit="Hz",
                 allowed=f"{rig.frame_rate_hz:g}")
 
     link = LinkSettings(**read_table(ctx, "link", _table(ctx, doc, "link"), LINK_FIELDS))
@@ -543,7 +543,7 @@ def parse_icd(doc: dict, source: str, rig) -> Icd:
 def _table(ctx, doc, name) -> dict:
     t = doc.get(name, {})
     if not isinstance(t, dict):
-        ctx.add(name, f"must be a table [{name}]", value=t)
+        ctx.err(name, f"must be a table [{name}]", value=t)
         return {}
     return t
 
@@ -552,23 +552,23 @@ def _read_signals(ctx, doc, direction, units, names_seen) -> list[IcdSignal]:
     t = _table(ctx, doc, direction)
     for key in t:
         if key != "signals":
-            ctx.add(f"{direction}.{key}", "unknown key", allowed="signals",
+            ctx.err(f"{direction}.{key}", "unknown key", allowed="signals",
                     suggestion=close_match(key, ["signals"]))
     raw = t.get("signals")
     if raw is None:
-        ctx.add(f"{direction}.signals", "missing key",
+        ctx.err(f"{direction}.signals", "missing key",
                 allowed="an array of { index, name, actuator, signal, unit, type } tables")
         return []
     if not isinstance(raw, list) or not all(isinstance(e, dict) for e in raw):
-        ctx.add(f"{direction}.signals", "must be an array of inline tables",
+        ctx.err(f"{direction}.signals", "must be an array of inline tables",
                 allowed="{ index = 0, name = \"...\", actuator = \"...\", signal = \"...\", "
                 "unit = \"...\", type = \"float\" }")
         return []
     n = len(raw)
     if n == 0:
-        ctx.add(f"{direction}.signals", "no signals", allowed="at least one")
+        ctx.err(f"{direction}.signals", "no signals", allowed="at least one")
     if n > MAX_VALUES:
-        ctx.add(f"{direction}.signals", "too many signals for one frame", value=n,
+        ctx.err(f"{direction}.signals", "too many signals for one frame", value=n,
                 allowed=f"at most {MAX_VALUES}")
     out: list[IcdSignal] = []
     by_index: dict[int, str] = {}
@@ -580,59 +580,59 @@ def _read_signals(ctx, doc, direction, units, names_seen) -> list[IcdSignal]:
         ok = True
         for key in e:
             if key not in SIGNAL_FIELDS:
-                ctx.add(f"{label}.{key}", "unknown key", value=e[key], allowed=", ".join(_SIGNAL_KEYS),
+                ctx.err(f"{label}.{key}", "unknown key", value=e[key], allowed=", ".join(_SIGNAL_KEYS),
                         suggestion=close_match(key, _SIGNAL_KEYS))
         for key in _SIGNAL_KEYS:
             if key not in e:
-                ctx.add(f"{label}.{key}", "missing key")
+                ctx.err(f"{label}.{key}", "missing key")
                 ok = False
         if not ok:
             continue
         idx, name, act, sig, unit, typ = (e[k] for k in _SIGNAL_KEYS)
         if isinstance(idx, bool) or not isinstance(idx, int) or not 0 <= idx < n:
-            ctx.add(f"{label}.index", "invalid index", value=idx, allowed=f"an integer in [0, {n - 1}]")
+            ctx.err(f"{label}.index", "invalid index", value=idx, allowed=f"an integer in [0, {n - 1}]")
             ok = False
         elif idx in by_index:
-            ctx.add(f"{label}.index", f"duplicate index (already used by {by_index[idx]})", value=idx,
+            ctx.err(f"{label}.index", f"duplicate index (already used by {by_index[idx]})", value=idx,
                     allowed=f"each of 0..{n - 1} once")
             ok = False
         else:
             by_index[idx] = label
         if not isinstance(name, str) or not _NAME_RE.match(name):
-            ctx.add(f"{label}.name", "invalid signal name", value=name,
+            ctx.err(f"{label}.name", "invalid signal name", value=name,
                     allowed="a letter or _ then letters, digits and _ . : / - (no spaces)")
             ok = False
         elif name in names_seen:
-            ctx.add(f"{label}.name", f"duplicate name (already used by {names_seen[name]})", value=name)
+            ctx.err(f"{label}.name", f"duplicate name (already used by {names_seen[name]})", value=name)
             ok = False
         else:
             names_seen[name] = label
         if not isinstance(act, str):
-            ctx.add(f"{label}.actuator", "must be a string", value=act, allowed=", ".join(choices))
+            ctx.err(f"{label}.actuator", "must be a string", value=act, allowed=", ".join(choices))
             continue
         kind = units.get(act) or (act if act in (LINK, BUS) else None)
         if kind not in kinds_allowed:
             problem = ("global outputs cannot be inputs" if act in (LINK, BUS)
                        else "no such actuator or servo in the rig")
-            ctx.add(f"{label}.actuator", problem, value=act, allowed=", ".join(choices),
+            ctx.err(f"{label}.actuator", problem, value=act, allowed=", ".join(choices),
                     suggestion=close_match(act, choices))
             continue
         cat = catalog_for(kind, direction)
         if not isinstance(sig, str) or sig not in cat:
-            ctx.add(f"{label}.signal", f"unknown {direction[:-1]} signal of {'an EMA' if kind == 'ema' else 'a ' + kind}",
+            ctx.err(f"{label}.signal", f"unknown {direction[:-1]} signal of {'an EMA' if kind == 'ema' else 'a ' + kind}",
                     value=sig, allowed=", ".join(cat), suggestion=close_match(str(sig), cat))
             continue
         d = cat[sig]
         if unit != d.unit:
-            ctx.add(f"{label}.unit", f"wrong unit for {sig}", value=unit, allowed=_q(d.unit))
+            ctx.err(f"{label}.unit", f"wrong unit for {sig}", value=unit, allowed=_q(d.unit))
             ok = False
         if typ not in d.types:
-            ctx.add(f"{label}.type", f"wrong type for {sig}", value=typ,
+            ctx.err(f"{label}.type", f"wrong type for {sig}", value=typ,
                     allowed=", ".join(_q(t) for t in d.types),
                     suggestion=close_match(str(typ), d.types))
             ok = False
         if (act, sig) in pairs:
-            ctx.add(f"{label}.signal", f"{act}.{sig} appears twice (already at {pairs[(act, sig)]})",
+            ctx.err(f"{label}.signal", f"{act}.{sig} appears twice (already at {pairs[(act, sig)]})",
                     value=sig)
             ok = False
         else:

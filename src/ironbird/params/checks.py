@@ -223,12 +223,12 @@ def check_flat(flat: Mapping, source: str, schema: Mapping[str, Spec]) -> tuple[
     present = {str(n).partition(".")[0] for n in flat}
     for group, keys in groups(schema).items():
         if group not in present:
-            errors.add(group, f"missing table [{group}] and its parameter(s): " + ", ".join(keys))
+            errors.err(group, f"missing table [{group}] and its parameter(s): " + ", ".join(keys))
             continue
         for key in keys:
             spec = schema[f"{group}.{key}"]
             if spec.name not in flat:
-                errors.add(spec.name, "missing parameter", unit=spec.unit, allowed=spec.allowed())
+                errors.err(spec.name, "missing parameter", unit=spec.unit, allowed=spec.allowed())
     return values, errors.errors
 
 

@@ -228,27 +228,27 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
     ctx = Errors(source)
     for key, val in doc.items():
         if key not in _TOP:
-            ctx.add(key, "unknown top-level key or table", value=val if not isinstance(val, (dict, list)) else None,
+            ctx.err(key, "unknown top-level key or table", value=val if not isinstance(val, (dict, list)) else None,
                     allowed="[rig], [manoeuvre], [[actuator]], [[servo]]",
                     suggestion=close_match(key, _TOP))
     rig_t = doc.get("rig", {})
     if not isinstance(rig_t, dict):
-        ctx.add("rig", "must be a table [rig]", value=rig_t)
+        ctx.err("rig", "must be a table [rig]", value=rig_t)
         rig_t = {}
     rig_v = read_table(ctx, "rig", rig_t, RIG_FIELDS)
     man_t = doc.get("manoeuvre", {})
     if not isinstance(man_t, dict):
-        ctx.add("manoeuvre", "must be a table [manoeuvre]", value=man_t)
+        ctx.err("manoeuvre", "must be a table [manoeuvre]", value=man_t)
         man_t = {}
     man_v = read_table(ctx, "manoeuvre", man_t, MANOEUVRE_FIELDS)
 
     def array_of_tables(kind):
         raw = doc.get(kind, [])
         if isinstance(raw, dict):
-            ctx.add(kind, f"must be an array of tables [[{kind}]] (write [[{kind}]], not [{kind}])")
+            ctx.err(kind, f"must be an array of tables [[{kind}]] (write [[{kind}]], not [{kind}])")
             return []
         if not isinstance(raw, list) or not all(isinstance(t, dict) for t in raw):
-            ctx.add(kind, f"must be an array of tables [[{kind}]]", value=raw)
+            ctx.err(kind, f"must be an array of tables [[{kind}]]", value=raw)
             return []
         return raw
 
@@ -268,7 +268,7 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
                 vals["level"] = levels.get_level(vals["level"]).name
             name = vals["name"]
             if name in seen:
-                ctx.add(f"{label}.name", f"duplicate name (already used by {seen[name]})",
+                ctx.err(f"{label}.name", f"duplicate name (already used by {seen[name]})",
                         value=name)
                 continue
             seen[name] = label
@@ -276,7 +276,7 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
                 vals["overrides"] = vals.pop("set")
             out.append(cls(**vals, label=label))
     if not doc.get("actuator") and not doc.get("servo") and "actuator" not in [e.key for e in ctx.errors]:
-        ctx.add("actuator", "a rig needs at least one [[actuator]] or [[servo]]")
+        ctx.err("actuator", "a rig needs at least one [[actuator]] or [[servo]]")
 
     rig = Rig(name=rig_v.get("name", default_name), source=source,
               description=rig_v.get("description", ""),
@@ -296,7 +296,7 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
             if not ppath.is_absolute() and base_dir is not None:
                 ppath = base_dir / ppath
             if not ppath.exists():
-                ctx.add(key_p, f"no such parameter file ({ppath})", value=a.params,
+                ctx.err(key_p, f"no such parameter file ({ppath})", value=a.params,
                         allowed="\"reference\" or a parameter .toml file (relative to the rig file)")
                 continue
         ck = (str(ppath), a.overrides)
@@ -307,7 +307,7 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
                 inner = exc.errors if isinstance(exc, InputErrors) else [exc]
                 for e in inner:
                     from_set = a.overrides and str(e.source).startswith("--set")
-                    ctx.add(f"{a.label}.set" if from_set else key_p,
+                    ctx.err(f"{a.label}.set" if from_set else key_p,
                             f"invalid parameter set: {e}",
                             value=list(a.overrides) if from_set else a.params)
                 cache[ck] = None
@@ -319,43 +319,43 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
         rates.setdefault(rate, a.label)
         lo, hi = float(ps["endstops.rod_min_m"]), float(ps["endstops.rod_max_m"])
         if not lo <= a.rod_position_m <= hi:
-            ctx.add(f"{a.label}.rod_position_m", "outside the rod endstops of its parameter set",
+            ctx.err(f"{a.label}.rod_position_m", "outside the rod endstops of its parameter set",
                     value=a.rod_position_m, unit="m", allowed=f"[{_fmt(lo)}, {_fmt(hi)}]")
         else:
             amax = min(a.rod_position_m - lo, hi - a.rod_position_m)
             if a.command_amplitude_m > amax:
-                ctx.add(f"{a.label}.command_amplitude_m",
+                ctx.err(f"{a.label}.command_amplitude_m",
                         "the manoeuvre would command the rod beyond an endstop",
                         value=a.command_amplitude_m, unit="m", allowed=f"[0, {amax:.6g}]")
     if len(rates) > 1:
         desc = ", ".join(f"{r:g} Hz ({lab})" for r, lab in rates.items())
-        ctx.add("actuator", "all actuators of a rig must share one step rate", value=desc)
+        ctx.err("actuator", "all actuators of a rig must share one step rate", value=desc)
     if rates:
         rig.step_rate_hz = next(iter(rates))
     spf = rig.step_rate_hz / rig.frame_rate_hz
     if "frame_rate_hz" in rig_v and (spf < 1.0 or abs(spf - round(spf)) > 1e-9):  # else reported
         step = rig.step_rate_hz
         divisors = [d for d in (1000, 500, 250, 200, 100, 50) if (step / d).is_integer()]
-        ctx.add("rig.frame_rate_hz", f"the step rate {step:g} Hz is not an integer multiple of it",
+        ctx.err("rig.frame_rate_hz", f"the step rate {step:g} Hz is not an integer multiple of it",
                 value=rig.frame_rate_hz, unit="Hz",
                 allowed=f"{step:g} Hz divided by an integer"
                 + (f", e.g. {', '.join(map(str, divisors))}" if divisors else ""))
     for s in servos:
         if s.stroke_min_m >= s.stroke_max_m:
-            ctx.add(f"{s.label}.stroke_max_m", "must be greater than stroke_min_m",
+            ctx.err(f"{s.label}.stroke_max_m", "must be greater than stroke_min_m",
                     value=s.stroke_max_m, unit="m", allowed=f"> {s.stroke_min_m:g}")
             continue
         if not s.stroke_min_m <= s.position_m <= s.stroke_max_m:
-            ctx.add(f"{s.label}.position_m", "outside the stroke", value=s.position_m, unit="m",
+            ctx.err(f"{s.label}.position_m", "outside the stroke", value=s.position_m, unit="m",
                     allowed=f"[{s.stroke_min_m:g}, {s.stroke_max_m:g}]")
             continue
         amax = min(s.position_m - s.stroke_min_m, s.stroke_max_m - s.position_m)
         if s.command_amplitude_m > amax:
-            ctx.add(f"{s.label}.command_amplitude_m",
+            ctx.err(f"{s.label}.command_amplitude_m",
                     "the manoeuvre would command the servo beyond its stroke",
                     value=s.command_amplitude_m, unit="m", allowed=f"[0, {amax:.6g}]")
         if s.load_amplitude_n > s.load_max_n:
-            ctx.add(f"{s.label}.load_amplitude_n", "exceeds load_max_n",
+            ctx.err(f"{s.label}.load_amplitude_n", "exceeds load_max_n",
                     value=s.load_amplitude_n, unit="N", allowed=f"[0, {s.load_max_n:g}]")
     ctx.raise_if_any()
     return rig

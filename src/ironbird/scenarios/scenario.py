@@ -168,12 +168,12 @@ class _Ctx(Errors):
                 problem: str = "out of range"):
         x = self.number(key, raw, unit, allowed)
         if x is not BAD and not lo <= x <= hi:
-            return self.add(key, problem, value=x, unit=unit, allowed=allowed)
+            return self.err(key, problem, value=x, unit=unit, allowed=allowed)
         return x
 
     def text(self, key: str, raw: Any, allowed: str = "a non-empty string"):
         if not isinstance(raw, str) or not raw.strip():
-            self.add(key, "must be a non-empty string", value=raw, allowed=allowed)
+            self.err(key, "must be a non-empty string", value=raw, allowed=allowed)
             return BAD
         return raw
 
@@ -194,12 +194,12 @@ def _read_value(ctx: _Ctx, key: str, raw: Any, name: str):
         if isinstance(raw, str):
             if raw in choices:
                 return float(choices[raw])
-            ctx.add(key, f"unknown {name} name", value=raw, allowed=allowed,
+            ctx.err(key, f"unknown {name} name", value=raw, allowed=allowed,
                     suggestion=close_match(raw.lower(), choices))
             return BAD
         x = ctx.number(key, raw, unit, allowed, what="a number or a name")
         if x is not BAD and x not in choices.values():
-            ctx.add(key, f"not one of the {name} values", value=x, unit=unit, allowed=allowed)
+            ctx.err(key, f"not one of the {name} values", value=x, unit=unit, allowed=allowed)
             return BAD
         return x
     lo, hi = layout.INPUT_RANGES[name]
@@ -216,7 +216,7 @@ def _read_amplitude(ctx: _Ctx, key: str, raw: Any, name: str):
 def _read_frequency(ctx: _Ctx, key: str, raw: Any, name: str):
     x = ctx.number(key, raw, "Hz", "> 0")
     if x is not BAD and not x > 0.0:
-        ctx.add(key, "frequency must be positive", value=x, unit="Hz", allowed="> 0")
+        ctx.err(key, "frequency must be positive", value=x, unit="Hz", allowed="> 0")
         return BAD
     return x
 
@@ -228,7 +228,7 @@ def _read_phase(ctx: _Ctx, key: str, raw: Any, name: str):
 
 def _read_times(ctx: _Ctx, key: str, raw: Any, name: str):
     if not isinstance(raw, list) or not raw:
-        ctx.add(key, "must be a non-empty array of times", value=raw, unit="s",
+        ctx.err(key, "must be a non-empty array of times", value=raw, unit="s",
                 allowed=_fmt_range(0.0, ctx.duration) if ctx.duration else ">= 0")
         return BAD
     out, ok = [], True
@@ -239,7 +239,7 @@ def _read_times(ctx: _Ctx, key: str, raw: Any, name: str):
             continue
         if out and t <= out[-1]:
             upper = f"{ctx.duration:g}]" if ctx.duration is not None else "inf)"
-            ctx.add(f"{key}[{i}]",
+            ctx.err(f"{key}[{i}]",
                     f"times must be strictly increasing ({key}[{i - 1}] = {out[-1]!r})",
                     value=t, unit="s", allowed=f"({out[-1]:g}, {upper}")
             ok = False
@@ -249,7 +249,7 @@ def _read_times(ctx: _Ctx, key: str, raw: Any, name: str):
 
 def _read_values(ctx: _Ctx, key: str, raw: Any, name: str):
     if not isinstance(raw, list) or not raw:
-        ctx.add(key, "must be a non-empty array of values", value=raw, unit=UNITS[name])
+        ctx.err(key, "must be a non-empty array of values", value=raw, unit=UNITS[name])
         return BAD
     out = [_read_value(ctx, f"{key}[{i}]", item, name) for i, item in enumerate(raw)]
     return BAD if any(v is BAD for v in out) else tuple(out)
@@ -258,7 +258,7 @@ def _read_values(ctx: _Ctx, key: str, raw: Any, name: str):
 def _read_interpolation(ctx: _Ctx, key: str, raw: Any, name: str):
     if isinstance(raw, str) and raw in INTERPOLATIONS:
         return raw
-    ctx.add(key, "unknown interpolation", value=raw, allowed=", ".join(INTERPOLATIONS),
+    ctx.err(key, "unknown interpolation", value=raw, allowed=", ".join(INTERPOLATIONS),
             suggestion=close_match(raw, INTERPOLATIONS) if isinstance(raw, str) else None)
     return BAD
 
@@ -300,20 +300,20 @@ def _read_csv(ctx: _Ctx, key: str, f: dict, name: str):
     try:
         data = path.read_bytes()
     except FileNotFoundError:
-        ctx.add(f"{key}.file", f"CSV file not found: {path}", value=f["file"])
+        ctx.err(f"{key}.file", f"CSV file not found: {path}", value=f["file"])
         return BAD
     except OSError as e:
-        ctx.add(f"{key}.file", f"cannot read CSV file {path}: {e.strerror or e}", value=f["file"])
+        ctx.err(f"{key}.file", f"cannot read CSV file {path}: {e.strerror or e}", value=f["file"])
         return BAD
     digest = hashlib.sha256(data).hexdigest()
     if f["sha256"] is not None and f["sha256"].lower() != digest:
-        ctx.add(f"{key}.sha256", f"CSV file {path} has changed since the digest was recorded",
+        ctx.err(f"{key}.sha256", f"CSV file {path} has changed since the digest was recorded",
                 value=f["sha256"], allowed=digest)
         return BAD
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as e:
-        ctx.add(f"{key}.file", f"CSV file {path} is not UTF-8 text ({e.reason})", value=f["file"])
+        ctx.err(f"{key}.file", f"CSV file {path} is not UTF-8 text ({e.reason})", value=f["file"])
         return BAD
     reader = csv.reader(io.StringIO(text))
     header = None
@@ -326,20 +326,20 @@ def _read_csv(ctx: _Ctx, key: str, f: dict, name: str):
         else:
             rows.append((reader.line_num, row))
     if header is None:
-        ctx.add(f"{key}.file", f"CSV file {path} is empty (no header row)", value=f["file"])
+        ctx.err(f"{key}.file", f"CSV file {path} is empty (no header row)", value=f["file"])
         return BAD
     cols = {}
     for field in ("time_column", "column"):
         col = f[field]
         if col not in header:
-            ctx.add(f"{key}.{field}", f"no such column in CSV file {path}", value=col,
+            ctx.err(f"{key}.{field}", f"no such column in CSV file {path}", value=col,
                     allowed=", ".join(header), suggestion=close_match(col, header))
         else:
             cols[field] = header.index(col)
     if len(cols) < 2:
         return BAD
     if not rows:
-        ctx.add(f"{key}.file", f"CSV file {path} has a header but no data rows", value=f["file"])
+        ctx.err(f"{key}.file", f"CSV file {path} has a header but no data rows", value=f["file"])
         return BAD
     parsed = {}
     for field, j in cols.items():
@@ -355,7 +355,7 @@ def _read_csv(ctx: _Ctx, key: str, f: dict, name: str):
             else:
                 problem = f"{path} line {line}: non-finite value in column {f[field]!r}"
             if not math.isfinite(v):
-                ctx.add(f"{key}.{field}", problem, value=cell, unit=unit, allowed="finite numbers")
+                ctx.err(f"{key}.{field}", problem, value=cell, unit=unit, allowed="finite numbers")
                 return BAD
             vals[k] = v
         parsed[field] = vals
@@ -363,7 +363,7 @@ def _read_csv(ctx: _Ctx, key: str, f: dict, name: str):
     bad = np.nonzero(np.diff(times) <= 0.0)[0]
     if bad.size:
         k = int(bad[0]) + 1
-        ctx.add(f"{key}.time_column",
+        ctx.err(f"{key}.time_column",
                 f"{path} line {rows[k][0]}: times in column {f['time_column']!r} must be strictly "
                 f"increasing (previous {times[k - 1]!r})", value=float(times[k]), unit="s",
                 allowed=f"> {times[k - 1]:g}")
@@ -376,21 +376,21 @@ def _parse_signal(ctx: _Ctx, key: str, raw: dict, name: str) -> Signal | None:
     kind = raw.get("kind", REQUIRED)
     kinds = ", ".join(SIGNAL_KINDS)
     if kind is REQUIRED:
-        ctx.add(f"{key}.kind", "missing field 'kind'", allowed=kinds)
+        ctx.err(f"{key}.kind", "missing field 'kind'", allowed=kinds)
         return None
     if not isinstance(kind, str) or kind not in SIGNAL_KINDS:
-        ctx.add(f"{key}.kind", "unknown signal kind", value=kind, allowed=kinds,
+        ctx.err(f"{key}.kind", "unknown signal kind", value=kind, allowed=kinds,
                 suggestion=close_match(kind, SIGNAL_KINDS) if isinstance(kind, str) else None)
         return None
     if name in CHOICES and kind not in DISCRETE_KINDS:
-        ctx.add(f"{key}.kind", f"a '{kind}' signal cannot drive the discrete input {name!r}",
+        ctx.err(f"{key}.kind", f"a '{kind}' signal cannot drive the discrete input {name!r}",
                 value=kind, allowed=", ".join(DISCRETE_KINDS))
         return None
     fields = SIGNAL_FIELDS[kind]
     ok = True
     for field in raw:
         if field != "kind" and field not in fields:
-            ctx.add(f"{key}.{field}", f"unknown field of a '{kind}' signal",
+            ctx.err(f"{key}.{field}", f"unknown field of a '{kind}' signal",
                     allowed=", ".join(["kind", *fields]), suggestion=close_match(field, fields))
             ok = False
     f: dict[str, Any] = {}
@@ -400,7 +400,7 @@ def _parse_signal(ctx: _Ctx, key: str, raw: dict, name: str) -> Signal | None:
             value = _READERS[ftype](ctx, f"{key}.{field}", raw[field], name)
         elif default is REQUIRED:
             allowed, unit = _allowed_for(ctx, ftype, name)
-            ctx.add(f"{key}.{field}", f"missing required field of a '{kind}' signal",
+            ctx.err(f"{key}.{field}", f"missing required field of a '{kind}' signal",
                     unit=unit, allowed=allowed)
             value = BAD
         elif default is _DURATION:
@@ -420,7 +420,7 @@ def _parse_signal(ctx: _Ctx, key: str, raw: dict, name: str) -> Signal | None:
     def after(later: str, earlier: str) -> bool:
         if f[later] is not None and not f[later] > f[earlier]:
             upper = f"{ctx.duration:g}]" if ctx.duration is not None else "inf)"
-            ctx.add(f"{key}.{later}", f"must be after {earlier} = {f[earlier]!r} s", value=f[later],
+            ctx.err(f"{key}.{later}", f"must be after {earlier} = {f[earlier]!r} s", value=f[later],
                     unit="s", allowed=f"({f[earlier]:g}, {upper}")
             return False
         return True
@@ -441,7 +441,7 @@ def _parse_signal(ctx: _Ctx, key: str, raw: dict, name: str) -> Signal | None:
                      f["phase_rad"]) if after("end_s", "start_s") else None
     if kind == "table":
         if len(f["values"]) != len(f["times_s"]):
-            ctx.add(f"{key}.values", f"{len(f['values'])} values for {len(f['times_s'])} times",
+            ctx.err(f"{key}.values", f"{len(f['values'])} values for {len(f['times_s'])} times",
                     value=len(f["values"]), allowed=f"{len(f['times_s'])} values (one per time)")
             return None
         return Table(f["times_s"], f["values"], f["interpolation"])
@@ -640,48 +640,48 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
     ctx = _Ctx(source, base_dir)
     for k in data:
         if k not in TOP_LEVEL_KEYS:
-            ctx.add(k, "unknown top-level table", allowed=", ".join(TOP_LEVEL_KEYS),
+            ctx.err(k, "unknown top-level table", allowed=", ".join(TOP_LEVEL_KEYS),
                     suggestion=close_match(k, TOP_LEVEL_KEYS))
 
     # [scenario]
     head = data.get("scenario")
     name, description, duration, key_signals = default_name, "", None, ()
     if head is None:
-        ctx.add("scenario", "missing [scenario] table", allowed=", ".join(SCENARIO_KEYS))
+        ctx.err("scenario", "missing [scenario] table", allowed=", ".join(SCENARIO_KEYS))
         head = {}
     elif not isinstance(head, dict):
-        ctx.add("scenario", "must be a table", value=head, allowed=", ".join(SCENARIO_KEYS))
+        ctx.err("scenario", "must be a table", value=head, allowed=", ".join(SCENARIO_KEYS))
         head = {}
-    ctx.unknown("scenario", head, SCENARIO_KEYS)
+    ctx.unknown_keys("scenario", head, SCENARIO_KEYS)
     if "format_version" in head and (isinstance(head["format_version"], bool)
                                      or head["format_version"] != FORMAT_VERSION):
-        ctx.add("scenario.format_version", "unsupported format version",
+        ctx.err("scenario.format_version", "unsupported format version",
                 value=head["format_version"], allowed=str(FORMAT_VERSION))
     if "name" in head:
         got = SCENARIO_FIELDS["name"].read(ctx, "scenario.name", head["name"])
         name = None if got is BAD else got.strip()
     elif name is None:
-        ctx.add("scenario.name", "missing required key", allowed=SCENARIO_FIELDS["name"].allowed())
+        ctx.err("scenario.name", "missing required key", allowed=SCENARIO_FIELDS["name"].allowed())
     if "description" in head:
         if isinstance(head["description"], str):
             description = head["description"].strip()
         else:
-            ctx.add("scenario.description", "must be a string", value=head["description"])
+            ctx.err("scenario.description", "must be a string", value=head["description"])
     allowed_d = SCENARIO_FIELDS["duration_s"].allowed()
     if "duration_s" not in head:
-        ctx.add("scenario.duration_s", "missing required key", unit="s", allowed=allowed_d)
+        ctx.err("scenario.duration_s", "missing required key", unit="s", allowed=allowed_d)
     else:
         d = ctx.number("scenario.duration_s", head["duration_s"], "s", allowed_d)
         if d is not BAD:
             if 0.0 < d <= MAX_DURATION_S:
                 duration = ctx.duration = d
             else:
-                ctx.add("scenario.duration_s", "duration must be positive" if d <= 0 else
+                ctx.err("scenario.duration_s", "duration must be positive" if d <= 0 else
                         "duration too long", value=d, unit="s", allowed=allowed_d)
     if "key_signals" in head:
         ks = head["key_signals"]
         if not isinstance(ks, list) or not all(isinstance(s, str) and s.strip() for s in ks):
-            ctx.add("scenario.key_signals", "must be an array of non-empty strings", value=ks)
+            ctx.err("scenario.key_signals", "must be an array of non-empty strings", value=ks)
         else:
             key_signals = tuple(s.strip() for s in ks)
 
@@ -689,12 +689,12 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
     initial = {k: f.default for k, f in INITIAL_CONDITIONS.items()}
     raw_initial = data.get("initial", {})
     if not isinstance(raw_initial, dict):
-        ctx.add("initial", "must be a table", value=raw_initial,
+        ctx.err("initial", "must be a table", value=raw_initial,
                 allowed=", ".join(INITIAL_CONDITIONS))
         raw_initial = {}
     for k, raw in raw_initial.items():
         if k not in INITIAL_CONDITIONS:
-            ctx.add(f"initial.{k}", "unknown initial condition",
+            ctx.err(f"initial.{k}", "unknown initial condition",
                     allowed=", ".join(INITIAL_CONDITIONS),
                     suggestion=close_match(k, INITIAL_CONDITIONS))
             continue
@@ -706,13 +706,13 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
     signals: dict[str, tuple[Signal, ...]] = {}
     raw_inputs = data.get("inputs", {})
     if not isinstance(raw_inputs, dict):
-        ctx.add("inputs", "must be a table of input signals", value=raw_inputs,
+        ctx.err("inputs", "must be a table of input signals", value=raw_inputs,
                 allowed=", ".join(layout.INPUT_NAMES))
         raw_inputs = {}
     for input_name, raw in raw_inputs.items():
         key = f"inputs.{input_name}"
         if input_name not in UNITS:
-            ctx.add(key, "unknown input", allowed=", ".join(layout.INPUT_NAMES),
+            ctx.err(key, "unknown input", allowed=", ".join(layout.INPUT_NAMES),
                     suggestion=close_match(input_name, layout.INPUT_NAMES))
             continue
         if isinstance(raw, dict):
@@ -722,7 +722,7 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
         elif isinstance(raw, (int, float, str)) and not isinstance(raw, list):
             items = None
         else:
-            ctx.add(key, "must be a signal table, a non-empty array of signal tables (summed) or "
+            ctx.err(key, "must be a signal table, a non-empty array of signal tables (summed) or "
                     "a constant", value=raw, allowed="kind = " + " | ".join(SIGNAL_KINDS))
             continue
         if items is None:   # shorthand: input = <number or name>
