@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from ironbird.errors import InputError, InputErrors, close_match
@@ -77,9 +77,6 @@ class Errors:
             if k not in allowed:
                 self.err(f"{prefix}.{k}" if prefix else str(k), f"unknown {what}",
                          allowed=", ".join(allowed), suggestion=close_match(str(k), allowed))
-
-    def __len__(self) -> int:
-        return len(self.errors)
 
     def raise_if_any(self) -> None:
         """Raise the one error, or :class:`InputErrors` with all of them; nothing when none."""
@@ -141,7 +138,7 @@ class Field:
     lo_open: bool = False
     hi_open: bool = False
     pattern: str = NAME_PATTERN
-    schema: Mapping | None = None
+    schema: Mapping | None = field(default=None, compare=False)   # a dict: not hashed
 
     @property
     def group(self) -> str:
@@ -256,31 +253,30 @@ class Field:
         return out
 
 
-def read_table(errors: Errors, prefix: str, table: Mapping, fields: Mapping[str, Field],
-               defaults: bool = True) -> dict:
-    """``{key: value}`` of the valid keys of ``table`` (every key checked against ``fields``);
-    unknown keys (with a close match) and missing required keys are recorded in ``errors``.
-    With ``defaults`` the keys not given take their field's default (None stays absent)."""
+def read_table(errors: Errors, prefix: str, table: Mapping, fields: Mapping[str, Field]) -> dict:
+    """``{key: value}`` of the valid keys of ``table`` (every key checked against ``fields``) and
+    the defaults of the keys not given (a default of None stays absent); unknown keys (with a
+    close match) and missing required keys are recorded in ``errors``."""
     out: dict = {}
     for key, raw in table.items():
         full = f"{prefix}.{key}" if prefix else str(key)
-        field = fields.get(key)
-        if field is None:
+        spec = fields.get(key)
+        if spec is None:
             errors.err(full, "unknown key", value=None if isinstance(raw, (dict, list)) else raw,
                        allowed=", ".join(fields), suggestion=close_match(str(key), fields))
             continue
-        value = field.read(errors, full, raw)
+        value = spec.read(errors, full, raw)
         if value is not BAD:
             out[key] = value
-    for key, field in fields.items():
+    for key, spec in fields.items():
         if key in table:
             continue
-        if field.required:
+        if spec.required:
             errors.err(f"{prefix}.{key}" if prefix else key, "missing key",
-                       unit=field.unit if field.type in ("float", "int") else None,
-                       allowed=field.allowed())
-        elif defaults and field.default is not None:
-            out[key] = field.default
+                       unit=spec.unit if spec.type in ("float", "int") else None,
+                       allowed=spec.allowed())
+        elif spec.default is not None:
+            out[key] = spec.default
     return out
 
 
