@@ -51,8 +51,8 @@ from pathlib import Path
 from typing import Any
 
 from ironbird.config import toml as tomlfile
-from ironbird.config.fields import BAD, Errors, Field, finite_float, table_schema
-from ironbird.campaign.values import DIST_FIELDS, Fixed, Grid, Setting, num_text, read_value
+from ironbird.config.fields import BAD, Field, finite_float, table_schema
+from ironbird.campaign.values import DIST_FIELDS, Ctx, Fixed, Grid, Setting, num_text, read_value
 from ironbird.core import layout
 from ironbird.errors import InputError, InputErrors, close_match
 from ironbird.sim.levels import FAULT_LEVELS
@@ -108,19 +108,19 @@ RECORD_KEYS = tuple(RECORD_FIELDS)
 def _fault_settings(code: str, duration_s: float | None, schema, base) -> dict[str, Setting]:
     """The keys of ``[faults.<code>]`` (``duration_s``: the shortest simulated scenario)."""
     hi_onset = duration_s if duration_s is not None else math.inf
-    out = {"onset_s": Setting("onset_s", "float", "s", 0.0, hi_onset,
+    out = {"onset_s": Setting("onset_s", "s", "float", 0.0, hi_onset,
                               "fault onset, from the scenario start (rounded up to the 2 ms frame "
-                              "grid); before it the run is healthy", hi_open=True)}
+                              "grid); before it the run is healthy", required=True, hi_open=True)}
     if code in SCALE_FAULTS:
         lo, hi = layout.INPUT_RANGES[FAULT_INPUTS[code]]
-        out["severity"] = Setting("severity", "float", "1", lo, hi,
-                                  f"{FAULT_INPUTS[code]} at the onset", lo_open=True)
-        out["rate_per_s"] = Setting("rate_per_s", "float", "1/s", 0.0, 10.0,
+        out["severity"] = Setting("severity", "1", "float", lo, hi,
+                                  f"{FAULT_INPUTS[code]} at the onset", required=True, lo_open=True)
+        out["rate_per_s"] = Setting("rate_per_s", "1/s", "float", 0.0, 10.0,
                                     "severity growth after the onset (0 = a step fault); "
                                     f"clipped at {num_text(hi)}", default=0.0)
     elif code == "MBDO":
-        out["switch"] = Setting("switch", "int", "1", 1, 6, "the open switch: 1/2 phase a "
-                                "upper/lower, 3/4 b, 5/6 c")
+        out["switch"] = Setting("switch", "1", "int", 1, 6, "the open switch: 1/2 phase a "
+                                "upper/lower, 3/4 b, 5/6 c", required=True)
     elif code == "EMTTS":
         for key, pname in (("growth_per_s", "faults.tts_reference_growth_per_s"),
                            ("initial_fraction", "faults.tts_initial_fraction")):
@@ -133,16 +133,16 @@ def _fault_settings(code: str, duration_s: float | None, schema, base) -> dict[s
 
 def _param_setting(key: str, spec, base) -> Setting:
     lo, hi = (None, None) if spec.type == "bool" else (spec.min, spec.max)
-    return Setting(key, spec.type, spec.unit, lo, hi, f"sets {spec.name}: {spec.meaning}",
-                   default=None, param=spec.name, base=None if base is None else base[spec.name])
+    return Setting(key, spec.unit, spec.type, lo, hi, f"sets {spec.name}: {spec.meaning}",
+                   param=spec.name, base=None if base is None else base[spec.name])
 
 
 def input_settings(name: str) -> dict[str, Setting]:
     lo, hi = layout.INPUT_RANGES[name]
     unit = dict(zip(layout.INPUT_NAMES, layout.INPUT_UNITS))[name]
-    return {"scale": Setting("scale", "float", "1", -100.0, 100.0,
+    return {"scale": Setting("scale", "1", "float", -100.0, 100.0,
                              f"multiplies the scenario's {name}", default=1.0),
-            "offset": Setting("offset", "float", unit, -(hi - lo), hi - lo,
+            "offset": Setting("offset", unit, "float", -(hi - lo), hi - lo,
                               f"added to the scenario's {name} (after the scale)", default=0.0)}
 
 
@@ -216,7 +216,7 @@ def _without_source(d: dict) -> dict:
 
 
 # --- parsing -------------------------------------------------------------------------------------
-def _read(ctx: Errors, key: str, raw, field: Field):
+def _read(ctx: Ctx, key: str, raw, field: Field):
     """``raw`` checked against ``field`` (key ``key``), or None after recording an error."""
     value = field.read(ctx, key, raw)
     return None if value is BAD else value
@@ -227,7 +227,7 @@ def _resolve(base_dir: Path, ref: str) -> Path:
     return p if p.is_absolute() else base_dir / p
 
 
-def _load_scenarios(ctx: Errors, raw, base_dir: Path) -> list[tuple[str, str, Any]]:
+def _load_scenarios(ctx: Ctx, raw, base_dir: Path) -> list[tuple[str, str, Any]]:
     from ironbird.scenarios import builtin_names, load_scenario
 
     if not isinstance(raw, list) or not raw or not all(isinstance(x, str) and x.strip() for x in raw):
@@ -269,7 +269,7 @@ def _load_scenarios(ctx: Errors, raw, base_dir: Path) -> list[tuple[str, str, An
     return out
 
 
-def _base_params(ctx: Errors, raw, base_dir: Path):
+def _base_params(ctx: Ctx, raw, base_dir: Path):
     from ironbird.params import load_params
 
     if raw is None:
@@ -284,7 +284,7 @@ def _base_params(ctx: Errors, raw, base_dir: Path):
     return None, ref
 
 
-def _parameter_setting(ctx: Errors, key: str, name: str, schema, base, raw=None) -> Setting | None:
+def _parameter_setting(ctx: Ctx, key: str, name: str, schema, base, raw=None) -> Setting | None:
     from ironbird.params.checks import suggest
 
     spec = schema.get(name)
@@ -301,7 +301,7 @@ def _parameter_setting(ctx: Errors, key: str, name: str, schema, base, raw=None)
     return _param_setting(name, spec, base)
 
 
-def _read_dispersion(ctx: Errors, table, schema, base) -> dict:
+def _read_dispersion(ctx: Ctx, table, schema, base) -> dict:
     """``[dispersion]``: quoted ``"group.key" = value`` or ``[dispersion.group] key = value``."""
     if not isinstance(table, dict):
         ctx.err("dispersion", "must be a table of parameters", value=table)
@@ -329,7 +329,7 @@ def _read_dispersion(ctx: Errors, table, schema, base) -> dict:
     return out
 
 
-def _read_faults(ctx: Errors, table, duration_s, schema, base):
+def _read_faults(ctx: Ctx, table, duration_s, schema, base):
     if not isinstance(table, dict):
         ctx.err("faults", "must be a table with 'types' and one table per fault", value=table)
         return (), {}, {}
@@ -391,7 +391,7 @@ def _read_faults(ctx: Errors, table, duration_s, schema, base):
     return tuple(types), faults, settings
 
 
-def _read_inputs(ctx: Errors, table) -> dict:
+def _read_inputs(ctx: Ctx, table) -> dict:
     if not isinstance(table, dict):
         ctx.err("inputs", "must be a table of [inputs.<name>] tables", value=table)
         return {}
@@ -423,7 +423,7 @@ def _read_inputs(ctx: Errors, table) -> dict:
     return out
 
 
-def _read_record(ctx: Errors, table, step_rate_hz: float):
+def _read_record(ctx: Ctx, table, step_rate_hz: float):
     from ironbird.sim.batch import RECORDABLE
 
     if not isinstance(table, dict):
@@ -477,7 +477,7 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
     """
     from ironbird.params.schema import load_schema
 
-    ctx = Errors(source)
+    ctx = Ctx(source)
     ctx.unknown_keys("", doc, TOP_LEVEL_KEYS, what="top-level table")
     camp = doc.get("campaign")
     if not isinstance(camp, dict):

@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from ironbird.config.fields import BAD, Errors, Field, finite_float, is_number
+from ironbird.config.fields import BAD, REQUIRED, Errors, Field, finite_float, is_number
 from ironbird.errors import close_match
 
 DISTRIBUTIONS = ("uniform", "normal", "lognormal", "choice")
@@ -32,15 +32,20 @@ COMMON_DIST_FIELDS = ("kind", "relative", "reason")
 
 
 # --- settings: what one key of the spec is -------------------------------------------------------
-@dataclass(frozen=True)
 class Setting(Field):
     """One settable key: a :class:`ironbird.config.fields.Field` (unit, type "float"/"int"/"bool",
     allowed range, default, meaning) and, for a fault setting that sets a parameter, ``param`` (its
     range comes from the parameter schema) and ``base`` (the base set's value, that relative
-    distributions scale)."""
+    distributions scale).  Built as ``Setting(key, unit, type, lo, hi, meaning, required=...,
+    default=..., lo_open=..., hi_open=..., param=..., base=...)``."""
 
-    param: str | None = None
-    base: Any = None
+    def __init__(self, key: str, unit: str, type: str, lo, hi, meaning: str, required: bool = False,
+                 default: Any = None, lo_open: bool = False, hi_open: bool = False,
+                 param: str | None = None, base: Any = None):
+        super().__init__(key, type, unit, lo, hi, meaning, REQUIRED if required else default,
+                         lo_open=lo_open, hi_open=hi_open)
+        object.__setattr__(self, "param", param)   # frozen like every Field
+        object.__setattr__(self, "base", base)
 
 
 def num_text(x) -> str:
@@ -156,6 +161,9 @@ Value = Fixed | Grid | Dist
 
 
 # --- validation ------------------------------------------------------------------------------------
+Ctx = Errors   # the collector of one spec's errors (ironbird.config.fields)
+
+
 def _check_scalar(ctx: Errors, key: str, raw, s: Setting, what: str = "value"):
     """``raw`` as a value of setting ``s`` (type and range), or None after recording an error."""
     if s.type == "float" and not is_number(raw):

@@ -11,7 +11,6 @@ API::
     RealtimeSettings                                    # SCHED_FIFO / affinity / mlockall (sched.py)
     calibrate(), AbsoluteSleeper, now_ns()              # time base (timebase.py)
     Histogram, summarize                                # statistics (stats.py)
-    bind_cache_to_core(modules)                         # cache of kernels follows core/ (ironbird/jitcache.py)
 
 The documentation with measured figures: docs/realtime.md.
 """
@@ -25,17 +24,14 @@ _EXPORTS = {
     "ModelBatch": "batch", "ServoBank": "batch", "RealtimeSettings": "sched",
     "Rig": "rig", "load_rig": "rig", "parse_rig": "rig", "rig_names": "rig",
 }
-__all__ = sorted(_EXPORTS) + ["bind_cache_to_core"]
+__all__ = sorted(_EXPORTS)
 
 
 def __getattr__(name):
-    """The names above, imported on first use: ``import ironbird.rt.rig`` (a configuration parser)
-    does not load Numba; ``ironbird.rt.frame`` binds its kernels' cache when it is imported."""
-    if name == "bind_cache_to_core":
-        from ironbird.jitcache import bind_cache_to_core
-        return bind_cache_to_core
+    """The names above, imported on first use, so that ``import ironbird.rt.rig`` (a
+    configuration parser) does not load Numba."""
     if name in _EXPORTS:
         value = getattr(importlib.import_module(f"ironbird.rt.{_EXPORTS[name]}"), name)
-        globals()[name] = value   # also over a submodule of the same name (plan)
+        globals()[name] = value
         return value
     raise AttributeError(f"module 'ironbird.rt' has no attribute {name!r}")

@@ -13,12 +13,10 @@ little (mostly opposing, aiding near the reversals).  Inputs are set once per fr
 """
 
 import math
-import sys
 
 from ironbird.core.jit import kernel
 from ironbird.core.physics.servo import SU_CMD, SU_LOAD, servo_batch_step_n
 from ironbird.core.drivers.timed import hist_add, hist_add_cycles, timed_batch_step_n
-from ironbird.jitcache import bind_cache_to_core, core_modules
 
 M_X0, M_AMP, M_LOAD, M_OMEGA, M_PHASE = 0, 1, 2, 3, 4
 N_MAN = 5
@@ -82,7 +80,3 @@ def record_frame(rec_k, rec, pos, k, late, tet, idle, work, sleep, H, A):
     hist_add(H[R_WORK], A[R_WORK], work)
     if sleep >= 0.0:
         hist_add(H[R_SLEEP], A[R_SLEEP], sleep)
-
-
-# before any kernel of this module runs: they call the step, so their cache follows core/ sources
-bind_cache_to_core(core_modules() + (sys.modules[__name__],))
