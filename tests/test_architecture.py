@@ -53,9 +53,6 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 
 #: (importing module, imported module) -> why the import is allowed although it breaks a rule
 EXCEPTIONS: dict[tuple[str, str], str] = {
-    ("ironbird.params.paramset", "ironbird.params.loader"):
-        "cycle params.loader <-> params.paramset (function-level import of validate_flat and "
-        "apply_overrides); removed by the config branch",
 }
 
 

@@ -19,10 +19,21 @@ Modules: :mod:`~ironbird.campaign.spec` (format, validation), :mod:`~ironbird.ca
 :mod:`~ironbird.campaign.cli` (``ironbird campaign``).
 """
 
-from ironbird.campaign.dataset import CampaignData, load
-from ironbird.campaign.execute import run_campaign
+import importlib
+
 from ironbird.campaign.plan import Run, plan
 from ironbird.campaign.spec import FAULT_TYPES, CampaignSpec, load_spec, parse_spec
 
+_LAZY = {"CampaignData": "dataset", "load": "dataset", "run_campaign": "execute"}
 __all__ = ["FAULT_TYPES", "CampaignData", "CampaignSpec", "Run", "load", "load_spec",
            "parse_spec", "plan", "run_campaign"]
+
+
+def __getattr__(name):
+    """The dataset and executor names, imported on first use, so that the spec parser and the
+    planner (``ironbird.campaign.spec``, ``.plan``) do not load the compiled model."""
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f"ironbird.campaign.{_LAZY[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'ironbird.campaign' has no attribute {name!r}")

@@ -51,7 +51,8 @@ from pathlib import Path
 from typing import Any
 
 from ironbird.config import toml as tomlfile
-from ironbird.campaign.values import Ctx, Fixed, Grid, Setting, is_number, num_text, read_value
+from ironbird.config.fields import BAD, Field, finite_float, table_schema
+from ironbird.campaign.values import DIST_FIELDS, Ctx, Fixed, Grid, Setting, num_text, read_value
 from ironbird.core import catalog, layout
 from ironbird.errors import InputError, InputErrors, close_match
 
@@ -65,15 +66,41 @@ FAULT_INPUTS = {code: f.input for code, f in FAULTS.items()}
 FAULT_TYPES = (HEALTHY,) + tuple(FAULTS)
 
 TOP_LEVEL_KEYS = ("campaign", "record", "faults", "dispersion", "inputs")
-CAMPAIGN_KEYS = ("name", "seed", "output_dir", "scenarios", "duration_s", "runs_per_case",
-                 "batch_size", "params")
-RECORD_KEYS = ("signals", "rate_hz", "anti_alias_order")
 INPUT_MODIFIER_KEYS = ("scale", "offset")
 #: inputs whose scenario signal a campaign may scale and offset (continuous, not faults)
 MODIFIABLE_INPUTS = tuple(s.name for s in catalog.INPUTS
                           if s.kind == "continuous" and s.name not in FAULT_INPUTS.values())
 MAX_RUNS = 10_000_000
 MAX_SEED = 2 ** 63 - 1
+
+_STRINGS = {"type": "array", "minItems": 1, "items": {"type": "string", "pattern": r"\S"}}
+#: [campaign] keys; "scenarios" and "duration_s" are checked against the scenarios they name
+CAMPAIGN_FIELDS = {f.name: f for f in (
+    Field("name", "str", meaning="campaign name (default: the file name without .toml)", default=None),
+    Field("seed", "int", min=0, max=MAX_SEED, meaning="same seed -> same dataset"),
+    Field("output_dir", "str", meaning="folder the dataset is written to (relative to the current "
+          "directory)"),
+    Field("scenarios", "scenarios", meaning="built-in scenario names or .toml paths (relative to "
+          "this file)", schema=_STRINGS),
+    Field("duration_s", "duration", "s", meaning="simulate only the first duration_s of each "
+          "scenario", default=None, schema={"type": "number", "exclusiveMinimum": 0}),
+    Field("runs_per_case", "int", min=1, max=MAX_RUNS, default=1,
+          meaning="runs of every (scenario, fault case, grid case)"),
+    Field("batch_size", "int", min=1, max=4096, default=8,
+          meaning="runs per task (the kernel steps them together)"),
+    Field("params", "str", meaning="base parameter file (default: the reference set)", default=None),
+)}
+#: [record] keys; "rate_hz" must divide the step rate of the base parameter set
+RECORD_FIELDS = {f.name: f for f in (
+    Field("signals", "signals", meaning="signals to record (ironbird.sim.batch.RECORDABLE)",
+          schema=_STRINGS),
+    Field("rate_hz", "rate", "Hz", meaning="record rate; divides the step rate",
+          schema={"type": "number", "exclusiveMinimum": 0}),
+    Field("anti_alias_order", "int", min=0, max=8, default=4,
+          meaning="Butterworth order of the anti-alias filter (0 = plain decimation)"),
+)}
+CAMPAIGN_KEYS = tuple(CAMPAIGN_FIELDS)
+RECORD_KEYS = tuple(RECORD_FIELDS)
 
 
 def _fault_settings(code: str, duration_s: float | None, schema, base) -> dict[str, Setting]:
@@ -186,21 +213,10 @@ def _without_source(d: dict) -> dict:
 
 
 # --- parsing -------------------------------------------------------------------------------------
-def _read_string(ctx: Ctx, key: str, raw, allowed: str = "a non-empty string"):
-    if not isinstance(raw, str) or not raw.strip():
-        ctx.err(key, "must be a non-empty string", value=raw, allowed=allowed)
-        return None
-    return raw
-
-
-def read_int(ctx: Ctx, key: str, raw, lo: int, hi: int, unit: str | None = None):
-    if isinstance(raw, bool) or not isinstance(raw, int):
-        ctx.err(key, "must be an integer", value=raw, unit=unit, allowed=f"integer in [{lo}, {hi}]")
-        return None
-    if not lo <= raw <= hi:
-        ctx.err(key, "out of range", value=raw, unit=unit, allowed=f"integer in [{lo}, {hi}]")
-        return None
-    return raw
+def _read(ctx: Ctx, key: str, raw, field: Field):
+    """``raw`` checked against ``field`` (key ``key``), or None after recording an error."""
+    value = field.read(ctx, key, raw)
+    return None if value is BAD else value
 
 
 def _resolve(base_dir: Path, ref: str) -> Path:
@@ -228,7 +244,7 @@ def _load_scenarios(ctx: Ctx, raw, base_dir: Path) -> list[tuple[str, str, Any]]
         try:
             sc = load_scenario(target)
         except InputErrors as e:
-            ctx.errors.extend(e.errors)
+            ctx.absorb(e)
             continue
         except InputError as e:
             if e.source == "scenario":       # a bad name, not a bad file: say where it is
@@ -255,20 +271,18 @@ def _base_params(ctx: Ctx, raw, base_dir: Path):
 
     if raw is None:
         return load_params(), None
-    ref = _read_string(ctx, "campaign.params", raw, "a parameter file (.toml)")
+    ref = _read(ctx, "campaign.params", raw, CAMPAIGN_FIELDS["params"])
     if ref is None:
         return None, None
     try:
         return load_params(_resolve(base_dir, ref)), ref
-    except InputErrors as e:
-        ctx.errors.extend(e.errors)
-    except InputError as e:
-        ctx.errors.append(e)
+    except (InputError, InputErrors) as e:
+        ctx.absorb(e)
     return None, ref
 
 
 def _parameter_setting(ctx: Ctx, key: str, name: str, schema, base, raw=None) -> Setting | None:
-    from ironbird.params.loader import suggest
+    from ironbird.params.checks import suggest
 
     spec = schema.get(name)
     if spec is None:
@@ -407,7 +421,7 @@ def _read_inputs(ctx: Ctx, table) -> dict:
 
 
 def _read_record(ctx: Ctx, table, step_rate_hz: float):
-    from ironbird.sim.batch import RECORDABLE
+    RECORDABLE = tuple(s.name for s in catalog.OUTPUTS if s.recordable)   # no kernel import
 
     if not isinstance(table, dict):
         ctx.err("record", "missing [record] table" if table is None else "must be a table",
@@ -435,7 +449,7 @@ def _read_record(ctx: Ctx, table, step_rate_hz: float):
     allowed = f"{step_rate_hz:g}/k for a whole k >= 1 (e.g. 4000, 2000, 1000, 500)"
     if rate is None:
         ctx.err("record.rate_hz", "missing: the record rate", unit="Hz", allowed=allowed)
-    elif not is_number(rate) or not math.isfinite(rate) or rate <= 0:
+    elif finite_float(rate) is None or rate <= 0:
         ctx.err("record.rate_hz", "must be a positive number", value=rate, unit="Hz", allowed=allowed)
         rate = None
     else:
@@ -447,7 +461,7 @@ def _read_record(ctx: Ctx, table, step_rate_hz: float):
         else:
             rate = float(rate)
     order = table.get("anti_alias_order", 4)
-    order = read_int(ctx, "record.anti_alias_order", order, 0, 8)
+    order = _read(ctx, "record.anti_alias_order", order, RECORD_FIELDS["anti_alias_order"])
     return tuple(signals), rate, 4 if order is None else order
 
 
@@ -469,21 +483,22 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
         camp = {}
     ctx.unknown_keys("campaign", camp, CAMPAIGN_KEYS)
     name = camp.get("name", default_name)
-    name = _read_string(ctx, "campaign.name", name) or default_name
+    name = _read(ctx, "campaign.name", name, CAMPAIGN_FIELDS["name"]) or default_name
     seed = camp.get("seed")
     if seed is None:
         ctx.err("campaign.seed", "missing: the campaign seed (same seed -> same dataset)",
                 allowed=f"integer in [0, {MAX_SEED}]")
     else:
-        seed = read_int(ctx, "campaign.seed", seed, 0, MAX_SEED)
+        seed = _read(ctx, "campaign.seed", seed, CAMPAIGN_FIELDS["seed"])
     out = output_dir if output_dir is not None else camp.get("output_dir")
     if out is None:
         ctx.err("campaign.output_dir", "missing: the folder the dataset is written to",
                 allowed="a path (relative to the current directory)")
     elif output_dir is None:
-        out = _read_string(ctx, "campaign.output_dir", out, "a path")
-    runs_per_case = read_int(ctx, "campaign.runs_per_case", camp.get("runs_per_case", 1), 1, MAX_RUNS)
-    batch_size = read_int(ctx, "campaign.batch_size", camp.get("batch_size", 8), 1, 4096)
+        out = _read(ctx, "campaign.output_dir", out, CAMPAIGN_FIELDS["output_dir"])
+    runs_per_case = _read(ctx, "campaign.runs_per_case", camp.get("runs_per_case", 1),
+                          CAMPAIGN_FIELDS["runs_per_case"])
+    batch_size = _read(ctx, "campaign.batch_size", camp.get("batch_size", 8), CAMPAIGN_FIELDS["batch_size"])
     params, params_ref = _base_params(ctx, camp.get("params"), base_dir)
     scen = _load_scenarios(ctx, camp.get("scenarios"), base_dir) if "scenarios" in camp else []
     if "scenarios" not in camp:
@@ -493,7 +508,7 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
     shortest = min((sc.duration_s for _, _, sc in scen), default=None)
     if duration is not None:
         hi = shortest if shortest is not None else 86400.0
-        if not is_number(duration) or not math.isfinite(duration) or not 0 < duration <= hi:
+        if finite_float(duration) is None or not 0 < duration <= hi:
             who = f" (the shortest scenario, {min(scen, key=lambda x: x[2].duration_s)[0]})" \
                 if shortest is not None else ""
             ctx.err("campaign.duration_s", "must be positive and at most the duration of every "
@@ -501,6 +516,13 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
             duration = None
         else:
             duration = float(duration)
+    for _, ref, sc in scen:
+        if params is not None:
+            try:
+                sc.check_initial(params)
+            except InputError as e:
+                ctx.err("campaign.scenarios", f"scenario {ref!r}: {e.key}: {e.problem}",
+                        value=e.value, unit=e.unit, allowed=e.allowed)
     refs = tuple(ScenarioRef(n, r, sc, duration if duration is not None else sc.duration_s)
                  for n, r, sc in scen)
     sim_min = min((s.duration_s for s in refs), default=None)
@@ -524,16 +546,69 @@ def parse_spec(doc: dict, source: str, base_dir: Path, default_name: str = "camp
         if n > MAX_RUNS:
             ctx.err("campaign.runs_per_case", f"the grid expands to {n} runs", value=runs_per_case,
                     allowed=f"at most {MAX_RUNS} runs in all")
-    if ctx.errors:
-        if len(ctx.errors) == 1:
-            raise ctx.errors[0]
-        raise InputErrors(ctx.errors)
+    ctx.raise_if_any()
     return CampaignSpec(source=source, name=name, seed=seed, output_dir=Path(out).expanduser().absolute(),
                         scenarios=refs, runs_per_case=runs_per_case, batch_size=batch_size,
                         params=params, params_ref=params_ref, signals=signals, rate_hz=rate,
                         anti_alias_order=order, fault_types=types, faults=faults,
                         fault_settings=settings, dispersion=dispersion, inputs=inputs, text=text,
                         duration_s=duration)
+
+
+def _value_schema(s: Setting) -> dict:
+    """A spec value of setting ``s``: a number (fixed), an array (grid) or a distribution table."""
+    scalar = s.json_schema()
+    return {"anyOf": [scalar, {"type": "array", "minItems": 1, "items": scalar},
+                      {"$ref": "#/$defs/distribution"}], "description": scalar.get("description", "")}
+
+
+def _distribution_schema() -> dict:
+    """A distribution table of any kind (the ranges are checked by the loader)."""
+    number = {"type": "number"}
+    bounds = {"type": "array", "items": number, "minItems": 2, "maxItems": 2}
+    fields = {"low": number, "high": number, "mean": number, "std": number, "median": number,
+              "sigma": number, "values": {"type": "array", "minItems": 1},
+              "weights": {"type": "array", "items": {"type": "number", "minimum": 0}},
+              "truncate": bounds, "clip": bounds}
+    required = {"uniform": ["low", "high"], "normal": ["std"], "lognormal": ["sigma"],
+                "choice": ["values"]}
+    common = {"relative": {"type": "boolean"}, "reason": {"type": "string", "pattern": r"\S"}}
+    return {"oneOf": [{"type": "object", "additionalProperties": False,
+                       "required": ["kind", *required[k]],
+                       "properties": {"kind": {"const": k}, **common, **{f: fields[f] for f in names}}}
+                      for k, names in DIST_FIELDS.items()]}
+
+
+def json_schema() -> dict:
+    """JSON Schema (draft 2020-12 body) of a campaign spec file.  The loader checks more: the
+    scenarios and parameter file it names, onsets inside the scenario durations, record signals
+    and rate, distributions inside the allowed ranges."""
+    from ironbird.params.schema import load_schema
+
+    schema = load_schema()
+    faults = {code: table_schema({k: Field(k, "value", schema=_value_schema(st), default=st.default)
+                                  for k, st in _fault_settings(code, None, schema, None).items()})
+              for code in FAULT_TYPES if code != HEALTHY}
+    faults["types"] = {"type": "array", "minItems": 1, "items": {"enum": list(FAULT_TYPES)}}
+    params = {name: _value_schema(_param_setting(name, spec, None)) for name, spec in schema.items()}
+    groups: dict[str, dict] = {}
+    for name, spec in schema.items():
+        groups.setdefault(spec.group, {})[spec.key] = params[name]
+    dispersion = {**params, **{g: {"type": "object", "properties": keys, "additionalProperties": False}
+                               for g, keys in groups.items()}}
+    inputs = {name: table_schema({k: Field(k, "value", schema=_value_schema(st), default=None)
+                                  for k, st in input_settings(name).items()})
+              for name in MODIFIABLE_INPUTS}
+    return {"$defs": {"distribution": _distribution_schema()},
+            "type": "object", "additionalProperties": False, "required": ["campaign", "record", "faults"],
+            "description": "ironbird campaign spec: scenarios x fault classes x dispersions -> dataset",
+            "properties": {
+                "campaign": table_schema(CAMPAIGN_FIELDS),
+                "record": table_schema(RECORD_FIELDS),
+                "faults": {"type": "object", "properties": faults, "required": ["types"],
+                           "additionalProperties": False},
+                "dispersion": {"type": "object", "properties": dispersion, "additionalProperties": False},
+                "inputs": {"type": "object", "properties": inputs, "additionalProperties": False}}}
 
 
 def count_runs_of(scenarios, types, faults, dispersion, inputs, runs_per_case) -> int:

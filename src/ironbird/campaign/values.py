@@ -18,7 +18,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from ironbird.errors import InputError, close_match
+from ironbird.config.fields import BAD, REQUIRED, Errors, Field, finite_float, is_number
+from ironbird.errors import close_match
 
 DISTRIBUTIONS = ("uniform", "normal", "lognormal", "choice")
 DIST_FIELDS = {
@@ -31,40 +32,20 @@ COMMON_DIST_FIELDS = ("kind", "relative", "reason")
 
 
 # --- settings: what one key of the spec is -------------------------------------------------------
-@dataclass(frozen=True)
-class Setting:
-    """One settable key: unit, type ("float", "int", "bool"), allowed range and how it is used.
+class Setting(Field):
+    """One settable key: a :class:`ironbird.config.fields.Field` (unit, type "float"/"int"/"bool",
+    allowed range, default, meaning) and, for a fault setting that sets a parameter, ``param`` (its
+    range comes from the parameter schema) and ``base`` (the base set's value, that relative
+    distributions scale).  Built as ``Setting(key, unit, type, lo, hi, meaning, required=...,
+    default=..., lo_open=..., hi_open=..., param=..., base=...)``."""
 
-    ``lo_open``/``hi_open`` make the range bound exclusive; ``param`` names the parameter a fault
-    setting sets (its range and base value come from the parameter schema and base set).
-    """
-
-    key: str
-    unit: str
-    type: str
-    lo: float | None
-    hi: float | None
-    meaning: str
-    required: bool = False
-    default: Any = None
-    lo_open: bool = False
-    hi_open: bool = False
-    param: str | None = None
-    base: Any = None            # the base value (parameters) that relative distributions scale
-
-    def allowed(self) -> str:
-        if self.type == "bool":
-            return "true or false"
-        left, right = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
-        kind = "integer in " if self.type == "int" else ""
-        return f"{kind}{left}{num_text(self.lo)}, {num_text(self.hi)}{right}"
-
-    def contains(self, x) -> bool:
-        if self.type == "bool":
-            return isinstance(x, bool)
-        lo_ok = x > self.lo if self.lo_open else x >= self.lo
-        hi_ok = x < self.hi if self.hi_open else x <= self.hi
-        return lo_ok and hi_ok
+    def __init__(self, key: str, unit: str, type: str, lo, hi, meaning: str, required: bool = False,
+                 default: Any = None, lo_open: bool = False, hi_open: bool = False,
+                 param: str | None = None, base: Any = None):
+        super().__init__(key, type, unit, lo, hi, meaning, REQUIRED if required else default,
+                         lo_open=lo_open, hi_open=hi_open)
+        object.__setattr__(self, "param", param)   # frozen like every Field
+        object.__setattr__(self, "base", base)
 
 
 def num_text(x) -> str:
@@ -180,67 +161,35 @@ Value = Fixed | Grid | Dist
 
 
 # --- validation ------------------------------------------------------------------------------------
-class Ctx:
-    def __init__(self, source: str):
-        self.source = source
-        self.errors: list[InputError] = []
-
-    def err(self, key: str, problem: str, **kw) -> None:
-        self.errors.append(InputError(self.source, key, problem, **kw))
-
-    def unknown_keys(self, prefix: str, table: dict, allowed, what: str = "key") -> None:
-        for k in table:
-            if k not in allowed:
-                self.err(f"{prefix}.{k}" if prefix else k, f"unknown {what}",
-                         allowed=", ".join(allowed), suggestion=close_match(str(k), allowed))
+Ctx = Errors   # the collector of one spec's errors (ironbird.config.fields)
 
 
-def is_number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
-
-
-def _check_scalar(ctx: Ctx, key: str, raw, s: Setting, what: str = "value"):
+def _check_scalar(ctx: Errors, key: str, raw, s: Setting, what: str = "value"):
     """``raw`` as a value of setting ``s`` (type and range), or None after recording an error."""
-    if s.type == "bool":
-        if not isinstance(raw, bool):
-            ctx.err(key, f"{what} must be true or false", value=raw, allowed=s.allowed())
-            return None
-        return raw
-    if s.type == "int":
-        if isinstance(raw, bool) or not isinstance(raw, int):
-            ctx.err(key, f"{what} must be an integer", value=raw, unit=s.unit, allowed=s.allowed())
-            return None
-    elif not is_number(raw):
+    if s.type == "float" and not is_number(raw):
         ctx.err(key, f"{what} must be a number, an array of numbers (grid) or a distribution "
                 "table", value=raw, unit=s.unit, allowed=s.allowed())
         return None
-    elif not math.isfinite(raw):
-        ctx.err(key, f"{what} must be finite", value=raw, unit=s.unit, allowed=s.allowed())
-        return None
-    x = float(raw) if s.type == "float" else raw
-    if not s.contains(x):
-        ctx.err(key, "out of range", value=x, unit=s.unit, allowed=s.allowed())
-        return None
-    return x
+    x = s.read(ctx, key, raw, what=f"{what} ")
+    return None if x is BAD else x
 
 
-def _positive(ctx: Ctx, key: str, raw, unit: str | None = None):
-    if not is_number(raw) or not math.isfinite(raw) or not raw > 0:
+def _positive(ctx: Errors, key: str, raw, unit: str | None = None):
+    if finite_float(raw) is None or not raw > 0:
         ctx.err(key, "must be a positive number", value=raw, unit=unit, allowed="> 0")
         return None
     return float(raw)
 
 
-def _finite(ctx: Ctx, key: str, raw, unit: str | None = None):
-    if not is_number(raw) or not math.isfinite(raw):
+def _finite(ctx: Errors, key: str, raw, unit: str | None = None):
+    if finite_float(raw) is None:
         ctx.err(key, "must be a finite number", value=raw, unit=unit)
         return None
     return float(raw)
 
 
-def _bounds(ctx: Ctx, key: str, raw, unit: str | None):
-    if (not isinstance(raw, list) or len(raw) != 2 or not all(is_number(x) and math.isfinite(x)
-                                                               for x in raw)):
+def _bounds(ctx: Errors, key: str, raw, unit: str | None):
+    if not isinstance(raw, list) or len(raw) != 2 or any(finite_float(x) is None for x in raw):
         ctx.err(key, "must be [low, high], two finite numbers", value=raw, unit=unit)
         return None
     if not raw[0] < raw[1]:
@@ -249,7 +198,7 @@ def _bounds(ctx: Ctx, key: str, raw, unit: str | None):
     return (float(raw[0]), float(raw[1]))
 
 
-def _read_dist(ctx: Ctx, key: str, raw: dict, s: Setting):
+def _read_dist(ctx: Errors, key: str, raw: dict, s: Setting):
     """A distribution table -> Dist, or None after recording errors."""
     kind = raw.get("kind")
     if kind is None:
@@ -335,8 +284,8 @@ def _read_dist(ctx: Ctx, key: str, raw: dict, s: Setting):
                 args["values"] = tuple(checked)
         if "weights" in raw:
             w = raw["weights"]
-            if (not isinstance(w, list) or not all(is_number(x) and math.isfinite(x) and x >= 0
-                                                   for x in w) or not sum(w) > 0):
+            if (not isinstance(w, list) or not all(finite_float(x) is not None and x >= 0 for x in w)
+                    or not sum(w) > 0):
                 ctx.err(f"{key}.weights", "must be an array of non-negative numbers with a "
                         "positive sum", value=w)
             elif isinstance(vals, list) and len(w) != len(vals):
@@ -351,7 +300,7 @@ def _read_dist(ctx: Ctx, key: str, raw: dict, s: Setting):
     return d if len(ctx.errors) == n_err else None
 
 
-def _check_support(ctx: Ctx, key: str, d: Dist, s: Setting) -> None:
+def _check_support(ctx: Errors, key: str, d: Dist, s: Setting) -> None:
     """Bounded distributions must stay inside the allowed range; unbounded ones must be centred
     inside it (a sample outside makes that run fail, and is recorded as such)."""
     if s.type == "bool":
@@ -378,7 +327,7 @@ def _check_support(ctx: Ctx, key: str, d: Dist, s: Setting) -> None:
                     unit=s.unit, allowed=s.allowed())
 
 
-def read_value(ctx: Ctx, key: str, raw, s: Setting):
+def read_value(ctx: Errors, key: str, raw, s: Setting):
     """A spec value: number/bool (Fixed), array (Grid) or table (Dist); None after errors."""
     if isinstance(raw, dict):
         return _read_dist(ctx, key, raw, s)

@@ -15,13 +15,23 @@ API::
 The documentation with measured figures: docs/realtime.md.
 """
 
-from ironbird.rt.batch import ModelBatch, ServoBank
-from ironbird.rt.executive import Executive, OverrunPolicy, RunReport, run_rig
-from ironbird.rt.rig import Rig, load_rig, parse_rig, rig_names
-from ironbird.rt.sched import RealtimeSettings
-from ironbird.rt.stats import Histogram, summarize
-from ironbird.rt.timebase import AbsoluteSleeper, calibrate, now_ns
+import importlib
 
-__all__ = ["AbsoluteSleeper", "Executive", "Histogram", "ModelBatch", "OverrunPolicy",
-           "RealtimeSettings", "Rig", "RunReport", "ServoBank", "calibrate", "load_rig", "now_ns",
-           "parse_rig", "rig_names", "run_rig", "summarize"]
+_EXPORTS = {
+    "AbsoluteSleeper": "timebase", "calibrate": "timebase", "now_ns": "timebase",
+    "Executive": "executive", "OverrunPolicy": "executive", "RunReport": "executive",
+    "run_rig": "executive", "Histogram": "stats", "summarize": "stats",
+    "ModelBatch": "batch", "ServoBank": "batch", "RealtimeSettings": "sched",
+    "Rig": "rig", "load_rig": "rig", "parse_rig": "rig", "rig_names": "rig",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    """The names above, imported on first use, so that ``import ironbird.rt.rig`` (a
+    configuration parser) does not load Numba."""
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f"ironbird.rt.{_EXPORTS[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'ironbird.rt' has no attribute {name!r}")
