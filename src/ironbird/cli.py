@@ -93,11 +93,16 @@ def cmd_dynamics(args) -> int:
     rep = dynamics_report(_load_params(args), level=args.level)
     if args.json:
         print(json.dumps({"tau_position_s": rep["tau_position_s"],
+                          "tau_position_phases_s": rep["tau_position_phases_s"],
                           "rows": [{k: r[k] for k in ("effect", "seconds", "ratio", "paper_ratio")}
                                    for r in rep["rows"]]}))
         return 0
+    ph = rep["tau_position_phases_s"]
     print(f"position closed-loop time constant (simulated 0.5 mm step, 63 %): "
-          f"{rep['tau_position_s'] * 1e3:.3f} ms")
+          f"{rep['tau_position_s'] * 1e3:.3f} ms stepped on a setpoint sample (the loop alone); "
+          f"over the {ph['phases']} phases of the sampling period: mean {ph['mean'] * 1e3:.3f} ms, "
+          f"range {ph['min'] * 1e3:.3f} .. {ph['max'] * 1e3:.3f} ms (the wait for the 200 Hz "
+          f"setpoint and 500 Hz loop samples)")
     from ironbird.sim.coefficients import lever_arm_fit
     fit = lever_arm_fit(_load_params(args))
     print(f"lever arm: {fit.lever_arm_ratio:.3f} ratio over the stroke; cubic fit (eq. 5) max "

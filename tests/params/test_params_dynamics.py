@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from ironbird.errors import InputError
@@ -71,7 +72,21 @@ def test_mechanical_time_constant_matches_hand_computation(rows):
 def test_electric_period_cogging_period_and_thermal_rows_match_hand_computation(rows):
     assert rows[6]["seconds"] == pytest.approx(2 * math.pi / (3 * 286.72), rel=1e-12)  # 7.305 ms
     assert rows[12]["seconds"] == pytest.approx(2 * math.pi / (36 * 286.72), rel=1e-12)  # 0.609 ms
-    assert rows[0]["seconds"] == pytest.approx(2000.0 * 0.1004, rel=1e-12)  # 200.8 s
+    # the coupled winding-housing network (C_w 22.4 J/K... from the reference set): eigenvalues
+    # of [[-a, a], [g_wh/C_h, -b]] by hand
+    ps = load_params()
+    g_wh = 1 / ps["thermal.winding_to_housing_k_per_w"]
+    g_ha = 1 / ps["thermal.housing_to_ambient_k_per_w"]
+    a = g_wh / ps["thermal.winding_capacitance_j_per_k"]
+    b = (g_wh + g_ha) / ps["thermal.housing_capacitance_j_per_k"]
+    c = g_wh / ps["thermal.housing_capacitance_j_per_k"]
+    lam = sorted(-np.linalg.eigvals(np.array([[-a, a], [c, -b]])))
+    assert rows[2]["seconds"] == pytest.approx(1 / lam[1], rel=1e-12)       # winding (fast)
+    assert rows[0]["seconds"] == pytest.approx(1 / lam[0], rel=1e-12)       # housing (slow)
+    # weak coupling limit: the single RC products are the first-order approximations
+    assert rows[0]["seconds"] == pytest.approx(2000.0 * 0.1004, rel=0.12)
+    assert rows[1]["seconds"] == pytest.approx(ps["thermal.pdu_capacitance_j_per_k"]
+                                               * ps["thermal.pdu_to_ambient_k_per_w"], rel=1e-12)
     assert rows[14]["seconds"] == pytest.approx(1 / 12000, rel=1e-12)
 
 
@@ -79,7 +94,8 @@ def test_rows_follow_the_parameters(rows):
     ps = load_params(overrides=["motor.resistance_ohm=2.0"])
     changed = table2_rows(ps, TAU_POS)
     assert changed[5]["seconds"] == pytest.approx(2 * rows[5]["seconds"])  # mechanical ~ R
-    assert changed[9]["seconds"] == pytest.approx(rows[9]["seconds"] / 2)  # L/R
+    r_c = ps["inverter.conduction_resistance_ohm"]
+    assert changed[9]["seconds"] == pytest.approx(rows[9]["seconds"] * (1 + r_c) / (2 + r_c))  # L/(R+Rc)
 
 
 @pytest.mark.parametrize("tau", [0.0, -1.0, math.nan, math.inf, True])
@@ -91,4 +107,4 @@ def test_table2_rejects_a_non_positive_or_non_finite_tau(tau):
 def test_format_table2_lists_every_row_with_deviation(rows):
     text = format_table2(rows)
     assert len(text.splitlines()) == 2 + 16
-    assert "| Motor housing thermal time constant | 200.8 |" in text
+    assert "| Motor housing thermal time constant | 216 |" in text

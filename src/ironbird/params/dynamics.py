@@ -2,7 +2,10 @@
 
 Each row is expressed in seconds and as a ratio to the position closed-loop time constant
 ``tau_position_s`` (the one row that is not a parameter formula; it comes from a simulated small
-step response, 63 % time).  Paper ratios are the 3-significant-figure values of Table 2.
+step response, 63 % time).  Paper ratios are the 3-significant-figure values of Table 2.  Each
+row is the quantity of the model as simulated: the winding's electric time constant of the
+circuit L_q / (R + R_c) (the inverter's conduction resistance is in series), the thermal rows
+the time constants of the coupled network (``thermal_time_constants``).
 """
 
 from __future__ import annotations
@@ -12,6 +15,27 @@ from collections.abc import Callable
 
 from ironbird.errors import InputError
 from ironbird.params.paramset import ParameterSet
+
+
+def thermal_time_constants(ps: ParameterSet) -> tuple[float, float, float]:
+    """Time constants [s] of the thermal network as simulated (``core.physics.thermal``):
+    the winding-housing pair is coupled through R_wh, so its two time constants are the
+    eigenvalues of
+
+        d/dt [T_w, T_h] = [[-g_wh/C_w, g_wh/C_w], [g_wh/C_h, -(g_wh + g_ha)/C_h]] [T_w, T_h]
+
+    (g = 1/R), not the products C_w R_wh and C_h R_ha; the PDU node is on its own: C_p R_pa.
+    Returns (fast: the winding, slow: the housing, the PDU)."""
+    g_wh = 1.0 / ps["thermal.winding_to_housing_k_per_w"]
+    g_ha = 1.0 / ps["thermal.housing_to_ambient_k_per_w"]
+    c_w = ps["thermal.winding_capacitance_j_per_k"]
+    c_h = ps["thermal.housing_capacitance_j_per_k"]
+    a, b = g_wh / c_w, (g_wh + g_ha) / c_h
+    # eigenvalues -l of [[-a, a], [g_wh/c_h, -b]]: l^2 - (a + b) l + a b - a g_wh/c_h = 0
+    mean, det = 0.5 * (a + b), a * b - a * g_wh / c_h
+    root = math.sqrt(mean * mean - det)
+    return (1.0 / (mean + root), 1.0 / (mean - root),
+            ps["thermal.pdu_capacitance_j_per_k"] * ps["thermal.pdu_to_ambient_k_per_w"])
 
 
 def _mechanical_time_constant(ps: ParameterSet) -> float:
@@ -24,11 +48,11 @@ def _mechanical_time_constant(ps: ParameterSet) -> float:
 # (effect, paper ratio, source, seconds(ps, tau_position_s)) in the paper's order (slowest first)
 TABLE2: tuple[tuple[str, float, str, Callable[[ParameterSet, float], float]], ...] = (
     ("Motor housing thermal time constant", 8797.0, "parameters",
-     lambda ps, t: ps["thermal.housing_capacitance_j_per_k"] * ps["thermal.housing_to_ambient_k_per_w"]),
+     lambda ps, t: thermal_time_constants(ps)[1]),
     ("Power drive unit thermal time constant", 5278.0, "parameters",
-     lambda ps, t: ps["thermal.pdu_capacitance_j_per_k"] * ps["thermal.pdu_to_ambient_k_per_w"]),
+     lambda ps, t: thermal_time_constants(ps)[2]),
     ("Motor winding thermal time constant", 88.0, "parameters",
-     lambda ps, t: ps["thermal.winding_capacitance_j_per_k"] * ps["thermal.winding_to_housing_k_per_w"]),
+     lambda ps, t: thermal_time_constants(ps)[0]),
     ("Position closed loop (time constant or equivalent first order)", 1.0, "simulation",
      lambda ps, t: t),
     ("Time constant of P-I speed controller", 0.601, "parameters",
@@ -41,8 +65,9 @@ TABLE2: tuple[tuple[str, float, str, Callable[[ParameterSet, float], float]], ..
      lambda ps, t: 1.0 / ps["controller.setpoint_rate_hz"]),
     ("Time constant of P-I current controller", 0.123, "parameters",
      lambda ps, t: ps["controller.current_kp_v_per_a"] / ps["controller.current_ki_v_per_a_s"]),
-    ("Electric time constant of motor windings", 0.096, "parameters",
-     lambda ps, t: ps["motor.q_inductance_h"] / ps["motor.resistance_ohm"]),
+    ("Electric time constant of motor windings", 0.096, "parameters",     # the circuit simulated
+     lambda ps, t: ps["motor.q_inductance_h"]
+     / (ps["motor.resistance_ohm"] + ps["inverter.conduction_resistance_ohm"])),
     ("Sampling period of the position control loop", 0.088, "parameters",
      lambda ps, t: 1.0 / ps["controller.position_loop_rate_hz"]),
     ("Sampling period of the speed control loop", 0.029, "parameters",
