@@ -16,10 +16,23 @@ def _load_params(args):
 
 
 def cmd_simulate(args) -> int:
-    from ironbird.sim.simulate import simulate
     params = _load_params(args)
     t0 = time.perf_counter()
-    res = simulate(args.scenario, params, level=args.level)
+    if args.model == "hifi":
+        from ironbird.hifi.model import simulate_hifi
+        from ironbird.scenarios import load_scenario
+        if args.level != "full":
+            raise InputError("--level", "level", "applies to the real-time model only (the "
+                             "high-fidelity model has one level)", value=args.level,
+                             allowed="full (the default) with --model hifi")
+        scenario = load_scenario(args.scenario)
+        # a progress line every 5 % on stderr for runs that take a while (the hifi runs at
+        # about 1/20 of real time on the built-in scenarios)
+        res = simulate_hifi(scenario, params,
+                            progress=sys.stderr if scenario.duration_s >= 0.5 else None)
+    else:
+        from ironbird.sim.simulate import simulate
+        res = simulate(args.scenario, params, level=args.level)
     wall = time.perf_counter() - t0
     md = res.metadata
     written = []
@@ -41,7 +54,7 @@ def cmd_simulate(args) -> int:
     sim_s = md["steps"] / md["step_rate_hz"]
     print(f"{md['scenario_name']}: {sim_s:g} s simulated, level {md['level']} ({md['version']}, "
           f"{md['states']} states), {md['steps']} steps in {md['wall_s']:.3f} s "
-          f"({sim_s / max(md['wall_s'], 1e-9):.0f}x real time)")
+          f"({sim_s / max(md['wall_s'], 1e-9):.3g}x real time)")
     for name in md["key_signals"]:
         if name in res:
             v = res[name]
@@ -137,9 +150,12 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--set", action="append", metavar="GROUP.KEY=VALUE",
                         help="override one parameter (repeatable), e.g. motor.resistance_ohm=0.4")
 
-    s = sub.add_parser("simulate", help="run a scenario on the real-time model")
+    s = sub.add_parser("simulate", help="run a scenario on the real-time or the high-fidelity model")
     s.add_argument("scenario", help="built-in scenario name or scenario .toml file")
     params_opts(s)
+    s.add_argument("--model", choices=("rt", "hifi"), default="rt",
+                   help="rt: the real-time model at --level (default); hifi: the high-fidelity "
+                        "reference model (continuous-time, Radau), same outputs, units and writers")
     s.add_argument("--level", default="full", help=_level_help())
     s.add_argument("--out", metavar="FILE", help="write results (.parquet, .csv or .mat)")
     s.add_argument("--plot", metavar="FILE.png", help="plot the scenario's key signals")
