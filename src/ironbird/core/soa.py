@@ -613,20 +613,20 @@ def soa_step(B, U, C, CA, n, fl):
 
 @kernel
 def _guard(B, C, n):
-    """``core.step``'s non-finite guard for each lane: the states summed row by row (vector
-    adds, the step's order), the safe state and clean outputs on the lanes whose sum is not
-    finite."""
+    """``core.step``'s non-finite guard for each lane (``states_finite``, row by row across the
+    lanes): the safe state and clean outputs on the lanes with a non-finite state."""
     for l in range(n):
         B[(R_T + T_CHK) * W + l] = 0.0
-    for i in range(L.S_U0):
+    for i in range(L.S_U0):                # v - v: 0 if finite, NaN otherwise (as the step)
         for l in range(n):
-            B[(R_T + T_CHK) * W + l] += B[i * W + l]
+            v = B[i * W + l]
+            B[(R_T + T_CHK) * W + l] += v - v
     bad = 0
     for l in range(n):
-        bad += 0 if math.isfinite(B[(R_T + T_CHK) * W + l]) else 1
+        bad += 0 if B[(R_T + T_CHK) * W + l] == 0.0 else 1
     if bad > 0:
         for l in range(n):
-            if not math.isfinite(B[(R_T + T_CHK) * W + l]):
+            if B[(R_T + T_CHK) * W + l] != 0.0:
                 safe_state(B, l, W, C[(L.C_TAMB) * W + l], B[(R_T + T_TH0) * W + l],
                            B[(R_T + T_BETA0) * W + l], B[(R_T + T_XS) * W + l])
                 B[(R_K + L.K_RESET) * W + l] += 1

@@ -74,13 +74,25 @@ def _kinematics(x, c, poly):
 
 
 @kernel
-def states_finite_sum(x, base, stride):
+def states_finite(x, base, stride):
     """True if the float states x[base + i * stride], i < S_U0 (every integrated, filtered and
-    accumulated quantity) are finite: one sum, since any inf or NaN makes the sum non-finite."""
-    acc = 0.0
-    for i in range(L.S_U0):
-        acc += x[base + i * stride]
-    return math.isfinite(acc)
+    accumulated quantity) are all finite.  v - v is 0 for a finite v and NaN for inf or NaN, so
+    one sum decides (no overflow, unlike a sum of the values); four partial sums let LLVM pack
+    the loads and subtractions into vector instructions."""
+    a0 = 0.0
+    a1 = 0.0
+    a2 = 0.0
+    a3 = 0.0
+    for i in range(0, L.S_U0, 4):
+        v0 = x[base + i * stride]
+        v1 = x[base + (i + 1) * stride]
+        v2 = x[base + (i + 2) * stride]
+        v3 = x[base + (i + 3) * stride]
+        a0 += v0 - v0
+        a1 += v1 - v1
+        a2 += v2 - v2
+        a3 += v3 - v3
+    return (a0 + a1) + (a2 + a3) == 0.0
 
 
 @kernel
@@ -502,7 +514,7 @@ def step(x, ks, u, c, fl, y):
     y[L.Y_I0] = i0
     y[L.Y_TTS] = x[L.S_TTS]
     y[L.Y_BACKLASH] = x[L.S_BACKLASH]
-    if not states_finite_sum(x, 0, 1):
+    if not states_finite(x, 0, 1):
         safe_state(x, 0, 1, c[L.C_TAMB], th, beta, x_s)
         ks[L.K_RESET] += 1
         for i in range(L.N_OUTPUTS):
