@@ -1,25 +1,65 @@
 # Two-command quick start: `make demo` (the real-time half-wing demo) and `make test`
-# (the whole suite); each bootstraps ./.venv.
+# (the whole suite); each bootstraps ./.venv.  CI (.ci/run) runs `make lint`, `make test` and
+# `make test-lowest`; CONTRIBUTING.md has the rest.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+# the second pass: every dependency at the lowest version pyproject.toml admits
+LOWEST_VENV := .venv-lowest
+LOWEST_BIN := $(LOWEST_VENV)/bin
+LOWEST := .ci/constraints-lowest.txt
+PYTEST_ARGS ?=
 
-.PHONY: demo test bench clean
+.PHONY: demo test test-fast test-lowest lint format typecheck check bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
+
+$(LOWEST_BIN)/python:
+	$(PYTHON) -m venv $(LOWEST_VENV)
 
 demo: $(BIN)/python
 	$(BIN)/python -m pip install -q -e .
 	$(BIN)/ironbird demo --duration 20
 
+# the whole suite on the newest releases that pyproject.toml admits
 test: $(BIN)/python
 	$(BIN)/python -m pip install -q -e '.[test]'
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+# the quick loop while editing: no slow and no real-time tests
+test-fast: $(BIN)/python
+	$(BIN)/python -m pip install -q -e '.[test]'
+	$(BIN)/python -m pytest -q -m "not slow and not realtime" $(PYTEST_ARGS)
+
+# the whole suite on the lowest versions (.ci/constraints-lowest.txt), in its own venv and Numba
+# cache; without the fmu extra (fmpy needs numpy>=2.1.3): tests/fmu skip there
+test-lowest: $(LOWEST_BIN)/python
+	$(LOWEST_BIN)/python -m pip install -q -c $(LOWEST) -e '.[campaign]' pytest pandas
+	NUMBA_CACHE_DIR=$(CURDIR)/$(LOWEST_VENV)/numba-cache $(LOWEST_BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+# lint (ruff) and type check (mypy on the public API), configured in pyproject.toml
+lint: $(BIN)/python
+	$(BIN)/python -m pip install -q -e '.[lint]'
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+
+typecheck: $(BIN)/python
+	$(BIN)/python -m pip install -q -e '.[lint]'
+	$(BIN)/mypy
+
+# rewrite: safe autofixes, then the formatter
+format: $(BIN)/python
+	$(BIN)/python -m pip install -q -e '.[lint]'
+	$(BIN)/ruff check --fix .
+	$(BIN)/ruff format .
+
+check: lint test
 
 bench: $(BIN)/python
 	$(BIN)/python -m pip install -q -e .
 	$(BIN)/ironbird bench --plot bench.png
 
 clean:
-	rm -rf $(VENV) build src/*.egg-info
+	rm -rf $(VENV) $(LOWEST_VENV) build src/*.egg-info

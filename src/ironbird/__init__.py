@@ -4,11 +4,17 @@
 the entry points (imported lazily, so that ``import ironbird`` does not load Numba).
 """
 
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # for type checkers only: at run time both are loaded lazily by __getattr__
+    from ironbird.sim.model import Model
+    from ironbird.sim.simulate import simulate
+
 __version__ = "0.1.0"
 __all__ = ["Model", "simulate", "__version__"]
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     if name in ("Model", "simulate"):
         from ironbird.sim import model, simulate
         return model.Model if name == "Model" else simulate.simulate

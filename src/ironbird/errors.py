@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Iterable
+from typing import Any
 
 
 class InputError(ValueError):
     """A user-supplied value is unusable.  ``str(err)`` is a complete, one-line explanation."""
 
-    def __init__(self, source: str, key: str, problem: str, *, value=None, unit: str | None = None,
-                 allowed: str | None = None, suggestion: str | None = None):
+    def __init__(self, source: str, key: str, problem: str, *, value: Any = None, unit: str | None = None,
+                 allowed: str | None = None, suggestion: str | None = None) -> None:
         self.source = source
         self.key = key
         self.problem = problem
@@ -35,7 +36,7 @@ class InputError(ValueError):
 class InputErrors(ValueError):
     """Several input errors found in one file; all are reported, none is lost."""
 
-    def __init__(self, errors: list[InputError]):
+    def __init__(self, errors: Iterable[InputError]) -> None:
         self.errors = list(errors)
         super().__init__("\n".join(str(e) for e in self.errors))
 

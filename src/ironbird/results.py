@@ -11,10 +11,15 @@ from __future__ import annotations
 import json
 import re
 from collections.abc import Iterable, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ironbird.errors import close_match
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 TIME_NAME = "time_s"
 TIME_UNIT = "s"
@@ -24,7 +29,7 @@ _BAD_NAME = re.compile(r"[\s,\[\]\"'#]")
 _BAD_UNIT = re.compile(r"[\r\n,\[\]\"]")
 
 
-def json_default(obj):
+def json_default(obj: object) -> Any:
     """``json.dumps`` fallback turning NumPy scalars/arrays into plain Python values."""
     if isinstance(obj, np.generic):
         return obj.item()
@@ -33,7 +38,7 @@ def json_default(obj):
     raise TypeError(f"{type(obj).__name__} is not JSON-serialisable")
 
 
-def _readonly_f64(values, what: str) -> np.ndarray:
+def _readonly_f64(values: ArrayLike, what: str) -> np.ndarray:
     try:
         arr = np.array(values, dtype=np.float64, copy=True)
     except (TypeError, ValueError) as exc:
@@ -49,8 +54,8 @@ class Results:
 
     __slots__ = ("_time", "_signals", "_units", "metadata")
 
-    def __init__(self, time_s, signals: Mapping[str, np.ndarray], units: Mapping[str, str],
-                 metadata: dict | None = None):
+    def __init__(self, time_s: ArrayLike, signals: Mapping[str, ArrayLike], units: Mapping[str, str],
+                 metadata: Mapping[str, Any] | None = None) -> None:
         time = _readonly_f64(time_s, f"Results: {TIME_NAME}")
         if not np.all(np.isfinite(time)):
             raise ValueError(f"Results: {TIME_NAME}: contains non-finite values")
@@ -137,7 +142,7 @@ class Results:
     def duration_s(self) -> float:
         return float(self._time[-1] - self._time[0]) if self._time.size else 0.0
 
-    def at(self, name: str, t_s):
+    def at(self, name: str, t_s: ArrayLike) -> float | np.ndarray:
         """Linear interpolation of signal ``name`` at time(s) ``t_s`` (within the recorded span)."""
         values = self[name]
         if self._time.size == 0:
@@ -157,7 +162,7 @@ class Results:
         return float(values[-1])
 
     # --- derived results ----------------------------------------------------------------------
-    def select(self, names: Iterable[str]) -> Results:
+    def select(self, names: str | Iterable[str]) -> Results:
         names = [names] if isinstance(names, str) else list(names)
         return Results(self._time, {n: self[n] for n in names},
                        {n: self._units[n] for n in names}, self.metadata)
@@ -169,7 +174,7 @@ class Results:
         return Results(self._time[::every], {n: v[::every] for n, v in self._signals.items()},
                        self._units, self.metadata)
 
-    def to_pandas(self):
+    def to_pandas(self) -> pd.DataFrame:
         """DataFrame with a ``time_s`` column then one column per signal; units in ``attrs``."""
         import pandas as pd
 
@@ -178,7 +183,7 @@ class Results:
         df.attrs["metadata"] = self.metadata
         return df
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, dict[str, Any]]:
         """``{name: {"min", "max", "final", "unit"}}`` (NaN-aware min/max)."""
         out = {}
         for name, v in self._signals.items():
@@ -190,6 +195,6 @@ class Results:
         return out
 
 
-def _suggest(name: str, choices) -> str:
+def _suggest(name: str, choices: Iterable[str]) -> str:
     match = close_match(name, choices) if isinstance(name, str) else None
     return f"; did you mean {match!r}?" if match else ""

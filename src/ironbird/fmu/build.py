@@ -95,7 +95,8 @@ def _ptr(t: str) -> bool:
 def _check_entry(fn, arguments) -> None:
     """The entry must have Numba's native signature for the argument list of core.drivers.export."""
     types = [str(a.type) for a in fn.arguments]
-    ftype = str(fn.type)
+    # LLVM >= 15 opaque pointers (llvmlite >= 0.45): a function's .type is just "ptr"
+    ftype = str(fn.global_value_type if hasattr(fn, "global_value_type") else fn.type)
     expected = 2 + len(arguments)
     ok = len(types) == expected and ftype.startswith("i32 ") and _ptr(types[0]) and _ptr(types[1])
     if ok:
@@ -107,6 +108,24 @@ def _check_entry(fn, arguments) -> None:
                     "signature i32(retptr, excinfo, double *x, int64 *ks, double *u, double *c, "
                     "int64 *fl, double *y, int64 n) (has Numba's calling convention changed?)",
                     value=ftype)
+
+
+def _global_dce(llvm, mod) -> None:
+    """Delete what the entry cannot reach: global DCE, then the prototypes nothing calls.
+
+    llvmlite < 0.45 has the legacy pass manager only, 0.45 and later the new one only."""
+    if hasattr(llvm, "create_module_pass_manager"):
+        pm = llvm.create_module_pass_manager()
+        pm.add_global_dce_pass()
+        pm.add_strip_dead_prototypes_pass()
+        pm.run(mod)
+        return
+    tm = llvm.Target.from_triple(TRIPLE).create_target_machine(cpu=DEFAULT_CPU, features="")
+    pb = llvm.create_pass_builder(tm, llvm.create_pipeline_tuning_options())
+    pm = llvm.create_new_module_pass_manager()
+    pm.add_global_dead_code_eliminate_pass()
+    pm.add_strip_dead_prototype_pass()
+    pm.run(mod, pb)
 
 
 @functools.lru_cache(maxsize=4)
@@ -165,10 +184,7 @@ def object_from_ir(ir: str, mangled: str, cpu: str = DEFAULT_CPU) -> tuple[bytes
     for g in mod.global_variables:
         if not g.is_declaration:
             g.linkage = llvm.Linkage.internal
-    pm = llvm.create_module_pass_manager()
-    pm.add_global_dce_pass()
-    pm.add_strip_dead_prototypes_pass()
-    pm.run(mod)
+    _global_dce(llvm, mod)
     mod.verify()
     after_decl = sorted(f.name for f in mod.functions if f.is_declaration)
     ext_globals = sorted(g.name for g in mod.global_variables if g.is_declaration)

@@ -16,6 +16,7 @@ and checks everything; all problems found are raised together (one :class:`Input
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
@@ -199,7 +200,7 @@ def _merge(values: dict, source: str, base: tuple[str, ...], overrides: Iterable
     return values, tuple(applied)
 
 
-def load_params(path: str | Path | None = None, overrides: Iterable[str] = ()) -> ParameterSet:
+def load_params(path: str | os.PathLike[str] | None = None, overrides: Iterable[str] = ()) -> ParameterSet:
     """Read, override and validate a parameter set.
 
     ``path`` None means the shipped reference set (``source == "reference"``).  ``overrides`` are

@@ -7,7 +7,8 @@ value means making a new set with :meth:`ParameterSet.with_overrides`.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import ItemsView, Iterable, Iterator, Mapping
+from typing import Any
 
 from ironbird.errors import close_match
 from ironbird.params.schema import Spec, format_number, load_schema
@@ -23,7 +24,8 @@ class ParameterSet:
 
     __slots__ = ("_values", "_source", "_overrides", "_schema")
 
-    def __init__(self, values: Mapping[str, object], source: str = "<memory>", overrides: Iterable[str] = ()):
+    def __init__(self, values: Mapping[str, object], source: str = "<memory>",
+                 overrides: Iterable[str] = ()) -> None:
         """Validate ``values`` (flat ``"group.key"`` mapping, every key) like a file; raise InputError(s)."""
         from ironbird.params.loader import validate_flat  # loader imports this module
 
@@ -31,13 +33,13 @@ class ParameterSet:
         self._setup(checked, source, tuple(overrides))
 
     @classmethod
-    def _trusted(cls, values: dict, source: str, overrides: tuple[str, ...]) -> "ParameterSet":
+    def _trusted(cls, values: dict[str, Any], source: str, overrides: tuple[str, ...]) -> ParameterSet:
         """Wrap values that the loader has already validated (no second pass)."""
         obj = cls.__new__(cls)
         obj._setup(values, source, overrides)
         return obj
 
-    def _setup(self, values: dict, source: str, overrides: tuple[str, ...]) -> None:
+    def _setup(self, values: dict[str, Any], source: str, overrides: tuple[str, ...]) -> None:
         schema = load_schema()
         self._schema = schema
         self._values = {k: values[k] for k in schema}  # schema order
@@ -50,14 +52,14 @@ class ParameterSet:
         return self._source
 
     @property
-    def values(self) -> dict:
+    def values(self) -> dict[str, Any]:
         return dict(self._values)
 
     @property
     def overrides(self) -> tuple[str, ...]:
         return self._overrides
 
-    def __getitem__(self, key: str):
+    def __getitem__(self, key: str) -> Any:
         try:
             return self._values[key]
         except KeyError:
@@ -73,10 +75,10 @@ class ParameterSet:
     def __len__(self) -> int:
         return len(self._values)
 
-    def get(self, key: str, default=None):
+    def get(self, key: str, default: Any = None) -> Any:
         return self._values.get(key, default)
 
-    def items(self):
+    def items(self) -> ItemsView[str, Any]:
         return self._values.items()
 
     def spec(self, key: str) -> Spec:
@@ -94,7 +96,7 @@ class ParameterSet:
     def group_names(self) -> list[str]:
         return list(dict.fromkeys(s.group for s in self._schema.values()))
 
-    def group(self, name: str) -> dict:
+    def group(self, name: str) -> dict[str, Any]:
         """``{key: value}`` of one component group, e.g. ``ps.group("motor")["pole_pairs"]``."""
         out = {s.key: self._values[k] for k, s in self._schema.items() if s.group == name}
         if not out:
@@ -102,12 +104,12 @@ class ParameterSet:
             raise KeyError(f"unknown parameter group {name!r}" + (f"; did you mean {hint!r}?" if hint else ""))
         return out
 
-    def to_nested(self) -> dict:
+    def to_nested(self) -> dict[str, dict[str, Any]]:
         """``{group: {key: value}}``, the nesting of a TOML parameter file."""
         return {g: self.group(g) for g in self.group_names()}
 
     # --- derived sets -------------------------------------------------------------------------------
-    def with_overrides(self, overrides: Iterable[str]) -> "ParameterSet":
+    def with_overrides(self, overrides: Iterable[str]) -> ParameterSet:
         """A new set with ``"group.key=value"`` overrides applied (validated; raises InputError(s))."""
         from ironbird.params.loader import apply_overrides
 

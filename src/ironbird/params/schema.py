@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -106,7 +107,7 @@ def load_schema() -> dict[str, Spec]:
     return dict(_shipped_schema())
 
 
-def groups(schema: dict[str, Spec]) -> dict[str, list[str]]:
+def groups(schema: Mapping[str, Spec]) -> dict[str, list[str]]:
     """``{group: [key, ...]}`` in schema order."""
     out: dict[str, list[str]] = {}
     for spec in schema.values():

@@ -4,6 +4,9 @@ advanced by the compiled step (``step_n``, ``run``) for real-time use.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
+
 import numpy as np
 from scipy.optimize import brentq
 
@@ -16,6 +19,9 @@ from ironbird.sim.coefficients import FAULT_MAPS, build_coefficients
 from ironbird.sim.design import exact_rod_position
 from ironbird.sim.levels import get_level
 
+if TYPE_CHECKING:
+    from ironbird.params import ParameterSet
+
 # a cached kernel embeds the code of the kernels it calls: tie every cache entry to all of core/
 bind_cache_to_core()
 
@@ -25,7 +31,7 @@ class NamedView:
 
     __slots__ = ("array", "_index", "units")
 
-    def __init__(self, array: np.ndarray, names, units):
+    def __init__(self, array: np.ndarray, names: Iterable[str], units: Iterable[str]) -> None:
         self.array = array
         self._index = {n: i for i, n in enumerate(names)}
         self.units = dict(zip(names, units))
@@ -44,7 +50,7 @@ class NamedView:
     def __setitem__(self, name: str, value: float) -> None:
         self.array[self.index(name)] = value
 
-    def names(self):
+    def names(self) -> tuple[str, ...]:
         return tuple(self._index)
 
     def as_dict(self) -> dict[str, float]:
@@ -61,8 +67,8 @@ class Model:
     >>> m.outputs["rod_position_m"]         # doctest: +SKIP
     """
 
-    def __init__(self, params=None, level: str = "full", rod_position_m: float = 0.0,
-                 fault_maps=FAULT_MAPS):
+    def __init__(self, params: ParameterSet | None = None, level: str = "full", rod_position_m: float = 0.0,
+                 fault_maps: Iterable[str] = FAULT_MAPS) -> None:
         from ironbird.params import load_params
         self.params = params if params is not None else load_params()
         self.level = get_level(level)

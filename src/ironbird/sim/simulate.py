@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import time
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -11,14 +14,22 @@ from ironbird.core import layout as L
 from ironbird.sim.coefficients import lever_arm_fit
 from ironbird.sim.model import Model
 
+if TYPE_CHECKING:
+    from ironbird.params import ParameterSet
+    from ironbird.results import Results
+    from ironbird.scenarios import Scenario
 
-def energy_balance(e_dc, losses, stored_start, stored_end, load_work, dc_throughput) -> float:
+
+def energy_balance(e_dc: float, losses: float, stored_start: float, stored_end: float, load_work: float,
+                   dc_throughput: float) -> float:
     """Relative closing error of E_dc = losses + delta(stored) + W_load, over the DC throughput."""
     residual = e_dc - (losses + (stored_end - stored_start) + load_work)
     return abs(residual) / max(dc_throughput, 1e-12)
 
 
-def simulate(scenario, params=None, level: str = "full", overrides=()):
+def simulate(scenario: str | os.PathLike[str] | Scenario,
+             params: ParameterSet | str | os.PathLike[str] | None = None, level: str = "full",
+             overrides: Iterable[str] = ()) -> Results:
     """Run a scenario (name, path or Scenario) on the real-time model; returns Results."""
     from ironbird.params import load_params
     from ironbird.results import Results
