@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Iterable
+from typing import Any
 
 MAX_ECHO = 120    # characters of an offending value shown in a message
 MAX_LISTED = 40   # errors listed in the message of InputErrors (all are kept in .errors)
@@ -37,8 +38,8 @@ def cut(text: str) -> str:
 class InputError(ValueError):
     """A user-supplied value is unusable.  ``str(err)`` is a complete, one-line explanation."""
 
-    def __init__(self, source: str, key: str, problem: str, *, value=None, unit: str | None = None,
-                 allowed: str | None = None, suggestion: str | None = None):
+    def __init__(self, source: str, key: str, problem: str, *, value: Any = None, unit: str | None = None,
+                 allowed: str | None = None, suggestion: str | None = None) -> None:
         self.source = source
         self.key = key
         self.problem = problem
@@ -60,7 +61,7 @@ class InputErrors(ValueError):
     """Several input errors found in one file; all are kept in ``errors``, the message lists the
     first :data:`MAX_LISTED` and counts the rest."""
 
-    def __init__(self, errors: list[InputError]):
+    def __init__(self, errors: Iterable[InputError]) -> None:
         self.errors = list(errors)
         lines = [str(e) for e in self.errors[:MAX_LISTED]]
         if len(self.errors) > MAX_LISTED:

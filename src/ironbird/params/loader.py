@@ -18,6 +18,7 @@ The checks themselves live in :mod:`ironbird.params.checks`; this module reads f
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
@@ -62,7 +63,7 @@ def flatten(doc: Mapping, source: str, schema: Mapping[str, Spec]) -> tuple[dict
     return flat, errors.errors
 
 
-def load_params(path: str | Path | None = None, overrides: Iterable[str] = ()) -> ParameterSet:
+def load_params(path: str | os.PathLike[str] | None = None, overrides: Iterable[str] = ()) -> ParameterSet:
     """Read, override and validate a parameter set.
 
     ``path`` None means the shipped reference set (``source == "reference"``).  ``overrides`` are

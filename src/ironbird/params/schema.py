@@ -10,6 +10,7 @@ parameter file (every group and key required, nothing else allowed).
 from __future__ import annotations
 
 import functools
+from collections.abc import Mapping
 import math
 from pathlib import Path
 
@@ -73,7 +74,7 @@ def load_schema() -> dict[str, Spec]:
     return dict(_shipped_schema())
 
 
-def groups(schema: dict[str, Spec]) -> dict[str, list[str]]:
+def groups(schema: Mapping[str, Spec]) -> dict[str, list[str]]:
     """``{group: [key, ...]}`` in schema order."""
     out: dict[str, list[str]] = {}
     for spec in schema.values():
