@@ -198,11 +198,11 @@ def test_leaving_the_linkage_range_is_flagged_and_the_lever_arm_keeps_its_sign(l
         assert counts == int(outside.sum())
         below_toggle = np.abs(beta) < 1.0
         assert np.all(la[below_toggle] > 0.0)
-        # beyond the cubic's range the exact linkage (eq. 2) takes over
-        exact = [lever_arm_exact(b, PS["kinematics.hinge_to_airframe_m"],
-                                 PS["kinematics.hinge_to_rod_end_m"],
-                                 PS["kinematics.neutral_angle_rad"]) for b in beta[outside]]
-        np.testing.assert_allclose(la[outside], exact, rtol=1e-12)
+        if LEVELS[level].flags[L.F_POLY]:   # beyond the cubic's range: held at the edge value
+            c = Model(PS, level).coefficients
+            edge = np.where(beta[outside] > hi, hi, lo)
+            held = c[L.C_P1] + edge * (c[L.C_P2] + edge * (c[L.C_P3] + edge * c[L.C_P4]))
+            np.testing.assert_allclose(la[outside], held, rtol=1e-12)
     assert np.all(np.isfinite(la))
 
 
@@ -214,17 +214,18 @@ def test_the_real_time_linkage_is_continuous_at_the_edges_of_the_cubic_and_signe
     p = [c[L.C_P1], c[L.C_P2], c[L.C_P3], c[L.C_P4]]
     lo, hi = c[L.C_BETA_LO], c[L.C_BETA_HI]
     for edge, side in ((lo, -1.0), (hi, 1.0)):
-        la_in, xs_in = linkage_poly(edge, *p, lo, hi, es, rs, b0)
-        la_out, xs_out = linkage_poly(edge + side * 1e-9, *p, lo, hi, es, rs, b0)
-        assert abs(xs_out - xs_in) < 1e-9 * 1.01 * abs(la_in) + 1e-15     # continuous x_s
-        assert abs(la_out / la_in - 1.0) < 0.005      # l_a jumps by the fit error only (< 0.5 %)
-    # dx_s/dbeta = l_a beyond the range, by central differences
-    for beta in (-1.5, -0.6, 0.6, 1.5, 2.5):
+        la_in, xs_in = linkage_poly(edge, *p, lo, hi)
+        la_out, xs_out = linkage_poly(edge + side * 1e-9, *p, lo, hi)
+        assert abs(xs_out - xs_in) < 1.01e-9 * abs(la_in) + 1e-15      # continuous x_s
+        assert la_out == la_in                                          # held at the edge
+    # dx_s/dbeta = l_a everywhere, by central differences; the sign never changes
+    for beta in (-1.5, -0.6, -0.2, 0.2, 0.6, 1.5, 2.5):
         h = 1e-6
-        d = (linkage_poly(beta + h, *p, lo, hi, es, rs, b0)[1]
-             - linkage_poly(beta - h, *p, lo, hi, es, rs, b0)[1]) / (2 * h)
-        assert abs(d - linkage_poly(beta, *p, lo, hi, es, rs, b0)[0]) < 1e-7
-    # past the toggle point (beta + beta0 > pi) the rod shortens: the lever arm is negative
+        d = (linkage_poly(beta + h, *p, lo, hi)[1] - linkage_poly(beta - h, *p, lo, hi)[1]) / (2 * h)
+        la = linkage_poly(beta, *p, lo, hi)[0]
+        assert abs(d - la) < 1e-7 and la > 0.0
+    # the exact linkage (reference level) past the toggle point (beta + beta0 > pi): the rod
+    # shortens as the surface turns on, the lever arm dL/dbeta is negative
     toggle = math.pi - b0
     assert lever_arm_exact(toggle + 0.1, es, rs, b0) < 0.0 < lever_arm_exact(toggle - 0.1, es, rs, b0)
     h = 1e-6

@@ -51,8 +51,8 @@ N_SCALAR_COEFFS = L.C_TTS_MAP          # rows of C: coefficients and input bound
 # float scratch rows (T) carried between the phases of a step
 (T_LA, T_XS, T_FROD, T_FDAMP, T_SIN, T_COS, T_I0, T_DP, T_PSID, T_PSIQ, T_DPSID, T_DPSIQ,
  T_IA, T_IB, T_IC, T_VA, T_VB, T_VC, T_VD, T_VQ, T_ED, T_EQ, T_XMEAS, T_WMEAS, T_CHK, T_TH0,
- T_BETA0) = range(27)
-N_T = 27
+ T_BETA0, T_XS0) = range(28)
+N_T = 28
 # int scratch rows (TI)
 TI_STATUS, TI_POS, TI_SPD, TI_VSAT, TI_FINITE = range(5)
 N_TI = 5
@@ -120,19 +120,19 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
         beta = B[(L.S_BETA_S) * W + l]
         B[(R_T + T_BETA0) * W + l] = beta           # start-of-step positions for _guard
         B[(R_T + T_TH0) * W + l] = B[(L.S_THETA_M) * W + l]
+        B[(R_T + T_XS0) * W + l] = B[(L.S_XS) * W + l]
         out = beta < C[(L.C_BETA_LO) * W + l] or beta > C[(L.C_BETA_HI) * W + l]
         n_out += 1 if out else 0
         B[(R_K + L.K_LINKAGE) * W + l] += 1 if out else 0
         st = B[(R_TI + TI_STATUS) * W + l]
         B[(R_TI + TI_STATUS) * W + l] = float(int(st) | L.ST_LINKAGE) if out else st
-    if poly and n_out > 0:                 # the exact linkage beyond the cubic's range (libm)
+    if poly and n_out > 0:                 # the lever arm held beyond the cubic's range
         for l in range(n):
             beta = B[(L.S_BETA_S) * W + l]
             if beta < C[(L.C_BETA_LO) * W + l] or beta > C[(L.C_BETA_HI) * W + l]:
                 B[(R_T + T_LA) * W + l], B[(R_T + T_XS) * W + l] = linkage_poly(
                     beta, C[(L.C_P1) * W + l], C[(L.C_P2) * W + l], C[(L.C_P3) * W + l],
-                    C[(L.C_P4) * W + l], C[(L.C_BETA_LO) * W + l], C[(L.C_BETA_HI) * W + l],
-                    C[(L.C_ES) * W + l], C[(L.C_RS) * W + l], C[(L.C_BETA0) * W + l])
+                    C[(L.C_P4) * W + l], C[(L.C_BETA_LO) * W + l], C[(L.C_BETA_HI) * W + l])
     n_em = 0
     for l in range(n):
         # imposed rotor: rotor_condition 0 free, 1 blocked, 2 imposed (int(v + 0.5) as compares)
@@ -628,7 +628,7 @@ def _guard(B, C, n):
         for l in range(n):
             if B[(R_T + T_CHK) * W + l] != 0.0:
                 safe_state(B, l, W, C[(L.C_TAMB) * W + l], B[(R_T + T_TH0) * W + l],
-                           B[(R_T + T_BETA0) * W + l], B[(R_T + T_XS) * W + l])
+                           B[(R_T + T_BETA0) * W + l], B[(R_T + T_XS0) * W + l])
                 B[(R_K + L.K_RESET) * W + l] += 1
                 for i in range(L.N_OUTPUTS):
                     if not math.isfinite(B[(R_Y + i) * W + l]):

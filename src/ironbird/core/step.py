@@ -20,7 +20,9 @@ cogging energy of a state, so that  E_dc = losses + delta(stored) + W_load  hold
 integration error of forward Euler.
 
 The step never allocates, never raises and has no loop without a fixed bound.  Non-finite inputs
-keep their last valid value, out-of-range inputs are clamped; both are counted in ``ks``.
+keep their last valid value, out-of-range inputs are clamped; both are counted in ``ks``.  A state
+that turns non-finite anyway (a diverging parameter set, a corrupted state) is caught by ``guard``,
+which the drivers apply to the outputs that leave the model.
 """
 
 import math
@@ -69,25 +71,25 @@ def _kinematics(x, c, poly):
     beta = x[L.S_BETA_S]
     if poly:
         return linkage_poly(beta, c[L.C_P1], c[L.C_P2], c[L.C_P3], c[L.C_P4], c[L.C_BETA_LO],
-                            c[L.C_BETA_HI], c[L.C_ES], c[L.C_RS], c[L.C_BETA0])
+                            c[L.C_BETA_HI])
     return lever_arm_exact(beta, c[L.C_ES], c[L.C_RS], c[L.C_BETA0]), x[L.S_XS]
 
 
 @kernel
-def states_finite(x, base, stride):
-    """True if the float states x[base + i * stride], i < S_U0 (every integrated, filtered and
-    accumulated quantity) are all finite.  v - v is 0 for a finite v and NaN for inf or NaN, so
-    one sum decides (no overflow, unlike a sum of the values); four partial sums let LLVM pack
-    the loads and subtractions into vector instructions."""
+def states_finite(x):
+    """True if the float states x[i], i < S_U0 (every integrated, filtered and accumulated
+    quantity) are all finite.  v - v is 0 for a finite v and NaN for inf or NaN, so one sum
+    decides (no overflow, unlike a sum of the values); four partial sums over contiguous states
+    let LLVM pack the loads and subtractions into vector instructions."""
     a0 = 0.0
     a1 = 0.0
     a2 = 0.0
     a3 = 0.0
     for i in range(0, L.S_U0, 4):
-        v0 = x[base + i * stride]
-        v1 = x[base + (i + 1) * stride]
-        v2 = x[base + (i + 2) * stride]
-        v3 = x[base + (i + 3) * stride]
+        v0 = x[i]
+        v1 = x[i + 1]
+        v2 = x[i + 2]
+        v3 = x[i + 3]
         a0 += v0 - v0
         a1 += v1 - v1
         a2 += v2 - v2
@@ -116,6 +118,25 @@ def safe_state(x, base, stride, t_amb, theta0, beta0, xs0):
             x[k] = 0.0
         elif not math.isfinite(v):
             x[k] = t_amb if L.S_TW <= i <= L.S_TP else 0.0
+
+
+@kernel
+def guard(x, ks, y, c, theta0, beta0, xs0):
+    """The last line of defence, applied by the drivers (``core.drivers``) after the steps whose
+    outputs leave the model: after every step of an offline run, after every frame of ``step_n``
+    (the real-time frame, the FMU step), so that its cost is paid once per frame there.  If a
+    state is not finite, the actuator goes to its safe state (``safe_state``, at the positions
+    theta0, beta0, xs0 from before those steps), the reset is counted, every non-finite output
+    is replaced by 0 and the status word carries ``ST_RESET``.  Returns True on a reset."""
+    reset = not states_finite(x)
+    if reset:
+        safe_state(x, 0, 1, c[L.C_TAMB], theta0, beta0, xs0)
+        ks[L.K_RESET] += 1
+        for i in range(L.N_OUTPUTS):
+            if not math.isfinite(y[i]):
+                y[i] = 0.0
+        y[L.Y_STATUS] = float(int(y[L.Y_STATUS]) | L.ST_RESET)
+    return reset
 
 
 @kernel
@@ -514,13 +535,6 @@ def step(x, ks, u, c, fl, y):
     y[L.Y_I0] = i0
     y[L.Y_TTS] = x[L.S_TTS]
     y[L.Y_BACKLASH] = x[L.S_BACKLASH]
-    if not states_finite(x, 0, 1):
-        safe_state(x, 0, 1, c[L.C_TAMB], th, beta, x_s)
-        ks[L.K_RESET] += 1
-        for i in range(L.N_OUTPUTS):
-            if not math.isfinite(y[i]):
-                y[i] = 0.0
-        y[L.Y_STATUS] = status | L.ST_RESET
 
 
 @kernel

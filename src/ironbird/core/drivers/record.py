@@ -19,7 +19,7 @@ import math
 
 from ironbird.core import layout as L
 from ironbird.core.jit import kernel
-from ironbird.core.step import step
+from ironbird.core.step import guard, step
 
 
 @kernel
@@ -57,7 +57,11 @@ def record_run(x, ks, frames, c, fl, y, sig, flt, sos, z, out, n_frame, n_dec, a
     for f in range(frames.shape[0]):
         u = frames[f]
         for _ in range(n_frame):
+            th0 = x[L.S_THETA_M]
+            b0 = x[L.S_BETA_S]
+            xs0 = x[L.S_XS]
             step(x, ks, u, c, fl, y)
+            guard(x, ks, y, c, th0, b0, xs0)
             acc[0] += abs(y[L.Y_PDC]) * dt
             for j in range(sig.shape[0]):
                 if flt[j] != 0:

@@ -17,9 +17,10 @@ import math
 
 import numpy as np
 
+from ironbird.core import layout as L
 from ironbird.core.clock import read_cycles
 from ironbird.core.jit import kernel
-from ironbird.core.step import step
+from ironbird.core.step import guard, step
 
 HIST_LINEAR = 128            # 1 ns bins below this
 HIST_SUB = 64                # bins per octave above it
@@ -145,11 +146,15 @@ def timed_batch_step_n(X, KS, U, C, FL, Y, n, cyc):
         c = C[a]
         fl = FL[a]
         y = Y[a]
+        th0 = x[L.S_THETA_M]
+        b0 = x[L.S_BETA_S]
+        xs0 = x[L.S_XS]
         for k in range(n):
             t0 = read_cycles()
             step(x, ks, u, c, fl, y)
             t1 = read_cycles()
             cyc[a, k] = t1 - t0
+        guard(x, ks, y, c, th0, b0, xs0)        # once per frame, outside the per-step TET
     return read_cycles() - t_start
 
 

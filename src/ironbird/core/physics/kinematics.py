@@ -19,10 +19,12 @@ exact integral (eq. 6):
     l_a(beta) ~ p1 + p2 beta + p3 beta^2 + p4 beta^3
     x_s(beta) = p1 beta + p2 beta^2/2 + p3 beta^3/3 + p4 beta^4/4
 
-Outside the working range the cubic is not extrapolated (it was fitted there only and can
-change sign beyond): ``linkage_poly`` continues with the exact linkage from the edge of the range,
-x_s = x_s,poly(edge) + L(beta) - L(edge) and l_a = dL/dbeta (eq. 2 with its sign), so that
-x_s stays continuous and dx_s/dbeta = l_a still holds.
+Outside the working range the cubic is not extrapolated (it was fitted there only, and far out
+it changes sign): ``linkage_poly`` holds the lever arm at its value at the nearest edge and
+continues x_s linearly with it, x_s = x_s,poly(edge) + l_a(edge) (beta - edge), so that x_s stays
+continuous, dx_s/dbeta = l_a still holds and the lever arm keeps its sign.  (The exact geometry
+there would cost libm calls in every step's hot path, about 10 % of the step; the status bit
+``ST_LINKAGE`` says when a run is outside the range where either is accurate.)
 """
 
 import math
@@ -57,16 +59,15 @@ def rod_position_poly(beta, p1, p2, p3, p4):
 
 
 @kernel
-def linkage_poly(beta, p1, p2, p3, p4, beta_lo, beta_hi, es, rs, beta0):
+def linkage_poly(beta, p1, p2, p3, p4, beta_lo, beta_hi):
     """Lever arm [m] and kinematic rod position [m] of the real-time levels: the cubic (eqs. 5-6)
-    inside [beta_lo, beta_hi], the exact linkage continued from the nearest edge outside."""
-    la = lever_arm_poly(beta, p1, p2, p3, p4)
-    xs = rod_position_poly(beta, p1, p2, p3, p4)
-    if beta < beta_lo or beta > beta_hi:
-        edge = beta_lo if beta < beta_lo else beta_hi
-        la = lever_arm_exact(beta, es, rs, beta0)
-        xs = (rod_position_poly(edge, p1, p2, p3, p4) + rod_length(beta, es, rs, beta0)
-              - rod_length(edge, es, rs, beta0))
+    inside [beta_lo, beta_hi]; outside, the lever arm of the nearest edge and the rod position
+    continued linearly from that edge."""
+    b = min(max(beta, beta_lo), beta_hi)
+    la = lever_arm_poly(b, p1, p2, p3, p4)
+    xs = rod_position_poly(b, p1, p2, p3, p4)
+    if b != beta:
+        xs += la * (beta - b)
     return la, xs
 
 
