@@ -1,10 +1,12 @@
 """The real-time executive: frame grid, overrun detection and policies, accounting, bad input.
 
-Behaviour only, never speed: every assertion holds on a loaded machine too (frames that the
-platform delays are counted, not forbidden)."""
+Every run here is on a :class:`VirtualClock` (time moves only when the loop sleeps, when it reads
+the clock -- 1 us per reading -- or when a frame hook advances it), so every count, every
+lateness and every overrun is exact and independent of the machine's load.  One short run on the
+real clock checks only what no load can change (accounting; never before the release)."""
 
+import io
 import math
-import time
 
 import numpy as np
 import pytest
@@ -13,8 +15,10 @@ from ironbird.core import layout as L
 from ironbird.errors import InputError
 from ironbird.rt import Executive, OverrunPolicy, parse_rig
 from ironbird.rt import frame as F
+from ironbird.rt.timebase import VirtualClock
 
 PERIOD_NS = 2_000_000
+READ_NS = 1_000                       # the virtual clock's cost of one reading
 
 
 def _rig(n_act=3, servos=0):
@@ -30,67 +34,96 @@ def runtime3():
     return _rig(3, servos=2).build()
 
 
-def _slow_hook(frame_index, sleep_s):
+def _virtual(rt, **kw):
+    clock = VirtualClock(read_ns=READ_NS)
+    return Executive(rt, realtime=False, clock=clock, **kw), clock
+
+
+def _slow_hook(clock, frame_index, work_ns):
+    """Frame ``frame_index`` takes ``work_ns`` of (virtual) time."""
     def hook(k, rt):
         if k == frame_index:
-            time.sleep(sleep_s)
+            clock.advance(work_ns)
     return hook
-
-
-def _end_rel_ns(k, rec_row):
-    """End of frame k relative to t0, from its record (release + lateness + TET)."""
-    return k * PERIOD_NS + rec_row[F.R_LATE] + rec_row[F.R_TET]
 
 
 def test_three_actuators_run_one_second_with_every_frame_accounted(runtime3):
     rt = runtime3
     steps0 = rt.batch.KS[:, L.K_STEP].copy()
-    rep = Executive(rt, realtime=False).run(1.0)
+    ex, clock = _virtual(rt)
+    rep = ex.run(1.0)
     assert rep.frames_total == 500
-    assert rep.frames + rep.skipped + rep.not_run == 500 and rep.not_run == 0
+    assert rep.frames == 500 and rep.skipped == rep.not_run == rep.overruns == 0
     # every executed frame advanced every EMA and servo by 24 steps
-    assert np.all(rt.batch.KS[:, L.K_STEP] - steps0 == 24 * rep.frames)
-    assert rep.tet_step_us["count"] == 3 * 24 * rep.frames
+    assert np.all(rt.batch.KS[:, L.K_STEP] - steps0 == 24 * 500)
+    assert rep.tet_step_us["count"] == 3 * 24 * 500
     k, rec = rep.records()
-    assert len(k) == rep.frames and np.all(np.diff(k) >= 1)
-    assert np.all(rec[:, F.R_LATE] >= 0)                  # never starts before its release
-    # real time: the last frame is released 998 ms after t0, so the run cannot be shorter
-    assert 0.998 <= rep.elapsed_s < 1.5
-    assert 0.0 < rep.cpu_utilisation < 1.0
-    assert rep.scheduler.startswith("SCHED_OTHER")
+    assert np.array_equal(k, np.arange(500))
+    # the absolute sleep ends 200 us (spin_us) before each release, the spin reaches it exactly:
+    # no frame starts before or after its release, the grid does not drift
+    assert np.all(rec[:, F.R_LATE] == 0.0)
+    assert np.all(rec[:, F.R_SLEEP] == READ_NS)          # one reading after each sleep
+    assert np.all(rec[:, F.R_TET] == READ_NS)            # the frame's work takes no virtual time
+    assert np.all(rec[:, F.R_IDLE] == PERIOD_NS - READ_NS)
+    # the last frame is released 998 ms after t0 and ends one reading later
+    assert rep.elapsed_s == pytest.approx(0.998 + READ_NS * 1e-9, abs=1e-12)
+    assert rep.cpu_utilisation == pytest.approx(500 * READ_NS / (rep.elapsed_s * 1e9))
+    assert rep.scheduler.startswith("SCHED_OTHER") and rep.sleep_method == "virtual clock"
     assert rep.max_lateness_us == pytest.approx(rep.lateness_us["max"])
 
 
 def test_injected_slow_frame_is_an_overrun_and_skip_keeps_the_grid(runtime3):
-    rep = Executive(runtime3, realtime=False, frame_hook=_slow_hook(20, 0.005)).run(0.2)
-    assert rep.overruns >= 1 and rep.skipped >= 2
+    ex, clock = _virtual(runtime3)
+    ex.frame_hook = _slow_hook(clock, 20, 5_000_000)
+    rep = ex.run(0.2)
+    # frame 20 ends 40 ms + 5 ms + one reading after t0: 3.001 ms after its deadline (42 ms)
+    assert rep.overruns == 1 and rep.max_overrun_us == pytest.approx(3001.0)
     k, rec = rep.records()
     i = int(np.nonzero(k == 20)[0][0])
-    assert rec[i, F.R_TET] >= 5e6                         # the sleep happened inside the frame
-    assert rec[i, F.R_IDLE] == 0.0
-    # skip: the next frame executed is the first grid point at or after the end of frame 20
-    expected = math.ceil(_end_rel_ns(20, rec[i]) / PERIOD_NS)
-    assert k[i + 1] == expected >= 23
-    assert rep.frames + rep.skipped + rep.not_run == rep.frames_total == 100
+    assert rec[i, F.R_TET] == 5_000_000 + READ_NS and rec[i, F.R_IDLE] == 0.0
+    # skip: the next frame executed is the first grid point at or after 45.001 ms: frame 23
+    assert k[i + 1] == math.ceil((20 * PERIOD_NS + rec[i, F.R_TET]) / PERIOD_NS) == 23
+    assert rep.skipped == 2 and rep.frames == 98 and rep.not_run == 0
+    assert rec[i + 1, F.R_LATE] == 0.0                    # back on the grid at once
+    assert set(k) == set(range(100)) - {21, 22}
+
+
+def test_overrun_boundary_is_exact(runtime3):
+    # a frame whose work ends exactly at its deadline is not an overrun; one ns later it is
+    ex, clock = _virtual(runtime3)
+    ex.frame_hook = _slow_hook(clock, 5, PERIOD_NS - READ_NS)
+    rep = ex.run(0.04)
+    assert rep.overruns == 0 and rep.skipped == 0 and rep.frames == 20
+    ex, clock = _virtual(runtime3)
+    ex.frame_hook = _slow_hook(clock, 5, PERIOD_NS - READ_NS + 1)
+    rep = ex.run(0.04)
+    assert rep.overruns == 1 and rep.max_overrun_us == pytest.approx(1e-3)
+    assert rep.skipped == 1 and rep.frames == 19          # frame 6 dropped, frame 7 on time
+    assert 6 not in rep.records()[0]
 
 
 def test_catchup_runs_the_missed_frames(runtime3):
-    rep = Executive(runtime3, realtime=False, policy=OverrunPolicy("catchup"),
-                    frame_hook=_slow_hook(20, 0.005)).run(0.2)
+    ex, clock = _virtual(runtime3, policy=OverrunPolicy("catchup"))
+    ex.frame_hook = _slow_hook(clock, 20, 5_000_000)
+    rep = ex.run(0.2)
     assert rep.skipped == 0 and rep.frames == rep.frames_total == 100
     k, rec = rep.records()
     assert np.array_equal(k, np.arange(100))
-    assert rep.overruns >= 2                              # frame 20 and the late frame 21
-    assert rec[21, F.R_LATE] > PERIOD_NS                  # run at once, after its own deadline
-    assert rep.max_overrun_us > 1000.0
+    # frame 20 ends at 45.001 ms; 21 (deadline 44 ms) runs at once and overruns too; 22 (deadline
+    # 46 ms) ends at 45.005 ms, in time; 23 is released on the grid again
+    assert rep.overruns == 2
+    assert rec[21, F.R_LATE] == 3_000_000 + 2 * READ_NS
+    assert rec[22, F.R_LATE] == 1_000_000 + 4 * READ_NS
+    assert rec[23, F.R_LATE] == 0.0
+    assert rep.max_overrun_us == pytest.approx(3001.0)
 
 
 def test_stop_after_n_overruns(runtime3):
-    rep = Executive(runtime3, realtime=False, policy=OverrunPolicy("skip", stop_after=1),
-                    frame_hook=_slow_hook(10, 0.005)).run(0.2)
+    ex, clock = _virtual(runtime3, policy=OverrunPolicy("skip", stop_after=1))
+    ex.frame_hook = _slow_hook(clock, 10, 5_000_000)
+    rep = ex.run(0.2)
     assert rep.overruns == 1 and rep.stop_reason and "overrun" in rep.stop_reason
-    assert rep.frames <= 11 and rep.not_run > 0
-    assert rep.frames + rep.skipped + rep.not_run == rep.frames_total
+    assert rep.frames == 11 and rep.skipped == 0 and rep.not_run == 89
 
 
 def test_bad_inputs_never_stop_the_loop(runtime3):
@@ -104,10 +137,11 @@ def test_bad_inputs_never_stop_the_loop(runtime3):
             r.servos.U[0, 0] = math.inf
     rt.drive = False                      # inputs stay as the hook leaves them
     try:
-        rep = Executive(rt, realtime=False, frame_hook=poison).run(0.1)
+        ex, _ = _virtual(rt, frame_hook=poison)
+        rep = ex.run(0.1)
     finally:
         rt.drive = True
-    assert rep.frames + rep.skipped == rep.frames_total and rep.not_run == 0
+    assert rep.frames == rep.frames_total == 50 and rep.overruns == 0
     after = rep.input_counts
     assert after["nonfinite_inputs"] > before["nonfinite_inputs"]
     assert after["clamped_inputs"] > before["clamped_inputs"]
@@ -116,11 +150,15 @@ def test_bad_inputs_never_stop_the_loop(runtime3):
 
 def test_step_pacing_runs_one_model_on_its_step_grid():
     rt = _rig(1).build()
-    rep = Executive(rt, pacing="step", realtime=False).run(0.05)
+    ex, clock = _virtual(rt, pacing="step")
+    rep = ex.run(0.05)
     assert rep.steps_per_frame == 1 and rep.frames_total == 600
-    assert rep.frames + rep.skipped == 600
-    assert rt.batch.KS[0, L.K_STEP] == rep.frames
+    assert rep.frames == 600 and rep.skipped == rep.overruns == 0
+    assert rt.batch.KS[0, L.K_STEP] == 600
     assert rep.period_s == pytest.approx(1 / 12000)
+    # releases t0 + floor(k * 1e9 / 12000) ns: the fractional period does not drift
+    assert np.all(rep.records()[1][:, F.R_LATE] == 0.0)
+    assert rep.elapsed_s * 1e9 == pytest.approx(599 * 1e9 / 12000 + READ_NS, abs=1.0)
 
 
 def test_step_pacing_refuses_a_multi_actuator_rig(runtime3):
@@ -141,9 +179,24 @@ def test_duration_and_pacing_errors(runtime3):
         Executive(runtime3, realtime=False).run(-1.0)
 
 
-def test_status_line_is_written(runtime3, capsys):
-    import io
+def test_status_line_is_written(runtime3):
     buf = io.StringIO()
-    Executive(runtime3, realtime=False, status=buf, status_interval_s=0.02).run(0.1)
+    ex, _ = _virtual(runtime3, status=buf, status_interval_s=0.02)
+    ex.run(0.1)
     text = buf.getvalue()
-    assert text.count("[rt test3]") >= 3 and "overruns" in text and "TET step" in text
+    # one line per 10 executed frames (20 ms), not a tty: one line each
+    assert text.count("[rt test3]") == 5 and text.count("\n") == 5
+    assert "overruns 0" in text and "TET step" in text
+
+
+@pytest.mark.realtime
+def test_real_clock_run_accounts_for_every_frame(runtime3):
+    # on the real clock only what no load can change: every frame is executed or skipped, none
+    # starts before its release, and the run cannot be shorter than its grid.  How late and how
+    # long it may be is a benchmark goal (``ironbird bench``: real-time executive check).
+    rep = Executive(runtime3, realtime=False).run(0.2)
+    assert rep.frames + rep.skipped == rep.frames_total == 100 and rep.not_run == 0
+    k, rec = rep.records()
+    assert len(k) == rep.frames and np.all(np.diff(k) >= 1)
+    assert np.all(rec[:, F.R_LATE] >= 0) and rep.elapsed_s >= 0.198
+    assert "TIMER_ABSTIME" in rep.sleep_method or "time.sleep" in rep.sleep_method

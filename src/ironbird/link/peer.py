@@ -50,14 +50,18 @@ class Peer:
     """
 
     def __init__(self, icd: I.Icd, server=DEFAULT_BIND, bind=DEFAULT_PEER, source_index: int = 0,
-                 sock: socket.socket | None = None):
+                 sock: socket.socket | None = None, clock=None):
         self.icd = icd
+        # the time stamps (CLOCK_REALTIME): ``clock.wall_ns()`` when a clock is given (a virtual
+        # one in tests: send and arrival times on the server's clock, no kernel time stamps)
+        self.clock = clock
+        self._wall = time.time_ns if clock is None else clock.wall_ns
         self.server = (server[0], int(server[1]))
         self.sock = sock if sock is not None else open_socket(bind, option="--bind")
         self.sock.setblocking(False)
         self.bind = self.sock.getsockname()[:2]
         self._kernel_ts = False
-        if hasattr(socket, "SO_TIMESTAMPNS"):
+        if hasattr(socket, "SO_TIMESTAMPNS") and clock is None:
             try:
                 self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_TIMESTAMPNS, 1)
                 self._kernel_ts = True
@@ -123,7 +127,7 @@ class Peer:
     def send(self) -> int:
         """Send ``inputs`` as the next input frame; returns its sequence number."""
         seq = self.seq
-        now = time.time_ns()
+        now = self._wall()
         dgram = self.tx.encode(seq, now // 1_000_000_000, now % 1_000_000_000)
         slot = seq % RING
         self._sent_ns[slot] = now
@@ -159,7 +163,7 @@ class Peer:
                     sec, nsec = _TS.unpack_from(data)
                     arrival = sec * 1_000_000_000 + nsec
             if not arrival:
-                arrival = time.time_ns()
+                arrival = self._wall()
             if addr[1] != self.server[1] or addr[0] != self.server[0]:
                 c["foreign"] += 1
                 continue

@@ -31,7 +31,6 @@ from __future__ import annotations
 import json
 import math
 import socket
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,6 +43,7 @@ from ironbird.errors import InputError
 from ironbird.link import codec as C
 from ironbird.link import icd as I
 from ironbird.rt.stats import Histogram
+from ironbird.rt.timebase import system_clock
 
 DEFAULT_BIND = ("127.0.0.1", 12000)
 DEFAULT_PEER = ("127.0.0.1", 12001)
@@ -226,13 +226,17 @@ class LinkServer:
 
     Under the executive: ``frame_hook=server.rx`` and the runtime wrapped in
     :class:`LinkedRuntime` (``server.linked``), see :func:`serve`.  Without it (tests, offline):
-    ``server.frame_once(k)`` does rx, one frame of the models and tx.
+    ``server.frame_once(k)`` does rx, one frame of the models and tx.  ``clock`` (``now()``
+    monotonic ns for the overrun flag and the link TET, ``wall_ns()`` for the time stamps and the
+    input age; default the real one) is the executive's, so that a virtual clock drives both.
     """
 
     def __init__(self, icd: I.Icd, runtime, bind=DEFAULT_BIND, peer=DEFAULT_PEER,
                  timeout_s: float | None = None, safe_state: str | None = None,
-                 max_drain: int = MAX_DRAIN, status=None, status_interval_s: float = 0.5):
+                 max_drain: int = MAX_DRAIN, status=None, status_interval_s: float = 0.5,
+                 clock=None):
         self.icd = icd
+        self.clock = system_clock() if clock is None else clock
         self.runtime = runtime
         runtime.drive = False                       # inputs come from the link, not the script
         self.map = icd.resolve(runtime)
@@ -320,7 +324,7 @@ class LinkServer:
     # -- per frame -------------------------------------------------------------------------------------
     def rx(self, k: int, rt=None) -> None:
         """Drain the socket, apply the newest valid input frame or handle the peer timeout."""
-        self._t_rx = time.clock_gettime_ns(time.CLOCK_MONOTONIC)
+        self._t_rx = self.clock.now()
         self.k = k
         if self.t0_ns is None and self._grid_report is not None:
             t0 = getattr(self._grid_report, "t0_ns", 0)
@@ -331,7 +335,7 @@ class LinkServer:
         u8 = self.rx_frame.u8
         cnt = self.cnt
         q = self.q
-        now = time.time_ns()
+        now = self.clock.wall_ns()
         for _ in range(self.max_drain):
             try:
                 nbytes, addr = sock.recvfrom_into(buf)
@@ -402,7 +406,7 @@ class LinkServer:
         k = self.k
         G = self.G
         cnt = self.cnt
-        end = time.clock_gettime_ns(time.CLOCK_MONOTONIC)
+        end = self.clock.now()
         over = 0
         if self.t0_ns is not None and end > self.t0_ns + ((k + 1) * self.period_num) // self.period_den:
             over = 1
@@ -422,7 +426,7 @@ class LinkServer:
         m = self.map
         rt = self.runtime
         f = self.tx_frame
-        now = time.time_ns()
+        now = self.clock.wall_ns()
         n = tx_frame(f.u8, f.values, m.out_kind, m.out_row, m.out_col, m.out_types, rt.batch.Y,
                      rt.servos.Y, G, f._scratch, self.source_index, self.out_seq,
                      now // 1_000_000_000, now % 1_000_000_000)
@@ -434,7 +438,7 @@ class LinkServer:
         except OSError:
             cnt[K_SEND_ERRORS] += 1
         self.out_seq += 1
-        done = time.clock_gettime_ns(time.CLOCK_MONOTONIC)
+        done = self.clock.now()
         T.hist_add(self.tet.bins, self.tet.acc, float(done - self._t_rx))
         if self.status is not None and k % self.status_every == 0:
             self._status_line(k)
@@ -537,8 +541,13 @@ class ServeReport:
 def serve(rig, icd=None, bind=DEFAULT_BIND, peer=DEFAULT_PEER, duration_s: float | None = None,
           timeout_s: float | None = None, safe_state: str | None = None, status=None,
           realtime: bool = True, policy=None, cpu=None, priority: int = 50,
-          spin_us: float | None = None, lock_memory: bool = True, on_ready=None) -> ServeReport:
-    """Run ``rig`` on the executive with the link; until ``duration_s`` or Ctrl-C."""
+          spin_us: float | None = None, lock_memory: bool = True, on_ready=None,
+          frame_hook=None, clock=None) -> ServeReport:
+    """Run ``rig`` on the executive with the link; until ``duration_s`` or Ctrl-C.
+
+    ``clock``: the executive's and the link's (default the real one); ``frame_hook(k, server)``
+    runs at the start of each frame, before the link's ``rx`` (a peer in the same process, tests).
+    """
     from ironbird.rt.executive import Executive
     from ironbird.rt.rig import Rig, load_rig
     if not isinstance(rig, Rig):
@@ -548,11 +557,17 @@ def serve(rig, icd=None, bind=DEFAULT_BIND, peer=DEFAULT_PEER, duration_s: float
     elif not isinstance(icd, I.Icd):
         icd = I.load_icd(icd, rig)
     runtime = rig.build()
-    server = LinkServer(icd, runtime, bind, peer, timeout_s, safe_state, status=status)
+    server = LinkServer(icd, runtime, bind, peer, timeout_s, safe_state, status=status,
+                        clock=clock)
+    rx = server.rx
+    if frame_hook is not None:
+        def rx(k, rt=None):
+            frame_hook(k, server)
+            server.rx(k, rt)
     try:
         ex = Executive(server.linked, pacing="frame", policy=policy, realtime=realtime,
                        priority=priority, cpu=cpu, lock_memory=lock_memory, spin_us=spin_us,
-                       status=None, frame_hook=server.rx,
+                       status=None, frame_hook=rx, clock=server.clock,
                        start_hook=lambda rep: server.attach_grid(None, ex.period_num,
                                                                  ex.period_den, report=rep))
         if on_ready is not None:

@@ -31,6 +31,12 @@ Overruns
     Overruns, skipped frames and the maximum lateness are always reported; every frame of the
     grid is either executed, skipped or (after a stop) not run.
 
+Clock
+    The loop reads time only through its clock (``now()``, ``sleep_until()``): by default the
+    real one (:class:`~ironbird.rt.timebase.MonotonicClock`); a
+    :class:`~ironbird.rt.timebase.VirtualClock` makes a run deterministic (tests: a frame hook
+    "takes" 5 ms by advancing the clock, whatever the machine's load).
+
 Bad input never stops the loop: the compiled steps hold non-finite inputs and clamp
 out-of-range ones, and count them (``input_counts`` in the report).
 """
@@ -40,7 +46,6 @@ from __future__ import annotations
 import gc
 import math
 import sys
-import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 
@@ -51,7 +56,7 @@ from ironbird.errors import InputError
 from ironbird.rt import frame as F
 from ironbird.rt.sched import RealtimeSettings
 from ironbird.rt.stats import Histogram
-from ironbird.rt.timebase import CLOCK_MONOTONIC, AbsoluteSleeper
+from ironbird.rt.timebase import system_clock
 
 PACINGS = ("frame", "step")
 POLICIES = ("skip", "catchup")
@@ -184,13 +189,15 @@ class Executive:
     frame_hook   ``hook(k, runtime)`` called inside frame k's work (tests, fault injection)
     start_hook   ``hook(report)`` called once the frame grid is fixed (``report.t0_ns``), before
                  the first frame (an I/O layer that stamps its frames on the same grid)
+    clock        ``now()`` / ``sleep_until(t_ns)`` in ns (default: ``timebase.system_clock()``,
+                 CLOCK_MONOTONIC with absolute sleeps; tests pass a ``VirtualClock``)
     """
 
     def __init__(self, runtime, pacing: str = "frame", policy: OverrunPolicy | None = None,
                  realtime: bool = True, priority: int = 50, cpu: int | None = None,
                  lock_memory: bool = True, spin_us: float | None = None, status=None,
                  status_interval_s: float = 0.5, frame_hook=None, start_hook=None,
-                 record_cap: int = RECORD_CAP):
+                 record_cap: int = RECORD_CAP, clock=None):
         if pacing not in PACINGS:
             from ironbird.errors import close_match
             raise InputError("--pacing", "pacing", "unknown pacing", value=pacing,
@@ -221,7 +228,7 @@ class Executive:
         self.frame_hook = frame_hook
         self.start_hook = start_hook
         self.record_cap = int(record_cap)
-        self.sleeper = AbsoluteSleeper()
+        self.clock = system_clock() if clock is None else clock
         if pacing == "frame":
             self.steps = runtime.steps_per_frame
         else:
@@ -246,7 +253,8 @@ class Executive:
         rep = RunReport(rig=rt.name, pacing=self.pacing, period_s=self.period_s,
                         steps_per_frame=self.steps, n_actuators=rt.n_actuators,
                         n_servos=rt.n_servos, policy=self.policy.mode, frames_total=n_total,
-                        sleep_method=self.sleeper.method, spin_us=self.spin_us,
+                        sleep_method=getattr(self.clock, "method", type(self.clock).__name__),
+                        spin_us=self.spin_us,
                         tick_hz=rt.calibration.tick_hz, record_k=rec_k, record=rec)
         # warm the compiled paths (and the caches) outside the timed loop, without touching the
         # models: a zero-row call of the frame kernel and a record into a scratch ring
@@ -309,9 +317,8 @@ class Executive:
 
     def _loop(self, rep, n_total, rec_k, rec, H, A) -> None:
         rt = self.runtime
-        clock = time.clock_gettime_ns
-        mono = CLOCK_MONOTONIC
-        sleep_until = self.sleeper.sleep_until
+        clock = self.clock.now
+        sleep_until = self.clock.sleep_until
         frame = rt.frame
         record = F.record_frame
         hook = self.frame_hook
@@ -331,28 +338,28 @@ class Executive:
         skipped = 0
         max_over = 0
         end = 0
-        t0 = clock(mono) + 2 * (num // den) + 1_000_000      # start 1 ms + 2 periods from now
+        t0 = clock() + 2 * (num // den) + 1_000_000      # start 1 ms + 2 periods from now
         rep.t0_ns = t0
         if self.start_hook is not None:
             self.start_hook(rep)
         try:
             while k < n_total:
                 release = t0 + (k * num) // den
-                now = clock(mono)
+                now = clock()
                 slept = -1.0
                 if now < release:
                     target = release - margin
                     if target > now:
                         sleep_until(target)
-                        now = clock(mono)
+                        now = clock()
                         slept = float(now - target)
                     while now < release:
-                        now = clock(mono)
+                        now = clock()
                 wake = now
                 if hook is not None:
                     hook(k, rt)
                 ticks = frame(k * dt_frame, steps)
-                end = clock(mono)
+                end = clock()
                 deadline = t0 + ((k + 1) * num) // den
                 over = end - deadline
                 record(rec_k, rec, executed, k, float(wake - release), float(end - wake),
@@ -389,7 +396,7 @@ class Executive:
         rep.max_overrun_us = max_over * 1e-3
         rep.elapsed_s = max(end - t0, 0) * 1e-9
         if status is not None and self._status_tty:
-            self._status_line(rep, end if end else clock(mono), t0, A)
+            self._status_line(rep, end if end else clock(), t0, A)
             status.write("\n")
             status.flush()
 

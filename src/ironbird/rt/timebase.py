@@ -5,6 +5,11 @@
   (Python 3.11's ``time`` module has no ``clock_nanosleep``); an absolute sleep cannot drift,
   whatever happens between computing the deadline and sleeping.  Where libc has no
   ``clock_nanosleep`` it falls back to a relative ``time.sleep`` and says so (``method``).
+* Clocks: the executive and the link read time only through a clock object with ``now()``
+  (monotonic ns), ``sleep_until(t_ns)`` (absolute) and ``wall_ns()`` (CLOCK_REALTIME ns, the
+  link's time stamps).  :class:`MonotonicClock` is the real one; :class:`VirtualClock` is driven
+  by its user (tests): time moves only when it is slept to or advanced, so whatever counts frames,
+  overruns or timeouts is deterministic and independent of the machine's load.
 * :func:`calibrate`: ticks of the CPU cycle counter (``core.clock``) per second, measured against
   ``time.perf_counter_ns`` over a few short intervals (median).
 """
@@ -68,6 +73,64 @@ class AbsoluteSleeper:
         ts.tv_nsec = t_ns % 1_000_000_000
         while fn(CLOCK_MONOTONIC, TIMER_ABSTIME, self._ref, None) == errno.EINTR:
             pass
+
+
+class MonotonicClock:
+    """The real clock: CLOCK_MONOTONIC, absolute sleeps (:class:`AbsoluteSleeper`), CLOCK_REALTIME."""
+
+    virtual = False
+
+    def __init__(self):
+        self._sleeper = AbsoluteSleeper()
+        self.method = self._sleeper.method
+        self.sleep_until = self._sleeper.sleep_until
+
+    @staticmethod
+    def now() -> int:
+        return _gettime(CLOCK_MONOTONIC)
+
+    @staticmethod
+    def wall_ns() -> int:
+        return time.time_ns()
+
+
+class VirtualClock:
+    """Virtual time in ns, moved only by its user: ``sleep_until(t)`` jumps to ``t`` (never back),
+    ``advance(dt)`` adds ``dt`` (e.g. a frame hook that "takes" 5 ms), and every ``now()`` costs
+    ``read_ns`` (so a loop that spins on the clock ends, after a computable number of reads).
+    ``wall_ns()`` is ``epoch_ns + now()``."""
+
+    virtual = True
+    method = "virtual clock"
+
+    def __init__(self, start_ns: int = 1_000_000_000, read_ns: int = 1_000,
+                 epoch_ns: int = 1_700_000_000 * 1_000_000_000):
+        self.t = int(start_ns)
+        self.read_ns = int(read_ns)
+        self.epoch_ns = int(epoch_ns)
+        self.reads = 0
+        self.sleeps = 0
+
+    def now(self) -> int:
+        self.t += self.read_ns
+        self.reads += 1
+        return self.t
+
+    def sleep_until(self, t_ns: int) -> None:
+        self.sleeps += 1
+        if t_ns > self.t:
+            self.t = int(t_ns)
+
+    def advance(self, dt_ns: int) -> None:
+        self.t += int(dt_ns)
+
+    def wall_ns(self) -> int:
+        return self.epoch_ns + self.t
+
+
+def system_clock() -> MonotonicClock:
+    """The clock an executive or link server uses when none is given."""
+    return MonotonicClock()
 
 
 @dataclass(frozen=True)
