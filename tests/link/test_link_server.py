@@ -2,11 +2,12 @@
 
 The server's per-frame work is ``rx`` (drain + apply), one frame of the models, ``tx``; the
 executive calls the same two functions (``frame_hook`` and the wrapped runtime), here
-``LinkServer.frame_once`` does it synchronously, so every count is deterministic.
+``LinkServer.frame_once`` does it synchronously, on a virtual clock, and a frame that expects a
+datagram waits for it (an event, not a time), so every count is deterministic whatever the load.
 """
 
+import select
 import socket
-import time
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from ironbird.link import codec as C
 from ironbird.link import icd as I
 from ironbird.link.server import SEQ_WINDOW, LinkServer
 from ironbird.rt.rig import load_rig
+from ironbird.rt.timebase import VirtualClock
 
 RIG = """
 [rig]
@@ -43,7 +45,8 @@ def make(tmp_path, level="full", name="pair", **kw):
     peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     peer.bind(("127.0.0.1", 0))
     peer.setblocking(False)
-    srv = LinkServer(icd, rig.build(), ("127.0.0.1", 0), peer.getsockname(), **kw)
+    srv = LinkServer(icd, rig.build(), ("127.0.0.1", 0), peer.getsockname(), clock=VirtualClock(),
+                     **kw)
     tx = C.Frame(icd.input_types)
     for s in icd.inputs:            # the server's initial inputs: brake released, at rest
         tx.values[s.index] = 1.0 if s.signal == "brake_release" else 0.0
@@ -68,17 +71,21 @@ def total_seen(srv):
     return s["datagrams"]
 
 
-def run_until_seen(srv, k, expected, timeout_s=5.0):
-    """frame_once until the server has taken every datagram sent so far."""
-    end = time.monotonic() + timeout_s
-    srv.frame_once(k)
-    k += 1
-    while total_seen(srv) < expected and time.monotonic() < end:
-        time.sleep(0.0005)
-        srv.frame_once(k)
-        k += 1
+def run_until_seen(srv, k, expected):
+    """Frame k (rx, the models, tx) once the server has taken every datagram sent so far: rx waits
+    for the socket and is repeated within the frame while loopback has not delivered them all,
+    so how many frames run never depends on how fast the datagrams arrive."""
+    while True:
+        if total_seen(srv) < expected:
+            r, _, _ = select.select([srv.sock], [], [], 30.0)   # only against a hang
+            assert r, "datagrams not delivered within 30 s"
+        srv.rx(k)
+        if total_seen(srv) >= expected:
+            break
     assert total_seen(srv) == expected
-    return k
+    srv.runtime.frame(k * srv.period_s)
+    srv.tx()
+    return k + 1
 
 
 def out(icd, rx, actuator, signal):

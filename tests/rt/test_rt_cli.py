@@ -1,4 +1,7 @@
-"""``ironbird rt`` and ``ironbird bench``: ``ironbird.rt.cli.register`` through ``ironbird.cli.main``."""
+"""``ironbird rt`` and ``ironbird bench``: ``ironbird.rt.cli.register`` through ``ironbird.cli.main``.
+
+``ironbird rt`` runs here on a virtual clock (the executive's default clock is patched), so the
+frame counts and the status lines are exact whatever the machine's load."""
 
 import argparse
 import json
@@ -6,7 +9,14 @@ import json
 import pytest
 
 from ironbird.cli import main
+from ironbird.rt import executive
 from ironbird.rt.cli import register
+from ironbird.rt.timebase import VirtualClock
+
+
+@pytest.fixture
+def virtual_time(monkeypatch):
+    monkeypatch.setattr(executive, "system_clock", VirtualClock)
 
 ONE = """
 [rig]
@@ -31,7 +41,7 @@ def test_register_adds_rt_and_bench():
         p.parse_args(["rt", "--duration", "-1"])
 
 
-def test_rt_json(tmp_path, capsys):
+def test_rt_json(tmp_path, capsys, virtual_time):
     rig = tmp_path / "one.toml"
     rig.write_text(ONE)
     code = main(["rt", "--rig", str(rig), "--duration", "0.2", "--json", "--no-realtime",
@@ -43,17 +53,21 @@ def test_rt_json(tmp_path, capsys):
         assert key in d
     for key in ("tet_step_us", "tet_frame_us", "lateness_us"):
         assert set(d[key]) >= {"mean", "p50", "p99", "max"}
-    assert d["frames"] + d["skipped"] == 100 and d["actuators"] == 1 and d["servos"] == 1
+    assert d["frames"] == 100 and d["skipped"] == d["overruns"] == d["not_run"] == 0
+    assert d["actuators"] == 1 and d["servos"] == 1 and d["sleep_method"] == "virtual clock"
+    assert d["elapsed_s"] == pytest.approx(0.198, abs=1e-5)
     assert isinstance(d["frames"], int) and isinstance(d["scheduler"], str)
 
 
-def test_rt_text_and_status_line(tmp_path, capsys):
+def test_rt_text_and_status_line(tmp_path, capsys, virtual_time):
     rig = tmp_path / "one.toml"
     rig.write_text(ONE)
     assert main(["rt", "--rig", str(rig), "--duration", "0.6", "--no-realtime"]) == 0
     cap = capsys.readouterr()
     assert "frames" in cap.out and "TET per step" in cap.out and "scheduler" in cap.out
-    assert "[rt one]" in cap.err and "overruns" in cap.err
+    # a status line every 0.5 s of executed frames (250 of the 300)
+    assert cap.err.count("[rt one]") == 1 and "overruns 0" in cap.err
+    assert "frames 300 of 300 executed" in cap.out
 
 
 def test_rt_errors_exit_2(tmp_path, capsys):
