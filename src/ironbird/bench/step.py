@@ -515,11 +515,21 @@ def run_bench(levels=None, runs: int = 100, params=None, progress=None, ablation
         rep["interpreted_ratio"] = rep["interpreted"]["ratio"]
         _say(progress, f"interpreted/compiled: {rep['interpreted_ratio']:.0f}x")
         rep["startup"] = startup_times(cold=cold, progress=progress)
+        rep["realtime_goals"] = realtime_goals(realtime, progress)
     else:
         rep["interpreted_ratio"] = None
     rep["platform"] = platform
     rep["goals"] = evaluate_goals(rep)
     return rep
+
+
+def realtime_goals(realtime: bool = True, progress=None) -> list[dict]:
+    """Wall-clock goals that no test asserts (the tests run on a virtual clock): the executive
+    (``rt.executive.realtime_check``) and the link on loopback (``link.demo.realtime_check``)."""
+    from ironbird.link.demo import realtime_check as link_check
+    from ironbird.rt.executive import realtime_check as executive_check
+    _say(progress, "real-time checks: executive (1 s), link on loopback (4 s, subprocess) ...")
+    return executive_check(realtime=realtime) + link_check(realtime=realtime)
 
 
 def evaluate_goals(rep: dict) -> list[dict]:
@@ -546,6 +556,7 @@ def evaluate_goals(rep: dict) -> list[dict]:
         out.append({"goal": "warm start to first real-time frame <= 3 s",
                     "value": st["warm_start_to_first_frame_s"],
                     "met": st["warm_start_to_first_frame_s"] <= GOALS["warm_start_s"]})
+    out.extend(rep.get("realtime_goals", []))
     return out
 
 

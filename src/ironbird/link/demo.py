@@ -180,3 +180,59 @@ def _format(summary, flight, server, report_path) -> str:
     if report_path is not None:
         lines.append(f"  wrote {report_path}")
     return "\n".join(lines)
+
+
+def realtime_check(duration_s: float = 4.0, n_actuators: int = 20, realtime: bool = True) -> list[dict]:
+    """Wall-clock goals of the link on loopback (``ironbird bench``; the tests run the link on a
+    virtual clock or assert only load-independent identities): ``ironbird serve`` with
+    ``n_actuators`` full-level EMAs in a subprocess, the sweep flown for ``duration_s`` by the
+    peer in this process.  Goals: >= 99 % of the input frames received, >= 90 % of the server's
+    output frames back at the peer, round trip p50 < 20 ms, and the rods follow their commands
+    within 2 mm over the second half (a 3 Hz chirp of 2.4 mm amplitude, ~30 ms of lag)."""
+    import numpy as np
+
+    from ironbird.link.icd import generate_icd, write_icd
+    from ironbird.link.manoeuvres import get_manoeuvre
+    from ironbird.link.peer import FlightPlayer, Peer, fly
+    from ironbird.link.server import open_socket
+    from ironbird.rt.rig import load_rig
+
+    with tempfile.TemporaryDirectory(prefix="ironbird-link-check-") as tmp:
+        rig_path = Path(tmp) / "check.toml"
+        lines = ['[rig]\nname = "link_check"\nframe_rate_hz = 500.0\n']
+        for i in range(n_actuators):
+            lines.append(f'[[actuator]]\nname = "ema_{i:02d}"\nlevel = "full"\n'
+                         f'rod_position_m = 0.0\ncommand_amplitude_m = 0.004\n')
+        rig_path.write_text("\n".join(lines))
+        rig = load_rig(rig_path)
+        icd = generate_icd(rig)
+        icd_path = write_icd(icd, Path(tmp) / "icd.toml")
+        sock = open_socket(("127.0.0.1", 0), option="peer")
+        server_port = free_udp_port()
+        proc = start_server(rig_path, icd_path, server_port, sock.getsockname()[1], realtime)
+        peer = Peer(icd, server=("127.0.0.1", server_port), sock=sock)
+        player = FlightPlayer(get_manoeuvre("sweep"), rig, icd)
+        try:
+            flight = fly(peer, player, duration_s, record=True, realtime=realtime,
+                         alive=lambda: proc.poll() is None)
+        finally:
+            peer.close()
+            server = stop_server(proc)
+    link, ex = server["link"], server["executive"]
+    sent = max(flight.peer["sent"], 1)
+    half = flight.frames // 2
+    res = flight.results
+    err = max(float(np.nanmax(np.abs(res[f"{a.name}.rod_position"][half:]
+                                     - res[f"{a.name}.position_cmd"][half:])))
+              for a in rig.actuators)
+    rtt = flight.peer["rtt_us"].get("p50", float("nan"))
+    back = flight.peer["received"] / max(ex["frames"], 1)
+    return [
+        {"goal": f"link: share of the input frames received ({n_actuators} EMAs, loopback)",
+         "value": link["received"] / sent, "met": link["received"] >= 0.99 * sent},
+        {"goal": "link: share of the server's output frames back at the peer", "value": back,
+         "met": back >= 0.9},
+        {"goal": "link: round trip p50 < 20 ms [us]", "value": rtt, "met": 0 < rtt < 20_000},
+        {"goal": "link: rods follow the sweep within 2 mm over the second half [m]", "value": err,
+         "met": err < 0.002},
+    ]

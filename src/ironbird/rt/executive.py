@@ -413,3 +413,25 @@ def run_rig(rig="half_wing", duration_s: float = 10.0, pacing: str = "frame", **
 
 def default_status_stream():
     return sys.stderr
+
+
+def realtime_check(duration_s: float = 1.0, slack_s: float = 0.5, realtime: bool = True) -> list[dict]:
+    """Wall-clock goals of the executive on the real clock (``ironbird bench``; the tests run on
+    a virtual clock and cannot assert them): a rig of 3 EMAs (full, lean, reference) and 2 servos
+    runs ``duration_s`` and ends within ``slack_s`` of its last release, with every frame of the
+    grid executed (no overrun, nothing skipped)."""
+    from ironbird.rt.rig import parse_rig
+    doc = {"rig": {"name": "check3"},
+           "actuator": [{"name": f"ema_{i}", "level": lvl, "rod_position_m": 0.001 * i}
+                        for i, lvl in enumerate(["full", "lean", "reference"])],
+           "servo": [{"name": f"servo_{j}"} for j in range(2)]}
+    rep = Executive(parse_rig(doc, "<realtime check>").build(), realtime=realtime).run(duration_s)
+    last_release = (rep.frames_total - 1) * rep.period_s
+    return [
+        {"goal": f"executive: {duration_s:g} s of 3 EMAs + 2 servos on the real clock ends within "
+                 f"{slack_s:g} s of its last release [s]",
+         "value": rep.elapsed_s, "met": last_release <= rep.elapsed_s < last_release + slack_s},
+        {"goal": "executive: every frame of that run executed on time (overruns + skipped)",
+         "value": rep.overruns + rep.skipped,
+         "met": rep.overruns == 0 and rep.frames == rep.frames_total},
+    ]
