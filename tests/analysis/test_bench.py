@@ -74,11 +74,30 @@ def test_interpreted_run_is_really_interpreted():
     assert r["jit_disabled"] and r["ratio"] > 1.0 and math.isfinite(r["interpreted_ns_per_step"])
 
 
-def test_goal_evaluation_flags():
-    fake = {"levels": [{"level": "full", "tet_mean_us": 0.2, "tet_mean_uninterrupted_us": 0.1,
-                        "tet_net_mean_us": 0.09}],
-            "capacity_actuators_per_core": 250, "interpreted_ratio": 100.0,
-            "startup": {"warm_start_to_first_frame_s": 2.0}}
-    met = {g["goal"].split(" ")[0]: g["met"] for g in bench.evaluate_goals(fake)}
-    assert list(met.values()) == [True, True, False, True]
-    assert np.isfinite(fake["levels"][0]["tet_mean_us"])
+def _goal_input(tet_us, capacity, ratio, warm_s):
+    # the all-steps mean (9 us) is far over the TET goal: only the uninterrupted mean may count
+    return {"levels": [{"level": "full", "tet_mean_us": 9.0, "tet_mean_uninterrupted_us": tet_us,
+                        "tet_net_mean_us": tet_us - 0.01}],
+            "capacity_actuators_per_core": capacity, "interpreted_ratio": ratio,
+            "startup": {"warm_start_to_first_frame_s": warm_s}}
+
+
+def test_goal_evaluation_thresholds_are_inclusive_and_exact():
+    G = bench.GOALS
+    at = bench.evaluate_goals(_goal_input(G["full_tet_mean_us"], G["capacity_actuators_per_core"],
+                                          G["interpreted_ratio"], G["warm_start_s"]))
+    assert [g["met"] for g in at] == [True, True, True, True]        # met at each threshold
+    assert [g["value"] for g in at] == [0.15, 200, 300.0, 3.0]
+    assert at[0]["mean_all_steps"] == 9.0 and at[0]["net_of_counter"] == pytest.approx(0.14)
+    beyond = bench.evaluate_goals(_goal_input(0.15 * (1 + 1e-9), 199, 299.99, 3.0 + 1e-9))
+    assert [g["met"] for g in beyond] == [False, False, False, False]
+    mixed = bench.evaluate_goals(_goal_input(0.1, 250, 100.0, 2.0))
+    assert [g["met"] for g in mixed] == [True, True, False, True]
+
+
+def test_goals_only_for_what_was_measured_and_realtime_goals_appended():
+    assert bench.evaluate_goals({"levels": [{"level": "V2"}], "capacity_actuators_per_core": None,
+                                 "interpreted_ratio": None}) == []
+    rt = [{"goal": "executive: x", "value": 1.0, "met": False}]
+    goals = bench.evaluate_goals({"levels": [], "realtime_goals": rt})
+    assert goals == rt
