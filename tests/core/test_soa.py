@@ -9,6 +9,7 @@ counters and final states.
 import numpy as np
 import pytest
 
+import ironbird.sim.batch as B
 from ironbird.sim.batch import Instance, RECORDABLE, simulate_batch
 from ironbird.core import layout as L
 from ironbird.params import load_params
@@ -25,12 +26,30 @@ def _frames(name, duration_s):
     return sc.inputs_at(np.arange(n) / 500.0)
 
 
+def _run(instances, kernel):
+    """simulate_batch, and the final (states, counters, outputs) of every instance's model (both
+    kernels leave the instance's model in its final state)."""
+    made = []
+
+    class Capture(B.Prepared):
+        def __init__(self, inst):
+            super().__init__(inst)
+            made.append(self)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(B, "Prepared", Capture)
+        res = simulate_batch(instances, RECORDABLE, 1000.0, kernel=kernel)
+    assert len(made) == len(instances)
+    return res, [(p.model.x.copy(), p.model.ks.copy(), p.model.y.copy(),
+                  p.frames.shape[0] * int(round(p.step_rate_hz / B.FRAME_RATE_HZ))) for p in made]
+
+
 def _compare(instances, lanes=None, monkeypatch=None):
     if lanes is not None:
         import ironbird.sim.lanes as S
         monkeypatch.setattr(S, "lanes_for", lambda n, threads: lanes)
-    a = simulate_batch(instances, RECORDABLE, 1000.0, kernel="single")
-    b = simulate_batch(instances, RECORDABLE, 1000.0, kernel="batch")
+    a, fa = _run(instances, "single")
+    b, fb = _run(instances, "batch")
     bad = []
     for i, (ra, rb) in enumerate(zip(a, b)):
         if ra.ok != rb.ok or ra.status_counts != rb.status_counts:
@@ -39,6 +58,15 @@ def _compare(instances, lanes=None, monkeypatch=None):
             if ra.signals[s].tobytes() != rb.signals[s].tobytes():
                 bad.append((i, s))
                 break
+        # the final states: every state, counter and output bit for bit, and the energy balance
+        for what, xa, xb in zip(("states", "counters", "outputs"), fa[i][:3], fb[i][:3]):
+            if xa.tobytes() != xb.tobytes():
+                bad.append((i, f"final {what}"))
+        if np.float64(ra.energy_balance).tobytes() != np.float64(rb.energy_balance).tobytes():
+            bad.append((i, "energy balance"))
+        # and they are the states after the run: every step of every frame was counted
+        if ra.ok and not (fa[i][1][L.K_STEP] == fb[i][1][L.K_STEP] == fa[i][3] > 0):
+            bad.append((i, "step counter"))
     return a, b, bad
 
 
