@@ -21,8 +21,22 @@ if not (shutil.which("cc") or shutil.which("gcc")):
     pytest.skip("no C compiler: the FMU export links with cc/gcc", allow_module_level=True)
 
 N_SUB = 24
-VR_IN = list(range(L.N_INPUTS))
-VR_OUT = list(range(1000, 1000 + L.N_OUTPUTS))
+
+
+def value_references(md, causality, names):
+    """Value references of the exported FMU's variables of ``causality`` in the order of the
+    layout's ``names``, read from its modelDescription.xml (by name; an output that shares an
+    input's name carries the exporter's collision prefix)."""
+    from ironbird.fmu.exporter import OUTPUT_COLLISION_PREFIX
+    found = {v.name: v.valueReference for v in md.modelVariables if v.causality == causality}
+    assert len(found) == len(names), f"{len(found)} {causality}s in modelDescription.xml"
+    vrs = []
+    for n in names:
+        vr = found.get(n, found.get(OUTPUT_COLLISION_PREFIX + n))
+        assert vr is not None, f"{causality} {n!r} missing from modelDescription.xml"
+        vrs.append(vr)
+    assert len(set(vrs)) == len(vrs)
+    return vrs
 
 
 @pytest.fixture(scope="session")
@@ -67,6 +81,8 @@ class Slave:
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self.fmu.instantiate()
+        self.vr_in = value_references(md, "input", L.INPUT_NAMES)
+        self.vr_out = value_references(md, "output", L.OUTPUT_NAMES)
         self.start(parameters)
 
     def start(self, parameters=None):
@@ -78,10 +94,10 @@ class Slave:
         self.frame = 0
 
     def step(self, u_row, h=N_SUB / 12000.0):
-        self.fmu.setReal(VR_IN, list(map(float, u_row)))
+        self.fmu.setReal(self.vr_in, list(map(float, u_row)))
         self.fmu.doStep(currentCommunicationPoint=self.frame * h, communicationStepSize=h)
         self.frame += 1
-        return np.array(self.fmu.getReal(VR_OUT))
+        return np.array(self.fmu.getReal(self.vr_out))
 
     def close(self):
         self.fmu.terminate()

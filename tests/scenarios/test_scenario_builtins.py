@@ -29,11 +29,10 @@ def test_every_builtin_is_listed_and_named_after_its_file():
 
 
 def test_key_signals_of_every_builtin_are_recorded_outputs():
-    outputs = getattr(layout, "OUTPUT_NAMES", None)
-    if outputs is None:
-        pytest.skip("core.layout defines no OUTPUT_NAMES yet")
     for name in EXPECTED:
-        missing = set(load_scenario(name).key_signals) - set(outputs)
+        keys = list(load_scenario(name).key_signals)
+        assert keys and len(set(keys)) == len(keys), name
+        missing = set(keys) - set(layout.OUTPUT_NAMES)
         assert not missing, (name, missing)
 
 
