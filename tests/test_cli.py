@@ -48,6 +48,37 @@ def test_simulate_level_and_override(capsys):
     assert code == 0 and json.loads(out)["level"] == "reference"
 
 
+def _loop_resistance(path):
+    """(R + R_conduction) from the blocked-rotor part of current_loop (t < 4.9 ms, no back-EMF):
+    integral of v_q dt = (R + R_cond) integral of i_q dt + L_q (i_q(end) - i_q(0))."""
+    import pandas as pd
+    from ironbird.params import load_params
+    df = pd.read_parquet(path)
+    s = df[df["time_s"] < 0.0049]
+    dt = float(s["time_s"].iloc[1] - s["time_s"].iloc[0])
+    i, v = s["i_q_a"].to_numpy(), s["v_q_v"].to_numpy()
+    lq = load_params()["motor.q_inductance_h"]
+    return (v.sum() * dt - lq * (i[-1] - i[0])) / (i.sum() * dt)
+
+
+def test_set_changes_the_simulated_physics_and_the_recorded_parameters(capsys, tmp_path):
+    import pyarrow.parquet as pq
+    from ironbird.params import load_params
+    ps = load_params()
+    r0, r_cond = ps["motor.resistance_ohm"], ps["inverter.conduction_resistance_ohm"]
+    a, b = tmp_path / "a.parquet", tmp_path / "b.parquet"
+    assert run(capsys, "simulate", "current_loop", "--out", str(a))[0] == 0
+    assert run(capsys, "simulate", "current_loop", "--out", str(b),
+               "--set", f"motor.resistance_ohm={1.2 * r0!r}")[0] == 0
+    # the winding resistance the loop sees is the one set (the inverter's adds to it)
+    assert _loop_resistance(a) == pytest.approx(r0 + r_cond, rel=0.01)
+    assert _loop_resistance(b) == pytest.approx(1.2 * r0 + r_cond, rel=0.01)
+    md = json.loads(pq.read_schema(b).metadata[b"ironbird.metadata"])
+    assert md["parameters"]["motor"]["resistance_ohm"] == pytest.approx(1.2 * r0)
+    md0 = json.loads(pq.read_schema(a).metadata[b"ironbird.metadata"])
+    assert md0["parameters"]["motor"]["resistance_ohm"] == r0
+
+
 def test_bad_override_is_reported_with_key_value_and_range(capsys):
     code, _, err = run(capsys, "simulate", "position_loop", "--set", "motor.resistance_ohm=-1")
     assert code == 2
