@@ -359,3 +359,32 @@ def test_fault_injected_through_the_link_raises_q_current_and_dc_power(tmp_path)
     assert iq1["left"] / iq1["right"] == pytest.approx(1 / 0.8, rel=0.05)   # as tests/faults expect
     assert p1["left"] > 1.02 * p1["right"]                                  # more copper loss
     srv.close()
+
+
+def test_overrun_flag_and_input_age_on_the_virtual_clock(tmp_path):
+    rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=1.0, name="clocked")
+    clock = srv.clock
+    t0 = clock.t
+    srv.attach_grid(t0, 2_000_000, 1)                 # frame k ends at t0 + (k + 1) * 2 ms
+    srv.max_age_ns = 3_000_000                         # older input frames count as late
+
+    def send(seq, age_ns):
+        w = clock.wall_ns() - age_ns
+        peer.sendto(tx.encode(seq, w // 1_000_000_000, w % 1_000_000_000), srv.bind)
+
+    send(0, 1_000_000)                                 # 1 ms old: fresh
+    k = run_until_seen(srv, 0, 1)
+    drain_outputs(peer, rx)
+    assert out(icd, rx, "link", "overrun") == 0 and srv.stats()["received"] == 1
+    # frame 1 "takes" until 0.5 ms after its deadline (t0 + 4 ms): flagged at send time
+    clock.advance(t0 + 4_500_000 - clock.t)
+    send(1, 5_000_000)                                 # 5 ms old: late, not applied
+    k = run_until_seen(srv, k, 2)
+    drain_outputs(peer, rx)
+    st = srv.stats()
+    assert out(icd, rx, "link", "overrun") == 1 and int(out(icd, rx, "link", "flags")) & I.FLAG_OVERRUN
+    assert st["overruns_at_send"] == 1 and st["late"] == 1 and st["received"] == 1
+    assert st["applied"] == 1 and out(icd, rx, "link", "echo_sequence") == 0
+    # the input age of the applied frame: its stamp to the rx reading (1 ms + one clock read)
+    assert st["input_age_us"]["max"] == pytest.approx(1000.0 + clock.read_ns * 1e-3)
+    srv.close()
