@@ -2,6 +2,8 @@
 
 import os
 
+import pytest
+
 from ironbird.rt.sched import RealtimeSettings
 from ironbird.rt.timebase import AbsoluteSleeper, now_ns
 
@@ -25,7 +27,9 @@ def test_disabled_settings_say_so():
         assert "not requested" in rep.scheduler and not rep.fifo and rep.affinity is None
 
 
+@pytest.mark.realtime
 def test_absolute_sleep_does_not_wake_early():
+    # the real clock: a sleep may end late on a loaded machine, never early
     s = AbsoluteSleeper()
     assert "TIMER_ABSTIME" in s.method or "time.sleep" in s.method
     for _ in range(5):
