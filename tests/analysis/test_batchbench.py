@@ -3,10 +3,13 @@ speed goals live in the command, not in tests)."""
 
 import json
 
+import pytest
+
 from ironbird.bench.batch import format_report, measure
 from ironbird.cli import main
 
 
+@pytest.mark.slow
 def test_measure_reports_each_variant_and_consistent_ratios():
     r = measure(instances=3, duration_s=0.02, repeats=1)
     s = r["sim_seconds_per_wall_second"]

@@ -19,6 +19,7 @@ def rep():
                            subprocesses=False, realtime=False)
 
 
+@pytest.mark.slow
 def test_levels_and_paper_values(rep):
     assert [r["level"] for r in rep["levels"]] == ["reference", "full"]
     for r in rep["levels"]:
@@ -36,6 +37,7 @@ def test_paper_table_covers_every_level():
         assert lev.version in bench.PAPER_TET_US
 
 
+@pytest.mark.slow
 def test_ablations_are_measured_and_consistent(rep):
     names = [a["name"] for a in rep["ablations"]]
     assert names == ["lever_arm_exact_vs_poly", "friction_masked_vs_nested_if",
@@ -47,6 +49,7 @@ def test_ablations_are_measured_and_consistent(rep):
     assert sum(fr["mode_share"].values()) == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_json_is_clean_and_plot_is_written(rep, tmp_path):
     d = bench.to_json(rep)
     text = json.dumps(d, allow_nan=False)
@@ -57,6 +60,7 @@ def test_json_is_clean_and_plot_is_written(rep, tmp_path):
     assert "reference" in bench.format_bench(rep)
 
 
+@pytest.mark.slow
 def test_capacity_search_reports_its_criterion():
     cal = calibrate()
     cap = bench.capacity(load_params(), load_scenario("tet_sequence"), cal, frames=20)
@@ -68,6 +72,7 @@ def test_capacity_search_reports_its_criterion():
     assert cap["per_actuator_step_us"] > 0
 
 
+@pytest.mark.slow
 def test_interpreted_run_is_really_interpreted():
     r = bench.interpreted_vs_compiled(load_params(), load_scenario("tet_sequence"), steps=48,
                                       repeats=1)

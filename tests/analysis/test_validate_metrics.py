@@ -51,6 +51,7 @@ def _cli(argv):
     return args.func(args)
 
 
+@pytest.mark.slow
 def test_measured_comparison_json_has_exactly_the_documented_keys(tmp_path, capsys, monkeypatch):
     from ironbird.analysis import validate as V
     from ironbird.io import write_csv

@@ -192,6 +192,7 @@ def _kill_spec(folder: Path) -> Path:
     return write_spec(folder, tiny_text(runs_per_case=str(KILL_RUNS // 8), batch_size="2"), "kill.toml")
 
 
+@pytest.mark.slow
 def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_dataset(tmp_path):
     spec_path = _kill_spec(tmp_path)
     out = tmp_path / "killed"
@@ -229,6 +230,7 @@ def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_dataset(tmp_path):
     assert len(list(out.glob("fault=*/run-*.parquet"))) == KILL_RUNS
 
 
+@pytest.mark.slow
 def test_dask_scheduler_gives_the_local_dataset(tiny_reference, tmp_path, capsys):
     distributed = pytest.importorskip("dask.distributed")
     from ironbird.cli import main
@@ -266,6 +268,7 @@ def test_example_spec_is_valid_and_balanced():
     assert sum(r.duration_s for r in runs) <= 120
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_cleanly_with_a_consistent_manifest(tmp_path):
     spec_path = _kill_spec(tmp_path)
     out = tmp_path / "interrupted"

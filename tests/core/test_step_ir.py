@@ -2,6 +2,7 @@
 
 import re
 
+import pytest
 from numba import njit
 
 from ironbird.core import step as kernel
@@ -22,6 +23,7 @@ def _native_functions(ir):
         yield name, body
 
 
+@pytest.mark.slow
 def test_step_native_code_has_no_allocation_python_or_raise():
     m = Model(level="V22")                       # every feature and every fault switched on
     fresh = njit(error_model="numpy")(kernel.step.py_func)   # uncached copy: its IR is inspectable

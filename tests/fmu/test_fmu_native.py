@@ -55,6 +55,7 @@ def test_the_library_exports_only_fmi_functions_and_resolves_everything(native):
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
+@pytest.mark.slow
 def test_valgrind_memcheck_finds_no_error_and_do_step_allocates_nothing(native):
     host, so, guid, uri = native
     heap = []

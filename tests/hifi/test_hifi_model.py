@@ -23,6 +23,7 @@ def test_model_has_at_least_40_documented_states():
     assert len(names) >= 40 and len(set(names)) == len(names)
 
 
+@pytest.mark.slow
 def test_energy_balance_closes_tightly_on_a_loaded_speed_run():
     res = simulate_hifi("speed_loop", PS, duration_s=0.12)      # acceleration + shaft load
     assert res.metadata["energy_balance_relative_error"] < 1e-5
@@ -50,6 +51,7 @@ def test_locked_rotor_current_step_matches_the_sampled_pi_around_the_exact_rl_ci
     assert np.max(np.abs(res["i_q_a"] - np.array(ref))) < 2e-4
 
 
+@pytest.mark.slow
 def test_tighter_tolerance_changes_the_results_very_little():
     a = simulate_hifi("speed_loop", PS, duration_s=0.04, rtol=1e-5)
     b = simulate_hifi("speed_loop", PS, duration_s=0.04, rtol=1e-7, atol=1e-8)
@@ -57,6 +59,7 @@ def test_tighter_tolerance_changes_the_results_very_little():
     assert np.max(np.abs(a["i_q_a"] - b["i_q_a"])) < 0.05                              # of ~20 A
 
 
+@pytest.mark.slow
 def test_healthy_phases_sum_to_zero_and_an_unbalanced_phase_shows():
     res = simulate_hifi("speed_loop", PS, duration_s=0.06)
     ia, ib, ic = (res[f"phase_current_{p}_a"] for p in "abc")
