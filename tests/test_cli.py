@@ -122,6 +122,7 @@ def test_dynamics_json_has_sixteen_rows_within_ten_percent(capsys):
     assert d["tau_position_s"] == pytest.approx(0.02283, rel=0.10)
 
 
+@pytest.mark.slow
 def test_bench_json_reports_every_level(capsys):
     from ironbird.sim.levels import LEVELS
     code, out, _ = run(capsys, "bench", "--quick", "--runs", "1", "--json")

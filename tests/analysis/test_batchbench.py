@@ -20,6 +20,7 @@ def test_measure_reports_each_variant_and_consistent_ratios():
     assert "goal >= 4x" in format_report(r)
 
 
+@pytest.mark.slow
 def test_cli_json(capsys):
     assert main(["bench-batch", "--instances", "2", "--duration", "0.01", "--repeats", "1",
                  "--json"]) == 0

@@ -6,6 +6,7 @@ import pytest
 
 
 @pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="no cc")
+@pytest.mark.slow
 def test_fmu_bench_reports_every_figure():
     from ironbird.fmu.bench import format_report, run_fmu_bench
     rep = run_fmu_bench("V9", frames=60, repeats=1)

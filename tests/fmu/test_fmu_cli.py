@@ -16,6 +16,7 @@ def _parse(argv):
     return parser.parse_args(argv)
 
 
+@pytest.mark.slow
 def test_export_fmu_writes_the_fmu_and_prints_a_summary(tmp_path, capsys):
     out = tmp_path / "v22.fmu"
     args = _parse(["export-fmu", "--level", "V22", "--fault", "EMSE=0.5", "--step", "0.001",

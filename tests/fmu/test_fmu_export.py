@@ -14,8 +14,10 @@ from ironbird.fmu.exporter import parse_faults, si_exponents, steps_per_call, va
 from ironbird.sim.levels import get_level
 
 
-@pytest.mark.parametrize("level, faults", [("full", ()), ("reference", ()), ("V22", ()),
-                                           ("full", ("EMSE=0.3", "REBCKL=1"))])
+@pytest.mark.parametrize("level, faults", [
+    ("full", ()), pytest.param("reference", (), marks=pytest.mark.slow),
+    pytest.param("V22", (), marks=pytest.mark.slow),
+    pytest.param("full", ("EMSE=0.3", "REBCKL=1"), marks=pytest.mark.slow)])
 def test_fmpy_validation_finds_no_problem(level, faults, export):
     from fmpy.validation import validate_fmu
     assert validate_fmu(str(export(level, faults=faults))) == []
@@ -100,6 +102,7 @@ def test_metadata_records_level_faults_parameters_and_native_build(export, tmp_p
     assert not any(n.startswith(("NRT_", "Py", "numba_")) for n in native["external_functions"])
 
 
+@pytest.mark.slow
 def test_exports_are_reproducible(export, fmu_dir):
     from ironbird.fmu import export_fmu
     again = export_fmu(None, "full", (), 0.002, fmu_dir / "again.fmu")

@@ -8,6 +8,7 @@ from ironbird.rt.sched import RealtimeSettings
 from ironbird.rt.timebase import AbsoluteSleeper, now_ns
 
 
+@pytest.mark.slow
 def test_settings_report_and_restore():
     before = (os.sched_getscheduler(0), sorted(os.sched_getaffinity(0)))
     with RealtimeSettings(priority=10, lock_memory=True) as rep:
