@@ -200,3 +200,14 @@ def test_real_clock_run_accounts_for_every_frame(runtime3):
     assert len(k) == rep.frames and np.all(np.diff(k) >= 1)
     assert np.all(rec[:, F.R_LATE] >= 0) and rep.elapsed_s >= 0.198
     assert "TIMER_ABSTIME" in rep.sleep_method or "time.sleep" in rep.sleep_method
+
+
+def test_realtime_check_goals_on_virtual_time():
+    # the bench's wall-clock goals (``ironbird bench``), evaluated here on virtual time: met
+    from ironbird.rt.executive import realtime_check
+    goals = realtime_check(0.2, slack_s=0.5, realtime=False, clock=VirtualClock(read_ns=READ_NS))
+    assert [g["met"] for g in goals] == [True, True]
+    assert goals[0]["value"] == pytest.approx(0.198 + READ_NS * 1e-9, abs=1e-12)
+    assert goals[1]["value"] == 0
+    late = realtime_check(0.2, slack_s=1e-9, realtime=False, clock=VirtualClock(read_ns=READ_NS))
+    assert [g["met"] for g in late] == [False, True]       # one clock read past the last release

@@ -415,7 +415,8 @@ def default_status_stream():
     return sys.stderr
 
 
-def realtime_check(duration_s: float = 1.0, slack_s: float = 0.5, realtime: bool = True) -> list[dict]:
+def realtime_check(duration_s: float = 1.0, slack_s: float = 0.5, realtime: bool = True,
+                   clock=None) -> list[dict]:
     """Wall-clock goals of the executive on the real clock (``ironbird bench``; the tests run on
     a virtual clock and cannot assert them): a rig of 3 EMAs (full, lean, reference) and 2 servos
     runs ``duration_s`` and ends within ``slack_s`` of its last release, with every frame of the
@@ -425,7 +426,8 @@ def realtime_check(duration_s: float = 1.0, slack_s: float = 0.5, realtime: bool
            "actuator": [{"name": f"ema_{i}", "level": lvl, "rod_position_m": 0.001 * i}
                         for i, lvl in enumerate(["full", "lean", "reference"])],
            "servo": [{"name": f"servo_{j}"} for j in range(2)]}
-    rep = Executive(parse_rig(doc, "<realtime check>").build(), realtime=realtime).run(duration_s)
+    rep = Executive(parse_rig(doc, "<realtime check>").build(), realtime=realtime,
+                    clock=clock).run(duration_s)
     last_release = (rep.frames_total - 1) * rep.period_s
     return [
         {"goal": f"executive: {duration_s:g} s of 3 EMAs + 2 servos on the real clock ends within "
