@@ -24,10 +24,14 @@ def test_empty_timed_loop_records_every_slot():
 def test_calibration_within_5_percent_of_the_monotonic_clock():
     cal = calibrate(cached=False)
     assert cal.ok and cal.tick_hz > 1e6
-    ns0 = time.perf_counter_ns()
+    # each counter reading bracketed by two clock readings: the time between the counter readings
+    # lies between the inner and the outer bracket, however long the process was preempted
+    a0 = time.perf_counter_ns()
     c0 = cycles()
+    a1 = time.perf_counter_ns()
     time.sleep(0.15)
+    b0 = time.perf_counter_ns()
     c1 = cycles()
-    ns1 = time.perf_counter_ns()
+    b1 = time.perf_counter_ns()
     measured = (c1 - c0) * cal.ns_per_tick
-    assert abs(measured / (ns1 - ns0) - 1.0) < 0.05
+    assert 0.95 * (b0 - a1) <= measured <= 1.05 * (b1 - a0)
