@@ -27,7 +27,7 @@ test: $(BIN)/python
 	$(BIN)/python -m pip install -q -e '.[test]'
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
-# the quick loop while editing: no slow and no real-time tests
+# the quick loop while editing (under a minute on a warm cache): no slow and no real-clock tests
 test-fast: $(BIN)/python
 	$(BIN)/python -m pip install -q -e '.[test]'
 	$(BIN)/python -m pytest -q -m "not slow and not realtime" $(PYTEST_ARGS)

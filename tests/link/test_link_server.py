@@ -2,11 +2,12 @@
 
 The server's per-frame work is ``rx`` (drain + apply), one frame of the models, ``tx``; the
 executive calls the same two functions (``frame_hook`` and the wrapped runtime), here
-``LinkServer.frame_once`` does it synchronously, so every count is deterministic.
+``LinkServer.frame_once`` does it synchronously, on a virtual clock, and a frame that expects a
+datagram waits for it (an event, not a time), so every count is deterministic whatever the load.
 """
 
+import select
 import socket
-import time
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from ironbird.link import codec as C
 from ironbird.link import icd as I
 from ironbird.link.server import SEQ_WINDOW, LinkServer
 from ironbird.rt.rig import load_rig
+from ironbird.rt.timebase import VirtualClock
 
 RIG = """
 [rig]
@@ -43,7 +45,8 @@ def make(tmp_path, level="full", name="pair", **kw):
     peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     peer.bind(("127.0.0.1", 0))
     peer.setblocking(False)
-    srv = LinkServer(icd, rig.build(), ("127.0.0.1", 0), peer.getsockname(), **kw)
+    srv = LinkServer(icd, rig.build(), ("127.0.0.1", 0), peer.getsockname(), clock=VirtualClock(),
+                     **kw)
     tx = C.Frame(icd.input_types)
     for s in icd.inputs:            # the server's initial inputs: brake released, at rest
         tx.values[s.index] = 1.0 if s.signal == "brake_release" else 0.0
@@ -68,17 +71,21 @@ def total_seen(srv):
     return s["datagrams"]
 
 
-def run_until_seen(srv, k, expected, timeout_s=5.0):
-    """frame_once until the server has taken every datagram sent so far."""
-    end = time.monotonic() + timeout_s
-    srv.frame_once(k)
-    k += 1
-    while total_seen(srv) < expected and time.monotonic() < end:
-        time.sleep(0.0005)
-        srv.frame_once(k)
-        k += 1
+def run_until_seen(srv, k, expected):
+    """Frame k (rx, the models, tx) once the server has taken every datagram sent so far: rx waits
+    for the socket and is repeated within the frame while loopback has not delivered them all,
+    so how many frames run never depends on how fast the datagrams arrive."""
+    while True:
+        if total_seen(srv) < expected:
+            r, _, _ = select.select([srv.sock], [], [], 30.0)   # only against a hang
+            assert r, "datagrams not delivered within 30 s"
+        srv.rx(k)
+        if total_seen(srv) >= expected:
+            break
     assert total_seen(srv) == expected
-    return k
+    srv.runtime.frame(k * srv.period_s)
+    srv.tx()
+    return k + 1
 
 
 def out(icd, rx, actuator, signal):
@@ -351,4 +358,33 @@ def test_fault_injected_through_the_link_raises_q_current_and_dc_power(tmp_path)
     assert srv.runtime.batch.U[1, L.IN_MAGNET_DEGRADATION] == 0.0
     assert iq1["left"] / iq1["right"] == pytest.approx(1 / 0.8, rel=0.05)   # as tests/faults expect
     assert p1["left"] > 1.02 * p1["right"]                                  # more copper loss
+    srv.close()
+
+
+def test_overrun_flag_and_input_age_on_the_virtual_clock(tmp_path):
+    rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=1.0, name="clocked")
+    clock = srv.clock
+    t0 = clock.t
+    srv.attach_grid(t0, 2_000_000, 1)                 # frame k ends at t0 + (k + 1) * 2 ms
+    srv.max_age_ns = 3_000_000                         # older input frames count as late
+
+    def send(seq, age_ns):
+        w = clock.wall_ns() - age_ns
+        peer.sendto(tx.encode(seq, w // 1_000_000_000, w % 1_000_000_000), srv.bind)
+
+    send(0, 1_000_000)                                 # 1 ms old: fresh
+    k = run_until_seen(srv, 0, 1)
+    drain_outputs(peer, rx)
+    assert out(icd, rx, "link", "overrun") == 0 and srv.stats()["received"] == 1
+    # frame 1 "takes" until 0.5 ms after its deadline (t0 + 4 ms): flagged at send time
+    clock.advance(t0 + 4_500_000 - clock.t)
+    send(1, 5_000_000)                                 # 5 ms old: late, not applied
+    k = run_until_seen(srv, k, 2)
+    drain_outputs(peer, rx)
+    st = srv.stats()
+    assert out(icd, rx, "link", "overrun") == 1 and int(out(icd, rx, "link", "flags")) & I.FLAG_OVERRUN
+    assert st["overruns_at_send"] == 1 and st["late"] == 1 and st["received"] == 1
+    assert st["applied"] == 1 and out(icd, rx, "link", "echo_sequence") == 0
+    # the input age of the applied frame: its stamp to the rx reading (1 ms + one clock read)
+    assert st["input_age_us"]["max"] == pytest.approx(1000.0 + clock.read_ns * 1e-3)
     srv.close()
