@@ -36,6 +36,7 @@ def _inputs(level: str, seconds: float):
     from ironbird.core import layout as L
     from ironbird.scenarios import load_scenario
     from ironbird.sim.model import Model
+
     m = Model(level=level)
     rate = float(1.0 / m.coefficients[L.C_DT])
     n = int(round(seconds * rate))
@@ -46,9 +47,10 @@ def _inputs(level: str, seconds: float):
 
 def scalar(level: str, seconds: float, reps: int) -> dict:
     from ironbird.core.drivers.run import run_silent
+
     m, u = _inputs(level, seconds)
     x0, ks0 = m.x.copy(), m.ks.copy()
-    run_silent(m.x, m.ks, u[:10], m.coefficients, m.flags, m.y)          # load / compile
+    run_silent(m.x, m.ks, u[:10], m.coefficients, m.flags, m.y)  # load / compile
     ns, cpu = [], []
     for _ in range(reps):
         m.x[:] = x0
@@ -58,10 +60,17 @@ def scalar(level: str, seconds: float, reps: int) -> dict:
         run_silent(m.x, m.ks, u, m.coefficients, m.flags, m.y)
         ns.append((time.perf_counter_ns() - t0) / u.shape[0])
         cpu.append((time.process_time_ns() - c0) / u.shape[0])
-    return {"mode": "scalar", "level": level, "steps": int(u.shape[0]), "reps": reps,
-            "ns_per_step_min": min(ns), "ns_per_step_median": statistics.median(ns),
-            "cpu_ns_per_step_min": min(cpu), "cpu_ns_per_step_median": statistics.median(cpu),
-            "checksum": float(m.x.sum())}
+    return {
+        "mode": "scalar",
+        "level": level,
+        "steps": int(u.shape[0]),
+        "reps": reps,
+        "ns_per_step_min": min(ns),
+        "ns_per_step_median": statistics.median(ns),
+        "cpu_ns_per_step_min": min(cpu),
+        "cpu_ns_per_step_median": statistics.median(cpu),
+        "checksum": float(m.x.sum()),
+    }
 
 
 def _callgrind(state: str) -> None:
@@ -70,8 +79,12 @@ def _callgrind(state: str) -> None:
     Keeps running Python while ``callgrind_control`` waits, so that Valgrind sees the request."""
     import os
     import subprocess
-    p = subprocess.Popen(["callgrind_control", "-i", state, str(os.getpid())],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    p = subprocess.Popen(
+        ["callgrind_control", "-i", state, str(os.getpid())],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     while p.poll() is None:
         sum(range(1000))
     t0 = time.time()
@@ -81,11 +94,12 @@ def _callgrind(state: str) -> None:
 
 def steps(n: int, level: str, toggle: bool = False) -> dict:
     from ironbird.core.drivers.run import run_silent
+
     m, u = _inputs(level, max(n, 1) / 12000.0 + 0.01)
     run_silent(m.x, m.ks, u[:10], m.coefficients, m.flags, m.y)
     if toggle:
         _callgrind("on")
-    run_silent(m.x, m.ks, u[10:10 + n], m.coefficients, m.flags, m.y)
+    run_silent(m.x, m.ks, u[10 : 10 + n], m.coefficients, m.flags, m.y)
     if toggle:
         _callgrind("off")
     return {"mode": "steps", "level": level, "steps": n, "checksum": float(m.x.sum())}
@@ -93,13 +107,21 @@ def steps(n: int, level: str, toggle: bool = False) -> dict:
 
 def lanes(instances: int, duration: float, reps: int) -> dict:
     import numba
+
     from ironbird.bench.batch import DEFAULT_SIGNALS
     from ironbird.core import layout as L
     from ironbird.params import load_params
     from ironbird.scenarios import load_scenario
-    from ironbird.sim.batch import FRAME_RATE_HZ, Instance, Prepared, _signal_indices
-    from ironbird.sim.batch import anti_alias_sos, decimation
+    from ironbird.sim.batch import (
+        FRAME_RATE_HZ,
+        Instance,
+        Prepared,
+        _signal_indices,
+        anti_alias_sos,
+        decimation,
+    )
     from ironbird.sim.lanes import run_soa
+
     ps = load_params()
     sc = load_scenario("flight_profile")
     n_frames = int(round(min(duration, sc.duration_s) * FRAME_RATE_HZ))
@@ -125,31 +147,45 @@ def lanes(instances: int, duration: float, reps: int) -> dict:
         wall.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
     sim_s = instances * n_frames / FRAME_RATE_HZ
-    return {"mode": "lanes", "instances": instances, "duration_s": duration, "reps": reps,
-            "threads": numba.get_num_threads(), "wall_s_min": min(wall),
-            "sim_s_per_s_best": sim_s / min(wall),
-            "sim_s_per_s_median": sim_s / statistics.median(wall),
-            "ns_per_lane_step_best": min(wall) / (sim_s * rate) * 1e9,
-            "cpu_ns_per_lane_step_best": min(cpu) / (sim_s * rate) * 1e9,
-            "cpu_ns_per_lane_step_median": statistics.median(cpu) / (sim_s * rate) * 1e9,
-            "checksum": float(outs.sum())}
+    return {
+        "mode": "lanes",
+        "instances": instances,
+        "duration_s": duration,
+        "reps": reps,
+        "threads": numba.get_num_threads(),
+        "wall_s_min": min(wall),
+        "sim_s_per_s_best": sim_s / min(wall),
+        "sim_s_per_s_median": sim_s / statistics.median(wall),
+        "ns_per_lane_step_best": min(wall) / (sim_s * rate) * 1e9,
+        "cpu_ns_per_lane_step_best": min(cpu) / (sim_s * rate) * 1e9,
+        "cpu_ns_per_lane_step_median": statistics.median(cpu) / (sim_s * rate) * 1e9,
+        "checksum": float(outs.sum()),
+    }
 
 
 def compile_times() -> dict:
     c0, t0 = time.process_time(), time.perf_counter()
     import ironbird.sim.model  # noqa: F401  (imports and binds the kernels' caches)
+
     c_import, t_import = time.process_time() - c0, time.perf_counter() - t0
     m, u = _inputs("full", 0.01)
     from ironbird.core.drivers.run import run_silent
+
     c0, t0 = time.process_time(), time.perf_counter()
     run_silent(m.x, m.ks, u, m.coefficients, m.flags, m.y)
     c_step, t_step = time.process_time() - c0, time.perf_counter() - t0
     c0, t0 = time.process_time(), time.perf_counter()
     lanes(2, 0.01, 1)
     c_lanes, t_lanes = time.process_time() - c0, time.perf_counter() - t0
-    return {"mode": "compile", "import_s": t_import, "scalar_first_call_s": t_step,
-            "lanes_first_call_s": t_lanes, "import_cpu_s": c_import,
-            "scalar_first_call_cpu_s": c_step, "lanes_first_call_cpu_s": c_lanes}
+    return {
+        "mode": "compile",
+        "import_s": t_import,
+        "scalar_first_call_s": t_step,
+        "lanes_first_call_s": t_lanes,
+        "import_cpu_s": c_import,
+        "scalar_first_call_cpu_s": c_step,
+        "lanes_first_call_cpu_s": c_lanes,
+    }
 
 
 def main(argv=None) -> None:
@@ -161,8 +197,11 @@ def main(argv=None) -> None:
     ap.add_argument("--reps", type=int, default=None)
     ap.add_argument("--instances", type=int, default=64)
     ap.add_argument("--duration", type=float, default=1.0)
-    ap.add_argument("--callgrind-toggle", action="store_true",
-                    help="steps: count only the N steps (valgrind --tool=callgrind --instr-atstart=no)")
+    ap.add_argument(
+        "--callgrind-toggle",
+        action="store_true",
+        help="steps: count only the N steps (valgrind --tool=callgrind --instr-atstart=no)",
+    )
     a = ap.parse_args(argv)
     if a.mode == "scalar":
         r = scalar(a.level, a.seconds, a.reps or 40)

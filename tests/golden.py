@@ -18,15 +18,16 @@ from pathlib import Path
 import numpy as np
 
 GOLDEN = Path(__file__).parent / "data" / "golden.json"
-SCENARIOS = ("current_loop", "speed_loop", "position_loop", "full_stroke", "flight_profile",
-             "tet_sequence")
+SCENARIOS = ("current_loop", "speed_loop", "position_loop", "full_stroke", "flight_profile", "tet_sequence")
 
 
 def environment_key() -> str:
     import llvmlite
     import numba
-    return "|".join((platform.machine(), platform.libc_ver()[1], np.__version__, numba.__version__,
-                     llvmlite.__version__))
+
+    return "|".join(
+        (platform.machine(), platform.libc_ver()[1], np.__version__, numba.__version__, llvmlite.__version__)
+    )
 
 
 def fingerprint(level: str, scenario: str) -> dict:
@@ -47,6 +48,7 @@ def fingerprint(level: str, scenario: str) -> dict:
 
 def levels() -> list[str]:
     from ironbird.sim.levels import LEVELS
+
     return list(LEVELS)
 
 
@@ -61,5 +63,6 @@ def compute() -> dict:
 
 if __name__ == "__main__":
     if "--write" in sys.argv:
-        GOLDEN.write_text(json.dumps({"environment": environment_key(), "runs": compute()},
-                                     indent=0, sort_keys=True))
+        GOLDEN.write_text(
+            json.dumps({"environment": environment_key(), "runs": compute()}, indent=0, sort_keys=True)
+        )

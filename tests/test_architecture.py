@@ -40,8 +40,13 @@ ROOT = "ironbird"
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("ironbird.__main__",),
     ("ironbird.cli",),
-    ("ironbird.analysis.cli_validation", "ironbird.campaign.cli", "ironbird.fmu.cli",
-     "ironbird.link.cli", "ironbird.rt.cli"),
+    (
+        "ironbird.analysis.cli_validation",
+        "ironbird.campaign.cli",
+        "ironbird.fmu.cli",
+        "ironbird.link.cli",
+        "ironbird.rt.cli",
+    ),
     ("ironbird.analysis", "ironbird.bench", "ironbird.campaign", "ironbird.fmu", "ironbird.link"),
     ("ironbird.rt", "ironbird.hifi", "ironbird.io", "ironbird.plots", ROOT),
     ("ironbird.sim",),
@@ -52,8 +57,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 )
 
 #: (importing module, imported module) -> why the import is allowed although it breaks a rule
-EXCEPTIONS: dict[tuple[str, str], str] = {
-}
+EXCEPTIONS: dict[tuple[str, str], str] = {}
 
 
 # ---- the graph --------------------------------------------------------------------------------------
@@ -76,12 +80,12 @@ def _imported(node, module: str, is_package: bool, mods) -> list[str]:
         base = node.module or ""
         if node.level:
             pkg = module.split(".") if is_package else module.split(".")[:-1]
-            pkg = pkg[:len(pkg) - node.level + 1]
+            pkg = pkg[: len(pkg) - node.level + 1]
             base = ".".join(pkg + ([node.module] if node.module else []))
         names = [f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base for a in node.names]
     out = []
     for name in names:
-        while name and name not in mods:          # ironbird.core.layout.N_STATES -> ...layout
+        while name and name not in mods:  # ironbird.core.layout.N_STATES -> ...layout
             name = name.rpartition(".")[0]
         if name and name != module:
             out.append(name)
@@ -183,8 +187,13 @@ def test_every_module_has_a_place_in_the_layer_table():
 
 
 def test_core_imports_nothing_outside_core():
-    outside = [f"{a} -> {b}" for a in sorted(GRAPH) if a.startswith("ironbird.core")
-               for b in sorted(GRAPH[a]) if not b.startswith("ironbird.core")]
+    outside = [
+        f"{a} -> {b}"
+        for a in sorted(GRAPH)
+        if a.startswith("ironbird.core")
+        for b in sorted(GRAPH[a])
+        if not b.startswith("ironbird.core")
+    ]
     assert outside == []
 
 
@@ -200,21 +209,35 @@ def test_the_graph_sees_module_level_function_level_and_relative_imports(tmp_pat
     (pkg / "low.py").write_text("X = 1\n")
     (pkg / "sub" / "__init__.py").write_text("from pkg.sub import leaf\n")
     (pkg / "sub" / "leaf.py").write_text("from ..low import X\n")
-    (pkg / "high.py").write_text("import pkg.low\n\ndef f():\n    from pkg.sub import leaf\n"
-                                 "    from pkg.low import X\n")
+    (pkg / "high.py").write_text(
+        "import pkg.low\n\ndef f():\n    from pkg.sub import leaf\n    from pkg.low import X\n"
+    )
     graph = import_graph(tmp_path, "pkg")
-    assert graph == {"pkg": set(), "pkg.low": set(), "pkg.sub": {"pkg.sub.leaf"},
-                     "pkg.sub.leaf": {"pkg.low"}, "pkg.high": {"pkg.low", "pkg.sub.leaf"}}
+    assert graph == {
+        "pkg": set(),
+        "pkg.low": set(),
+        "pkg.sub": {"pkg.sub.leaf"},
+        "pkg.sub.leaf": {"pkg.low"},
+        "pkg.high": {"pkg.low", "pkg.sub.leaf"},
+    }
 
 
 def test_the_rules_catch_a_cycle_an_upward_and_a_sideways_import():
     layers = (("p.cli",), ("p.a", "p.b"), ("p.low",))
-    graph = {"p.cli": {"p.a"}, "p.a": {"p.low"}, "p.b": {"p.a"}, "p.low": {"p.cli"},
-             "p.a.x": {"p.a.y"}, "p.a.y": {"p.a.x"}}
+    graph = {
+        "p.cli": {"p.a"},
+        "p.a": {"p.low"},
+        "p.b": {"p.a"},
+        "p.low": {"p.cli"},
+        "p.a.x": {"p.a.y"},
+        "p.a.y": {"p.a.x"},
+    }
     assert import_cycles(graph, {}) == [["p.a", "p.cli", "p.low"], ["p.a.x", "p.a.y"]]
     assert layer_violations(graph, layers, {}) == [
         "p.b -> p.a: sideways (p.b and p.a are independent, layer 1)",
-        "p.low -> p.cli: upward (layer 2 p.low imports layer 0 p.cli)"]
+        "p.low -> p.cli: upward (layer 2 p.low imports layer 0 p.cli)",
+    ]
     assert layer_violations(graph, layers, {("p.low", "p.cli"): "why"}) == [
-        "p.b -> p.a: sideways (p.b and p.a are independent, layer 1)"]
+        "p.b -> p.a: sideways (p.b and p.a are independent, layer 1)"
+    ]
     assert container("p.a.x", layers) == "p.a" and container("q", layers) is None

@@ -14,10 +14,12 @@ from ironbird.core import catalog as C
 from ironbird.core import layout as L
 from ironbird.sim.levels import LEVELS, get_level
 
+
 def _doctables():
     """tools/doctables.py, the generator of the docs tables (outside the package)."""
     import importlib.util
     from pathlib import Path
+
     path = Path(__file__).resolve().parents[1] / "tools" / "doctables.py"
     spec = importlib.util.spec_from_file_location("doctables", path)
     module = importlib.util.module_from_spec(spec)
@@ -25,9 +27,18 @@ def _doctables():
     return module
 
 
-
-_SUFFIX_UNITS = {"_rad_s": "rad/s", "_nm": "N*m", "_rad": "rad", "_m": "m", "_a": "A", "_v": "V",
-                 "_n": "N", "_w": "W", "_k": "K", "_j": "J"}
+_SUFFIX_UNITS = {
+    "_rad_s": "rad/s",
+    "_nm": "N*m",
+    "_rad": "rad",
+    "_m": "m",
+    "_a": "A",
+    "_v": "V",
+    "_n": "N",
+    "_w": "W",
+    "_k": "K",
+    "_j": "J",
+}
 
 
 def _constants(prefix):
@@ -54,6 +65,7 @@ def test_layout_indices_names_units_ranges_come_from_the_catalogue():
 
 def test_signal_entries_are_complete_and_consistent():
     from ironbird.fmu.exporter import si_exponents
+
     for table in (C.INPUTS, C.OUTPUTS):
         assert len({s.name for s in table}) == len(table)
         assert len({s.icd for s in table}) == len(table)
@@ -61,9 +73,9 @@ def test_signal_entries_are_complete_and_consistent():
         assert slots == list(range(len(slots)))
         for s in table:
             assert s.kind in C.KINDS and s.meaning and s.icd
-            si_exponents(s.unit)                       # an SI unit the FMU can declare
+            si_exponents(s.unit)  # an SI unit the FMU can declare
             suffix = next((k for k in _SUFFIX_UNITS if s.name.endswith(k)), None)
-            if suffix is not None:                     # the unit in the name is the unit
+            if suffix is not None:  # the unit in the name is the unit
                 assert s.unit == _SUFFIX_UNITS[suffix], s.name
     # ICD names are unique over both directions (an ICD's names are, whatever the pattern)
     assert not {s.icd for s in C.INPUTS} & {s.icd for s in C.OUTPUTS}
@@ -77,22 +89,23 @@ def test_signal_entries_are_complete_and_consistent():
 
 def test_kernel_clamps_every_input_into_its_catalogue_range():
     from ironbird.sim.model import Model
+
     m = Model(level="full", fault_maps=())
-    assert np.array_equal(m.coefficients[L.C_IN_LO:L.C_IN_HI], [s.range[0] for s in C.INPUTS])
-    assert np.array_equal(m.coefficients[L.C_IN_HI:L.C_IN_HI + L.N_INPUTS],
-                          [s.range[1] for s in C.INPUTS])
+    assert np.array_equal(m.coefficients[L.C_IN_LO : L.C_IN_HI], [s.range[0] for s in C.INPUTS])
+    assert np.array_equal(m.coefficients[L.C_IN_HI : L.C_IN_HI + L.N_INPUTS], [s.range[1] for s in C.INPUTS])
     assert [m.inputs[s.name] for s in C.INPUTS] == [s.default for s in C.INPUTS]
     for i, s in enumerate(C.INPUTS):
         for bound, beyond in ((s.range[0], -1e3), (s.range[1], 1e3)):
             m.reset()
             m.u[i] = bound + beyond
             m.step_n(1)
-            assert m.x[L.S_U0 + i] == bound, s.name          # held input: clamped to the bound
+            assert m.x[L.S_U0 + i] == bound, s.name  # held input: clamped to the bound
 
 
 def test_fault_entries_are_complete_and_consistent():
     from ironbird.params.schema import load_schema
     from ironbird.sim.coefficients import FAULT_MAPS
+
     schema = load_schema()
     outputs = {s.name: s for s in C.OUTPUTS}
     inputs = {s.name: s for s in C.INPUTS}
@@ -109,12 +122,18 @@ def test_fault_entries_are_complete_and_consistent():
             assert outputs[f.label].recordable and f.severity_unit == outputs[f.label].unit
         else:
             assert f.severity_unit == inputs[f.input].unit
-        lev = get_level(f.level)                       # the Table-5 level holds it on
+        lev = get_level(f.level)  # the Table-5 level holds it on
         assert lev.fault_inputs == ((f.input, f.on_value),)
         assert lev.flags == get_level("full").flags
     v22 = dict(get_level("V22").fault_inputs)
-    assert v22 == {"magnet_degradation": 0.2, "eccentricity": 0.3, "tts_onset": 1.0,
-                   "switch_open": 1.0, "backlash_fault": 1.0, "efficiency_loss": 0.2}
+    assert v22 == {
+        "magnet_degradation": 0.2,
+        "eccentricity": 0.3,
+        "tts_onset": 1.0,
+        "switch_open": 1.0,
+        "backlash_fault": 1.0,
+        "efficiency_loss": 0.2,
+    }
 
 
 def test_consumers_use_the_catalogue():
@@ -123,16 +142,28 @@ def test_consumers_use_the_catalogue():
     from ironbird.link import icd
     from ironbird.rt.rig import Rig
     from ironbird.sim import batch
+
     assert spec.FAULT_TYPES == ("healthy",) + tuple(f.code for f in C.FAULTS)
-    assert spec.MODIFIABLE_INPUTS == ("position_cmd_m", "speed_cmd_rad_s", "current_cmd_a",
-                                      "hinge_moment_nm", "motor_load_torque_nm",
-                                      "imposed_speed_rad_s")
+    assert spec.MODIFIABLE_INPUTS == (
+        "position_cmd_m",
+        "speed_cmd_rad_s",
+        "current_cmd_a",
+        "hinge_moment_nm",
+        "motor_load_torque_nm",
+        "imposed_speed_rad_s",
+    )
     assert schedule.SEVERITY_UNITS["MTBCKL"] == "m" and schedule.LABEL_SIGNALS["EMTTS"] == "tts_fraction"
     assert batch.DISCRETE == ("friction_mode", "status")
     assert "energy_dc_j" not in batch.RECORDABLE and len(batch.RECORDABLE) == L.N_OUTPUTS - 4
     assert batch.FRAME_RATE_HZ == Rig("r", "s").frame_rate_hz == C.FRAME_RATE_HZ == 500.0
-    assert exporter.DISCRETE_INPUTS == ("mode", "brake_release", "rotor_condition", "tts_onset",
-                                        "switch_open", "backlash_fault")
+    assert exporter.DISCRETE_INPUTS == (
+        "mode",
+        "brake_release",
+        "rotor_condition",
+        "tts_onset",
+        "switch_open",
+        "backlash_fault",
+    )
     assert icd.EMA_INPUTS["tts_onset"].types == ("integer", "float")
     assert icd.DEFAULT_EMA_INPUTS[:3] == ("position_cmd", "brake_release", "mode")
 
@@ -140,9 +171,9 @@ def test_consumers_use_the_catalogue():
 def test_fault_codes_in_the_fmu_exporter_follow_the_catalogue():
     from ironbird.errors import InputError
     from ironbird.fmu.exporter import parse_faults
+
     full = get_level("full")
-    assert parse_faults(["REBCKL=1", "EMSE=0.3"], full) == {"backlash_fault": 2.0,
-                                                            "eccentricity": 0.3}
+    assert parse_faults(["REBCKL=1", "EMSE=0.3"], full) == {"backlash_fault": 2.0, "eccentricity": 0.3}
     with pytest.raises(InputError, match="backlash_fault variant"):
         parse_faults(["MTBCKL=2"], full)
     # a fault is refused below the catalogue's min_level, accepted from it on
@@ -205,15 +236,20 @@ print(json.dumps(out))
 
 
 def test_a_new_signal_and_fault_reach_icd_fmu_and_campaign(tmp_path):
-    done = subprocess.run([sys.executable, "-c", textwrap.dedent(_DUMMY), str(tmp_path / "d")],
-                          capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(_DUMMY), str(tmp_path / "d")],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr
     out = json.loads(done.stdout.splitlines()[-1])
     # ICD: the slots put both into a generated ICD, at their place, with their units
     assert [s for s, _ in out["icd_in"]][12] == "dummy_severity"
     assert ["dummy_voltage", "V"] in out["icd_out"]
-    assert [s for s, _ in out["icd_out"]].index("dummy_voltage") == \
-        [s for s, _ in out["icd_out"]].index("status") + 1
+    assert [s for s, _ in out["icd_out"]].index("dummy_voltage") == [s for s, _ in out["icd_out"]].index(
+        "status"
+    ) + 1
     # FMU: an input and an output variable; the code is a --fault accepted from its min_level
     assert out["fmu_has_output"] and out["fmu_has_input"]
     assert out["fmu_fault"] == {"dummy_severity": 0.25}

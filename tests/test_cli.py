@@ -20,8 +20,15 @@ def test_simulate_json_for_every_builtin_scenario(capsys, scenario):
     code, out, _ = run(capsys, "simulate", scenario, "--json")
     assert code == 0
     d = json.loads(out)
-    assert set(d) == {"scenario", "level", "steps", "states", "energy_balance_relative_error",
-                      "status_counts", "wall_s"}
+    assert set(d) == {
+        "scenario",
+        "level",
+        "steps",
+        "states",
+        "energy_balance_relative_error",
+        "status_counts",
+        "wall_s",
+    }
     assert d["scenario"] == scenario and d["level"] == "full" and d["states"] >= 23
     assert d["energy_balance_relative_error"] <= 0.005
 
@@ -29,6 +36,7 @@ def test_simulate_json_for_every_builtin_scenario(capsys, scenario):
 def test_simulate_writes_parquet_with_units_and_a_plot(capsys, tmp_path):
     import pandas as pd
     import pyarrow.parquet as pq
+
     out_file, png = tmp_path / "x.parquet", tmp_path / "p.png"
     code, text, _ = run(capsys, "simulate", "position_loop", "--out", str(out_file), "--plot", str(png))
     assert code == 0 and "energy" in text
@@ -43,8 +51,9 @@ def test_simulate_writes_parquet_with_units_and_a_plot(capsys, tmp_path):
 
 
 def test_simulate_level_and_override(capsys):
-    code, out, _ = run(capsys, "simulate", "speed_loop", "--level", "V1", "--json",
-                       "--set", "motor.resistance_ohm=1.2")
+    code, out, _ = run(
+        capsys, "simulate", "speed_loop", "--level", "V1", "--json", "--set", "motor.resistance_ohm=1.2"
+    )
     assert code == 0 and json.loads(out)["level"] == "reference"
 
 
@@ -52,7 +61,9 @@ def _loop_resistance(path):
     """(R + R_conduction) from the blocked-rotor part of current_loop (t < 4.9 ms, no back-EMF):
     integral of v_q dt = (R + R_cond) integral of i_q dt + L_q (i_q(end) - i_q(0))."""
     import pandas as pd
+
     from ironbird.params import load_params
+
     df = pd.read_parquet(path)
     s = df[df["time_s"] < 0.0049]
     dt = float(s["time_s"].iloc[1] - s["time_s"].iloc[0])
@@ -63,13 +74,19 @@ def _loop_resistance(path):
 
 def test_set_changes_the_simulated_physics_and_the_recorded_parameters(capsys, tmp_path):
     import pyarrow.parquet as pq
+
     from ironbird.params import load_params
+
     ps = load_params()
     r0, r_cond = ps["motor.resistance_ohm"], ps["inverter.conduction_resistance_ohm"]
     a, b = tmp_path / "a.parquet", tmp_path / "b.parquet"
     assert run(capsys, "simulate", "current_loop", "--out", str(a))[0] == 0
-    assert run(capsys, "simulate", "current_loop", "--out", str(b),
-               "--set", f"motor.resistance_ohm={1.2 * r0!r}")[0] == 0
+    assert (
+        run(
+            capsys, "simulate", "current_loop", "--out", str(b), "--set", f"motor.resistance_ohm={1.2 * r0!r}"
+        )[0]
+        == 0
+    )
     # the winding resistance the loop sees is the one set (the inverter's adds to it)
     assert _loop_resistance(a) == pytest.approx(r0 + r_cond, rel=0.01)
     assert _loop_resistance(b) == pytest.approx(1.2 * r0 + r_cond, rel=0.01)
@@ -96,6 +113,7 @@ def test_params_show_and_check(capsys, tmp_path):
     code, out, _ = run(capsys, "params", "show")
     assert code == 0 and "resistance_ohm" in out and "ohm" in out
     from ironbird.params import REFERENCE_PATH
+
     code, out, _ = run(capsys, "params", "check", str(REFERENCE_PATH))
     assert code == 0 and out.startswith("OK")
     bad = tmp_path / "bad.toml"
@@ -125,9 +143,11 @@ def test_dynamics_json_has_sixteen_rows_within_ten_percent(capsys):
 @pytest.mark.slow
 def test_bench_json_reports_every_level(capsys):
     from ironbird.sim.levels import LEVELS
+
     code, out, _ = run(capsys, "bench", "--quick", "--runs", "1", "--json")
     assert code == 0
     d = json.loads(out)
-    assert [r["level"] for r in d["levels"]] == [lev.version for lev in LEVELS.values()] or \
-        [r["level"] for r in d["levels"]] == list(LEVELS)
+    assert [r["level"] for r in d["levels"]] == [lev.version for lev in LEVELS.values()] or [
+        r["level"] for r in d["levels"]
+    ] == list(LEVELS)
     assert all(np.isfinite(r["tet_mean_us"]) and r["tet_mean_us"] > 0 for r in d["levels"])

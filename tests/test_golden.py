@@ -22,7 +22,8 @@ def test_level_x_scenario_unchanged(run):
     assert sorted(got["sums"]) == sorted(want["sums"]), "the set of output signals changed"
     if _SAME_ENV:
         assert got["sha256"] == want["sha256"], f"{run}: not bit-identical to the recorded run"
-    else:     # another libm / compiler: the same physics to rounding
+    else:  # another libm / compiler: the same physics to rounding
         for name, (s, s2) in want["sums"].items():
-            np.testing.assert_allclose(got["sums"][name], [s, s2], rtol=1e-9, atol=1e-12,
-                                       err_msg=f"{run}: {name}")
+            np.testing.assert_allclose(
+                got["sums"][name], [s, s2], rtol=1e-9, atol=1e-12, err_msg=f"{run}: {name}"
+            )

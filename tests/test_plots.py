@@ -14,11 +14,24 @@ def make(meta=None, scale=1.0):
     pos = scale * 0.01 * (1 - np.exp(-np.clip(t - 0.5, 0, None) / 0.05))
     cur = 5.0 * np.sin(2 * np.pi * 3 * t)
     temp = 300.0 + t
-    return Results(t, {"position_cmd_m": cmd, "rod_position_m": pos, "motor_current_a": cur,
-                       "winding_temp_k": temp, "speed_rad_s": 10 * np.cos(t)},
-                   {"position_cmd_m": "m", "rod_position_m": "m", "motor_current_a": "A",
-                    "winding_temp_k": "K", "speed_rad_s": "rad/s"},
-                   meta if meta is not None else {"scenario": "step_response"})
+    return Results(
+        t,
+        {
+            "position_cmd_m": cmd,
+            "rod_position_m": pos,
+            "motor_current_a": cur,
+            "winding_temp_k": temp,
+            "speed_rad_s": 10 * np.cos(t),
+        },
+        {
+            "position_cmd_m": "m",
+            "rod_position_m": "m",
+            "motor_current_a": "A",
+            "winding_temp_k": "K",
+            "speed_rad_s": "rad/s",
+        },
+        meta if meta is not None else {"scenario": "step_response"},
+    )
 
 
 def check_png(path, panels):
@@ -30,14 +43,13 @@ def check_png(path, panels):
 
 def test_plot_results_groups_by_unit(tmp_path):
     r = make()
-    out = plot_results(r, tmp_path / "r.png", signals=["position_cmd_m", "rod_position_m",
-                                                       "motor_current_a"])
+    out = plot_results(r, tmp_path / "r.png", signals=["position_cmd_m", "rod_position_m", "motor_current_a"])
     assert out == tmp_path / "r.png"
     check_png(out, panels=2)
     fig = _results_figure(r, ["position_cmd_m", "rod_position_m", "motor_current_a"])
     axes = fig.get_axes()
     assert len(axes) == 2
-    assert len(axes[0].get_lines()) == 2          # command and response overlaid
+    assert len(axes[0].get_lines()) == 2  # command and response overlaid
     assert axes[0].get_ylabel() == "[m]"
     assert axes[1].get_ylabel() == "motor_current_a [A]"
     assert axes[1].get_xlabel() == "time [s]"
@@ -48,7 +60,7 @@ def test_plot_results_groups_by_unit(tmp_path):
 def test_default_signals_first_four(tmp_path):
     r = make()
     fig = _results_figure(r)
-    assert len(fig.get_axes()) == 3                # m (2 signals), A, K
+    assert len(fig.get_axes()) == 3  # m (2 signals), A, K
     check_png(plot_results(r, tmp_path / "d.png", title="custom"), panels=3)
     assert _results_figure(r, title="custom")._suptitle.get_text() == "custom"
 
@@ -56,8 +68,7 @@ def test_default_signals_first_four(tmp_path):
 def test_key_signals_from_metadata(tmp_path):
     r = make({"scenario": {"name": "sc"}, "key_signals": ["speed_rad_s", "winding_temp_k"]})
     fig = _results_figure(r)
-    assert [ax.get_ylabel() for ax in fig.get_axes()] == ["speed_rad_s [rad/s]",
-                                                           "winding_temp_k [K]"]
+    assert [ax.get_ylabel() for ax in fig.get_axes()] == ["speed_rad_s [rad/s]", "winding_temp_k [K]"]
     assert fig._suptitle.get_text() == "sc"
     check_png(plot_results(r, tmp_path / "k.png"), panels=2)
 
@@ -82,9 +93,8 @@ def test_plot_overlay(tmp_path):
 
 def test_overlay_unit_mismatch(tmp_path):
     ref = make()
-    other = Results(ref.time_s, {"rod_position_m": ref["rod_position_m"] * 1000},
-                    {"rod_position_m": "mm"})
-    with pytest.raises(ValueError, match="rod_position_m.*'m'.*'mm'"):
+    other = Results(ref.time_s, {"rod_position_m": ref["rod_position_m"] * 1000}, {"rod_position_m": "mm"})
+    with pytest.raises(ValueError, match=r"rod_position_m.*'m'.*'mm'"):
         plot_overlay(ref, other, tmp_path / "o.png", ["rod_position_m"])
     with pytest.raises(ValueError, match="unknown signal 'motor_current_a'"):
         plot_overlay(ref, other, tmp_path / "o.png", ["motor_current_a"])

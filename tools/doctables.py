@@ -22,8 +22,13 @@ from ironbird.core import catalog as C
 _BEGIN = "<!-- generated: {name} (python tools/doctables.py; edit src/ironbird/core/catalog.py) -->"
 _END = "<!-- end generated: {name} -->"
 #: generated table -> the docs file it lives in
-FILES = {"signals": "model.md", "faults": "faults.md", "icd": "link.md", "fmu": "fmu.md",
-         "campaign_faults": "campaign.md"}
+FILES = {
+    "signals": "model.md",
+    "faults": "faults.md",
+    "icd": "link.md",
+    "fmu": "fmu.md",
+    "campaign_faults": "campaign.md",
+}
 
 
 def _row(*cells) -> str:
@@ -44,13 +49,33 @@ def _level(name: str) -> str:
 
 def signals_table() -> str:
     """Every input and output of the step: name, unit, range, kind, ICD name, meaning."""
-    rows = [_row(f"input {i}", f"`{s.name}`", s.unit, _range(*s.range), s.kind,
-                 f"{s.default:g}", f"`{s.icd}`", s.meaning) for i, s in enumerate(C.INPUTS)]
-    rows += [_row(f"output {i}", f"`{s.name}`", s.unit, "", s.kind
-                  + ("" if s.recordable else " (not in campaigns)"), "", f"`{s.icd}`", s.meaning)
-             for i, s in enumerate(C.OUTPUTS)]
-    return _table(("index", "name", "unit", "range", "kind", "initial", "ICD signal", "meaning"),
-                  rows)
+    rows = [
+        _row(
+            f"input {i}",
+            f"`{s.name}`",
+            s.unit,
+            _range(*s.range),
+            s.kind,
+            f"{s.default:g}",
+            f"`{s.icd}`",
+            s.meaning,
+        )
+        for i, s in enumerate(C.INPUTS)
+    ]
+    rows += [
+        _row(
+            f"output {i}",
+            f"`{s.name}`",
+            s.unit,
+            "",
+            s.kind + ("" if s.recordable else " (not in campaigns)"),
+            "",
+            f"`{s.icd}`",
+            s.meaning,
+        )
+        for i, s in enumerate(C.OUTPUTS)
+    ]
+    return _table(("index", "name", "unit", "range", "kind", "initial", "ICD signal", "meaning"), rows)
 
 
 def _injected(f) -> str:
@@ -64,55 +89,85 @@ def _injected(f) -> str:
 
 def faults_table() -> str:
     """The faults: code, Table-5 level, input, the level that models it, model and signature."""
-    rows = [_row(f"{f.code} {f.name}", f"{f.level}: {f.text}",
-                 _injected(f), _level(f.min_level), f.model, f.signature) for f in C.FAULTS]
-    return _table(("fault", "Table 5 level", "input", "modelled from", "model", "where it shows"),
-                  rows)
+    rows = [
+        _row(
+            f"{f.code} {f.name}",
+            f"{f.level}: {f.text}",
+            _injected(f),
+            _level(f.min_level),
+            f.model,
+            f.signature,
+        )
+        for f in C.FAULTS
+    ]
+    return _table(("fault", "Table 5 level", "input", "modelled from", "model", "where it shows"), rows)
 
 
 def icd_table() -> str:
     """Every signal an ICD may carry, per actuator kind and direction (``ironbird icd --list``)."""
     from ironbird.link import icd as I
-    groups = (("inputs", "EMA", I.EMA_INPUTS, I.DEFAULT_EMA_INPUTS),
-              ("inputs", "servo", I.SERVO_INPUTS, I.DEFAULT_SERVO_INPUTS),
-              ("outputs", "EMA", I.EMA_OUTPUTS, I.DEFAULT_EMA_OUTPUTS),
-              ("outputs", "servo", I.SERVO_OUTPUTS, I.DEFAULT_SERVO_OUTPUTS),
-              ("outputs", f"`{I.LINK}`", I.LINK_OUTPUTS, I.DEFAULT_LINK_OUTPUTS),
-              ("outputs", f"`{I.BUS}`", I.BUS_OUTPUTS, I.DEFAULT_BUS_OUTPUTS))
-    rows = [_row(direction, unit, f"`{d.signal}`", d.unit, " / ".join(d.types),
-                 "yes" if d.signal in generated else "", d.description)
-            for direction, unit, cat, generated in groups for d in cat.values()]
-    return _table(("direction", "unit", "signal", "unit of value", "type", "generated", "meaning"),
-                  rows)
+
+    groups = (
+        ("inputs", "EMA", I.EMA_INPUTS, I.DEFAULT_EMA_INPUTS),
+        ("inputs", "servo", I.SERVO_INPUTS, I.DEFAULT_SERVO_INPUTS),
+        ("outputs", "EMA", I.EMA_OUTPUTS, I.DEFAULT_EMA_OUTPUTS),
+        ("outputs", "servo", I.SERVO_OUTPUTS, I.DEFAULT_SERVO_OUTPUTS),
+        ("outputs", f"`{I.LINK}`", I.LINK_OUTPUTS, I.DEFAULT_LINK_OUTPUTS),
+        ("outputs", f"`{I.BUS}`", I.BUS_OUTPUTS, I.DEFAULT_BUS_OUTPUTS),
+    )
+    rows = [
+        _row(
+            direction,
+            unit,
+            f"`{d.signal}`",
+            d.unit,
+            " / ".join(d.types),
+            "yes" if d.signal in generated else "",
+            d.description,
+        )
+        for direction, unit, cat, generated in groups
+        for d in cat.values()
+    ]
+    return _table(("direction", "unit", "signal", "unit of value", "type", "generated", "meaning"), rows)
 
 
 def fmu_table() -> str:
     """The FMU's variables: value references, causality, names and variability."""
     from ironbird.fmu import exporter as E
     from ironbird.params.schema import load_schema
+
     volts = load_schema()["supply.voltage_v"]
     ins, outs = E.variable_names()
     discrete_in = ", ".join(f"`{s.name}`" for s in C.INPUTS if s.kind != "continuous")
     discrete_out = ", ".join(f"`{n}`" for s, n in zip(C.OUTPUTS, outs) if s.kind != "continuous")
     renamed = ", ".join(f"`{n}`" for s, n in zip(C.OUTPUTS, outs) if n != s.name)
     rows = [
-        _row(f"{E.VR_INPUT0} … {E.VR_INPUT0 + len(ins) - 1}", "input",
-             "`core.catalog.INPUTS` in order: names, units, meanings and `min`/`max` (the input "
-             "ranges) as in the catalogue; `start` = the model's defaults (brake released) with "
-             f"the level's and `--fault` fault values.  {discrete_in} are `discrete`, the others "
-             "`continuous`"),
-        _row(f"{E.VR_OUTPUT0} … {E.VR_OUTPUT0 + len(outs) - 1}", "output",
-             "`core.catalog.OUTPUTS` in order.  FMI names must be unique: an output that shares "
-             f"its name with an input is prefixed `{E.OUTPUT_COLLISION_PREFIX}` ({renamed}); all "
-             f"other names are the catalogue's.  {discrete_out} are `discrete`, the others "
-             "`continuous`"),
-        _row(E.VR_PARAM0, "parameter (fixed)",
-             f"`supply_voltage_v` [V], {_range(volts.min, volts.max)} V: set before "
-             "`fmi2ExitInitializationMode`, which recomputes the three coefficients it enters "
-             "(`v_dc`, `v_max = max_modulation·V/√3`, `1/v_dc`) at no per-step cost.  The exporter "
-             "checks against `build_coefficients` that the recomputed vector equals, bit for bit, "
-             "the one of the parameter set with that voltage; if a future model makes the voltage "
-             "enter other coefficients, the parameter is left out (with a warning)."),
+        _row(
+            f"{E.VR_INPUT0} … {E.VR_INPUT0 + len(ins) - 1}",
+            "input",
+            "`core.catalog.INPUTS` in order: names, units, meanings and `min`/`max` (the input "
+            "ranges) as in the catalogue; `start` = the model's defaults (brake released) with "
+            f"the level's and `--fault` fault values.  {discrete_in} are `discrete`, the others "
+            "`continuous`",
+        ),
+        _row(
+            f"{E.VR_OUTPUT0} … {E.VR_OUTPUT0 + len(outs) - 1}",
+            "output",
+            "`core.catalog.OUTPUTS` in order.  FMI names must be unique: an output that shares "
+            f"its name with an input is prefixed `{E.OUTPUT_COLLISION_PREFIX}` ({renamed}); all "
+            f"other names are the catalogue's.  {discrete_out} are `discrete`, the others "
+            "`continuous`",
+        ),
+        _row(
+            E.VR_PARAM0,
+            "parameter (fixed)",
+            f"`supply_voltage_v` [V], {_range(volts.min, volts.max)} V: set before "
+            "`fmi2ExitInitializationMode`, which recomputes the three coefficients it enters "
+            "(`v_dc`, `v_max = max_modulation·V/√3`, `1/v_dc`) at no per-step cost.  The exporter "
+            "checks against `build_coefficients` that the recomputed vector equals, bit for bit, "
+            "the one of the parameter set with that voltage; if a future model makes the voltage "
+            "enter other coefficients, the parameter is left out (with a warning).",
+        ),
     ]
     return _table(("value reference", "causality", "names"), rows)
 
@@ -121,23 +176,34 @@ def campaign_faults_table() -> str:
     """The keys of ``[faults.<TYPE>]`` of a campaign spec, per fault class."""
     from ironbird.campaign.spec import FAULTS, _fault_settings
     from ironbird.params.schema import load_schema
+
     schema = load_schema()
     rows = []
     for code in FAULTS:
         for key, s in _fault_settings(code, None, schema, None).items():
             if key == "onset_s" and code != next(iter(FAULTS)):
                 continue
-            default = ("required" if s.required else "base set" if s.param
-                       else f"{s.default:g}")
-            allowed = ("[0, shortest simulated duration)" if key == "onset_s"
-                       else f"{s.allowed()} (the parameter's)" if s.param else s.allowed())
-            rows.append(_row("all" if key == "onset_s" else code, f"`{key}`", s.unit, allowed,
-                             default, s.meaning))
+            default = "required" if s.required else "base set" if s.param else f"{s.default:g}"
+            allowed = (
+                "[0, shortest simulated duration)"
+                if key == "onset_s"
+                else f"{s.allowed()} (the parameter's)"
+                if s.param
+                else s.allowed()
+            )
+            rows.append(
+                _row("all" if key == "onset_s" else code, f"`{key}`", s.unit, allowed, default, s.meaning)
+            )
     return _table(("fault", "key", "unit", "allowed", "default", "meaning"), rows)
 
 
-TABLES = {"signals": signals_table, "faults": faults_table, "icd": icd_table, "fmu": fmu_table,
-          "campaign_faults": campaign_faults_table}
+TABLES = {
+    "signals": signals_table,
+    "faults": faults_table,
+    "icd": icd_table,
+    "fmu": fmu_table,
+    "campaign_faults": campaign_faults_table,
+}
 
 
 def docs_dir() -> Path:

@@ -20,8 +20,9 @@ from ironbird.hifi import simulate_hifi
 METHODS = ("zoh-Radau", "Radau", "BDF", "LSODA")
 
 
-def compare_methods(scenario: str = "speed_loop", duration_s: float = 0.05, params=None,
-                    methods=METHODS) -> dict:
+def compare_methods(
+    scenario: str = "speed_loop", duration_s: float = 0.05, params=None, methods=METHODS
+) -> dict:
     """{method: wall_s, ms_per_period, final rotor speed [rad/s] and rod position [m], solver
     steps} of ``simulate_hifi(scenario, params, method=..., duration_s=...)`` per method."""
     out = {}
@@ -29,10 +30,13 @@ def compare_methods(scenario: str = "speed_loop", duration_s: float = 0.05, para
         t0 = time.perf_counter()
         res = simulate_hifi(scenario, params, method=m, duration_s=duration_s)
         wall = time.perf_counter() - t0
-        out[m] = {"wall_s": wall, "ms_per_period": wall / len(res) * 1e3,
-                  "final_rotor_speed_rad_s": float(res["rotor_speed_rad_s"][-1]),
-                  "final_rod_position_m": float(res["rod_position_m"][-1]),
-                  "solver_steps": int(np.sum(res["solver_steps"]))}
+        out[m] = {
+            "wall_s": wall,
+            "ms_per_period": wall / len(res) * 1e3,
+            "final_rotor_speed_rad_s": float(res["rotor_speed_rad_s"][-1]),
+            "final_rod_position_m": float(res["rod_position_m"][-1]),
+            "solver_steps": int(np.sum(res["solver_steps"])),
+        }
     return out
 
 

@@ -11,11 +11,11 @@ import difflib
 from collections.abc import Iterable
 from typing import Any
 
-MAX_ECHO = 120    # characters of an offending value shown in a message
-MAX_LISTED = 40   # errors listed in the message of InputErrors (all are kept in .errors)
+MAX_ECHO = 120  # characters of an offending value shown in a message
+MAX_LISTED = 40  # errors listed in the message of InputErrors (all are kept in .errors)
 
 
-def echo(value) -> str:
+def echo(value: object) -> str:
     """``repr(value)``, cut to :data:`MAX_ECHO` characters (with the full length), and a short
     description for what has no printable repr (an integer of thousands of digits, a structure
     nested too deeply)."""
@@ -38,8 +38,17 @@ def cut(text: str) -> str:
 class InputError(ValueError):
     """A user-supplied value is unusable.  ``str(err)`` is a complete, one-line explanation."""
 
-    def __init__(self, source: str, key: str, problem: str, *, value: Any = None, unit: str | None = None,
-                 allowed: str | None = None, suggestion: str | None = None) -> None:
+    def __init__(
+        self,
+        source: str,
+        key: str,
+        problem: str,
+        *,
+        value: Any = None,
+        unit: str | None = None,
+        allowed: str | None = None,
+        suggestion: str | None = None,
+    ) -> None:
         self.source = source
         self.key = key
         self.problem = problem

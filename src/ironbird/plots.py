@@ -38,9 +38,11 @@ def _check_signals(func: str, signals, *results: Results) -> list[str]:
         for name in names:
             if name not in res:
                 match = close_match(name, res.names)
-                raise ValueError(f"{func}: unknown signal {name!r}"
-                                 + (f"; did you mean {match!r}?" if match else "")
-                                 + f" (available: {', '.join(res.names)})")
+                raise ValueError(
+                    f"{func}: unknown signal {name!r}"
+                    + (f"; did you mean {match!r}?" if match else "")
+                    + f" (available: {', '.join(res.names)})"
+                )
     return names
 
 
@@ -90,8 +92,7 @@ def _save(fig, path) -> Path:
     return path
 
 
-def _results_figure(results: Results, signals: list[str] | None = None,
-                    title: str | None = None):
+def _results_figure(results: Results, signals: list[str] | None = None, title: str | None = None):
     if len(results) == 0:
         raise ValueError("plot_results: results are empty")
     if signals is None:
@@ -109,30 +110,43 @@ def _results_figure(results: Results, signals: list[str] | None = None,
     return fig
 
 
-def plot_results(results: Results, path, signals: list[str] | None = None,
-                 title: str | None = None) -> Path:
+def plot_results(results: Results, path, signals: list[str] | None = None, title: str | None = None) -> Path:
     """Plot ``signals`` (default: ``metadata["key_signals"]`` or the first 4) to a PNG at ``path``."""
     return _save(_results_figure(results, signals, title), path)
 
 
-def _overlay_figure(reference: Results, other: Results, signals: list[str],
-                    labels=("reference", "model"), title: str | None = None):
+def _overlay_figure(
+    reference: Results,
+    other: Results,
+    signals: list[str],
+    labels=("reference", "model"),
+    title: str | None = None,
+):
     if len(reference) == 0 or len(other) == 0:
         raise ValueError("plot_overlay: results are empty")
     names = _check_signals("plot_overlay", signals, reference, other)
     for name in names:
         if reference.unit(name) != other.unit(name):
-            raise ValueError(f"plot_overlay: signal {name!r}: unit {reference.unit(name)!r} in "
-                             f"{labels[0]} but {other.unit(name)!r} in {labels[1]}")
+            raise ValueError(
+                f"plot_overlay: signal {name!r}: unit {reference.unit(name)!r} in "
+                f"{labels[0]} but {other.unit(name)!r} in {labels[1]}"
+            )
     groups = _group_by_unit(reference, names)
     fig, axes = _new_figure(len(groups), title if title is not None else scenario_title(reference))
     for i, (ax, (unit, group)) in enumerate(zip(axes, groups.items())):
         for k, name in enumerate(group):
             color = f"C{k % 10}"
-            ax.plot(reference.time_s, reference[name], color=color, linewidth=1.6,
-                    label=f"{name} ({labels[0]})")
-            ax.plot(other.time_s, other[name], color=color, linewidth=1.2, linestyle="--",
-                    label=f"{name} ({labels[1]})")
+            ax.plot(
+                reference.time_s, reference[name], color=color, linewidth=1.6, label=f"{name} ({labels[0]})"
+            )
+            ax.plot(
+                other.time_s,
+                other[name],
+                color=color,
+                linewidth=1.2,
+                linestyle="--",
+                label=f"{name} ({labels[1]})",
+            )
         _finish_axes(ax, unit, group, i == len(axes) - 1)
     t0 = min(reference.time_s[0], other.time_s[0])
     t1 = max(reference.time_s[-1], other.time_s[-1])
@@ -141,7 +155,13 @@ def _overlay_figure(reference: Results, other: Results, signals: list[str],
     return fig
 
 
-def plot_overlay(reference: Results, other: Results, path, signals: list[str],
-                 labels=("reference", "model"), title: str | None = None) -> Path:
+def plot_overlay(
+    reference: Results,
+    other: Results,
+    path,
+    signals: list[str],
+    labels=("reference", "model"),
+    title: str | None = None,
+) -> Path:
     """Overlay ``signals`` of ``reference`` (solid) and ``other`` (dashed) in a PNG at ``path``."""
     return _save(_overlay_figure(reference, other, signals, labels, title), path)

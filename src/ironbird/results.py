@@ -12,10 +12,15 @@ import json
 import math
 import re
 from collections.abc import Iterable, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ironbird.errors import close_match
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 TIME_NAME = "time_s"
 TIME_UNIT = "s"
@@ -25,7 +30,7 @@ _BAD_NAME = re.compile(r"[\s,\[\]\"'#]")
 _BAD_UNIT = re.compile(r"[\r\n,\[\]\"]")
 
 
-def jsonable(obj, *, finite: bool = True):
+def jsonable(obj: Any, *, finite: bool = True) -> Any:
     """``obj`` in JSON's types, for ``json.dumps``: dicts rebuilt (keys kept), lists, tuples, sets
     and NumPy arrays as lists, NumPy scalars as Python numbers and bools.  With ``finite`` NaN and
     +/-inf become None (strict JSON); without, they stay floats (``NaN``/``Infinity`` tokens).
@@ -43,7 +48,7 @@ def jsonable(obj, *, finite: bool = True):
     return obj
 
 
-def _readonly_f64(values, what: str) -> np.ndarray:
+def _readonly_f64(values: ArrayLike, what: str) -> np.ndarray:
     try:
         arr = np.array(values, dtype=np.float64, copy=True)
     except (TypeError, ValueError) as exc:
@@ -57,10 +62,15 @@ def _readonly_f64(values, what: str) -> np.ndarray:
 class Results:
     """Time vector plus named, unit-tagged signals of one simulation run."""
 
-    __slots__ = ("_time", "_signals", "_units", "metadata")
+    __slots__ = ("_signals", "_time", "_units", "metadata")
 
-    def __init__(self, time_s, signals: Mapping[str, np.ndarray], units: Mapping[str, str],
-                 metadata: dict | None = None):
+    def __init__(
+        self,
+        time_s: ArrayLike,
+        signals: Mapping[str, ArrayLike],
+        units: Mapping[str, str],
+        metadata: dict | None = None,
+    ) -> None:
         time = _readonly_f64(time_s, f"Results: {TIME_NAME}")
         if not np.all(np.isfinite(time)):
             raise ValueError(f"Results: {TIME_NAME}: contains non-finite values")
@@ -70,31 +80,40 @@ class Results:
         sigs: dict[str, np.ndarray] = {}
         for name, values in signals.items():
             if not isinstance(name, str) or not name or _BAD_NAME.search(name):
-                raise ValueError(f"Results: signal name {name!r} is invalid "
-                                 "(non-empty, no whitespace, commas, brackets, quotes or '#')")
+                raise ValueError(
+                    f"Results: signal name {name!r} is invalid "
+                    "(non-empty, no whitespace, commas, brackets, quotes or '#')"
+                )
             if name == TIME_NAME:
                 raise ValueError(f"Results: signal {name!r}: name is reserved for the time vector")
             arr = _readonly_f64(values, f"Results: signal {name!r}")
             if arr.shape != time.shape:
-                raise ValueError(f"Results: signal {name!r}: length {arr.size} does not match "
-                                 f"{TIME_NAME} length {time.size}")
+                raise ValueError(
+                    f"Results: signal {name!r}: length {arr.size} does not match "
+                    f"{TIME_NAME} length {time.size}"
+                )
             sigs[name] = arr
 
         unit_map: dict[str, str] = {}
         for name in sigs:
             if name not in units:
-                raise ValueError(f"Results: signal {name!r}: no unit given "
-                                 "(use SI, e.g. 'm', 'rad/s', 'A', or '1' for dimensionless)")
+                raise ValueError(
+                    f"Results: signal {name!r}: no unit given "
+                    "(use SI, e.g. 'm', 'rad/s', 'A', or '1' for dimensionless)"
+                )
             unit = units[name]
             if not isinstance(unit, str) or not unit or _BAD_UNIT.search(unit):
-                raise ValueError(f"Results: signal {name!r}: invalid unit {unit!r} "
-                                 "(non-empty string without commas, brackets, quotes or newlines; "
-                                 "'1' for dimensionless)")
+                raise ValueError(
+                    f"Results: signal {name!r}: invalid unit {unit!r} "
+                    "(non-empty string without commas, brackets, quotes or newlines; "
+                    "'1' for dimensionless)"
+                )
             unit_map[name] = unit
         extra = [n for n in units if n not in sigs and n != TIME_NAME]
         if extra:
-            raise ValueError(f"Results: unit given for unknown signal {extra[0]!r}"
-                             + _suggest(extra[0], sigs))
+            raise ValueError(
+                f"Results: unit given for unknown signal {extra[0]!r}" + _suggest(extra[0], sigs)
+            )
 
         meta = dict(metadata) if metadata is not None else {}
         try:
@@ -140,14 +159,13 @@ class Results:
         return int(self._time.size)
 
     def __repr__(self) -> str:
-        return (f"Results({len(self)} samples, {self.duration_s:g} s, "
-                f"signals={list(self._signals)})")
+        return f"Results({len(self)} samples, {self.duration_s:g} s, signals={list(self._signals)})"
 
     @property
     def duration_s(self) -> float:
         return float(self._time[-1] - self._time[0]) if self._time.size else 0.0
 
-    def at(self, name: str, t_s):
+    def at(self, name: str, t_s: ArrayLike) -> float | np.ndarray:
         """Linear interpolation of signal ``name`` at time(s) ``t_s`` (within the recorded span)."""
         values = self[name]
         if self._time.size == 0:
@@ -155,8 +173,7 @@ class Results:
         t = np.asarray(t_s, dtype=np.float64)
         t0, t1 = self._time[0], self._time[-1]
         if np.any(~np.isfinite(t)) or np.any(t < t0) or np.any(t > t1):
-            raise ValueError(f"signal {name!r}: time {t_s!r} s outside recorded span "
-                             f"[{t0:g}, {t1:g}] s")
+            raise ValueError(f"signal {name!r}: time {t_s!r} s outside recorded span [{t0:g}, {t1:g}] s")
         out = np.interp(t, self._time, values)
         return float(out) if out.ndim == 0 else out
 
@@ -169,17 +186,19 @@ class Results:
     # --- derived results ----------------------------------------------------------------------
     def select(self, names: Iterable[str]) -> Results:
         names = [names] if isinstance(names, str) else list(names)
-        return Results(self._time, {n: self[n] for n in names},
-                       {n: self._units[n] for n in names}, self.metadata)
+        return Results(
+            self._time, {n: self[n] for n in names}, {n: self._units[n] for n in names}, self.metadata
+        )
 
     def decimate(self, every: int) -> Results:
         """Keep every ``every``-th sample, starting with the first."""
         if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
             raise ValueError(f"decimate: every must be a positive integer, got {every!r}")
-        return Results(self._time[::every], {n: v[::every] for n, v in self._signals.items()},
-                       self._units, self.metadata)
+        return Results(
+            self._time[::every], {n: v[::every] for n, v in self._signals.items()}, self._units, self.metadata
+        )
 
-    def to_pandas(self):
+    def to_pandas(self) -> pd.DataFrame:
         """DataFrame with a ``time_s`` column then one column per signal; units in ``attrs``."""
         import pandas as pd
 
@@ -200,6 +219,6 @@ class Results:
         return out
 
 
-def _suggest(name: str, choices) -> str:
+def _suggest(name: str, choices: Iterable[str]) -> str:
     match = close_match(name, choices) if isinstance(name, str) else None
     return f"; did you mean {match!r}?" if match else ""

@@ -25,30 +25,36 @@ from ironbird.sim.simulate import simulate
 
 TRUE = load_params()
 PERTURBED = {
-    "motor.resistance_ohm": 1.2, "motor.q_inductance_h": 0.8, "motor.d_inductance_h": 0.8,
-    "motor.flux_linkage_wb": 1.2, "motor.ema_inertia_kg_m2": 0.8,
-    "screw.no_load_driving_torque_nm": 1.2, "kinematics.stiffness_n_per_m": 0.8,
-    "kinematics.damping_n_s_per_m": 1.2, "surface.inertia_kg_m2": 0.8,
+    "motor.resistance_ohm": 1.2,
+    "motor.q_inductance_h": 0.8,
+    "motor.d_inductance_h": 0.8,
+    "motor.flux_linkage_wb": 1.2,
+    "motor.ema_inertia_kg_m2": 0.8,
+    "screw.no_load_driving_torque_nm": 1.2,
+    "kinematics.stiffness_n_per_m": 0.8,
+    "kinematics.damping_n_s_per_m": 1.2,
+    "surface.inertia_kg_m2": 0.8,
 }
-TOLERANCE = 0.05                     # relative, after two passes (see above)
+TOLERANCE = 0.05  # relative, after two passes (see above)
 
 
 @pytest.mark.slow
 def test_three_stage_calibration_recovers_every_perturbed_parameter(tmp_path):
     noisy = TRUE.with_overrides(["sensors.noise_enabled=true"])
-    data = {st: simulate(sc, noisy) for st, sc in
-            (("current", "current_loop"), ("speed", "speed_loop"), ("position", "position_loop"))}
+    data = {
+        st: simulate(sc, noisy)
+        for st, sc in (("current", "current_loop"), ("speed", "speed_loop"), ("position", "position_loop"))
+    }
     start = noisy.with_overrides([f"{k}={TRUE[k] * f!r}" for k, f in PERTURBED.items()])
     first = calibrate(data, params=start, out=tmp_path / "pass1.toml")
     for st in first["stages"]:
         assert st["cost_after"] < st["cost_before"]
     pass1 = load_params(tmp_path / "pass1.toml")
     # one pass: the speed stage is biased by the load parameters it does not fit
-    assert abs(pass1["screw.no_load_driving_torque_nm"] / TRUE["screw.no_load_driving_torque_nm"]
-               - 1) > 0.2
+    assert abs(pass1["screw.no_load_driving_torque_nm"] / TRUE["screw.no_load_driving_torque_nm"] - 1) > 0.2
     out = tmp_path / "cal.toml"
     rep = calibrate(data, params=pass1.with_overrides(["sensors.noise_enabled=true"]), out=out)
-    fitted = load_params(out)                     # a valid parameter file
+    fitted = load_params(out)  # a valid parameter file
     for key, factor in PERTURBED.items():
         assert abs(start[key] / TRUE[key] - 1) == pytest.approx(abs(factor - 1))
         assert fitted[key] == pytest.approx(TRUE[key], rel=TOLERANCE), key

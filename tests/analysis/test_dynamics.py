@@ -22,9 +22,16 @@ def taus():
 
 def test_one_value_per_step_of_the_common_sampling_period(taus):
     f = PS["controller.step_rate_hz"]
-    n = np.lcm.reduce([round(f / PS[k]) for k in ("controller.setpoint_rate_hz",
-                                                  "controller.position_loop_rate_hz",
-                                                  "controller.speed_loop_rate_hz")])
+    n = np.lcm.reduce(
+        [
+            round(f / PS[k])
+            for k in (
+                "controller.setpoint_rate_hz",
+                "controller.position_loop_rate_hz",
+                "controller.speed_loop_rate_hz",
+            )
+        ]
+    )
     assert taus.size == n == 120
 
 
@@ -41,5 +48,9 @@ def test_report_gives_the_loop_alone_and_the_phase_statistics(taus):
     ph = rep["tau_position_phases_s"]
     assert rep["tau_position_s"] == taus[0]
     assert (ph["mean"], ph["min"], ph["max"], ph["phases"]) == (
-        pytest.approx(taus.mean()), taus.min(), taus.max(), taus.size)
-    assert rep["rows"][3]["seconds"] == rep["tau_position_s"]   # Table 2's base: the loop alone
+        pytest.approx(taus.mean()),
+        taus.min(),
+        taus.max(),
+        taus.size,
+    )
+    assert rep["rows"][3]["seconds"] == rep["tau_position_s"]  # Table 2's base: the loop alone

@@ -2,8 +2,17 @@
 
 import numpy as np
 
-from ironbird.bench.ablations import (N_TRACE, TR_ETAD, TR_ETAI, TR_EXTRA, TR_OMEGA, TR_TA, TR_TDS,
-                                      friction_trace_compare, karnopp_masked)
+from ironbird.bench.ablations import (
+    N_TRACE,
+    TR_ETAD,
+    TR_ETAI,
+    TR_EXTRA,
+    TR_OMEGA,
+    TR_TA,
+    TR_TDS,
+    friction_trace_compare,
+    karnopp_masked,
+)
 from ironbird.core.physics.friction import karnopp
 
 
@@ -20,5 +29,6 @@ def test_masked_friction_equals_nested_if():
     for ld in (True, False):
         assert friction_trace_compare(tr, 1.0, 0.05, 0.08, 1.2, ld) == 0
     r = tr[7]
-    assert karnopp_masked(r[0], r[1], r[2], 1.0, 0.9, 0.8, 0.05, 0.08, 1.2, 0.0, True) == \
-        karnopp(r[0], r[1], r[2], 1.0, 0.9, 0.8, 0.05, 0.08, 1.2, 0.0, True)
+    assert karnopp_masked(r[0], r[1], r[2], 1.0, 0.9, 0.8, 0.05, 0.08, 1.2, 0.0, True) == karnopp(
+        r[0], r[1], r[2], 1.0, 0.9, 0.8, 0.05, 0.08, 1.2, 0.0, True
+    )

@@ -22,7 +22,6 @@ def test_measure_reports_each_variant_and_consistent_ratios():
 
 @pytest.mark.slow
 def test_cli_json(capsys):
-    assert main(["bench-batch", "--instances", "2", "--duration", "0.01", "--repeats", "1",
-                 "--json"]) == 0
+    assert main(["bench-batch", "--instances", "2", "--duration", "0.01", "--repeats", "1", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["instances"] == 2 and out["level"] == "full"

@@ -3,20 +3,20 @@
 import json
 import math
 
-import numpy as np
 import pytest
 
 from ironbird.bench import step as bench
-from ironbird.sim.levels import LEVELS
 from ironbird.params import load_params
 from ironbird.rt.timebase import calibrate
 from ironbird.scenarios import load_scenario
+from ironbird.sim.levels import LEVELS
 
 
 @pytest.fixture(scope="module")
 def rep():
-    return bench.run_bench(levels=["reference", "full"], runs=2, capacity_check=False,
-                           subprocesses=False, realtime=False)
+    return bench.run_bench(
+        levels=["reference", "full"], runs=2, capacity_check=False, subprocesses=False, realtime=False
+    )
 
 
 @pytest.mark.slow
@@ -40,8 +40,7 @@ def test_paper_table_covers_every_level():
 @pytest.mark.slow
 def test_ablations_are_measured_and_consistent(rep):
     names = [a["name"] for a in rep["ablations"]]
-    assert names == ["lever_arm_exact_vs_poly", "friction_masked_vs_nested_if",
-                     "integration_rk4_vs_euler"]
+    assert names == ["lever_arm_exact_vs_poly", "friction_masked_vs_nested_if", "integration_rk4_vs_euler"]
     for a in rep["ablations"]:
         assert a["baseline_us"] > 0 and a["variant_us"] > 0 and a["scope"]
     fr = rep["ablations"][1]
@@ -68,30 +67,41 @@ def test_capacity_search_reports_its_criterion():
     best = [h for h in cap["history"] if h["actuators"] == cap["actuators_per_core"]]
     assert best and best[0]["frame_work_median_us"] <= cap["budget_us"] == pytest.approx(1000.0)
     over = [h["actuators"] for h in cap["history"] if h["frame_work_median_us"] > cap["budget_us"]]
-    assert all(n > cap["actuators_per_core"] for n in over)       # the largest N within budget
+    assert all(n > cap["actuators_per_core"] for n in over)  # the largest N within budget
     assert cap["per_actuator_step_us"] > 0
 
 
 @pytest.mark.slow
 def test_interpreted_run_is_really_interpreted():
-    r = bench.interpreted_vs_compiled(load_params(), load_scenario("tet_sequence"), steps=48,
-                                      repeats=1)
+    r = bench.interpreted_vs_compiled(load_params(), load_scenario("tet_sequence"), steps=48, repeats=1)
     assert r["jit_disabled"] and r["ratio"] > 1.0 and math.isfinite(r["interpreted_ns_per_step"])
 
 
 def _goal_input(tet_us, capacity, ratio, warm_s):
     # the all-steps mean (9 us) is far over the TET goal: only the uninterrupted mean may count
-    return {"levels": [{"level": "full", "tet_mean_us": 9.0, "tet_mean_uninterrupted_us": tet_us,
-                        "tet_net_mean_us": tet_us - 0.01}],
-            "capacity_actuators_per_core": capacity, "interpreted_ratio": ratio,
-            "startup": {"warm_start_to_first_frame_s": warm_s}}
+    return {
+        "levels": [
+            {
+                "level": "full",
+                "tet_mean_us": 9.0,
+                "tet_mean_uninterrupted_us": tet_us,
+                "tet_net_mean_us": tet_us - 0.01,
+            }
+        ],
+        "capacity_actuators_per_core": capacity,
+        "interpreted_ratio": ratio,
+        "startup": {"warm_start_to_first_frame_s": warm_s},
+    }
 
 
 def test_goal_evaluation_thresholds_are_inclusive_and_exact():
     G = bench.GOALS
-    at = bench.evaluate_goals(_goal_input(G["full_tet_mean_us"], G["capacity_actuators_per_core"],
-                                          G["interpreted_ratio"], G["warm_start_s"]))
-    assert [g["met"] for g in at] == [True, True, True, True]        # met at each threshold
+    at = bench.evaluate_goals(
+        _goal_input(
+            G["full_tet_mean_us"], G["capacity_actuators_per_core"], G["interpreted_ratio"], G["warm_start_s"]
+        )
+    )
+    assert [g["met"] for g in at] == [True, True, True, True]  # met at each threshold
     assert [g["value"] for g in at] == [0.15, 200, 300.0, 3.0]
     assert at[0]["mean_all_steps"] == 9.0 and at[0]["net_of_counter"] == pytest.approx(0.14)
     beyond = bench.evaluate_goals(_goal_input(0.15 * (1 + 1e-9), 199, 299.99, 3.0 + 1e-9))
@@ -101,8 +111,12 @@ def test_goal_evaluation_thresholds_are_inclusive_and_exact():
 
 
 def test_goals_only_for_what_was_measured_and_realtime_goals_appended():
-    assert bench.evaluate_goals({"levels": [{"level": "V2"}], "capacity_actuators_per_core": None,
-                                 "interpreted_ratio": None}) == []
+    assert (
+        bench.evaluate_goals(
+            {"levels": [{"level": "V2"}], "capacity_actuators_per_core": None, "interpreted_ratio": None}
+        )
+        == []
+    )
     rt = [{"goal": "executive: x", "value": 1.0, "met": False}]
     goals = bench.evaluate_goals({"levels": [], "realtime_goals": rt})
     assert goals == rt

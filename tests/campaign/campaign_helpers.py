@@ -20,8 +20,9 @@ def tiny_text(only: tuple[str, ...] | None = None, **replace: str) -> str:
         replace["types"] = "[" + ", ".join(f'"{t}"' for t in only) + "]"
         head, _, rest = text.partition("[faults.")
         blocks = re.split(r"(?m)^(?=\[faults\.|\[dispersion\])", "[faults." + rest)
-        keep = [b for b in blocks if not b.startswith("[faults.")
-                or b[len("[faults."):b.index("]")] in only]
+        keep = [
+            b for b in blocks if not b.startswith("[faults.") or b[len("[faults.") : b.index("]")] in only
+        ]
         text = head + "".join(keep)
     for key, value in replace.items():
         text, n = re.subn(rf"(?m)^{re.escape(key)} = .*$", f"{key} = {value}", text, count=1)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from campaign_helpers import TINY, write_spec
 
 

@@ -15,12 +15,11 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from campaign_helpers import REPO, TINY, dataset_digest, manifest, tiny_text, write_spec
 
 from ironbird.campaign import load, load_spec, run_campaign
 from ironbird.campaign.spec import FAULT_TYPES
 from ironbird.errors import InputError
-
-from campaign_helpers import REPO, TINY, dataset_digest, manifest, tiny_text, write_spec
 
 FRAME = 1 / 500.0
 
@@ -59,7 +58,7 @@ def test_labels_match_the_injected_faults(tiny_reference):
     assert list(records.columns[:3]) == ["run_id", "fault", "t_s"]
     assert list(records.columns[-3:]) == ["label_fault", "label_fault_active", "label_severity"]
     assert len(records) == 8 * 300 and (runs.status == "done").all()
-    by = {f: g for f, g in records.groupby("fault", observed=True)}
+    by = dict(records.groupby("fault", observed=True))
     info = runs.set_index("fault")
     for fault, g in by.items():
         t, active, sev = g.t_s.to_numpy(), g.label_fault_active.to_numpy(), g.label_severity.to_numpy()
@@ -71,18 +70,19 @@ def test_labels_match_the_injected_faults(tiny_reference):
         onset = info.loc[fault, "onset_s"]
         np.testing.assert_array_equal(active, _frame_t(t) >= onset - 1e-12)
         assert active.sum() > 100
-        if fault == "EMDMD":            # 0.3 at 0.1 s, growing 0.5/s
-            np.testing.assert_allclose(sev[active], 0.3 + 0.5 * (_frame_t(t[active]) - 0.1),
-                                       atol=1e-12, rtol=0)
+        if fault == "EMDMD":  # 0.3 at 0.1 s, growing 0.5/s
+            np.testing.assert_allclose(
+                sev[active], 0.3 + 0.5 * (_frame_t(t[active]) - 0.1), atol=1e-12, rtol=0
+            )
         elif fault in ("MTEL", "EMSE"):  # step faults, MTEL's severity sampled
             np.testing.assert_array_equal(sev[active], info.loc[fault, "severity"])
         elif fault == "MBDO":
             assert (sev[active] == 1.0).all() and info.loc[fault, "switch"] == 1
-        elif fault == "EMTTS":           # the recorded shorted fraction, growing from its onset
+        elif fault == "EMTTS":  # the recorded shorted fraction, growing from its onset
             np.testing.assert_array_equal(sev[active], g.tts_fraction.to_numpy()[active])
             assert np.abs(g.tts_fraction.to_numpy()[~active]).max() == 0.0
             assert sev[-1] > 0.02 and np.all(np.diff(sev[active][20:]) >= 0)
-        else:                            # MTBCKL, REBCKL: the wear of the gap
+        else:  # MTBCKL, REBCKL: the wear of the gap
             np.testing.assert_array_equal(sev[active], g.backlash_m.to_numpy()[active])
             assert sev[-1] > 1e-7
     # other faults' label signals stay healthy
@@ -94,11 +94,19 @@ def test_labels_match_the_injected_faults(tiny_reference):
 def test_loader_filters_and_pyarrow_backend(tiny_reference):
     _spec, out, _s = tiny_reference
     records, runs = load(out, faults=["MBDO", "healthy"], columns=["i_a_a"], backend="pyarrow")
-    assert records.column_names == ["run_id", "fault", "t_s", "i_a_a", "label_fault",
-                                    "label_fault_active", "label_severity"]
+    assert records.column_names == [
+        "run_id",
+        "fault",
+        "t_s",
+        "i_a_a",
+        "label_fault",
+        "label_fault_active",
+        "label_severity",
+    ]
     assert set(records.column("fault").to_pylist()) == {"MBDO", "healthy"}
     assert runs.num_rows == 2
-    import pyarrow.dataset as ds           # the folder is also a hive-partitioned dataset
+    import pyarrow.dataset as ds  # the folder is also a hive-partitioned dataset
+
     d = ds.dataset(out, format="parquet", partitioning="hive", exclude_invalid_files=True)
     assert d.count_rows() == 8 * 300 and "fault" in d.schema.names
 
@@ -116,8 +124,10 @@ def test_same_seed_same_dataset_other_seed_other_samples(tiny_reference, tmp_pat
 
 def test_a_failing_run_is_recorded_with_its_reason(tmp_path):
     text = tiny_text(("healthy", "EMDMD"), runs_per_case="3")
-    text = text.replace('"thermal.ambient_temperature_k" = { kind = "uniform", low = 273.15, high = 313.15 }',
-                        '"motor.resistance_ohm" = { kind = "normal", mean = 0.0004, std = 0.0004 }')
+    text = text.replace(
+        '"thermal.ambient_temperature_k" = { kind = "uniform", low = 273.15, high = 313.15 }',
+        '"motor.resistance_ohm" = { kind = "normal", mean = 0.0004, std = 0.0004 }',
+    )
     spec = load_spec(write_spec(tmp_path, text), output_dir=tmp_path / "out")
     s = run_campaign(spec, workers=0, progress=False)
     assert s["planned"] == 6 and s["done"] + s["failed"] == 6 and 0 < s["failed"] < 6
@@ -169,17 +179,21 @@ def test_resume_removes_leftovers_and_reruns_only_what_is_missing(tiny_reference
     shutil.copytree(ref, out)
     (out / "fault=EMSE" / "run-000003.parquet").unlink()
     corrupt = out / "fault=MTEL" / "run-000002.parquet"
-    corrupt.write_bytes(corrupt.read_bytes()[:1000])              # a torn file (not by us)
+    corrupt.write_bytes(corrupt.read_bytes()[:1000])  # a torn file (not by us)
     stray = out / "fault=MBDO" / ".run-000005.parquet.999.deadbeef.tmp"
     stray.write_bytes(b"partial")
     (out / "fault=REBCKL" / "run-000007.parquet").unlink()
     (out / "failed").mkdir()
-    (out / "failed" / "run-000007.json").write_text(json.dumps(
-        {"run_id": "000007", "reason": "worker: BrokenProcessPool", "retryable": True}))
+    (out / "failed" / "run-000007.json").write_text(
+        json.dumps({"run_id": "000007", "reason": "worker: BrokenProcessPool", "retryable": True})
+    )
     s = run_campaign(load_spec(TINY, output_dir=out), workers=0, progress=False, resume=True)
     assert s["executed"] == 3 and s["skipped"] == 5 and s["done"] == 8 and s["failed"] == 0
-    assert {"fault=MBDO/.run-000005.parquet.999.deadbeef.tmp", "fault=MTEL/run-000002.parquet",
-            "failed/run-000007.json"} <= set(s["removed"])
+    assert {
+        "fault=MBDO/.run-000005.parquet.999.deadbeef.tmp",
+        "fault=MTEL/run-000002.parquet",
+        "failed/run-000007.json",
+    } <= set(s["removed"])
     assert dataset_digest(out) == dataset_digest(ref)
     assert not stray.exists() and manifest(out)["complete"]
     assert len(manifest(out)["sessions"]) == 2
@@ -196,11 +210,20 @@ def _kill_spec(folder: Path) -> Path:
 def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_dataset(tmp_path):
     spec_path = _kill_spec(tmp_path)
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "ironbird", "campaign", str(spec_path), "--workers", "2",
-           "--out", str(out), "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "ironbird",
+        "campaign",
+        str(spec_path),
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
     while not list(out.glob("fault=*/run-*.parquet")):
         assert proc.poll() is None, proc.communicate()
@@ -209,21 +232,21 @@ def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_dataset(tmp_path):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL
-    time.sleep(1.0)                      # the workers die with the campaign: nothing changes now
+    time.sleep(1.0)  # the workers die with the campaign: nothing changes now
     before = sorted(p.name for p in out.rglob("*"))
     time.sleep(0.5)
     assert sorted(p.name for p in out.rglob("*")) == before
     finished = len(list(out.glob("fault=*/run-*.parquet")))
     assert 0 < finished < KILL_RUNS, finished
-    done = subprocess.run(cmd + ["--resume", "--json"], cwd=tmp_path, env=env,
-                          capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        cmd + ["--resume", "--json"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300
+    )
     assert done.returncode == 0, done.stderr
     s = json.loads(done.stdout)
     assert (s["planned"], s["done"], s["failed"]) == (KILL_RUNS, KILL_RUNS, 0)
     assert s["skipped"] == finished and s["executed"] == KILL_RUNS - finished
     # the uninterrupted campaign, in this process, gives the same files
-    ref = run_campaign(load_spec(spec_path, output_dir=tmp_path / "uninterrupted"), workers=0,
-                       progress=False)
+    ref = run_campaign(load_spec(spec_path, output_dir=tmp_path / "uninterrupted"), workers=0, progress=False)
     assert ref["done"] == KILL_RUNS
     assert dataset_digest(out) == dataset_digest(tmp_path / "uninterrupted")
     assert not list(out.rglob("*.tmp"))
@@ -236,11 +259,22 @@ def test_dask_scheduler_gives_the_local_dataset(tiny_reference, tmp_path, capsys
     from ironbird.cli import main
 
     spec_path, ref, _s = tiny_reference
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
         out = tmp_path / "dask"
-        code = main(["campaign", str(spec_path), "--scheduler", cluster.scheduler_address,
-                     "--out", str(out), "--json", "--quiet"])
+        code = main(
+            [
+                "campaign",
+                str(spec_path),
+                "--scheduler",
+                cluster.scheduler_address,
+                "--out",
+                str(out),
+                "--json",
+                "--quiet",
+            ]
+        )
         s = json.loads(capsys.readouterr().out)
     assert code == 0 and (s["done"], s["failed"]) == (8, 0)
     assert s["executor"].startswith(f"Dask scheduler {cluster.scheduler_address}")
@@ -249,6 +283,7 @@ def test_dask_scheduler_gives_the_local_dataset(tiny_reference, tmp_path, capsys
 
 def test_bad_scheduler_and_workers_arguments(tmp_path):
     from ironbird.campaign.execute import make_executor
+
     with pytest.raises(InputError, match="not a scheduler address"):
         make_executor(None, "localhost:8786")
     with pytest.raises(InputError, match="applies to the local executor"):
@@ -260,6 +295,7 @@ def test_bad_scheduler_and_workers_arguments(tmp_path):
 def test_example_spec_is_valid_and_balanced():
     from ironbird.campaign import plan
     from ironbird.campaign.plan import count_by_fault
+
     spec = load_spec(REPO / "examples" / "campaigns" / "balanced.toml")
     runs = plan(spec)
     counts = count_by_fault(runs)
@@ -272,29 +308,46 @@ def test_example_spec_is_valid_and_balanced():
 def test_ctrl_c_stops_cleanly_with_a_consistent_manifest(tmp_path):
     spec_path = _kill_spec(tmp_path)
     out = tmp_path / "interrupted"
-    cmd = [sys.executable, "-m", "ironbird", "campaign", str(spec_path), "--workers", "2",
-           "--out", str(out), "--quiet"]
-    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    cmd = [
+        sys.executable,
+        "-m",
+        "ironbird",
+        "campaign",
+        str(spec_path),
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    proc = subprocess.Popen(
+        cmd,
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.monotonic() + 120
     while not list(out.glob("fault=*/run-*.parquet")):
         assert proc.poll() is None, proc.communicate()
         assert time.monotonic() < deadline, "no run file within 120 s"
         time.sleep(0.005)
-    os.killpg(proc.pid, signal.SIGINT)             # Ctrl-C reaches the whole process group
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     assert "interrupted: continue with" in stdout and "--resume" in stdout
     m = manifest(out)
-    files = {p.stem[len("run-"):] for p in out.glob("fault=*/run-*.parquet")}
+    files = {p.stem[len("run-") :] for p in out.glob("fault=*/run-*.parquet")}
     assert {r["run_id"] for r in m["runs"] if r["status"] == "done"} == files
     assert 0 < m["done"] < KILL_RUNS and m["failed"] == 0 and not m["complete"]
     assert not list(out.rglob("*.tmp"))
 
 
-def test_kernel_errors_fail_only_their_run_and_resume_retries_the_retryable(tiny_reference,
-                                                                           tmp_path, monkeypatch):
+def test_kernel_errors_fail_only_their_run_and_resume_retries_the_retryable(
+    tiny_reference, tmp_path, monkeypatch
+):
     """A batch whose kernel call raises is rerun run by run: only the culprit fails.  A kernel
     error (not the run's fault) is retryable, a diverged run is not."""
     import ironbird.sim.batch as B
@@ -304,8 +357,8 @@ def test_kernel_errors_fail_only_their_run_and_resume_retries_the_retryable(tiny
     spec = load_spec(TINY, output_dir=tmp_path / "out")
     runs = plan(spec)
     amb = "thermal.ambient_temperature_k"
-    explode = runs[2].params[amb]             # MTEL: the kernel raises
-    diverge = runs[5].params[amb]             # MBDO: the run diverges
+    explode = runs[2].params[amb]  # MTEL: the kernel raises
+    diverge = runs[5].params[amb]  # MBDO: the run diverges
     real = B.simulate_batch
 
     def fake(instances, *args, **kw):
@@ -327,6 +380,7 @@ def test_kernel_errors_fail_only_their_run_and_resume_retries_the_retryable(tiny
     again = run_campaign(spec, workers=0, progress=False, resume=True)
     assert again["executed"] == 1 and (again["done"], again["failed"]) == (7, 1)
     d, r = dataset_digest(tmp_path / "out"), dataset_digest(ref)
-    assert {k: v for k, v in d.items() if "000005" not in k} == \
-        {k: v for k, v in r.items() if "000005" not in k}
+    assert {k: v for k, v in d.items() if "000005" not in k} == {
+        k: v for k, v in r.items() if "000005" not in k
+    }
     assert "failed/run-000005.json" in d

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from campaign_helpers import TINY, tiny_text, write_spec
 
 from ironbird.campaign import load_spec, plan
 from ironbird.campaign.plan import frame_onset, run_params
 from ironbird.campaign.schedule import frame_inputs, labels, severity_at
 from ironbird.core import layout
 from ironbird.errors import InputError, InputErrors
-
-from campaign_helpers import TINY, tiny_text, write_spec
 
 
 def _spec(tmp_path, text, name="spec.toml"):
@@ -44,7 +43,9 @@ def test_plan_order_ids_and_classes(tmp_path):
 def test_samples_of_a_key_do_not_depend_on_other_keys(tmp_path):
     base = plan(load_spec(TINY))
     text = TINY.read_text().replace(
-        "[dispersion]\n", '[dispersion]\n"motor.resistance_ohm" = { kind = "uniform", low = 0.9, high = 1.1 }\n')
+        "[dispersion]\n",
+        '[dispersion]\n"motor.resistance_ohm" = { kind = "uniform", low = 0.9, high = 1.1 }\n',
+    )
     more = plan(_spec(tmp_path, text))
     amb = "dispersion.thermal.ambient_temperature_k"
     assert [r.sampled[amb] for r in more] == [r.sampled[amb] for r in base]
@@ -53,11 +54,15 @@ def test_samples_of_a_key_do_not_depend_on_other_keys(tmp_path):
 
 def test_distributions_sample_what_they_say(tmp_path):
     text = tiny_text(("MTEL",), runs_per_case="400")
-    text = text.replace('severity = { kind = "uniform", low = 0.2, high = 0.4 }',
-                        'severity = { kind = "normal", mean = 0.3, std = 0.05, truncate = [0.25, 0.4], reason = "test" }')
-    text = text.replace('"thermal.ambient_temperature_k" = { kind = "uniform", low = 273.15, high = 313.15 }',
-                        '"motor.resistance_ohm" = { kind = "lognormal", sigma = 0.1, relative = true }\n'
-                        '"motor.pole_pairs" = { kind = "choice", values = [4, 5], weights = [3, 1] }')
+    text = text.replace(
+        'severity = { kind = "uniform", low = 0.2, high = 0.4 }',
+        'severity = { kind = "normal", mean = 0.3, std = 0.05, truncate = [0.25, 0.4], reason = "test" }',
+    )
+    text = text.replace(
+        '"thermal.ambient_temperature_k" = { kind = "uniform", low = 273.15, high = 313.15 }',
+        '"motor.resistance_ohm" = { kind = "lognormal", sigma = 0.1, relative = true }\n'
+        '"motor.pole_pairs" = { kind = "choice", values = [4, 5], weights = [3, 1] }',
+    )
     runs = plan(_spec(tmp_path, text))
     sev = np.array([r.fault_settings["severity"] for r in runs])
     assert sev.min() >= 0.25 and sev.max() <= 0.4 and abs(np.median(sev) - 0.31) < 0.02
@@ -72,14 +77,15 @@ def test_onsets_are_on_the_frame_grid():
     assert frame_onset(0.1) == 0.1
     assert frame_onset(0.1001) == 0.102
     runs = plan(load_spec(TINY))
-    emse = [r for r in runs if r.fault == "EMSE"][0]
+    emse = next(r for r in runs if r.fault == "EMSE")
     k = emse.fault_settings["onset_s"] * 500
     assert abs(k - round(k)) < 1e-9 and 0.05 <= emse.fault_settings["onset_s"] <= 0.152
 
 
 def test_out_of_range_sample_plans_an_invalid_run(tmp_path):
     text = tiny_text(("EMSE",), runs_per_case="20").replace(
-        "severity = 0.4", 'severity = { kind = "normal", mean = 0.85, std = 0.1 }')
+        "severity = 0.4", 'severity = { kind = "normal", mean = 0.85, std = 0.1 }'
+    )
     runs = plan(_spec(tmp_path, text))
     bad = [r for r in runs if r.invalid]
     good = [r for r in runs if not r.invalid]
@@ -93,7 +99,8 @@ def test_out_of_range_sample_plans_an_invalid_run(tmp_path):
 def test_sampled_parameter_is_checked_like_a_parameter_file(tmp_path):
     text = tiny_text(("healthy",), runs_per_case="12").replace(
         '"thermal.ambient_temperature_k" = { kind = "uniform", low = 273.15, high = 313.15 }',
-        '"motor.resistance_ohm" = { kind = "normal", mean = 0.0002, std = 0.0002 }')
+        '"motor.resistance_ohm" = { kind = "normal", mean = 0.0002, std = 0.0002 }',
+    )
     spec = _spec(tmp_path, text)
     outcomes = []
     for r in plan(spec):
@@ -110,7 +117,7 @@ def test_sampled_parameter_is_checked_like_a_parameter_file(tmp_path):
 
 def test_schedule_and_labels_of_a_growing_scale_fault():
     spec = load_spec(TINY)
-    run = next(r for r in plan(spec) if r.fault == "EMDMD")     # 0.3 from 0.1 s, +0.5/s
+    run = next(r for r in plan(spec) if r.fault == "EMDMD")  # 0.3 from 0.1 s, +0.5/s
     sc = spec.scenario(run.scenario).scenario
     u = frame_inputs(run, sc)
     assert u.shape == (150, layout.N_INPUTS)
@@ -138,8 +145,11 @@ def test_input_modifier_out_of_range_fails_the_run(tmp_path):
     spec = _spec(tmp_path, text)
     run = plan(spec)[0]
     assert run.inputs == {"position_cmd_m": {"scale": 2.0, "offset": 1.9995}}
-    with pytest.raises(InputError, match=r"inputs.position_cmd_m: scale 2.0 and offset 1.9995 "
-                       r"take the scenario's position_cmd_m out of range at t = 0.1 s") as info:
+    with pytest.raises(
+        InputError,
+        match=r"inputs.position_cmd_m: scale 2.0 and offset 1.9995 "
+        r"take the scenario's position_cmd_m out of range at t = 0.1 s",
+    ) as info:
         frame_inputs(run, spec.scenario(run.scenario).scenario, spec.source)
     assert info.value.value == pytest.approx(1.9995 + 2 * 0.0005) and info.value.unit == "m"
     assert info.value.allowed == "[-2, 2]"

@@ -4,12 +4,11 @@ allowed range, with close-match suggestions for unknown names."""
 from __future__ import annotations
 
 import pytest
+from campaign_helpers import TINY, tiny_text, write_spec
 
 from ironbird.campaign import load_spec
 from ironbird.campaign.values import Dist, Fixed, Grid
 from ironbird.errors import InputError, InputErrors
-
-from campaign_helpers import TINY, tiny_text, write_spec
 
 
 def errors_of(tmp_path, text) -> list[InputError]:
@@ -32,11 +31,10 @@ def one(errs, key) -> InputError:
 def test_tiny_spec_is_valid_and_typed():
     spec = load_spec(TINY)
     assert spec.name == "tiny" and spec.seed == 7 and spec.rate_hz == 1000.0
-    assert spec.fault_types == ("healthy", "EMDMD", "MTEL", "EMSE", "EMTTS", "MBDO", "MTBCKL",
-                                "REBCKL")
+    assert spec.fault_types == ("healthy", "EMDMD", "MTEL", "EMSE", "EMTTS", "MBDO", "MTBCKL", "REBCKL")
     assert spec.faults["EMDMD"]["severity"] == Fixed(0.3)
     assert isinstance(spec.faults["MTEL"]["severity"], Dist)
-    assert spec.faults["MTEL"]["rate_per_s"] == Fixed(0.0)          # documented default: a step
+    assert spec.faults["MTEL"]["rate_per_s"] == Fixed(0.0)  # documented default: a step
     assert spec.scenarios[0].duration_s == 0.3
     assert spec.output_dir.is_absolute()
 
@@ -67,14 +65,20 @@ def test_out_of_range_values_name_unit_and_range(tmp_path):
 
 
 def test_bad_distributions(tmp_path):
-    text = tiny_text().replace('severity = { kind = "uniform", low = 0.2, high = 0.4 }',
-                               'severity = { kind = "unifrom", low = 0.2, high = 0.4 }')
-    text = text.replace('onset_s = { kind = "uniform", low = 0.05, high = 0.15 }',
-                        'onset_s = { kind = "normal", mean = 0.1, std = -1.0 }')
-    text = text.replace('"thermal.ambient_temperature_k" = { kind = "uniform", low = 273.15, high = 313.15 }',
-                        '"thermal.ambient_temperature_k" = { kind = "uniform", low = 100.0, high = 313.15 }\n'
-                        '"motor.resistance_ohm" = { kind = "normal", std = 0.1, clip = [0.5, 2.0] }\n'
-                        '"motor.pole_pairs" = { kind = "uniform", low = 3, high = 5 }')
+    text = tiny_text().replace(
+        'severity = { kind = "uniform", low = 0.2, high = 0.4 }',
+        'severity = { kind = "unifrom", low = 0.2, high = 0.4 }',
+    )
+    text = text.replace(
+        'onset_s = { kind = "uniform", low = 0.05, high = 0.15 }',
+        'onset_s = { kind = "normal", mean = 0.1, std = -1.0 }',
+    )
+    text = text.replace(
+        '"thermal.ambient_temperature_k" = { kind = "uniform", low = 273.15, high = 313.15 }',
+        '"thermal.ambient_temperature_k" = { kind = "uniform", low = 100.0, high = 313.15 }\n'
+        '"motor.resistance_ohm" = { kind = "normal", std = 0.1, clip = [0.5, 2.0] }\n'
+        '"motor.pole_pairs" = { kind = "uniform", low = 3, high = 5 }',
+    )
     errs = errors_of(tmp_path, text)
     kind = one(errs, "faults.MTEL.severity.kind")
     assert kind.suggestion == "uniform" and "unknown distribution" in kind.problem
@@ -86,9 +90,11 @@ def test_bad_distributions(tmp_path):
 
 
 def test_unknown_parameter_signal_fault_and_scenario(tmp_path):
-    text = tiny_text(scenarios='["position_lop"]',
-                     signals='["rod_position_m", "i_q_amps"]',
-                     types='["healthy", "EMDDM", "MTEL"]')
+    text = tiny_text(
+        scenarios='["position_lop"]',
+        signals='["rod_position_m", "i_q_amps"]',
+        types='["healthy", "EMDDM", "MTEL"]',
+    )
     text = text.replace('"thermal.ambient_temperature_k"', '"thermal.ambient_temperatur_k"')
     text = text.replace("[faults.EMSE]", "[faults.EMSE_]")
     errs = errors_of(tmp_path, text)
@@ -116,6 +122,7 @@ def test_grid_values_and_run_count(tmp_path):
     spec = load_spec(write_spec(tmp_path, text))
     assert spec.faults["EMDMD"]["severity"] == Grid((0.1, 0.2, 0.3))
     from ironbird.campaign import plan
+
     runs = plan(spec)
     assert len(runs) == 2 * (7 + 3)
     errs = errors_of(tmp_path, text.replace("[0.1, 0.2, 0.3]", "[0.1, 0.1]"))
@@ -123,9 +130,11 @@ def test_grid_values_and_run_count(tmp_path):
 
 
 def test_fault_parameter_given_twice_and_fault_inputs_not_modifiable(tmp_path):
-    text = tiny_text() + ('"faults.backlash_wear_rate_m_per_j" = 1e-6\n'
-                          '[inputs.magnet_degradation]\nscale = 2.0\n'
-                          '[inputs.hinge_moment_nm]\nscale = 2.0\nofset = 1.0\n')
+    text = tiny_text() + (
+        '"faults.backlash_wear_rate_m_per_j" = 1e-6\n'
+        "[inputs.magnet_degradation]\nscale = 2.0\n"
+        "[inputs.hinge_moment_nm]\nscale = 2.0\nofset = 1.0\n"
+    )
     errs = errors_of(tmp_path, text)
     assert "[dispersion] also sets" in one(errs, "faults.MTBCKL.wear_rate_m_per_j").problem
     assert "fault input" in one(errs, "inputs.magnet_degradation").problem

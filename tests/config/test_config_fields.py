@@ -19,9 +19,14 @@ def read(field, raw):
 def test_float_field_coerces_ints_and_rejects_bools_strings_nan_and_out_of_range():
     f = Field("gain", "float", "V/A", 0.0, 10.0, "a gain")
     assert read(f, 3) == (3.0, []) and type(read(f, 3)[0]) is float
-    for raw, problem in ((True, "must be a number"), ("1", "must be a number"),
-                         (math.nan, "must be a finite number"), (math.inf, "must be a finite number"),
-                         (10 ** 400, "number too large"), (10.5, "out of range")):
+    for raw, problem in (
+        (True, "must be a number"),
+        ("1", "must be a number"),
+        (math.nan, "must be a finite number"),
+        (math.inf, "must be a finite number"),
+        (10**400, "number too large"),
+        (10.5, "out of range"),
+    ):
         value, errs = read(f, raw)
         assert value is BAD and len(errs) == 1 and problem in errs[0].problem
         assert errs[0].unit == "V/A" and errs[0].allowed == "[0.0, 10.0]" and errs[0].source == "f.toml"
@@ -31,7 +36,7 @@ def test_int_bool_choice_and_name_fields():
     n = Field("n", "int", min=1, max=24)
     assert read(n, 3) == (3, [])
     assert "not a float" in read(n, 3.0)[1][0].problem and n.allowed() == "integer in [1, 24]"
-    assert "out of range" in read(n, 10 ** 500)[1][0].problem
+    assert "out of range" in read(n, 10**500)[1][0].problem
     b = Field("b", "bool")
     assert read(b, False) == (False, []) and "boolean" in read(b, 0)[1][0].problem
     c = Field("mode", "choice", choices=("hold_brake", "hold", "neutral"))
@@ -47,15 +52,24 @@ def test_int_bool_choice_and_name_fields():
 def test_open_bounds_in_allowed_text_contains_and_json_schema():
     f = Field("onset_s", "float", "s", 0.0, 0.3, "onset", hi_open=True)
     assert f.allowed() == "[0.0, 0.3)" and f.contains(0.0) and not f.contains(0.3)
-    assert f.json_schema() == {"type": "number", "minimum": 0.0, "exclusiveMaximum": 0.3,
-                               "description": "onset [s]"}
+    assert f.json_schema() == {
+        "type": "number",
+        "minimum": 0.0,
+        "exclusiveMaximum": 0.3,
+        "description": "onset [s]",
+    }
     assert Field("x", "float", min=0.0, lo_open=True).allowed() == "> 0.0"
 
 
 def test_read_table_reports_unknown_with_close_match_missing_and_fills_defaults():
-    fields = {f.name: f for f in (Field("name", "name"), Field("level", "choice", choices=("full", "lean"),
-                                                                 default="full"),
-                                  Field("phase_deg", "float", "deg", -360.0, 360.0, default=None))}
+    fields = {
+        f.name: f
+        for f in (
+            Field("name", "name"),
+            Field("level", "choice", choices=("full", "lean"), default="full"),
+            Field("phase_deg", "float", "deg", -360.0, 360.0, default=None),
+        )
+    }
     errors = Errors("rig.toml")
     out = read_table(errors, "actuator[0]", {"levl": "full"}, fields)
     assert out == {"level": "full"}
@@ -81,20 +95,23 @@ def test_echoed_values_and_keys_are_cut_and_long_lists_are_counted():
     err = InputError("f.toml", "k" * 5000, "bad", value="v" * 5000)
     text = str(err)
     assert len(text) < 3 * MAX_ECHO + 100 and "(5002 characters)" in text and "(5000 characters)" in text
-    assert err.value == "v" * 5000 and err.key == "k" * 5000       # the attributes keep everything
+    assert err.value == "v" * 5000 and err.key == "k" * 5000  # the attributes keep everything
     many = InputErrors([InputError("f.toml", f"k{i}", "bad") for i in range(MAX_LISTED + 25)])
     lines = str(many).splitlines()
     assert len(lines) == MAX_LISTED + 1 and "25 more errors" in lines[-1]
     assert len(many.errors) == MAX_LISTED + 25
-    assert "integer of about 5000 digits" in str(InputError("f", "k", "bad", value=10 ** 4999))
+    assert "integer of about 5000 digits" in str(InputError("f", "k", "bad", value=10**4999))
 
 
-@pytest.mark.parametrize("text, problem", [
-    ("x = " + "9" * 5000, "integer too long"),
-    ("x = " + "[" * 5000 + "]" * 5000, "nested too deeply"),
-    ("x = " + "[" * (MAX_DEPTH + 1) + "]" * (MAX_DEPTH + 1), "nested too deeply"),
-    ("x = [1,", "TOML syntax error"),
-])
+@pytest.mark.parametrize(
+    "text, problem",
+    [
+        ("x = " + "9" * 5000, "integer too long"),
+        ("x = " + "[" * 5000 + "]" * 5000, "nested too deeply"),
+        ("x = " + "[" * (MAX_DEPTH + 1) + "]" * (MAX_DEPTH + 1), "nested too deeply"),
+        ("x = [1,", "TOML syntax error"),
+    ],
+)
 def test_hostile_toml_gives_one_input_error(text, problem):
     with pytest.raises(InputError) as info:
         parse_toml(text.encode(), "h.toml")
@@ -109,8 +126,16 @@ def test_depth_counts_without_recursion():
     assert depth(deep) == MAX_DEPTH + 1
 
 
-@pytest.mark.parametrize("module", ["ironbird.campaign.spec", "ironbird.rt.rig", "ironbird.params",
-                                    "ironbird.scenarios", "ironbird.config.fields"])
+@pytest.mark.parametrize(
+    "module",
+    [
+        "ironbird.campaign.spec",
+        "ironbird.rt.rig",
+        "ironbird.params",
+        "ironbird.scenarios",
+        "ironbird.config.fields",
+    ],
+)
 def test_configuration_parsers_do_not_load_numba(module):
     code = f"import sys, {module}; print('numba' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

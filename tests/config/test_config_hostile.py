@@ -24,6 +24,7 @@ PAYLOADS = {
 
 def _icd_text():
     from ironbird.link.icd import format_icd, generate_icd
+
     return format_icd(generate_icd("single"))
 
 
@@ -40,8 +41,11 @@ def _case(kind, tmp_path, payload):
         path = _write(tmp_path, "p.toml", text)
         return path, [["params", "check", str(path)], ["simulate", "current_loop", "--params", str(path)]]
     if kind == "scenario":
-        path = _write(tmp_path, "s.toml", '[scenario]\nname = "h"\nduration_s = 0.1\n'
-                      f"[inputs]\nposition_cmd_m = {payload}\n")
+        path = _write(
+            tmp_path,
+            "s.toml",
+            f'[scenario]\nname = "h"\nduration_s = 0.1\n[inputs]\nposition_cmd_m = {payload}\n',
+        )
         return path, [["simulate", str(path)]]
     if kind == "rig":
         path = _write(tmp_path, "r.toml", f'[[actuator]]\nname = "a1"\nrod_position_m = {payload}\n')
@@ -50,8 +54,9 @@ def _case(kind, tmp_path, payload):
         text = _icd_text()
         assert "timeout_s = 0.1 " in text
         path = _write(tmp_path, "i.toml", text.replace("timeout_s = 0.1 ", f"timeout_s = {payload} ", 1))
-        return path, [["serve", "--rig", "single", "--icd", str(path), "--duration", "0.1",
-                       "--no-realtime", "--quiet"]]
+        return path, [
+            ["serve", "--rig", "single", "--icd", str(path), "--duration", "0.1", "--no-realtime", "--quiet"]
+        ]
     text = TINY.read_text().replace("duration_s = 0.3\n", f"duration_s = {payload}\n", 1)
     path = _write(tmp_path, "c.toml", text)
     return path, [["campaign", str(path), "--dry-run", "--quiet", "--out", str(tmp_path / "out")]]
@@ -83,7 +88,7 @@ def test_hostile_value_gives_one_screen_error_and_exit_code_2(kind, payload, tmp
 
 
 def test_hostile_key_and_thousands_of_errors_stay_on_one_screen(tmp_path, capsys):
-    keys = "".join(f"k{i} = 1\n" for i in range(2000))      # unknown keys of the last group
+    keys = "".join(f"k{i} = 1\n" for i in range(2000))  # unknown keys of the last group
     path = _write(tmp_path, "p.toml", REFERENCE.read_text() + keys + "[" + "g" * 5000 + "]\n")
     code, err = run(["params", "check", str(path)], capsys)
     assert code == 2
@@ -92,15 +97,19 @@ def test_hostile_key_and_thousands_of_errors_stay_on_one_screen(tmp_path, capsys
 
 
 def test_initial_rod_position_beyond_the_endstops(tmp_path, capsys):
-    path = _write(tmp_path, "s.toml", '[scenario]\nname = "h"\nduration_s = 0.1\n'
-                  "[initial]\nrod_position_m = 0.5\n")
+    path = _write(
+        tmp_path, "s.toml", '[scenario]\nname = "h"\nduration_s = 0.1\n[initial]\nrod_position_m = 0.5\n'
+    )
     code, err = run(["simulate", str(path)], capsys)
     assert code == 2
     assert_one_screen(err, path)
     assert "initial.rod_position_m: outside the rod endstops" in err and "got 0.5 m" in err
     assert "allowed: [-0.018, 0.0202] m" in err
-    spec = _write(tmp_path, "c.toml", TINY.read_text().replace('scenarios = ["position_loop"]',
-                                                              f'scenarios = ["{path}"]'))
+    spec = _write(
+        tmp_path,
+        "c.toml",
+        TINY.read_text().replace('scenarios = ["position_loop"]', f'scenarios = ["{path}"]'),
+    )
     code, err = run(["campaign", str(spec), "--dry-run", "--quiet"], capsys)
     assert code == 2 and "initial.rod_position_m: outside the rod endstops" in err
 

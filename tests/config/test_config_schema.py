@@ -36,8 +36,11 @@ def problems(validator, doc):
     return [f"{'/'.join(map(str, e.absolute_path))}: {e.message}" for e in validator.iter_errors(doc)]
 
 
-@pytest.mark.parametrize("kind, path", [(k, p) for k, paths in SHIPPED.items() for p in paths],
-                         ids=lambda x: x if isinstance(x, str) else x.name)
+@pytest.mark.parametrize(
+    "kind, path",
+    [(k, p) for k, paths in SHIPPED.items() for p in paths],
+    ids=lambda x: x if isinstance(x, str) else x.name,
+)
 def test_every_shipped_file_is_valid(validators, kind, path):
     assert problems(validators[kind], tomllib.loads(path.read_text())) == []
 
@@ -49,6 +52,7 @@ def test_every_kind_has_shipped_files():
 @pytest.mark.parametrize("rig", ["half_wing", "single"])
 def test_generated_icds_are_valid(validators, rig):
     from ironbird.link.icd import format_icd, generate_icd
+
     doc = tomllib.loads(format_icd(generate_icd(rig)))
     assert problems(validators["icd"], doc) == []
 
@@ -59,10 +63,10 @@ def _reference():
 
 def _bad_params():
     doc = _reference()
-    doc["motor"]["resistance_ohm"] = 250.0          # out of range
-    doc["motor"]["pole_pairs"] = 3.5                # a float for an int
-    doc["motor"]["resistnce_ohm"] = 1.0             # unknown key
-    del doc["supply"]                               # missing group
+    doc["motor"]["resistance_ohm"] = 250.0  # out of range
+    doc["motor"]["pole_pairs"] = 3.5  # a float for an int
+    doc["motor"]["resistnce_ohm"] = 1.0  # unknown key
+    del doc["supply"]  # missing group
     return doc, ("motor/resistance_ohm", "motor/pole_pairs", "resistnce_ohm", "supply")
 
 
@@ -83,6 +87,7 @@ def _bad_rig():
 
 def _bad_icd():
     from ironbird.link.icd import format_icd, generate_icd
+
     doc = tomllib.loads(format_icd(generate_icd("single")))
     doc["link"]["safe_state"] = "hold_brakes"
     doc["inputs"]["signals"][0]["type"] = "int"
@@ -98,8 +103,16 @@ def _bad_campaign():
     return doc, ("seed", "EMDMDX", "resistance_ohm")
 
 
-@pytest.mark.parametrize("kind, make", [("params", _bad_params), ("scenario", _bad_scenario),
-                                        ("rig", _bad_rig), ("icd", _bad_icd), ("campaign", _bad_campaign)])
+@pytest.mark.parametrize(
+    "kind, make",
+    [
+        ("params", _bad_params),
+        ("scenario", _bad_scenario),
+        ("rig", _bad_rig),
+        ("icd", _bad_icd),
+        ("campaign", _bad_campaign),
+    ],
+)
 def test_known_bad_files_are_rejected_where_they_are_bad(validators, kind, make):
     doc, where = make()
     found = problems(validators[kind], doc)

@@ -7,17 +7,17 @@ import numpy as np
 import pytest
 
 from ironbird.core import layout as L
-from ironbird.core.physics import servo as SV
 from ironbird.core.drivers import run as K
 from ironbird.core.drivers import timed as T
+from ironbird.core.physics import servo as SV
+from ironbird.rt.batch import ModelBatch, ServoBank, servo_params_row
 from ironbird.sim.levels import LEVELS
 from ironbird.sim.model import Model
-from ironbird.rt.batch import ModelBatch, ServoBank, servo_params_row
 
 
 def _models():
     models = []
-    for i, name in enumerate(LEVELS):                   # every level, whatever the lead adds
+    for i, name in enumerate(LEVELS):  # every level, whatever the lead adds
         m = Model(level=name, rod_position_m=0.001 * (i % 3))
         m.inputs["position_cmd_m"] = 0.002 * ((i % 4) - 1.5)
         m.inputs["hinge_moment_nm"] = 40.0 * (i % 5) - 60.0
@@ -30,16 +30,22 @@ def _compare_batch_with_models():
     models = _models()
     batch = ModelBatch.from_models(models)
     for frame in range(40):
-        if frame == 20:                                   # change inputs mid-run, both sides
+        if frame == 20:  # change inputs mid-run, both sides
             for a, m in enumerate(models):
                 m.inputs["position_cmd_m"] = -m.inputs["position_cmd_m"]
                 batch.U[a] = m.u
         batch.step_n(24)
         for m in models:
             m.step_n(24)
-    return [m.level.name for a, m in enumerate(models)
-            if not (np.array_equal(batch.X[a], m.x) and np.array_equal(batch.KS[a], m.ks)
-                    and np.array_equal(batch.Y[a], m.y))]
+    return [
+        m.level.name
+        for a, m in enumerate(models)
+        if not (
+            np.array_equal(batch.X[a], m.x)
+            and np.array_equal(batch.KS[a], m.ks)
+            and np.array_equal(batch.Y[a], m.y)
+        )
+    ]
 
 
 def test_batch_equals_independent_models_bit_for_bit():
@@ -50,6 +56,7 @@ def test_batch_equals_independent_models_bit_for_bit():
 
 def test_timed_run_gives_the_same_trajectory_and_positive_cycles():
     from ironbird.scenarios import load_scenario
+
     sc = load_scenario("position_loop")
     a = Model(level="full")
     b = Model(level="full")
@@ -75,14 +82,14 @@ def test_timed_batch_matches_untimed_stepping():
 
 def test_timed_batch_frames_runs_every_actuator_every_frame():
     from ironbird.scenarios import load_scenario
+
     m = Model(level="full")
     trace = load_scenario("tet_sequence").inputs(m.step_rate_hz)
     b = ModelBatch.replicate(m, 5)
     cyc = np.zeros(7, dtype=np.int64)
-    T.timed_batch_frames(b.X, b.KS, trace, np.arange(5, dtype=np.int64) * 1000, b.C, b.FL, b.Y,
-                         24, cyc)
+    T.timed_batch_frames(b.X, b.KS, trace, np.arange(5, dtype=np.int64) * 1000, b.C, b.FL, b.Y, 24, cyc)
     assert np.all(b.KS[:, L.K_STEP] == 7 * 24) and np.all(cyc > 0)
-    assert not np.array_equal(b.X[0], b.X[4])            # phase-shifted inputs
+    assert not np.array_equal(b.X[0], b.X[4])  # phase-shifted inputs
 
 
 def _servo(order=2, rate=0.05):
@@ -94,14 +101,14 @@ def _servo(order=2, rate=0.05):
 def test_servo_tracks_rate_limited_and_draws_power(order):
     bank = _servo(order)
     bank.U[0, SV.SU_CMD] = 0.02
-    bank.U[0, SV.SU_LOAD] = 2000.0                        # opposes extension
-    bank.step_n(120)                                      # 10 ms
+    bank.U[0, SV.SU_LOAD] = 2000.0  # opposes extension
+    bank.step_n(120)  # 10 ms
     assert abs(bank.Y[0, SV.SY_VEL]) <= 0.05 + 1e-12
     assert bank.KS[0, SV.SK_RATE] > 0
     assert bank.Y[0, SV.SY_POWER] == pytest.approx(10.0 + 2000.0 * bank.Y[0, SV.SY_VEL] / 0.7)
     bank.step_n(12000)
     assert bank.Y[0, SV.SY_POS] == pytest.approx(0.02, abs=2e-4)
-    assert bank.S[:, SV.SV_ENERGY].sum() > 10.0 * 1.0      # idle draw over > 1 s
+    assert bank.S[:, SV.SV_ENERGY].sum() > 10.0 * 1.0  # idle draw over > 1 s
 
 
 def test_servo_holds_nonfinite_and_clamps_out_of_stroke_inputs():

@@ -30,8 +30,11 @@ def test_core_modules_import_only_numerics_and_core():
         rel = path.relative_to(CORE).as_posix()
         for name in _imports(path):
             top = name.split(".")[0]
-            if top in ALLOWED_TOP | ALLOWED_EXTRA.get(rel, set()) or name == "ironbird.core" \
-                    or name.startswith("ironbird.core."):
+            if (
+                top in ALLOWED_TOP | ALLOWED_EXTRA.get(rel, set())
+                or name == "ironbird.core"
+                or name.startswith("ironbird.core.")
+            ):
                 continue
             offenders.append(f"{rel}: {name}")
     assert offenders == []
@@ -45,14 +48,29 @@ def test_boundary_check_detects_a_forbidden_import(tmp_path):
 
 def test_the_eacu_state_blocks_match_core_eacu_order():
     """RT step and hifi model run the same EACU on blocks laid out in core.physics.eacu's order."""
-    from ironbird.core.physics import eacu
     from ironbird.core import layout as L
+    from ironbird.core.physics import eacu
     from ironbird.hifi import layout as H
-    names = ("int_pos", "int_spd", "int_iq", "int_id", "aa_z1", "aa_z2", "sm_z1", "pos_sp",
-             "spd_cmd", "spd_ref", "iq_cmd")
+
+    names = (
+        "int_pos",
+        "int_spd",
+        "int_iq",
+        "int_id",
+        "aa_z1",
+        "aa_z2",
+        "sm_z1",
+        "pos_sp",
+        "spd_cmd",
+        "spd_ref",
+        "iq_cmd",
+    )
     assert eacu.N_E == len(names)
-    assert L.STATE_NAMES[L.S_EACU:L.S_EACU + eacu.N_E] == names
-    assert H.CS_NAMES[H.CS_EACU:H.CS_EACU + eacu.N_E] == names
-    assert L.KSTATE_NAMES[L.K_EACU:L.K_EACU + 3] == ("setpoint_countdown", "position_countdown",
-                                                     "speed_countdown")
+    assert L.STATE_NAMES[L.S_EACU : L.S_EACU + eacu.N_E] == names
+    assert H.CS_NAMES[H.CS_EACU : H.CS_EACU + eacu.N_E] == names
+    assert L.KSTATE_NAMES[L.K_EACU : L.K_EACU + 3] == (
+        "setpoint_countdown",
+        "position_countdown",
+        "speed_countdown",
+    )
     assert (H.KS_EACU, H.KS_POS_CNT, H.KS_SPD_CNT) == (H.KS_SP_CNT, H.KS_SP_CNT + 1, H.KS_SP_CNT + 2)

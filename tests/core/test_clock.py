@@ -19,7 +19,7 @@ def test_empty_timed_loop_records_every_slot():
     cyc = np.full(1000, -1, dtype=np.int64)
     empty_timed_loop(cyc)
     assert np.all(cyc >= 0)
-    assert np.median(cyc) < 10_000          # a bracket, not a context switch
+    assert np.median(cyc) < 10_000  # a bracket, not a context switch
 
 
 def test_calibration_within_5_percent_of_the_monotonic_clock():

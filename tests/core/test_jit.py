@@ -23,15 +23,19 @@ from ironbird.hifi.controller import eacu_sample
 PACKAGE = Path(ironbird.__file__).parent
 POLICY = PACKAGE / "core" / "jit.py"
 # every Numba entry point that compiles a Python function
-COMPILERS = {"njit", "jit", "vectorize", "guvectorize", "cfunc", "stencil", "generated_jit",
-             "jit_module"}
+COMPILERS = {"njit", "jit", "vectorize", "guvectorize", "cfunc", "stencil", "generated_jit", "jit_module"}
 
 
 def _direct_compiles(source: str):
     """Uses of a Numba compiler in ``source``: ``from numba[...] import njit`` or ``numba[...].njit``."""
     tree = ast.parse(source)
-    numba_names = {a.asname or a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import)
-                   for a in n.names if a.name.split(".")[0] == "numba"}
+    numba_names = {
+        a.asname or a.name.split(".")[0]
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Import)
+        for a in n.names
+        if a.name.split(".")[0] == "numba"
+    }
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "numba":
             yield from (f"from {node.module} import {a.name}" for a in node.names if a.name in COMPILERS)
@@ -44,18 +48,27 @@ def _direct_compiles(source: str):
 
 
 def test_no_module_compiles_around_the_policy():
-    offenders = [f"{p.relative_to(PACKAGE)}: {use}" for p in sorted(PACKAGE.rglob("*.py"))
-                 if p != POLICY for use in _direct_compiles(p.read_text())]
+    offenders = [
+        f"{p.relative_to(PACKAGE)}: {use}"
+        for p in sorted(PACKAGE.rglob("*.py"))
+        if p != POLICY
+        for use in _direct_compiles(p.read_text())
+    ]
     assert offenders == []
 
 
 def test_the_check_detects_every_form_of_direct_compile():
-    src = ("from numba import njit, prange\nimport numba as nb\nimport numba.core.decorators\n"
-           "from numba.core.decorators import cfunc\n"
-           "f = nb.vectorize(g)\nh = numba.core.decorators.jit(g)\nk = nb.prange(3)\n")
-    assert list(_direct_compiles(src)) == ["from numba import njit",
-                                           "from numba.core.decorators import cfunc",
-                                           "nb.vectorize", "numba.core.decorators.jit"]
+    src = (
+        "from numba import njit, prange\nimport numba as nb\nimport numba.core.decorators\n"
+        "from numba.core.decorators import cfunc\n"
+        "f = nb.vectorize(g)\nh = numba.core.decorators.jit(g)\nk = nb.prange(3)\n"
+    )
+    assert list(_direct_compiles(src)) == [
+        "from numba import njit",
+        "from numba.core.decorators import cfunc",
+        "nb.vectorize",
+        "numba.core.decorators.jit",
+    ]
 
 
 def _package_modules():
@@ -68,15 +81,20 @@ def _package_modules():
 
 
 def test_every_compiled_function_is_registered_and_its_cache_bound_to_its_sources():
-    found = {f"{m.__name__}.{v.py_func.__qualname__}": v for m in _package_modules()
-             for v in vars(m).values()
-             if isinstance(v, Dispatcher) and v.py_func.__module__ == m.__name__}
+    found = {
+        f"{m.__name__}.{v.py_func.__qualname__}": v
+        for m in _package_modules()
+        for v in vars(m).values()
+        if isinstance(v, Dispatcher) and v.py_func.__module__ == m.__name__
+    }
     assert len(found) > 100
     assert {n: jit.KERNELS.get(n) for n in found} == found
     for name, disp in jit.KERNELS.items():
         if isinstance(disp._cache, FunctionCache):
             stamp = disp._cache._cache_file._source_stamp
-            assert stamp[1:] == ("ironbird-sources", jit.sources_digest(disp.py_func.__code__.co_filename)), name
+            assert stamp[1:] == ("ironbird-sources", jit.sources_digest(disp.py_func.__code__.co_filename)), (
+                name
+            )
             if name.startswith("ironbird.core."):
                 assert disp.targetoptions["error_model"] == "numpy", name
 
@@ -99,9 +117,11 @@ def test_kernels_use_only_core_and_their_own_subpackage():
     """A kernel's cache follows core/ and its own subpackage: every module and compiled function
     it reads as a global must live there (else an edit of it would not invalidate the kernel)."""
     _package_modules()
-    outside = [f"{name}: {use}" for name, disp in jit.KERNELS.items()
-               for use in _reads_outside(disp.py_func,
-                                         jit.source_scope(disp.py_func.__code__.co_filename))]
+    outside = [
+        f"{name}: {use}"
+        for name, disp in jit.KERNELS.items()
+        for use in _reads_outside(disp.py_func, jit.source_scope(disp.py_func.__code__.co_filename))
+    ]
     assert outside == []
 
 
@@ -112,7 +132,9 @@ def _reads_hifi_and_a_kernel_of_it(y):
 def test_the_scope_check_detects_a_read_outside():
     scope = (jit.CORE,)
     assert list(_reads_outside(_reads_hifi_and_a_kernel_of_it, scope)) == [
-        "H (hifi/layout.py)", "eacu_sample (hifi/controller.py)"]
+        "H (hifi/layout.py)",
+        "eacu_sample (hifi/controller.py)",
+    ]
     assert list(_reads_outside(_reads_hifi_and_a_kernel_of_it, scope + (PACKAGE / "hifi",))) == []
 
 
@@ -171,7 +193,8 @@ S.tx_frame(f.u8, f.values, np.array([I.KIND_GLOBAL]), np.zeros(1, dtype=np.int64
 kernels = {"step": step_n, "hifi": eacu_sample, "link": S.tx_frame}
 print(json.dumps({
     "package": ironbird.__file__,
-    "step": m.state["int_iq"], "hifi": cs[H.CS_EACU + E_INT_IQ], "bus_power": [G[I.G_BUS_POWER], m.y[L.Y_PDC]],
+    "step": m.state["int_iq"], "hifi": cs[H.CS_EACU + E_INT_IQ],
+    "bus_power": [G[I.G_BUS_POWER], m.y[L.Y_PDC]],
     "hits": {k: sum(d.stats.cache_hits.values()) for k, d in kernels.items()},
     "misses": {k: sum(d.stats.cache_misses.values()) for k, d in kernels.items()}}))
 """
@@ -186,8 +209,9 @@ def test_an_edit_of_core_reaches_every_cached_kernel_in_the_next_process(tmp_pat
     env = dict(os.environ, PYTHONPATH=str(pkg), NUMBA_CACHE_DIR=str(tmp_path / "cache"))
 
     def run():
-        out = subprocess.run([sys.executable, "-c", _RUN], env=env, capture_output=True,
-                             text=True, cwd=tmp_path, timeout=900)
+        out = subprocess.run(
+            [sys.executable, "-c", _RUN], env=env, capture_output=True, text=True, cwd=tmp_path, timeout=900
+        )
         assert out.returncode == 0, out.stderr
         return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -196,7 +220,7 @@ def test_an_edit_of_core_reaches_every_cached_kernel_in_the_next_process(tmp_pat
     assert cold["step"] != 0.0 and cold["hifi"] != 0.0
     assert cold["bus_power"][0] == cold["bus_power"][1]
     assert all(n > 0 for n in cold["misses"].values())
-    warm = run()                                        # the cache serves every kernel
+    warm = run()  # the cache serves every kernel
     assert (warm["step"], warm["hifi"]) == (cold["step"], cold["hifi"])
     assert all(n > 0 for n in warm["hits"].values()) and not any(warm["misses"].values())
 
@@ -207,7 +231,7 @@ def test_an_edit_of_core_reaches_every_cached_kernel_in_the_next_process(tmp_pat
     assert text.count(_INTEGRATE) == 1
     eacu.write_text(text.replace(_INTEGRATE, _INTEGRATE.replace("+= c", "+= 2.0 * c")))
     edited = run()
-    assert edited["step"] == 2.0 * cold["step"]         # the first sample integrates once
+    assert edited["step"] == 2.0 * cold["step"]  # the first sample integrates once
     assert edited["hifi"] == 2.0 * cold["hifi"]
-    assert not any(edited["hits"].values())             # no stale copy, the link's included
+    assert not any(edited["hits"].values())  # no stale copy, the link's included
     assert all(n > 0 for n in edited["misses"].values())

@@ -10,14 +10,21 @@ import numpy as np
 import pytest
 
 import ironbird.sim.batch as B
-from ironbird.sim.batch import Instance, RECORDABLE, simulate_batch
 from ironbird.core import layout as L
 from ironbird.params import load_params
 from ironbird.scenarios import load_scenario
+from ironbird.sim.batch import RECORDABLE, Instance, simulate_batch
 
-FAULTS = (("magnet_degradation", 0.3), ("eccentricity", 0.4), ("tts_onset", 1.0),
-          ("switch_open", 1.0), ("switch_open", 4.0), ("backlash_fault", 1.0),
-          ("efficiency_loss", 0.3), ("backlash_fault", 2.0))
+FAULTS = (
+    ("magnet_degradation", 0.3),
+    ("eccentricity", 0.4),
+    ("tts_onset", 1.0),
+    ("switch_open", 1.0),
+    ("switch_open", 4.0),
+    ("backlash_fault", 1.0),
+    ("efficiency_loss", 0.3),
+    ("backlash_fault", 2.0),
+)
 
 
 def _frames(name, duration_s):
@@ -40,13 +47,21 @@ def _run(instances, kernel):
         mp.setattr(B, "Prepared", Capture)
         res = simulate_batch(instances, RECORDABLE, 1000.0, kernel=kernel)
     assert len(made) == len(instances)
-    return res, [(p.model.x.copy(), p.model.ks.copy(), p.model.y.copy(),
-                  p.frames.shape[0] * int(round(p.step_rate_hz / B.FRAME_RATE_HZ))) for p in made]
+    return res, [
+        (
+            p.model.x.copy(),
+            p.model.ks.copy(),
+            p.model.y.copy(),
+            p.frames.shape[0] * int(round(p.step_rate_hz / B.FRAME_RATE_HZ)),
+        )
+        for p in made
+    ]
 
 
 def _compare(instances, lanes=None, monkeypatch=None):
     if lanes is not None:
         import ironbird.sim.lanes as S
+
         monkeypatch.setattr(S, "lanes_for", lambda n, threads: lanes)
     a, fa = _run(instances, "single")
     b, fb = _run(instances, "batch")
@@ -79,10 +94,10 @@ def test_full_level_with_every_fault_and_dispersed_parameters(monkeypatch):
         f = frames.copy()
         if i < len(FAULTS):
             name, sev = FAULTS[i]
-            f[len(f) // 3:, L.INPUT_NAMES.index(name)] = sev      # onset mid-run
+            f[len(f) // 3 :, L.INPUT_NAMES.index(name)] = sev  # onset mid-run
         f[:, L.IN_HINGE_MOMENT] += 25.0 * i
         insts.append(Instance(ps, "full", f))
-    a, b, bad = _compare(insts, lanes=4, monkeypatch=monkeypatch)      # 3 blocks, last partial
+    a, _b, bad = _compare(insts, lanes=4, monkeypatch=monkeypatch)  # 3 blocks, last partial
     assert bad == []
     assert all(r.ok for r in a)
     # the faults did something: the EMTTS run's shorted fraction and the MTBCKL gap grew
@@ -92,8 +107,7 @@ def test_full_level_with_every_fault_and_dispersed_parameters(monkeypatch):
 
 @pytest.mark.parametrize("level", ["reference", "V8", "V9", "lean", "V22"])
 def test_other_levels(level):
-    insts = [Instance(load_params(), level, _frames(sc, 0.25))
-             for sc in ("position_loop", "position_loop")]
+    insts = [Instance(load_params(), level, _frames(sc, 0.25)) for sc in ("position_loop", "position_loop")]
     insts[1].frame_inputs[:, L.IN_POSITION_CMD] *= -0.5
     _, _, bad = _compare(insts)
     assert bad == []
@@ -103,15 +117,14 @@ def test_noise_bad_inputs_and_imposed_rotor():
     ps = load_params(overrides=["sensors.noise_enabled=true"])
     f = _frames("speed_loop", 0.2)
     g = f.copy()
-    g[10:20, L.IN_POSITION_CMD] = np.nan          # rejected: the last valid value is held
-    g[30:40, L.IN_SPEED_CMD] = 1e9                # clamped
-    g[50:, L.IN_ROTOR_CONDITION] = 2.0            # speed-imposing rig
+    g[10:20, L.IN_POSITION_CMD] = np.nan  # rejected: the last valid value is held
+    g[30:40, L.IN_SPEED_CMD] = 1e9  # clamped
+    g[50:, L.IN_ROTOR_CONDITION] = 2.0  # speed-imposing rig
     g[50:, L.IN_IMPOSED_SPEED] = 50.0
     h = f.copy()
-    h[:, L.IN_ROTOR_CONDITION] = 1.0              # blocked rotor
-    h[:, L.IN_BRAKE_RELEASE] = 0.0                # and the brake engaged
-    a, _, bad = _compare([Instance(ps, "full", f), Instance(ps, "full", g),
-                          Instance(ps, "full", h)])
+    h[:, L.IN_ROTOR_CONDITION] = 1.0  # blocked rotor
+    h[:, L.IN_BRAKE_RELEASE] = 0.0  # and the brake engaged
+    a, _, bad = _compare([Instance(ps, "full", f), Instance(ps, "full", g), Instance(ps, "full", h)])
     assert bad == []
     assert a[1].status_counts["nonfinite_inputs"] > 0 and a[1].status_counts["clamped_inputs"] > 0
 
@@ -119,8 +132,9 @@ def test_noise_bad_inputs_and_imposed_rotor():
 def test_fault_maps_left_out_change_nothing_while_the_faults_are_off():
     """batchsim builds a fault map only for runs whose input turns that fault on."""
     from ironbird.sim.model import Model
+
     inputs = load_scenario("flight_profile").inputs(12000.0)[:3000]
     a = Model(level="full").run(inputs)
     b = Model(level="full", fault_maps=()).run(inputs)
     assert a.tobytes() == b.tobytes()
-    assert Model(level="full", fault_maps=()).coefficients[L.C_TTS_MAP:].any() == False  # noqa: E712
+    assert Model(level="full", fault_maps=()).coefficients[L.C_TTS_MAP :].any() == False  # noqa: E712

@@ -25,8 +25,8 @@ def _native_functions(ir):
 
 @pytest.mark.slow
 def test_step_native_code_has_no_allocation_python_or_raise():
-    m = Model(level="V22")                       # every feature and every fault switched on
-    fresh = njit(error_model="numpy")(kernel.step.py_func)   # uncached copy: its IR is inspectable
+    m = Model(level="V22")  # every feature and every fault switched on
+    fresh = njit(error_model="numpy")(kernel.step.py_func)  # uncached copy: its IR is inspectable
     fresh(m.x, m.ks, m.u, m.coefficients, m.flags, m.y)
     ir = next(iter(fresh.inspect_llvm().values()))
     functions = list(_native_functions(ir))
@@ -47,11 +47,12 @@ def _violations(fn, *args):
 def test_the_ir_check_catches_an_exception_path_and_an_allocation():
     import numpy as np
 
-    def divide(a):                      # Python error model: ZeroDivisionError path
+    def divide(a):  # Python error model: ZeroDivisionError path
         return a[0] / a[1]
 
     def allocate(a):
         return np.zeros(3)[0] + a[0]
+
     arg = np.array([1.0, 2.0])
     assert _violations(njit(divide), arg)
     assert _violations(njit(allocate), arg)

@@ -9,10 +9,16 @@ from ironbird.core.trig import sincos
 
 def test_sincos_matches_libm_over_the_angles_a_rotor_reaches():
     rng = np.random.default_rng(7)
-    angles = np.concatenate([np.linspace(-20.0, 20.0, 40001), rng.uniform(-1e6, 1e6, 20000),
-                             [0.0, math.pi / 4, math.pi / 2, math.pi, -math.pi / 2]])
-    err = max(max(abs(s - math.sin(a)), abs(c - math.cos(a)))
-              for a, (s, c) in ((a, sincos(a)) for a in angles))
+    angles = np.concatenate(
+        [
+            np.linspace(-20.0, 20.0, 40001),
+            rng.uniform(-1e6, 1e6, 20000),
+            [0.0, math.pi / 4, math.pi / 2, math.pi, -math.pi / 2],
+        ]
+    )
+    err = max(
+        max(abs(s - math.sin(a)), abs(c - math.cos(a))) for a, (s, c) in ((a, sincos(a)) for a in angles)
+    )
     assert err < 5e-15
 
 

@@ -1,14 +1,19 @@
 """Offline fault maps: the shipped tables (and the generator's fresh output) against closed forms
 and independent solutions of their circuit / field models, never against the generator itself."""
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 
 from ironbird.faults import generate
-from ironbird.faults.eccentricity_map import (build_eccentricity_map, dq_perturbation,
-                                              eccentricity_fourier, phase_scales)
+from ironbird.faults.eccentricity_map import (
+    build_eccentricity_map,
+    dq_perturbation,
+    eccentricity_fourier,
+    phase_scales,
+)
 from ironbird.faults.tts_map import simulate_three_phase, solve_phase_a
 from ironbird.params import load_params
 
@@ -44,7 +49,7 @@ def test_tts_table_without_short_is_zero_and_its_grid_is_the_stated_one(tables):
     assert w.max() == pytest.approx(PS["faults.tts_max_fraction"])
     assert we.max() == pytest.approx(1.25 * PS["motor.pole_pairs"] * PS["motor.max_speed_rad_s"])
     healthy = w == 0.0
-    for col in (g_i, g_e, p_ii, p_ee, p_ie):                # zero up to round-off
+    for col in (g_i, g_e, p_ii, p_ee, p_ie):  # zero up to round-off
         assert np.abs(col[healthy]).max() <= 1e-12
     assert np.all(np.abs(g_i[~healthy]) > 0.0)
 
@@ -56,9 +61,9 @@ def test_tts_table_at_standstill_matches_the_resistive_divider(tables):
     w, we, g_i, g_e, p_ii, _, _ = _tts(tables)
     dc = we == 0.0
     wd = w[dc]
-    den = wd * R + R_F - wd ** 2 * R
+    den = wd * R + R_F - wd**2 * R
     np.testing.assert_allclose(g_i[dc].real, ((wd * R + R_F) / den - 1.0) / 3.0, rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(g_e[dc].real, wd ** 2 / den / 3.0, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(g_e[dc].real, wd**2 / den / 3.0, rtol=1e-12, atol=1e-15)
     assert np.all(g_i[dc].imag == 0.0) and np.all(g_e[dc].imag == 0.0)
     # the extra loss is the extra input power 0.5 R (I_a - 1) at the terminal voltage R
     np.testing.assert_allclose(p_ii[dc], 0.5 * R * 3.0 * g_i[dc].real, rtol=1e-10, atol=1e-15)
@@ -71,17 +76,17 @@ def test_tts_extra_loss_is_the_extra_input_power_at_every_grid_point(tables):
     i_a = 1.0 + 3.0 * g_i
     taken = 0.5 * ((R + 1j * we * L_MEAN) * np.conj(i_a)).real
     np.testing.assert_allclose(p_ii, taken - 0.5 * R, rtol=1e-9, atol=1e-12 * R)
-    assert np.all(p_ii[w > 0] > 0.0)            # a short only ever adds loss
+    assert np.all(p_ii[w > 0] > 0.0)  # a short only ever adds loss
 
 
 @pytest.mark.slow
 def test_shipped_tts_gains_match_the_time_domain_three_phase_model():
     shipped = np.loadtxt(generate.TTS_FILE, delimiter=",", skiprows=1)
     w, we, g_i, g_e, _, _, _ = _tts({generate.TTS_FILE.name: shipped})
-    row = 10 * 32 + 20                              # an interior grid point
+    row = 10 * 32 + 20  # an interior grid point
     i_nom, e = 4.0 + 1.0j, 1j * we[row] * PSI
     i_a = simulate_three_phase(w[row], we[row], R, L_MEAN, R_F, i_nom, e)
-    i_0 = g_i[row] * i_nom + g_e[row] * e           # the map's common-node current
+    i_0 = g_i[row] * i_nom + g_e[row] * e  # the map's common-node current
     assert abs((i_a - i_nom) / 3.0 - i_0) <= 1e-5 * abs(i_a)
 
 
@@ -90,8 +95,10 @@ def _span_mean_inv_gap(e, lo, hi):
     c = math.sqrt((1.0 + e) / (1.0 - e))
 
     def f(a):
-        return (2.0 / math.sqrt(1.0 - e * e)) * (math.pi / 2 if a == math.pi
-                                                 else math.atan(c * math.tan(a / 2)))
+        return (2.0 / math.sqrt(1.0 - e * e)) * (
+            math.pi / 2 if a == math.pi else math.atan(c * math.tan(a / 2))
+        )
+
     return (f(hi) - f(lo)) / (hi - lo)
 
 
@@ -117,7 +124,7 @@ def test_eccentricity_table_matches_the_closed_form_gap_permeance_and_park(table
         ddd[m] = -2 / 3 * PSI * (delta * np.sin(2 * t)).sum(axis=1)
         ddq[m] = -2 / 3 * PSI * (delta * np.cos(2 * t)).sum(axis=1)
     scale = np.abs(dd).max()
-    assert scale > 0.01 * PSI                          # the severest case is no small effect
+    assert scale > 0.01 * PSI  # the severest case is no small effect
     # the generator averages 1/g over 512 points of each span: ~1e-3 of the deviation
     for got, want in ((rows[:, 2], dd), (rows[:, 3], dq), (rows[:, 4], ddd), (rows[:, 5], ddq)):
         np.testing.assert_allclose(got, want, rtol=0, atol=5e-3 * scale)
@@ -137,7 +144,7 @@ def test_tts_phasor_solution_matches_the_time_domain_three_phase_model(w_frac, o
 def test_tts_map_limits():
     r, l, r_f = 1.0, 2e-3, 0.05
     # no short: the faulty phase draws exactly the commanded current
-    i_a, i_s, i_f = solve_phase_a(0.0, 500.0, r, l, r_f, 3.0 + 2.0j, 50j)
+    i_a, _i_s, i_f = solve_phase_a(0.0, 500.0, r, l, r_f, 3.0 + 2.0j, 50j)
     assert abs(i_a - (3.0 + 2.0j)) < 1e-12 and abs(i_f) < 1e-12
     # a short at standstill with no current draws nothing
     i_a, _, _ = solve_phase_a(0.1, 0.0, r, l, r_f, 0j, 0j)
@@ -151,12 +158,12 @@ def test_eccentricity_map_is_zero_when_healthy_and_grows_with_severity():
     table = build_eccentricity_map(0.154, 0.5)
     assert np.all(table[0] == 0.0)
     ripple = [np.ptp(table[i, :, 0]) for i in range(table.shape[0])]
-    assert all(b > a for a, b in zip(ripple, ripple[1:]))
+    assert all(b > a for a, b in itertools.pairwise(ripple))
 
 
 def test_eccentricity_unbalances_the_phase_flux_scales():
     s = phase_scales(0.4, 0.5)
-    assert s[0] > 1.0 > s[1] and s[1] == pytest.approx(s[2])   # narrow gap under phase a
+    assert s[0] > 1.0 > s[1] and s[1] == pytest.approx(s[2])  # narrow gap under phase a
     assert np.allclose(phase_scales(0.0, 0.5), 1.0)
 
 

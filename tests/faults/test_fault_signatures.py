@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from ironbird.core import layout as L
-from ironbird.sim.model import Model
-from ironbird.sim.simulate import simulate
 from ironbird.params import load_params
 from ironbird.scenarios import load_scenario
+from ironbird.sim.model import Model
+from ironbird.sim.simulate import simulate
 
 PS = load_params()
 RATE = PS["controller.step_rate_hz"]
@@ -31,18 +31,24 @@ def hold_phase(t, lo, hi):
 
 def test_zero_severities_reproduce_the_healthy_run_bit_for_bit():
     _, healthy, _ = run("tet_sequence")
-    _, zero, _ = run("tet_sequence", magnet_degradation=(0.0, 0.0), efficiency_loss=(0.0, 0.0),
-                     eccentricity=(0.0, 0.0), tts_onset=(0.0, 0.0), switch_open=(0.0, 0.0),
-                     backlash_fault=(0.0, 0.0))
+    _, zero, _ = run(
+        "tet_sequence",
+        magnet_degradation=(0.0, 0.0),
+        efficiency_loss=(0.0, 0.0),
+        eccentricity=(0.0, 0.0),
+        tts_onset=(0.0, 0.0),
+        switch_open=(0.0, 0.0),
+        backlash_fault=(0.0, 0.0),
+    )
     assert np.array_equal(healthy, zero)
 
 
 def test_magnet_degradation_raises_the_q_current_for_the_same_load():
     t, healthy, _ = run("position_loop")
     _, faulty, _ = run("position_loop", magnet_degradation=(0.0, 0.2))
-    hold = hold_phase(t, 0.45, 0.6)                     # 160 N*m held by the motor
+    hold = hold_phase(t, 0.45, 0.6)  # 160 N*m held by the motor
     ratio = faulty[hold, L.Y_IQ].mean() / healthy[hold, L.Y_IQ].mean()
-    assert ratio == pytest.approx(1 / 0.8, rel=0.05)     # same torque from 80 % of the flux
+    assert ratio == pytest.approx(1 / 0.8, rel=0.05)  # same torque from 80 % of the flux
 
 
 def test_efficiency_loss_raises_current_and_dc_power_while_driving_a_load():
@@ -81,7 +87,7 @@ def test_turn_to_turn_short_makes_a_common_node_current_that_grows_with_temperat
 def test_static_eccentricity_puts_a_rotor_angle_periodic_ripple_on_id_iq():
     t, healthy, _ = run("speed_loop")
     _, faulty, _ = run("speed_loop", eccentricity=(0.0, 0.5))
-    steady = hold_phase(t, 0.06, 0.1)                 # near 2000 rpm, no load
+    steady = hold_phase(t, 0.06, 0.1)  # near 2000 rpm, no load
     f_e = PS["motor.pole_pairs"] * 209.44 / (2 * np.pi)
 
     def band_amplitude(sig, lo, hi):
@@ -90,8 +96,9 @@ def test_static_eccentricity_puts_a_rotor_angle_periodic_ripple_on_id_iq():
         spec = np.abs(np.fft.rfft(s)) * 2 / w.sum()
         f = np.fft.rfftfreq(len(s), 1 / RATE)
         return spec[(f >= lo) & (f <= hi)].max()
+
     # a negative-sequence back-EMF: ripple at twice the electrical frequency
-    for col, margin in ((L.Y_ID, 50.0), (L.Y_IQ, 10.0)):   # i_q also carries the speed transient
+    for col, margin in ((L.Y_ID, 50.0), (L.Y_IQ, 10.0)):  # i_q also carries the speed transient
         a_h = band_amplitude(healthy[steady, col], 1.8 * f_e, 2.2 * f_e)
         a_f = band_amplitude(faulty[steady, col], 1.8 * f_e, 2.2 * f_e)
         assert a_f > 0.5 and a_f > margin * a_h, (col, a_f, a_h)
@@ -99,10 +106,10 @@ def test_static_eccentricity_puts_a_rotor_angle_periodic_ripple_on_id_iq():
 
 def test_open_upper_switch_suppresses_positive_current_in_its_phase():
     t, out, _ = run("speed_loop", switch_open=(0.0, 1.0))
-    load = hold_phase(t, 0.1, 0.15)                    # 2.5 N*m shaft load: ~3.6 A
+    load = hold_phase(t, 0.1, 0.15)  # 2.5 N*m shaft load: ~3.6 A
     ia, ib = out[load, L.Y_IA], out[load, L.Y_IB]
-    assert ia.max() < 0.35 * -ia.min()                 # phase a cannot source current
-    assert ib.max() > 0.5 * -ib.min()                  # phase b still conducts both ways
+    assert ia.max() < 0.35 * -ia.min()  # phase a cannot source current
+    assert ib.max() > 0.5 * -ib.min()  # phase b still conducts both ways
     _, healthy, _ = run("speed_loop")
     iah = healthy[load, L.Y_IA]
     assert iah.max() > 0.8 * -iah.min()
@@ -110,11 +117,10 @@ def test_open_upper_switch_suppresses_positive_current_in_its_phase():
 
 @pytest.mark.parametrize("mode,lvdt_follows", [(1, "surface"), (2, "rod")])
 def test_backlash_wear_grows_with_usage_and_shows_on_the_lvdt_only_for_mtbckl(mode, lvdt_follows):
-    ps = PS.with_overrides(["kinematics.rod_end_backlash_m=0.0002",
-                            "faults.backlash_wear_rate_m_per_j=2e-6"])
-    t, out, m = run("flight_profile", params=ps, backlash_fault=(1.0, float(mode)))
+    ps = PS.with_overrides(["kinematics.rod_end_backlash_m=0.0002", "faults.backlash_wear_rate_m_per_j=2e-6"])
+    t, out, _m = run("flight_profile", params=ps, backlash_fault=(1.0, float(mode)))
     b = out[:, L.Y_BACKLASH]
-    assert np.all(b[t < 1.0] == 0.0002)                  # no wear before the fault
+    assert np.all(b[t < 1.0] == 0.0002)  # no wear before the fault
     assert np.all(np.diff(b) >= 0.0) and b[-1] > 2 * 0.0002
     # expected wear: rate x integral of |rod speed| x |rod force|
     v = np.gradient(out[:, L.Y_XR], 1 / RATE)
@@ -123,9 +129,9 @@ def test_backlash_wear_grows_with_usage_and_shows_on_the_lvdt_only_for_mtbckl(mo
     lvdt = out[:, L.Y_XR_MEAS]
     lsb = PS["sensors.lvdt_range_m"] / 2 ** PS["sensors.lvdt_bits"]
     err_rod = np.max(np.abs(lvdt - out[:, L.Y_XR])[t >= 1.0])
-    if lvdt_follows == "rod":                            # REBCKL: downstream of the LVDT
+    if lvdt_follows == "rod":  # REBCKL: downstream of the LVDT
         assert err_rod <= lsb
-    else:                                                # MTBCKL: the LVDT reads across it
+    else:  # MTBCKL: the LVDT reads across it
         assert err_rod > 0.25 * b[-1]
 
 
@@ -148,12 +154,12 @@ def test_switching_faults_on_and_off_mid_run_keeps_the_states_continuous():
     rec = m.run(u)
     l_min = min(PS["motor.d_inductance_h"], PS["motor.q_inductance_h"])
     v_max = PS["inverter.max_modulation"] * PS["supply.voltage_v"] / np.sqrt(3)
-    di_bound = (2 * v_max) / l_min / RATE              # the most a current can move in a step
+    di_bound = (2 * v_max) / l_min / RATE  # the most a current can move in a step
     for k in (int(on * RATE), int(off * RATE)):
         for col in (L.Y_ID, L.Y_IQ):
             assert abs(rec[k + 1, col] - rec[k, col]) < di_bound
         for col in (L.Y_OMEGA_M, L.Y_XR, L.Y_BETA, L.Y_TW):
-            normal = np.max(np.abs(np.diff(rec[k - 240:k - 1, col])))
+            normal = np.max(np.abs(np.diff(rec[k - 240 : k - 1, col])))
             assert abs(rec[k + 1, col] - rec[k, col]) <= 3 * normal + 1e-12
     # after switching off the ripple dies out: the healthy run and this one converge
     _, healthy, _ = run("speed_loop")

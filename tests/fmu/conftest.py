@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from ironbird.core import layout as L
-from ironbird.sim.model import Model
 from ironbird.sim.levels import get_level
+from ironbird.sim.model import Model
 
 fmpy = pytest.importorskip("fmpy")
 
@@ -28,6 +28,7 @@ def value_references(md, causality, names):
     layout's ``names``, read from its modelDescription.xml (by name; an output that shares an
     input's name carries the exporter's collision prefix)."""
     from ironbird.fmu.exporter import OUTPUT_COLLISION_PREFIX
+
     found = {v.name: v.valueReference for v in md.modelVariables if v.causality == causality}
     assert len(found) == len(names), f"{len(found)} {causality}s in modelDescription.xml"
     vrs = []
@@ -48,15 +49,18 @@ def fmu_dir(tmp_path_factory):
 def export(fmu_dir):
     """export(level="full", faults=(), rod_position_m=0.0) -> Path, each FMU built once."""
     from ironbird.fmu import export_fmu
+
     built = {}
 
     def get(level="full", faults=(), rod_position_m=0.0):
         key = (level, tuple(faults), float(rod_position_m))
         if key not in built:
             name = f"ema_{len(built)}_{level}.fmu"
-            built[key] = export_fmu(None, level, list(faults), 0.002, fmu_dir / name,
-                                    rod_position_m=rod_position_m)
+            built[key] = export_fmu(
+                None, level, list(faults), 0.002, fmu_dir / name, rod_position_m=rod_position_m
+            )
         return built[key]
+
     return get
 
 
@@ -64,12 +68,14 @@ def export(fmu_dir):
 def extracted():
     """extracted(fmu_path) -> (model_description, unzip directory), each FMU extracted once."""
     from fmpy import extract, read_model_description
+
     done = {}
 
     def get(path):
         if path not in done:
             done[path] = (read_model_description(str(path)), extract(str(path)))
         return done[path]
+
     return get
 
 
@@ -78,8 +84,13 @@ class Slave:
 
     def __init__(self, md, unzipdir, name="instance", parameters=None):
         from fmpy.fmi2 import FMU2Slave
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+
+        self.fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=unzipdir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
         self.fmu.instantiate()
         self.vr_in = value_references(md, "input", L.INPUT_NAMES)
         self.vr_out = value_references(md, "output", L.OUTPUT_NAMES)
@@ -113,6 +124,7 @@ def slave(extracted):
         s = Slave(md, unzipdir, name, parameters)
         opened.append(s)
         return s
+
     yield make
     for s in opened:
         s.close()
@@ -122,12 +134,13 @@ def held_inputs(scenario_name, level="full"):
     """(frames, N_INPUTS): the scenario's inputs at the first step of each 24-step frame, with a
     fault level's inputs held as ``simulate`` does; and the scenario's initial rod position."""
     from ironbird.scenarios import load_scenario
+
     sc = load_scenario(scenario_name)
     u = sc.inputs(12000.0)
     for name, value in get_level(level).fault_inputs:
         u[:, L.INPUT_NAMES.index(name)] = value
     frames = u.shape[0] // N_SUB
-    return u[:frames * N_SUB:N_SUB].copy(), float(sc.initial.get("rod_position_m", 0.0))
+    return u[: frames * N_SUB : N_SUB].copy(), float(sc.initial.get("rod_position_m", 0.0))
 
 
 def reference_frames(u_frames, level="full", rod_position_m=0.0, params=None, start=None):
@@ -135,7 +148,7 @@ def reference_frames(u_frames, level="full", rod_position_m=0.0, params=None, st
     m = Model(params, level, rod_position_m=rod_position_m)
     for name, value in (start or {}).items():
         m.u[L.INPUT_NAMES.index(name)] = value
-    m.x[L.S_U0:L.S_U0 + L.N_INPUTS] = m.u
+    m.x[L.S_U0 : L.S_U0 + L.N_INPUTS] = m.u
     out = np.empty((u_frames.shape[0], L.N_OUTPUTS))
     for k, row in enumerate(u_frames):
         m.u[:] = row

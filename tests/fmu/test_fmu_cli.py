@@ -19,14 +19,29 @@ def _parse(argv):
 @pytest.mark.slow
 def test_export_fmu_writes_the_fmu_and_prints_a_summary(tmp_path, capsys):
     out = tmp_path / "v22.fmu"
-    args = _parse(["export-fmu", "--level", "V22", "--fault", "EMSE=0.5", "--step", "0.001",
-                   "--set", "supply.voltage_v=280", "--out", str(out), "--json"])
+    args = _parse(
+        [
+            "export-fmu",
+            "--level",
+            "V22",
+            "--fault",
+            "EMSE=0.5",
+            "--step",
+            "0.001",
+            "--set",
+            "supply.voltage_v=280",
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
     assert args.func(args) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["fmu"] == str(out) and out.is_file()
     assert (summary["level"], summary["steps_per_communication_step"]) == ("V22", 12)
     assert summary["faults"] == {"eccentricity": 0.5}
     from ironbird.fmu import fmu_metadata
+
     meta = fmu_metadata(out)
     assert meta["start_values"]["eccentricity"] == 0.5 and meta["start_values"]["tts_onset"] == 1
     assert meta["parameter_overrides"] == ["supply.voltage_v=280"]
@@ -41,8 +56,10 @@ def test_bad_step_is_an_input_error_naming_value_unit_and_multiples(tmp_path):
     args = _parse(["export-fmu", "--step", "0.00205", "--out", str(tmp_path / "x.fmu")])
     with pytest.raises(InputError) as err:
         args.func(args)
-    assert str(err.value).startswith("--step: communication step: must be a whole multiple of "
-                                     "the model step 1/12000 s; got 0.00205 s; allowed: k/12000")
+    assert str(err.value).startswith(
+        "--step: communication step: must be a whole multiple of "
+        "the model step 1/12000 s; got 0.00205 s; allowed: k/12000"
+    )
     assert str(err.value).endswith("nearest: 0.002 (24 steps), 0.00208333333 (25 steps) s")
     assert not (tmp_path / "x.fmu").exists()
 

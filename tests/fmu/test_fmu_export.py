@@ -14,12 +14,18 @@ from ironbird.fmu.exporter import parse_faults, si_exponents, steps_per_call, va
 from ironbird.sim.levels import get_level
 
 
-@pytest.mark.parametrize("level, faults", [
-    ("full", ()), pytest.param("reference", (), marks=pytest.mark.slow),
-    pytest.param("V22", (), marks=pytest.mark.slow),
-    pytest.param("full", ("EMSE=0.3", "REBCKL=1"), marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "level, faults",
+    [
+        ("full", ()),
+        pytest.param("reference", (), marks=pytest.mark.slow),
+        pytest.param("V22", (), marks=pytest.mark.slow),
+        pytest.param("full", ("EMSE=0.3", "REBCKL=1"), marks=pytest.mark.slow),
+    ],
+)
 def test_fmpy_validation_finds_no_problem(level, faults, export):
     from fmpy.validation import validate_fmu
+
     assert validate_fmu(str(export(level, faults=faults))) == []
 
 
@@ -30,8 +36,12 @@ def _md(path):
 
 def test_model_description_names_units_structure(export):
     root, names = _md(export("full"))
-    assert set(names) == {"modelDescription.xml", "binaries/linux64/ironbird_ema.so",
-                          "resources/parameters.toml", "resources/ironbird.json"}
+    assert set(names) == {
+        "modelDescription.xml",
+        "binaries/linux64/ironbird_ema.so",
+        "resources/parameters.toml",
+        "resources/ironbird.json",
+    }
     variables = root.find("ModelVariables").findall("ScalarVariable")
     by_causality = {}
     for v in variables:
@@ -42,8 +52,9 @@ def test_model_description_names_units_structure(export):
     # layout names, except the three outputs whose name is also an input's
     renamed = {n for n in L.OUTPUT_NAMES if n in L.INPUT_NAMES}
     assert renamed == {"position_cmd_m", "speed_cmd_rad_s", "current_cmd_a"}
-    assert all(f == (("output_" + n) if n in renamed else n)
-               for n, f in zip(L.OUTPUT_NAMES, variable_names()[1]))
+    assert all(
+        f == (("output_" + n) if n in renamed else n) for n, f in zip(L.OUTPUT_NAMES, variable_names()[1])
+    )
     assert [v.find("Real").get("unit") for v in inputs] == list(L.INPUT_UNITS)
     assert [v.find("Real").get("unit") for v in outputs] == list(L.OUTPUT_UNITS)
     defined = {u.get("name") for u in root.find("UnitDefinitions")}
@@ -53,7 +64,10 @@ def test_model_description_names_units_structure(export):
     assert [int(v.get("valueReference")) for v in outputs] == list(range(1000, 1000 + L.N_OUTPUTS))
     (param,) = by_causality["parameter"]
     assert (param.get("name"), param.get("valueReference"), param.get("variability")) == (
-        "supply_voltage_v", "2000", "fixed")
+        "supply_voltage_v",
+        "2000",
+        "fixed",
+    )
     # start values of every input: the model's defaults (brake released)
     start = {v.get("name"): float(v.find("Real").get("start")) for v in inputs}
     assert start["brake_release"] == 1.0 and start["mode"] == 0.0
@@ -63,8 +77,7 @@ def test_model_description_names_units_structure(export):
     ms = root.find("ModelStructure")
     for section in ("Outputs", "InitialUnknowns"):
         unknowns = ms.find(section).findall("Unknown")
-        assert [index[int(u.get("index"))].get("causality") for u in unknowns] == [
-            "output"] * L.N_OUTPUTS
+        assert [index[int(u.get("index"))].get("causality") for u in unknowns] == ["output"] * L.N_OUTPUTS
         assert all(u.get("dependencies") == "" for u in unknowns)
     cs = root.find("CoSimulation")
     assert cs.get("modelIdentifier") == "ironbird_ema"
@@ -83,13 +96,14 @@ def test_units_are_si_base_exponents():
 
 def test_metadata_records_level_faults_parameters_and_native_build(export, tmp_path):
     from ironbird.params import load_params
+
     path = export("V16", faults=("MTBCKL=1",))
     with zipfile.ZipFile(path) as zf:
         meta = json.loads(zf.read("resources/ironbird.json"))
         toml = zf.read("resources/parameters.toml").decode()
     assert (meta["level"], meta["version"]) == ("V16", "V16")
     assert meta["faults"] == {"backlash_fault": 1.0}
-    assert meta["start_values"]["eccentricity"] == 0.3          # the level's fault
+    assert meta["start_values"]["eccentricity"] == 0.3  # the level's fault
     assert meta["steps_per_communication_step"] == 24 and meta["communication_step_s"] == 0.002
     assert meta["ironbird_version"]
     (tmp_path / "p.toml").write_text(toml)
@@ -97,14 +111,14 @@ def test_metadata_records_level_faults_parameters_and_native_build(export, tmp_p
     native = meta["native"]
     assert native["target_cpu"] == "x86-64" and native["target_features"] == ""
     assert "NRT_decref" in native["removed_as_unreachable"]
-    assert all(n.startswith("llvm.") or n in build.ALLOWED_EXTERNALS
-               for n in native["external_functions"])
+    assert all(n.startswith("llvm.") or n in build.ALLOWED_EXTERNALS for n in native["external_functions"])
     assert not any(n.startswith(("NRT_", "Py", "numba_")) for n in native["external_functions"])
 
 
 @pytest.mark.slow
 def test_exports_are_reproducible(export, fmu_dir):
     from ironbird.fmu import export_fmu
+
     again = export_fmu(None, "full", (), 0.002, fmu_dir / "again.fmu")
     assert again.read_bytes() == export("full").read_bytes()
 
@@ -118,27 +132,32 @@ def test_communication_step_must_be_a_whole_multiple():
             steps_per_call(bad, 12000.0)
         text = str(err.value)
         assert repr(bad) in text and " s" in text and "1/12000" in text and "k/12000" in text
-    assert "0.00208333333 (25 steps), 0.00216666667 (26 steps)" in str(
-        pytest.raises(InputError, steps_per_call, 0.0021, 12000.0).value)
+    with pytest.raises(InputError) as err:
+        steps_per_call(0.0021, 12000.0)
+    assert "0.00208333333 (25 steps), 0.00216666667 (26 steps)" in str(err.value)
 
 
 def test_fault_names_and_codes():
     full = get_level("full")
     assert parse_faults(["eccentricity=0.3"], full) == {"eccentricity": 0.3}
-    assert parse_faults(["EMSE=0.3", "emdmd=0.1"], full) == {"eccentricity": 0.3,
-                                                             "magnet_degradation": 0.1}
+    assert parse_faults(["EMSE=0.3", "emdmd=0.1"], full) == {"eccentricity": 0.3, "magnet_degradation": 0.1}
     assert parse_faults(["REBCKL=1"], full) == {"backlash_fault": 2.0}
     assert parse_faults(["MTBCKL=1"], full) == {"backlash_fault": 1.0}
     assert parse_faults(["MBDO=4", "EMTTS=1"], full) == {"switch_open": 4.0, "tts_onset": 1.0}
     assert parse_faults({"efficiency_loss": 0.2}, full) == {"efficiency_loss": 0.2}
-    cases = [(["EMSX=0.3"], "did you mean 'EMSE'"), (["eccentricity=0.95"], "[0, 0.9]"),
-             (["eccentricity"], "NAME=SEVERITY"), (["EMSE=lots"], "not a number"),
-             (["MBDO=1.5"], "whole values"), (["REBCKL=2"], "0 or 1"),
-             (["REBCKL=1", "MTBCKL=1"], "already set by REBCKL")]
+    cases = [
+        (["EMSX=0.3"], "did you mean 'EMSE'"),
+        (["eccentricity=0.95"], "[0, 0.9]"),
+        (["eccentricity"], "NAME=SEVERITY"),
+        (["EMSE=lots"], "not a number"),
+        (["MBDO=1.5"], "whole values"),
+        (["REBCKL=2"], "0 or 1"),
+        (["REBCKL=1", "MTBCKL=1"], "already set by REBCKL"),
+    ]
     for items, message in cases:
         with pytest.raises(InputError, match=message.replace("[", r"\[").replace("]", r"\]")):
             parse_faults(items, full)
-    with pytest.raises(InputError, match="no effect at level V9.*from level full"):
+    with pytest.raises(InputError, match=r"no effect at level V9.*from level full"):
         parse_faults(["EMSE=0.3"], get_level("V9"))
     assert parse_faults(["EMDMD=0.2"], get_level("reference")) == {"magnet_degradation": 0.2}
 
@@ -146,13 +165,13 @@ def test_fault_names_and_codes():
 def test_no_c_compiler_is_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.delenv("CC", raising=False)
     monkeypatch.setattr(build.shutil, "which", lambda name: None)
-    with pytest.raises(InputError, match="no C compiler found.*'cc', 'gcc'.*apt-get install gcc"):
+    with pytest.raises(InputError, match=r"no C compiler found.*'cc', 'gcc'.*apt-get install gcc"):
         exporter.export_fmu(out_path=tmp_path / "x.fmu")
     assert not (tmp_path / "x.fmu").exists()
 
 
 def test_initial_rod_position_outside_the_linkage_is_an_input_error(tmp_path):
-    with pytest.raises(InputError, match="--rod-position.*got 0.5 m"):
+    with pytest.raises(InputError, match=r"--rod-position.*got 0.5 m"):
         exporter.export_fmu(out_path=tmp_path / "x.fmu", rod_position_m=0.5)
 
 
@@ -184,7 +203,9 @@ def test_a_kernel_with_another_signature_is_refused():
 
 
 def test_an_unreachable_runtime_helper_is_removed():
-    ir = _ENTRY_IR.format(callee="helper").replace("declare i32 @helper(i8*)\n", "") + """
+    ir = (
+        _ENTRY_IR.format(callee="helper").replace("declare i32 @helper(i8*)\n", "")
+        + """
 declare void @NRT_MemInfo_call_dtor(i8*)
 define linkonce_odr void @NRT_decref(i8* %p) {
   call void @NRT_MemInfo_call_dtor(i8* %p)
@@ -194,6 +215,7 @@ define linkonce_odr i32 @helper(i8* %p) {
   ret i32 0
 }
 """
+    )
     obj, report = build.object_from_ir(ir, "entry")
     assert report["removed_as_unreachable"] == ["NRT_MemInfo_call_dtor", "NRT_decref"]
     assert report["external_functions"] == []

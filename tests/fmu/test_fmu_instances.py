@@ -12,9 +12,9 @@ def test_two_instances_in_one_process_stay_independent(export, slave, held, refe
     ub, _ = held("tet_sequence")
     n = min(ua.shape[0], ub.shape[0])
     a = slave(path, "a")
-    b = slave(path, "b")                  # same shared library, same process
+    b = slave(path, "b")  # same shared library, same process
     ya, yb = [], []
-    for k in range(n):                    # interleaved, each with its own inputs
+    for k in range(n):  # interleaved, each with its own inputs
         yb.append(b.step(ub[k]))
         ya.append(a.step(ua[k]))
     np.testing.assert_array_equal(np.array(ya), reference(ua[:n], "full"))
@@ -41,6 +41,7 @@ def test_reset_returns_to_the_state_after_instantiate(export, slave, held, refer
 
 def test_unsupported_and_invalid_calls_are_errors(export, slave):
     from fmpy.fmi1 import FMICallException
+
     s = slave(export("full"), "e")
     with pytest.raises(FMICallException):
         s.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.0021)
@@ -52,7 +53,7 @@ def test_unsupported_and_invalid_calls_are_errors(export, slave):
     with pytest.raises(FMICallException):
         s.fmu.getReal([999])
     with pytest.raises(FMICallException):
-        s.fmu.setReal([2000], [300.0])      # the supply voltage is fixed after initialization
+        s.fmu.setReal([2000], [300.0])  # the supply voltage is fixed after initialization
     with pytest.raises(FMICallException):
         s.fmu.getFMUstate()
     assert s.fmu.getBoolean([]) == []
@@ -65,19 +66,23 @@ def test_unsupported_and_invalid_calls_are_errors(export, slave):
 def test_parameter_range_is_checked_and_guid_must_match(export, extracted):
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import FMU2Slave
+
     md, unzipdir = extracted(export("full"))
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier="ironbird_ema",
-                    instanceName="p")
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier="ironbird_ema", instanceName="p")
     fmu.instantiate()
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
     with pytest.raises(FMICallException):
-        fmu.setReal([2000], [5.0])           # below 12 V
+        fmu.setReal([2000], [5.0])  # below 12 V
     assert fmu.getReal([2000]) == [270.0]
     fmu.exitInitializationMode()
     fmu.terminate()
     fmu.freeInstance()
-    wrong = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzipdir,
-                      modelIdentifier="ironbird_ema", instanceName="g")
-    with pytest.raises(Exception):
+    wrong = FMU2Slave(
+        guid="{00000000-0000-0000-0000-000000000000}",
+        unzipDirectory=unzipdir,
+        modelIdentifier="ironbird_ema",
+        instanceName="g",
+    )
+    with pytest.raises(Exception, match="Failed to instantiate"):
         wrong.instantiate()

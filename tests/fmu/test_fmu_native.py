@@ -16,6 +16,7 @@ from ironbird.fmu import build
 def native(export, tmp_path_factory):
     """(host executable, .so path, guid, resource URI) of the full-level FMU."""
     from fmpy import read_model_description
+
     path = export("full")
     root = tmp_path_factory.mktemp("native")
     with zipfile.ZipFile(path) as zf:
@@ -35,8 +36,8 @@ def test_c_host_runs_10000_steps_on_two_independent_instances(native):
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     assert out["a_repeat_identical"] is True
-    assert abs(out["a_rod_position_m"] - 0.0015) < 2e-5         # A: 1 mm, then 1.5 mm
-    assert abs(out["b_rod_position_m"] + 0.002) < 2e-5          # B: -2 mm step
+    assert abs(out["a_rod_position_m"] - 0.0015) < 2e-5  # A: 1 mm, then 1.5 mm
+    assert abs(out["b_rod_position_m"] + 0.002) < 2e-5  # B: -2 mm step
 
 
 def test_the_library_exports_only_fmi_functions_and_resolves_everything(native):
@@ -47,11 +48,23 @@ def test_the_library_exports_only_fmi_functions_and_resolves_everything(native):
     defined = _run([nm, "-D", "--defined-only", so]).stdout.split()
     exported = {s for s in defined if s.startswith(("fmi2", "ironbird", "NRT", "Py", "numba"))}
     assert exported and all(s.startswith("fmi2") for s in exported)
-    undefined = {re.sub(r"@.*", "", s) for s in _run([nm, "-D", "--undefined-only", so]).stdout.split()
-                 if s not in ("U", "w")}
+    undefined = {
+        re.sub(r"@.*", "", s)
+        for s in _run([nm, "-D", "--undefined-only", so]).stdout.split()
+        if s not in ("U", "w")
+    }
     assert undefined <= build.ALLOWED_EXTERNALS | {
-        "calloc", "free", "snprintf", "strcmp", "strncpy", "llround", "__cxa_finalize",
-        "_ITM_deregisterTMCloneTable", "_ITM_registerTMCloneTable", "__gmon_start__"}
+        "calloc",
+        "free",
+        "snprintf",
+        "strcmp",
+        "strncpy",
+        "llround",
+        "__cxa_finalize",
+        "_ITM_deregisterTMCloneTable",
+        "_ITM_registerTMCloneTable",
+        "__gmon_start__",
+    }
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
@@ -61,9 +74,22 @@ def test_valgrind_memcheck_finds_no_error_and_do_step_allocates_nothing(native):
     heap = []
     for steps in (10, 10000):
         # one model step per doStep keeps memcheck fast: 3 x 10,000 doSteps through the kernel
-        proc = _run(["valgrind", "--tool=memcheck", "--error-exitcode=1", "--leak-check=full",
-                     "--errors-for-leak-kinds=definite,indirect", host, so, guid, uri, steps,
-                     1.0 / 12000.0], timeout=300)
+        proc = _run(
+            [
+                "valgrind",
+                "--tool=memcheck",
+                "--error-exitcode=1",
+                "--leak-check=full",
+                "--errors-for-leak-kinds=definite,indirect",
+                host,
+                so,
+                guid,
+                uri,
+                steps,
+                1.0 / 12000.0,
+            ],
+            timeout=300,
+        )
         assert proc.returncode == 0, proc.stderr[-3000:]
         assert "ERROR SUMMARY: 0 errors" in proc.stderr
         heap.append(re.search(r"total heap usage: (.*)", proc.stderr).group(1))

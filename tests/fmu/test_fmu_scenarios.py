@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from ironbird.core import layout as L
-from ironbird.sim.model import Model
 from ironbird.scenarios import builtin_names
+from ironbird.sim.model import Model
 
 N_SUB = 24
 ENERGY = [L.Y_EDC, L.Y_ELOSS, L.Y_ESTORED, L.Y_ELOAD]
@@ -19,8 +19,7 @@ def _run_fmu(slave, path, u_frames, **kw):
 
 
 @pytest.mark.parametrize("scenario", builtin_names())
-def test_every_builtin_scenario_matches_model_step_n_and_run(scenario, export, slave, held,
-                                                             reference):
+def test_every_builtin_scenario_matches_model_step_n_and_run(scenario, export, slave, held, reference):
     u_frames, x0 = held(scenario)
     y_fmu = _run_fmu(slave, export("full", rod_position_m=x0), u_frames)
     # Model.step_n(24) per frame: the same semantics, bit for bit
@@ -32,17 +31,16 @@ def test_every_builtin_scenario_matches_model_step_n_and_run(scenario, export, s
     last = np.arange(u_frames.shape[0]) * N_SUB + N_SUB - 1
     np.testing.assert_array_equal(y_fmu[:, SIGNALS], out[last][:, SIGNALS])
     np.testing.assert_array_equal(y_fmu[:-1, ENERGY], out[last[:-1] + 1][:, ENERGY])
-    assert np.ptp(y_fmu[:, L.Y_XR]) > 0 or np.ptp(y_fmu[:, L.Y_IQ]) > 0    # something happened
+    assert np.ptp(y_fmu[:, L.Y_XR]) > 0 or np.ptp(y_fmu[:, L.Y_IQ]) > 0  # something happened
 
 
-@pytest.mark.parametrize("level, scenario", [("reference", "position_loop"),
-                                             ("V9", "tet_sequence"),
-                                             ("V22", "tet_sequence")])
+@pytest.mark.parametrize(
+    "level, scenario", [("reference", "position_loop"), ("V9", "tet_sequence"), ("V22", "tet_sequence")]
+)
 def test_other_levels_match(level, scenario, export, slave, held, reference):
     u_frames, x0 = held(scenario, level)
     path = export(level, rod_position_m=x0)
-    np.testing.assert_array_equal(_run_fmu(slave, path, u_frames),
-                                  reference(u_frames, level, x0))
+    np.testing.assert_array_equal(_run_fmu(slave, path, u_frames), reference(u_frames, level, x0))
 
 
 def test_fault_start_values_drive_the_fault(export, slave, held, reference):
@@ -63,9 +61,9 @@ def test_fault_start_values_drive_the_fault(export, slave, held, reference):
     assert got == [0.3, 1.0, 1.0]
 
 
-def test_supply_voltage_parameter_equals_the_parameter_set_with_that_voltage(export, slave, held,
-                                                                            reference):
+def test_supply_voltage_parameter_equals_the_parameter_set_with_that_voltage(export, slave, held, reference):
     from ironbird.params import load_params
+
     u_frames, _ = held("position_loop")
     y = _run_fmu(slave, export("full"), u_frames, parameters={2000: 200.0})
     ps = load_params(None, ["supply.voltage_v=200"])
@@ -75,6 +73,7 @@ def test_supply_voltage_parameter_equals_the_parameter_set_with_that_voltage(exp
 
 def test_fmpy_simulate_fmu_with_the_scenario_as_input_signal(export, held, reference):
     from fmpy import simulate_fmu
+
     u_frames, _ = held("position_loop")
     frames, h = u_frames.shape[0], N_SUB / 12000.0
     # a staircase: each frame's value on [t_k, t_k+1), so that FMPy's interpolation holds it
@@ -85,11 +84,19 @@ def test_fmpy_simulate_fmu_with_the_scenario_as_input_signal(export, held, refer
     for i, n in enumerate(L.INPUT_NAMES):
         signal[n] = rows[:, i]
     outputs = ["rod_position_m", "i_q_a", "rod_force_n", "dc_power_w", "energy_dc_j"]
-    res = simulate_fmu(str(export("full")), stop_time=frames * h, step_size=h, output_interval=h,
-                       input=signal, output=outputs, validate=True)
+    res = simulate_fmu(
+        str(export("full")),
+        stop_time=frames * h,
+        step_size=h,
+        output_interval=h,
+        input=signal,
+        output=outputs,
+        validate=True,
+    )
     ref = reference(u_frames, "full")
-    assert res.size == frames + 1                 # t = 0 and after every frame
+    assert res.size == frames + 1  # t = 0 and after every frame
     np.testing.assert_allclose(res["time"][1:], np.arange(1, frames + 1) * h, rtol=1e-12)
     for name in outputs:
-        np.testing.assert_allclose(res[name][1:], ref[:, L.OUTPUT_NAMES.index(name)],
-                                   rtol=1e-12, atol=0.0, err_msg=name)
+        np.testing.assert_allclose(
+            res[name][1:], ref[:, L.OUTPUT_NAMES.index(name)], rtol=1e-12, atol=0.0, err_msg=name
+        )

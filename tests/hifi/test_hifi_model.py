@@ -25,7 +25,7 @@ def test_model_has_at_least_40_documented_states():
 
 @pytest.mark.slow
 def test_energy_balance_closes_tightly_on_a_loaded_speed_run():
-    res = simulate_hifi("speed_loop", PS, duration_s=0.12)      # acceleration + shaft load
+    res = simulate_hifi("speed_loop", PS, duration_s=0.12)  # acceleration + shaft load
     assert res.metadata["energy_balance_relative_error"] < 1e-5
     e = res.metadata["energy_j"]
     assert e["e_dc"] > 1.0 and e["e_copper"] > 0.0 and e["e_screw_friction"] > 0.0
@@ -34,8 +34,9 @@ def test_energy_balance_closes_tightly_on_a_loaded_speed_run():
 def test_locked_rotor_current_step_matches_the_sampled_pi_around_the_exact_rl_circuit():
     # dead time off, ideal and fine sensors: the EACU P-I at 12 kHz with zero-order hold around the
     # continuous R-L winding, whose exact discretisation is i+ = a i + (1 - a) v / R
-    ps = PS.with_overrides(["hifi.dead_time_s=0", "sensors.current_bits=32",
-                            "hifi.copper_temperature_coefficient_per_k=0"])
+    ps = PS.with_overrides(
+        ["hifi.dead_time_s=0", "sensors.current_bits=32", "hifi.copper_temperature_coefficient_per_k=0"]
+    )
     res = simulate_hifi("current_loop", ps, duration_s=0.0045, ideal_sensors=True)
     dt = 1.0 / ps["controller.step_rate_hz"]
     r = ps["motor.resistance_ohm"] + ps["inverter.conduction_resistance_ohm"]
@@ -55,8 +56,8 @@ def test_locked_rotor_current_step_matches_the_sampled_pi_around_the_exact_rl_ci
 def test_tighter_tolerance_changes_the_results_very_little():
     a = simulate_hifi("speed_loop", PS, duration_s=0.04, rtol=1e-5)
     b = simulate_hifi("speed_loop", PS, duration_s=0.04, rtol=1e-7, atol=1e-8)
-    assert np.max(np.abs(a["rotor_speed_rad_s"] - b["rotor_speed_rad_s"])) < 0.05   # of ~200 rad/s
-    assert np.max(np.abs(a["i_q_a"] - b["i_q_a"])) < 0.05                              # of ~20 A
+    assert np.max(np.abs(a["rotor_speed_rad_s"] - b["rotor_speed_rad_s"])) < 0.05  # of ~200 rad/s
+    assert np.max(np.abs(a["i_q_a"] - b["i_q_a"])) < 0.05  # of ~20 A
 
 
 @pytest.mark.slow
@@ -64,7 +65,7 @@ def test_healthy_phases_sum_to_zero_and_an_unbalanced_phase_shows():
     res = simulate_hifi("speed_loop", PS, duration_s=0.06)
     ia, ib, ic = (res[f"phase_current_{p}_a"] for p in "abc")
     assert np.max(np.abs(res["phase_current_sum_a"])) < 1e-6 * np.max(np.abs(ia))
-    late = res.time_s > 0.045                       # ~200 rad/s: whole electrical periods
+    late = res.time_s > 0.045  # ~200 rad/s: whole electrical periods
     amp = [np.sqrt(np.mean(v[late] ** 2)) for v in (ia, ib, ic)]
     assert min(amp) > 0.5 and max(amp) - min(amp) < 0.1 * max(amp)
     unb = simulate_hifi("speed_loop", PS, duration_s=0.06, phase_resistance_factors=(3.0, 1.0, 1.0))
@@ -79,7 +80,7 @@ def test_lever_arm_rate_is_eq4_the_derivative_of_the_exact_lever_arm():
         fd = (lever_arm_exact(beta + h, es, rs, b0) - lever_arm_exact(beta - h, es, rs, b0)) / (2 * h)
         assert lever_arm_rate(beta, 1.0, es, rs, b0) == pytest.approx(fd, rel=1e-6)
         # and the lever arm is dx_s/dbeta (eq. 1)
-        x0 = math.sqrt(es ** 2 + rs ** 2 - 2 * es * rs * math.cos(b0))
+        x0 = math.sqrt(es**2 + rs**2 - 2 * es * rs * math.cos(b0))
         dx = (linkage(beta + h, es, rs, b0, x0)[0] - linkage(beta - h, es, rs, b0, x0)[0]) / (2 * h)
         assert dx == pytest.approx(lever_arm_exact(beta, es, rs, b0), rel=1e-6)
 
@@ -103,9 +104,11 @@ def test_contact_laws_are_exactly_linear_without_backlash_and_dead_inside_the_ga
     f, _ = dead_band(0.0, 1e-4, 4e9, 1e-6)
     assert abs(f) < 1e-6
     w = 1e-6
-    for x in (-3e-6, 0.0, 2e-6):        # potential is the integral of the ramp
+    for x in (-3e-6, 0.0, 2e-6):  # potential is the integral of the ramp
         h = 1e-9
-        assert (ramp_potential(x + h, w) - ramp_potential(x - h, w)) / (2 * h) == pytest.approx(ramp(x, w), rel=1e-5)
+        assert (ramp_potential(x + h, w) - ramp_potential(x - h, w)) / (2 * h) == pytest.approx(
+            ramp(x, w), rel=1e-5
+        )
 
 
 @pytest.mark.parametrize("name", builtin_names())

@@ -28,10 +28,12 @@ def results():
     cmd = np.where(t >= 0.05, 0.02, 0.0)
     pos = 0.02 * np.sin(2 * np.pi * 5 * t) + rng.normal(0, 1e-9, t.size)
     cur = rng.normal(0, 3.0, t.size) * np.pi  # full-mantissa values
-    return Results(t, {"position_cmd_m": cmd, "rod_position_m": pos, "motor_current_a": cur,
-                       "status": np.ones_like(t)},
-                   {"position_cmd_m": "m", "rod_position_m": "m", "motor_current_a": "A",
-                    "status": "1"}, META)
+    return Results(
+        t,
+        {"position_cmd_m": cmd, "rod_position_m": pos, "motor_current_a": cur, "status": np.ones_like(t)},
+        {"position_cmd_m": "m", "rod_position_m": "m", "motor_current_a": "A", "status": "1"},
+        META,
+    )
 
 
 def test_parquet_round_trip_exact(results, tmp_path):
@@ -49,8 +51,13 @@ def test_parquet_readable_by_pyarrow_and_pandas(results, tmp_path):
     path = write_results(results, tmp_path / "run.parquet")
     schema = pq.read_schema(path)
     units = json.loads(schema.metadata[b"ironbird.units"])
-    assert units == {"time_s": "s", "position_cmd_m": "m", "rod_position_m": "m",
-                     "motor_current_a": "A", "status": "1"}
+    assert units == {
+        "time_s": "s",
+        "position_cmd_m": "m",
+        "rod_position_m": "m",
+        "motor_current_a": "A",
+        "status": "1",
+    }
     assert json.loads(schema.metadata[b"ironbird.metadata"]) == META
     assert schema.field("motor_current_a").metadata[b"unit"] == b"A"
     assert schema.field("time_s").metadata[b"unit"] == b"s"
@@ -72,8 +79,13 @@ def test_csv_round_trip(results, tmp_path):
     assert len(meta_lines) == 1
     assert json.loads(meta_lines[0].split(":", 1)[1]) == META
     header = next(ln for ln in lines if not ln.startswith("#"))
-    assert header.split(",") == ["time_s [s]", "position_cmd_m [m]", "rod_position_m [m]",
-                                 "motor_current_a [A]", "status [1]"]
+    assert header.split(",") == [
+        "time_s [s]",
+        "position_cmd_m [m]",
+        "rod_position_m [m]",
+        "motor_current_a [A]",
+        "status [1]",
+    ]
     back = read_csv(path)
     assert back.metadata == META
     np.testing.assert_allclose(back.time_s, results.time_s, rtol=1e-15, atol=0)
@@ -106,7 +118,7 @@ def test_mat_round_trip(results, tmp_path):
 def test_mat_names_made_valid(tmp_path):
     t = np.arange(3.0)
     names = ["1st.signal", "units", "a-b", "a_b", "x" * 80]
-    r = Results(t, {n: t * i for i, n in enumerate(names)}, {n: "m" for n in names})
+    r = Results(t, {n: t * i for i, n in enumerate(names)}, dict.fromkeys(names, "m"))
     mapping = matlab_names(r.names)
     assert len(set(mapping.values())) == len(names)
     assert all(len(v) <= 63 and v[0].isalpha() for v in mapping.values())

@@ -4,8 +4,8 @@ import argparse
 
 import pytest
 
-from ironbird.errors import InputError
 from ironbird.cli import main
+from ironbird.errors import InputError
 from ironbird.link.cli import register
 from ironbird.link.manoeuvres import get_manoeuvre, parse_fault
 from ironbird.link.server import parse_address
@@ -14,8 +14,12 @@ from ironbird.link.server import parse_address
 def test_register_adds_the_four_commands():
     p = argparse.ArgumentParser(prog="ironbird")
     register(p.add_subparsers(dest="command", required=True))
-    for argv in (["icd", "--rig", "single"], ["serve", "--timeout", "0.2"],
-                 ["peer", "--manoeuvre", "roll"], ["demo", "--duration", "5", "--json"]):
+    for argv in (
+        ["icd", "--rig", "single"],
+        ["serve", "--timeout", "0.2"],
+        ["peer", "--manoeuvre", "roll"],
+        ["demo", "--duration", "5", "--json"],
+    ):
         args = p.parse_args(argv)
         assert callable(args.func) and args.command == argv[0]
     assert p.parse_args(["serve"]).bind == "127.0.0.1:12000"

@@ -33,8 +33,10 @@ def _twenty(tmp_path):
     rig_path = tmp_path / "twenty.toml"
     lines = ['[rig]\nname = "twenty"\nframe_rate_hz = 500.0\n']
     for i in range(20):
-        lines.append(f'[[actuator]]\nname = "ema_{i:02d}"\nlevel = "full"\nrod_position_m = 0.0\n'
-                     f'command_amplitude_m = 0.004\n')
+        lines.append(
+            f'[[actuator]]\nname = "ema_{i:02d}"\nlevel = "full"\nrod_position_m = 0.0\n'
+            f"command_amplitude_m = 0.004\n"
+        )
     rig_path.write_text("\n".join(lines))
     rig = load_rig(rig_path)
     return rig_path, rig, I.generate_icd(rig)
@@ -51,8 +53,7 @@ def test_ten_seconds_twenty_actuators_on_virtual_time_every_frame_accounted_for(
     _, rig, icd = _twenty(tmp_path)
     n = 5000
     clock = VirtualClock(read_ns=1_000)
-    peer = Peer(icd, server=("127.0.0.1", free_udp_port()), sock=open_socket(("127.0.0.1", 0)),
-                clock=clock)
+    peer = Peer(icd, server=("127.0.0.1", free_udp_port()), sock=open_socket(("127.0.0.1", 0)), clock=clock)
     player = FlightPlayer(get_manoeuvre("sweep"), rig, icd)
     peer.set_defaults(rig)
     i_cmd = icd.find("inputs", "ema_07", "position_cmd")
@@ -74,10 +75,18 @@ def test_ten_seconds_twenty_actuators_on_virtual_time_every_frame_accounted_for(
         _wait_readable(server.sock)
 
     try:
-        rep = serve(rig, icd, bind=peer.server, peer=peer.bind, duration_s=n / RATE,
-                    realtime=False, frame_hook=peer_frame, clock=clock)
-        rtt = peer.rtt.summary(1e-3)                  # the echoes read at frames 1 .. n - 1
-        _wait_readable(peer.sock)                     # the output frame of the last frame
+        rep = serve(
+            rig,
+            icd,
+            bind=peer.server,
+            peer=peer.bind,
+            duration_s=n / RATE,
+            realtime=False,
+            frame_hook=peer_frame,
+            clock=clock,
+        )
+        rtt = peer.rtt.summary(1e-3)  # the echoes read at frames 1 .. n - 1
+        _wait_readable(peer.sock)  # the output frame of the last frame
         assert peer.poll() == 1
         rod[n - 1], state[n - 1] = peer.outputs[i_rod], peer.outputs[i_state]
     finally:
@@ -115,8 +124,7 @@ def test_served_subprocess_on_the_real_clock_accounts_for_every_frame(tmp_path):
     peer = Peer(icd, server=("127.0.0.1", server_port), sock=sock)
     player = FlightPlayer(get_manoeuvre("sweep"), rig, icd)
     try:
-        flight = fly(peer, player, 4.0, record=True, realtime=False,
-                     alive=lambda: proc.poll() is None)
+        flight = fly(peer, player, 4.0, record=True, realtime=False, alive=lambda: proc.poll() is None)
     finally:
         peer.close()
         server = stop_server(proc)
@@ -138,23 +146,49 @@ def test_served_subprocess_on_the_real_clock_accounts_for_every_frame(tmp_path):
 @pytest.mark.realtime
 def test_demo_json_and_report(tmp_path):
     out = tmp_path / "report"
-    cmd = [sys.executable, "-m", "ironbird", "demo", "--duration", "3", "--report", str(out),
-           "--json", "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "ironbird",
+        "demo",
+        "--duration",
+        "3",
+        "--report",
+        str(out),
+        "--json",
+        "--quiet",
+    ]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=subprocess_env())
     assert p.returncode == 0, p.stderr
     summary = json.loads(p.stdout.strip().splitlines()[-1])
-    assert set(summary) == {"frames_sent", "frames_received", "lost", "malformed", "overruns",
-                            "rtt_us", "tet_frame_us"}
+    assert set(summary) == {
+        "frames_sent",
+        "frames_received",
+        "lost",
+        "malformed",
+        "overruns",
+        "rtt_us",
+        "tet_frame_us",
+    }
     assert set(summary["rtt_us"]) == {"p50", "p99", "max"}
     assert set(summary["tet_frame_us"]) == {"mean", "p99", "max"}
     assert summary["frames_sent"] == 1500
     assert 0 < summary["frames_received"] and summary["frames_received"] + summary["lost"] <= 1500
     assert summary["malformed"] == 0
-    for name in ("report.md", "surfaces.png", "currents.png", "power.png", "timing.png",
-                 "flight.parquet", "server.json", "icd.toml"):
+    for name in (
+        "report.md",
+        "surfaces.png",
+        "currents.png",
+        "power.png",
+        "timing.png",
+        "flight.parquet",
+        "server.json",
+        "icd.toml",
+    ):
         assert (out / name).is_file(), name
     md = (out / "report.md").read_text()
     assert "![DC power](power.png)" in md and "round trip" in md
     from ironbird.io import read_parquet
+
     rec = read_parquet(out / "flight.parquet")
     assert rec.unit("aileron_inboard.dc_power") == "W" and len(rec) == 1500

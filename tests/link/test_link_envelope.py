@@ -39,10 +39,11 @@ def test_every_input_at_the_edges_of_its_range_gives_finite_outputs(tmp_path):
     p.write_text(RIG)
     rig = load_rig(p)
     base = I.generate_icd(rig)
-    names = list(I.EMA_INPUTS)                  # every EMA input, not only the defaults
-    inputs = [I.IcdSignal(i, f"{a.name}.{s}", a.name, s, I.EMA_INPUTS[s].unit,
-                          I.EMA_INPUTS[s].types[0])
-              for i, (a, s) in enumerate((a, s) for a in rig.actuators for s in names)]
+    names = list(I.EMA_INPUTS)  # every EMA input, not only the defaults
+    inputs = [
+        I.IcdSignal(i, f"{a.name}.{s}", a.name, s, I.EMA_INPUTS[s].unit, I.EMA_INPUTS[s].types[0])
+        for i, (a, s) in enumerate((a, s) for a in rig.actuators for s in names)
+    ]
     icd = replace(base, inputs=inputs)
     peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     peer.bind(("127.0.0.1", 0))
@@ -53,7 +54,7 @@ def test_every_input_at_the_edges_of_its_range_gives_finite_outputs(tmp_path):
     lo_hi = {n: L.INPUT_RANGES[full] for n, full in zip(names, L.INPUT_NAMES)}
     rng = np.random.default_rng(7)
     try:
-        for k in range(300):                    # 0.6 s: imposed speed, faults, loads at the edges
+        for k in range(300):  # 0.6 s: imposed speed, faults, loads at the edges
             for s in inputs:
                 lo, hi = lo_hi[s.signal]
                 if s.signal == "rotor_condition":
@@ -64,14 +65,14 @@ def test_every_input_at_the_edges_of_its_range_gives_finite_outputs(tmp_path):
                     v = (lo, hi)[rng.integers(2)]
                 tx.values[s.index] = v
             peer.sendto(tx.encode(k, 0, 0), srv.bind)
-            end = time.monotonic() + 5.0          # loopback: wait for the datagram, not a count
+            end = time.monotonic() + 5.0  # loopback: wait for the datagram, not a count
             while srv.stats()["datagrams"] < k + 1 and time.monotonic() < end:
                 srv.rx(k)
             srv.runtime.frame(k * srv.period_s)
             srv.tx()
             got = peer.recv_into(rx.view)
             assert rx.decode(got) == C.OK
-            assert np.all(np.isfinite(rx.values[:len(icd.outputs)])), k
+            assert np.all(np.isfinite(rx.values[: len(icd.outputs)])), k
         assert srv.stats()["applied"] == 300
         assert np.all(np.isfinite(srv.runtime.batch.X))
     finally:

@@ -45,10 +45,9 @@ def make(tmp_path, level="full", name="pair", **kw):
     peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     peer.bind(("127.0.0.1", 0))
     peer.setblocking(False)
-    srv = LinkServer(icd, rig.build(), ("127.0.0.1", 0), peer.getsockname(), clock=VirtualClock(),
-                     **kw)
+    srv = LinkServer(icd, rig.build(), ("127.0.0.1", 0), peer.getsockname(), clock=VirtualClock(), **kw)
     tx = C.Frame(icd.input_types)
-    for s in icd.inputs:            # the server's initial inputs: brake released, at rest
+    for s in icd.inputs:  # the server's initial inputs: brake released, at rest
         tx.values[s.index] = 1.0 if s.signal == "brake_release" else 0.0
     rx = C.Frame(icd.output_types)
     return rig, icd, srv, peer, tx, rx
@@ -77,7 +76,7 @@ def run_until_seen(srv, k, expected):
     so how many frames run never depends on how fast the datagrams arrive."""
     while True:
         if total_seen(srv) < expected:
-            r, _, _ = select.select([srv.sock], [], [], 30.0)   # only against a hang
+            r, _, _ = select.select([srv.sock], [], [], 30.0)  # only against a hang
             assert r, "datagrams not delivered within 30 s"
         srv.rx(k)
         if total_seen(srv) >= expected:
@@ -112,7 +111,7 @@ class Oracle:
             self.seen.add(s)
             self.received += 1
             return "new"
-        if self.highest - s >= SEQ_WINDOW:        # too old to tell: stale
+        if self.highest - s >= SEQ_WINDOW:  # too old to tell: stale
             self.stale += 1
             return "stale"
         if s in self.seen:
@@ -125,19 +124,19 @@ class Oracle:
 
 
 def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path):
-    rig, icd, srv, peer, tx, rx = make(tmp_path, level="V8", name="fuzz", timeout_s=3600.0)
+    _rig, icd, srv, peer, tx, rx = make(tmp_path, level="V8", name="fuzz", timeout_s=3600.0)
     f1 = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    f1.bind(("127.0.0.2", 0))                    # another loopback address
+    f1.bind(("127.0.0.2", 0))  # another loopback address
     f2 = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    f2.bind(("127.0.0.1", 0))                    # the peer's address, another port
+    f2.bind(("127.0.0.1", 0))  # the peer's address, another port
     dest = srv.bind
     rng = np.random.default_rng(2024)
     oracle = Oracle()
     n_ok = tx.nbytes
-    expect_reason = {r: 0 for r in C.REASONS[1:]}
+    expect_reason = dict.fromkeys(C.REASONS[1:], 0)
     garbage = foreign = 0
     seq = 0
-    withheld = []                                # sequence numbers skipped, maybe sent late
+    withheld = []  # sequence numbers skipped, maybe sent late
     sent = 0
     k = 0
 
@@ -147,10 +146,10 @@ def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path):
         return bytes(tx.encode(s, 1_700_000_000, 0))
 
     def corrupt():
-        b = bytearray(valid_bytes(int(rng.integers(0, 2 ** 32))))
+        b = bytearray(valid_bytes(int(rng.integers(0, 2**32))))
         kind = rng.integers(0, 9)
         if kind == 0:
-            b[0] = (int(rng.choice([0, 1, 3, 15])) << 4)
+            b[0] = int(rng.choice([0, 1, 3, 15])) << 4
             return bytes(b), "version"
         if kind == 1:
             b[0] |= int(rng.integers(1, 4)) << 2
@@ -164,21 +163,23 @@ def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path):
             b[2:4] = c.to_bytes(2, "big")
             return bytes(b[:16]) + bytes(4 * c), "count"
         if kind == 4:
-            return bytes(b[:int(rng.integers(16, n_ok))]), "size"
+            return bytes(b[: int(rng.integers(16, n_ok))]), "size"
         if kind == 5:
             return bytes(b) + bytes(int(rng.integers(1, 64))), "size"
         if kind == 6:
-            return bytes(b[:int(rng.integers(0, 16))]), "size"
+            return bytes(b[: int(rng.integers(0, 16))]), "size"
         if kind == 7:
-            b[12:16] = int(rng.integers(10 ** 9, 2 ** 32)).to_bytes(4, "big")
+            b[12:16] = int(rng.integers(10**9, 2**32)).to_bytes(4, "big")
             return bytes(b), "timestamp"
         fl = [s.index for s in icd.inputs if s.type == "float"]
         i = int(rng.choice(fl))
-        b[16 + 4 * i:20 + 4 * i] = bytes.fromhex(str(rng.choice(["7fc00000", "7f800000", "ff800000", "7f800001"])))
+        b[16 + 4 * i : 20 + 4 * i] = bytes.fromhex(
+            str(rng.choice(["7fc00000", "7f800000", "ff800000", "7f800001"]))
+        )
         return bytes(b), "nonfinite"
 
     while sent < 10_500:
-        batch = []                                # (bytes, socket, kind)
+        batch = []  # (bytes, socket, kind)
         # 1-3 new frames in order, sometimes after a gap (withheld for later, or lost for good)
         for _ in range(int(rng.integers(1, 4))):
             if rng.random() < 0.15:
@@ -196,7 +197,7 @@ def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path):
             elif seq > SEQ_WINDOW + 10:
                 s = int(rng.integers(0, seq - SEQ_WINDOW - 8))
                 others.append((valid_bytes(s), peer, "valid", s))
-        if withheld and rng.random() < 0.3:          # a late one, inside the window
+        if withheld and rng.random() < 0.3:  # a late one, inside the window
             s = withheld.pop(int(rng.integers(0, len(withheld))))
             if seq - s < SEQ_WINDOW - 10:
                 others.append((valid_bytes(s), peer, "valid", s))
@@ -238,10 +239,10 @@ def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path):
     assert r["duplicate"] == oracle.duplicate and r["stale"] == oracle.stale
     assert st["malformed"] == sum(expect_reason.values()) + garbage + oracle.duplicate + oracle.stale
     for reason, n in expect_reason.items():
-        if reason != "size":                      # random garbage lands in any header reason
+        if reason != "size":  # random garbage lands in any header reason
             assert r[reason] >= n
     assert st["resyncs"] == 0
-    assert st["received"] + st["late"] + st["lost"] == oracle.highest + 1   # every sequence number
+    assert st["received"] + st["late"] + st["lost"] == oracle.highest + 1  # every sequence number
     assert oracle.late > 50 and oracle.duplicate > 100 and oracle.stale > 50 and oracle.lost > 50
 
     # still serving: a new command goes through and comes back
@@ -258,7 +259,7 @@ def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path):
 
 
 def test_peer_timeout_safe_state_and_recovery(tmp_path):
-    rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=0.02)          # 10 frames
+    _rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=0.02)  # 10 frames
     assert srv.timeout_frames == 10
     i_cmd = icd.find("inputs", "left", "position_cmd")
     i_brake = icd.find("inputs", "left", "brake_release")
@@ -266,7 +267,7 @@ def test_peer_timeout_safe_state_and_recovery(tmp_path):
     ib = L.INPUT_NAMES.index("brake_release")
     seq = 0
     k = 0
-    for _ in range(120):                          # 0.24 s of normal operation
+    for _ in range(120):  # 0.24 s of normal operation
         peer.sendto(tx.encode(seq, 0, 0), srv.bind)
         seq += 1
         k = run_until_seen(srv, k, seq)
@@ -275,7 +276,7 @@ def test_peer_timeout_safe_state_and_recovery(tmp_path):
     assert out(icd, rx, "left", "rod_position") == pytest.approx(0.003, abs=2e-4)
     assert int(out(icd, rx, "left", "status")) & L.ST_BRAKE == 0
     # the peer goes silent: 10 frames later every actuator is in the safe state
-    for j in range(10):
+    for _ in range(10):
         srv.frame_once(k)
         k += 1
     assert srv.state == I.STATE_OK
@@ -289,9 +290,9 @@ def test_peer_timeout_safe_state_and_recovery(tmp_path):
     assert out(icd, rx, "link", "state") == I.STATE_SAFE
     for a in ("left", "right", "gear"):
         assert int(out(icd, rx, a, "flags")) & I.FLAG_SAFE
-    assert np.all(srv.runtime.batch.U[:, ib] == 0.0)                       # brakes engaged
-    assert int(out(icd, rx, "left", "status")) & L.ST_BRAKE                 # and the model says so
-    assert srv.runtime.batch.U[0, L.IN_POSITION_CMD] == pytest.approx(0.003)   # last command held
+    assert np.all(srv.runtime.batch.U[:, ib] == 0.0)  # brakes engaged
+    assert int(out(icd, rx, "left", "status")) & L.ST_BRAKE  # and the model says so
+    assert srv.runtime.batch.U[0, L.IN_POSITION_CMD] == pytest.approx(0.003)  # last command held
     assert out(icd, rx, "left", "rod_position") == pytest.approx(0.003, abs=2e-4)
     # valid frames return: normal operation resumes with the peer's inputs
     tx.values[i_cmd] = 0.001
@@ -313,7 +314,7 @@ def test_peer_timeout_safe_state_and_recovery(tmp_path):
 
 
 def test_safe_state_neutral_returns_to_the_rig_positions(tmp_path):
-    rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=0.02, safe_state="neutral", name="neutral")
+    _rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=0.02, safe_state="neutral", name="neutral")
     tx.values[icd.find("inputs", "left", "position_cmd")] = 0.003
     tx.values[icd.find("inputs", "left", "hinge_moment")] = 100.0
     k = 0
@@ -331,10 +332,10 @@ def test_safe_state_neutral_returns_to_the_rig_positions(tmp_path):
 
 
 def test_fault_injected_through_the_link_raises_q_current_and_dc_power(tmp_path):
-    rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=1.0, name="fault")
+    _rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=1.0, name="fault")
     for a in ("left", "right"):
         tx.values[icd.find("inputs", a, "position_cmd")] = 0.0005
-        tx.values[icd.find("inputs", a, "hinge_moment")] = 160.0     # held by the motor
+        tx.values[icd.find("inputs", a, "hinge_moment")] = 160.0  # held by the motor
     i_fault = icd.find("inputs", "left", "magnet_degradation")
 
     def run(frames, seq, k):
@@ -348,37 +349,42 @@ def test_fault_injected_through_the_link_raises_q_current_and_dc_power(tmp_path)
             for a in iq:
                 iq[a].append(out(icd, rx, a, "i_q"))
                 p[a].append(out(icd, rx, a, "dc_power"))
-        return seq, k, {a: np.mean(v[-50:]) for a, v in iq.items()}, {a: np.mean(v[-50:]) for a, v in p.items()}
+        return (
+            seq,
+            k,
+            {a: np.mean(v[-50:]) for a, v in iq.items()},
+            {a: np.mean(v[-50:]) for a, v in p.items()},
+        )
 
-    seq, k, iq0, p0 = run(200, 0, 0)
-    assert iq0["left"] == pytest.approx(iq0["right"], rel=1e-6)          # identical while healthy
-    tx.values[i_fault] = 0.2                                            # EMDMD 20 % on "left" only
+    seq, k, iq0, _p0 = run(200, 0, 0)
+    assert iq0["left"] == pytest.approx(iq0["right"], rel=1e-6)  # identical while healthy
+    tx.values[i_fault] = 0.2  # EMDMD 20 % on "left" only
     seq, k, iq1, p1 = run(200, seq, k)
     assert srv.runtime.batch.U[0, L.IN_MAGNET_DEGRADATION] == pytest.approx(0.2)
     assert srv.runtime.batch.U[1, L.IN_MAGNET_DEGRADATION] == 0.0
-    assert iq1["left"] / iq1["right"] == pytest.approx(1 / 0.8, rel=0.05)   # as tests/faults expect
-    assert p1["left"] > 1.02 * p1["right"]                                  # more copper loss
+    assert iq1["left"] / iq1["right"] == pytest.approx(1 / 0.8, rel=0.05)  # as tests/faults expect
+    assert p1["left"] > 1.02 * p1["right"]  # more copper loss
     srv.close()
 
 
 def test_overrun_flag_and_input_age_on_the_virtual_clock(tmp_path):
-    rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=1.0, name="clocked")
+    _rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=1.0, name="clocked")
     clock = srv.clock
     t0 = clock.t
-    srv.attach_grid(t0, 2_000_000, 1)                 # frame k ends at t0 + (k + 1) * 2 ms
-    srv.max_age_ns = 3_000_000                         # older input frames count as late
+    srv.attach_grid(t0, 2_000_000, 1)  # frame k ends at t0 + (k + 1) * 2 ms
+    srv.max_age_ns = 3_000_000  # older input frames count as late
 
     def send(seq, age_ns):
         w = clock.wall_ns() - age_ns
         peer.sendto(tx.encode(seq, w // 1_000_000_000, w % 1_000_000_000), srv.bind)
 
-    send(0, 1_000_000)                                 # 1 ms old: fresh
+    send(0, 1_000_000)  # 1 ms old: fresh
     k = run_until_seen(srv, 0, 1)
     drain_outputs(peer, rx)
     assert out(icd, rx, "link", "overrun") == 0 and srv.stats()["received"] == 1
     # frame 1 "takes" until 0.5 ms after its deadline (t0 + 4 ms): flagged at send time
     clock.advance(t0 + 4_500_000 - clock.t)
-    send(1, 5_000_000)                                 # 5 ms old: late, not applied
+    send(1, 5_000_000)  # 5 ms old: late, not applied
     k = run_until_seen(srv, k, 2)
     drain_outputs(peer, rx)
     st = srv.stats()

@@ -50,8 +50,11 @@ def test_table2_sources_mark_simulated_and_hardware_rows(rows):
 
 
 def test_reference_set_meets_every_table2_ratio_within_10_percent(rows):
-    off = [(r["effect"], r["ratio"], r["paper_ratio"]) for r in rows
-           if r["source"] != "simulation" and not abs(r["ratio"] / r["paper_ratio"] - 1.0) <= 0.10]
+    off = [
+        (r["effect"], r["ratio"], r["paper_ratio"])
+        for r in rows
+        if r["source"] != "simulation" and not abs(r["ratio"] / r["paper_ratio"] - 1.0) <= 0.10
+    ]
     assert off == []
 
 
@@ -81,12 +84,13 @@ def test_electric_period_cogging_period_and_thermal_rows_match_hand_computation(
     b = (g_wh + g_ha) / ps["thermal.housing_capacitance_j_per_k"]
     c = g_wh / ps["thermal.housing_capacitance_j_per_k"]
     lam = sorted(-np.linalg.eigvals(np.array([[-a, a], [c, -b]])))
-    assert rows[2]["seconds"] == pytest.approx(1 / lam[1], rel=1e-12)       # winding (fast)
-    assert rows[0]["seconds"] == pytest.approx(1 / lam[0], rel=1e-12)       # housing (slow)
+    assert rows[2]["seconds"] == pytest.approx(1 / lam[1], rel=1e-12)  # winding (fast)
+    assert rows[0]["seconds"] == pytest.approx(1 / lam[0], rel=1e-12)  # housing (slow)
     # weak coupling limit: the single RC products are the first-order approximations
     assert rows[0]["seconds"] == pytest.approx(2000.0 * 0.1004, rel=0.12)
-    assert rows[1]["seconds"] == pytest.approx(ps["thermal.pdu_capacitance_j_per_k"]
-                                               * ps["thermal.pdu_to_ambient_k_per_w"], rel=1e-12)
+    assert rows[1]["seconds"] == pytest.approx(
+        ps["thermal.pdu_capacitance_j_per_k"] * ps["thermal.pdu_to_ambient_k_per_w"], rel=1e-12
+    )
     assert rows[14]["seconds"] == pytest.approx(1 / 12000, rel=1e-12)
 
 

@@ -21,7 +21,7 @@ def test_item_unit_and_meaning_access(ref):
 
 
 def test_unknown_key_raises_key_error_with_suggestion(ref):
-    with pytest.raises(KeyError, match="did you mean 'motor.resistance_ohm'"):
+    with pytest.raises(KeyError, match=r"did you mean 'motor.resistance_ohm'"):
         ref["motor.resistanse_ohm"]
     with pytest.raises(KeyError):
         ref.unit("motor.nothing_like_it_at_all")
@@ -62,9 +62,15 @@ def test_constructor_validates_values_like_a_file(ref):
 
 
 def test_to_toml_round_trip_gives_identical_values_and_types(ref, tmp_path):
-    ps = ref.with_overrides(["motor.resistance_ohm=0.30000000000000004", "inverter.pwm_timer_resolution_s=1e-9",
-                             "kinematics.stiffness_n_per_m=1e10", "hifi.backlash_contact_stiffness_n_per_m=4e10",
-                             "sensors.noise_enabled=true"])
+    ps = ref.with_overrides(
+        [
+            "motor.resistance_ohm=0.30000000000000004",
+            "inverter.pwm_timer_resolution_s=1e-9",
+            "kinematics.stiffness_n_per_m=1e10",
+            "hifi.backlash_contact_stiffness_n_per_m=4e10",
+            "sensors.noise_enabled=true",
+        ]
+    )
     path = tmp_path / "dump.toml"
     path.write_text(ps.to_toml())
     back = load_params(path)

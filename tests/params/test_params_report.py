@@ -34,5 +34,5 @@ def test_check_file_reports_ok_with_the_parameter_count(tmp_path):
 
 def test_check_file_raises_the_errors_of_a_bad_file(write_params):
     path = write_params({"motor.resistance_ohm": "-1.0"})
-    with pytest.raises(InputError, match="motor.resistance_ohm"):
+    with pytest.raises(InputError, match=r"motor.resistance_ohm"):
         check_file(path)

@@ -18,6 +18,7 @@ from ironbird.rt.timebase import VirtualClock
 def virtual_time(monkeypatch):
     monkeypatch.setattr(executive, "system_clock", VirtualClock)
 
+
 ONE = """
 [rig]
 name = "one"
@@ -44,8 +45,7 @@ def test_register_adds_rt_and_bench():
 def test_rt_json(tmp_path, capsys, virtual_time):
     rig = tmp_path / "one.toml"
     rig.write_text(ONE)
-    code = main(["rt", "--rig", str(rig), "--duration", "0.2", "--json", "--no-realtime",
-                 "--quiet"])
+    code = main(["rt", "--rig", str(rig), "--duration", "0.2", "--json", "--no-realtime", "--quiet"])
     out = capsys.readouterr().out
     assert code == 0
     d = json.loads(out)
@@ -80,13 +80,11 @@ def test_rt_errors_exit_2(tmp_path, capsys):
 
 
 def test_bench_quick_json(capsys):
-    assert main(["bench", "--quick", "--levels", "V2", "full", "--runs", "1", "--json",
-                 "--no-realtime"]) == 0
+    assert main(["bench", "--quick", "--levels", "V2", "full", "--runs", "1", "--json", "--no-realtime"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert [r["level"] for r in d["levels"]] == ["V2", "full"]
     r = d["levels"][1]
-    for key in ("tet_mean_us", "tet_p99_us", "tet_max_us", "cycles_per_step", "states",
-                "paper_tet_us"):
+    for key in ("tet_mean_us", "tet_p99_us", "tet_max_us", "cycles_per_step", "states", "paper_tet_us"):
         assert key in r
     assert r["paper_tet_us"] == 1.675 and r["states"] >= 23
     assert d["ablations"] == [] and d["interpreted_ratio"] is None

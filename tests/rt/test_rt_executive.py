@@ -18,14 +18,18 @@ from ironbird.rt import frame as F
 from ironbird.rt.timebase import VirtualClock
 
 PERIOD_NS = 2_000_000
-READ_NS = 1_000                       # the virtual clock's cost of one reading
+READ_NS = 1_000  # the virtual clock's cost of one reading
 
 
 def _rig(n_act=3, servos=0):
-    doc = {"rig": {"name": f"test{n_act}"},
-           "actuator": [{"name": f"ema_{i}", "level": lvl, "rod_position_m": 0.001 * i}
-                        for i, lvl in zip(range(n_act), ["full", "lean", "reference", "V9"] * 3)],
-           "servo": [{"name": f"servo_{j}"} for j in range(servos)]}
+    doc = {
+        "rig": {"name": f"test{n_act}"},
+        "actuator": [
+            {"name": f"ema_{i}", "level": lvl, "rod_position_m": 0.001 * i}
+            for i, lvl in zip(range(n_act), ["full", "lean", "reference", "V9"] * 3)
+        ],
+        "servo": [{"name": f"servo_{j}"} for j in range(servos)],
+    }
     return parse_rig(doc, "<test>")
 
 
@@ -41,16 +45,18 @@ def _virtual(rt, **kw):
 
 def _slow_hook(clock, frame_index, work_ns):
     """Frame ``frame_index`` takes ``work_ns`` of (virtual) time."""
+
     def hook(k, rt):
         if k == frame_index:
             clock.advance(work_ns)
+
     return hook
 
 
 def test_three_actuators_run_one_second_with_every_frame_accounted(runtime3):
     rt = runtime3
     steps0 = rt.batch.KS[:, L.K_STEP].copy()
-    ex, clock = _virtual(rt)
+    ex, _clock = _virtual(rt)
     rep = ex.run(1.0)
     assert rep.frames_total == 500
     assert rep.frames == 500 and rep.skipped == rep.not_run == rep.overruns == 0
@@ -62,8 +68,8 @@ def test_three_actuators_run_one_second_with_every_frame_accounted(runtime3):
     # the absolute sleep ends 200 us (spin_us) before each release, the spin reaches it exactly:
     # no frame starts before or after its release, the grid does not drift
     assert np.all(rec[:, F.R_LATE] == 0.0)
-    assert np.all(rec[:, F.R_SLEEP] == READ_NS)          # one reading after each sleep
-    assert np.all(rec[:, F.R_TET] == READ_NS)            # the frame's work takes no virtual time
+    assert np.all(rec[:, F.R_SLEEP] == READ_NS)  # one reading after each sleep
+    assert np.all(rec[:, F.R_TET] == READ_NS)  # the frame's work takes no virtual time
     assert np.all(rec[:, F.R_IDLE] == PERIOD_NS - READ_NS)
     # the last frame is released 998 ms after t0 and ends one reading later
     assert rep.elapsed_s == pytest.approx(0.998 + READ_NS * 1e-9, abs=1e-12)
@@ -84,7 +90,7 @@ def test_injected_slow_frame_is_an_overrun_and_skip_keeps_the_grid(runtime3):
     # skip: the next frame executed is the first grid point at or after 45.001 ms: frame 23
     assert k[i + 1] == math.ceil((20 * PERIOD_NS + rec[i, F.R_TET]) / PERIOD_NS) == 23
     assert rep.skipped == 2 and rep.frames == 98 and rep.not_run == 0
-    assert rec[i + 1, F.R_LATE] == 0.0                    # back on the grid at once
+    assert rec[i + 1, F.R_LATE] == 0.0  # back on the grid at once
     assert set(k) == set(range(100)) - {21, 22}
 
 
@@ -98,7 +104,7 @@ def test_overrun_boundary_is_exact(runtime3):
     ex.frame_hook = _slow_hook(clock, 5, PERIOD_NS - READ_NS + 1)
     rep = ex.run(0.04)
     assert rep.overruns == 1 and rep.max_overrun_us == pytest.approx(1e-3)
-    assert rep.skipped == 1 and rep.frames == 19          # frame 6 dropped, frame 7 on time
+    assert rep.skipped == 1 and rep.frames == 19  # frame 6 dropped, frame 7 on time
     assert 6 not in rep.records()[0]
 
 
@@ -135,7 +141,8 @@ def test_bad_inputs_never_stop_the_loop(runtime3):
             r.batch.U[0, L.INPUT_NAMES.index("hinge_moment_nm")] = math.nan
             r.batch.U[1, L.INPUT_NAMES.index("mode")] = 7.0
             r.servos.U[0, 0] = math.inf
-    rt.drive = False                      # inputs stay as the hook leaves them
+
+    rt.drive = False  # inputs stay as the hook leaves them
     try:
         ex, _ = _virtual(rt, frame_hook=poison)
         rep = ex.run(0.1)
@@ -145,12 +152,12 @@ def test_bad_inputs_never_stop_the_loop(runtime3):
     after = rep.input_counts
     assert after["nonfinite_inputs"] > before["nonfinite_inputs"]
     assert after["clamped_inputs"] > before["clamped_inputs"]
-    assert np.all(np.isfinite(rt.batch.X[:, :L.S_U0]))
+    assert np.all(np.isfinite(rt.batch.X[:, : L.S_U0]))
 
 
 def test_step_pacing_runs_one_model_on_its_step_grid():
     rt = _rig(1).build()
-    ex, clock = _virtual(rt, pacing="step")
+    ex, _clock = _virtual(rt, pacing="step")
     rep = ex.run(0.05)
     assert rep.steps_per_frame == 1 and rep.frames_total == 600
     assert rep.frames == 600 and rep.skipped == rep.overruns == 0
@@ -166,7 +173,7 @@ def test_step_pacing_refuses_a_multi_actuator_rig(runtime3):
         Executive(runtime3, pacing="step")
 
 
-@pytest.mark.parametrize("bad", [dict(mode="later"), dict(stop_after=0), dict(stop_after=1.5)])
+@pytest.mark.parametrize("bad", [{"mode": "later"}, {"stop_after": 0}, {"stop_after": 1.5}])
 def test_policy_errors(bad):
     with pytest.raises(InputError):
         OverrunPolicy(**bad)
@@ -205,9 +212,10 @@ def test_real_clock_run_accounts_for_every_frame(runtime3):
 def test_realtime_check_goals_on_virtual_time():
     # the bench's wall-clock goals (``ironbird bench``), evaluated here on virtual time: met
     from ironbird.rt.executive import realtime_check
+
     goals = realtime_check(0.2, slack_s=0.5, realtime=False, clock=VirtualClock(read_ns=READ_NS))
     assert [g["met"] for g in goals] == [True, True]
     assert goals[0]["value"] == pytest.approx(0.198 + READ_NS * 1e-9, abs=1e-12)
     assert goals[1]["value"] == 0
     late = realtime_check(0.2, slack_s=1e-9, realtime=False, clock=VirtualClock(read_ns=READ_NS))
-    assert [g["met"] for g in late] == [False, True]       # one clock read past the last release
+    assert [g["met"] for g in late] == [False, True]  # one clock read past the last release

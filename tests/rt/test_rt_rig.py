@@ -5,8 +5,8 @@ import textwrap
 import pytest
 
 from ironbird.errors import InputError, InputErrors
-from ironbird.sim.levels import LEVELS
 from ironbird.rt import load_rig, rig_names
+from ironbird.sim.levels import LEVELS
 
 GOOD_ACT = """
 [[actuator]]
@@ -88,7 +88,7 @@ def test_unknown_level_lists_the_levels_and_suggests(tmp_path):
 def test_wrong_type(tmp_path):
     e = _one(_write(tmp_path, GOOD_ACT + 'rod_position_m = "zero"\n'), "actuator[0] (a1).rod_position_m")
     assert "must be a number" in str(e) and "m" == e.unit and e.allowed == "[-2.0, 2.0]"
-    e = _one(_write(tmp_path, GOOD_ACT + 'rod_position_m = true\n'), "actuator[0] (a1).rod_position_m")
+    e = _one(_write(tmp_path, GOOD_ACT + "rod_position_m = true\n"), "actuator[0] (a1).rod_position_m")
     assert "must be a number" in str(e)
 
 
@@ -96,8 +96,10 @@ def test_out_of_range_rod_position_names_the_endstops(tmp_path):
     e = _one(_write(tmp_path, GOOD_ACT + "rod_position_m = 0.05\n"), "actuator[0] (a1).rod_position_m")
     assert "endstops" in e.problem and e.value == 0.05 and e.unit == "m"
     assert e.allowed == "[-0.018, 0.0202]"
-    e = _one(_write(tmp_path, GOOD_ACT + "rod_position_m = 0.015\ncommand_amplitude_m = 0.01\n"),
-             "actuator[0] (a1).command_amplitude_m")
+    e = _one(
+        _write(tmp_path, GOOD_ACT + "rod_position_m = 0.015\ncommand_amplitude_m = 0.01\n"),
+        "actuator[0] (a1).command_amplitude_m",
+    )
     assert "beyond an endstop" in e.problem and e.allowed == "[0, 0.0052]"
 
 
@@ -136,6 +138,7 @@ def test_parameter_set_problems(tmp_path):
 
 def test_parameter_file_relative_to_the_rig(tmp_path):
     from ironbird.params import REFERENCE_PATH
+
     (tmp_path / "sets").mkdir()
     (tmp_path / "sets" / "mine.toml").write_text(REFERENCE_PATH.read_text())
     rig = load_rig(_write(tmp_path, GOOD_ACT + 'params = "sets/mine.toml"\n'))
@@ -170,4 +173,4 @@ def test_every_problem_is_reported_at_once(tmp_path):
     errs = _errors(_write(tmp_path, text))
     keys = {e.key for e in errs}
     assert {"rig.nam", "actuator[0] (a1).level", "actuator[1] (a1).name"} <= keys
-    assert [e for e in errs if e.key == "rig.nam"][0].suggestion == "name"
+    assert next(e for e in errs if e.key == "rig.nam").suggestion == "name"

@@ -37,4 +37,4 @@ def test_absolute_sleep_does_not_wake_early():
         target = now_ns() + 1_000_000
         s.sleep_until(target)
         assert now_ns() >= target
-    s.sleep_until(now_ns() - 1000)                        # a past deadline returns at once
+    s.sleep_until(now_ns() - 1000)  # a past deadline returns at once

@@ -10,8 +10,7 @@ RATE_HZ = 12000.0
 POS = layout.INPUT_NAMES.index("position_cmd_m")
 HINGE = layout.INPUT_NAMES.index("hinge_moment_nm")
 BRAKE = layout.INPUT_NAMES.index("brake_release")
-EXPECTED = ["current_loop", "flight_profile", "full_stroke", "position_loop", "speed_loop",
-            "tet_sequence"]
+EXPECTED = ["current_loop", "flight_profile", "full_stroke", "position_loop", "speed_loop", "tet_sequence"]
 
 
 def sig(name, key, *times):
@@ -40,8 +39,14 @@ def test_describe_builtins_gives_name_duration_and_one_line_description():
     rows = describe_builtins()
     assert [r[0] for r in rows] == EXPECTED
     durations = {name: d for name, d, _ in rows}
-    assert durations == {"current_loop": 0.01, "flight_profile": 10.0, "full_stroke": 1.5,
-                         "position_loop": 0.6, "speed_loop": 0.2, "tet_sequence": 3.0}
+    assert durations == {
+        "current_loop": 0.01,
+        "flight_profile": 10.0,
+        "full_stroke": 1.5,
+        "position_loop": 0.6,
+        "speed_loop": 0.2,
+        "tet_sequence": 3.0,
+    }
     for name, _, desc in rows:
         assert desc and "\n" not in desc and load_scenario(name).description.startswith(desc)
 
@@ -65,8 +70,12 @@ def test_current_loop_blocks_the_rotor_steps_1_a_and_imposes_1000_rpm_from_5_ms(
     assert load_scenario(n).duration_s == 0.01
     assert sig(n, "mode", 0.0, 0.009).tolist() == [layout.MODE_CURRENT] * 2
     assert sig(n, "current_cmd_a", 0.0, 0.00049, 0.0005, 0.0051).tolist() == [0.0, 0.0, 1.0, 1.0]
-    assert sig(n, "rotor_condition", 0.0, 0.00499, 0.005, 0.0099).tolist() == \
-        [layout.ROTOR_BLOCKED, layout.ROTOR_BLOCKED, layout.ROTOR_IMPOSED, layout.ROTOR_IMPOSED]
+    assert sig(n, "rotor_condition", 0.0, 0.00499, 0.005, 0.0099).tolist() == [
+        layout.ROTOR_BLOCKED,
+        layout.ROTOR_BLOCKED,
+        layout.ROTOR_IMPOSED,
+        layout.ROTOR_IMPOSED,
+    ]
     assert sig(n, "imposed_speed_rad_s", 0.006)[0] == pytest.approx(1000 * 2 * np.pi / 60, abs=1e-3)
     assert load_scenario(n).key_signals == ("i_q_a", "motor_torque_nm", "current_cmd_a")
 
@@ -85,7 +94,7 @@ def test_speed_loop_starts_retracted_so_the_commanded_travel_stays_inside_the_st
     sc = load_scenario("speed_loop")
     t = sc.times(RATE_HZ)
     travel_m = np.sum(sc.signal("speed_cmd_rad_s", t)) / RATE_HZ * 0.005 / (2 * np.pi)
-    assert travel_m == pytest.approx(0.025, rel=0.01)             # ~5 screw revolutions
+    assert travel_m == pytest.approx(0.025, rel=0.01)  # ~5 screw revolutions
     end_m = sc.initial["rod_position_m"] + travel_m
     assert -0.0180 < sc.initial["rod_position_m"] < end_m < 0.0202  # rod endstops
 
@@ -101,8 +110,7 @@ def test_position_loop_steps_half_a_millimetre_at_0_1_s_and_160_nm_at_0_3_s():
     x = sc.inputs(RATE_HZ)
     assert x[1199, POS] == 0.0 and x[1200, POS] == 0.0005
     assert x[3599, HINGE] == 0.0 and x[3600, HINGE] == 160.0
-    assert set(sc.key_signals) >= {"rod_position_m", "speed_cmd_rad_s", "rotor_speed_rad_s",
-                                   "rod_force_n"}
+    assert set(sc.key_signals) >= {"rod_position_m", "speed_cmd_rad_s", "rotor_speed_rad_s", "rod_force_n"}
 
 
 def test_flight_profile_is_smooth_within_12_mm_with_hinge_moment_up_to_250_nm():
@@ -113,7 +121,7 @@ def test_flight_profile_is_smooth_within_12_mm_with_hinge_moment_up_to_250_nm():
     hinge = x[:, HINGE]
     assert np.abs(pos).max() <= 0.012 and np.abs(pos).max() > 0.010
     assert 150.0 < np.abs(hinge).max() <= 250.0
-    assert hinge.min() < -100.0 and hinge.max() > 100.0    # both signs
+    assert hinge.min() < -100.0 and hinge.max() > 100.0  # both signs
     # continuous demand (no jumps), rates far below the ~0.23 m/s rod speed limit
     assert np.abs(np.diff(pos)).max() * RATE_HZ < 0.06
     # the hinge moment follows the deflection: positively correlated with the demand
@@ -126,7 +134,7 @@ def test_full_stroke_steps_both_ways_inside_the_endstops():
     v = sig(n, "position_cmd_m", 0.0999, 0.1, 0.5999, 0.6, 1.0999, 1.1, 1.49)
     assert v.tolist() == [0.0, 0.017, 0.017, -0.016, -0.016, 0.0, 0.0]
     x = load_scenario(n).inputs(RATE_HZ)[:, POS]
-    assert -0.0180 < x.min() and x.max() < 0.0202    # rod endstops of the reference actuator
+    assert -0.0180 < x.min() and x.max() < 0.0202  # rod endstops of the reference actuator
     assert load_scenario(n).key_signals == ("surface_angle_rad", "rod_position_m")
 
 
@@ -139,7 +147,7 @@ def test_tet_sequence_lasts_3_s_and_visits_every_configuration():
     hinge = x[:, HINGE]
     brake = x[:, BRAKE]
     rod_speed = np.gradient(pos, t)
-    motor_speed = rod_speed * 2 * np.pi / 0.005          # 5 mm screw lead
+    motor_speed = rod_speed * 2 * np.pi / 0.005  # 5 mm screw lead
 
     # stick and slip: slow creep inside the 1 rad/s Karnopp window, holds, and reversals
     assert np.any((np.abs(motor_speed) > 0.1) & (np.abs(motor_speed) < 1.0))
@@ -160,21 +168,20 @@ def test_tet_sequence_lasts_3_s_and_visits_every_configuration():
     k_engage = np.nonzero(np.diff(brake) < 0)[0][0] + 1
     k_release = np.nonzero(np.diff(brake) > 0)[0][0] + 1
     assert abs(hinge[k_engage]) > 100.0 and abs(hinge[k_release]) > 100.0
-    assert hinge[engaged].max() > 200.0 and hinge[engaged].min() < -200.0   # reverses on the brake
+    assert hinge[engaged].max() > 200.0 and hinge[engaged].min() < -200.0  # reverses on the brake
     # speed saturation: steps far larger than the ~5 mm error that saturates the speed demand
     # (the table's steps are 1 ms ramps; the FCC setpoint is sampled every 5 ms)
     n_1ms = int(RATE_HZ / 1000)
     assert np.abs(pos[n_1ms:] - pos[:-n_1ms]).max() > 0.02
     # current saturation: a 600 N*m opposing load step during a fast positive move
     assert hinge.max() == pytest.approx(600.0)
-    k_load = int(np.argmax(hinge >= 599.999))     # first row at the full load ...
-    assert hinge[k_load - n_1ms - 1] < 1.0         # ... reached by a step (within 1 ms)
+    k_load = int(np.argmax(hinge >= 599.999))  # first row at the full load ...
+    assert hinge[k_load - n_1ms - 1] < 1.0  # ... reached by a step (within 1 ms)
     k_cmd = np.nonzero(np.abs(pos[n_1ms:] - pos[:-n_1ms]) > 0.02)[0]
-    k_cmd = k_cmd[k_cmd < k_load][-1] + n_1ms     # the last large step before the load step
+    k_cmd = k_cmd[k_cmd < k_load][-1] + n_1ms  # the last large step before the load step
     travel_m = pos[k_cmd] - pos[k_cmd - n_1ms - 1]
-    assert travel_m > 0.02                        # a large positive move, opposed by +600 N*m ...
+    assert travel_m > 0.02  # a large positive move, opposed by +600 N*m ...
     assert t[k_load] - t[k_cmd] < travel_m / 0.23  # ... applied before a max-speed rod could arrive
     # the description documents which window exercises what
-    for word in ("stick", "aiding", "opposing", "endstop", "brake", "speed saturation",
-                 "current saturation"):
+    for word in ("stick", "aiding", "opposing", "endstop", "brake", "speed saturation", "current saturation"):
         assert word in sc.description

@@ -37,7 +37,7 @@ def test_row_k_holds_the_inputs_at_k_over_rate():
 
 def test_undriven_inputs_keep_their_defaults(tmp_path):
     path = tmp_path / "empty.toml"
-    path.write_text('[scenario]\nduration_s = 0.01\n')
+    path.write_text("[scenario]\nduration_s = 0.01\n")
     sc = load_scenario(path)
     assert sc.name == "empty" and sc.key_signals == () and sc.initial == {"rod_position_m": 0.0}
     x = sc.inputs(12000.0)
@@ -68,19 +68,26 @@ def test_scenario_is_frozen():
 
 def test_inputs_rechecks_the_generated_rows():
     # the constructor does not validate; inputs() still refuses out-of-range rows
-    sc = Scenario(name="x", description="", duration_s=1.0, key_signals=(), initial={},
-                  source="<test>", signals={"position_cmd_m": (Sine(3.0, 1.0, end_s=1.0),),
-                                            "mode": (Constant(1.5),)})
+    sc = Scenario(
+        name="x",
+        description="",
+        duration_s=1.0,
+        key_signals=(),
+        initial={},
+        source="<test>",
+        signals={"position_cmd_m": (Sine(3.0, 1.0, end_s=1.0),), "mode": (Constant(1.5),)},
+    )
     with pytest.raises(InputErrors) as info:
         sc.inputs(1000.0)
     keys = {e.key for e in info.value.errors}
     assert keys == {"inputs.position_cmd_m", "inputs.mode"}
-    pos = [e for e in info.value.errors if e.key == "inputs.position_cmd_m"][0]
+    pos = next(e for e in info.value.errors if e.key == "inputs.position_cmd_m")
     assert pos.value == pytest.approx(3.0) and pos.unit == "m" and pos.allowed == "[-2, 2]"
 
 
-@pytest.mark.parametrize("name", ["current_loop", "speed_loop", "position_loop", "flight_profile",
-                                  "full_stroke", "tet_sequence"])
+@pytest.mark.parametrize(
+    "name", ["current_loop", "speed_loop", "position_loop", "flight_profile", "full_stroke", "tet_sequence"]
+)
 def test_to_dict_is_json_ready_and_round_trips(name):
     sc = load_scenario(name)
     d = json.loads(json.dumps(sc.to_dict()))
@@ -88,22 +95,28 @@ def test_to_dict_is_json_ready_and_round_trips(name):
     back = Scenario.from_dict(d)
     assert back.source == f"builtin:{name}"
     assert back.signals == sc.signals and back.initial == sc.initial
-    assert (back.name, back.duration_s, back.key_signals, back.description) == \
-        (sc.name, sc.duration_s, sc.key_signals, sc.description)
+    assert (back.name, back.duration_s, back.key_signals, back.description) == (
+        sc.name,
+        sc.duration_s,
+        sc.key_signals,
+        sc.description,
+    )
     np.testing.assert_array_equal(back.inputs(12000.0), sc.inputs(12000.0))
 
 
 def test_csv_scenario_round_trips_from_another_directory(tmp_path, monkeypatch):
     (tmp_path / "profile.csv").write_text("time_s,cmd\n0,0\n0.5,0.002\n1,0\n")
     path = tmp_path / "csv_case.toml"
-    path.write_text(textwrap.dedent("""
+    path.write_text(
+        textwrap.dedent("""
         [scenario]
         duration_s = 1.0
         [inputs.position_cmd_m]
         kind = "csv"
         file = "profile.csv"
         column = "cmd"
-    """))
+    """)
+    )
     sc = load_scenario(path)
     monkeypatch.chdir(tmp_path.parent)
     back = Scenario.from_dict(json.loads(json.dumps(sc.to_dict())))

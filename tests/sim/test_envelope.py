@@ -3,7 +3,8 @@
 A rotor speed imposed anywhere in its allowed range (+-5000 rad/s: w_e dt up to 1.25 at 12 kHz,
 past forward Euler's stability) must give bounded currents and a closed energy balance of the
 electrical port at every level (the whole-model balance is not the measure here: the imposed rotor
-drives the rod far through the linkage, and the mechanical energy flows dwarf the electrical ones).  Bound (hand-derived): with the dq voltage magnitude below V_dc and the speed held, the dq
+drives the rod far through the linkage, and the mechanical energy flows dwarf the electrical ones).
+Bound (hand-derived): with the dq voltage magnitude below V_dc and the speed held, the dq
 currents follow a damped rotation towards i_ss, |i_ss| <= (V_dc + psi |w_e|) / |Z|,
 |Z| = sqrt(R_tot^2 + (w_e L)^2) in dq (|Z| = R_tot for the DC-equivalent motor of the levels below
 lean, which has no rotating reactance); from rest the transient at most doubles it.
@@ -27,13 +28,18 @@ SPEEDS = (-5000.0, -3000.0, -1500.0, 0.0, 800.0, 1500.0, 2000.0, 3000.0, 4000.0,
 
 
 def imposed_speed(speed_rad_s: float, mode: str = "position", duration_s: float = 0.05):
-    return parse_scenario({
-        "scenario": {"name": f"imposed_{speed_rad_s:g}", "duration_s": duration_s},
-        "inputs": {"mode": {"kind": "constant", "value": mode},
-                   "current_cmd_a": {"kind": "constant", "value": 10.0},
-                   "rotor_condition": {"kind": "constant", "value": "imposed"},
-                   "imposed_speed_rad_s": {"kind": "constant", "value": speed_rad_s}}},
-        "test")
+    return parse_scenario(
+        {
+            "scenario": {"name": f"imposed_{speed_rad_s:g}", "duration_s": duration_s},
+            "inputs": {
+                "mode": {"kind": "constant", "value": mode},
+                "current_cmd_a": {"kind": "constant", "value": 10.0},
+                "rotor_condition": {"kind": "constant", "value": "imposed"},
+                "imposed_speed_rad_s": {"kind": "constant", "value": speed_rad_s},
+            },
+        },
+        "test",
+    )
 
 
 def current_bound(speed_rad_s: float, dq: bool) -> float:
@@ -70,8 +76,9 @@ def electrical_port(level: str, speed: float, mode: str):
     # by its potential swing 2 T_c / N_c
     w_shaft = float(np.sum(out[:, L.Y_TM]) * speed * dt)
     cog = 2.0 * m.coefficients[L.C_TCOG] / m.coefficients[L.C_NCOG] if dq_level(level) else 0.0
-    residual = e["e_dc"] - (e["e_copper"] + e["e_conduction"] + e["e_iron"] + e["e_fault"]
-                            + (e_mag() - e0) + w_shaft)
+    residual = e["e_dc"] - (
+        e["e_copper"] + e["e_conduction"] + e["e_iron"] + e["e_fault"] + (e_mag() - e0) + w_shaft
+    )
     throughput = float(np.sum(np.abs(out[:, L.Y_PDC])) * dt) + 1e-9
     return out, (abs(residual) - cog) / throughput
 
@@ -98,8 +105,7 @@ def test_trapezoidal_currents_reach_the_analytic_steady_state():
     v_d, v_q = res["v_d_v"][-n:], res["v_q_v"][-n:]
     w_e = PS["motor.pole_pairs"] * 5000.0
     r = PS["motor.resistance_ohm"] + PS["inverter.conduction_resistance_ohm"]
-    l_d, l_q, psi = (PS["motor.d_inductance_h"], PS["motor.q_inductance_h"],
-                     PS["motor.flux_linkage_wb"])
+    l_d, l_q, psi = (PS["motor.d_inductance_h"], PS["motor.q_inductance_h"], PS["motor.flux_linkage_wb"])
     # steady state of L di/dt = v - R i + coupling (the held-voltage fixed point of the step)
     a = np.array([[-r, w_e * l_q], [-w_e * l_d, -r]])
     want = np.linalg.solve(a, -np.array([np.mean(v_d), np.mean(v_q) - w_e * psi]))
@@ -111,7 +117,7 @@ def test_lane_kernel_integrates_the_fast_rotor_bit_identically():
     from ironbird.sim.batch import RECORDABLE, Instance, simulate_batch
 
     insts = []
-    for speed in (300.0, 1500.0, -4000.0, 5000.0):   # forward Euler, then trapezoidal lanes
+    for speed in (300.0, 1500.0, -4000.0, 5000.0):  # forward Euler, then trapezoidal lanes
         f = imposed_speed(speed, "current").inputs_at(np.arange(25) / 500.0)
         insts.append(Instance(PS, "full", f))
     a = simulate_batch(insts, RECORDABLE, 1000.0, kernel="single")
@@ -120,7 +126,7 @@ def test_lane_kernel_integrates_the_fast_rotor_bit_identically():
         assert ra.status_counts == rb.status_counts
         for s in RECORDABLE:
             assert ra.signals[s].tobytes() == rb.signals[s].tobytes(), s
-    assert np.max(np.hypot(a[3].signals["i_d_a"], a[3].signals["i_q_a"])) > 40.0   # ran hard
+    assert np.max(np.hypot(a[3].signals["i_d_a"], a[3].signals["i_q_a"])) > 40.0  # ran hard
 
 
 # ---- the last line of defence: a non-finite state resets the actuator, NaN never leaves -----------
@@ -129,7 +135,7 @@ def test_a_non_finite_state_resets_to_the_safe_state_counts_and_flags_it():
     m.inputs["position_cmd_m"] = 0.005
     m.step_n(1200)
     theta, beta = m.state["theta_m"], m.state["beta_s"]
-    m.x[L.S_IQ] = np.nan                        # a state corrupted (a divergence, a bad patch)
+    m.x[L.S_IQ] = np.nan  # a state corrupted (a divergence, a bad patch)
     inputs = np.tile(m.u, (240, 1))
     out = m.run(inputs)
     assert np.all(np.isfinite(out)) and np.all(np.isfinite(m.x))
@@ -142,7 +148,7 @@ def test_a_non_finite_state_resets_to_the_safe_state_counts_and_flags_it():
 
 def test_a_persistent_non_finite_source_is_reset_every_step_and_never_leaves_the_model():
     m = Model(PS, "lean")
-    m.coefficients[L.C_KT] = np.inf            # a broken coefficient: every step diverges
+    m.coefficients[L.C_KT] = np.inf  # a broken coefficient: every step diverges
     out = m.run(np.tile(m.u, (100, 1)))
     assert np.all(np.isfinite(out))
     assert m.status_counts()["nonfinite_resets"] == 100
@@ -150,7 +156,7 @@ def test_a_persistent_non_finite_source_is_reset_every_step_and_never_leaves_the
 
 
 def test_lane_kernel_guard_is_bit_identical_to_the_step():
-    from ironbird.sim.batch import Instance, Prepared, RECORDABLE, _run_single, _signal_indices
+    from ironbird.sim.batch import RECORDABLE, Instance, Prepared, _run_single, _signal_indices
     from ironbird.sim.lanes import run_soa
 
     f = imposed_speed(0.0, "position").inputs_at(np.arange(20) / 500.0)
@@ -178,11 +184,17 @@ def test_leaving_the_linkage_range_is_flagged_and_the_lever_arm_keeps_its_sign(l
     """A large aiding hinge moment on a level without endstops drives the surface far past its
     working range: the status bit and the counter say so; the lever arm never changes sign before
     the toggle point (the exact linkage, beyond +-1 rad here) and stays finite."""
-    sc = parse_scenario({
-        "scenario": {"name": "overload", "duration_s": 0.3},
-        "inputs": {"mode": {"kind": "constant", "value": "current"},
-                   "current_cmd_a": {"kind": "constant", "value": 0.0},
-                   "hinge_moment_nm": {"kind": "constant", "value": 2500.0}}}, "test")
+    sc = parse_scenario(
+        {
+            "scenario": {"name": "overload", "duration_s": 0.3},
+            "inputs": {
+                "mode": {"kind": "constant", "value": "current"},
+                "current_cmd_a": {"kind": "constant", "value": 0.0},
+                "hinge_moment_nm": {"kind": "constant", "value": 2500.0},
+            },
+        },
+        "test",
+    )
     res = simulate(sc, PS, level=level)
     beta, la = res["surface_angle_rad"], res["lever_arm_m"]
     hi = PS["kinematics.max_surface_angle_rad"]
@@ -191,14 +203,14 @@ def test_leaving_the_linkage_range_is_flagged_and_the_lever_arm_keeps_its_sign(l
     flagged = (res["status"].astype(int) & L.ST_LINKAGE) != 0
     counts = res.metadata["status_counts"]["linkage_range_steps"]
     if LEVELS[level].flags[L.F_STOPS]:
-        assert not outside.any() and counts == 0     # the surface stops hold it inside
+        assert not outside.any() and counts == 0  # the surface stops hold it inside
     else:
         assert outside.any()
         np.testing.assert_array_equal(flagged, outside)
         assert counts == int(outside.sum())
         below_toggle = np.abs(beta) < 1.0
         assert np.all(la[below_toggle] > 0.0)
-        if LEVELS[level].flags[L.F_POLY]:   # beyond the cubic's range: held at the edge value
+        if LEVELS[level].flags[L.F_POLY]:  # beyond the cubic's range: held at the edge value
             c = Model(PS, level).coefficients
             edge = np.where(beta[outside] > hi, hi, lo)
             held = c[L.C_P1] + edge * (c[L.C_P2] + edge * (c[L.C_P3] + edge * c[L.C_P4]))
@@ -207,8 +219,11 @@ def test_leaving_the_linkage_range_is_flagged_and_the_lever_arm_keeps_its_sign(l
 
 
 def test_the_real_time_linkage_is_continuous_at_the_edges_of_the_cubic_and_signed_past_the_toggle():
-    es, rs, b0 = (PS["kinematics.hinge_to_airframe_m"], PS["kinematics.hinge_to_rod_end_m"],
-                  PS["kinematics.neutral_angle_rad"])
+    es, rs, b0 = (
+        PS["kinematics.hinge_to_airframe_m"],
+        PS["kinematics.hinge_to_rod_end_m"],
+        PS["kinematics.neutral_angle_rad"],
+    )
     m = Model(PS, "V2")
     c = m.coefficients
     p = [c[L.C_P1], c[L.C_P2], c[L.C_P3], c[L.C_P4]]
@@ -216,8 +231,8 @@ def test_the_real_time_linkage_is_continuous_at_the_edges_of_the_cubic_and_signe
     for edge, side in ((lo, -1.0), (hi, 1.0)):
         la_in, xs_in = linkage_poly(edge, *p, lo, hi)
         la_out, xs_out = linkage_poly(edge + side * 1e-9, *p, lo, hi)
-        assert abs(xs_out - xs_in) < 1.01e-9 * abs(la_in) + 1e-15      # continuous x_s
-        assert la_out == la_in                                          # held at the edge
+        assert abs(xs_out - xs_in) < 1.01e-9 * abs(la_in) + 1e-15  # continuous x_s
+        assert la_out == la_in  # held at the edge
     # dx_s/dbeta = l_a everywhere, by central differences; the sign never changes
     for beta in (-1.5, -0.6, -0.2, 0.2, 0.6, 1.5, 2.5):
         h = 1e-6
@@ -230,5 +245,10 @@ def test_the_real_time_linkage_is_continuous_at_the_edges_of_the_cubic_and_signe
     assert lever_arm_exact(toggle + 0.1, es, rs, b0) < 0.0 < lever_arm_exact(toggle - 0.1, es, rs, b0)
     h = 1e-6
     b = toggle + 0.1
-    assert abs((rod_length(b + h, es, rs, b0) - rod_length(b - h, es, rs, b0)) / (2 * h)
-               - lever_arm_exact(b, es, rs, b0)) < 1e-8
+    assert (
+        abs(
+            (rod_length(b + h, es, rs, b0) - rod_length(b - h, es, rs, b0)) / (2 * h)
+            - lever_arm_exact(b, es, rs, b0)
+        )
+        < 1e-8
+    )

@@ -22,4 +22,3 @@ def test_the_persistent_radau_and_a_fresh_radau_per_period_agree():
     assert a["final_rotor_speed_rad_s"] == pytest.approx(b["final_rotor_speed_rad_s"], abs=1e-4)
     assert a["final_rod_position_m"] == pytest.approx(b["final_rod_position_m"], abs=1e-9)
     assert a["solver_steps"] > 0 and b["solver_steps"] > 0 and a["ms_per_period"] > 0
-

@@ -30,7 +30,7 @@ def rendered(refdoc):
 def test_refdoc_gives_every_parameter_a_row_with_value_unit_and_reason(rendered):
     ps = load_params()
     for name in ps:
-        group, _, key = name.partition(".")
+        _group, _, key = name.partition(".")
         row = f"| `{key}` | {format_number(ps[name])} | {ps.unit(name)} | "
         assert row in rendered, name
     assert "| Sampling period of the current control loop |" in rendered

@@ -42,21 +42,33 @@ from ironbird.analysis.metrics import nrmse, resample
 from ironbird.errors import InputError
 
 STAGES = {
-    "current": {"scenario": "current_loop",
-                "params": ("motor.resistance_ohm", "motor.q_inductance_h", "motor.flux_linkage_wb"),
-                "tied": {"motor.q_inductance_h": ("motor.d_inductance_h",)},
-                "signals": ("i_q_a", "v_q_v", "motor_torque_nm")},
-    "speed": {"scenario": "speed_loop",
-              "params": ("motor.ema_inertia_kg_m2", "screw.no_load_driving_torque_nm"),
-              "tied": {}, "signals": ("rotor_speed_rad_s", "i_q_a")},
-    "position": {"scenario": "position_loop",
-                 "params": ("kinematics.stiffness_n_per_m", "kinematics.damping_n_s_per_m",
-                            "surface.inertia_kg_m2"),
-                 "tied": {}, "signals": ("rod_position_m", "rod_force_n", "surface_angle_rad")},
+    "current": {
+        "scenario": "current_loop",
+        "params": ("motor.resistance_ohm", "motor.q_inductance_h", "motor.flux_linkage_wb"),
+        "tied": {"motor.q_inductance_h": ("motor.d_inductance_h",)},
+        "signals": ("i_q_a", "v_q_v", "motor_torque_nm"),
+    },
+    "speed": {
+        "scenario": "speed_loop",
+        "params": ("motor.ema_inertia_kg_m2", "screw.no_load_driving_torque_nm"),
+        "tied": {},
+        "signals": ("rotor_speed_rad_s", "i_q_a"),
+    },
+    "position": {
+        "scenario": "position_loop",
+        "params": ("kinematics.stiffness_n_per_m", "kinematics.damping_n_s_per_m", "surface.inertia_kg_m2"),
+        "tied": {},
+        "signals": ("rod_position_m", "rod_force_n", "surface_angle_rad"),
+    },
 }
 ORDER = ("current", "speed", "position")
-SMOOTH = ("sensors.current_bits=32", "sensors.lvdt_bits=32", "sensors.resolver_bits=32",
-          "sensors.speed_lsb_rad_s=1e-06", "sensors.noise_enabled=false")
+SMOOTH = (
+    "sensors.current_bits=32",
+    "sensors.lvdt_bits=32",
+    "sensors.resolver_bits=32",
+    "sensors.speed_lsb_rad_s=1e-06",
+    "sensors.noise_enabled=false",
+)
 SCENARIO_STAGE = {v["scenario"]: k for k, v in STAGES.items()}
 
 
@@ -67,6 +79,7 @@ def _say(progress, text):
 
 def _read_record(path):
     from ironbird.analysis.validate import load_measured
+
     return load_measured(path)
 
 
@@ -80,9 +93,14 @@ def _stage_of(path, rec, scenario):
     for key, st in list(SCENARIO_STAGE.items()) + [(k, k) for k in STAGES]:
         if key in stem:
             return st
-    raise InputError(str(path), "scenario", "cannot tell which calibration stage this record is for",
-                     value=name, allowed="metadata scenario_name, --scenario, or a file name "
-                     "containing current_loop / speed_loop / position_loop")
+    raise InputError(
+        str(path),
+        "scenario",
+        "cannot tell which calibration stage this record is for",
+        value=name,
+        allowed="metadata scenario_name, --scenario, or a file name "
+        "containing current_loop / speed_loop / position_loop",
+    )
 
 
 def load_data(data, scenario=None) -> dict:
@@ -122,10 +140,11 @@ def _with(ps, names, values, tied):
 
 def _residuals(ps, scenario, ref, signals):
     from ironbird.sim.simulate import simulate
+
     res = simulate(scenario, ps, level="full")
     parts = []
     for s in signals:
-        t, a, b = resample(ref.time_s, ref[s], res.time_s, res[s])
+        _t, a, b = resample(ref.time_s, ref[s], res.time_s, res[s])
         span = float(np.ptp(a)) or 1.0
         parts.append((b - a) / span / math.sqrt(a.size))
     return np.concatenate(parts)
@@ -134,12 +153,17 @@ def _residuals(ps, scenario, ref, signals):
 def fit_stage(stage, ref, ps, progress=None) -> dict:
     """Least-squares fit of one stage; returns the report and the updated ParameterSet."""
     from ironbird.scenarios import load_scenario
+
     spec = STAGES[stage]
     scenario = load_scenario(spec["scenario"])
     signals = [s for s in spec["signals"] if s in ref and np.ptp(ref[s]) > 0.0]
     if not signals:
-        raise InputError(f"{stage} record", "(columns)", "has none of the stage's signals",
-                         allowed=", ".join(spec["signals"]))
+        raise InputError(
+            f"{stage} record",
+            "(columns)",
+            "has none of the stage's signals",
+            allowed=", ".join(spec["signals"]),
+        )
     names = list(spec["params"])
     p0 = np.array([float(ps[n]) for n in names])
     specs = [ps.spec(n) for n in names]
@@ -154,16 +178,23 @@ def fit_stage(stage, ref, ps, progress=None) -> dict:
     def make(base):
         def fun(z):
             nfev[0] += 1
-            return _residuals(_with(base, names, p0 * np.exp(z - 1.0), tied), scenario, ref,
-                              signals)
+            return _residuals(_with(base, names, p0 * np.exp(z - 1.0), tied), scenario, ref, signals)
+
         return fun
 
     fun = make(ps)
     x0 = np.ones(len(names))
     r0 = fun(x0)
     _say(progress, f"[calibrate] {stage}: fitting {', '.join(names)} on {', '.join(signals)} ...")
-    opts = dict(bounds=(lo, hi), x_scale=1.0, diff_step=2e-2, xtol=1e-8, ftol=1e-10, gtol=1e-10,
-                max_nfev=200)
+    opts = {
+        "bounds": (lo, hi),
+        "x_scale": 1.0,
+        "diff_step": 2e-2,
+        "xtol": 1e-8,
+        "ftol": 1e-10,
+        "gtol": 1e-10,
+        "max_nfev": 200,
+    }
     first = least_squares(make(smooth), x0, **opts)
     sol = least_squares(fun, np.clip(first.x, lo, hi), **{**opts, "diff_step": 5e-3})
     values = p0 * np.exp(sol.x - 1.0)
@@ -178,41 +209,71 @@ def fit_stage(stage, ref, ps, progress=None) -> dict:
     fitted = _with(ps, names, values, tied)
     rows = []
     for i, nme in enumerate(names):
-        rows.append({"name": nme, "unit": ps.unit(nme), "initial": float(p0[i]),
-                     "value": float(values[i]),
-                     "ci95_low": float(values[i] * math.exp(-1.96 * sig[i])),
-                     "ci95_high": float(values[i] * math.exp(1.96 * sig[i])),
-                     "relative_sigma": float(sig[i])})
+        rows.append(
+            {
+                "name": nme,
+                "unit": ps.unit(nme),
+                "initial": float(p0[i]),
+                "value": float(values[i]),
+                "ci95_low": float(values[i] * math.exp(-1.96 * sig[i])),
+                "ci95_high": float(values[i] * math.exp(1.96 * sig[i])),
+                "relative_sigma": float(sig[i]),
+            }
+        )
 
     def per_signal(pset):
         from ironbird.sim.simulate import simulate
+
         res = simulate(scenario, pset, level="full")
         return {s: nrmse(*resample(ref.time_s, ref[s], res.time_s, res[s])[1:]) for s in signals}
 
     before, after = per_signal(ps), per_signal(fitted)
-    _say(progress, f"[calibrate] {stage}: cost {0.5 * float(r0 @ r0):.3e} -> {sol.cost:.3e} "
-         f"({nfev[0]} model runs)")
-    return {"stage": stage, "scenario": spec["scenario"], "signals": signals, "parameters": rows,
-            "nrmse_before": before, "nrmse_after": after, "cost_before": 0.5 * float(r0 @ r0),
-            "cost_after": float(sol.cost), "model_runs": nfev[0], "status": sol.message}, fitted
+    _say(
+        progress,
+        f"[calibrate] {stage}: cost {0.5 * float(r0 @ r0):.3e} -> {sol.cost:.3e} ({nfev[0]} model runs)",
+    )
+    return {
+        "stage": stage,
+        "scenario": spec["scenario"],
+        "signals": signals,
+        "parameters": rows,
+        "nrmse_before": before,
+        "nrmse_after": after,
+        "cost_before": 0.5 * float(r0 @ r0),
+        "cost_after": float(sol.cost),
+        "model_runs": nfev[0],
+        "status": sol.message,
+    }, fitted
 
 
 def calibrate(data, stages=ORDER, params=None, out=None, scenario=None, progress=None) -> dict:
     """Run the requested stages in the paper's order on the records in ``data``; write the
     calibrated parameter file to ``out`` (if given)."""
     from ironbird.params import load_params
+
     ps = load_params(params) if params is None or isinstance(params, (str, Path)) else params
     bad = [s for s in stages if s not in STAGES]
     if bad or not stages:
         from ironbird.errors import close_match
-        raise InputError("--stages", "stages", "unknown calibration stage", value=",".join(bad) or "",
-                         allowed="current,speed,position", suggestion=close_match(bad[0], STAGES) if bad else None)
+
+        raise InputError(
+            "--stages",
+            "stages",
+            "unknown calibration stage",
+            value=",".join(bad) or "",
+            allowed="current,speed,position",
+            suggestion=close_match(bad[0], STAGES) if bad else None,
+        )
     records = data if isinstance(data, dict) else load_data(data, scenario)
     rep = {"stages": []}
     for st in [s for s in ORDER if s in stages]:
         if st not in records:
-            raise InputError(str(data), st, "no reference record for this stage",
-                             allowed=f"a record of {STAGES[st]['scenario']}")
+            raise InputError(
+                str(data),
+                st,
+                "no reference record for this stage",
+                allowed=f"a record of {STAGES[st]['scenario']}",
+            )
         r, ps = fit_stage(st, records[st], ps, progress)
         rep["stages"].append(r)
     rep["params"] = ps
@@ -226,14 +287,19 @@ def calibrate(data, stages=ORDER, params=None, out=None, scenario=None, progress
 def format_calibration(rep: dict) -> str:
     lines = []
     for st in rep["stages"]:
-        lines.append(f"stage {st['stage']} ({st['scenario']}), {st['model_runs']} model runs, cost "
-                     f"{st['cost_before']:.3e} -> {st['cost_after']:.3e}")
+        lines.append(
+            f"stage {st['stage']} ({st['scenario']}), {st['model_runs']} model runs, cost "
+            f"{st['cost_before']:.3e} -> {st['cost_after']:.3e}"
+        )
         for p in st["parameters"]:
-            lines.append(f"  {p['name']:36s} {p['initial']:.6g} -> {p['value']:.6g} {p['unit']}  "
-                         f"95 % CI [{p['ci95_low']:.6g}, {p['ci95_high']:.6g}]")
+            lines.append(
+                f"  {p['name']:36s} {p['initial']:.6g} -> {p['value']:.6g} {p['unit']}  "
+                f"95 % CI [{p['ci95_low']:.6g}, {p['ci95_high']:.6g}]"
+            )
         for s in st["signals"]:
-            lines.append(f"  NRMSE {s:22s} {100 * st['nrmse_before'][s]:8.3f} % -> "
-                         f"{100 * st['nrmse_after'][s]:8.3f} %")
+            lines.append(
+                f"  NRMSE {s:22s} {100 * st['nrmse_before'][s]:8.3f} % -> {100 * st['nrmse_after'][s]:8.3f} %"
+            )
     if "out" in rep:
         lines.append(f"wrote {rep['out']}")
     return "\n".join(lines)

@@ -16,10 +16,10 @@ import math
 import numpy as np
 
 from ironbird.core import layout as L
-from ironbird.sim.model import Model
 from ironbird.params import table2_rows
+from ironbird.sim.model import Model
 
-STEP_M = 5e-4          # the paper's 0.5 mm position-loop test step
+STEP_M = 5e-4  # the paper's 0.5 mm position-loop test step
 SETTLE_S = 0.4
 
 
@@ -27,7 +27,7 @@ def _step_time_constant(model: Model, offset: int, step_m: float) -> float:
     """63.2 % time [s] of a rod-position step applied ``offset`` steps after a setpoint sample
     instant, from rest (the crossing interpolated between steps)."""
     model.reset()
-    n_pre = 600 + offset                          # 50 ms at rest (a multiple of every loop period)
+    n_pre = 600 + offset  # 50 ms at rest (a multiple of every loop period)
     n = n_pre + int(SETTLE_S * model.step_rate_hz)
     inputs = np.tile(model.u, (n, 1))
     inputs[n_pre:, L.IN_POSITION_CMD] = step_m
@@ -54,8 +54,7 @@ def phase_time_constants(params, level: str = "full", step_m: float = STEP_M) ->
     """The time constant [s] for a step at every phase of the common sampling period (one value
     per step of it, phase 0 first)."""
     model = Model(params, level)
-    return np.array([_step_time_constant(model, k, step_m)
-                     for k in range(sampling_period_steps(model))])
+    return np.array([_step_time_constant(model, k, step_m) for k in range(sampling_period_steps(model))])
 
 
 def dynamics_report(params, level: str = "full") -> dict:
@@ -65,9 +64,22 @@ def dynamics_report(params, level: str = "full") -> dict:
     taus = phase_time_constants(params, level)
     tau = float(taus[0])
     rows = table2_rows(params, tau)
-    return {"tau_position_s": tau,
-            "tau_position_phases_s": {"mean": float(np.mean(taus)), "min": float(np.min(taus)),
-                                      "max": float(np.max(taus)), "phases": int(taus.size)},
-            "rows": [
-        {"effect": r["effect"], "seconds": float(r["seconds"]), "ratio": float(r["ratio"]),
-         "paper_ratio": float(r["paper_ratio"]), "source": r["source"]} for r in rows]}
+    return {
+        "tau_position_s": tau,
+        "tau_position_phases_s": {
+            "mean": float(np.mean(taus)),
+            "min": float(np.min(taus)),
+            "max": float(np.max(taus)),
+            "phases": int(taus.size),
+        },
+        "rows": [
+            {
+                "effect": r["effect"],
+                "seconds": float(r["seconds"]),
+                "ratio": float(r["ratio"]),
+                "paper_ratio": float(r["paper_ratio"]),
+                "source": r["source"],
+            }
+            for r in rows
+        ],
+    }

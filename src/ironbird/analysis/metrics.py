@@ -49,8 +49,9 @@ def r2(reference, model) -> float:
 
 
 def max_abs_error(reference, model) -> float:
-    return float(np.max(np.abs(np.asarray(model, dtype=np.float64)
-                                - np.asarray(reference, dtype=np.float64))))
+    return float(
+        np.max(np.abs(np.asarray(model, dtype=np.float64) - np.asarray(reference, dtype=np.float64)))
+    )
 
 
 def mean_relative_error(reference, model) -> float:
@@ -73,8 +74,10 @@ def compare_results(reference, model, names) -> list[dict]:
     out = []
     for name in names:
         if reference.unit(name) != model.unit(name):
-            raise ValueError(f"signal {name!r}: unit {reference.unit(name)!r} in the reference but "
-                             f"{model.unit(name)!r} in the model")
+            raise ValueError(
+                f"signal {name!r}: unit {reference.unit(name)!r} in the reference but "
+                f"{model.unit(name)!r} in the model"
+            )
         m = compare_signal(reference.time_s, reference[name], model.time_s, model[name])
         out.append({"name": name, "unit": reference.unit(name), **m})
     return out

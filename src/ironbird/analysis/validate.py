@@ -32,25 +32,38 @@ import numpy as np
 from ironbird.analysis.metrics import compare_results, mean_relative_error, r2
 from ironbird.errors import InputError
 
-VALIDATION_SCENARIOS = ("current_loop", "speed_loop", "position_loop", "flight_profile",
-                        "full_stroke")
+VALIDATION_SCENARIOS = ("current_loop", "speed_loop", "position_loop", "flight_profile", "full_stroke")
 SCENARIO_SIGNALS = {
     "current_loop": ("motor_torque_nm", "i_q_a", "i_a_a", "i_b_a", "i_c_a"),
     "speed_loop": ("rotor_speed_rad_s", "speed_cmd_rad_s", "i_q_a", "motor_torque_nm", "i_a_a"),
-    "position_loop": ("rod_position_m", "speed_cmd_rad_s", "rotor_speed_rad_s", "rod_force_n",
-                      "i_q_a"),
-    "flight_profile": ("surface_angle_rad", "rod_position_m", "i_q_a", "rotor_speed_rad_s",
-                       "rod_force_n", "i_a_a"),
+    "position_loop": ("rod_position_m", "speed_cmd_rad_s", "rotor_speed_rad_s", "rod_force_n", "i_q_a"),
+    "flight_profile": (
+        "surface_angle_rad",
+        "rod_position_m",
+        "i_q_a",
+        "rotor_speed_rad_s",
+        "rod_force_n",
+        "i_a_a",
+    ),
     "full_stroke": ("surface_angle_rad", "rod_position_m", "rotor_speed_rad_s", "i_q_a"),
 }
 TIGHT = ("rod_position_m", "surface_angle_rad", "rotor_speed_rad_s", "speed_cmd_rad_s")
-GOALS = {"tight_nrmse": 0.02, "loose_nrmse": 0.05, "compute_saving_percent": 99.5,
-         "euler_mean_relative_error": 0.003, "euler_r2": 0.9999,
-         "lever_arm_max_relative_error": 0.002}
-PAPER = {"compute_saving_percent": 93.0, "euler_mean_relative_error": 0.003, "euler_r2": 0.9999,
-         "lever_arm_max_relative_error": 0.002}
+GOALS = {
+    "tight_nrmse": 0.02,
+    "loose_nrmse": 0.05,
+    "compute_saving_percent": 99.5,
+    "euler_mean_relative_error": 0.003,
+    "euler_r2": 0.9999,
+    "lever_arm_max_relative_error": 0.002,
+}
+PAPER = {
+    "compute_saving_percent": 93.0,
+    "euler_mean_relative_error": 0.003,
+    "euler_r2": 0.9999,
+    "lever_arm_max_relative_error": 0.002,
+}
 # the hifi effects the real-time model neglects, switched off for the attribution runs
-REDUCED_HIFI = ("hifi.dead_time_s=0",)        # plus ideal_sensors=True
+REDUCED_HIFI = ("hifi.dead_time_s=0",)  # plus ideal_sensors=True
 
 
 def goal_for(signal: str) -> float:
@@ -65,6 +78,7 @@ def _say(progress, text):
 
 def _params(params):
     from ironbird.params import load_params
+
     if params is None or isinstance(params, (str, Path)):
         return load_params(params)
     return params
@@ -83,6 +97,7 @@ def _signals_for(name, ref, model):
 
 def _rt(scenario, ps):
     from ironbird.sim.simulate import simulate
+
     t0 = time.perf_counter()
     res = simulate(scenario, ps, level="full")
     return res, time.perf_counter() - t0
@@ -91,6 +106,7 @@ def _rt(scenario, ps):
 def compare_scenario(name, ps, progress=None, hifi=None, rt=None) -> dict:
     """Run both models on one scenario; returns metrics and the two Results."""
     from ironbird.hifi import simulate_hifi
+
     if rt is None:
         rt, _ = _rt(name, ps)
     if hifi is None:
@@ -108,7 +124,8 @@ def compute_saving(ps, progress=None, hifi_flight=None, rt_flight=None, slice_s=
     """1 - t_rt / t_hifi on flight_profile (whole run if given, else its first ``slice_s``)."""
     from ironbird.hifi import simulate_hifi
     from ironbird.sim.simulate import simulate
-    simulate("current_loop", ps)                       # warm up / load the compiled kernels
+
+    simulate("current_loop", ps)  # warm up / load the compiled kernels
     if hifi_flight is not None:
         t_hifi = float(hifi_flight.metadata["wall_s"])
         span = hifi_flight.duration_s
@@ -124,24 +141,31 @@ def compute_saving(ps, progress=None, hifi_flight=None, rt_flight=None, slice_s=
         rt = simulate("flight_profile", ps)
         t_rt = float(rt.metadata["wall_s"]) * slice_s / rt.duration_s
         what = f"flight_profile, first {slice_s:g} s (real-time run scaled from the whole 10 s)"
-    return {"rt_wall_s": t_rt, "hifi_wall_s": t_hifi, "what": what, "simulated_s": span,
-            "saving_percent": 100.0 * (1.0 - t_rt / t_hifi)}
+    return {
+        "rt_wall_s": t_rt,
+        "hifi_wall_s": t_hifi,
+        "what": what,
+        "simulated_s": span,
+        "saving_percent": 100.0 * (1.0 - t_rt / t_hifi),
+    }
 
 
 def _coefficients_at(ps, level, factor):
     """Real-time coefficients of ``level`` with the integration step divided by ``factor``."""
     from ironbird.core import layout as L
-    from ironbird.sim.design import loading_actuator
     from ironbird.sim.coefficients import build_coefficients
+    from ironbird.sim.design import loading_actuator
     from ironbird.sim.levels import get_level
+
     lev = get_level(level)
     if lev.flags[L.F_SAMPLED]:
         raise ValueError("the Euler comparison needs a level without sampling logic")
     c = build_coefficients(ps, lev)
     dt = c[L.C_DT] / factor
     c[L.C_DT] = c[L.C_DTPOS] = c[L.C_DTSPD] = dt
-    ad, bd = loading_actuator(ps["loading_actuator.natural_frequency_hz"],
-                              ps["loading_actuator.damping_ratio"], dt)
+    ad, bd = loading_actuator(
+        ps["loading_actuator.natural_frequency_hz"], ps["loading_actuator.damping_ratio"], dt
+    )
     c[L.C_LDA11], c[L.C_LDA12], c[L.C_LDA21], c[L.C_LDA22] = ad[0, 0], ad[0, 1], ad[1, 0], ad[1, 1]
     c[L.C_LDB1], c[L.C_LDB2] = bd[0], bd[1]
     c[L.C_OFA] = 1.0 - math.exp(-2.0 * math.pi * ps["sensors.phase_output_filter_cutoff_hz"] * dt)
@@ -151,8 +175,9 @@ def _coefficients_at(ps, level, factor):
 def euler_vs_continuous(ps, scenario="flight_profile", level="V7", factor=10) -> dict:
     """Forward Euler at the step rate vs the same equations at ``factor`` x the rate."""
     from ironbird.core import layout as L
-    from ironbird.sim.model import Model
     from ironbird.scenarios import load_scenario
+    from ironbird.sim.model import Model
+
     sc = load_scenario(scenario)
     x0 = float(sc.initial.get("rod_position_m", 0.0))
     m = Model(ps, level, rod_position_m=x0)
@@ -162,14 +187,20 @@ def euler_vs_continuous(ps, scenario="flight_profile", level="V7", factor=10) ->
     fine_model.coefficients[:] = _coefficients_at(ps, level, factor)
     fine = fine_model.run(sc.inputs(rate * factor))[::factor, L.Y_IQ]
     n = min(coarse.size, fine.size)
-    return {"signal": "i_q_a", "scenario": scenario, "level": level,
-            "reference_rate_hz": rate * factor, "rate_hz": rate,
-            "mean_relative_error": mean_relative_error(fine[:n], coarse[:n]),
-            "r2": r2(fine[:n], coarse[:n])}
+    return {
+        "signal": "i_q_a",
+        "scenario": scenario,
+        "level": level,
+        "reference_rate_hz": rate * factor,
+        "rate_hz": rate,
+        "mean_relative_error": mean_relative_error(fine[:n], coarse[:n]),
+        "r2": r2(fine[:n], coarse[:n]),
+    }
 
 
 def lever_arm_error(ps) -> float:
     from ironbird.sim.coefficients import lever_arm_fit
+
     return float(lever_arm_fit(ps).max_relative_error)
 
 
@@ -179,6 +210,7 @@ def load_measured(path):
     is the time (``time_s``, ``time [s]``, ``t``) and whose headers are ``name [unit]``."""
     from ironbird.io import read_csv, read_parquet
     from ironbird.results import Results
+
     p = Path(path)
     if not p.exists():
         raise InputError(str(path), "(file)", "no such measured-data file")
@@ -189,13 +221,19 @@ def load_measured(path):
         except (ValueError, OSError) as exc:
             raise InputError(str(path), "(file)", f"cannot read as ironbird Parquet: {exc}") from None
     if suffix != ".csv":
-        raise InputError(str(path), "(file)", "unsupported measured-data format", value=p.suffix,
-                         allowed=".csv or .parquet")
+        raise InputError(
+            str(path),
+            "(file)",
+            "unsupported measured-data format",
+            value=p.suffix,
+            allowed=".csv or .parquet",
+        )
     try:
         return read_csv(p)
     except ValueError:
         pass
     import re
+
     with open(p, encoding="utf-8") as fh:
         lines = [ln for ln in fh if not ln.startswith("#")]
     if not lines:
@@ -205,8 +243,9 @@ def load_measured(path):
     for col in header:
         m = re.match(r"^(?P<n>.+?) \[(?P<u>.+)\]$", col)
         if m is None:
-            raise InputError(str(path), col, "header column is not 'name [unit]'",
-                             allowed="e.g. 'surface_angle_rad [rad]'")
+            raise InputError(
+                str(path), col, "header column is not 'name [unit]'", allowed="e.g. 'surface_angle_rad [rad]'"
+            )
         names.append(m["n"])
         units[m["n"]] = m["u"]
     if names[0] not in ("time_s", "time", "t"):
@@ -216,8 +255,12 @@ def load_measured(path):
     except ValueError as exc:
         raise InputError(str(path), "(data)", f"not numeric: {exc}") from None
     units.pop(names[0])
-    return Results(data[:, 0], {n: data[:, i] for i, n in enumerate(names) if i}, units,
-                   {"source": str(path), "synthetic": False})
+    return Results(
+        data[:, 0],
+        {n: data[:, i] for i, n in enumerate(names) if i},
+        units,
+        {"source": str(path), "synthetic": False},
+    )
 
 
 def compare_measured(path, scenario, ps, progress=None) -> dict:
@@ -227,27 +270,45 @@ def compare_measured(path, scenario, ps, progress=None) -> dict:
     rt, _ = _rt(scenario, ps)
     names = [n for n in meas.names if n in rt and np.ptp(meas[n]) > 0.0]
     if not names:
-        raise InputError(str(path), "(columns)", "no column matches a model output",
-                         allowed="e.g. surface_angle_rad [rad], rod_position_m [m]")
+        raise InputError(
+            str(path),
+            "(columns)",
+            "no column matches a model output",
+            allowed="e.g. surface_angle_rad [rad], rod_position_m [m]",
+        )
     for n in names:
         if meas.unit(n) != rt.unit(n):
-            raise InputError(str(path), n, "unit differs from the model's", value=meas.unit(n),
-                             allowed=rt.unit(n))
+            raise InputError(
+                str(path), n, "unit differs from the model's", value=meas.unit(n), allowed=rt.unit(n)
+            )
     rows = compare_results(meas, rt, names)
     for r in rows:
         r["goal_nrmse"] = goal_for(r["name"])
         r["pass"] = bool(r["nrmse"] <= r["goal_nrmse"])
     _say(progress, f"[validate] measured {path}: {len(names)} signal(s) against the real-time model")
-    return {"name": f"{scenario} (measured: {Path(path).name})", "signals": rows, "hifi": meas,
-            "rt": rt, "measured": True,
-            "synthetic": bool(meas.metadata.get("synthetic", False))}
+    return {
+        "name": f"{scenario} (measured: {Path(path).name})",
+        "signals": rows,
+        "hifi": meas,
+        "rt": rt,
+        "measured": True,
+        "synthetic": bool(meas.metadata.get("synthetic", False)),
+    }
 
 
 # ---- the whole validation ------------------------------------------------------------------------
-def run_validation(scenarios=None, params=None, report_dir=None, measured=None, progress=None,
-                   attribution=True, saving_slice_s: float = 1.0) -> dict:
+def run_validation(
+    scenarios=None,
+    params=None,
+    report_dir=None,
+    measured=None,
+    progress=None,
+    attribution=True,
+    saving_slice_s: float = 1.0,
+) -> dict:
     """Everything ``ironbird validate`` reports (``to_json`` gives the --json subset)."""
     from ironbird.scenarios import builtin_names
+
     ps = _params(params)
     if scenarios is None or scenarios == "all":
         scenarios = list(VALIDATION_SCENARIOS)
@@ -257,9 +318,15 @@ def run_validation(scenarios=None, params=None, report_dir=None, measured=None, 
     for s in scenarios:
         if s not in known and not str(s).endswith(".toml"):
             from ironbird.errors import close_match
-            raise InputError("--scenario", "scenario", "unknown scenario", value=s,
-                             allowed="all, " + ", ".join(VALIDATION_SCENARIOS),
-                             suggestion=close_match(s, known))
+
+            raise InputError(
+                "--scenario",
+                "scenario",
+                "unknown scenario",
+                value=s,
+                allowed="all, " + ", ".join(VALIDATION_SCENARIOS),
+                suggestion=close_match(s, known),
+            )
     out = {"scenarios": [], "params": str(ps.source)}
     flight = None
     if measured is not None:
@@ -269,11 +336,14 @@ def run_validation(scenarios=None, params=None, report_dir=None, measured=None, 
         for i, s in enumerate(scenarios):
             _say(progress, f"[validate] ({i + 1}/{len(scenarios)}) {s}")
             entry = compare_scenario(s, ps, progress)
-            if attribution and any(not r["pass"] for r in entry["signals"]) \
-                    and entry["hifi"].duration_s <= 1.0:
-                _say(progress, f"[validate] {s}: attribution run (hifi without dead time, ideal "
-                     "sensors) ...")
+            if (
+                attribution
+                and any(not r["pass"] for r in entry["signals"])
+                and entry["hifi"].duration_s <= 1.0
+            ):
+                _say(progress, f"[validate] {s}: attribution run (hifi without dead time, ideal sensors) ...")
                 from ironbird.hifi import simulate_hifi
+
                 red = simulate_hifi(s, ps.with_overrides(REDUCED_HIFI), ideal_sensors=True)
                 rows = compare_results(red, entry["rt"], [r["name"] for r in entry["signals"]])
                 entry["attribution"] = {"overrides": list(REDUCED_HIFI), "signals": rows}
@@ -281,8 +351,8 @@ def run_validation(scenarios=None, params=None, report_dir=None, measured=None, 
             if s == "flight_profile":
                 flight = entry
     out["compute_saving"] = compute_saving(
-        ps, progress, hifi_flight=flight["hifi"] if flight else None,
-        rt_flight=None, slice_s=saving_slice_s)
+        ps, progress, hifi_flight=flight["hifi"] if flight else None, rt_flight=None, slice_s=saving_slice_s
+    )
     out["euler_vs_continuous"] = euler_vs_continuous(ps)
     out["lever_arm_max_relative_error"] = lever_arm_error(ps)
     if report_dir is not None:
@@ -294,16 +364,32 @@ def run_validation(scenarios=None, params=None, report_dir=None, measured=None, 
 
 def to_json(rep: dict) -> dict:
     """The --json document: exactly the documented keys."""
+
     def f(x):
         return float(x)
+
     return {
-        "scenarios": [{"name": s["name"], "signals": [
-            {"name": r["name"], "unit": r["unit"], "nrmse": f(r["nrmse"]), "r2": f(r["r2"]),
-             "max_abs_error": f(r["max_abs_error"])} for r in s["signals"]]}
-            for s in rep["scenarios"]],
+        "scenarios": [
+            {
+                "name": s["name"],
+                "signals": [
+                    {
+                        "name": r["name"],
+                        "unit": r["unit"],
+                        "nrmse": f(r["nrmse"]),
+                        "r2": f(r["r2"]),
+                        "max_abs_error": f(r["max_abs_error"]),
+                    }
+                    for r in s["signals"]
+                ],
+            }
+            for s in rep["scenarios"]
+        ],
         "compute_saving_percent": f(rep["compute_saving"]["saving_percent"]),
-        "euler_vs_continuous": {"mean_relative_error": f(rep["euler_vs_continuous"]["mean_relative_error"]),
-                                "r2": f(rep["euler_vs_continuous"]["r2"])},
+        "euler_vs_continuous": {
+            "mean_relative_error": f(rep["euler_vs_continuous"]["mean_relative_error"]),
+            "r2": f(rep["euler_vs_continuous"]["r2"]),
+        },
         "lever_arm_max_relative_error": f(rep["lever_arm_max_relative_error"]),
     }
 
@@ -315,18 +401,26 @@ def format_text(rep: dict) -> str:
         lines.append(f"{s['name']}:")
         for r in s["signals"]:
             mark = "pass" if r["pass"] else "FAIL"
-            lines.append(f"  {r['name']:22s} NRMSE {100 * r['nrmse']:7.3f} % (goal {100 * r['goal_nrmse']:.0f} %, "
-                         f"{mark})  R2 {r['r2']:.5f}  max|e| {r['max_abs_error']:.4g} {r['unit']}")
+            lines.append(
+                f"  {r['name']:22s} NRMSE {100 * r['nrmse']:7.3f} % (goal {100 * r['goal_nrmse']:.0f} %, "
+                f"{mark})  R2 {r['r2']:.5f}  max|e| {r['max_abs_error']:.4g} {r['unit']}"
+            )
     cs = rep["compute_saving"]
-    lines.append(f"compute saving ({cs['what']}): {cs['saving_percent']:.3f} % "
-                 f"(real-time {cs['rt_wall_s']:.4g} s, hifi {cs['hifi_wall_s']:.4g} s; goal >= "
-                 f"{GOALS['compute_saving_percent']} %, paper {PAPER['compute_saving_percent']} %)")
+    lines.append(
+        f"compute saving ({cs['what']}): {cs['saving_percent']:.3f} % "
+        f"(real-time {cs['rt_wall_s']:.4g} s, hifi {cs['hifi_wall_s']:.4g} s; goal >= "
+        f"{GOALS['compute_saving_percent']} %, paper {PAPER['compute_saving_percent']} %)"
+    )
     e = rep["euler_vs_continuous"]
-    lines.append(f"forward Euler {e['rate_hz']:g} Hz vs {e['reference_rate_hz']:g} Hz ({e['level']}, "
-                 f"{e['scenario']}, {e['signal']}): mean relative error {100 * e['mean_relative_error']:.4f} %, "
-                 f"R2 {e['r2']:.7f} (goal <= 0.3 %, >= 0.9999)")
-    lines.append(f"lever arm cubic fit: max relative error {100 * rep['lever_arm_max_relative_error']:.4f} % "
-                 f"(goal <= 0.2 %)")
+    lines.append(
+        f"forward Euler {e['rate_hz']:g} Hz vs {e['reference_rate_hz']:g} Hz ({e['level']}, "
+        f"{e['scenario']}, {e['signal']}): mean relative error {100 * e['mean_relative_error']:.4f} %, "
+        f"R2 {e['r2']:.7f} (goal <= 0.3 %, >= 0.9999)"
+    )
+    lines.append(
+        f"lever arm cubic fit: max relative error {100 * rep['lever_arm_max_relative_error']:.4f} % "
+        f"(goal <= 0.2 %)"
+    )
     if "report_path" in rep:
         lines.append(f"wrote {rep['report_path']}")
     return "\n".join(lines)
@@ -346,11 +440,13 @@ _NOTES = {
         "q current dips, then the P-I integrator recovers over its 2.8 ms time constant.  Before the "
         "speed step, the uncompensated inverter dead time (about 1 V against R*I = 1 V at 1 A) slows "
         "the locked-rotor current rise.  The attribution run below switches exactly these two "
-        "effects off in the high-fidelity model (ideal sensors, no dead time)."),
+        "effects off in the high-fidelity model (ideal sensors, no dead time)."
+    ),
     "position_loop": (
         "The 160 N*m hinge-moment step excites the structural mode; the high-fidelity model splits the "
         "real-time compliance into structure and rod-end contact and adds the screw compliance, which "
-        "shifts the mode and its damping slightly (rod force)."),
+        "shifts the mode and its damping slightly (rod force)."
+    ),
 }
 
 
@@ -363,21 +459,26 @@ def _fmt(x, pct=False):
 def write_report(rep: dict, report_dir) -> Path:
     """A self-contained Markdown report with overlay plots: ``report_dir/validation.md``."""
     from ironbird.plots import plot_overlay
+
     d = Path(report_dir)
     d.mkdir(parents=True, exist_ok=True)
     w = []
     w.append("# ironbird validation: real-time model vs high-fidelity model")
     w.append("")
-    w.append(f"Parameter set: `{rep['params']}`.  Reference of every metric: the high-fidelity model "
-             "`ironbird.hifi` (continuous time, three-phase abc motor with dead time, screw compliance, "
-             "exact linkage, elastic endstops, smoothed Table 3 friction, sensor dynamics, thermal "
-             "feedback on the winding resistance, EACU sampled at its true rates; Radau IIA, "
-             "rtol 1e-6) unless a measured record is named.  Model under test: the real-time model at "
-             "level `full` (V14, 12 kHz forward Euler).")
+    w.append(
+        f"Parameter set: `{rep['params']}`.  Reference of every metric: the high-fidelity model "
+        "`ironbird.hifi` (continuous time, three-phase abc motor with dead time, screw compliance, "
+        "exact linkage, elastic endstops, smoothed Table 3 friction, sensor dynamics, thermal "
+        "feedback on the winding resistance, EACU sampled at its true rates; Radau IIA, "
+        "rtol 1e-6) unless a measured record is named.  Model under test: the real-time model at "
+        "level `full` (V14, 12 kHz forward Euler)."
+    )
     w.append("")
-    w.append("NRMSE = RMS error / range of the reference; R^2 = 1 - SS_res/SS_tot; max |e| in the "
-             "signal's unit, on the reference time grid.  Goals: NRMSE <= 2 % on rod position, "
-             "surface angle and speeds, <= 5 % on currents, torques and forces.")
+    w.append(
+        "NRMSE = RMS error / range of the reference; R^2 = 1 - SS_res/SS_tot; max |e| in the "
+        "signal's unit, on the reference time grid.  Goals: NRMSE <= 2 % on rod position, "
+        "surface angle and speeds, <= 5 % on currents, torques and forces."
+    )
     w.append("")
     w.append("## Summary")
     w.append("")
@@ -385,61 +486,92 @@ def write_report(rep: dict, report_dir) -> Path:
     w.append("|---|---:|---:|---:|---|")
     n_sig = sum(len(s["signals"]) for s in rep["scenarios"])
     n_ok = sum(r["pass"] for s in rep["scenarios"] for r in s["signals"])
-    w.append(f"| signals within their NRMSE goal | {n_ok} / {n_sig} | all | - | "
-             f"{'pass' if n_ok == n_sig else 'FAIL'} |")
+    w.append(
+        f"| signals within their NRMSE goal | {n_ok} / {n_sig} | all | - | "
+        f"{'pass' if n_ok == n_sig else 'FAIL'} |"
+    )
     cs = rep["compute_saving"]
     ok = cs["saving_percent"] >= GOALS["compute_saving_percent"]
-    w.append(f"| compute saving RT vs hifi ({cs['what']}) | {cs['saving_percent']:.3f} % | >= 99.5 % | 93 % | "
-             f"{'pass' if ok else 'FAIL'} |")
+    w.append(
+        f"| compute saving RT vs hifi ({cs['what']}) | {cs['saving_percent']:.3f} % | >= 99.5 % | 93 % | "
+        f"{'pass' if ok else 'FAIL'} |"
+    )
     e = rep["euler_vs_continuous"]
     ok = e["mean_relative_error"] <= GOALS["euler_mean_relative_error"]
-    w.append(f"| forward Euler vs {e['reference_rate_hz'] / 1000:g} kHz: mean relative error of {e['signal']} | "
-             f"{100 * e['mean_relative_error']:.4f} % | <= 0.3 % | 0.3 % | {'pass' if ok else 'FAIL'} |")
+    w.append(
+        f"| forward Euler vs {e['reference_rate_hz'] / 1000:g} kHz: mean relative error of {e['signal']} | "
+        f"{100 * e['mean_relative_error']:.4f} % | <= 0.3 % | 0.3 % | {'pass' if ok else 'FAIL'} |"
+    )
     ok = e["r2"] >= GOALS["euler_r2"]
-    w.append(f"| forward Euler vs {e['reference_rate_hz'] / 1000:g} kHz: R^2 of {e['signal']} | {e['r2']:.7f} | "
-             f">= 0.9999 | > 0.9999 | {'pass' if ok else 'FAIL'} |")
+    w.append(
+        f"| forward Euler vs {e['reference_rate_hz'] / 1000:g} kHz: R^2 of {e['signal']} | {e['r2']:.7f} | "
+        f">= 0.9999 | > 0.9999 | {'pass' if ok else 'FAIL'} |"
+    )
     la = rep["lever_arm_max_relative_error"]
-    w.append(f"| cubic lever arm, max relative error | {100 * la:.4f} % | <= 0.2 % | 0.2 % | "
-             f"{'pass' if la <= GOALS['lever_arm_max_relative_error'] else 'FAIL'} |")
+    w.append(
+        f"| cubic lever arm, max relative error | {100 * la:.4f} % | <= 0.2 % | 0.2 % | "
+        f"{'pass' if la <= GOALS['lever_arm_max_relative_error'] else 'FAIL'} |"
+    )
     w.append("")
-    w.append(f"Compute time: real-time model {cs['rt_wall_s']:.4g} s, high-fidelity model "
-             f"{cs['hifi_wall_s']:.4g} s for {cs['simulated_s']:.3g} s simulated (wall time of the runs on "
-             "this machine; the paper measured 93 % against a Simcenter AMESim model).")
+    w.append(
+        f"Compute time: real-time model {cs['rt_wall_s']:.4g} s, high-fidelity model "
+        f"{cs['hifi_wall_s']:.4g} s for {cs['simulated_s']:.3g} s simulated (wall time of the runs on "
+        "this machine; the paper measured 93 % against a Simcenter AMESim model)."
+    )
     w.append("")
-    w.append(f"Euler check: the real-time equations at level {e['level']} (P-I loops every step, no sampling "
-             f"logic, as in the paper's section 4.3) on `{e['scenario']}`, forward Euler at "
-             f"{e['rate_hz']:g} Hz against the same equations at {e['reference_rate_hz']:g} Hz, compared at the "
-             f"{e['rate_hz']:g} Hz instants; mean relative error = mean |e| / mean |i_ref|.")
+    w.append(
+        f"Euler check: the real-time equations at level {e['level']} (P-I loops every step, no sampling "
+        f"logic, as in the paper's section 4.3) on `{e['scenario']}`, forward Euler at "
+        f"{e['rate_hz']:g} Hz against the same equations at {e['reference_rate_hz']:g} Hz, compared at the "
+        f"{e['rate_hz']:g} Hz instants; mean relative error = mean |e| / mean |i_ref|."
+    )
     w.append("")
     for s in rep["scenarios"]:
         w.append(f"## {s['name']}")
         w.append("")
         ref_label = "measured" if s.get("measured") else "hifi"
         if s.get("measured"):
-            w.append("Reference: the measured record" + (" (**synthetic**: generated from the "
-                     "high-fidelity model with sensor noise)" if s.get("synthetic") else "") + ".")
+            w.append(
+                "Reference: the measured record"
+                + (
+                    " (**synthetic**: generated from the high-fidelity model with sensor noise)"
+                    if s.get("synthetic")
+                    else ""
+                )
+                + "."
+            )
             w.append("")
-        w.append(f"| signal | unit | NRMSE | goal | R^2 | max abs error | result |")
+        w.append("| signal | unit | NRMSE | goal | R^2 | max abs error | result |")
         w.append("|---|---|---:|---:|---:|---:|---|")
         for r in s["signals"]:
-            w.append(f"| `{r['name']}` | {r['unit']} | {100 * r['nrmse']:.3f} % | {100 * r['goal_nrmse']:.0f} % | "
-                     f"{r['r2']:.5f} | {r['max_abs_error']:.4g} | {'pass' if r['pass'] else 'FAIL'} |")
+            w.append(
+                f"| `{r['name']}` | {r['unit']} | {100 * r['nrmse']:.3f} % | {100 * r['goal_nrmse']:.0f} % | "
+                f"{r['r2']:.5f} | {r['max_abs_error']:.4g} | {'pass' if r['pass'] else 'FAIL'} |"
+            )
         w.append("")
         base = s["name"].split(" ")[0]
         img = f"{base}{'_measured' if s.get('measured') else ''}.png"
-        plot_overlay(s["hifi"], s["rt"], d / img, [r["name"] for r in s["signals"]],
-                     labels=(ref_label, "real-time"), title=f"{s['name']}: {ref_label} (solid) vs real-time (dashed)")
+        plot_overlay(
+            s["hifi"],
+            s["rt"],
+            d / img,
+            [r["name"] for r in s["signals"]],
+            labels=(ref_label, "real-time"),
+            title=f"{s['name']}: {ref_label} (solid) vs real-time (dashed)",
+        )
         w.append(f"![{s['name']}]({img})")
         w.append("")
         if base in _NOTES and not s.get("measured"):
             w.append(_NOTES[base])
             w.append("")
         if "attribution" in s:
-            w.append("Attribution run: the high-fidelity model with " +
-                     ", ".join(f"`{o}`" for o in s["attribution"]["overrides"]) +
-                     " and ideal sensors (the EACU samples the true states, as in the real-time "
-                     "model); everything else (abc motor, screw compliance, exact linkage, "
-                     "smooth friction, continuous integration) unchanged:")
+            w.append(
+                "Attribution run: the high-fidelity model with "
+                + ", ".join(f"`{o}`" for o in s["attribution"]["overrides"])
+                + " and ideal sensors (the EACU samples the true states, as in the real-time "
+                "model); everything else (abc motor, screw compliance, exact linkage, "
+                "smooth friction, continuous integration) unchanged:"
+            )
             w.append("")
             w.append("| signal | NRMSE | R^2 |")
             w.append("|---|---:|---:|")
@@ -448,9 +580,11 @@ def write_report(rep: dict, report_dir) -> Path:
             w.append("")
         if not s.get("measured"):
             md = s["hifi"].metadata
-            w.append(f"High-fidelity run: {md['solver']['accepted_steps']} solver steps, "
-                     f"{md['wall_s']:.3g} s wall, energy balance closing error "
-                     f"{md['energy_balance_relative_error']:.2e} of the DC throughput.")
+            w.append(
+                f"High-fidelity run: {md['solver']['accepted_steps']} solver steps, "
+                f"{md['wall_s']:.3g} s wall, energy balance closing error "
+                f"{md['energy_balance_relative_error']:.2e} of the DC throughput."
+            )
             w.append("")
     path = d / "validation.md"
     path.write_text("\n".join(w) + "\n", encoding="utf-8")

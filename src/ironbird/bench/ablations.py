@@ -18,16 +18,17 @@ Trace columns (``TR_*``): rotor speed, net active torque, downstream torque, ext
 """
 
 from ironbird.core.clock import read_cycles
-from ironbird.core.physics.friction import karnopp
 from ironbird.core.jit import kernel
+from ironbird.core.physics.friction import karnopp
 
 TR_OMEGA, TR_TA, TR_TDS, TR_EXTRA, TR_ETAD, TR_ETAI, TR_VQ, TR_TLOAD = range(8)
 N_TRACE = 8
 
 
 @kernel
-def karnopp_masked(omega, t_a, t_ds, omega0, eta_d, eta_i, t_nld, t_ndb, stiction, extra_coulomb,
-                   load_dependent):
+def karnopp_masked(
+    omega, t_a, t_ds, omega0, eta_d, eta_i, t_nld, t_ndb, stiction, extra_coulomb, load_dependent
+):
     """Figure 9 style: every branch evaluated, combined with masks. Returns (t_f, stick, mode)."""
     ld = 1.0 if load_dependent else 0.0
     # slip condition, evaluated where each block needs it (as in the first block diagram)
@@ -62,7 +63,7 @@ def karnopp_masked(omega, t_a, t_ds, omega0, eta_d, eta_i, t_nld, t_ndb, stictio
     stick = in_window * holds
     breakaway = in_window * (1.0 - holds)
     t_f = slip_dyn * f_dyn + stick * t_a + breakaway * f_lim
-    mode = slip_dyn * mode_dyn + breakaway * mode_lim        # stick contributes mode 0
+    mode = slip_dyn * mode_dyn + breakaway * mode_lim  # stick contributes mode 0
     return t_f, stick > 0.5, int(mode + 0.5)
 
 
@@ -72,8 +73,19 @@ def friction_trace_nested(trace, omega0, t_nld, t_ndb, stiction, load_dependent,
     t0 = read_cycles()
     for k in range(trace.shape[0]):
         r = trace[k]
-        t_f, stick, mode = karnopp(r[TR_OMEGA], r[TR_TA], r[TR_TDS], omega0, r[TR_ETAD],
-                                   r[TR_ETAI], t_nld, t_ndb, stiction, r[TR_EXTRA], load_dependent)
+        t_f, stick, mode = karnopp(
+            r[TR_OMEGA],
+            r[TR_TA],
+            r[TR_TDS],
+            omega0,
+            r[TR_ETAD],
+            r[TR_ETAI],
+            t_nld,
+            t_ndb,
+            stiction,
+            r[TR_EXTRA],
+            load_dependent,
+        )
         out[k] = t_f + (1e-300 * mode if stick else 0.0)
     return read_cycles() - t0
 
@@ -84,9 +96,19 @@ def friction_trace_masked(trace, omega0, t_nld, t_ndb, stiction, load_dependent,
     t0 = read_cycles()
     for k in range(trace.shape[0]):
         r = trace[k]
-        t_f, stick, mode = karnopp_masked(r[TR_OMEGA], r[TR_TA], r[TR_TDS], omega0, r[TR_ETAD],
-                                          r[TR_ETAI], t_nld, t_ndb, stiction, r[TR_EXTRA],
-                                          load_dependent)
+        t_f, stick, mode = karnopp_masked(
+            r[TR_OMEGA],
+            r[TR_TA],
+            r[TR_TDS],
+            omega0,
+            r[TR_ETAD],
+            r[TR_ETAI],
+            t_nld,
+            t_ndb,
+            stiction,
+            r[TR_EXTRA],
+            load_dependent,
+        )
         out[k] = t_f + (1e-300 * mode if stick else 0.0)
     return read_cycles() - t0
 
@@ -97,10 +119,32 @@ def friction_trace_compare(trace, omega0, t_nld, t_ndb, stiction, load_dependent
     bad = 0
     for k in range(trace.shape[0]):
         r = trace[k]
-        a = karnopp(r[TR_OMEGA], r[TR_TA], r[TR_TDS], omega0, r[TR_ETAD], r[TR_ETAI], t_nld,
-                    t_ndb, stiction, r[TR_EXTRA], load_dependent)
-        b = karnopp_masked(r[TR_OMEGA], r[TR_TA], r[TR_TDS], omega0, r[TR_ETAD], r[TR_ETAI],
-                           t_nld, t_ndb, stiction, r[TR_EXTRA], load_dependent)
+        a = karnopp(
+            r[TR_OMEGA],
+            r[TR_TA],
+            r[TR_TDS],
+            omega0,
+            r[TR_ETAD],
+            r[TR_ETAI],
+            t_nld,
+            t_ndb,
+            stiction,
+            r[TR_EXTRA],
+            load_dependent,
+        )
+        b = karnopp_masked(
+            r[TR_OMEGA],
+            r[TR_TA],
+            r[TR_TDS],
+            omega0,
+            r[TR_ETAD],
+            r[TR_ETAI],
+            t_nld,
+            t_ndb,
+            stiction,
+            r[TR_EXTRA],
+            load_dependent,
+        )
         if a[0] != b[0] or a[1] != b[1] or a[2] != b[2]:
             bad += 1
     return bad

@@ -25,8 +25,17 @@ from ironbird.campaign.plan import Run, plan
 from ironbird.campaign.spec import FAULT_TYPES, CampaignSpec, load_spec, parse_spec
 
 _LAZY = {"CampaignData": "dataset", "load": "dataset", "run_campaign": "execute"}
-__all__ = ["FAULT_TYPES", "CampaignData", "CampaignSpec", "Run", "load", "load_spec",
-           "parse_spec", "plan", "run_campaign"]
+__all__ = [
+    "FAULT_TYPES",
+    "CampaignData",
+    "CampaignSpec",
+    "Run",
+    "load",
+    "load_spec",
+    "parse_spec",
+    "plan",
+    "run_campaign",
+]
 
 
 def __getattr__(name):

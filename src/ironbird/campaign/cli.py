@@ -22,12 +22,15 @@ def _size(n: int) -> str:
 
 def _plan_line(spec, runs) -> str:
     from ironbird.campaign.plan import count_by_fault
+
     counts = count_by_fault(runs)
-    return (f"campaign {spec.name}: {len(runs)} runs planned ({len(spec.scenarios)} scenario"
-            f"{'s' if len(spec.scenarios) != 1 else ''} x {len(spec.fault_types)} classes, "
-            f"{spec.runs_per_case} run{'s' if spec.runs_per_case != 1 else ''} per case; "
-            + ", ".join(f"{k} {v}" for k, v in counts.items())
-            + f"), level full, {len(spec.signals)} signals at {spec.rate_hz:g} Hz")
+    return (
+        f"campaign {spec.name}: {len(runs)} runs planned ({len(spec.scenarios)} scenario"
+        f"{'s' if len(spec.scenarios) != 1 else ''} x {len(spec.fault_types)} classes, "
+        f"{spec.runs_per_case} run{'s' if spec.runs_per_case != 1 else ''} per case; "
+        + ", ".join(f"{k} {v}" for k, v in counts.items())
+        + f"), level full, {len(spec.signals)} signals at {spec.rate_hz:g} Hz"
+    )
 
 
 def cmd_campaign(args) -> int:
@@ -39,49 +42,98 @@ def cmd_campaign(args) -> int:
     if args.dry_run:
         runs = plan(spec)
         if args.json:
-            print(json.dumps({"planned": len(runs), "output": str(spec.output_dir),
-                              "digest": spec.digest, "runs": [r.to_dict() for r in runs]}))
+            print(
+                json.dumps(
+                    {
+                        "planned": len(runs),
+                        "output": str(spec.output_dir),
+                        "digest": spec.digest,
+                        "runs": [r.to_dict() for r in runs],
+                    }
+                )
+            )
             return 0
         print(_plan_line(spec, runs))
         for r in runs:
-            fs = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-                           for k, v in r.fault_settings.items())
-            extra = ", ".join(f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}"
-                              for k, v in r.params.items())
-            print(f"  {r.run_id} {r.scenario:16s} {r.fault:8s} {fs}"
-                  + (f" | {extra}" if extra else "") + (f" | INVALID: {r.invalid}" if r.invalid else ""))
+            fs = ", ".join(
+                f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in r.fault_settings.items()
+            )
+            extra = ", ".join(
+                f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}" for k, v in r.params.items()
+            )
+            print(
+                f"  {r.run_id} {r.scenario:16s} {r.fault:8s} {fs}"
+                + (f" | {extra}" if extra else "")
+                + (f" | INVALID: {r.invalid}" if r.invalid else "")
+            )
         print(f"  output: {spec.output_dir}")
         return 0
     if not args.json and not args.quiet:
         print(_plan_line(spec, plan(spec)), file=sys.stderr, flush=True)
-    s = run_campaign(spec, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                     progress=not args.quiet)
-    code = 130 if s["interrupted"] else (1 if s["pending"] or any(f["retryable"] for f in s["failures"]) else 0)
+    s = run_campaign(
+        spec, workers=args.workers, scheduler=args.scheduler, resume=args.resume, progress=not args.quiet
+    )
+    code = (
+        130 if s["interrupted"] else (1 if s["pending"] or any(f["retryable"] for f in s["failures"]) else 0)
+    )
     if args.json:
-        keys = ("planned", "done", "failed", "pending", "sim_seconds_per_wall_second", "bytes",
-                "executed", "skipped", "simulated_s", "wall_s", "output", "manifest", "executor",
-                "resumed", "interrupted", "by_fault", "failures")
+        keys = (
+            "planned",
+            "done",
+            "failed",
+            "pending",
+            "sim_seconds_per_wall_second",
+            "bytes",
+            "executed",
+            "skipped",
+            "simulated_s",
+            "wall_s",
+            "output",
+            "manifest",
+            "executor",
+            "resumed",
+            "interrupted",
+            "by_fault",
+            "failures",
+        )
         print(json.dumps({k: s[k] for k in keys}))
         return code
-    print(f"campaign {s['campaign']}: {s['planned']} planned, {s['done']} done, {s['failed']} "
-          f"failed" + (f", {s['pending']} pending" if s["pending"] else "")
-          + (f" ({s['skipped']} already in the dataset)" if s["resumed"] else ""))
-    print(f"  this session: {s['executed']} runs, {s['simulated_s']:g} s simulated in "
-          f"{s['wall_s']:.2f} s wall: {s['sim_seconds_per_wall_second']:.2f} sim-s per wall-s "
-          f"({s['executor']})")
-    print("  by class: " + ", ".join(f"{k} {v['done']}/{v['planned']}" + (f" ({v['failed']} failed)" if v["failed"] else "")
-                                     for k, v in s["by_fault"].items()))
-    print(f"  dataset {s['output']}: {s['files']} run files, {_size(s['bytes'])} "
-          f"({s['bytes']} bytes); manifest {s['manifest']}")
+    print(
+        f"campaign {s['campaign']}: {s['planned']} planned, {s['done']} done, {s['failed']} "
+        f"failed"
+        + (f", {s['pending']} pending" if s["pending"] else "")
+        + (f" ({s['skipped']} already in the dataset)" if s["resumed"] else "")
+    )
+    print(
+        f"  this session: {s['executed']} runs, {s['simulated_s']:g} s simulated in "
+        f"{s['wall_s']:.2f} s wall: {s['sim_seconds_per_wall_second']:.2f} sim-s per wall-s "
+        f"({s['executor']})"
+    )
+    print(
+        "  by class: "
+        + ", ".join(
+            f"{k} {v['done']}/{v['planned']}" + (f" ({v['failed']} failed)" if v["failed"] else "")
+            for k, v in s["by_fault"].items()
+        )
+    )
+    print(
+        f"  dataset {s['output']}: {s['files']} run files, {_size(s['bytes'])} "
+        f"({s['bytes']} bytes); manifest {s['manifest']}"
+    )
     if s["removed"]:
-        print(f"  resume removed {len(s['removed'])} leftover file(s): "
-              + ", ".join(s["removed"][:5]) + (" ..." if len(s["removed"]) > 5 else ""))
+        print(
+            f"  resume removed {len(s['removed'])} leftover file(s): "
+            + ", ".join(s["removed"][:5])
+            + (" ..." if len(s["removed"]) > 5 else "")
+        )
     if s["failures"]:
         print("  failed runs:")
         for f in s["failures"][:20]:
             reason = f["reason"] if len(f["reason"]) <= 240 else f["reason"][:240] + " ..."
-            print(f"    {f['run_id']} {f['fault']} {f['scenario']}: {reason}"
-                  + (" [retried by --resume]" if f["retryable"] else ""))
+            print(
+                f"    {f['run_id']} {f['fault']} {f['scenario']}: {reason}"
+                + (" [retried by --resume]" if f["retryable"] else "")
+            )
         if len(s["failures"]) > 20:
             print(f"    ... {len(s['failures']) - 20} more in {s['output']}/failed/")
     if s["interrupted"]:
@@ -92,6 +144,7 @@ def cmd_campaign(args) -> int:
 
 def _workers(text: str) -> int:
     import argparse
+
     try:
         n = int(text)
     except ValueError:
@@ -104,23 +157,37 @@ def _workers(text: str) -> int:
 def register(subparsers) -> None:
     """Add ``campaign`` to the ``ironbird`` subcommands."""
     s = subparsers.add_parser(
-        "campaign", help="run a data campaign: many labelled fault runs into a Parquet dataset",
+        "campaign",
+        help="run a data campaign: many labelled fault runs into a Parquet dataset",
         description="Expand a campaign spec (TOML, docs/campaign.md) into its runs -- scenarios x "
-                    "fault classes x grids, with seeded parameter dispersions -- simulate them in "
-                    "batches on local worker processes or a Dask cluster and write a Parquet "
-                    "dataset partitioned by fault type, with per-run labels and a manifest.")
+        "fault classes x grids, with seeded parameter dispersions -- simulate them in "
+        "batches on local worker processes or a Dask cluster and write a Parquet "
+        "dataset partitioned by fault type, with per-run labels and a manifest.",
+    )
     s.add_argument("spec", metavar="SPEC", help="campaign spec file (.toml)")
-    s.add_argument("--scheduler", metavar="ADDR",
-                   help="run on an existing Dask distributed cluster, e.g. tcp://10.0.0.5:8786 "
-                        "(needs ironbird[campaign]; workers must see the output folder)")
-    s.add_argument("--workers", type=_workers, metavar="N",
-                   help="local worker processes (default: one per CPU; 0 = in this process)")
-    s.add_argument("--resume", action="store_true",
-                   help="continue an interrupted campaign in its output folder (same spec)")
+    s.add_argument(
+        "--scheduler",
+        metavar="ADDR",
+        help="run on an existing Dask distributed cluster, e.g. tcp://10.0.0.5:8786 "
+        "(needs ironbird[campaign]; workers must see the output folder)",
+    )
+    s.add_argument(
+        "--workers",
+        type=_workers,
+        metavar="N",
+        help="local worker processes (default: one per CPU; 0 = in this process)",
+    )
+    s.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted campaign in its output folder (same spec)",
+    )
     s.add_argument("--out", metavar="DIR", help="output folder (overrides campaign.output_dir)")
     s.add_argument("--dry-run", action="store_true", help="print the planned runs, run nothing")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
-    s.add_argument("--json", action="store_true",
-                   help='print {"planned", "done", "failed", "sim_seconds_per_wall_second", '
-                        '"bytes", ...} as JSON')
+    s.add_argument(
+        "--json",
+        action="store_true",
+        help='print {"planned", "done", "failed", "sim_seconds_per_wall_second", "bytes", ...} as JSON',
+    )
     s.set_defaults(func=cmd_campaign)

@@ -42,8 +42,12 @@ LABEL_COLUMNS = ("label_fault", "label_fault_active", "label_severity")
 
 
 def dumps(obj, indent=None) -> str:
-    return json.dumps(jsonable(obj, finite=False), sort_keys=True, indent=indent,
-                      separators=(",", ":") if indent is None else (",", ": "))
+    return json.dumps(
+        jsonable(obj, finite=False),
+        sort_keys=True,
+        indent=indent,
+        separators=(",", ":") if indent is None else (",", ": "),
+    )
 
 
 # --- atomic files ------------------------------------------------------------------------------------
@@ -75,33 +79,49 @@ def failure_path(out: Path, run: Run) -> Path:
     return Path(out) / FAILED_DIR / f"run-{run.run_id}.json"
 
 
-def write_run(out: Path, run: Run, t_s, signals: dict, units: dict, labels: dict,
-              meta: dict) -> tuple[Path, int, int]:
+def write_run(
+    out: Path, run: Run, t_s, signals: dict, units: dict, labels: dict, meta: dict
+) -> tuple[Path, int, int]:
     """Write one finished run; returns (path, bytes, rows)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     n = len(t_s)
-    all_units = {"t_s": "s", **{k: units[k] for k in signals}, "label_severity":
-                 meta["fault"]["label_severity_unit"]}
+    all_units = {
+        "t_s": "s",
+        **{k: units[k] for k in signals},
+        "label_severity": meta["fault"]["label_severity_unit"],
+    }
     dict_str = pa.dictionary(pa.int32(), pa.string())
-    fields = [pa.field("run_id", dict_str, nullable=False),
-              pa.field("t_s", pa.float64(), nullable=False, metadata={b"unit": b"s"})]
-    arrays = [pa.DictionaryArray.from_arrays(pa.array([0] * n, pa.int32()), [run.run_id]),
-              pa.array(t_s, pa.float64())]
+    fields = [
+        pa.field("run_id", dict_str, nullable=False),
+        pa.field("t_s", pa.float64(), nullable=False, metadata={b"unit": b"s"}),
+    ]
+    arrays = [
+        pa.DictionaryArray.from_arrays(pa.array([0] * n, pa.int32()), [run.run_id]),
+        pa.array(t_s, pa.float64()),
+    ]
     for name, v in signals.items():
-        fields.append(pa.field(name, pa.float64(), nullable=False,
-                               metadata={b"unit": units[name].encode()}))
+        fields.append(pa.field(name, pa.float64(), nullable=False, metadata={b"unit": units[name].encode()}))
         arrays.append(pa.array(v, pa.float64()))
-    fields += [pa.field("label_fault", dict_str, nullable=False),
-               pa.field("label_fault_active", pa.bool_(), nullable=False),
-               pa.field("label_severity", pa.float64(), nullable=False,
-                        metadata={b"unit": all_units["label_severity"].encode()})]
-    arrays += [pa.array(labels["label_fault"].tolist(), pa.string()).dictionary_encode(),
-               pa.array(labels["label_fault_active"], pa.bool_()),
-               pa.array(labels["label_severity"], pa.float64())]
-    schema = pa.schema(fields, metadata={RUN_META_KEY: dumps(meta).encode(),
-                                         UNITS_KEY: dumps(all_units).encode()})
+    fields += [
+        pa.field("label_fault", dict_str, nullable=False),
+        pa.field("label_fault_active", pa.bool_(), nullable=False),
+        pa.field(
+            "label_severity",
+            pa.float64(),
+            nullable=False,
+            metadata={b"unit": all_units["label_severity"].encode()},
+        ),
+    ]
+    arrays += [
+        pa.array(labels["label_fault"].tolist(), pa.string()).dictionary_encode(),
+        pa.array(labels["label_fault_active"], pa.bool_()),
+        pa.array(labels["label_severity"], pa.float64()),
+    ]
+    schema = pa.schema(
+        fields, metadata={RUN_META_KEY: dumps(meta).encode(), UNITS_KEY: dumps(all_units).encode()}
+    )
     table = pa.Table.from_arrays(arrays, schema=schema)
     sink = pa.BufferOutputStream()
     pq.write_table(table, sink)
@@ -113,9 +133,18 @@ def write_run(out: Path, run: Run, t_s, signals: dict, units: dict, labels: dict
 def write_failure(out: Path, run: Run, reason: str, retryable: bool, meta: dict | None = None) -> Path:
     """Record a failed run with its reason (``retryable``: not the run's fault, e.g. a worker
     that died; ``--resume`` runs those again)."""
-    rec = {"format": RUN_FORMAT, "run_id": run.run_id, "index": run.index, "fault": run.fault,
-           "scenario": run.scenario, "status": "failed", "reason": reason,
-           "retryable": bool(retryable), "run": run.to_dict(), "meta": meta or {}}
+    rec = {
+        "format": RUN_FORMAT,
+        "run_id": run.run_id,
+        "index": run.index,
+        "fault": run.fault,
+        "scenario": run.scenario,
+        "status": "failed",
+        "reason": reason,
+        "retryable": bool(retryable),
+        "run": run.to_dict(),
+        "meta": meta or {},
+    }
     path = failure_path(out, run)
     atomic_write_bytes(path, (dumps(rec, indent=1) + "\n").encode())
     return path
@@ -163,24 +192,39 @@ def prepare_output(spec, resume: bool) -> bool:
     stored = read_campaign_file(out) if out.is_dir() else None
     if stored is not None:
         if not resume:
-            raise InputError(str(out), "(output_dir)", "already holds a campaign dataset; resume "
-                             "it with --resume or choose another output folder")
+            raise InputError(
+                str(out),
+                "(output_dir)",
+                "already holds a campaign dataset; resume it with --resume or choose another output folder",
+            )
         if stored.get("digest") != spec.digest:
             changed = spec_changes(stored.get("spec", {}), canonical)
-            raise InputError(spec.source, "(spec)", f"differs from the spec the dataset in {out} "
-                             f"was built from ({out / CAMPAIGN_FILE}); changed: "
-                             f"{', '.join(changed) or 'format'}",
-                             allowed="the same spec for --resume (a different spec needs a new "
-                             "output folder)")
+            raise InputError(
+                spec.source,
+                "(spec)",
+                f"differs from the spec the dataset in {out} "
+                f"was built from ({out / CAMPAIGN_FILE}); changed: "
+                f"{', '.join(changed) or 'format'}",
+                allowed="the same spec for --resume (a different spec needs a new output folder)",
+            )
         return True
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise InputError(str(out), "(output_dir)", "exists and is not an empty folder; a "
-                         "campaign writes into a new or empty folder",
-                         allowed="a new path, an empty folder, or a campaign dataset with --resume")
+        raise InputError(
+            str(out),
+            "(output_dir)",
+            "exists and is not an empty folder; a campaign writes into a new or empty folder",
+            allowed="a new path, an empty folder, or a campaign dataset with --resume",
+        )
     out.mkdir(parents=True, exist_ok=True)
-    doc = {"format": "ironbird-campaign/1", "name": spec.name, "digest": spec.digest,
-           "source": spec.source, "ironbird_version": __version__, "spec": canonical,
-           "spec_text": spec.text}
+    doc = {
+        "format": "ironbird-campaign/1",
+        "name": spec.name,
+        "digest": spec.digest,
+        "source": spec.source,
+        "ironbird_version": __version__,
+        "spec": canonical,
+        "spec_text": spec.text,
+    }
     atomic_write_bytes(out / CAMPAIGN_FILE, (dumps(doc, indent=1) + "\n").encode())
     return False
 
@@ -201,6 +245,7 @@ def clean_temporaries(out: Path) -> list[Path]:
 def read_run_meta(path: Path) -> dict:
     """The ``ironbird.campaign.run`` metadata of a run file (reads the footer only)."""
     import pyarrow.parquet as pq
+
     md = pq.read_schema(path).metadata or {}
     if RUN_META_KEY not in md:
         raise ValueError(f"{path}: no {RUN_META_KEY.decode()} metadata; not a campaign run file")
@@ -223,9 +268,13 @@ def scan(out: Path, runs: list[Run], digest: str) -> tuple[dict, list[Path]]:
                 if meta.get("run_id") != run.run_id or meta.get("spec_digest") != digest:
                     raise ValueError("belongs to another run or spec")
                 rows = pq.read_metadata(p).num_rows
-                st = {"status": "done", "file": str(p.relative_to(out)), "bytes": p.stat().st_size,
-                      "rows": rows}
-            except Exception:      # unreadable or foreign: run it again
+                st = {
+                    "status": "done",
+                    "file": str(p.relative_to(out)),
+                    "bytes": p.stat().st_size,
+                    "rows": rows,
+                }
+            except Exception:  # unreadable or foreign: run it again
                 p.unlink(missing_ok=True)
                 removed.append(p)
         if f.exists():
@@ -266,14 +315,24 @@ def write_manifest(spec, runs: list[Run], status: dict, sessions: list[dict]) ->
         c = by_fault.setdefault(run.fault, {"planned": 0, "done": 0, "failed": 0, "pending": 0})
         c["planned"] += 1
         c[st["status"]] += 1
-        rows.append({"run_id": run.run_id, "index": run.index, "fault": run.fault,
-                     "scenario": run.scenario, **st})
+        rows.append(
+            {"run_id": run.run_id, "index": run.index, "fault": run.fault, "scenario": run.scenario, **st}
+        )
     counts = {k: sum(c[k] for c in by_fault.values()) for k in ("done", "failed", "pending")}
-    doc = {"format": MANIFEST_FORMAT, "campaign": spec.name, "spec_digest": spec.digest,
-           "ironbird_version": __version__, "planned": len(runs), **counts,
-           "complete": counts["pending"] == 0, "by_fault": by_fault,
-           "signals": list(spec.signals), "record_rate_hz": spec.rate_hz,
-           "sessions": sessions, "runs": rows}
+    doc = {
+        "format": MANIFEST_FORMAT,
+        "campaign": spec.name,
+        "spec_digest": spec.digest,
+        "ironbird_version": __version__,
+        "planned": len(runs),
+        **counts,
+        "complete": counts["pending"] == 0,
+        "by_fault": by_fault,
+        "signals": list(spec.signals),
+        "record_rate_hz": spec.rate_hz,
+        "sessions": sessions,
+        "runs": rows,
+    }
     doc["bytes"] = dataset_bytes(out)
     atomic_write_bytes(out / MANIFEST_FILE, (dumps(doc, indent=1) + "\n").encode())
     return doc
@@ -289,17 +348,30 @@ class CampaignData(NamedTuple):
 
 
 def _run_row(entry: dict, meta: dict | None, rec: dict | None) -> dict:
-    row = {"run_id": entry["run_id"], "index": entry["index"], "fault": entry["fault"],
-           "scenario": entry["scenario"], "status": entry["status"],
-           "reason": entry.get("reason"), "rows": entry.get("rows", 0), "file": entry.get("file")}
+    row = {
+        "run_id": entry["run_id"],
+        "index": entry["index"],
+        "fault": entry["fault"],
+        "scenario": entry["scenario"],
+        "status": entry["status"],
+        "reason": entry.get("reason"),
+        "rows": entry.get("rows", 0),
+        "file": entry.get("file"),
+    }
     run = None
     if meta is not None:
         run = meta.get("run", {})
         f = meta.get("fault", {})
-        row.update({"onset_s": f.get("onset_s"), "severity": f.get("severity"),
-                    "rate_per_s": f.get("rate_per_s"), "switch": f.get("switch"),
-                    "label_severity_unit": f.get("label_severity_unit"),
-                    "energy_balance": meta.get("energy_balance")})
+        row.update(
+            {
+                "onset_s": f.get("onset_s"),
+                "severity": f.get("severity"),
+                "rate_per_s": f.get("rate_per_s"),
+                "switch": f.get("switch"),
+                "label_severity_unit": f.get("label_severity_unit"),
+                "energy_balance": meta.get("energy_balance"),
+            }
+        )
     elif rec is not None:
         run = rec.get("run", {})
     if run:
@@ -340,8 +412,7 @@ def load(path, *, faults=None, columns=None, backend: str = "pandas") -> Campaig
     import pyarrow.parquet as pq
 
     if backend not in ("pandas", "pyarrow"):
-        raise InputError("load", "backend", "unknown backend", value=backend,
-                         allowed="pandas, pyarrow")
+        raise InputError("load", "backend", "unknown backend", value=backend, allowed="pandas, pyarrow")
     out = Path(path)
     mpath = out / MANIFEST_FILE
     try:
@@ -360,17 +431,17 @@ def load(path, *, faults=None, columns=None, backend: str = "pandas") -> Campaig
         f = out / FAILED_DIR / f"run-{entry['run_id']}.json"
         entry = dict(entry)
         meta = rec = None
-        if p.exists():          # files are the truth (the manifest may predate a kill)
+        if p.exists():  # files are the truth (the manifest may predate a kill)
             names = None
             if columns is not None:
                 names = ["run_id", "t_s", *columns, *LABEL_COLUMNS]
             t = pq.read_table(p, columns=names, partitioning=None)
             meta = json.loads(t.schema.metadata[RUN_META_KEY])
-            units.update({k: v for k, v in json.loads(t.schema.metadata[UNITS_KEY]).items()
-                          if k != "label_severity"})     # per run: runs.label_severity_unit
+            units.update(
+                {k: v for k, v in json.loads(t.schema.metadata[UNITS_KEY]).items() if k != "label_severity"}
+            )  # per run: runs.label_severity_unit
             t = t.replace_schema_metadata(None)
-            fault = pa.DictionaryArray.from_arrays(pa.array([0] * t.num_rows, pa.int32()),
-                                                   [entry["fault"]])
+            fault = pa.DictionaryArray.from_arrays(pa.array([0] * t.num_rows, pa.int32()), [entry["fault"]])
             t = t.add_column(1, pa.field("fault", fault.type, nullable=False), fault)
             tables.append(t)
             entry.update(status="done", rows=t.num_rows, file=str(p.relative_to(out)), reason=None)
@@ -383,8 +454,13 @@ def load(path, *, faults=None, columns=None, backend: str = "pandas") -> Campaig
     if tables:
         records = pa.concat_tables(tables, promote_options="default")
     else:
-        records = pa.table({"run_id": pa.array([], pa.string()), "fault": pa.array([], pa.string()),
-                            "t_s": pa.array([], pa.float64())})
+        records = pa.table(
+            {
+                "run_id": pa.array([], pa.string()),
+                "fault": pa.array([], pa.string()),
+                "t_s": pa.array([], pa.float64()),
+            }
+        )
     keys = list(dict.fromkeys(k for r in rows for k in r))
     runs = pa.table({k: _column([r.get(k) for r in rows]) for k in keys}) if rows else pa.table({})
     if backend == "pyarrow":
@@ -392,8 +468,10 @@ def load(path, *, faults=None, columns=None, backend: str = "pandas") -> Campaig
     try:
         import pandas as pd
     except ImportError:
-        raise ImportError("ironbird.campaign.load(backend='pandas') needs pandas "
-                          "(pip install pandas), or use backend='pyarrow'") from None
+        raise ImportError(
+            "ironbird.campaign.load(backend='pandas') needs pandas "
+            "(pip install pandas), or use backend='pyarrow'"
+        ) from None
     df = records.to_pandas()
     for c in ("run_id", "fault", "label_fault"):
         if c in df and df[c].dtype == object:
@@ -404,6 +482,7 @@ def load(path, *, faults=None, columns=None, backend: str = "pandas") -> Campaig
 
 def _column(values):
     import pyarrow as pa
+
     present = [v for v in values if v is not None]
     if present and all(isinstance(v, bool) for v in present):
         return pa.array(values, pa.bool_())
@@ -411,6 +490,6 @@ def _column(values):
         if all(isinstance(v, int) for v in present):
             return pa.array(values, pa.int64())
         return pa.array([None if v is None else float(v) for v in values], pa.float64())
-    return pa.array([None if v is None else (v if isinstance(v, str) else dumps(v))
-                     for v in values], pa.string())
-
+    return pa.array(
+        [None if v is None else (v if isinstance(v, str) else dumps(v)) for v in values], pa.string()
+    )

@@ -26,8 +26,14 @@ from pathlib import Path
 from ironbird.campaign import dataset as D
 from ironbird.campaign.plan import Run, plan, run_params
 from ironbird.campaign.progress import Progress
-from ironbird.campaign.schedule import (LABEL_SIGNALS, SEVERITY_SOURCE, SEVERITY_UNITS,
-                                        frame_inputs, labels, schedule_text)
+from ironbird.campaign.schedule import (
+    LABEL_SIGNALS,
+    SEVERITY_SOURCE,
+    SEVERITY_UNITS,
+    frame_inputs,
+    labels,
+    schedule_text,
+)
 from ironbird.campaign.spec import FAULT_INPUTS, LEVEL, CampaignSpec, load_spec
 from ironbird.errors import InputError, InputErrors
 
@@ -40,6 +46,7 @@ _SCENARIOS: dict = {}
 
 def _scenario(payload: dict, name: str):
     from ironbird.scenarios import Scenario
+
     key = (payload["digest"], name)
     if key not in _SCENARIOS:
         _SCENARIOS[key] = Scenario.from_dict(payload["scenarios"][name])
@@ -48,23 +55,44 @@ def _scenario(payload: dict, name: str):
 
 def _run_meta(payload: dict, run: Run, result, units: dict, scenario) -> dict:
     from ironbird import __version__
+
     fs = run.fault_settings
     return {
-        "format": D.RUN_FORMAT, "campaign": payload["campaign"], "spec_digest": payload["digest"],
-        "run_id": run.run_id, "index": run.index, "repeat": run.repeat, "seed": list(run.seed),
-        "scenario": run.scenario, "scenario_description": scenario.summary,
-        "duration_s": run.duration_s, "level": LEVEL, "record_rate_hz": payload["rate_hz"],
+        "format": D.RUN_FORMAT,
+        "campaign": payload["campaign"],
+        "spec_digest": payload["digest"],
+        "run_id": run.run_id,
+        "index": run.index,
+        "repeat": run.repeat,
+        "seed": list(run.seed),
+        "scenario": run.scenario,
+        "scenario_description": scenario.summary,
+        "duration_s": run.duration_s,
+        "level": LEVEL,
+        "record_rate_hz": payload["rate_hz"],
         "anti_alias_order": payload["anti_alias_order"],
-        "fault": {"type": run.fault, "input": FAULT_INPUTS.get(run.fault),
-                  "onset_s": fs.get("onset_s"), "severity": fs.get("severity"),
-                  "rate_per_s": fs.get("rate_per_s"), "switch": fs.get("switch"),
-                  "schedule": schedule_text(run),
-                  "label_severity_unit": SEVERITY_UNITS[run.fault],
-                  "label_severity_source": SEVERITY_SOURCE[run.fault]},
-        "case": run.case, "sampled": run.sampled, "params": run.params, "inputs": run.inputs,
-        "base_params": payload["base_source"], "units": units,
-        "status_counts": result.status_counts, "energy_balance": result.energy_balance,
-        "records": int(result.t_s.size), "ironbird_version": __version__, "run": run.to_dict(),
+        "fault": {
+            "type": run.fault,
+            "input": FAULT_INPUTS.get(run.fault),
+            "onset_s": fs.get("onset_s"),
+            "severity": fs.get("severity"),
+            "rate_per_s": fs.get("rate_per_s"),
+            "switch": fs.get("switch"),
+            "schedule": schedule_text(run),
+            "label_severity_unit": SEVERITY_UNITS[run.fault],
+            "label_severity_source": SEVERITY_SOURCE[run.fault],
+        },
+        "case": run.case,
+        "sampled": run.sampled,
+        "params": run.params,
+        "inputs": run.inputs,
+        "base_params": payload["base_source"],
+        "units": units,
+        "status_counts": result.status_counts,
+        "energy_balance": result.energy_balance,
+        "records": int(result.t_s.size),
+        "ironbird_version": __version__,
+        "run": run.to_dict(),
     }
 
 
@@ -73,10 +101,17 @@ def _one_line(exc: BaseException, limit: int = 2000) -> str:
     return text if len(text) <= limit else text[:limit] + " ..."
 
 
-def _outcome(run: Run, status: str, reason: str | None = None, retryable: bool = False,
-             **extra) -> dict:
-    return {"run_id": run.run_id, "fault": run.fault, "scenario": run.scenario, "status": status,
-            "reason": reason, "retryable": retryable, "sim_s": 0.0, **extra}
+def _outcome(run: Run, status: str, reason: str | None = None, retryable: bool = False, **extra) -> dict:
+    return {
+        "run_id": run.run_id,
+        "fault": run.fault,
+        "scenario": run.scenario,
+        "status": status,
+        "reason": reason,
+        "retryable": retryable,
+        "sim_s": 0.0,
+        **extra,
+    }
 
 
 def run_batch(payload: dict) -> list[dict]:
@@ -88,7 +123,7 @@ def run_batch(payload: dict) -> list[dict]:
     out = Path(payload["out"])
     source = payload["source"]
     outcomes: list[dict] = []
-    ready = []   # (run, instance, frames, params)
+    ready = []  # (run, instance, frames, params)
 
     def failed(run: Run, reason: str, retryable: bool = False) -> None:
         p = D.write_failure(out, run, reason, retryable)
@@ -113,12 +148,12 @@ def run_batch(payload: dict) -> list[dict]:
     args = (wanted, payload["rate_hz"], payload["anti_alias_order"])
     try:
         results = simulate_batch([r[1] for r in ready], *args) if ready else []
-    except Exception:                          # isolate the run that breaks the batch
+    except Exception:  # isolate the run that breaks the batch
         results = []
         for r in ready:
             try:
                 results.append(simulate_batch([r[1]], *args)[0])
-            except Exception as e:             # noqa: BLE001 -- recorded as the run's reason
+            except Exception as e:
                 results.append(e)
     for (run, _inst, frames, ps, sc), res in zip(ready, results):
         if isinstance(res, Exception):
@@ -135,8 +170,11 @@ def run_batch(payload: dict) -> list[dict]:
         units = {s: res.units[s] for s in signals}
         meta = _run_meta(payload, run, res, units, sc)
         path, nbytes, rows = D.write_run(out, run, res.t_s, sig, units, lab, meta)
-        outcomes.append(_outcome(run, "done", sim_s=run.duration_s, bytes=nbytes, rows=rows,
-                                 file=str(path.relative_to(out))))
+        outcomes.append(
+            _outcome(
+                run, "done", sim_s=run.duration_s, bytes=nbytes, rows=rows, file=str(path.relative_to(out))
+            )
+        )
     return outcomes
 
 
@@ -157,17 +195,20 @@ def _worker_init(parent_pid: int, threads: int) -> None:
     try:
         import ctypes
         import signal
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))   # PR_SET_PDEATHSIG
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
-    if os.getppid() != parent_pid:          # the parent died before prctl took effect
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
         os._exit(1)
     import signal
-    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C: the campaign process stops the pool
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C: the campaign process stops the pool
     try:
         import numba
+
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-    except Exception:                        # noqa: BLE001 -- threading is an optimisation
+    except Exception:
         pass
 
 
@@ -185,7 +226,7 @@ class InlineExecutor:
                 yield batch, run_batch(payload)
             except (KeyboardInterrupt, SystemExit):
                 raise
-            except Exception as e:                 # noqa: BLE001 -- recorded, retryable
+            except Exception as e:
                 yield batch, _infrastructure_failure(batch, e)
 
     def close(self):
@@ -207,8 +248,12 @@ class LocalExecutor:
 
         n = max(1, min(self.workers, n_tasks))
         threads = max(1, (os.cpu_count() or 1) // n)
-        self.pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
-                                        initializer=_worker_init, initargs=(os.getpid(), threads))
+        self.pool = ProcessPoolExecutor(
+            max_workers=n,
+            mp_context=mp.get_context("spawn"),
+            initializer=_worker_init,
+            initargs=(os.getpid(), threads),
+        )
         tasks = iter(tasks)
         pending: dict = {}
 
@@ -225,7 +270,7 @@ class LocalExecutor:
                 batch = pending.pop(fut)
                 try:
                     yield batch, fut.result()
-                except Exception as e:             # noqa: BLE001 -- a dead worker: retryable
+                except Exception as e:
                     yield batch, _infrastructure_failure(batch, e)
             fill()
 
@@ -243,21 +288,29 @@ def _reachable(address: str, timeout_s: float = 5.0) -> None:
 
     parts = urlsplit(address)
     if parts.scheme != "tcp":
-        return                      # tls://, inproc://, ...: left to dask
+        return  # tls://, inproc://, ...: left to dask
     try:
         host, port = parts.hostname, parts.port
     except ValueError:
         host = port = None
     if not host or port is None:
-        raise InputError("--scheduler", "ADDR", "not a scheduler address", value=address,
-                         allowed="tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786")
+        raise InputError(
+            "--scheduler",
+            "ADDR",
+            "not a scheduler address",
+            value=address,
+            allowed="tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786",
+        )
     try:
         socket.create_connection((host, port), timeout=timeout_s).close()
     except OSError as e:
-        raise InputError("--scheduler", "ADDR", f"cannot connect to the Dask scheduler: "
-                         f"{e.strerror or e}", value=address,
-                         allowed="the address of a running scheduler, e.g. tcp://10.0.0.5:8786") \
-            from None
+        raise InputError(
+            "--scheduler",
+            "ADDR",
+            f"cannot connect to the Dask scheduler: {e.strerror or e}",
+            value=address,
+            allowed="the address of a running scheduler, e.g. tcp://10.0.0.5:8786",
+        ) from None
 
 
 class DaskExecutor:
@@ -265,16 +318,24 @@ class DaskExecutor:
         try:
             from dask.distributed import Client
         except ImportError:
-            raise InputError("--scheduler", "ADDR", "needs dask.distributed, which is not "
-                             "installed", value=address,
-                             allowed="pip install 'ironbird[campaign]'") from None
+            raise InputError(
+                "--scheduler",
+                "ADDR",
+                "needs dask.distributed, which is not installed",
+                value=address,
+                allowed="pip install 'ironbird[campaign]'",
+            ) from None
         _reachable(address)
         try:
             self.client = Client(address, timeout="15s")
         except (OSError, TimeoutError) as e:
-            raise InputError("--scheduler", "ADDR", f"cannot connect to the Dask scheduler: {e}",
-                             value=address, allowed="the address of a running scheduler, "
-                             "e.g. tcp://10.0.0.5:8786") from None
+            raise InputError(
+                "--scheduler",
+                "ADDR",
+                f"cannot connect to the Dask scheduler: {e}",
+                value=address,
+                allowed="the address of a running scheduler, e.g. tcp://10.0.0.5:8786",
+            ) from None
         n = len(self.client.scheduler_info().get("workers", {}))
         self.label = f"Dask scheduler {address} ({n} worker{'s' if n != 1 else ''})"
         self.futures = []
@@ -282,8 +343,7 @@ class DaskExecutor:
     def run(self, tasks, n_tasks: int):
         from dask.distributed import as_completed
 
-        threads = sum(w.get("nthreads", 1) for w in
-                      self.client.scheduler_info().get("workers", {}).values())
+        threads = sum(w.get("nthreads", 1) for w in self.client.scheduler_info().get("workers", {}).values())
         window = max(8, 3 * threads)
         tasks = enumerate(tasks)
         lookup = {}
@@ -305,7 +365,7 @@ class DaskExecutor:
             self.futures.remove(fut)
             try:
                 yield batch, fut.result()
-            except Exception as e:                 # noqa: BLE001 -- a lost task: retryable
+            except Exception as e:
                 yield batch, _infrastructure_failure(batch, e)
             fill()
 
@@ -319,32 +379,61 @@ class DaskExecutor:
 def make_executor(workers: int | None, scheduler: str | None):
     if scheduler is not None:
         if workers is not None:
-            raise InputError("--workers", "N", "applies to the local executor; with --scheduler "
-                             "the cluster's workers run the tasks", value=workers)
+            raise InputError(
+                "--workers",
+                "N",
+                "applies to the local executor; with --scheduler the cluster's workers run the tasks",
+                value=workers,
+            )
         if not isinstance(scheduler, str) or "://" not in scheduler:
-            raise InputError("--scheduler", "ADDR", "not a scheduler address", value=scheduler,
-                             allowed="PROTOCOL://HOST:PORT, e.g. tcp://10.0.0.5:8786")
+            raise InputError(
+                "--scheduler",
+                "ADDR",
+                "not a scheduler address",
+                value=scheduler,
+                allowed="PROTOCOL://HOST:PORT, e.g. tcp://10.0.0.5:8786",
+            )
         return DaskExecutor(scheduler)
     if workers is None:
         workers = os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
-        raise InputError("--workers", "N", "must be a whole number >= 0", value=workers,
-                         allowed="0 (run in this process) or a number of worker processes")
+        raise InputError(
+            "--workers",
+            "N",
+            "must be a whole number >= 0",
+            value=workers,
+            allowed="0 (run in this process) or a number of worker processes",
+        )
     return InlineExecutor() if workers == 0 else LocalExecutor(workers)
 
 
 # --- the campaign --------------------------------------------------------------------------------------
 def _payload(spec: CampaignSpec, batch: list[Run], scenario_dicts: dict) -> dict:
-    return {"out": str(spec.output_dir), "source": spec.source, "digest": spec.digest,
-            "campaign": spec.name, "scenarios": {batch[0].scenario: scenario_dicts[batch[0].scenario]},
-            "base_params": spec.params.values, "base_source": spec.params_ref or "reference",
-            "signals": list(spec.signals), "rate_hz": spec.rate_hz,
-            "anti_alias_order": spec.anti_alias_order, "runs": [r.to_dict() for r in batch]}
+    return {
+        "out": str(spec.output_dir),
+        "source": spec.source,
+        "digest": spec.digest,
+        "campaign": spec.name,
+        "scenarios": {batch[0].scenario: scenario_dicts[batch[0].scenario]},
+        "base_params": spec.params.values,
+        "base_source": spec.params_ref or "reference",
+        "signals": list(spec.signals),
+        "rate_hz": spec.rate_hz,
+        "anti_alias_order": spec.anti_alias_order,
+        "runs": [r.to_dict() for r in batch],
+    }
 
 
-def run_campaign(spec, *, output_dir=None, workers: int | None = None,
-                 scheduler: str | None = None, resume: bool = False, progress: bool = True,
-                 stream=None) -> dict:
+def run_campaign(
+    spec,
+    *,
+    output_dir=None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    stream=None,
+) -> dict:
     """Run (or resume) a campaign; returns the summary (see ``docs/campaign.md``).
 
     ``spec``: a :class:`CampaignSpec` or a spec file path; ``output_dir`` overrides
@@ -355,8 +444,12 @@ def run_campaign(spec, *, output_dir=None, workers: int | None = None,
     if not isinstance(spec, CampaignSpec):
         spec = load_spec(spec, output_dir)
     elif output_dir is not None:
-        raise InputError("run_campaign", "output_dir", "give the output folder to load_spec "
-                         "(it is part of a loaded spec)", value=str(output_dir))
+        raise InputError(
+            "run_campaign",
+            "output_dir",
+            "give the output folder to load_spec (it is part of a loaded spec)",
+            value=str(output_dir),
+        )
     runs = plan(spec)
     executor = make_executor(workers, scheduler)
     try:
@@ -383,17 +476,32 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
     pending = [r for r in runs if status[r.run_id]["status"] == "pending"]
     done0 = sum(1 for s in status.values() if s["status"] == "done")
     failed0 = sum(1 for s in status.values() if s["status"] == "failed")
-    session = {"started_unix": round(time.time(), 3), "executor": executor.label,
-               "resumed": resumed, "skipped": done0 + failed0, "executed": 0, "done": 0,
-               "failed": 0, "simulated_s": 0.0, "wall_s": 0.0,
-               "removed": [str(p.relative_to(out)) for p in removed]}
+    session = {
+        "started_unix": round(time.time(), 3),
+        "executor": executor.label,
+        "resumed": resumed,
+        "skipped": done0 + failed0,
+        "executed": 0,
+        "done": 0,
+        "failed": 0,
+        "simulated_s": 0.0,
+        "wall_s": 0.0,
+        "removed": [str(p.relative_to(out)) for p in removed],
+    }
     sessions = sessions + [session]
     D.write_manifest(spec, runs, status, sessions)
     scenario_dicts = {s.name: s.scenario.to_dict() for s in spec.scenarios}
     batches = _batches(pending, spec.batch_size)
     tasks = ((b, _payload(spec, b, scenario_dicts)) for b in batches)
-    bar = Progress(spec.name, len(runs), done0, failed0, sum(r.duration_s for r in pending),
-                   stream=stream, enabled=progress)
+    bar = Progress(
+        spec.name,
+        len(runs),
+        done0,
+        failed0,
+        sum(r.duration_s for r in pending),
+        stream=stream,
+        enabled=progress,
+    )
     t0 = time.perf_counter()
     last_manifest = t0
     failures: list[dict] = []
@@ -408,19 +516,28 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
                 if o["status"] == "done":
                     d += 1
                     sim += o["sim_s"]
-                    status[run.run_id] = {"status": "done", "file": o["file"], "bytes": o["bytes"],
-                                          "rows": o["rows"]}
+                    status[run.run_id] = {
+                        "status": "done",
+                        "file": o["file"],
+                        "bytes": o["bytes"],
+                        "rows": o["rows"],
+                    }
                 else:
                     f += 1
                     skipped += run.duration_s
-                    if o["retryable"] and "file" not in o:   # the worker could not record it
+                    if o["retryable"] and "file" not in o:  # the worker could not record it
                         p = D.write_failure(out, run, o["reason"], True)
                         o["file"] = str(p.relative_to(out))
-                    status[run.run_id] = {"status": "failed", "file": o["file"],
-                                          "reason": o["reason"]}
-                    failures.append({"run_id": run.run_id, "fault": run.fault,
-                                     "scenario": run.scenario, "reason": o["reason"],
-                                     "retryable": o["retryable"]})
+                    status[run.run_id] = {"status": "failed", "file": o["file"], "reason": o["reason"]}
+                    failures.append(
+                        {
+                            "run_id": run.run_id,
+                            "fault": run.fault,
+                            "scenario": run.scenario,
+                            "reason": o["reason"],
+                            "retryable": o["retryable"],
+                        }
+                    )
             session["executed"] += d + f
             session["done"] += d
             session["failed"] += f
@@ -449,21 +566,38 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
     manifest = D.write_manifest(spec, runs, status, sessions)
     seen = {x["run_id"] for x in failures}
     by_id = {r.run_id: r for r in runs}
-    for rid, st in status.items():           # failures of earlier sessions, for the summary
+    for rid, st in status.items():  # failures of earlier sessions, for the summary
         if st["status"] == "failed" and rid not in seen:
             run = by_id[rid]
-            failures.append({"run_id": rid, "fault": run.fault, "scenario": run.scenario,
-                             "reason": st.get("reason"), "retryable": False})
+            failures.append(
+                {
+                    "run_id": rid,
+                    "fault": run.fault,
+                    "scenario": run.scenario,
+                    "reason": st.get("reason"),
+                    "retryable": False,
+                }
+            )
     failures.sort(key=lambda x: x["run_id"])
     return {
-        "campaign": spec.name, "output": str(out), "planned": len(runs),
-        "done": manifest["done"], "failed": manifest["failed"], "pending": manifest["pending"],
-        "executed": session["executed"], "skipped": session["skipped"],
-        "simulated_s": session["simulated_s"], "wall_s": wall,
+        "campaign": spec.name,
+        "output": str(out),
+        "planned": len(runs),
+        "done": manifest["done"],
+        "failed": manifest["failed"],
+        "pending": manifest["pending"],
+        "executed": session["executed"],
+        "skipped": session["skipped"],
+        "simulated_s": session["simulated_s"],
+        "wall_s": wall,
         "sim_seconds_per_wall_second": session["simulated_s"] / wall if wall > 0 else 0.0,
-        "bytes": manifest["bytes"], "files": manifest["done"], "executor": executor.label,
-        "resumed": resumed, "removed": session["removed"], "interrupted": interrupted,
-        "by_fault": manifest["by_fault"], "failures": failures,
+        "bytes": manifest["bytes"],
+        "files": manifest["done"],
+        "executor": executor.label,
+        "resumed": resumed,
+        "removed": session["removed"],
+        "interrupted": interrupted,
+        "by_fault": manifest["by_fault"],
+        "failures": failures,
         "manifest": str(out / D.MANIFEST_FILE),
     }
-

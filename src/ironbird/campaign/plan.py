@@ -39,12 +39,12 @@ class Run:
     fault: str
     repeat: int
     seed: tuple[int, int]
-    case: dict              # values chosen from grid axes
-    sampled: dict           # values drawn from distributions
-    fault_settings: dict    # onset_s (frame grid), severity, rate_per_s, switch (as applicable)
-    params: dict            # parameter -> value set for this run (fixed, grid or sampled)
-    inputs: dict            # input -> {"scale": s, "offset": o}
-    invalid: str | None = None   # why this run cannot run (a sampled setting out of range)
+    case: dict  # values chosen from grid axes
+    sampled: dict  # values drawn from distributions
+    fault_settings: dict  # onset_s (frame grid), severity, rate_per_s, switch (as applicable)
+    params: dict  # parameter -> value set for this run (fixed, grid or sampled)
+    inputs: dict  # input -> {"scale": s, "offset": o}
+    invalid: str | None = None  # why this run cannot run (a sampled setting out of range)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -52,7 +52,7 @@ class Run:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Run":
+    def from_dict(cls, d: dict) -> Run:
         d = dict(d)
         d["seed"] = tuple(d["seed"])
         return cls(**d)
@@ -86,29 +86,50 @@ def _items(spec: CampaignSpec, code: str):
     return out
 
 
-def _check_setting(spec: CampaignSpec, run_id: str, code: str, key: str, value,
-                   duration_s: float) -> str | None:
+def _check_setting(
+    spec: CampaignSpec, run_id: str, code: str, key: str, value, duration_s: float
+) -> str | None:
     s = spec.fault_settings[code][key]
     if key == "onset_s":
         if not 0.0 <= value < duration_s:
-            return str(InputError(f"{spec.source} run {run_id}", f"faults.{code}.onset_s",
-                                  "sampled onset (rounded up to the 2 ms frame grid) is not "
-                                  "inside the scenario", value=value, unit="s",
-                                  allowed=f"[0, {duration_s:g})"))
+            return str(
+                InputError(
+                    f"{spec.source} run {run_id}",
+                    f"faults.{code}.onset_s",
+                    "sampled onset (rounded up to the 2 ms frame grid) is not inside the scenario",
+                    value=value,
+                    unit="s",
+                    allowed=f"[0, {duration_s:g})",
+                )
+            )
         return None
     if not s.contains(value):
-        return str(InputError(f"{spec.source} run {run_id}", f"faults.{code}.{key}",
-                              "sampled value out of range", value=value, unit=s.unit,
-                              allowed=s.allowed()))
+        return str(
+            InputError(
+                f"{spec.source} run {run_id}",
+                f"faults.{code}.{key}",
+                "sampled value out of range",
+                value=value,
+                unit=s.unit,
+                allowed=s.allowed(),
+            )
+        )
     return None
 
 
 def _check_input_mod(spec: CampaignSpec, run_id: str, name: str, k: str, value) -> str | None:
     s = input_settings(name)[k]
     if not s.contains(value):
-        return str(InputError(f"{spec.source} run {run_id}", f"inputs.{name}.{k}",
-                              "sampled value out of range", value=value, unit=s.unit,
-                              allowed=s.allowed()))
+        return str(
+            InputError(
+                f"{spec.source} run {run_id}",
+                f"inputs.{name}.{k}",
+                "sampled value out of range",
+                value=value,
+                unit=s.unit,
+                allowed=s.allowed(),
+            )
+        )
     return None
 
 
@@ -154,12 +175,22 @@ def _make_run(spec, index, sref, code, rep, items, chosen) -> Run:
             if key in sampled and invalid is None:
                 invalid = _check_input_mod(spec, run_id, target[1], target[2], x)
     if code != HEALTHY and invalid is None and not settings["onset_s"] < sref.duration_s:
-        invalid = _check_setting(spec, run_id, code, "onset_s", settings["onset_s"],
-                                 sref.duration_s)
-    return Run(index=index, run_id=run_id, scenario=sref.name, duration_s=sref.duration_s,
-               fault=code, repeat=rep, seed=(spec.seed, index), case=dict(chosen),
-               sampled=sampled, fault_settings=settings, params=params, inputs=inputs,
-               invalid=invalid)
+        invalid = _check_setting(spec, run_id, code, "onset_s", settings["onset_s"], sref.duration_s)
+    return Run(
+        index=index,
+        run_id=run_id,
+        scenario=sref.name,
+        duration_s=sref.duration_s,
+        fault=code,
+        repeat=rep,
+        seed=(spec.seed, index),
+        case=dict(chosen),
+        sampled=sampled,
+        fault_settings=settings,
+        params=params,
+        inputs=inputs,
+        invalid=invalid,
+    )
 
 
 def run_params(base_values: dict, run: Run, source: str):

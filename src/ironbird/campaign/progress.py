@@ -27,8 +27,18 @@ class Progress:
     ``todo_sim_s`` simulated seconds are left to run.  :meth:`update` after every batch.
     """
 
-    def __init__(self, name: str, planned: int, done0: int, failed0: int, todo_sim_s: float,
-                 stream=None, enabled: bool = True, interval_s: float = 5.0, width: int = 30):
+    def __init__(
+        self,
+        name: str,
+        planned: int,
+        done0: int,
+        failed0: int,
+        todo_sim_s: float,
+        stream=None,
+        enabled: bool = True,
+        interval_s: float = 5.0,
+        width: int = 30,
+    ):
         self.name, self.planned = name, planned
         self.done, self.failed = done0, failed0
         self.start_done = done0 + failed0
@@ -62,13 +72,21 @@ class Progress:
         fill = int(round(frac * self.width))
         runs_now = finished - self.start_done
         runs_per_s = runs_now / max(self.elapsed, 1e-9)
-        return (f"{self.name}: [{'#' * fill}{'.' * (self.width - fill)}] {finished}/{self.planned}"
-                f" runs: {self.done} done, {self.failed} failed | {self.rate():.1f} sim-s/wall-s"
-                f", {runs_per_s:.2f} runs/s | elapsed {format_duration(self.elapsed)}, "
-                f"ETA {format_duration(self.eta_s()) if finished < self.planned else '0:00'}")
+        return (
+            f"{self.name}: [{'#' * fill}{'.' * (self.width - fill)}] {finished}/{self.planned}"
+            f" runs: {self.done} done, {self.failed} failed | {self.rate():.1f} sim-s/wall-s"
+            f", {runs_per_s:.2f} runs/s | elapsed {format_duration(self.elapsed)}, "
+            f"ETA {format_duration(self.eta_s()) if finished < self.planned else '0:00'}"
+        )
 
-    def update(self, done: int = 0, failed: int = 0, sim_s: float = 0.0, skipped_sim_s: float = 0.0,
-               force: bool = False) -> None:
+    def update(
+        self,
+        done: int = 0,
+        failed: int = 0,
+        sim_s: float = 0.0,
+        skipped_sim_s: float = 0.0,
+        force: bool = False,
+    ) -> None:
         """Count finished runs; ``skipped_sim_s``: simulated seconds that will not be run (failed
         runs), taken off the work left."""
         self.done += done

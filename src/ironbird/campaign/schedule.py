@@ -93,10 +93,15 @@ def frame_inputs(run: Run, scenario, source: str = "campaign") -> np.ndarray:
         if bad.size:
             k = int(bad[np.argmax(np.abs(u[bad, j]))])
             unit = layout.INPUT_UNITS[j]
-            raise InputError(f"{source} run {run.run_id}", f"inputs.{name}",
-                             f"scale {mods['scale']!r} and offset {mods['offset']!r} take the "
-                             f"scenario's {name} out of range at t = {t[k]:.6g} s",
-                             value=float(u[k, j]), unit=unit, allowed=f"[{lo:g}, {hi:g}]")
+            raise InputError(
+                f"{source} run {run.run_id}",
+                f"inputs.{name}",
+                f"scale {mods['scale']!r} and offset {mods['offset']!r} take the "
+                f"scenario's {name} out of range at t = {t[k]:.6g} s",
+                value=float(u[k, j]),
+                unit=unit,
+                allowed=f"[{lo:g}, {hi:g}]",
+            )
     for f in FAULTS.values():
         u[:, _COL[f.input]] = 0.0
     if run.fault != HEALTHY:
@@ -104,8 +109,7 @@ def frame_inputs(run: Run, scenario, source: str = "campaign") -> np.ndarray:
     return u
 
 
-def labels(run: Run, t_s: np.ndarray, frames: np.ndarray, recorded: dict,
-           params) -> dict[str, np.ndarray]:
+def labels(run: Run, t_s: np.ndarray, frames: np.ndarray, recorded: dict, params) -> dict[str, np.ndarray]:
     """``label_fault`` (str), ``label_fault_active`` (bool), ``label_severity`` (float64) of the
     records at ``t_s`` (see the module docstring); ``params``: the run's parameter set (the
     healthy value a label is measured from)."""
@@ -139,8 +143,10 @@ def schedule_text(run: Run) -> str:
     inp = f.input
     if f.injection == "scale":
         hi = layout.INPUT_RANGES[inp][1]
-        return (f"{inp} = 0 for t < {fs['onset_s']:g} s, then min({fs['severity']:g} + "
-                f"{fs.get('rate_per_s', 0.0):g}/s * (t - {fs['onset_s']:g} s), {hi:g})")
+        return (
+            f"{inp} = 0 for t < {fs['onset_s']:g} s, then min({fs['severity']:g} + "
+            f"{fs.get('rate_per_s', 0.0):g}/s * (t - {fs['onset_s']:g} s), {hi:g})"
+        )
     value = fs["switch"] if f.injection == "switch" else f"{f.on_value:g}"
     grows = f"; {f.label} then grows by the model" if f.label is not None else ""
     return f"{inp} = 0 for t < {fs['onset_s']:g} s, then {value}{grows}"

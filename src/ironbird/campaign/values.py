@@ -39,12 +39,33 @@ class Setting(Field):
     distributions scale).  Built as ``Setting(key, unit, type, lo, hi, meaning, required=...,
     default=..., lo_open=..., hi_open=..., param=..., base=...)``."""
 
-    def __init__(self, key: str, unit: str, type: str, lo, hi, meaning: str, required: bool = False,
-                 default: Any = None, lo_open: bool = False, hi_open: bool = False,
-                 param: str | None = None, base: Any = None):
-        super().__init__(key, type, unit, lo, hi, meaning, REQUIRED if required else default,
-                         lo_open=lo_open, hi_open=hi_open)
-        object.__setattr__(self, "param", param)   # frozen like every Field
+    def __init__(
+        self,
+        key: str,
+        unit: str,
+        type: str,
+        lo,
+        hi,
+        meaning: str,
+        required: bool = False,
+        default: Any = None,
+        lo_open: bool = False,
+        hi_open: bool = False,
+        param: str | None = None,
+        base: Any = None,
+    ):
+        super().__init__(
+            key,
+            type,
+            unit,
+            lo,
+            hi,
+            meaning,
+            REQUIRED if required else default,
+            lo_open=lo_open,
+            hi_open=hi_open,
+        )
+        object.__setattr__(self, "param", param)  # frozen like every Field
         object.__setattr__(self, "base", base)
 
 
@@ -77,7 +98,7 @@ class Dist:
     base value (``base``)."""
 
     kind: str
-    args: tuple                 # ((field, value), ...) in DIST_FIELDS order, given fields only
+    args: tuple  # ((field, value), ...) in DIST_FIELDS order, given fields only
     relative: bool = False
     reason: str | None = None
     base: Any = None
@@ -86,8 +107,7 @@ class Dist:
         return dict(self.args).get(name, default)
 
     def canonical(self):
-        out = {"kind": self.kind, **{k: (list(v) if isinstance(v, tuple) else v)
-                                     for k, v in self.args}}
+        out = {"kind": self.kind, **{k: (list(v) if isinstance(v, tuple) else v) for k, v in self.args}}
         if self.relative:
             out["relative"] = True
         if self.reason is not None:
@@ -137,6 +157,7 @@ class Dist:
             std = self.get("std")
             if trunc is not None:
                 from scipy.stats import truncnorm
+
                 a, b = (trunc[0] - mean) / std, (trunc[1] - mean) / std
                 x = float(truncnorm.ppf(rng.random(), a, b, loc=mean, scale=std))
             else:
@@ -147,6 +168,7 @@ class Dist:
             sigma = self.get("sigma")
             if trunc is not None:
                 from scipy.stats import truncnorm
+
                 a, b = (math.log(trunc[0] / med) / sigma, math.log(trunc[1] / med) / sigma)
                 z = float(truncnorm.ppf(rng.random(), a, b))
             else:
@@ -161,14 +183,19 @@ Value = Fixed | Grid | Dist
 
 
 # --- validation ------------------------------------------------------------------------------------
-Ctx = Errors   # the collector of one spec's errors (ironbird.config.fields)
+Ctx = Errors  # the collector of one spec's errors (ironbird.config.fields)
 
 
 def _check_scalar(ctx: Errors, key: str, raw, s: Setting, what: str = "value"):
     """``raw`` as a value of setting ``s`` (type and range), or None after recording an error."""
     if s.type == "float" and not is_number(raw):
-        ctx.err(key, f"{what} must be a number, an array of numbers (grid) or a distribution "
-                "table", value=raw, unit=s.unit, allowed=s.allowed())
+        ctx.err(
+            key,
+            f"{what} must be a number, an array of numbers (grid) or a distribution table",
+            value=raw,
+            unit=s.unit,
+            allowed=s.allowed(),
+        )
         return None
     x = s.read(ctx, key, raw, what=f"{what} ")
     return None if x is BAD else x
@@ -205,8 +232,13 @@ def _read_dist(ctx: Errors, key: str, raw: dict, s: Setting):
         ctx.err(f"{key}.kind", "a distribution table needs 'kind'", allowed=", ".join(DISTRIBUTIONS))
         return None
     if kind not in DISTRIBUTIONS:
-        ctx.err(f"{key}.kind", "unknown distribution", value=kind, allowed=", ".join(DISTRIBUTIONS),
-                suggestion=close_match(str(kind), DISTRIBUTIONS))
+        ctx.err(
+            f"{key}.kind",
+            "unknown distribution",
+            value=kind,
+            allowed=", ".join(DISTRIBUTIONS),
+            suggestion=close_match(str(kind), DISTRIBUTIONS),
+        )
         return None
     fields = DIST_FIELDS[kind]
     n_err = len(ctx.errors)
@@ -216,12 +248,19 @@ def _read_dist(ctx: Errors, key: str, raw: dict, s: Setting):
         ctx.err(f"{key}.relative", "must be true or false", value=relative, allowed="true or false")
         relative = False
     if relative and (s.base is None or s.type != "float"):
-        ctx.err(f"{key}.relative", "relative needs a float parameter with a base value "
-                "([dispersion] entries and the parameter keys of [faults.*] only)", value=True)
+        ctx.err(
+            f"{key}.relative",
+            "relative needs a float parameter with a base value "
+            "([dispersion] entries and the parameter keys of [faults.*] only)",
+            value=True,
+        )
         relative = False
     if relative and s.base == 0:
-        ctx.err(f"{key}.relative", f"the base value of {s.param} is 0; a relative spread of it "
-                "is always 0 (give absolute numbers)", value=True)
+        ctx.err(
+            f"{key}.relative",
+            f"the base value of {s.param} is 0; a relative spread of it is always 0 (give absolute numbers)",
+            value=True,
+        )
         relative = False
     reason = raw.get("reason")
     if reason is not None and (not isinstance(reason, str) or not reason.strip()):
@@ -229,21 +268,32 @@ def _read_dist(ctx: Errors, key: str, raw: dict, s: Setting):
         reason = None
     unit = "1 (multiples of the base value)" if relative else s.unit
     if s.type in ("int", "bool") and kind != "choice":
-        ctx.err(f"{key}.kind", f"{s.type} values take a 'choice' distribution", value=kind,
-                allowed="choice")
+        ctx.err(f"{key}.kind", f"{s.type} values take a 'choice' distribution", value=kind, allowed="choice")
         return None
     args: dict[str, Any] = {}
-    missing = [f for f in {"uniform": ("low", "high"), "normal": ("std",),
-                           "lognormal": ("sigma",), "choice": ("values",)}[kind] if f not in raw]
+    missing = [
+        f
+        for f in {
+            "uniform": ("low", "high"),
+            "normal": ("std",),
+            "lognormal": ("sigma",),
+            "choice": ("values",),
+        }[kind]
+        if f not in raw
+    ]
     for f in missing:
-        ctx.err(f"{key}.{f}", f"missing field of a '{kind}' distribution",
-                allowed=", ".join(fields))
+        ctx.err(f"{key}.{f}", f"missing field of a '{kind}' distribution", allowed=", ".join(fields))
     if kind == "uniform" and not missing:
         lo, hi = _finite(ctx, f"{key}.low", raw["low"], unit), _finite(ctx, f"{key}.high", raw["high"], unit)
         if lo is not None and hi is not None:
             if not lo < hi:
-                ctx.err(f"{key}.high", f"must be above low = {num_text(lo)}", value=hi, unit=unit,
-                        allowed=f"> {num_text(lo)}")
+                ctx.err(
+                    f"{key}.high",
+                    f"must be above low = {num_text(lo)}",
+                    value=hi,
+                    unit=unit,
+                    allowed=f"> {num_text(lo)}",
+                )
             args = {"low": lo, "high": hi}
     elif kind in ("normal", "lognormal"):
         center, spread = ("mean", "std") if kind == "normal" else ("median", "sigma")
@@ -252,8 +302,11 @@ def _read_dist(ctx: Errors, key: str, raw: dict, s: Setting):
             if c is not None:
                 args[center] = c
         elif s.base is None:
-            ctx.err(f"{key}.{center}", f"missing field of a '{kind}' distribution (no base value "
-                    "to default to)", unit=s.unit)
+            ctx.err(
+                f"{key}.{center}",
+                f"missing field of a '{kind}' distribution (no base value to default to)",
+                unit=s.unit,
+            )
         if spread in raw:
             v = _positive(ctx, f"{key}.{spread}", raw[spread], unit if kind == "normal" else "1")
             if v is not None:
@@ -265,32 +318,53 @@ def _read_dist(ctx: Errors, key: str, raw: dict, s: Setting):
                 b = _bounds(ctx, f"{key}.{bound}", raw[bound], unit)
                 if b is not None:
                     if kind == "lognormal" and b[0] <= 0:
-                        ctx.err(f"{key}.{bound}", "a lognormal is positive: low must be > 0",
-                                value=list(b), unit=unit, allowed="0 < low < high")
+                        ctx.err(
+                            f"{key}.{bound}",
+                            "a lognormal is positive: low must be > 0",
+                            value=list(b),
+                            unit=unit,
+                            allowed="0 < low < high",
+                        )
                     else:
                         args[bound] = b
                 if reason is None:
-                    ctx.err(f"{key}.reason", f"{bound} needs a reason = \"...\" (why the "
-                            "distribution is bounded; stored with the runs)")
+                    ctx.err(
+                        f"{key}.reason",
+                        f'{bound} needs a reason = "..." (why the '
+                        "distribution is bounded; stored with the runs)",
+                    )
     elif kind == "choice" and not missing:
         vals = raw["values"]
         if not isinstance(vals, list) or not vals:
-            ctx.err(f"{key}.values", "must be a non-empty array", value=vals, unit=s.unit,
-                    allowed=s.allowed())
+            ctx.err(
+                f"{key}.values", "must be a non-empty array", value=vals, unit=s.unit, allowed=s.allowed()
+            )
         else:
-            checked = [_check_scalar(ctx, f"{key}.values[{i}]", v, s) if not relative
-                       else _finite(ctx, f"{key}.values[{i}]", v, unit) for i, v in enumerate(vals)]
+            checked = [
+                _check_scalar(ctx, f"{key}.values[{i}]", v, s)
+                if not relative
+                else _finite(ctx, f"{key}.values[{i}]", v, unit)
+                for i, v in enumerate(vals)
+            ]
             if all(c is not None for c in checked):
                 args["values"] = tuple(checked)
         if "weights" in raw:
             w = raw["weights"]
-            if (not isinstance(w, list) or not all(finite_float(x) is not None and x >= 0 for x in w)
-                    or not sum(w) > 0):
-                ctx.err(f"{key}.weights", "must be an array of non-negative numbers with a "
-                        "positive sum", value=w)
+            if (
+                not isinstance(w, list)
+                or not all(finite_float(x) is not None and x >= 0 for x in w)
+                or not sum(w) > 0
+            ):
+                ctx.err(
+                    f"{key}.weights", "must be an array of non-negative numbers with a positive sum", value=w
+                )
             elif isinstance(vals, list) and len(w) != len(vals):
-                ctx.err(f"{key}.weights", f"{len(w)} weights for {len(vals)} values", value=w,
-                        allowed=f"{len(vals)} weights (one per value)")
+                ctx.err(
+                    f"{key}.weights",
+                    f"{len(w)} weights for {len(vals)} values",
+                    value=w,
+                    allowed=f"{len(vals)} weights (one per value)",
+                )
             else:
                 args["weights"] = tuple(float(x) for x in w)
     if len(ctx.errors) > n_err:
@@ -309,22 +383,37 @@ def _check_support(ctx: Errors, key: str, d: Dist, s: Setting) -> None:
         if d.relative:
             for i, v in enumerate(d.get("values")):
                 if not s.contains(v * d.base):
-                    ctx.err(f"{key}.values[{i}]", f"x base value {num_text(d.base)} is out of range",
-                            value=v * d.base, unit=s.unit, allowed=s.allowed())
+                    ctx.err(
+                        f"{key}.values[{i}]",
+                        f"x base value {num_text(d.base)} is out of range",
+                        value=v * d.base,
+                        unit=s.unit,
+                        allowed=s.allowed(),
+                    )
         return
     sup = d.support()
     if sup is not None and math.isfinite(sup[1]):
         if not (s.contains(sup[0]) and s.contains(sup[1])):
-            ctx.err(key, f"the '{d.kind}' distribution reaches outside the allowed range "
-                    f"(samples in [{num_text(sup[0])}, {num_text(sup[1])}])", value=list(sup), unit=s.unit,
-                    allowed=s.allowed())
+            ctx.err(
+                key,
+                f"the '{d.kind}' distribution reaches outside the allowed range "
+                f"(samples in [{num_text(sup[0])}, {num_text(sup[1])}])",
+                value=list(sup),
+                unit=s.unit,
+                allowed=s.allowed(),
+            )
         return
     if d.kind in ("normal", "lognormal"):
         c = d.center()
         if not s.contains(c):
             what = "mean" if d.kind == "normal" else "median"
-            ctx.err(key, f"the {what} of the '{d.kind}' distribution is out of range", value=c,
-                    unit=s.unit, allowed=s.allowed())
+            ctx.err(
+                key,
+                f"the {what} of the '{d.kind}' distribution is out of range",
+                value=c,
+                unit=s.unit,
+                allowed=s.allowed(),
+            )
 
 
 def read_value(ctx: Errors, key: str, raw, s: Setting):
@@ -333,8 +422,7 @@ def read_value(ctx: Errors, key: str, raw, s: Setting):
         return _read_dist(ctx, key, raw, s)
     if isinstance(raw, list):
         if not raw:
-            ctx.err(key, "a grid needs at least one value", value=raw, unit=s.unit,
-                    allowed=s.allowed())
+            ctx.err(key, "a grid needs at least one value", value=raw, unit=s.unit, allowed=s.allowed())
             return None
         vals = [_check_scalar(ctx, f"{key}[{i}]", v, s) for i, v in enumerate(raw)]
         if any(v is None for v in vals):

@@ -33,8 +33,8 @@ class _Marker:
         return self._name
 
 
-REQUIRED = _Marker("REQUIRED")   # Field.default of a key that must be given
-BAD = _Marker("BAD")             # what a reader returns after recording an error
+REQUIRED = _Marker("REQUIRED")  # Field.default of a key that must be given
+BAD = _Marker("BAD")  # what a reader returns after recording an error
 
 NAME_PATTERN = r"^[A-Za-z][A-Za-z0-9_]*$"
 _NAME_TEXT = "a letter followed by letters, digits or underscores"
@@ -69,14 +69,17 @@ class Errors:
         """Keep the error(s) of an exception raised by another reader (a referenced file)."""
         self.errors.extend(exc.errors if isinstance(exc, InputErrors) else [exc])
 
-    def unknown_keys(self, prefix: str, table: Mapping, allowed: Iterable[str],
-                     what: str = "key") -> None:
+    def unknown_keys(self, prefix: str, table: Mapping, allowed: Iterable[str], what: str = "key") -> None:
         """An error for every key of ``table`` not in ``allowed``, with a close match."""
         allowed = tuple(allowed)
         for k in table:
             if k not in allowed:
-                self.err(f"{prefix}.{k}" if prefix else str(k), f"unknown {what}",
-                         allowed=", ".join(allowed), suggestion=close_match(str(k), allowed))
+                self.err(
+                    f"{prefix}.{k}" if prefix else str(k),
+                    f"unknown {what}",
+                    allowed=", ".join(allowed),
+                    suggestion=close_match(str(k), allowed),
+                )
 
     def raise_if_any(self) -> None:
         """Raise the one error, or :class:`InputErrors` with all of them; nothing when none."""
@@ -103,8 +106,9 @@ def finite_float(raw) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def read_number(errors: Errors, key: str, raw, unit: str | None, allowed: str | None,
-                what: str = "a number") -> float | _Marker:
+def read_number(
+    errors: Errors, key: str, raw, unit: str | None, allowed: str | None, what: str = "a number"
+) -> float | _Marker:
     """``raw`` as a finite float, or :data:`BAD` after recording why not (not a number, an
     integer too large for a float, NaN or infinite)."""
     if not is_number(raw):
@@ -138,7 +142,7 @@ class Field:
     lo_open: bool = False
     hi_open: bool = False
     pattern: str = NAME_PATTERN
-    schema: Mapping | None = field(default=None, compare=False)   # a dict: not hashed
+    schema: Mapping | None = field(default=None, compare=False)  # a dict: not hashed
 
     @property
     def group(self) -> str:
@@ -197,8 +201,13 @@ class Field:
         if t == "choice":
             if any(raw == c and type(raw) is type(c) for c in self.choices):
                 return raw
-            return errors.err(key, what + "unknown choice", value=raw, allowed=allowed,
-                              suggestion=close_match(str(raw), map(str, self.choices)))
+            return errors.err(
+                key,
+                what + "unknown choice",
+                value=raw,
+                allowed=allowed,
+                suggestion=close_match(str(raw), map(str, self.choices)),
+            )
         if t in ("str", "name"):
             if not isinstance(raw, str) or not raw.strip():
                 return errors.err(key, what + "must be a non-empty string", value=raw)
@@ -262,8 +271,13 @@ def read_table(errors: Errors, prefix: str, table: Mapping, fields: Mapping[str,
         full = f"{prefix}.{key}" if prefix else str(key)
         spec = fields.get(key)
         if spec is None:
-            errors.err(full, "unknown key", value=None if isinstance(raw, (dict, list)) else raw,
-                       allowed=", ".join(fields), suggestion=close_match(str(key), fields))
+            errors.err(
+                full,
+                "unknown key",
+                value=None if isinstance(raw, (dict, list)) else raw,
+                allowed=", ".join(fields),
+                suggestion=close_match(str(key), fields),
+            )
             continue
         value = spec.read(errors, full, raw)
         if value is not BAD:
@@ -272,22 +286,31 @@ def read_table(errors: Errors, prefix: str, table: Mapping, fields: Mapping[str,
         if key in table:
             continue
         if spec.required:
-            errors.err(f"{prefix}.{key}" if prefix else key, "missing key",
-                       unit=spec.unit if spec.type in ("float", "int") else None,
-                       allowed=spec.allowed())
+            errors.err(
+                f"{prefix}.{key}" if prefix else key,
+                "missing key",
+                unit=spec.unit if spec.type in ("float", "int") else None,
+                allowed=spec.allowed(),
+            )
         elif spec.default is not None:
             out[key] = spec.default
     return out
 
 
-def table_schema(fields: Iterable[Field] | Mapping[str, Field], description: str = "",
-                 required: Iterable[str] | None = None) -> dict:
+def table_schema(
+    fields: Iterable[Field] | Mapping[str, Field],
+    description: str = "",
+    required: Iterable[str] | None = None,
+) -> dict:
     """JSON Schema of a table of ``fields`` (no other keys; ``required`` default: the fields
     without a default)."""
     fields = list(fields.values()) if isinstance(fields, Mapping) else list(fields)
     req = [f.name for f in fields if f.required] if required is None else list(required)
-    out: dict = {"type": "object", "properties": {f.name: f.json_schema() for f in fields},
-                 "additionalProperties": False}
+    out: dict = {
+        "type": "object",
+        "properties": {f.name: f.json_schema() for f in fields},
+        "additionalProperties": False,
+    }
     if req:
         out["required"] = req
     if description:

@@ -27,12 +27,23 @@ def json_schema(kind: str) -> dict:
     """The complete JSON Schema document of file kind ``kind`` (a key of :data:`KINDS`)."""
     if kind not in KINDS:
         from ironbird.errors import InputError, close_match
-        raise InputError("ironbird schema", "KIND", "unknown file kind", value=kind,
-                         allowed=", ".join(KINDS), suggestion=close_match(kind, KINDS))
+
+        raise InputError(
+            "ironbird schema",
+            "KIND",
+            "unknown file kind",
+            value=kind,
+            allowed=", ".join(KINDS),
+            suggestion=close_match(kind, KINDS),
+        )
     module, what = KINDS[kind]
     body = importlib.import_module(module).json_schema()
-    return {"$schema": DRAFT, "$id": f"https://ironbird.invalid/schema/{kind}.schema.json",
-            "title": f"ironbird {what}", **body}
+    return {
+        "$schema": DRAFT,
+        "$id": f"https://ironbird.invalid/schema/{kind}.schema.json",
+        "title": f"ironbird {what}",
+        **body,
+    }
 
 
 def dumps(kind: str) -> str:

@@ -13,8 +13,8 @@ from pathlib import Path
 
 from ironbird.errors import InputError
 
-MAX_FILE_BYTES = 64 * 1024 * 1024   # a configuration file is text a person edits
-MAX_DEPTH = 64                      # arrays and tables nested deeper than this are refused
+MAX_FILE_BYTES = 64 * 1024 * 1024  # a configuration file is text a person edits
+MAX_DEPTH = 64  # arrays and tables nested deeper than this are refused
 
 
 def depth(value, limit: int = MAX_DEPTH) -> int:
@@ -36,8 +36,9 @@ def depth(value, limit: int = MAX_DEPTH) -> int:
 def parse_toml(data: bytes, source: str) -> dict:
     """The parsed document of TOML bytes; an InputError naming ``source`` for anything unusable."""
     if len(data) > MAX_FILE_BYTES:
-        raise InputError(source, "(file)", f"file too large ({len(data)} bytes)",
-                         allowed=f"at most {MAX_FILE_BYTES} bytes")
+        raise InputError(
+            source, "(file)", f"file too large ({len(data)} bytes)", allowed=f"at most {MAX_FILE_BYTES} bytes"
+        )
     try:
         doc = tomllib.loads(data.decode("utf-8"))
     except UnicodeDecodeError as exc:
@@ -45,14 +46,23 @@ def parse_toml(data: bytes, source: str) -> dict:
     except tomllib.TOMLDecodeError as exc:
         raise InputError(source, "(syntax)", f"TOML syntax error: {exc}") from None
     except RecursionError:
-        raise InputError(source, "(syntax)", "arrays or tables nested too deeply to read",
-                         allowed=f"at most {MAX_DEPTH} levels") from None
-    except ValueError:   # an integer beyond Python's digit limit of int(str)
-        raise InputError(source, "(syntax)", "an integer too long to read",
-                         allowed=f"at most {sys.get_int_max_str_digits()} digits") from None
+        raise InputError(
+            source,
+            "(syntax)",
+            "arrays or tables nested too deeply to read",
+            allowed=f"at most {MAX_DEPTH} levels",
+        ) from None
+    except ValueError:  # an integer beyond Python's digit limit of int(str)
+        raise InputError(
+            source,
+            "(syntax)",
+            "an integer too long to read",
+            allowed=f"at most {sys.get_int_max_str_digits()} digits",
+        ) from None
     if depth(doc) > MAX_DEPTH:
-        raise InputError(source, "(syntax)", "arrays or tables nested too deeply",
-                         allowed=f"at most {MAX_DEPTH} levels")
+        raise InputError(
+            source, "(syntax)", "arrays or tables nested too deeply", allowed=f"at most {MAX_DEPTH} levels"
+        )
     return doc
 
 

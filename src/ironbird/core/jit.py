@@ -90,25 +90,28 @@ def _bind_cache(disp: Dispatcher, name: str) -> None:
     """Extend the cache stamp of ``disp`` with the digest of the sources it may compile in."""
     cache_file = getattr(getattr(disp, "_cache", None), "_cache_file", None)
     if not hasattr(cache_file, "_source_stamp"):
-        raise RuntimeError(f"cannot bind the Numba cache of {name} to its sources: the internals "
-                           f"of Numba {numba.__version__} differ from those of 0.60/0.61")
+        raise RuntimeError(
+            f"cannot bind the Numba cache of {name} to its sources: the internals "
+            f"of Numba {numba.__version__} differ from those of 0.60/0.61"
+        )
     stamp = cache_file._source_stamp
-    cache_file._source_stamp = (stamp, "ironbird-sources",
-                                sources_digest(disp.py_func.__code__.co_filename))
+    cache_file._source_stamp = (stamp, "ironbird-sources", sources_digest(disp.py_func.__code__.co_filename))
 
 
 def _policy(*args, **flags):
     """A decorator compiling with ``njit(*args, **flags)``, registering the dispatcher and, when
     cached, binding its cache to its sources."""
+
     def decorate(fn):
         name = f"{fn.__module__}.{fn.__qualname__}"
         disp = njit(*args, **flags)(fn)
-        if not isinstance(disp, Dispatcher):        # NUMBA_DISABLE_JIT: the Python function
+        if not isinstance(disp, Dispatcher):  # NUMBA_DISABLE_JIT: the Python function
             return disp
         if flags.get("cache"):
             _bind_cache(disp, name)
         KERNELS[name] = disp
         return disp
+
     return decorate
 
 

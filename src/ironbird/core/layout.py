@@ -20,7 +20,7 @@ it; external loads (shaft torque, hinge moment) positive = opposing positive mot
 from ironbird.core import catalog
 
 # --- inputs: one row per step (the table is core.catalog.INPUTS) ----------------------------------
-INPUTS = tuple((s.name, s.unit, s.meaning) for s in catalog.INPUTS)    # (name, unit, meaning)
+INPUTS = tuple((s.name, s.unit, s.meaning) for s in catalog.INPUTS)  # (name, unit, meaning)
 INPUT_NAMES = tuple(s.name for s in catalog.INPUTS)
 INPUT_UNITS = tuple(s.unit for s in catalog.INPUTS)
 N_INPUTS = len(INPUTS)
@@ -86,8 +86,13 @@ STATES = (
     ("e_el_prev", "m", "elastic deflection of the rod/surface compliance at the previous step"),
     ("tts_fraction", "1", "EMTTS shorted-turn fraction of phase a"),
     ("tts_g0", "1", "EMTTS map gains held from the last speed-loop sample (8 values)"),
-    ("tts_g1", "1", ""), ("tts_g2", "A/V", ""), ("tts_g3", "A/V", ""), ("tts_g4", "W/A^2", ""),
-    ("tts_g5", "W/V^2", ""), ("tts_g6", "W/(A*V)", ""), ("tts_g7", "W/(A*V)", ""),
+    ("tts_g1", "1", ""),
+    ("tts_g2", "A/V", ""),
+    ("tts_g3", "A/V", ""),
+    ("tts_g4", "W/A^2", ""),
+    ("tts_g5", "W/V^2", ""),
+    ("tts_g6", "W/(A*V)", ""),
+    ("tts_g7", "W/(A*V)", ""),
     # energy integrators, J
     ("e_dc", "J", "energy drawn from the DC source"),
     ("e_copper", "J", "winding copper losses"),
@@ -104,7 +109,7 @@ STATES = (
 STATE_NAMES = tuple(n for n, _, _ in STATES)
 STATE_UNITS = tuple(u for _, u, _ in STATES)
 S_ID, S_IQ, S_OMEGA_M, S_THETA_M, S_BETA_S, S_OMEGA_S, S_XS = 0, 1, 2, 3, 4, 5, 6
-S_EACU = 7                     # the EACU's state block, in core.physics.eacu's E_* order
+S_EACU = 7  # the EACU's state block, in core.physics.eacu's E_* order
 S_INT_POS, S_INT_SPD, S_INT_IQ, S_INT_ID = 7, 8, 9, 10
 S_AA1, S_AA2, S_SM1 = 11, 12, 13
 S_POS_SP, S_SPD_CMD, S_SPD_REF, S_IQ_CMD = 14, 15, 16, 17
@@ -114,86 +119,275 @@ S_TW, S_TH, S_TP = 23, 24, 25
 S_BACKLASH = 26
 S_EL_PREV = 27
 S_TTS = 28
-S_TTS_G = 29                   # 8 held map gains
-(S_E_DC, S_E_CU, S_E_COND, S_E_FE, S_E_SCREW, S_E_BRAKE, S_E_PIVOT, S_E_DAMP, S_E_STOP, S_E_FAULT,
- S_E_LOAD) = range(37, 48)
-S_U0 = 48                      # last valid value of each input (N_INPUTS entries)
+S_TTS_G = 29  # 8 held map gains
+(
+    S_E_DC,
+    S_E_CU,
+    S_E_COND,
+    S_E_FE,
+    S_E_SCREW,
+    S_E_BRAKE,
+    S_E_PIVOT,
+    S_E_DAMP,
+    S_E_STOP,
+    S_E_FAULT,
+    S_E_LOAD,
+) = range(37, 48)
+S_U0 = 48  # last valid value of each input (N_INPUTS entries)
 N_STATES = S_U0 + N_INPUTS
 N_ENERGY_FIRST, N_ENERGY_LAST = S_E_DC, S_E_LOAD
 
 # --- integer state ---------------------------------------------------------------------------------
-K_STEP = 0           # steps taken
-K_PRBS = 1           # PRBS shift register (31-bit LFSR)
-K_NONFINITE = 2      # inputs replaced by their last valid value (NaN/inf)
-K_CLAMPED = 3        # inputs clamped into INPUT_RANGES
-K_VSAT = 4           # steps with the inverter voltage limit active
-K_ISAT = 5           # speed-loop samples with the current demand saturated
-K_STICK = 6          # steps with the screw sticking
-K_ENDSTOP = 7        # steps in contact with an endstop (rod or surface)
-K_BRAKE = 8          # steps with the brake engaged
-K_EACU = 9           # the EACU's countdown block, in core.physics.eacu's EK_* order
-K_SP_CNT = 9         # steps until the next FCC setpoint sample
-K_POS_CNT = 10       # steps until the next position-loop sample
-K_SPD_CNT = 11       # steps until the next speed-loop sample
-K_LINKAGE = 12       # steps with the surface outside the linkage's working range
-K_RESET = 13         # safe-state resets after a state turned non-finite
+K_STEP = 0  # steps taken
+K_PRBS = 1  # PRBS shift register (31-bit LFSR)
+K_NONFINITE = 2  # inputs replaced by their last valid value (NaN/inf)
+K_CLAMPED = 3  # inputs clamped into INPUT_RANGES
+K_VSAT = 4  # steps with the inverter voltage limit active
+K_ISAT = 5  # speed-loop samples with the current demand saturated
+K_STICK = 6  # steps with the screw sticking
+K_ENDSTOP = 7  # steps in contact with an endstop (rod or surface)
+K_BRAKE = 8  # steps with the brake engaged
+K_EACU = 9  # the EACU's countdown block, in core.physics.eacu's EK_* order
+K_SP_CNT = 9  # steps until the next FCC setpoint sample
+K_POS_CNT = 10  # steps until the next position-loop sample
+K_SPD_CNT = 11  # steps until the next speed-loop sample
+K_LINKAGE = 12  # steps with the surface outside the linkage's working range
+K_RESET = 13  # safe-state resets after a state turned non-finite
 N_KSTATES = 14
-KSTATE_NAMES = ("steps", "prbs", "nonfinite_inputs", "clamped_inputs", "voltage_saturated_steps",
-                "current_saturated_samples", "stick_steps", "endstop_steps", "brake_engaged_steps",
-                "setpoint_countdown", "position_countdown", "speed_countdown",
-                "linkage_range_steps", "nonfinite_resets")
+KSTATE_NAMES = (
+    "steps",
+    "prbs",
+    "nonfinite_inputs",
+    "clamped_inputs",
+    "voltage_saturated_steps",
+    "current_saturated_samples",
+    "stick_steps",
+    "endstop_steps",
+    "brake_engaged_steps",
+    "setpoint_countdown",
+    "position_countdown",
+    "speed_countdown",
+    "linkage_range_steps",
+    "nonfinite_resets",
+)
 
 # --- level flags ---------------------------------------------------------------------------------
-F_POLY = 0        # V2+: polynomial lever arm (eq. 5-6) instead of exact 3-bar (eq. 2-4)
-F_LOADDEP = 1     # V7+: load-dependent Karnopp friction (Table 3) instead of constant friction
-F_LOADER = 2      # V7+: iron-bird loading actuator dynamics
-F_STOPS = 3       # V8+: endstops, brake, rod-end backlash, pivot friction
-F_SAMPLED = 4     # V9+: multi-rate sampled loops, quantisation, anti-alias and smoothing filters
-F_DQ = 5          # V10+: dq PMSM, inverter vector limit, cogging, Clarke/Park, dq control
-F_ABC = 6         # V12+: abc PDU (hexagon limit), abc phase outputs and output filter, thermal
+F_POLY = 0  # V2+: polynomial lever arm (eq. 5-6) instead of exact 3-bar (eq. 2-4)
+F_LOADDEP = 1  # V7+: load-dependent Karnopp friction (Table 3) instead of constant friction
+F_LOADER = 2  # V7+: iron-bird loading actuator dynamics
+F_STOPS = 3  # V8+: endstops, brake, rod-end backlash, pivot friction
+F_SAMPLED = 4  # V9+: multi-rate sampled loops, quantisation, anti-alias and smoothing filters
+F_DQ = 5  # V10+: dq PMSM, inverter vector limit, cogging, Clarke/Park, dq control
+F_ABC = 6  # V12+: abc PDU (hexagon limit), abc phase outputs and output filter, thermal
 N_FLAGS = 7
 
-# --- coefficients (built by ironbird.sim.coefficients from a parameter set) ------------------------------------
+# --- coefficients (built by ironbird.sim.coefficients from a parameter set) ---------------------------------
 COEFFS = (
-    "dt", "v_dc", "r_c", "k_fe", "v_max", "p", "r", "l_d", "l_q", "psi", "j_e", "t_cog", "n_cog",
-    "n_sp", "n_pos", "n_spd", "k_x", "ki_x", "dt_pos", "kp_w", "ki_w", "dt_spd", "kp_i", "ki_i",
-    "w_lim", "i_lim",
-    "aa_b0", "aa_b1", "aa_b2", "aa_a1", "aa_a2", "sm_b0", "sm_b1", "sm_a1",
-    "lvdt_lsb", "res_lsb", "spd_lsb", "cur_lsb", "noise",
-    "lead_k", "eta_d", "eta_i", "t_nld", "t_ndb", "stiction", "w0",
-    "es", "rs", "beta0", "len0", "p1", "p2", "p3", "p4", "k_t", "b_t",
-    "j_s", "piv_b", "piv_c", "piv_w0",
-    "ld_a11", "ld_a12", "ld_a21", "ld_a22", "ld_b1", "ld_b2",
-    "xr_min", "xr_max", "bs_min", "bs_max", "brake_t",
-    "t_amb", "inv_cw", "g_wh", "inv_ch", "g_ha", "inv_cp", "g_pa", "of_a",
+    "dt",
+    "v_dc",
+    "r_c",
+    "k_fe",
+    "v_max",
+    "p",
+    "r",
+    "l_d",
+    "l_q",
+    "psi",
+    "j_e",
+    "t_cog",
+    "n_cog",
+    "n_sp",
+    "n_pos",
+    "n_spd",
+    "k_x",
+    "ki_x",
+    "dt_pos",
+    "kp_w",
+    "ki_w",
+    "dt_spd",
+    "kp_i",
+    "ki_i",
+    "w_lim",
+    "i_lim",
+    "aa_b0",
+    "aa_b1",
+    "aa_b2",
+    "aa_a1",
+    "aa_a2",
+    "sm_b0",
+    "sm_b1",
+    "sm_a1",
+    "lvdt_lsb",
+    "res_lsb",
+    "spd_lsb",
+    "cur_lsb",
+    "noise",
+    "lead_k",
+    "eta_d",
+    "eta_i",
+    "t_nld",
+    "t_ndb",
+    "stiction",
+    "w0",
+    "es",
+    "rs",
+    "beta0",
+    "len0",
+    "p1",
+    "p2",
+    "p3",
+    "p4",
+    "k_t",
+    "b_t",
+    "j_s",
+    "piv_b",
+    "piv_c",
+    "piv_w0",
+    "ld_a11",
+    "ld_a12",
+    "ld_a21",
+    "ld_a22",
+    "ld_b1",
+    "ld_b2",
+    "xr_min",
+    "xr_max",
+    "bs_min",
+    "bs_max",
+    "brake_t",
+    "t_amb",
+    "inv_cw",
+    "g_wh",
+    "inv_ch",
+    "g_ha",
+    "inv_cp",
+    "g_pa",
+    "of_a",
     # reciprocals and derived limits, so that the step multiplies instead of dividing
-    "inv_ld", "inv_lq", "inv_je", "inv_js", "inv_vdc", "th_min", "th_max",
-    "ff",         # 1.0: dq decoupling / back-EMF feedforward in the current loop
-    "we_fe",      # electrical speed [rad/s] above which the currents integrate trapezoidally
-    "beta_lo", "beta_hi",   # the linkage's working range [rad] (kinematics.min/max_surface_angle)
+    "inv_ld",
+    "inv_lq",
+    "inv_je",
+    "inv_js",
+    "inv_vdc",
+    "th_min",
+    "th_max",
+    "ff",  # 1.0: dq decoupling / back-EMF feedforward in the current loop
+    "we_fe",  # electrical speed [rad/s] above which the currents integrate trapezoidally
+    "beta_lo",
+    "beta_hi",  # the linkage's working range [rad] (kinematics.min/max_surface_angle)
     # faults: Arrhenius growth of the short, its map grid, backlash wear
-    "tts_k_ref", "tts_ea_ev", "tts_t_ref", "tts_w_init", "tts_w_max", "tts_we_max",
-    "bk_rate", "bk_max",
+    "tts_k_ref",
+    "tts_ea_ev",
+    "tts_t_ref",
+    "tts_w_init",
+    "tts_w_max",
+    "tts_we_max",
+    "bk_rate",
+    "bk_max",
 )
-(C_DT, C_VDC, C_RC, C_KFE, C_VMAX, C_P, C_R, C_LD, C_LQ, C_PSI, C_JE, C_TCOG, C_NCOG,
- C_NSP, C_NPOS, C_NSPD, C_KX, C_KIX, C_DTPOS, C_KPW, C_KIW, C_DTSPD, C_KPI, C_KII,
- C_WLIM, C_ILIM,
- C_AA_B0, C_AA_B1, C_AA_B2, C_AA_A1, C_AA_A2, C_SM_B0, C_SM_B1, C_SM_A1,
- C_LVDT_LSB, C_RES_LSB, C_SPD_LSB, C_CUR_LSB, C_NOISE,
- C_LEADK, C_ETAD, C_ETAI, C_TNLD, C_TNDB, C_STICTION, C_W0,
- C_ES, C_RS, C_BETA0, C_LEN0, C_P1, C_P2, C_P3, C_P4, C_KT, C_BT,
- C_JS, C_PIVB, C_PIVC, C_PIVW0,
- C_LDA11, C_LDA12, C_LDA21, C_LDA22, C_LDB1, C_LDB2,
- C_XRMIN, C_XRMAX, C_BSMIN, C_BSMAX, C_BRAKET,
- C_TAMB, C_INV_CW, C_G_WH, C_INV_CH, C_G_HA, C_INV_CP, C_G_PA, C_OFA,
- C_INV_LD, C_INV_LQ, C_INV_JE, C_INV_JS, C_INV_VDC, C_THMIN, C_THMAX,
- C_FF, C_WE_FE, C_BETA_LO, C_BETA_HI,
- C_TTS_KREF, C_TTS_EA, C_TTS_TREF, C_TTS_WINIT, C_TTS_WMAX, C_TTS_WEMAX,
- C_BK_RATE, C_BK_MAX) = range(len(COEFFS))
-C_IN_LO = len(COEFFS)              # N_INPUTS lower input bounds
-C_IN_HI = C_IN_LO + N_INPUTS       # N_INPUTS upper input bounds
-C_TTS_MAP = C_IN_HI + N_INPUTS     # EMTTS map (core.physics.faults.TTS_NF x TTS_NW x TTS_NV)
-C_ECC_MAP = C_TTS_MAP + 16 * 32 * 8   # EMSE map in Fourier form (ECC_NE x 6)
+(
+    C_DT,
+    C_VDC,
+    C_RC,
+    C_KFE,
+    C_VMAX,
+    C_P,
+    C_R,
+    C_LD,
+    C_LQ,
+    C_PSI,
+    C_JE,
+    C_TCOG,
+    C_NCOG,
+    C_NSP,
+    C_NPOS,
+    C_NSPD,
+    C_KX,
+    C_KIX,
+    C_DTPOS,
+    C_KPW,
+    C_KIW,
+    C_DTSPD,
+    C_KPI,
+    C_KII,
+    C_WLIM,
+    C_ILIM,
+    C_AA_B0,
+    C_AA_B1,
+    C_AA_B2,
+    C_AA_A1,
+    C_AA_A2,
+    C_SM_B0,
+    C_SM_B1,
+    C_SM_A1,
+    C_LVDT_LSB,
+    C_RES_LSB,
+    C_SPD_LSB,
+    C_CUR_LSB,
+    C_NOISE,
+    C_LEADK,
+    C_ETAD,
+    C_ETAI,
+    C_TNLD,
+    C_TNDB,
+    C_STICTION,
+    C_W0,
+    C_ES,
+    C_RS,
+    C_BETA0,
+    C_LEN0,
+    C_P1,
+    C_P2,
+    C_P3,
+    C_P4,
+    C_KT,
+    C_BT,
+    C_JS,
+    C_PIVB,
+    C_PIVC,
+    C_PIVW0,
+    C_LDA11,
+    C_LDA12,
+    C_LDA21,
+    C_LDA22,
+    C_LDB1,
+    C_LDB2,
+    C_XRMIN,
+    C_XRMAX,
+    C_BSMIN,
+    C_BSMAX,
+    C_BRAKET,
+    C_TAMB,
+    C_INV_CW,
+    C_G_WH,
+    C_INV_CH,
+    C_G_HA,
+    C_INV_CP,
+    C_G_PA,
+    C_OFA,
+    C_INV_LD,
+    C_INV_LQ,
+    C_INV_JE,
+    C_INV_JS,
+    C_INV_VDC,
+    C_THMIN,
+    C_THMAX,
+    C_FF,
+    C_WE_FE,
+    C_BETA_LO,
+    C_BETA_HI,
+    C_TTS_KREF,
+    C_TTS_EA,
+    C_TTS_TREF,
+    C_TTS_WINIT,
+    C_TTS_WMAX,
+    C_TTS_WEMAX,
+    C_BK_RATE,
+    C_BK_MAX,
+) = range(len(COEFFS))
+C_IN_LO = len(COEFFS)  # N_INPUTS lower input bounds
+C_IN_HI = C_IN_LO + N_INPUTS  # N_INPUTS upper input bounds
+C_TTS_MAP = C_IN_HI + N_INPUTS  # EMTTS map (core.physics.faults.TTS_NF x TTS_NW x TTS_NV)
+C_ECC_MAP = C_TTS_MAP + 16 * 32 * 8  # EMSE map in Fourier form (ECC_NE x 6)
 N_COEFFS = C_ECC_MAP + 10 * 6
 
 # --- recorded outputs (the table is core.catalog.OUTPUTS) ---------------------------------------
@@ -201,23 +395,105 @@ OUTPUTS = tuple((s.name, s.unit, s.meaning) for s in catalog.OUTPUTS)  # (name, 
 OUTPUT_NAMES = tuple(s.name for s in catalog.OUTPUTS)
 OUTPUT_UNITS = tuple(s.unit for s in catalog.OUTPUTS)
 N_OUTPUTS = len(OUTPUTS)
-(Y_XR, Y_XR_MEAS, Y_POS_CMD, Y_BETA, Y_OMEGA_S, Y_OMEGA_M, Y_OMEGA_MEAS, Y_THETA, Y_SPD_REF,
- Y_IQ_CMD, Y_ID, Y_IQ, Y_VD, Y_VQ, Y_IA, Y_IB, Y_IC, Y_VA, Y_VB, Y_VC, Y_TM, Y_TF, Y_F, Y_MLOAD,
- Y_LA, Y_IDC, Y_PDC, Y_TW, Y_TH, Y_TP, Y_FMODE, Y_STATUS, Y_EDC, Y_ELOSS, Y_ESTORED,
- Y_ELOAD, Y_I0, Y_TTS, Y_BACKLASH) = (OUTPUT_NAMES.index(n) for n in (
-    "rod_position_m", "rod_position_measured_m", "position_cmd_m", "surface_angle_rad",
-    "surface_rate_rad_s", "rotor_speed_rad_s", "rotor_speed_measured_rad_s", "rotor_angle_rad",
-    "speed_cmd_rad_s", "current_cmd_a", "i_d_a", "i_q_a", "v_d_v", "v_q_v", "i_a_a", "i_b_a",
-    "i_c_a", "v_a_v", "v_b_v", "v_c_v", "motor_torque_nm", "friction_torque_nm", "rod_force_n",
-    "hinge_moment_applied_nm", "lever_arm_m", "dc_current_a", "dc_power_w",
-    "winding_temperature_k", "housing_temperature_k", "pdu_temperature_k", "friction_mode",
-    "status", "energy_dc_j", "energy_losses_j", "energy_stored_j", "energy_load_j",
-    "common_node_current_a", "tts_fraction", "backlash_m"))
+(
+    Y_XR,
+    Y_XR_MEAS,
+    Y_POS_CMD,
+    Y_BETA,
+    Y_OMEGA_S,
+    Y_OMEGA_M,
+    Y_OMEGA_MEAS,
+    Y_THETA,
+    Y_SPD_REF,
+    Y_IQ_CMD,
+    Y_ID,
+    Y_IQ,
+    Y_VD,
+    Y_VQ,
+    Y_IA,
+    Y_IB,
+    Y_IC,
+    Y_VA,
+    Y_VB,
+    Y_VC,
+    Y_TM,
+    Y_TF,
+    Y_F,
+    Y_MLOAD,
+    Y_LA,
+    Y_IDC,
+    Y_PDC,
+    Y_TW,
+    Y_TH,
+    Y_TP,
+    Y_FMODE,
+    Y_STATUS,
+    Y_EDC,
+    Y_ELOSS,
+    Y_ESTORED,
+    Y_ELOAD,
+    Y_I0,
+    Y_TTS,
+    Y_BACKLASH,
+) = (
+    OUTPUT_NAMES.index(n)
+    for n in (
+        "rod_position_m",
+        "rod_position_measured_m",
+        "position_cmd_m",
+        "surface_angle_rad",
+        "surface_rate_rad_s",
+        "rotor_speed_rad_s",
+        "rotor_speed_measured_rad_s",
+        "rotor_angle_rad",
+        "speed_cmd_rad_s",
+        "current_cmd_a",
+        "i_d_a",
+        "i_q_a",
+        "v_d_v",
+        "v_q_v",
+        "i_a_a",
+        "i_b_a",
+        "i_c_a",
+        "v_a_v",
+        "v_b_v",
+        "v_c_v",
+        "motor_torque_nm",
+        "friction_torque_nm",
+        "rod_force_n",
+        "hinge_moment_applied_nm",
+        "lever_arm_m",
+        "dc_current_a",
+        "dc_power_w",
+        "winding_temperature_k",
+        "housing_temperature_k",
+        "pdu_temperature_k",
+        "friction_mode",
+        "status",
+        "energy_dc_j",
+        "energy_losses_j",
+        "energy_stored_j",
+        "energy_load_j",
+        "common_node_current_a",
+        "tts_fraction",
+        "backlash_m",
+    )
+)
 
 # status word bits (catalog.STATUS_BITS): ST_LINKAGE, the surface is outside the linkage's working
 # range; ST_RESET, a state turned non-finite and the actuator was reset to its safe state
 _BITS = {name: bit for name, bit, _ in catalog.STATUS_BITS}
-(ST_VSAT, ST_ISAT, ST_STICK, ST_ROD_STOP, ST_SURF_STOP, ST_BRAKE, ST_INPUT, ST_LINKAGE,
- ST_RESET) = (_BITS[n] for n in ("voltage_saturated", "current_saturated", "stick", "rod_endstop",
-                                 "surface_endstop", "brake", "input_rejected", "linkage_range",
-                                 "nonfinite_reset"))
+(ST_VSAT, ST_ISAT, ST_STICK, ST_ROD_STOP, ST_SURF_STOP, ST_BRAKE, ST_INPUT, ST_LINKAGE, ST_RESET) = (
+    _BITS[n]
+    for n in (
+        "voltage_saturated",
+        "current_saturated",
+        "stick",
+        "rod_endstop",
+        "surface_endstop",
+        "brake",
+        "input_rejected",
+        "linkage_range",
+        "nonfinite_reset",
+    )
+)

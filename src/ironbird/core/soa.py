@@ -28,30 +28,74 @@ Phases of one step (the line numbers of the single step follow the same order)::
 import math
 
 from ironbird.core import layout as L
+from ironbird.core.jit import kernel, parallel_kernel, prange
 from ironbird.core.physics.controller import biquad
 from ironbird.core.physics.eacu import cascade_update, countdown, voltage_demand
 from ironbird.core.physics.endstops import integrate_with_stops
-from ironbird.core.physics.faults import common_node_current, eccentricity_flux, open_switch_correction, tts_gains, tts_growth_rate
+from ironbird.core.physics.faults import (
+    common_node_current,
+    eccentricity_flux,
+    open_switch_correction,
+    tts_gains,
+    tts_growth_rate,
+)
 from ironbird.core.physics.friction import karnopp
 from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
-from ironbird.core.jit import kernel, parallel_kernel, prange
-from ironbird.core.physics.kinematics import (compliance_force, lever_arm_exact, lever_arm_poly,
-                                              linkage_poly, rod_position_poly)
+from ironbird.core.physics.kinematics import (
+    compliance_force,
+    lever_arm_exact,
+    lever_arm_poly,
+    linkage_poly,
+    rod_position_poly,
+)
 from ironbird.core.physics.loading import loader_step
-from ironbird.core.physics.motor import (cogging, dq_derivatives, dq_trapezoid_rates, inverse_park,
-                                         park, torque)
+from ironbird.core.physics.motor import (
+    cogging,
+    dq_derivatives,
+    dq_trapezoid_rates,
+    inverse_park,
+    park,
+    torque,
+)
 from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.core.physics.surface import pivot_friction
 from ironbird.core.physics.thermal import thermal_derivatives
 from ironbird.core.step import safe_state
 from ironbird.core.trig import sincos
 
-N_SCALAR_COEFFS = L.C_TTS_MAP          # rows of C: coefficients and input bounds, no fault maps
+N_SCALAR_COEFFS = L.C_TTS_MAP  # rows of C: coefficients and input bounds, no fault maps
 
 # float scratch rows (T) carried between the phases of a step
-(T_LA, T_XS, T_FROD, T_FDAMP, T_SIN, T_COS, T_I0, T_DP, T_PSID, T_PSIQ, T_DPSID, T_DPSIQ,
- T_IA, T_IB, T_IC, T_VA, T_VB, T_VC, T_VD, T_VQ, T_ED, T_EQ, T_XMEAS, T_WMEAS, T_CHK, T_TH0,
- T_BETA0, T_XS0) = range(28)
+(
+    T_LA,
+    T_XS,
+    T_FROD,
+    T_FDAMP,
+    T_SIN,
+    T_COS,
+    T_I0,
+    T_DP,
+    T_PSID,
+    T_PSIQ,
+    T_DPSID,
+    T_DPSIQ,
+    T_IA,
+    T_IB,
+    T_IC,
+    T_VA,
+    T_VB,
+    T_VC,
+    T_VD,
+    T_VQ,
+    T_ED,
+    T_EQ,
+    T_XMEAS,
+    T_WMEAS,
+    T_CHK,
+    T_TH0,
+    T_BETA0,
+    T_XS0,
+) = range(28)
 N_T = 28
 # int scratch rows (TI)
 TI_STATUS, TI_POS, TI_SPD, TI_VSAT, TI_FINITE = range(5)
@@ -75,7 +119,7 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
     Returns the number of lanes with an electromagnetic fault (EMSE or EMTTS) on."""
     for l in range(n):
         B[(R_TI + TI_STATUS) * W + l] = 0.0
-    for i in range(L.N_INPUTS):            # the held-input update of core.step._sanitize_inputs
+    for i in range(L.N_INPUTS):  # the held-input update of core.step._sanitize_inputs
         for l in range(n):
             v = U[(i) * W + l]
             lo = C[(L.C_IN_LO + i) * W + l]
@@ -97,28 +141,37 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
             B[(R_TI + TI_POS) * W + l] = 1
             B[(R_TI + TI_SPD) * W + l] = 1
         else:
-            sp_tick, B[(R_K + L.K_SP_CNT) * W + l] = countdown(int(B[(R_K + L.K_SP_CNT) * W + l]), int(C[(L.C_NSP) * W + l]))
+            sp_tick, B[(R_K + L.K_SP_CNT) * W + l] = countdown(
+                int(B[(R_K + L.K_SP_CNT) * W + l]), int(C[(L.C_NSP) * W + l])
+            )
             B[(L.S_POS_SP) * W + l] = pos_cmd if sp_tick else old
-            pos_tick, B[(R_K + L.K_POS_CNT) * W + l] = countdown(int(B[(R_K + L.K_POS_CNT) * W + l]), int(C[(L.C_NPOS) * W + l]))
-            spd_tick, B[(R_K + L.K_SPD_CNT) * W + l] = countdown(int(B[(R_K + L.K_SPD_CNT) * W + l]), int(C[(L.C_NSPD) * W + l]))
+            pos_tick, B[(R_K + L.K_POS_CNT) * W + l] = countdown(
+                int(B[(R_K + L.K_POS_CNT) * W + l]), int(C[(L.C_NPOS) * W + l])
+            )
+            spd_tick, B[(R_K + L.K_SPD_CNT) * W + l] = countdown(
+                int(B[(R_K + L.K_SPD_CNT) * W + l]), int(C[(L.C_NSPD) * W + l])
+            )
             B[(R_TI + TI_POS) * W + l] = 1 if pos_tick else 0
             B[(R_TI + TI_SPD) * W + l] = 1 if spd_tick else 0
-    if poly:                               # kinematics: one loop per form (the exact one calls libm)
+    if poly:  # kinematics: one loop per form (the exact one calls libm)
         for l in range(n):
             beta = B[(L.S_BETA_S) * W + l]
-            B[(R_T + T_LA) * W + l] = lever_arm_poly(beta, C[(L.C_P1) * W + l], C[(L.C_P2) * W + l], C[(L.C_P3) * W + l],
-                                        C[(L.C_P4) * W + l])
-            B[(R_T + T_XS) * W + l] = rod_position_poly(beta, C[(L.C_P1) * W + l], C[(L.C_P2) * W + l], C[(L.C_P3) * W + l],
-                                           C[(L.C_P4) * W + l])
+            B[(R_T + T_LA) * W + l] = lever_arm_poly(
+                beta, C[(L.C_P1) * W + l], C[(L.C_P2) * W + l], C[(L.C_P3) * W + l], C[(L.C_P4) * W + l]
+            )
+            B[(R_T + T_XS) * W + l] = rod_position_poly(
+                beta, C[(L.C_P1) * W + l], C[(L.C_P2) * W + l], C[(L.C_P3) * W + l], C[(L.C_P4) * W + l]
+            )
     else:
         for l in range(n):
-            B[(R_T + T_LA) * W + l] = lever_arm_exact(B[(L.S_BETA_S) * W + l], C[(L.C_ES) * W + l], C[(L.C_RS) * W + l],
-                                         C[(L.C_BETA0) * W + l])
+            B[(R_T + T_LA) * W + l] = lever_arm_exact(
+                B[(L.S_BETA_S) * W + l], C[(L.C_ES) * W + l], C[(L.C_RS) * W + l], C[(L.C_BETA0) * W + l]
+            )
             B[(R_T + T_XS) * W + l] = B[(L.S_XS) * W + l]
     n_out = 0
-    for l in range(n):                     # the surface outside the linkage's working range
+    for l in range(n):  # the surface outside the linkage's working range
         beta = B[(L.S_BETA_S) * W + l]
-        B[(R_T + T_BETA0) * W + l] = beta           # start-of-step positions for _guard
+        B[(R_T + T_BETA0) * W + l] = beta  # start-of-step positions for _guard
         B[(R_T + T_TH0) * W + l] = B[(L.S_THETA_M) * W + l]
         B[(R_T + T_XS0) * W + l] = B[(L.S_XS) * W + l]
         out = beta < C[(L.C_BETA_LO) * W + l] or beta > C[(L.C_BETA_HI) * W + l]
@@ -126,13 +179,19 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
         B[(R_K + L.K_LINKAGE) * W + l] += 1 if out else 0
         st = B[(R_TI + TI_STATUS) * W + l]
         B[(R_TI + TI_STATUS) * W + l] = float(int(st) | L.ST_LINKAGE) if out else st
-    if poly and n_out > 0:                 # the lever arm held beyond the cubic's range
+    if poly and n_out > 0:  # the lever arm held beyond the cubic's range
         for l in range(n):
             beta = B[(L.S_BETA_S) * W + l]
             if beta < C[(L.C_BETA_LO) * W + l] or beta > C[(L.C_BETA_HI) * W + l]:
                 B[(R_T + T_LA) * W + l], B[(R_T + T_XS) * W + l] = linkage_poly(
-                    beta, C[(L.C_P1) * W + l], C[(L.C_P2) * W + l], C[(L.C_P3) * W + l],
-                    C[(L.C_P4) * W + l], C[(L.C_BETA_LO) * W + l], C[(L.C_BETA_HI) * W + l])
+                    beta,
+                    C[(L.C_P1) * W + l],
+                    C[(L.C_P2) * W + l],
+                    C[(L.C_P3) * W + l],
+                    C[(L.C_P4) * W + l],
+                    C[(L.C_BETA_LO) * W + l],
+                    C[(L.C_BETA_HI) * W + l],
+                )
     n_em = 0
     for l in range(n):
         # imposed rotor: rotor_condition 0 free, 1 blocked, 2 imposed (int(v + 0.5) as compares)
@@ -154,8 +213,9 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
         v_r = w * lead_k
         v_s = la * B[(L.S_OMEGA_S) * W + l]
         half_gap = 0.5 * B[(L.S_BACKLASH) * W + l] if stops else 0.0
-        f_rod, e_el, f_damp = compliance_force(x_r - x_s, v_r - v_s, half_gap, C[(L.C_KT) * W + l],
-                                               C[(L.C_BT) * W + l])
+        f_rod, e_el, f_damp = compliance_force(
+            x_r - x_s, v_r - v_s, half_gap, C[(L.C_KT) * W + l], C[(L.C_BT) * W + l]
+        )
         B[(L.S_EL_PREV) * W + l] = e_el
         th_e = C[(L.C_P) * W + l] * th
         sin_e, cos_e = sincos(th_e)
@@ -165,7 +225,9 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
         B[(R_T + T_COS) * W + l] = cos_e if dq else 1.0
         B[(R_T + T_I0) * W + l] = 0.0
         B[(R_T + T_DP) * W + l] = 0.0
-        B[(R_T + T_PSID) * W + l] = C[(L.C_PSI) * W + l] * (1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l])
+        B[(R_T + T_PSID) * W + l] = C[(L.C_PSI) * W + l] * (
+            1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l]
+        )
         B[(R_T + T_PSIQ) * W + l] = 0.0
         B[(R_T + T_DPSID) * W + l] = 0.0
         B[(R_T + T_DPSIQ) * W + l] = 0.0
@@ -189,13 +251,13 @@ def _faults_em(B, C, CA, n, dq):
         psi = c[L.C_PSI] * flux_scale
         cos_e = B[(R_T + T_COS) * W + l]
         sin_e = B[(R_T + T_SIN) * W + l]
-        if ecc > 0.0:                                                 # EMSE
+        if ecc > 0.0:  # EMSE
             e_d, e_q, de_d, de_q = eccentricity_flux(c, L.C_ECC_MAP, ecc, cos_e, sin_e)
             B[(R_T + T_PSID) * W + l] += flux_scale * e_d
             B[(R_T + T_PSIQ) * W + l] = flux_scale * e_q
             B[(R_T + T_DPSID) * W + l] = flux_scale * de_d
             B[(R_T + T_DPSIQ) * W + l] = flux_scale * de_q
-        if tts_on:                                                    # EMTTS
+        if tts_on:  # EMTTS
             p = c[L.C_P]
             w = B[(L.S_OMEGA_M) * W + l]
             i_d = B[(L.S_ID) * W + l] if dq else 0.0
@@ -206,15 +268,37 @@ def _faults_em(B, C, CA, n, dq):
                 wf = c[L.C_TTS_WINIT]
                 B[(R_TI + TI_SPD) * W + l] = 1
             if B[(R_TI + TI_SPD) * W + l] != 0:
-                (B[(g) * W + l], B[(g + 1) * W + l], B[(g + 2) * W + l], B[(g + 3) * W + l], B[(g + 4) * W + l], B[(g + 5) * W + l],
-                 B[(g + 6) * W + l], B[(g + 7) * W + l]) = tts_gains(c, L.C_TTS_MAP, wf, c[L.C_TTS_WMAX], p * w,
-                                                       c[L.C_TTS_WEMAX])
+                (
+                    B[(g) * W + l],
+                    B[(g + 1) * W + l],
+                    B[(g + 2) * W + l],
+                    B[(g + 3) * W + l],
+                    B[(g + 4) * W + l],
+                    B[(g + 5) * W + l],
+                    B[(g + 6) * W + l],
+                    B[(g + 7) * W + l],
+                ) = tts_gains(c, L.C_TTS_MAP, wf, c[L.C_TTS_WMAX], p * w, c[L.C_TTS_WEMAX])
             B[(R_T + T_I0) * W + l], B[(R_T + T_DP) * W + l] = common_node_current(
-                B[(g) * W + l], B[(g + 1) * W + l], B[(g + 2) * W + l], B[(g + 3) * W + l], B[(g + 4) * W + l], B[(g + 5) * W + l],
-                B[(g + 6) * W + l], B[(g + 7) * W + l], i_d, i_q, p * w * psi, cos_e, sin_e)
+                B[(g) * W + l],
+                B[(g + 1) * W + l],
+                B[(g + 2) * W + l],
+                B[(g + 3) * W + l],
+                B[(g + 4) * W + l],
+                B[(g + 5) * W + l],
+                B[(g + 6) * W + l],
+                B[(g + 7) * W + l],
+                i_d,
+                i_q,
+                p * w * psi,
+                cos_e,
+                sin_e,
+            )
             if B[(R_TI + TI_POS) * W + l] != 0:
-                wf += c[L.C_DT] * c[L.C_NPOS] * tts_growth_rate(B[(L.S_TW) * W + l], c[L.C_TTS_KREF],
-                                                                c[L.C_TTS_EA], c[L.C_TTS_TREF])
+                wf += (
+                    c[L.C_DT]
+                    * c[L.C_NPOS]
+                    * tts_growth_rate(B[(L.S_TW) * W + l], c[L.C_TTS_KREF], c[L.C_TTS_EA], c[L.C_TTS_TREF])
+                )
             B[(L.S_TTS) * W + l] = min(wf, c[L.C_TTS_WMAX])
 
 
@@ -225,12 +309,12 @@ def _control(B, C, n, stops, sampled, dq, abc):
     n_sw = 0
     for l in range(n):
         dt = C[(L.C_DT) * W + l]
-        mf = B[(L.S_U0 + L.IN_MODE) * W + l] + 0.5           # int(mode + 0.5) == 0 / == 2 as compares
+        mf = B[(L.S_U0 + L.IN_MODE) * W + l] + 0.5  # int(mode + 0.5) == 0 / == 2 as compares
         position_mode = mf < 1.0
         current_mode = mf >= 2.0
         brake = stops and B[(L.S_U0 + L.IN_BRAKE_RELEASE) * W + l] < 0.5
         bf = B[(L.S_U0 + L.IN_BACKLASH_FAULT) * W + l] + 0.5
-        ball_screw_backlash = stops and bf >= 1.0 and bf < 2.0     # MTBCKL: LVDT downstream
+        ball_screw_backlash = stops and bf >= 1.0 and bf < 2.0  # MTBCKL: LVDT downstream
         p = C[(L.C_P) * W + l]
         lead_k = C[(L.C_LEADK) * W + l]
         w = B[(L.S_OMEGA_M) * W + l]
@@ -302,26 +386,75 @@ def _control(B, C, n, stops, sampled, dq, abc):
         # EACU: speed feedback, position/speed cascade, current demand
         aa1 = B[(L.S_AA1) * W + l]
         aa2 = B[(L.S_AA2) * W + l]
-        w_aa, aa1n, aa2n = biquad(w_meas, aa1, aa2, C[(L.C_AA_B0) * W + l], C[(L.C_AA_B1) * W + l],
-                                  C[(L.C_AA_B2) * W + l], C[(L.C_AA_A1) * W + l], C[(L.C_AA_A2) * W + l])
+        w_aa, aa1n, aa2n = biquad(
+            w_meas,
+            aa1,
+            aa2,
+            C[(L.C_AA_B0) * W + l],
+            C[(L.C_AA_B1) * W + l],
+            C[(L.C_AA_B2) * W + l],
+            C[(L.C_AA_A1) * W + l],
+            C[(L.C_AA_A2) * W + l],
+        )
         w_fb = w_aa if sampled else w_meas
         B[(L.S_AA1) * W + l] = aa1n if sampled else aa1
         B[(L.S_AA2) * W + l] = aa2n if sampled else aa2
-        (B[(L.S_INT_POS) * W + l], B[(L.S_INT_SPD) * W + l], B[(L.S_SM1) * W + l], B[(L.S_SPD_CMD) * W + l],
-         B[(L.S_SPD_REF) * W + l], B[(L.S_IQ_CMD) * W + l], isat) = cascade_update(
-            B[(L.S_INT_POS) * W + l], B[(L.S_INT_SPD) * W + l], B[(L.S_SM1) * W + l], B[(L.S_POS_SP) * W + l],
-            B[(L.S_SPD_CMD) * W + l], B[(L.S_SPD_REF) * W + l], B[(L.S_IQ_CMD) * W + l], position_mode,
-            current_mode, brake, sampled,
-            B[(R_TI + TI_POS) * W + l] != 0, B[(R_TI + TI_SPD) * W + l] != 0, B[(L.S_U0 + L.IN_SPEED_CMD) * W + l],
-            B[(L.S_U0 + L.IN_CURRENT_CMD) * W + l], x_meas, w_fb, C[(L.C_WLIM) * W + l], C[(L.C_ILIM) * W + l],
-            lead_k, C[(L.C_KX) * W + l], C[(L.C_KIX) * W + l], C[(L.C_DTPOS) * W + l], C[(L.C_KPW) * W + l], C[(L.C_KIW) * W + l],
-            C[(L.C_DTSPD) * W + l], C[(L.C_SM_B0) * W + l], C[(L.C_SM_B1) * W + l], C[(L.C_SM_A1) * W + l])
+        (
+            B[(L.S_INT_POS) * W + l],
+            B[(L.S_INT_SPD) * W + l],
+            B[(L.S_SM1) * W + l],
+            B[(L.S_SPD_CMD) * W + l],
+            B[(L.S_SPD_REF) * W + l],
+            B[(L.S_IQ_CMD) * W + l],
+            isat,
+        ) = cascade_update(
+            B[(L.S_INT_POS) * W + l],
+            B[(L.S_INT_SPD) * W + l],
+            B[(L.S_SM1) * W + l],
+            B[(L.S_POS_SP) * W + l],
+            B[(L.S_SPD_CMD) * W + l],
+            B[(L.S_SPD_REF) * W + l],
+            B[(L.S_IQ_CMD) * W + l],
+            position_mode,
+            current_mode,
+            brake,
+            sampled,
+            B[(R_TI + TI_POS) * W + l] != 0,
+            B[(R_TI + TI_SPD) * W + l] != 0,
+            B[(L.S_U0 + L.IN_SPEED_CMD) * W + l],
+            B[(L.S_U0 + L.IN_CURRENT_CMD) * W + l],
+            x_meas,
+            w_fb,
+            C[(L.C_WLIM) * W + l],
+            C[(L.C_ILIM) * W + l],
+            lead_k,
+            C[(L.C_KX) * W + l],
+            C[(L.C_KIX) * W + l],
+            C[(L.C_DTPOS) * W + l],
+            C[(L.C_KPW) * W + l],
+            C[(L.C_KIW) * W + l],
+            C[(L.C_DTSPD) * W + l],
+            C[(L.C_SM_B0) * W + l],
+            C[(L.C_SM_B1) * W + l],
+            C[(L.C_SM_A1) * W + l],
+        )
         B[(R_K + L.K_ISAT) * W + l] += 1 if isat else 0
         status = int(B[(R_TI + TI_STATUS) * W + l]) | (L.ST_ISAT if isat else 0)
-        vd_c, vq_c, e_d, e_q = voltage_demand(B[(L.S_IQ_CMD) * W + l], B[(L.S_INT_IQ) * W + l],
-                                              B[(L.S_INT_ID) * W + l], id_m, iq_m, w_fb, dq,
-                                              C[(L.C_KPI) * W + l], C[(L.C_FF) * W + l], p, C[(L.C_PSI) * W + l],
-                                              C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l])
+        vd_c, vq_c, e_d, e_q = voltage_demand(
+            B[(L.S_IQ_CMD) * W + l],
+            B[(L.S_INT_IQ) * W + l],
+            B[(L.S_INT_ID) * W + l],
+            id_m,
+            iq_m,
+            w_fb,
+            dq,
+            C[(L.C_KPI) * W + l],
+            C[(L.C_FF) * W + l],
+            p,
+            C[(L.C_PSI) * W + l],
+            C[(L.C_LD) * W + l],
+            C[(L.C_LQ) * W + l],
+        )
         v_max = C[(L.C_VMAX) * W + l]
         v_a = 0.0
         v_b = 0.0
@@ -372,8 +505,17 @@ def _faults_sw(B, C, n):
         if sw == 0:
             continue
         dv_d, dv_q, dv_a, dv_b, dv_c = open_switch_correction(
-            B[(R_T + T_VA) * W + l], B[(R_T + T_VB) * W + l], B[(R_T + T_VC) * W + l], B[(R_T + T_IA) * W + l], B[(R_T + T_IB) * W + l], B[(R_T + T_IC) * W + l], sw,
-            C[(L.C_VDC) * W + l], B[(R_T + T_COS) * W + l], B[(R_T + T_SIN) * W + l])
+            B[(R_T + T_VA) * W + l],
+            B[(R_T + T_VB) * W + l],
+            B[(R_T + T_VC) * W + l],
+            B[(R_T + T_IA) * W + l],
+            B[(R_T + T_IB) * W + l],
+            B[(R_T + T_IC) * W + l],
+            sw,
+            C[(L.C_VDC) * W + l],
+            B[(R_T + T_COS) * W + l],
+            B[(R_T + T_SIN) * W + l],
+        )
         B[(R_T + T_VD) * W + l] += dv_d
         B[(R_T + T_VQ) * W + l] += dv_q
         B[(R_T + T_VA) * W + l] += dv_a
@@ -418,12 +560,35 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc):
 
         # motor electrical dynamics (forward Euler; trapezoidal past its stability)
         r_tot = C[(L.C_R) * W + l] + C[(L.C_RC) * W + l]
-        did, diq = dq_derivatives(v_d, v_q, i_d, i_q, w, r_tot, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l],
-                                  psi_d, psi_q, dpsi_d, dpsi_q, p, C[(L.C_INV_LD) * W + l],
-                                  C[(L.C_INV_LQ) * W + l])
+        did, diq = dq_derivatives(
+            v_d,
+            v_q,
+            i_d,
+            i_q,
+            w,
+            r_tot,
+            C[(L.C_LD) * W + l],
+            C[(L.C_LQ) * W + l],
+            psi_d,
+            psi_q,
+            dpsi_d,
+            dpsi_q,
+            p,
+            C[(L.C_INV_LD) * W + l],
+            C[(L.C_INV_LQ) * W + l],
+        )
         trap = dq and abs(p * w) > C[(L.C_WE_FE) * W + l]
-        td, tq = dq_trapezoid_rates(did, diq, p * w, r_tot, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l],
-                                    C[(L.C_INV_LD) * W + l], C[(L.C_INV_LQ) * W + l], dt)
+        td, tq = dq_trapezoid_rates(
+            did,
+            diq,
+            p * w,
+            r_tot,
+            C[(L.C_LD) * W + l],
+            C[(L.C_LQ) * W + l],
+            C[(L.C_INV_LD) * W + l],
+            C[(L.C_INV_LQ) * W + l],
+            dt,
+        )
         did = td if trap else did
         diq = tq if trap else diq
         i_d1 = i_d + dt * did if dq else 0.0
@@ -447,10 +612,28 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc):
         t_load = B[(L.S_U0 + L.IN_MOTOR_LOAD) * W + l]
         t_a = t_em - t_ds - t_load
         t_brake = C[(L.C_BRAKET) * W + l] if brake else 0.0
-        t_f, stick, fmode = karnopp(w, t_a, t_ds, C[(L.C_W0) * W + l], eta_d, eta_i, C[(L.C_TNLD) * W + l],
-                                    C[(L.C_TNDB) * W + l], C[(L.C_STICTION) * W + l], t_brake, loaddep)
-        th_free, w_free, at_stop = integrate_with_stops(th, w, (t_a - t_f) * C[(L.C_INV_JE) * W + l], dt,
-                                                        C[(L.C_THMIN) * W + l], C[(L.C_THMAX) * W + l], stops)
+        t_f, stick, fmode = karnopp(
+            w,
+            t_a,
+            t_ds,
+            C[(L.C_W0) * W + l],
+            eta_d,
+            eta_i,
+            C[(L.C_TNLD) * W + l],
+            C[(L.C_TNDB) * W + l],
+            C[(L.C_STICTION) * W + l],
+            t_brake,
+            loaddep,
+        )
+        th_free, w_free, at_stop = integrate_with_stops(
+            th,
+            w,
+            (t_a - t_f) * C[(L.C_INV_JE) * W + l],
+            dt,
+            C[(L.C_THMIN) * W + l],
+            C[(L.C_THMAX) * W + l],
+            stops,
+        )
         if not free:
             w1 = w
             th1 = th + dt * w
@@ -491,15 +674,35 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc):
         m_sp = B[(L.S_U0 + L.IN_HINGE_MOMENT) * W + l]
         m1 = B[(L.S_MLOAD) * W + l]
         m2 = B[(L.S_MLOAD2) * W + l]
-        m1n, m2n = loader_step(m_sp, m1, m2, C[(L.C_LDA11) * W + l], C[(L.C_LDA12) * W + l],
-                               C[(L.C_LDA21) * W + l], C[(L.C_LDA22) * W + l], C[(L.C_LDB1) * W + l], C[(L.C_LDB2) * W + l])
+        m1n, m2n = loader_step(
+            m_sp,
+            m1,
+            m2,
+            C[(L.C_LDA11) * W + l],
+            C[(L.C_LDA12) * W + l],
+            C[(L.C_LDA21) * W + l],
+            C[(L.C_LDA22) * W + l],
+            C[(L.C_LDB1) * W + l],
+            C[(L.C_LDB2) * W + l],
+        )
         m_app = m1 if loader else m_sp
         B[(L.S_MLOAD) * W + l] = m1n if loader else m1
         B[(L.S_MLOAD2) * W + l] = m2n if loader else m2
-        t_piv = pivot_friction(ws, C[(L.C_PIVB) * W + l], C[(L.C_PIVC) * W + l], C[(L.C_PIVW0) * W + l]) if stops else 0.0
+        t_piv = (
+            pivot_friction(ws, C[(L.C_PIVB) * W + l], C[(L.C_PIVC) * W + l], C[(L.C_PIVW0) * W + l])
+            if stops
+            else 0.0
+        )
         t_net_s = la * f_rod - m_app - t_piv
-        beta1, ws1, s_stop = integrate_with_stops(beta, ws, t_net_s * C[(L.C_INV_JS) * W + l], dt,
-                                                  C[(L.C_BSMIN) * W + l], C[(L.C_BSMAX) * W + l], stops)
+        beta1, ws1, s_stop = integrate_with_stops(
+            beta,
+            ws,
+            t_net_s * C[(L.C_INV_JS) * W + l],
+            dt,
+            C[(L.C_BSMIN) * W + l],
+            C[(L.C_BSMAX) * W + l],
+            stops,
+        )
         B[(R_K + L.K_ENDSTOP) * W + l] += 1 if s_stop else 0
         status |= L.ST_SURF_STOP if s_stop else 0
         wsm = 0.5 * (ws + ws1)
@@ -524,8 +727,11 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc):
         B[(L.S_E_FE) * W + l] += dt * p_fe
         B[(L.S_E_FAULT) * W + l] += dt * dp_fault
         gap = B[(L.S_BACKLASH) * W + l]
-        B[(L.S_BACKLASH) * W + l] = (min(gap + dt * C[(L.C_BK_RATE) * W + l] * abs(v_r * f_rod), C[(L.C_BK_MAX) * W + l])
-                              if wear else gap)
+        B[(L.S_BACKLASH) * W + l] = (
+            min(gap + dt * C[(L.C_BK_RATE) * W + l] * abs(v_r * f_rod), C[(L.C_BK_MAX) * W + l])
+            if wear
+            else gap
+        )
         ia = B[(R_T + T_IA) * W + l]
         ib = B[(R_T + T_IB) * W + l]
         ic = B[(R_T + T_IC) * W + l]
@@ -539,10 +745,21 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc):
         tw = B[(L.S_TW) * W + l]
         th_h = B[(L.S_TH) * W + l]
         tp = B[(L.S_TP) * W + l]
-        dtw, dth, dtp = thermal_derivatives(tw, th_h, tp, p_cu + dp_fault, p_fe, p_cond,
-                                            C[(L.C_TAMB) * W + l], C[(L.C_INV_CW) * W + l], C[(L.C_G_WH) * W + l],
-                                            C[(L.C_INV_CH) * W + l], C[(L.C_G_HA) * W + l], C[(L.C_INV_CP) * W + l],
-                                            C[(L.C_G_PA) * W + l])
+        dtw, dth, dtp = thermal_derivatives(
+            tw,
+            th_h,
+            tp,
+            p_cu + dp_fault,
+            p_fe,
+            p_cond,
+            C[(L.C_TAMB) * W + l],
+            C[(L.C_INV_CW) * W + l],
+            C[(L.C_G_WH) * W + l],
+            C[(L.C_INV_CH) * W + l],
+            C[(L.C_G_HA) * W + l],
+            C[(L.C_INV_CP) * W + l],
+            C[(L.C_G_PA) * W + l],
+        )
         B[(L.S_TW) * W + l] = tw + dt * dtw if abc else tw
         B[(L.S_TH) * W + l] = th_h + dt * dth if abc else th_h
         B[(L.S_TP) * W + l] = tp + dt * dtp if abc else tp
@@ -617,7 +834,7 @@ def _guard(B, C, n):
     lanes): the safe state and clean outputs on the lanes with a non-finite state."""
     for l in range(n):
         B[(R_T + T_CHK) * W + l] = 0.0
-    for i in range(L.S_U0):                # v - v: 0 if finite, NaN otherwise (as the step)
+    for i in range(L.S_U0):  # v - v: 0 if finite, NaN otherwise (as the step)
         for l in range(n):
             v = B[i * W + l]
             B[(R_T + T_CHK) * W + l] += v - v
@@ -627,8 +844,15 @@ def _guard(B, C, n):
     if bad > 0:
         for l in range(n):
             if B[(R_T + T_CHK) * W + l] != 0.0:
-                safe_state(B, l, W, C[(L.C_TAMB) * W + l], B[(R_T + T_TH0) * W + l],
-                           B[(R_T + T_BETA0) * W + l], B[(R_T + T_XS0) * W + l])
+                safe_state(
+                    B,
+                    l,
+                    W,
+                    C[(L.C_TAMB) * W + l],
+                    B[(R_T + T_TH0) * W + l],
+                    B[(R_T + T_BETA0) * W + l],
+                    B[(R_T + T_XS0) * W + l],
+                )
                 B[(R_K + L.K_RESET) * W + l] += 1
                 for i in range(L.N_OUTPUTS):
                     if not math.isfinite(B[(R_Y + i) * W + l]):
@@ -702,5 +926,20 @@ def soa_record_block(B, F, C, CA, n, fl, sig, flt, sos, Z, OUT, n_frame, n_dec, 
 def soa_record(BB, FB, CB, CAB, NL, fl, sig, flt, sos, ZB, OUTB, n_frame, n_dec, ACCB, WB):
     """Blocks of lanes in parallel across cores (Numba threads); block b has NL[b] lanes."""
     for b in prange(BB.shape[0]):
-        soa_record_block(BB[b], FB[b], CB[b], CAB[b], NL[b], fl, sig, flt, sos, ZB[b], OUTB[b],
-                         n_frame, n_dec, ACCB[b], WB[b])
+        soa_record_block(
+            BB[b],
+            FB[b],
+            CB[b],
+            CAB[b],
+            NL[b],
+            fl,
+            sig,
+            flt,
+            sos,
+            ZB[b],
+            OUTB[b],
+            n_frame,
+            n_dec,
+            ACCB[b],
+            WB[b],
+        )

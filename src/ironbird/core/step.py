@@ -28,16 +28,34 @@ which the drivers apply to the outputs that leave the model.
 import math
 
 from ironbird.core import layout as L
-from ironbird.core.physics.eacu import cascade, current_demand, current_integrate, sample_clock, speed_feedback
+from ironbird.core.jit import kernel
+from ironbird.core.physics.eacu import (
+    cascade,
+    current_demand,
+    current_integrate,
+    sample_clock,
+    speed_feedback,
+)
 from ironbird.core.physics.endstops import integrate_with_stops
-from ironbird.core.physics.faults import common_node_current, eccentricity_flux, open_switch_correction, tts_gains, tts_growth_rate
+from ironbird.core.physics.faults import (
+    common_node_current,
+    eccentricity_flux,
+    open_switch_correction,
+    tts_gains,
+    tts_growth_rate,
+)
 from ironbird.core.physics.friction import karnopp
 from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
-from ironbird.core.jit import kernel
 from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, linkage_poly
 from ironbird.core.physics.loading import loader_step
-from ironbird.core.physics.motor import (cogging, dq_derivatives, dq_trapezoid_rates, inverse_park,
-                                         park, torque)
+from ironbird.core.physics.motor import (
+    cogging,
+    dq_derivatives,
+    dq_trapezoid_rates,
+    inverse_park,
+    park,
+    torque,
+)
 from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.core.physics.surface import pivot_friction
 from ironbird.core.physics.thermal import thermal_derivatives
@@ -53,7 +71,7 @@ def _sanitize_inputs(x, ks, u, c):
         v = u[i]
         lo = c[L.C_IN_LO + i]
         hi = c[L.C_IN_HI + i]
-        if v >= lo and v <= hi:          # the common case; NaN fails both comparisons
+        if v >= lo and v <= hi:  # the common case; NaN fails both comparisons
             x[L.S_U0 + i] = v
             continue
         rejected = True
@@ -70,8 +88,7 @@ def _kinematics(x, c, poly):
     """Lever arm and kinematic rod-end position at the current surface angle."""
     beta = x[L.S_BETA_S]
     if poly:
-        return linkage_poly(beta, c[L.C_P1], c[L.C_P2], c[L.C_P3], c[L.C_P4], c[L.C_BETA_LO],
-                            c[L.C_BETA_HI])
+        return linkage_poly(beta, c[L.C_P1], c[L.C_P2], c[L.C_P3], c[L.C_P4], c[L.C_BETA_LO], c[L.C_BETA_HI])
     return lever_arm_exact(beta, c[L.C_ES], c[L.C_RS], c[L.C_BETA0]), x[L.S_XS]
 
 
@@ -113,8 +130,12 @@ def safe_state(x, base, stride, t_amb, theta0, beta0, xs0):
             x[k] = beta0 if math.isfinite(beta0) else 0.0
         elif i == L.S_XS:
             x[k] = xs0 if math.isfinite(xs0) else 0.0
-        elif i in (L.S_ID, L.S_IQ, L.S_OMEGA_M, L.S_OMEGA_S) or L.S_INT_POS <= i <= L.S_SM1 \
-                or L.S_SPD_CMD <= i <= L.S_IQ_CMD or L.S_IA_F <= i <= L.S_IC_F:
+        elif (
+            i in (L.S_ID, L.S_IQ, L.S_OMEGA_M, L.S_OMEGA_S)
+            or L.S_INT_POS <= i <= L.S_SM1
+            or L.S_SPD_CMD <= i <= L.S_IQ_CMD
+            or L.S_IA_F <= i <= L.S_IC_F
+        ):
             x[k] = 0.0
         elif not math.isfinite(v):
             x[k] = t_amb if L.S_TW <= i <= L.S_TP else 0.0
@@ -146,7 +167,7 @@ def stored_energy(x, c, fl):
     ws = x[L.S_OMEGA_S]
     e = 0.5 * c[L.C_JE] * w * w + 0.5 * c[L.C_JS] * ws * ws
     e += 0.75 * (c[L.C_LD] * x[L.S_ID] * x[L.S_ID] + c[L.C_LQ] * x[L.S_IQ] * x[L.S_IQ])
-    la, x_s = _kinematics(x, c, fl[L.F_POLY] != 0)
+    _la, x_s = _kinematics(x, c, fl[L.F_POLY] != 0)
     half_gap = 0.5 * x[L.S_BACKLASH] if fl[L.F_STOPS] != 0 else 0.0
     x_r = x[L.S_THETA_M] * c[L.C_LEADK]
     _, e_el, _ = compliance_force(x_r - x_s, 0.0, half_gap, c[L.C_KT], 0.0)
@@ -175,15 +196,14 @@ def step(x, ks, u, c, fl, y):
     abc = fl[L.F_ABC] != 0
 
     # multi-rate sampling as step countdowns (no division in the step)
-    pos_tick, spd_tick = sample_clock(x, L.S_EACU, ks, L.K_EACU, c,
-                                      x[L.S_U0 + L.IN_POSITION_CMD], sampled)
+    pos_tick, spd_tick = sample_clock(x, L.S_EACU, ks, L.K_EACU, c, x[L.S_U0 + L.IN_POSITION_CMD], sampled)
 
     mode = int(x[L.S_U0 + L.IN_MODE] + 0.5)
     rotor = int(x[L.S_U0 + L.IN_ROTOR_CONDITION] + 0.5)
     brake = stops and x[L.S_U0 + L.IN_BRAKE_RELEASE] < 0.5
-    flux_scale = 1.0 - x[L.S_U0 + L.IN_MAGNET_DEGRADATION]        # EMDMD
+    flux_scale = 1.0 - x[L.S_U0 + L.IN_MAGNET_DEGRADATION]  # EMDMD
     psi = c[L.C_PSI] * flux_scale
-    eff = 1.0 - x[L.S_U0 + L.IN_EFFICIENCY_LOSS]                  # MTEL
+    eff = 1.0 - x[L.S_U0 + L.IN_EFFICIENCY_LOSS]  # MTEL
     bk_fault = int(x[L.S_U0 + L.IN_BACKLASH_FAULT] + 0.5) if stops else 0
     eta_d = c[L.C_ETAD] * eff
     eta_i = c[L.C_ETAI] * eff
@@ -232,30 +252,45 @@ def step(x, ks, u, c, fl, y):
     dpsi_q = 0.0
     if abc:
         ecc = x[L.S_U0 + L.IN_ECCENTRICITY]
-        if ecc > 0.0:                                                 # EMSE
+        if ecc > 0.0:  # EMSE
             e_d, e_q, de_d, de_q = eccentricity_flux(c, L.C_ECC_MAP, ecc, cos_e, sin_e)
             psi_d += flux_scale * e_d
             psi_q = flux_scale * e_q
             dpsi_d = flux_scale * de_d
             dpsi_q = flux_scale * de_q
-        if x[L.S_U0 + L.IN_TTS_ONSET] >= 0.5:                         # EMTTS
+        if x[L.S_U0 + L.IN_TTS_ONSET] >= 0.5:  # EMTTS
             wf = x[L.S_TTS]
             g = L.S_TTS_G
-            if wf <= 0.0:                                             # onset
+            if wf <= 0.0:  # onset
                 wf = c[L.C_TTS_WINIT]
                 spd_tick = True
             # the map gains vary with W and the speed only: refreshed at the speed-loop rate;
             # the Arrhenius growth integrated at the position-loop rate (thermal time scale)
             if spd_tick:
-                (x[g], x[g + 1], x[g + 2], x[g + 3], x[g + 4], x[g + 5], x[g + 6],
-                 x[g + 7]) = tts_gains(c, L.C_TTS_MAP, wf, c[L.C_TTS_WMAX], p * w,
-                                       c[L.C_TTS_WEMAX])
-            i0, dp_fault = common_node_current(x[g], x[g + 1], x[g + 2], x[g + 3], x[g + 4],
-                                               x[g + 5], x[g + 6], x[g + 7], i_d, i_q,
-                                               p * w * psi, cos_e, sin_e)
+                (x[g], x[g + 1], x[g + 2], x[g + 3], x[g + 4], x[g + 5], x[g + 6], x[g + 7]) = tts_gains(
+                    c, L.C_TTS_MAP, wf, c[L.C_TTS_WMAX], p * w, c[L.C_TTS_WEMAX]
+                )
+            i0, dp_fault = common_node_current(
+                x[g],
+                x[g + 1],
+                x[g + 2],
+                x[g + 3],
+                x[g + 4],
+                x[g + 5],
+                x[g + 6],
+                x[g + 7],
+                i_d,
+                i_q,
+                p * w * psi,
+                cos_e,
+                sin_e,
+            )
             if pos_tick:
-                wf += dt * c[L.C_NPOS] * tts_growth_rate(x[L.S_TW], c[L.C_TTS_KREF],
-                                                         c[L.C_TTS_EA], c[L.C_TTS_TREF])
+                wf += (
+                    dt
+                    * c[L.C_NPOS]
+                    * tts_growth_rate(x[L.S_TW], c[L.C_TTS_KREF], c[L.C_TTS_EA], c[L.C_TTS_TREF])
+                )
             x[L.S_TTS] = min(wf, c[L.C_TTS_WMAX])
         else:
             x[L.S_TTS] = 0.0
@@ -297,7 +332,7 @@ def step(x, ks, u, c, fl, y):
             cos_m = cos_e * cd - sin_e * sd
             sin_m = sin_e * cd + cos_e * sd
             ia, ib, ic = inverse_park(i_d, i_q, cos_e, sin_e)
-            ia += i0                   # common-node current of a turn-to-turn short
+            ia += i0  # common-node current of a turn-to-turn short
             ib += i0
             ic += i0
             # three phase-current sensors; the zero-sequence part does not reach dq control
@@ -324,8 +359,20 @@ def step(x, ks, u, c, fl, y):
 
     # ---- EACU: position -> speed -> current cascade ------------------------------------------
     w_fb = speed_feedback(x, L.S_EACU, c, w_meas, sampled)
-    if cascade(x, L.S_EACU, c, mode, brake, sampled, pos_tick, spd_tick,
-               x[L.S_U0 + L.IN_SPEED_CMD], x[L.S_U0 + L.IN_CURRENT_CMD], x_meas, w_fb):
+    if cascade(
+        x,
+        L.S_EACU,
+        c,
+        mode,
+        brake,
+        sampled,
+        pos_tick,
+        spd_tick,
+        x[L.S_U0 + L.IN_SPEED_CMD],
+        x[L.S_U0 + L.IN_CURRENT_CMD],
+        x_meas,
+        w_fb,
+    ):
         ks[L.K_ISAT] += 1
         status |= L.ST_ISAT
     # current loop, every step (d axis regulated to zero: 90 degree torque angle)
@@ -344,9 +391,10 @@ def step(x, ks, u, c, fl, y):
         v_d = vd_k * cd - vq_k * sd
         v_q = vd_k * sd + vq_k * cd
         sw = int(x[L.S_U0 + L.IN_SWITCH_OPEN] + 0.5)
-        if sw != 0:                                                   # MBDO
-            dv_d, dv_q, dv_a, dv_b, dv_c = open_switch_correction(v_a, v_b, v_c, ia, ib, ic, sw,
-                                                                  c[L.C_VDC], cos_e, sin_e)
+        if sw != 0:  # MBDO
+            dv_d, dv_q, dv_a, dv_b, dv_c = open_switch_correction(
+                v_a, v_b, v_c, ia, ib, ic, sw, c[L.C_VDC], cos_e, sin_e
+            )
             v_d += dv_d
             v_q += dv_q
             v_a += dv_a
@@ -366,18 +414,34 @@ def step(x, ks, u, c, fl, y):
 
     # ---- motor electrical dynamics (forward Euler; trapezoidal past its stability) --------------
     r_tot = c[L.C_R] + c[L.C_RC]
-    did, diq = dq_derivatives(v_d, v_q, i_d, i_q, w, r_tot, c[L.C_LD], c[L.C_LQ], psi_d, psi_q,
-                              dpsi_d, dpsi_q, p, c[L.C_INV_LD], c[L.C_INV_LQ])
+    did, diq = dq_derivatives(
+        v_d,
+        v_q,
+        i_d,
+        i_q,
+        w,
+        r_tot,
+        c[L.C_LD],
+        c[L.C_LQ],
+        psi_d,
+        psi_q,
+        dpsi_d,
+        dpsi_q,
+        p,
+        c[L.C_INV_LD],
+        c[L.C_INV_LQ],
+    )
     trap = dq and abs(p * w) > c[L.C_WE_FE]
     if trap:
-        did, diq = dq_trapezoid_rates(did, diq, p * w, r_tot, c[L.C_LD], c[L.C_LQ],
-                                      c[L.C_INV_LD], c[L.C_INV_LQ], dt)
+        did, diq = dq_trapezoid_rates(
+            did, diq, p * w, r_tot, c[L.C_LD], c[L.C_LQ], c[L.C_INV_LD], c[L.C_INV_LQ], dt
+        )
     i_d1 = i_d + dt * did if dq else 0.0
     i_q1 = i_q + dt * diq
     im_d = 0.5 * (i_d + i_d1)
     im_q = 0.5 * (i_q + i_q1)
     p_dc, p_fe = dc_power(v_d, v_q, im_d, im_q, c[L.C_VDC], c[L.C_KFE])
-    p_dc += dp_fault               # the drive supplies the extra dissipation of a short
+    p_dc += dp_fault  # the drive supplies the extra dissipation of a short
     # resistive losses at the current the rates were evaluated at (start or mean of the step)
     ie_d = im_d if trap else i_d
     ie_q = im_q if trap else i_q
@@ -398,8 +462,9 @@ def step(x, ks, u, c, fl, y):
     t_load = x[L.S_U0 + L.IN_MOTOR_LOAD]
     t_a = t_em - t_ds - t_load
     t_brake = c[L.C_BRAKET] if brake else 0.0
-    t_f, stick, fmode = karnopp(w, t_a, t_ds, c[L.C_W0], eta_d, eta_i, c[L.C_TNLD],
-                                c[L.C_TNDB], c[L.C_STICTION], t_brake, loaddep)
+    t_f, stick, fmode = karnopp(
+        w, t_a, t_ds, c[L.C_W0], eta_d, eta_i, c[L.C_TNLD], c[L.C_TNDB], c[L.C_STICTION], t_brake, loaddep
+    )
     if rotor != L.ROTOR_FREE:
         w1 = w
         th1 = th + dt * w
@@ -409,8 +474,9 @@ def step(x, ks, u, c, fl, y):
         ks[L.K_STICK] += 1
         status |= L.ST_STICK
     else:
-        th1, w1, at_stop = integrate_with_stops(th, w, (t_a - t_f) * c[L.C_INV_JE], dt,
-                                                c[L.C_THMIN], c[L.C_THMAX], stops)
+        th1, w1, at_stop = integrate_with_stops(
+            th, w, (t_a - t_f) * c[L.C_INV_JE], dt, c[L.C_THMIN], c[L.C_THMAX], stops
+        )
         if at_stop:
             ks[L.K_ENDSTOP] += 1
             status |= L.ST_ROD_STOP
@@ -445,15 +511,24 @@ def step(x, ks, u, c, fl, y):
     m_sp = x[L.S_U0 + L.IN_HINGE_MOMENT]
     if fl[L.F_LOADER] != 0:
         m_app = x[L.S_MLOAD]
-        x[L.S_MLOAD], x[L.S_MLOAD2] = loader_step(m_sp, x[L.S_MLOAD], x[L.S_MLOAD2],
-                                                  c[L.C_LDA11], c[L.C_LDA12], c[L.C_LDA21],
-                                                  c[L.C_LDA22], c[L.C_LDB1], c[L.C_LDB2])
+        x[L.S_MLOAD], x[L.S_MLOAD2] = loader_step(
+            m_sp,
+            x[L.S_MLOAD],
+            x[L.S_MLOAD2],
+            c[L.C_LDA11],
+            c[L.C_LDA12],
+            c[L.C_LDA21],
+            c[L.C_LDA22],
+            c[L.C_LDB1],
+            c[L.C_LDB2],
+        )
     else:
         m_app = m_sp
     t_piv = pivot_friction(ws, c[L.C_PIVB], c[L.C_PIVC], c[L.C_PIVW0]) if stops else 0.0
     t_net_s = la * f_rod - m_app - t_piv
-    beta1, ws1, at_stop = integrate_with_stops(beta, ws, t_net_s * c[L.C_INV_JS], dt,
-                                               c[L.C_BSMIN], c[L.C_BSMAX], stops)
+    beta1, ws1, at_stop = integrate_with_stops(
+        beta, ws, t_net_s * c[L.C_INV_JS], dt, c[L.C_BSMIN], c[L.C_BSMAX], stops
+    )
     if at_stop:
         ks[L.K_ENDSTOP] += 1
         status |= L.ST_SURF_STOP
@@ -475,20 +550,30 @@ def step(x, ks, u, c, fl, y):
     x[L.S_E_COND] += dt * p_cond
     x[L.S_E_FE] += dt * p_fe
     x[L.S_E_FAULT] += dt * dp_fault
-    if bk_fault != 0:                                                 # MTBCKL / REBCKL wear
-        x[L.S_BACKLASH] = min(x[L.S_BACKLASH] + dt * c[L.C_BK_RATE] * abs(v_r * f_rod),
-                              c[L.C_BK_MAX])
+    if bk_fault != 0:  # MTBCKL / REBCKL wear
+        x[L.S_BACKLASH] = min(x[L.S_BACKLASH] + dt * c[L.C_BK_RATE] * abs(v_r * f_rod), c[L.C_BK_MAX])
 
     # ---- abc outputs, output filter, thermal network (full level) -------------------------------
     if abc:
-        a = c[L.C_OFA]              # output filter on the phase currents of the step
+        a = c[L.C_OFA]  # output filter on the phase currents of the step
         x[L.S_IA_F] += a * (ia - x[L.S_IA_F])
         x[L.S_IB_F] += a * (ib - x[L.S_IB_F])
         x[L.S_IC_F] += a * (ic - x[L.S_IC_F])
-        dtw, dth, dtp = thermal_derivatives(x[L.S_TW], x[L.S_TH], x[L.S_TP], p_cu + dp_fault,
-                                            p_fe, p_cond,
-                                            c[L.C_TAMB], c[L.C_INV_CW], c[L.C_G_WH],
-                                            c[L.C_INV_CH], c[L.C_G_HA], c[L.C_INV_CP], c[L.C_G_PA])
+        dtw, dth, dtp = thermal_derivatives(
+            x[L.S_TW],
+            x[L.S_TH],
+            x[L.S_TP],
+            p_cu + dp_fault,
+            p_fe,
+            p_cond,
+            c[L.C_TAMB],
+            c[L.C_INV_CW],
+            c[L.C_G_WH],
+            c[L.C_INV_CH],
+            c[L.C_G_HA],
+            c[L.C_INV_CP],
+            c[L.C_G_PA],
+        )
         x[L.S_TW] += dt * dtw
         x[L.S_TH] += dt * dth
         x[L.S_TP] += dt * dtp
@@ -541,7 +626,16 @@ def step(x, ks, u, c, fl, y):
 def energy_outputs(x, c, fl, y):
     """Write the energy integrators and the stored energy of state x into y."""
     y[L.Y_EDC] = x[L.S_E_DC]
-    y[L.Y_ELOSS] = (x[L.S_E_CU] + x[L.S_E_COND] + x[L.S_E_FE] + x[L.S_E_SCREW] + x[L.S_E_BRAKE]
-                    + x[L.S_E_PIVOT] + x[L.S_E_DAMP] + x[L.S_E_STOP] + x[L.S_E_FAULT])
+    y[L.Y_ELOSS] = (
+        x[L.S_E_CU]
+        + x[L.S_E_COND]
+        + x[L.S_E_FE]
+        + x[L.S_E_SCREW]
+        + x[L.S_E_BRAKE]
+        + x[L.S_E_PIVOT]
+        + x[L.S_E_DAMP]
+        + x[L.S_E_STOP]
+        + x[L.S_E_FAULT]
+    )
     y[L.Y_ELOAD] = x[L.S_E_LOAD]
     y[L.Y_ESTORED] = stored_energy(x, c, fl)

@@ -12,9 +12,9 @@ import numpy as np
 from ironbird.core.jit import kernel
 
 _TWO_OVER_PI = 0.6366197723675814
-_PIO2_1 = 1.5707963267341256       # pi/2 split: first 33 bits
-_PIO2_2 = 6.077100506506192e-11    # next 33 bits
-_PIO2_3 = 2.0222662487959506e-21   # remainder
+_PIO2_1 = 1.5707963267341256  # pi/2 split: first 33 bits
+_PIO2_2 = 6.077100506506192e-11  # next 33 bits
+_PIO2_3 = 2.0222662487959506e-21  # remainder
 
 _S3 = -1.0 / 6.0
 _S5 = 1.0 / 120.0
@@ -44,10 +44,12 @@ def sincos(a):
     r = ((a - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_3
     r2 = r * r
     s = r + r * r2 * (_S3 + r2 * (_S5 + r2 * (_S7 + r2 * (_S9 + r2 * (_S11 + r2 * (_S13 + r2 * _S15))))))
-    c = 1.0 + r2 * (_C2 + r2 * (_C4 + r2 * (_C6 + r2 * (_C8 + r2 * (_C10 + r2 * (_C12 + r2 * (_C14 + r2 * _C16)))))))
-    q = k - 4.0 * np.floor(0.25 * k)          # 0, 1, 2 or 3 exactly
+    c = 1.0 + r2 * (
+        _C2 + r2 * (_C4 + r2 * (_C6 + r2 * (_C8 + r2 * (_C10 + r2 * (_C12 + r2 * (_C14 + r2 * _C16))))))
+    )
+    q = k - 4.0 * np.floor(0.25 * k)  # 0, 1, 2 or 3 exactly
     odd = q == 1.0 or q == 3.0
-    sn = c if odd else s                      # q: 0 (s, c)  1 (c, -s)  2 (-s, -c)  3 (-c, s)
+    sn = c if odd else s  # q: 0 (s, c)  1 (c, -s)  2 (-s, -c)  3 (-c, s)
     cs = s if odd else c
     sn = -sn if q >= 2.0 else sn
     cs = -cs if (q == 1.0 or q == 2.0) else cs

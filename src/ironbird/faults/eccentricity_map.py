@@ -26,11 +26,11 @@ from __future__ import annotations
 
 import numpy as np
 
-N_SEVERITY = 10      # e in [0, E_MAX]
-N_ANGLE = 64         # theta_e in [0, 2 pi)
-N_VALUES = 4         # dpsi_d, dpsi_q, d(dpsi_d)/dtheta_e, d(dpsi_q)/dtheta_e
+N_SEVERITY = 10  # e in [0, E_MAX]
+N_ANGLE = 64  # theta_e in [0, 2 pi)
+N_VALUES = 4  # dpsi_d, dpsi_q, d(dpsi_d)/dtheta_e, d(dpsi_q)/dtheta_e
 E_MAX = 0.9
-SPAN_RAD = 2.0 * np.pi / 3.0          # each phase's coils fill a third of the bore
+SPAN_RAD = 2.0 * np.pi / 3.0  # each phase's coils fill a third of the bore
 PHASE_CENTRES = (0.0, 2.0 * np.pi / 3.0, 4.0 * np.pi / 3.0)
 
 
@@ -68,8 +68,9 @@ def build_eccentricity_map(psi, gain):
 
 
 def eccentricity_map_for(params):
-    return build_eccentricity_map(params["motor.flux_linkage_wb"],
-                                  params["faults.eccentricity_harmonic_gain"])
+    return build_eccentricity_map(
+        params["motor.flux_linkage_wb"], params["faults.eccentricity_harmonic_gain"]
+    )
 
 
 def eccentricity_fourier(table):
@@ -84,5 +85,5 @@ def eccentricity_fourier(table):
             rest = np.delete(np.abs(spec), [0, 2])
             if rest.size and rest.max() > 1e-12 * max(1.0, np.abs(spec).max()):
                 raise ValueError("eccentricity map has harmonics beyond the second")
-            out[i, 3 * k:3 * k + 3] = (spec[0].real, 2 * spec[2].real, -2 * spec[2].imag)
+            out[i, 3 * k : 3 * k + 3] = (spec[0].real, 2 * spec[2].real, -2 * spec[2].imag)
     return out

@@ -27,9 +27,9 @@ from __future__ import annotations
 
 import numpy as np
 
-N_FRACTION = 16      # grid points in the shorted-turn fraction W, [0, W_max]
-N_SPEED = 32         # grid points in electrical speed w, [0, w_max]
-N_VALUES = 8         # Re G_I, Im G_I, Re G_E, Im G_E, P_II, P_EE, Re P_IE, Im P_IE
+N_FRACTION = 16  # grid points in the shorted-turn fraction W, [0, W_max]
+N_SPEED = 32  # grid points in electrical speed w, [0, w_max]
+N_VALUES = 8  # Re G_I, Im G_I, Re G_E, Im G_E, P_II, P_EE, Re P_IE, Im P_IE
 
 
 def solve_phase_a(w_frac, omega_e, r, l, r_f, i_nom, e):
@@ -38,7 +38,7 @@ def solve_phase_a(w_frac, omega_e, r, l, r_f, i_nom, e):
     z = r + 1j * omega_e * l
     v = z * i_nom + e
     z_h = (1.0 - w_frac) * (r + 1j * omega_e * (1.0 - w_frac) * l)
-    z_s = w_frac * r + 1j * omega_e * w_frac ** 2 * l
+    z_s = w_frac * r + 1j * omega_e * w_frac**2 * l
     # shorted section in parallel with R_f, driven by its EMF W e:  U = (z_s I_a + W e) r_f/(z_s + r_f)
     k = r_f / (z_s + r_f)
     i_a = (v - (1.0 - w_frac) * e - w_frac * e * k) / (z_h + z_s * k)
@@ -50,8 +50,7 @@ def solve_phase_a(w_frac, omega_e, r, l, r_f, i_nom, e):
 
 def phase_dissipation(w_frac, r, r_f, i_a, i_s, i_f):
     """Cycle-average copper loss [W] of the faulty phase (peak phasors)."""
-    return 0.5 * ((1.0 - w_frac) * r * abs(i_a) ** 2 + w_frac * r * abs(i_s) ** 2
-                  + r_f * abs(i_f) ** 2)
+    return 0.5 * ((1.0 - w_frac) * r * abs(i_a) ** 2 + w_frac * r * abs(i_s) ** 2 + r_f * abs(i_f) ** 2)
 
 
 def build_tts_map(r, l, r_f, w_max, omega_e_max):
@@ -81,7 +80,11 @@ def tts_map_for(params):
     omega_e_max = 1.25 * params["motor.pole_pairs"] * params["motor.max_speed_rad_s"]
     r = params["motor.resistance_ohm"]
     l = 0.5 * (params["motor.d_inductance_h"] + params["motor.q_inductance_h"])
-    return build_tts_map(r, l, params["faults.tts_short_resistance_ohm"], w_max, omega_e_max), w_max, omega_e_max
+    return (
+        build_tts_map(r, l, params["faults.tts_short_resistance_ohm"], w_max, omega_e_max),
+        w_max,
+        omega_e_max,
+    )
 
 
 def simulate_three_phase(w_frac, omega_e, r, l, r_f, i_nom, e, periods=40, steps_per_period=400):
@@ -100,7 +103,7 @@ def simulate_three_phase(w_frac, omega_e, r, l, r_f, i_nom, e, periods=40, steps
         return (ph * np.exp(1j * (omega_e * t - shift))).real
 
     lh = (1.0 - w_frac) ** 2 * l
-    ls = w_frac ** 2 * l
+    ls = w_frac**2 * l
     rh = (1.0 - w_frac) * r
     rs = w_frac * r
 
@@ -118,8 +121,7 @@ def simulate_three_phase(w_frac, omega_e, r, l, r_f, i_nom, e, periods=40, steps
     period = 2.0 * np.pi / omega_e
     t_end = periods * period
     t_eval = np.linspace(t_end - period, t_end, steps_per_period, endpoint=False)
-    sol = solve_ivp(rhs, (0.0, t_end), [0.0, 0.0], method="Radau", rtol=1e-10, atol=1e-12,
-                    t_eval=t_eval)
+    sol = solve_ivp(rhs, (0.0, t_end), [0.0, 0.0], method="Radau", rtol=1e-10, atol=1e-12, t_eval=t_eval)
     ia = sol.y[0]
     # phasor by Fourier projection over one period
     return 2.0 * np.mean(ia * np.exp(-1j * omega_e * t_eval))

@@ -32,7 +32,7 @@ from ironbird.core import layout as L
 
 
 def _command(k: int) -> float:
-    return 0.0005 if (k // 250) % 2 else -0.0005      # the host's square wave (fmi2_host.c)
+    return 0.0005 if (k // 250) % 2 else -0.0005  # the host's square wave (fmi2_host.c)
 
 
 def _cpu_name() -> str:
@@ -44,6 +44,7 @@ def _cpu_name() -> str:
     except OSError:
         pass
     import platform
+
     return platform.processor() or platform.machine()
 
 
@@ -52,8 +53,9 @@ def _best_mean(samples):
     return {"mean_ns": float(s.mean()), "min_ns": float(s.min())}
 
 
-def run_fmu_bench(level: str = "full", frames: int = 5000, repeats: int = 10, params=None,
-                  cpu: str | None = None) -> dict:
+def run_fmu_bench(
+    level: str = "full", frames: int = 5000, repeats: int = 10, params=None, cpu: str | None = None
+) -> dict:
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -72,14 +74,30 @@ def run_fmu_bench(level: str = "full", frames: int = 5000, repeats: int = 10, pa
         md = read_model_description(str(path))
         so = root / "fmu/binaries/linux64/ironbird_ema.so"
         host = build.compile_host(root / "fmi2_host")
-        proc = subprocess.run([str(host), str(so), md.guid, (root / "fmu").as_uri(), str(frames),
-                               repr(h), "bench", str(repeats)], capture_output=True, text=True)
+        proc = subprocess.run(
+            [
+                str(host),
+                str(so),
+                md.guid,
+                (root / "fmu").as_uri(),
+                str(frames),
+                repr(h),
+                "bench",
+                str(repeats),
+            ],
+            capture_output=True,
+            text=True,
+        )
         if proc.returncode != 0:
             raise RuntimeError(f"fmi2_host failed: {proc.stderr}")
         c_host = json.loads(proc.stdout)
 
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(root / "fmu"),
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
+        fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=str(root / "fmu"),
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName="bench",
+        )
         vin = [L.IN_POSITION_CMD]
         vout = list(range(1000, 1000 + L.N_OUTPUTS))
         frame_samples, step_samples = [], []
@@ -90,7 +108,7 @@ def run_fmu_bench(level: str = "full", frames: int = 5000, repeats: int = 10, pa
             fmu.enterInitializationMode()
             fmu.exitInitializationMode()
 
-        fmu.instantiate()        # once: FMPy's freeInstance also unloads the library
+        fmu.instantiate()  # once: FMPy's freeInstance also unloads the library
         for r in range(repeats + 1):
             restart()
             t0 = time.perf_counter_ns()
@@ -133,8 +151,12 @@ def run_fmu_bench(level: str = "full", frames: int = 5000, repeats: int = 10, pa
             py_samples.append(t_py)
             kernel_samples.append(t_k)
     return {
-        "level": model.level.name, "version": model.level.version, "frames": frames,
-        "steps_per_frame": n_sub, "repeats": repeats, "cpu": _cpu_name(),
+        "level": model.level.name,
+        "version": model.level.version,
+        "frames": frames,
+        "steps_per_frame": n_sub,
+        "repeats": repeats,
+        "cpu": _cpu_name(),
         "target_cpu": cpu or build.DEFAULT_CPU,
         "c_host": {"mean_ns": c_host["mean_ns_per_do_step"], "min_ns": c_host["min_ns_per_do_step"]},
         "fmpy_frame": _best_mean(frame_samples),
@@ -148,34 +170,39 @@ def run_fmu_bench(level: str = "full", frames: int = 5000, repeats: int = 10, pa
 
 
 def format_report(rep: dict) -> str:
-    rows = [("C host: fmi2SetReal + fmi2DoStep + fmi2GetReal", "c_host"),
-            ("FMPy FMU2Slave: setReal + doStep + getReal", "fmpy_frame"),
-            ("FMPy FMU2Slave: doStep alone", "fmpy_do_step"),
-            ("in-process Model.step_n(24) from Python", "in_process_step_n"),
-            ("in-process kernel alone (compiled loop)", "in_process_kernel")]
-    lines = [f"FMU doStep, level {rep['level']} ({rep['version']}): {rep['frames']} frames of "
-             f"{rep['steps_per_frame']} steps (2 ms) x {rep['repeats']} runs, {rep['cpu']}, "
-             f"FMU object for {rep['target_cpu']}",
-             f"{'':52s} {'mean us':>8s} {'best us':>8s} {'ns/step':>8s} {'budget':>7s}"]
+    rows = [
+        ("C host: fmi2SetReal + fmi2DoStep + fmi2GetReal", "c_host"),
+        ("FMPy FMU2Slave: setReal + doStep + getReal", "fmpy_frame"),
+        ("FMPy FMU2Slave: doStep alone", "fmpy_do_step"),
+        ("in-process Model.step_n(24) from Python", "in_process_step_n"),
+        ("in-process kernel alone (compiled loop)", "in_process_kernel"),
+    ]
+    lines = [
+        f"FMU doStep, level {rep['level']} ({rep['version']}): {rep['frames']} frames of "
+        f"{rep['steps_per_frame']} steps (2 ms) x {rep['repeats']} runs, {rep['cpu']}, "
+        f"FMU object for {rep['target_cpu']}",
+        f"{'':52s} {'mean us':>8s} {'best us':>8s} {'ns/step':>8s} {'budget':>7s}",
+    ]
     for text, key in rows:
         r = rep[key]
-        lines.append(f"{text:52s} {r['mean_ns'] / 1e3:8.2f} {r['min_ns'] / 1e3:8.2f} "
-                     f"{r['mean_ns'] / rep['steps_per_frame']:8.1f} "
-                     f"{r['mean_ns'] / 2e6 * 100:6.2f}%")
-    lines.append("budget: share of the 2 ms frame; ns/step: mean / 24; C host and in-process "
-                 "final rod position " + ("identical" if rep["same_final_rod_position"]
-                                          else "DIFFERENT"))
+        lines.append(
+            f"{text:52s} {r['mean_ns'] / 1e3:8.2f} {r['min_ns'] / 1e3:8.2f} "
+            f"{r['mean_ns'] / rep['steps_per_frame']:8.1f} "
+            f"{r['mean_ns'] / 2e6 * 100:6.2f}%"
+        )
+    lines.append(
+        "budget: share of the 2 ms frame; ns/step: mean / 24; C host and in-process "
+        "final rod position " + ("identical" if rep["same_final_rod_position"] else "DIFFERENT")
+    )
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m ironbird.fmu.bench", description=__doc__.split(
-        "\n")[0])
+    p = argparse.ArgumentParser(prog="python -m ironbird.fmu.bench", description=__doc__.split("\n")[0])
     p.add_argument("--level", default="full")
     p.add_argument("--frames", type=int, default=5000)
     p.add_argument("--repeats", type=int, default=10)
-    p.add_argument("--cpu", default=None, help="LLVM target CPU of the FMU object "
-                                               "(default x86-64)")
+    p.add_argument("--cpu", default=None, help="LLVM target CPU of the FMU object (default x86-64)")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     rep = run_fmu_bench(args.level, args.frames, args.repeats, cpu=args.cpu)

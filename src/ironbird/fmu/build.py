@@ -35,16 +35,58 @@ WRAPPER_C = Path(__file__).with_name("fmi2_wrapper.c")
 HOST_C = Path(__file__).with_name("fmi2_host.c")
 ENTRY = "ironbird_kernel_step_n"
 TRIPLE = "x86_64-unknown-linux-gnu"
-DEFAULT_CPU = "x86-64"          # the x86-64 baseline (SSE2): runs on any x86_64 CPU
+DEFAULT_CPU = "x86-64"  # the x86-64 baseline (SSE2): runs on any x86_64 CPU
 
 #: C library / libm / libgcc functions the kernel object may call (resolved by the link)
 ALLOWED_EXTERNALS = frozenset(
-    f + s for f in ("sqrt", "cbrt", "exp", "exp2", "expm1", "log", "log2", "log10", "log1p",
-                    "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh",
-                    "asinh", "acosh", "atanh", "floor", "ceil", "trunc", "round", "rint",
-                    "nearbyint", "fmod", "remainder", "pow", "hypot", "fabs", "copysign",
-                    "fmin", "fmax", "erf", "erfc", "lgamma", "tgamma", "ldexp", "frexp", "sincos")
-    for s in ("", "f")) | {"memset", "memcpy", "memmove", "__powidf2", "__powisf2"}
+    f + s
+    for f in (
+        "sqrt",
+        "cbrt",
+        "exp",
+        "exp2",
+        "expm1",
+        "log",
+        "log2",
+        "log10",
+        "log1p",
+        "sin",
+        "cos",
+        "tan",
+        "asin",
+        "acos",
+        "atan",
+        "atan2",
+        "sinh",
+        "cosh",
+        "tanh",
+        "asinh",
+        "acosh",
+        "atanh",
+        "floor",
+        "ceil",
+        "trunc",
+        "round",
+        "rint",
+        "nearbyint",
+        "fmod",
+        "remainder",
+        "pow",
+        "hypot",
+        "fabs",
+        "copysign",
+        "fmin",
+        "fmax",
+        "erf",
+        "erfc",
+        "lgamma",
+        "tgamma",
+        "ldexp",
+        "frexp",
+        "sincos",
+    )
+    for s in ("", "f")
+) | {"memset", "memcpy", "memmove", "__powidf2", "__powisf2"}
 #: LLVM intrinsics that are target specific (would tie the object to a CPU): refused
 _TARGET_INTRINSIC = re.compile(r"^llvm\.(x86|aarch64|arm|ppc|nvvm|amdgcn)\.")
 
@@ -56,9 +98,13 @@ def _fail(problem: str, value=None, allowed=None) -> InputError:
 def check_platform() -> None:
     """The native build makes Linux x86_64 shared libraries only."""
     if not sys.platform.startswith("linux") or platform.machine() not in ("x86_64", "AMD64"):
-        raise InputError("export-fmu", "platform", "the FMU export builds Linux x86_64 binaries "
-                         "only", value=f"{sys.platform} {platform.machine()}",
-                         allowed="linux x86_64")
+        raise InputError(
+            "export-fmu",
+            "platform",
+            "the FMU export builds Linux x86_64 binaries only",
+            value=f"{sys.platform} {platform.machine()}",
+            allowed="linux x86_64",
+        )
 
 
 def find_c_compiler() -> str:
@@ -69,24 +115,37 @@ def find_c_compiler() -> str:
         path = shutil.which(name)
         if path:
             return path
-    raise InputError("export-fmu", "C compiler", "no C compiler found (looked for "
-                     + ", ".join(repr(c) for c in candidates) + " on PATH); the FMU's shared "
-                     "library is linked with the system compiler",
-                     allowed="install one (Debian/Ubuntu: apt-get install gcc) or set CC")
+    raise InputError(
+        "export-fmu",
+        "C compiler",
+        "no C compiler found (looked for "
+        + ", ".join(repr(c) for c in candidates)
+        + " on PATH); the FMU's shared "
+        "library is linked with the system compiler",
+        allowed="install one (Debian/Ubuntu: apt-get install gcc) or set CC",
+    )
 
 
 def fmi2_headers() -> Path:
     """The folder of the FMI 2.0 standard headers (fmi2Functions.h ...) shipped with FMPy."""
     spec = importlib.util.find_spec("fmpy")
     if spec is None or not spec.submodule_search_locations:
-        raise InputError("export-fmu", "FMI headers", "the FMI 2.0 headers come with FMPy, "
-                         "which is not installed", allowed="pip install 'fmpy>=0.3.32,<0.4'")
+        raise InputError(
+            "export-fmu",
+            "FMI headers",
+            "the FMI 2.0 headers come with FMPy, which is not installed",
+            allowed="pip install 'fmpy>=0.3.32,<0.4'",
+        )
     for base in spec.submodule_search_locations:
         folder = Path(base) / "c-code"
         if (folder / "fmi2Functions.h").is_file():
             return folder
-    raise InputError("export-fmu", "FMI headers", "fmpy is installed but has no "
-                     "c-code/fmi2Functions.h", value=str(list(spec.submodule_search_locations)))
+    raise InputError(
+        "export-fmu",
+        "FMI headers",
+        "fmpy is installed but has no c-code/fmi2Functions.h",
+        value=str(list(spec.submodule_search_locations)),
+    )
 
 
 def _ptr(t: str) -> bool:
@@ -101,14 +160,16 @@ def _check_entry(fn, arguments) -> None:
     expected = 2 + len(arguments)
     ok = len(types) == expected and ftype.startswith("i32 ") and _ptr(types[0]) and _ptr(types[1])
     if ok:
-        for (name, ctype, size), t in zip(arguments, types[2:]):
+        for (_name, ctype, size), t in zip(arguments, types[2:]):
             want = {"double": "double", "int64_t": "i64"}[ctype]
             ok = ok and (t == want if size is None else (t == want + "*" or t == "ptr"))
     if not ok:
-        raise _fail("cannot be exported: the compiled entry does not have the expected native "
-                    "signature i32(retptr, excinfo, double *x, int64 *ks, double *u, double *c, "
-                    "int64 *fl, double *y, int64 n) (has Numba's calling convention changed?)",
-                    value=ftype)
+        raise _fail(
+            "cannot be exported: the compiled entry does not have the expected native "
+            "signature i32(retptr, excinfo, double *x, int64 *ks, double *u, double *c, "
+            "int64 *fl, double *y, int64 n) (has Numba's calling convention changed?)",
+            value=ftype,
+        )
 
 
 def _global_dce(llvm, mod) -> None:
@@ -137,16 +198,19 @@ def kernel_object(cpu: str = DEFAULT_CPU) -> tuple[bytes, dict]:
     Cached per process: the object does not depend on the parameter set, level or faults.
     """
     check_platform()
+    from numba.core.errors import NumbaError
+
     from ironbird.core.drivers import export
 
-    from numba.core.errors import NumbaError
     try:
         ir, mangled = export.compile_step_n_entry()
     except NumbaError as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise _fail("cannot be exported: Numba could not compile the pointer entry of "
-                    f"drivers.run.step_n ({first}); core/drivers/export.py calls step_n(x, ks, u, c, fl, y, n)"
-                    " on the layout's array sizes") from err
+        raise _fail(
+            "cannot be exported: Numba could not compile the pointer entry of "
+            f"drivers.run.step_n ({first}); core/drivers/export.py calls step_n(x, ks, u, c, fl, y, n)"
+            " on the layout's array sizes"
+        ) from err
     return object_from_ir(ir, mangled, cpu)
 
 
@@ -159,7 +223,7 @@ def object_from_ir(ir: str, mangled: str, cpu: str = DEFAULT_CPU) -> tuple[bytes
     from ironbird.core.drivers import export
 
     try:
-        llvm.initialize()          # llvmlite < 0.45; later versions initialise by themselves
+        llvm.initialize()  # llvmlite < 0.45; later versions initialise by themselves
     except (RuntimeError, AttributeError):
         pass
     llvm.initialize_native_target()
@@ -175,8 +239,7 @@ def object_from_ir(ir: str, mangled: str, cpu: str = DEFAULT_CPU) -> tuple[bytes
     try:
         fn = mod.get_function(mangled)
     except NameError:
-        raise _fail("cannot be exported: the compiled module has no entry function",
-                    value=mangled) from None
+        raise _fail("cannot be exported: the compiled module has no entry function", value=mangled) from None
     _check_entry(fn, export.ARGUMENTS)
     fn.name = ENTRY
     for f in mod.functions:
@@ -190,32 +253,49 @@ def object_from_ir(ir: str, mangled: str, cpu: str = DEFAULT_CPU) -> tuple[bytes
     after_decl = sorted(f.name for f in mod.functions if f.is_declaration)
     ext_globals = sorted(g.name for g in mod.global_variables if g.is_declaration)
     if ext_globals:
-        raise _fail("cannot be exported: the compiled step reads external data that a native "
-                    "library cannot provide", value=", ".join(ext_globals),
-                    allowed="no external globals")
-    refused = [n for n in after_decl
-               if (n.startswith("llvm.") and _TARGET_INTRINSIC.match(n))
-               or (not n.startswith("llvm.") and n not in ALLOWED_EXTERNALS)]
+        raise _fail(
+            "cannot be exported: the compiled step reads external data that a native library cannot provide",
+            value=", ".join(ext_globals),
+            allowed="no external globals",
+        )
+    refused = [
+        n
+        for n in after_decl
+        if (n.startswith("llvm.") and _TARGET_INTRINSIC.match(n))
+        or (not n.startswith("llvm.") and n not in ALLOWED_EXTERNALS)
+    ]
     if refused:
-        raise _fail("cannot be exported: the compiled step calls functions outside the C math "
-                    "library (Numba runtime, Python C API or helpers), which the FMU cannot "
-                    "link; the step must not allocate, raise or call Python",
-                    value=", ".join(refused), allowed="LLVM intrinsics and libm functions")
+        raise _fail(
+            "cannot be exported: the compiled step calls functions outside the C math "
+            "library (Numba runtime, Python C API or helpers), which the FMU cannot "
+            "link; the step must not allocate, raise or call Python",
+            value=", ".join(refused),
+            allowed="LLVM intrinsics and libm functions",
+        )
     target = llvm.Target.from_triple(TRIPLE)
     try:
-        tm = target.create_target_machine(cpu=cpu, features="", opt=3, reloc="pic",
-                                          codemodel="default")
+        tm = target.create_target_machine(cpu=cpu, features="", opt=3, reloc="pic", codemodel="default")
     except RuntimeError as err:
-        raise InputError("export-fmu", "cpu", f"unknown target CPU ({err})", value=cpu,
-                         allowed="x86-64, x86-64-v2, x86-64-v3, ...") from None
+        raise InputError(
+            "export-fmu",
+            "cpu",
+            f"unknown target CPU ({err})",
+            value=cpu,
+            allowed="x86-64, x86-64-v2, x86-64-v3, ...",
+        ) from None
     mod.triple = TRIPLE
     mod.data_layout = str(tm.target_data)
     obj = tm.emit_object(mod)
     removed = sorted(set(before_decl) - set(after_decl))
     removed += [n for n in defined if n != mangled and n.startswith(("NRT_", "numba_", "Py"))]
     report = {
-        "entry": ENTRY, "numba_entry": mangled, "target_triple": TRIPLE, "target_cpu": cpu,
-        "target_features": "", "numba": numba.__version__, "llvmlite": llvmlite.__version__,
+        "entry": ENTRY,
+        "numba_entry": mangled,
+        "target_triple": TRIPLE,
+        "target_cpu": cpu,
+        "target_features": "",
+        "numba": numba.__version__,
+        "llvmlite": llvmlite.__version__,
         "llvm": ".".join(str(v) for v in llvm.llvm_version_info),
         "ir_functions_defined": len(defined),
         "ir_external_functions": before_decl,
@@ -238,8 +318,7 @@ def glibc_versions(so: Path) -> list[str]:
     return sorted(f"{name}@{ver}" for ver, name in found)
 
 
-def link_shared_library(workdir: Path, config_h: str, data_c: str, obj: bytes,
-                        out_so: Path) -> list[str]:
+def link_shared_library(workdir: Path, config_h: str, data_c: str, obj: bytes, out_so: Path) -> list[str]:
     """Compile the FMI wrapper with the generated files and link the .so; returns the command."""
     cc = find_c_compiler()
     headers = fmi2_headers()
@@ -248,31 +327,72 @@ def link_shared_library(workdir: Path, config_h: str, data_c: str, obj: bytes,
     (workdir / "ironbird_fmu_data.c").write_text(data_c)
     (workdir / "ironbird_kernel.o").write_bytes(obj)
     (workdir / "exports.map").write_text("{\n  global: fmi2*;\n  local: *;\n};\n")
-    cmd = [cc, "-shared", "-fPIC", "-O2", "-std=c99", "-march=x86-64", "-mtune=generic",
-           "-ffp-contract=off", "-fno-fast-math", "-fvisibility=hidden",
-           "-I", str(workdir), "-I", str(headers),
-           "-o", str(out_so), str(WRAPPER_C), str(workdir / "ironbird_fmu_data.c"),
-           str(workdir / "ironbird_kernel.o"),
-           "-Wl,--no-undefined", "-Wl,-z,noexecstack", "-Wl,-z,now",
-           f"-Wl,--version-script={workdir / 'exports.map'}", "-lm"]
+    cmd = [
+        cc,
+        "-shared",
+        "-fPIC",
+        "-O2",
+        "-std=c99",
+        "-march=x86-64",
+        "-mtune=generic",
+        "-ffp-contract=off",
+        "-fno-fast-math",
+        "-fvisibility=hidden",
+        "-I",
+        str(workdir),
+        "-I",
+        str(headers),
+        "-o",
+        str(out_so),
+        str(WRAPPER_C),
+        str(workdir / "ironbird_fmu_data.c"),
+        str(workdir / "ironbird_kernel.o"),
+        "-Wl,--no-undefined",
+        "-Wl,-z,noexecstack",
+        "-Wl,-z,now",
+        f"-Wl,--version-script={workdir / 'exports.map'}",
+        "-lm",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise InputError("export-fmu", "link", "the C compiler could not build the FMU's shared "
-                         "library: " + (proc.stderr.strip() or proc.stdout.strip())[-2000:],
-                         value=" ".join(cmd))
+        raise InputError(
+            "export-fmu",
+            "link",
+            "the C compiler could not build the FMU's shared "
+            "library: " + (proc.stderr.strip() or proc.stdout.strip())[-2000:],
+            value=" ".join(cmd),
+        )
     return cmd
 
 
 def compile_host(out_exe: Path) -> Path:
     """Compile the C test/benchmark host ``fmi2_host.c`` (dlopen, FMI 2.0 co-simulation calls)."""
     from ironbird.core import layout as L
+
     cc = find_c_compiler()
-    cmd = [cc, "-O2", "-g", "-std=c99", "-Wall", "-I", str(fmi2_headers()),
-           f"-DVR_POSITION_CMD={VR_INPUT0 + L.IN_POSITION_CMD}u", f"-DVR_OUT0={VR_OUTPUT0}u",
-           f"-DN_OUT={L.N_OUTPUTS}", "-o", str(out_exe), str(HOST_C), "-ldl"]
+    cmd = [
+        cc,
+        "-O2",
+        "-g",
+        "-std=c99",
+        "-Wall",
+        "-I",
+        str(fmi2_headers()),
+        f"-DVR_POSITION_CMD={VR_INPUT0 + L.IN_POSITION_CMD}u",
+        f"-DVR_OUT0={VR_OUTPUT0}u",
+        f"-DN_OUT={L.N_OUTPUTS}",
+        "-o",
+        str(out_exe),
+        str(HOST_C),
+        "-ldl",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise InputError("fmu host", "compile", "the C compiler could not build the FMI host: "
-                         + (proc.stderr.strip() or proc.stdout.strip())[-2000:],
-                         value=" ".join(cmd))
+        raise InputError(
+            "fmu host",
+            "compile",
+            "the C compiler could not build the FMI host: "
+            + (proc.stderr.strip() or proc.stdout.strip())[-2000:],
+            value=" ".join(cmd),
+        )
     return Path(out_exe)

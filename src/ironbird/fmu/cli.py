@@ -19,23 +19,41 @@ def cmd_export_fmu(args) -> int:
     from ironbird.params import load_params
 
     params = load_params(args.params, args.set or ())
-    path = export_fmu(params, args.level, args.fault or (), args.step, args.out,
-                      rod_position_m=args.rod_position)
+    path = export_fmu(
+        params, args.level, args.fault or (), args.step, args.out, rod_position_m=args.rod_position
+    )
     meta = fmu_metadata(path)
     if args.json:
-        print(json.dumps({k: meta[k] for k in (
-            "guid", "level", "version", "faults", "communication_step_s",
-            "steps_per_communication_step", "requires_glibc")} | {"fmu": str(path)}))
+        print(
+            json.dumps(
+                {
+                    k: meta[k]
+                    for k in (
+                        "guid",
+                        "level",
+                        "version",
+                        "faults",
+                        "communication_step_s",
+                        "steps_per_communication_step",
+                        "requires_glibc",
+                    )
+                }
+                | {"fmu": str(path)}
+            )
+        )
         return 0
-    faults = ", ".join(f"{k}={v:g}" for k, v in meta["start_values"].items()
-                       if k in FAULT_INPUTS and v)
-    print(f"wrote {path}: FMI 2.0 co-simulation, level {meta['level']} ({meta['version']}), "
-          f"{meta['steps_per_communication_step']} steps of 1/{meta['step_rate_hz']:g} s per "
-          f"{meta['communication_step_s']:g} s communication step"
-          + (f", fault start values {faults}" if faults else ""))
-    print(f"  binary: binaries/linux64/{meta['model_identifier']}.so (Linux x86_64, "
-          f"{meta['native']['target_cpu']}, glibc >= {meta['requires_glibc']}); "
-          f"guid {meta['guid']}")
+    faults = ", ".join(f"{k}={v:g}" for k, v in meta["start_values"].items() if k in FAULT_INPUTS and v)
+    print(
+        f"wrote {path}: FMI 2.0 co-simulation, level {meta['level']} ({meta['version']}), "
+        f"{meta['steps_per_communication_step']} steps of 1/{meta['step_rate_hz']:g} s per "
+        f"{meta['communication_step_s']:g} s communication step"
+        + (f", fault start values {faults}" if faults else "")
+    )
+    print(
+        f"  binary: binaries/linux64/{meta['model_identifier']}.so (Linux x86_64, "
+        f"{meta['native']['target_cpu']}, glibc >= {meta['requires_glibc']}); "
+        f"guid {meta['guid']}"
+    )
     return 0
 
 
@@ -43,27 +61,47 @@ def register(subparsers) -> None:
     """Add ``export-fmu`` to the ``ironbird`` subcommands."""
     from ironbird.core.catalog import FAULTS
     from ironbird.fmu.exporter import DEFAULT_STEP_S, FAULT_INPUTS
+
     s = subparsers.add_parser(
-        "export-fmu", help="export the real-time model as an FMI 2.0 co-simulation FMU",
+        "export-fmu",
+        help="export the real-time model as an FMI 2.0 co-simulation FMU",
         description="Build an FMI 2.0 co-simulation FMU (Linux x86_64 shared library) of one "
-                    "actuator: the compiled step with the parameter set, level and fault start "
-                    "values baked in.  Needs a C compiler (cc/gcc) and FMPy's FMI headers.")
+        "actuator: the compiled step with the parameter set, level and fault start "
+        "values baked in.  Needs a C compiler (cc/gcc) and FMPy's FMI headers.",
+    )
     s.add_argument("--params", metavar="FILE", help="parameter set (default: reference)")
-    s.add_argument("--set", action="append", metavar="GROUP.KEY=VALUE",
-                   help="override one parameter (repeatable)")
-    s.add_argument("--level", default="full",
-                   help="fidelity level (default full); V15-V22 hold their fault input's start "
-                        "value (see `ironbird levels`)")
-    s.add_argument("--fault", action="append", metavar="NAME=SEVERITY",
-                   help="start value of a fault input (repeatable): NAME is an input "
-                        f"({', '.join(FAULT_INPUTS)}) or a fault code "
-                        f"({', '.join(f.code for f in FAULTS)}); MBDO = switch 1..6, "
-                        "MTBCKL=1, REBCKL=1")
-    s.add_argument("--step", type=float, default=DEFAULT_STEP_S, metavar="SECONDS",
-                   help="communication step, a whole multiple of the model step 1/12000 s "
-                        "(default 0.002 s = 24 steps)")
-    s.add_argument("--rod-position", type=float, default=0.0, metavar="M",
-                   help="initial rod position [m] (default 0: at rest, surface in equilibrium)")
+    s.add_argument(
+        "--set", action="append", metavar="GROUP.KEY=VALUE", help="override one parameter (repeatable)"
+    )
+    s.add_argument(
+        "--level",
+        default="full",
+        help="fidelity level (default full); V15-V22 hold their fault input's start "
+        "value (see `ironbird levels`)",
+    )
+    s.add_argument(
+        "--fault",
+        action="append",
+        metavar="NAME=SEVERITY",
+        help="start value of a fault input (repeatable): NAME is an input "
+        f"({', '.join(FAULT_INPUTS)}) or a fault code "
+        f"({', '.join(f.code for f in FAULTS)}); MBDO = switch 1..6, "
+        "MTBCKL=1, REBCKL=1",
+    )
+    s.add_argument(
+        "--step",
+        type=float,
+        default=DEFAULT_STEP_S,
+        metavar="SECONDS",
+        help="communication step, a whole multiple of the model step 1/12000 s (default 0.002 s = 24 steps)",
+    )
+    s.add_argument(
+        "--rod-position",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="initial rod position [m] (default 0: at rest, surface in equilibrium)",
+    )
     s.add_argument("--out", required=True, metavar="NAME.fmu", help="the FMU file to write")
     s.add_argument("--json", action="store_true", help="print a JSON summary")
     s.set_defaults(func=cmd_export_fmu)

@@ -43,7 +43,7 @@ from ironbird.fmu.references import VR_INPUT0, VR_OUTPUT0, VR_PARAM0
 
 MODEL_IDENTIFIER = "ironbird_ema"
 DEFAULT_STEP_S = 0.002
-MAX_SECONDS_PER_CALL = 60.0           # bound of one doStep (the kernel loop runs h * rate steps)
+MAX_SECONDS_PER_CALL = 60.0  # bound of one doStep (the kernel loop runs h * rate steps)
 
 #: inputs that only take whole values (modes, switches) -> variability "discrete"
 DISCRETE_INPUTS = tuple(s.name for s in C.INPUTS if s.kind != "continuous")
@@ -67,11 +67,21 @@ def variable_names() -> tuple[tuple[str, ...], tuple[str, ...]]:
 # ---- units ------------------------------------------------------------------------------------------
 _BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 _DERIVED = {
-    "1": {}, "kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "A": {"A": 1}, "K": {"K": 1},
-    "rad": {"rad": 1}, "Hz": {"s": -1}, "N": {"kg": 1, "m": 1, "s": -2},
-    "J": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3},
-    "V": {"kg": 1, "m": 2, "s": -3, "A": -1}, "ohm": {"kg": 1, "m": 2, "s": -3, "A": -2},
-    "Wb": {"kg": 1, "m": 2, "s": -2, "A": -1}, "H": {"kg": 1, "m": 2, "s": -2, "A": -2},
+    "1": {},
+    "kg": {"kg": 1},
+    "m": {"m": 1},
+    "s": {"s": 1},
+    "A": {"A": 1},
+    "K": {"K": 1},
+    "rad": {"rad": 1},
+    "Hz": {"s": -1},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "J": {"kg": 1, "m": 2, "s": -2},
+    "W": {"kg": 1, "m": 2, "s": -3},
+    "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
+    "ohm": {"kg": 1, "m": 2, "s": -3, "A": -2},
+    "Wb": {"kg": 1, "m": 2, "s": -2, "A": -1},
+    "H": {"kg": 1, "m": 2, "s": -2, "A": -2},
 }
 
 
@@ -120,9 +130,13 @@ def si_exponents(unit: str) -> dict[str, int]:
         if pos != len(tokens):
             raise ValueError(unit)
     except (ValueError, IndexError):
-        raise InputError("export-fmu", "unit", "cannot express this unit in SI base units for "
-                         "the modelDescription's UnitDefinitions", value=unit,
-                         allowed=", ".join(_DERIVED) + " combined with * / ^ ( )") from None
+        raise InputError(
+            "export-fmu",
+            "unit",
+            "cannot express this unit in SI base units for the modelDescription's UnitDefinitions",
+            value=unit,
+            allowed=", ".join(_DERIVED) + " combined with * / ^ ( )",
+        ) from None
     return e
 
 
@@ -145,9 +159,17 @@ def parse_faults(faults, level) -> dict[str, float]:
     for item in items:
         if isinstance(item, str):
             if "=" not in item:
-                raise InputError("--fault", item, "expected NAME=SEVERITY", value=item,
-                                 allowed="an input name (" + ", ".join(FAULT_INPUTS)
-                                 + ") or a fault code (" + ", ".join(codes) + ")")
+                raise InputError(
+                    "--fault",
+                    item,
+                    "expected NAME=SEVERITY",
+                    value=item,
+                    allowed="an input name ("
+                    + ", ".join(FAULT_INPUTS)
+                    + ") or a fault code ("
+                    + ", ".join(codes)
+                    + ")",
+                )
             name, text = (s.strip() for s in item.split("=", 1))
             try:
                 severity = float(text)
@@ -163,32 +185,57 @@ def parse_faults(faults, level) -> dict[str, float]:
             inp = fault.input
             if sum(f.input == inp for f in C.FAULTS) > 1:
                 if severity not in (0.0, 1.0):
-                    raise InputError("--fault", code, f"selects a {inp} variant: 0 off, 1 on",
-                                     value=severity, allowed="0 or 1")
+                    raise InputError(
+                        "--fault",
+                        code,
+                        f"selects a {inp} variant: 0 off, 1 on",
+                        value=severity,
+                        allowed="0 or 1",
+                    )
                 severity *= fault.on_value
             label = code
         elif name in FAULT_INPUTS:
             inp, label = name, name
         else:
-            raise InputError("--fault", name, "unknown fault", value=name,
-                             allowed=", ".join(FAULT_INPUTS) + ", " + ", ".join(codes),
-                             suggestion=close_match(name, list(FAULT_INPUTS) + list(codes)))
+            raise InputError(
+                "--fault",
+                name,
+                "unknown fault",
+                value=name,
+                allowed=", ".join(FAULT_INPUTS) + ", " + ", ".join(codes),
+                suggestion=close_match(name, list(FAULT_INPUTS) + list(codes)),
+            )
         lo, hi = L.INPUT_RANGES[inp]
         if not (math.isfinite(severity) and lo <= severity <= hi):
-            raise InputError("--fault", label, f"severity of {inp} out of range", value=severity,
-                             allowed=f"[{lo:g}, {hi:g}]")
+            raise InputError(
+                "--fault",
+                label,
+                f"severity of {inp} out of range",
+                value=severity,
+                allowed=f"[{lo:g}, {hi:g}]",
+            )
         if inp in DISCRETE_INPUTS and severity != round(severity):
-            raise InputError("--fault", label, f"{inp} takes whole values", value=severity,
-                             allowed=f"{int(lo)} ... {int(hi)}")
+            raise InputError(
+                "--fault",
+                label,
+                f"{inp} takes whole values",
+                value=severity,
+                allowed=f"{int(lo)} ... {int(hi)}",
+            )
         if inp in origin:
-            raise InputError("--fault", label, f"sets {inp} again (already set by "
-                             f"{origin[inp]})", value=severity)
+            raise InputError(
+                "--fault", label, f"sets {inp} again (already set by {origin[inp]})", value=severity
+            )
         need = _min_level(inp)
         if severity != 0.0 and any(a < b for a, b in zip(level.flags, need.flags)):
-            raise InputError("--fault", label, f"has no effect at level {level.name} "
-                             f"({level.version}): {inp} is modelled from level {need.name} on",
-                             value=severity, allowed=f"--level {need.name} or above (V15-V22: "
-                             "full with a fault)")
+            raise InputError(
+                "--fault",
+                label,
+                f"has no effect at level {level.name} "
+                f"({level.version}): {inp} is modelled from level {need.name} on",
+                value=severity,
+                allowed=f"--level {need.name} or above (V15-V22: full with a fault)",
+            )
         origin[inp] = label
         out[inp] = severity
     return out
@@ -197,6 +244,7 @@ def parse_faults(faults, level) -> dict[str, float]:
 def _min_level(inp: str):
     """The lowest level that models every fault ``inp`` injects (its kernel flags)."""
     from ironbird.sim.levels import get_level
+
     levels = [get_level(f.min_level) for f in C.FAULTS if f.input == inp]
     return max(levels, key=lambda lev: sum(lev.flags))
 
@@ -213,10 +261,15 @@ def steps_per_call(step_s: float, rate_hz: float) -> int:
     if not (1 <= n <= max_n and abs(exact - n) <= 1e-9 * n):
         near = sorted({min(max(k, 1), max_n) for k in (math.floor(exact), math.ceil(exact))})
         nearest = ", ".join(f"{k / rate_hz:.9g} ({k} steps)" for k in near)
-        raise InputError("--step", "communication step", "must be a whole multiple of the model "
-                         f"step 1/{rate_hz:g} s", value=step_s, unit="s",
-                         allowed=f"k/{rate_hz:g} with k = 1 ... {max_n}, e.g. "
-                         f"{24 / rate_hz:g} (24 steps, the default); nearest: {nearest}")
+        raise InputError(
+            "--step",
+            "communication step",
+            f"must be a whole multiple of the model step 1/{rate_hz:g} s",
+            value=step_s,
+            unit="s",
+            allowed=f"k/{rate_hz:g} with k = 1 ... {max_n}, e.g. "
+            f"{24 / rate_hz:g} (24 steps, the default); nearest: {nearest}",
+        )
     return n
 
 
@@ -228,8 +281,9 @@ def _supply_voltage_parameter(ps, level, c_base):
     the very coefficient vector (bit for bit) that the parameter set with that voltage gives.
     Returns (parameter dict or None, reason).
     """
-    from ironbird.sim.coefficients import build_coefficients
     from ironbird.params import load_schema
+    from ironbird.sim.coefficients import build_coefficients
+
     spec = load_schema()["supply.voltage_v"]
     v0 = ps["supply.voltage_v"]
     m = ps["inverter.max_modulation"]
@@ -244,18 +298,25 @@ def _supply_voltage_parameter(ps, level, c_base):
         expect[L.C_VMAX] = m * v / math.sqrt(3.0)
         expect[L.C_INV_VDC] = 1.0 / v
         if not np.array_equal(c, expect):
-            changed = [L.COEFFS[i] if i < len(L.COEFFS) else str(i)
-                       for i in np.nonzero(c != c_base)[0]]
-            return None, ("supply.voltage_v enters other coefficients than v_dc, v_max, inv_vdc: "
-                          + ", ".join(changed))
-    apply = [f"    c[{L.C_VDC}] = p[0];",
-             f"    c[{L.C_VMAX}] = {_c_double(m)} * p[0] / sqrt(3.0);",
-             f"    c[{L.C_INV_VDC}] = 1.0 / p[0];"]
-    return {"name": "supply_voltage_v", "key": "supply.voltage_v", "unit": "V",
-            "start": float(v0), "min": float(spec.min), "max": float(spec.max),
-            "description": spec.meaning + " (recomputes v_dc, v_max, 1/v_dc at "
-                                          "fmi2ExitInitializationMode)",
-            "apply": apply}, "ok"
+            changed = [L.COEFFS[i] if i < len(L.COEFFS) else str(i) for i in np.nonzero(c != c_base)[0]]
+            return None, (
+                "supply.voltage_v enters other coefficients than v_dc, v_max, inv_vdc: " + ", ".join(changed)
+            )
+    apply = [
+        f"    c[{L.C_VDC}] = p[0];",
+        f"    c[{L.C_VMAX}] = {_c_double(m)} * p[0] / sqrt(3.0);",
+        f"    c[{L.C_INV_VDC}] = 1.0 / p[0];",
+    ]
+    return {
+        "name": "supply_voltage_v",
+        "key": "supply.voltage_v",
+        "unit": "V",
+        "start": float(v0),
+        "min": float(spec.min),
+        "max": float(spec.max),
+        "description": spec.meaning + " (recomputes v_dc, v_max, 1/v_dc at fmi2ExitInitializationMode)",
+        "apply": apply,
+    }, "ok"
 
 
 # ---- generated C ------------------------------------------------------------------------------------
@@ -275,7 +336,7 @@ def _c_array(ctype: str, name: str, values, per_line: int = 4) -> str:
         items = [f"INT64_C({int(v)})" for v in values]
     if not items:
         items = ["0"]
-    lines = [", ".join(items[i:i + per_line]) for i in range(0, len(items), per_line)]
+    lines = [", ".join(items[i : i + per_line]) for i in range(0, len(items), per_line)]
     return f"const {ctype} {name}[{len(items)}] = {{\n    " + ",\n    ".join(lines) + "\n};\n"
 
 
@@ -285,54 +346,78 @@ def _c_string(s: str) -> str:
 
 def _config_h(guid, model_name, rate_hz, n_sub, step_s, params, status_ok) -> str:
     from ironbird.core.drivers import export
-    proto = ", ".join(["void **retptr", "void **excinfo"]
-                      + [f"{ctype} {'*' if size is not None else ''}{name}"
-                         for name, ctype, size in export.ARGUMENTS])
+
+    proto = ", ".join(
+        ["void **retptr", "void **excinfo"]
+        + [f"{ctype} {'*' if size is not None else ''}{name}" for name, ctype, size in export.ARGUMENTS]
+    )
     n_params = len(params)
-    return "\n".join([
-        "/* generated by ironbird.fmu.exporter: do not edit */",
-        "#ifndef IRONBIRD_FMU_CONFIG_H", "#define IRONBIRD_FMU_CONFIG_H", "#include <stdint.h>",
-        f"#define IB_GUID {_c_string(guid)}",
-        f"#define IB_MODEL_NAME {_c_string(model_name)}",
-        f"#define IB_N_STATES {L.N_STATES}", f"#define IB_N_KSTATES {L.N_KSTATES}",
-        f"#define IB_N_INPUTS {L.N_INPUTS}u", f"#define IB_N_COEFFS {L.N_COEFFS}",
-        f"#define IB_N_FLAGS {L.N_FLAGS}", f"#define IB_N_OUTPUTS {L.N_OUTPUTS}u",
-        f"#define IB_N_PARAMS {n_params}u", f"#define IB_N_PARAMS_ALLOC {max(n_params, 1)}",
-        f"#define IB_VR_INPUT0 {VR_INPUT0}u", f"#define IB_VR_OUTPUT0 {VR_OUTPUT0}u",
-        f"#define IB_VR_PARAM0 {VR_PARAM0}u",
-        f"#define IB_STEP_RATE_HZ {_c_double(rate_hz)}",
-        f"#define IB_N_SUB {n_sub}", f"#define IB_COMMUNICATION_STEP_S {_c_double(step_s)}",
-        f"#define IB_MAX_STEPS_PER_CALL {int(round(MAX_SECONDS_PER_CALL * rate_hz))}",
-        f"#define IB_STATUS_OK {status_ok[0]}", f"#define IB_STATUS_NONE {status_ok[1]}",
-        "extern const double ib_coefficients[IB_N_COEFFS];",
-        "extern const int64_t ib_flags[IB_N_FLAGS];",
-        "extern const double ib_x0[IB_N_STATES];", "extern const int64_t ib_ks0[IB_N_KSTATES];",
-        "extern const double ib_u0[IB_N_INPUTS];", "extern const double ib_p0[IB_N_PARAMS_ALLOC];",
-        "extern const double ib_param_min[IB_N_PARAMS_ALLOC];",
-        "extern const double ib_param_max[IB_N_PARAMS_ALLOC];",
-        "extern const char *const ib_param_names[IB_N_PARAMS_ALLOC];",
-        "void ib_apply_parameters(double *c, const double *p);",
-        "/* the kernel: core.drivers.export's entry, Numba's native calling convention, from its LLVM IR */",
-        f"int32_t {build.ENTRY}({proto});",
-        "#endif", ""])
+    return "\n".join(
+        [
+            "/* generated by ironbird.fmu.exporter: do not edit */",
+            "#ifndef IRONBIRD_FMU_CONFIG_H",
+            "#define IRONBIRD_FMU_CONFIG_H",
+            "#include <stdint.h>",
+            f"#define IB_GUID {_c_string(guid)}",
+            f"#define IB_MODEL_NAME {_c_string(model_name)}",
+            f"#define IB_N_STATES {L.N_STATES}",
+            f"#define IB_N_KSTATES {L.N_KSTATES}",
+            f"#define IB_N_INPUTS {L.N_INPUTS}u",
+            f"#define IB_N_COEFFS {L.N_COEFFS}",
+            f"#define IB_N_FLAGS {L.N_FLAGS}",
+            f"#define IB_N_OUTPUTS {L.N_OUTPUTS}u",
+            f"#define IB_N_PARAMS {n_params}u",
+            f"#define IB_N_PARAMS_ALLOC {max(n_params, 1)}",
+            f"#define IB_VR_INPUT0 {VR_INPUT0}u",
+            f"#define IB_VR_OUTPUT0 {VR_OUTPUT0}u",
+            f"#define IB_VR_PARAM0 {VR_PARAM0}u",
+            f"#define IB_STEP_RATE_HZ {_c_double(rate_hz)}",
+            f"#define IB_N_SUB {n_sub}",
+            f"#define IB_COMMUNICATION_STEP_S {_c_double(step_s)}",
+            f"#define IB_MAX_STEPS_PER_CALL {int(round(MAX_SECONDS_PER_CALL * rate_hz))}",
+            f"#define IB_STATUS_OK {status_ok[0]}",
+            f"#define IB_STATUS_NONE {status_ok[1]}",
+            "extern const double ib_coefficients[IB_N_COEFFS];",
+            "extern const int64_t ib_flags[IB_N_FLAGS];",
+            "extern const double ib_x0[IB_N_STATES];",
+            "extern const int64_t ib_ks0[IB_N_KSTATES];",
+            "extern const double ib_u0[IB_N_INPUTS];",
+            "extern const double ib_p0[IB_N_PARAMS_ALLOC];",
+            "extern const double ib_param_min[IB_N_PARAMS_ALLOC];",
+            "extern const double ib_param_max[IB_N_PARAMS_ALLOC];",
+            "extern const char *const ib_param_names[IB_N_PARAMS_ALLOC];",
+            "void ib_apply_parameters(double *c, const double *p);",
+            "/* the kernel: core.drivers.export's entry, Numba's native calling convention,"
+            " from its LLVM IR */",
+            f"int32_t {build.ENTRY}({proto});",
+            "#endif",
+            "",
+        ]
+    )
 
 
 def _data_c(c, flags, x0, ks0, u0, params) -> str:
-    names = ", ".join(_c_string(p["name"]) for p in params) or "\"\""
+    names = ", ".join(_c_string(p["name"]) for p in params) or '""'
     body = [line for p in params for line in p["apply"]]
-    return "".join([
-        "/* generated by ironbird.fmu.exporter: the baked model data, do not edit */\n",
-        "#include <math.h>\n#include <stdint.h>\n#include \"ironbird_fmu_config.h\"\n\n",
-        _c_array("double", "ib_coefficients", c), _c_array("int64_t", "ib_flags", flags),
-        _c_array("double", "ib_x0", x0), _c_array("int64_t", "ib_ks0", ks0),
-        _c_array("double", "ib_u0", u0),
-        _c_array("double", "ib_p0", [p["start"] for p in params]),
-        _c_array("double", "ib_param_min", [p["min"] for p in params]),
-        _c_array("double", "ib_param_max", [p["max"] for p in params]),
-        f"const char *const ib_param_names[IB_N_PARAMS_ALLOC] = {{{names}}};\n\n",
-        "void ib_apply_parameters(double *c, const double *p)\n{\n",
-        "    (void)c;\n    (void)p;\n" if not body else "",
-        "\n".join(body) + ("\n" if body else ""), "}\n"])
+    return "".join(
+        [
+            "/* generated by ironbird.fmu.exporter: the baked model data, do not edit */\n",
+            '#include <math.h>\n#include <stdint.h>\n#include "ironbird_fmu_config.h"\n\n',
+            _c_array("double", "ib_coefficients", c),
+            _c_array("int64_t", "ib_flags", flags),
+            _c_array("double", "ib_x0", x0),
+            _c_array("int64_t", "ib_ks0", ks0),
+            _c_array("double", "ib_u0", u0),
+            _c_array("double", "ib_p0", [p["start"] for p in params]),
+            _c_array("double", "ib_param_min", [p["min"] for p in params]),
+            _c_array("double", "ib_param_max", [p["max"] for p in params]),
+            f"const char *const ib_param_names[IB_N_PARAMS_ALLOC] = {{{names}}};\n\n",
+            "void ib_apply_parameters(double *c, const double *p)\n{\n",
+            "    (void)c;\n    (void)p;\n" if not body else "",
+            "\n".join(body) + ("\n" if body else ""),
+            "}\n",
+        ]
+    )
 
 
 # ---- modelDescription.xml ---------------------------------------------------------------------------
@@ -341,31 +426,35 @@ def _num(v: float) -> str:
 
 
 def _model_description(guid, model_name, description, u0, step_s, params) -> str:
-    units = sorted({u for u in L.INPUT_UNITS + L.OUTPUT_UNITS} | {p["unit"] for p in params})
-    x = ['<?xml version="1.0" encoding="UTF-8"?>',
-         '<fmiModelDescription fmiVersion="2.0"'
-         f' modelName={quoteattr(model_name)} guid={quoteattr(guid)}'
-         f' description={quoteattr(description)}'
-         f' generationTool={quoteattr("ironbird " + __version__)}'
-         ' variableNamingConvention="flat" numberOfEventIndicators="0">',
-         f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false"'
-         ' canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false"'
-         ' maxOutputDerivativeOrder="0" canRunAsynchronuously="false"'
-         ' canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="false"'
-         ' canGetAndSetFMUstate="false" canSerializeFMUstate="false"'
-         ' providesDirectionalDerivative="false"/>',
-         '  <UnitDefinitions>']
+    units = sorted(set(L.INPUT_UNITS + L.OUTPUT_UNITS) | {p["unit"] for p in params})
+    x = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        '<fmiModelDescription fmiVersion="2.0"'
+        f" modelName={quoteattr(model_name)} guid={quoteattr(guid)}"
+        f" description={quoteattr(description)}"
+        f" generationTool={quoteattr('ironbird ' + __version__)}"
+        ' variableNamingConvention="flat" numberOfEventIndicators="0">',
+        f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false"'
+        ' canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false"'
+        ' maxOutputDerivativeOrder="0" canRunAsynchronuously="false"'
+        ' canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="false"'
+        ' canGetAndSetFMUstate="false" canSerializeFMUstate="false"'
+        ' providesDirectionalDerivative="false"/>',
+        "  <UnitDefinitions>",
+    ]
     for u in units:
         e = si_exponents(u)
         attrs = "".join(f' {b}="{e[b]}"' for b in _BASE if b in e)
-        x.append(f'    <Unit name={quoteattr(u)}><BaseUnit{attrs}/></Unit>')
-    x += ['  </UnitDefinitions>',
-          '  <LogCategories>',
-          '    <Category name="logStatusError" description="errors: bad calls, rejected values"/>',
-          '    <Category name="logAll" description="information (with debug logging on)"/>',
-          '  </LogCategories>',
-          f'  <DefaultExperiment startTime="0.0" stepSize="{_num(step_s)}"/>',
-          '  <ModelVariables>']
+        x.append(f"    <Unit name={quoteattr(u)}><BaseUnit{attrs}/></Unit>")
+    x += [
+        "  </UnitDefinitions>",
+        "  <LogCategories>",
+        '    <Category name="logStatusError" description="errors: bad calls, rejected values"/>',
+        '    <Category name="logAll" description="information (with debug logging on)"/>',
+        "  </LogCategories>",
+        f'  <DefaultExperiment startTime="0.0" stepSize="{_num(step_s)}"/>',
+        "  <ModelVariables>",
+    ]
     index = 0
     outputs = []
 
@@ -373,42 +462,64 @@ def _model_description(guid, model_name, description, u0, step_s, params) -> str
         nonlocal index
         index += 1
         init = f' initial="{initial}"' if initial else ""
-        x.append(f'    <!-- index {index} -->')
-        x.append(f'    <ScalarVariable name={quoteattr(name)} valueReference="{vr}"'
-                 f' description={quoteattr(desc)} causality="{causality}"'
-                 f' variability="{variability}"{init}>')
-        x.append(f'      <Real {real}/>')
-        x.append('    </ScalarVariable>')
+        x.append(f"    <!-- index {index} -->")
+        x.append(
+            f'    <ScalarVariable name={quoteattr(name)} valueReference="{vr}"'
+            f' description={quoteattr(desc)} causality="{causality}"'
+            f' variability="{variability}"{init}>'
+        )
+        x.append(f"      <Real {real}/>")
+        x.append("    </ScalarVariable>")
         return index
 
     for i, s in enumerate(C.INPUTS):
         lo, hi = s.range
-        var(s.name, VR_INPUT0 + i, "input",
+        var(
+            s.name,
+            VR_INPUT0 + i,
+            "input",
             "continuous" if s.kind == "continuous" else "discrete",
             s.meaning + " (out-of-range values are clamped, non-finite ones hold the last value)",
-            f'unit={quoteattr(s.unit)} min="{_num(lo)}" max="{_num(hi)}" start="{_num(u0[i])}"')
+            f'unit={quoteattr(s.unit)} min="{_num(lo)}" max="{_num(hi)}" start="{_num(u0[i])}"',
+        )
     out_names = variable_names()[1]
     for i, s in enumerate(C.OUTPUTS):
-        outputs.append(var(out_names[i], VR_OUTPUT0 + i, "output",
-                           "continuous" if s.kind == "continuous" else "discrete",
-                           s.meaning, f'unit={quoteattr(s.unit)}', initial="calculated"))
+        outputs.append(
+            var(
+                out_names[i],
+                VR_OUTPUT0 + i,
+                "output",
+                "continuous" if s.kind == "continuous" else "discrete",
+                s.meaning,
+                f"unit={quoteattr(s.unit)}",
+                initial="calculated",
+            )
+        )
     for k, p in enumerate(params):
-        var(p["name"], VR_PARAM0 + k, "parameter", "fixed", p["description"],
+        var(
+            p["name"],
+            VR_PARAM0 + k,
+            "parameter",
+            "fixed",
+            p["description"],
             f'unit={quoteattr(p["unit"])} min="{_num(p["min"])}" max="{_num(p["max"])}"'
-            f' start="{_num(p["start"])}"', initial="exact")
-    x += ['  </ModelVariables>', '  <ModelStructure>', '    <Outputs>']
+            f' start="{_num(p["start"])}"',
+            initial="exact",
+        )
+    x += ["  </ModelVariables>", "  <ModelStructure>", "    <Outputs>"]
     # co-simulation outputs at a communication point come from the steps before it: no direct
     # feedthrough from the inputs set at that point (dependencies empty)
     x += [f'      <Unknown index="{i}" dependencies=""/>' for i in outputs]
-    x += ['    </Outputs>', '    <InitialUnknowns>']
+    x += ["    </Outputs>", "    <InitialUnknowns>"]
     x += [f'      <Unknown index="{i}" dependencies=""/>' for i in outputs]
-    x += ['    </InitialUnknowns>', '  </ModelStructure>', '</fmiModelDescription>', '']
+    x += ["    </InitialUnknowns>", "  </ModelStructure>", "</fmiModelDescription>", ""]
     return "\n".join(x)
 
 
 # ---- export -------------------------------------------------------------------------------------------
 def _params(params):
     from ironbird.params import ParameterSet, load_params
+
     if isinstance(params, ParameterSet):
         return params
     return load_params(params)
@@ -421,9 +532,17 @@ def _zip_write(zf: zipfile.ZipFile, name: str, data: bytes, executable: bool = F
     zf.writestr(info, data)
 
 
-def export_fmu(params=None, level: str = "full", faults=None, step_s: float = DEFAULT_STEP_S,
-               out_path="ironbird_ema.fmu", *, rod_position_m: float = 0.0,
-               cpu: str = build.DEFAULT_CPU, supply_voltage_parameter: bool = True) -> Path:
+def export_fmu(
+    params=None,
+    level: str = "full",
+    faults=None,
+    step_s: float = DEFAULT_STEP_S,
+    out_path="ironbird_ema.fmu",
+    *,
+    rod_position_m: float = 0.0,
+    cpu: str = build.DEFAULT_CPU,
+    supply_voltage_parameter: bool = True,
+) -> Path:
     """Build an FMI 2.0 co-simulation FMU of one actuator; returns its path.
 
     ``params``: ParameterSet, parameter file path or None (reference).  ``level``: a level name
@@ -435,8 +554,8 @@ def export_fmu(params=None, level: str = "full", faults=None, step_s: float = DE
     ``cpu``: LLVM target CPU of the kernel object (default the x86-64 baseline).
     """
     from ironbird.core.drivers import export
-    from ironbird.sim.model import Model
     from ironbird.sim.levels import get_level
+    from ironbird.sim.model import Model
 
     out_path = Path(out_path)
     if out_path.suffix != ".fmu":
@@ -452,22 +571,22 @@ def export_fmu(params=None, level: str = "full", faults=None, step_s: float = DE
     except ValueError as err:
         if isinstance(err, InputError):
             raise
-        raise InputError("--rod-position", "initial rod position", str(err), value=rod_position_m,
-                         unit="m") from None
+        raise InputError(
+            "--rod-position", "initial rod position", str(err), value=rod_position_m, unit="m"
+        ) from None
     rate = model.step_rate_hz
     n_sub = steps_per_call(step_s, rate)
     step_s = n_sub / rate
     for name, value in fault_values.items():
         model.u[L.INPUT_NAMES.index(name)] = value
-    model.x[L.S_U0:L.S_U0 + L.N_INPUTS] = model.u       # held inputs = start values
+    model.x[L.S_U0 : L.S_U0 + L.N_INPUTS] = model.u  # held inputs = start values
     c = model.coefficients
     param_list = []
     reason = "not requested"
     if supply_voltage_parameter:
         p, reason = _supply_voltage_parameter(ps, lev, c)
         if p is None:
-            warnings.warn(f"export-fmu: supply voltage not exported as a parameter: {reason}",
-                          stacklevel=2)
+            warnings.warn(f"export-fmu: supply voltage not exported as a parameter: {reason}", stacklevel=2)
         else:
             param_list.append(p)
 
@@ -475,32 +594,49 @@ def export_fmu(params=None, level: str = "full", faults=None, step_s: float = DE
     start_values = {n: float(v) for n, v in zip(L.INPUT_NAMES, model.u)}
     model_name = f"ironbird EMA, level {lev.name} ({lev.version})"
     active = {k: v for k, v in start_values.items() if k in FAULT_INPUTS and v}
-    description = (f"ironbird {__version__} real-time EMA model, level {lev.name} ({lev.version}): "
-                   f"{lev.description}; {rate:g} Hz kernel, {n_sub} steps per {step_s:g} s "
-                   "communication step" + (f"; fault start values {active}" if active else ""))
+    description = (
+        f"ironbird {__version__} real-time EMA model, level {lev.name} ({lev.version}): "
+        f"{lev.description}; {rate:g} Hz kernel, {n_sub} steps per {step_s:g} s "
+        "communication step" + (f"; fault start values {active}" if active else "")
+    )
     data_c = _data_c(c, model.flags, model.x, model.ks, model.u, param_list)
     digest = hashlib.sha256()
-    for part in (data_c.encode(), obj, build.WRAPPER_C.read_bytes(), model_name.encode(),
-                 description.encode(), repr(step_s).encode()):
+    for part in (
+        data_c.encode(),
+        obj,
+        build.WRAPPER_C.read_bytes(),
+        model_name.encode(),
+        description.encode(),
+        repr(step_s).encode(),
+    ):
         digest.update(hashlib.sha256(part).digest())
     h = digest.hexdigest()
     guid = "{" + f"{h[0:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
     xml = _model_description(guid, model_name, description, model.u, step_s, param_list)
     config_h = _config_h(guid, model_name, rate, n_sub, step_s, param_list, export.STATUS_OK)
     meta = {
-        "ironbird_version": __version__, "fmi_version": "2.0", "fmu_type": "CoSimulation",
-        "model_identifier": MODEL_IDENTIFIER, "guid": guid,
-        "level": lev.name, "version": lev.version, "level_description": lev.description,
-        "level_fault_inputs": dict(lev.fault_inputs), "faults": fault_values,
-        "start_values": start_values, "initial_rod_position_m": float(rod_position_m),
-        "step_rate_hz": rate, "communication_step_s": step_s, "steps_per_communication_step": n_sub,
-        "parameter_source": str(ps.source), "parameter_overrides": list(ps.overrides),
+        "ironbird_version": __version__,
+        "fmi_version": "2.0",
+        "fmu_type": "CoSimulation",
+        "model_identifier": MODEL_IDENTIFIER,
+        "guid": guid,
+        "level": lev.name,
+        "version": lev.version,
+        "level_description": lev.description,
+        "level_fault_inputs": dict(lev.fault_inputs),
+        "faults": fault_values,
+        "start_values": start_values,
+        "initial_rod_position_m": float(rod_position_m),
+        "step_rate_hz": rate,
+        "communication_step_s": step_s,
+        "steps_per_communication_step": n_sub,
+        "parameter_source": str(ps.source),
+        "parameter_overrides": list(ps.overrides),
         "coefficients_sha256": hashlib.sha256(np.ascontiguousarray(c).tobytes()).hexdigest(),
         "n_coefficients": int(c.size),
         "fmi_parameters": [{k: v for k, v in p.items() if k != "apply"} for p in param_list],
         "supply_voltage_parameter": reason,
-        "value_references": {"inputs": VR_INPUT0, "outputs": VR_OUTPUT0,
-                             "parameters": VR_PARAM0},
+        "value_references": {"inputs": VR_INPUT0, "outputs": VR_OUTPUT0, "parameters": VR_PARAM0},
         "renamed_outputs": {n: f for n, f in zip(L.OUTPUT_NAMES, variable_names()[1]) if n != f},
         "native": native,
     }
@@ -508,21 +644,27 @@ def export_fmu(params=None, level: str = "full", faults=None, step_s: float = DE
         work = Path(tmp)
         so = work / f"{MODEL_IDENTIFIER}.so"
         cmd = build.link_shared_library(work, config_h, data_c, obj, so)
-        meta["link_command"] = [a.replace(str(work), "<build>").replace(
-            str(build.WRAPPER_C.parent), "<ironbird/fmu>").replace(
-            str(build.fmi2_headers()), "<fmpy/c-code>") for a in [Path(cmd[0]).name] + cmd[1:]]
+        meta["link_command"] = [
+            a.replace(str(work), "<build>")
+            .replace(str(build.WRAPPER_C.parent), "<ironbird/fmu>")
+            .replace(str(build.fmi2_headers()), "<fmpy/c-code>")
+            for a in [Path(cmd[0]).name] + cmd[1:]
+        ]
         glibc = build.glibc_versions(so)
         meta["glibc_symbols"] = glibc
-        meta["requires_glibc"] = max((g.split("@GLIBC_")[1] for g in glibc),
-                                     key=lambda v: tuple(int(p) for p in v.split(".")),
-                                     default=None)
+        meta["requires_glibc"] = max(
+            (g.split("@GLIBC_")[1] for g in glibc),
+            key=lambda v: tuple(int(p) for p in v.split(".")),
+            default=None,
+        )
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w") as zf:
             _zip_write(zf, "modelDescription.xml", xml.encode())
             _zip_write(zf, f"binaries/linux64/{MODEL_IDENTIFIER}.so", so.read_bytes(), True)
             _zip_write(zf, "resources/parameters.toml", ps.to_toml().encode())
-            _zip_write(zf, "resources/ironbird.json",
-                       (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode())
+            _zip_write(
+                zf, "resources/ironbird.json", (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode()
+            )
     out_path.parent.mkdir(parents=True, exist_ok=True)
     out_path.write_bytes(buf.getvalue())
     return out_path
@@ -534,5 +676,16 @@ def fmu_metadata(fmu_path) -> dict:
         return json.loads(zf.read("resources/ironbird.json"))
 
 
-__all__ = ["export_fmu", "fmu_metadata", "parse_faults", "steps_per_call", "si_exponents",
-           "variable_names", "DEFAULT_STEP_S", "MODEL_IDENTIFIER", "VR_INPUT0", "VR_OUTPUT0", "VR_PARAM0"]
+__all__ = [
+    "DEFAULT_STEP_S",
+    "MODEL_IDENTIFIER",
+    "VR_INPUT0",
+    "VR_OUTPUT0",
+    "VR_PARAM0",
+    "export_fmu",
+    "fmu_metadata",
+    "parse_faults",
+    "si_exponents",
+    "steps_per_call",
+    "variable_names",
+]

@@ -25,7 +25,6 @@ States (``state_names()``): 36 continuous (25 physical + 11 energy integrators, 
 three held phase voltages): 50 in all.
 """
 
-from ironbird.hifi.model import (build_hifi_coefficients, initial_state, simulate_hifi,
-                                 state_names)
+from ironbird.hifi.model import build_hifi_coefficients, initial_state, simulate_hifi, state_names
 
 __all__ = ["build_hifi_coefficients", "initial_state", "simulate_hifi", "state_names"]

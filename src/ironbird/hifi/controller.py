@@ -1,10 +1,10 @@
 """The digital EACU, sampled at its true rates with zero-order hold (section 3.4, 5.4).
 
 The controller is digital in reality, so it is the real-time model's own EACU
-(``ironbird.core.physics.eacu``, called here on this model's state arrays, full level): setpoint sampling at 200 Hz, position P-I at 500 Hz, speed
-P-I at 1.5 kHz behind the anti-alias biquad (run every current-loop sample) and the smoothing
-filter, dq current P-I at 12 kHz with back-EMF/decoupling feedforward and conditional
-integration while the inverter limit is active, the hexagon limit, the brake inhibit.  It reuses
+(``ironbird.core.physics.eacu``, called here on this model's state arrays, full level):
+setpoint sampling at 200 Hz, position P-I at 500 Hz, speed P-I at 1.5 kHz behind the anti-alias
+biquad (run every current-loop sample) and the smoothing filter, dq current P-I at 12 kHz with
+back-EMF/decoupling feedforward and conditional integration while the inverter limit is active, the hexagon limit, the brake inhibit.  It reuses
 the pure kernels of ``ironbird.core.physics.controller``/``sensors``/``motor``/``inverter``.  What
 differs is its input: the ADC samples the *sensor outputs* (LVDT demodulator, resolver tracking
 loop, current sensors), not the true states, with the same quantisation and PRBS noise (drawn in
@@ -15,7 +15,13 @@ import math
 
 from ironbird.core import layout as L
 from ironbird.core.jit import python_error_kernel
-from ironbird.core.physics.eacu import cascade, current_demand, current_integrate, sample_clock, speed_feedback
+from ironbird.core.physics.eacu import (
+    cascade,
+    current_demand,
+    current_integrate,
+    sample_clock,
+    speed_feedback,
+)
 from ironbird.core.physics.inverter import limit_hexagon
 from ironbird.core.physics.motor import inverse_park, park
 from ironbird.core.physics.sensors import prbs_next, quantize
@@ -23,9 +29,19 @@ from ironbird.hifi import layout as H
 
 # positions of the inputs in the index array ``ii`` (built from layout.INPUT_NAMES by name)
 I_MODE, I_POS, I_SPD, I_CUR, I_BRAKE, I_HINGE, I_TLOAD, I_ROTOR, I_WIMP, I_MAGDEG, I_EFF = range(11)
-INPUT_KEYS = ("mode", "position_cmd_m", "speed_cmd_rad_s", "current_cmd_a", "brake_release",
-              "hinge_moment_nm", "motor_load_torque_nm", "rotor_condition", "imposed_speed_rad_s",
-              "magnet_degradation", "efficiency_loss")
+INPUT_KEYS = (
+    "mode",
+    "position_cmd_m",
+    "speed_cmd_rad_s",
+    "current_cmd_a",
+    "brake_release",
+    "hinge_moment_nm",
+    "motor_load_torque_nm",
+    "rotor_condition",
+    "imposed_speed_rad_s",
+    "magnet_degradation",
+    "efficiency_loss",
+)
 
 
 @python_error_kernel
@@ -80,8 +96,9 @@ def eacu_sample(y, u, ii, c, cs, ks, q, ideal):
     w_fb = speed_feedback(cs, H.CS_EACU, c, w_meas, True)
     if brake:
         status |= L.ST_BRAKE
-    if cascade(cs, H.CS_EACU, c, mode, brake, True, pos_tick, spd_tick, u[ii[I_SPD]],
-               u[ii[I_CUR]], x_meas, w_fb):
+    if cascade(
+        cs, H.CS_EACU, c, mode, brake, True, pos_tick, spd_tick, u[ii[I_SPD]], u[ii[I_CUR]], x_meas, w_fb
+    ):
         ks[H.KS_ISAT] += 1
         status |= L.ST_ISAT
     vd_c, vq_c, e_d, e_q = current_demand(cs, H.CS_EACU, c, id_m, iq_m, w_fb, True)

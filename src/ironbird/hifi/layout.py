@@ -7,7 +7,7 @@ Continuous state ``y`` (integrated by the variable-step solver), in this order:
  #    name            unit     meaning
 ====  ==============  =======  ==========================================================
  0-2  i_a, i_b, i_c   A        phase currents of the star-connected abc PMSM
- 3    twist           rad      screw compliance deflection theta_m - theta_n (rotor angle minus screw angle at the nut)
+ 3    twist           rad      screw compliance deflection theta_m - theta_n (rotor minus nut angle)
  4    omega_m         rad/s    motor rotor speed
  5    theta_n         rad      screw angle at the nut (rod position x_r = theta_n * lead/2pi)
  6    omega_n         rad/s    screw speed at the nut
@@ -34,47 +34,173 @@ commands.  Integer state ``ks``: PRBS register, loop countdowns, event counters.
 
 # --- continuous state ---------------------------------------------------------------------------
 Y_STATES = (
-    ("i_a", "A", 1.0), ("i_b", "A", 1.0), ("i_c", "A", 1.0),
-    ("twist", "rad", 1e-3), ("omega_m", "rad/s", 1.0),
-    ("theta_n", "rad", 1.0), ("omega_n", "rad/s", 1.0),
-    ("beta_s", "rad", 1e-3), ("omega_s", "rad/s", 1e-3),
+    ("i_a", "A", 1.0),
+    ("i_b", "A", 1.0),
+    ("i_c", "A", 1.0),
+    ("twist", "rad", 1e-3),
+    ("omega_m", "rad/s", 1.0),
+    ("theta_n", "rad", 1.0),
+    ("omega_n", "rad/s", 1.0),
+    ("beta_s", "rad", 1e-3),
+    ("omega_s", "rad/s", 1e-3),
     ("d_struct", "m", 1e-6),
-    ("m_load", "N*m", 1.0), ("m_load_d", "N*m", 1.0),
-    ("t_winding", "K", 1.0), ("t_housing", "K", 1.0), ("t_pdu", "K", 1.0),
+    ("m_load", "N*m", 1.0),
+    ("m_load_d", "N*m", 1.0),
+    ("t_winding", "K", 1.0),
+    ("t_housing", "K", 1.0),
+    ("t_pdu", "K", 1.0),
     ("x_lvdt", "m", 1e-3),
-    ("res_err", "rad", 1e-4), ("omega_res", "rad/s", 1.0),
-    ("is_a", "A", 1.0), ("is_b", "A", 1.0), ("is_c", "A", 1.0),
-    ("if_a", "A", 1.0), ("if_b", "A", 1.0), ("if_c", "A", 1.0),
+    ("res_err", "rad", 1e-4),
+    ("omega_res", "rad/s", 1.0),
+    ("is_a", "A", 1.0),
+    ("is_b", "A", 1.0),
+    ("is_c", "A", 1.0),
+    ("if_a", "A", 1.0),
+    ("if_b", "A", 1.0),
+    ("if_c", "A", 1.0),
     ("brake_eng", "1", 1.0),
-    ("e_dc", "J", 1.0), ("e_copper", "J", 1.0), ("e_conduction", "J", 1.0), ("e_iron", "J", 1.0),
-    ("e_screw_friction", "J", 1.0), ("e_screw_damping", "J", 1.0), ("e_brake", "J", 1.0),
-    ("e_pivot_friction", "J", 1.0), ("e_damping", "J", 1.0), ("e_endstop", "J", 1.0),
+    ("e_dc", "J", 1.0),
+    ("e_copper", "J", 1.0),
+    ("e_conduction", "J", 1.0),
+    ("e_iron", "J", 1.0),
+    ("e_screw_friction", "J", 1.0),
+    ("e_screw_damping", "J", 1.0),
+    ("e_brake", "J", 1.0),
+    ("e_pivot_friction", "J", 1.0),
+    ("e_damping", "J", 1.0),
+    ("e_endstop", "J", 1.0),
     ("e_load", "J", 1.0),
 )
 Y_NAMES = tuple(n for n, _, _ in Y_STATES)
 Y_UNITS = tuple(u for _, u, _ in Y_STATES)
 Y_SCALES = tuple(s for _, _, s in Y_STATES)
 N_Y = len(Y_STATES)
-(Y_IA, Y_IB, Y_IC, Y_PHI, Y_W, Y_THN, Y_WN, Y_BETA, Y_WS, Y_DS, Y_ML, Y_MLD, Y_TW, Y_THH, Y_TP,
- Y_XL, Y_EPS, Y_WR, Y_ISA, Y_ISB, Y_ISC, Y_IFA, Y_IFB, Y_IFC, Y_BRK,
- Y_EDC, Y_ECU, Y_ECOND, Y_EFE, Y_ESCREW, Y_ESDAMP, Y_EBRAKE, Y_EPIV, Y_EDAMP, Y_ESTOP,
- Y_ELOAD) = range(N_Y)
+(
+    Y_IA,
+    Y_IB,
+    Y_IC,
+    Y_PHI,
+    Y_W,
+    Y_THN,
+    Y_WN,
+    Y_BETA,
+    Y_WS,
+    Y_DS,
+    Y_ML,
+    Y_MLD,
+    Y_TW,
+    Y_THH,
+    Y_TP,
+    Y_XL,
+    Y_EPS,
+    Y_WR,
+    Y_ISA,
+    Y_ISB,
+    Y_ISC,
+    Y_IFA,
+    Y_IFB,
+    Y_IFC,
+    Y_BRK,
+    Y_EDC,
+    Y_ECU,
+    Y_ECOND,
+    Y_EFE,
+    Y_ESCREW,
+    Y_ESDAMP,
+    Y_EBRAKE,
+    Y_EPIV,
+    Y_EDAMP,
+    Y_ESTOP,
+    Y_ELOAD,
+) = range(N_Y)
 Y_ENERGY_FIRST = Y_EDC
 LOSS_STATES = (Y_ECU, Y_ECOND, Y_EFE, Y_ESCREW, Y_ESDAMP, Y_EBRAKE, Y_EPIV, Y_EDAMP, Y_ESTOP)
 
 # --- hifi coefficients (built from the [hifi] group and the shared parameters) -----------------
 H_COEFFS = (
-    "v_dead", "i_dead", "j_r", "j_n", "inv_jr", "inv_jn", "k_th", "c_th",
-    "k_struct", "b_struct", "k_contact", "k_stop", "b_stop", "w_contact", "k_stop_s", "b_stop_s",
-    "w_contact_s", "la0", "w_fric", "w_strib", "w_brake", "inv_tau_brake",
-    "w_lvdt", "wn_res", "z_res", "w_cur", "w_of", "alpha_cu", "t_ref", "x_s0",
-    "r_fa", "r_fb", "r_fc", "l_fa", "l_fb", "l_fc", "w_ld", "z_ld", "piv_w", "half_gap",
+    "v_dead",
+    "i_dead",
+    "j_r",
+    "j_n",
+    "inv_jr",
+    "inv_jn",
+    "k_th",
+    "c_th",
+    "k_struct",
+    "b_struct",
+    "k_contact",
+    "k_stop",
+    "b_stop",
+    "w_contact",
+    "k_stop_s",
+    "b_stop_s",
+    "w_contact_s",
+    "la0",
+    "w_fric",
+    "w_strib",
+    "w_brake",
+    "inv_tau_brake",
+    "w_lvdt",
+    "wn_res",
+    "z_res",
+    "w_cur",
+    "w_of",
+    "alpha_cu",
+    "t_ref",
+    "x_s0",
+    "r_fa",
+    "r_fb",
+    "r_fc",
+    "l_fa",
+    "l_fb",
+    "l_fc",
+    "w_ld",
+    "z_ld",
+    "piv_w",
+    "half_gap",
 )
-(H_VDEAD, H_IDEAD, H_JR, H_JN, H_INV_JR, H_INV_JN, H_KTH, H_CTH,
- H_KS, H_BS, H_KC, H_KSTOP, H_BSTOP, H_WC, H_KSTOP_S, H_BSTOP_S,
- H_WC_S, H_LA0, H_WFRIC, H_WSTRIB, H_WBRAKE, H_INV_TAUB,
- H_WLVDT, H_WNRES, H_ZRES, H_WCUR, H_WOF, H_ALPHA, H_TREF, H_XS0,
- H_RFA, H_RFB, H_RFC, H_LFA, H_LFB, H_LFC, H_WLD, H_ZLD, H_PIVW, H_HGAP) = range(len(H_COEFFS))
+(
+    H_VDEAD,
+    H_IDEAD,
+    H_JR,
+    H_JN,
+    H_INV_JR,
+    H_INV_JN,
+    H_KTH,
+    H_CTH,
+    H_KS,
+    H_BS,
+    H_KC,
+    H_KSTOP,
+    H_BSTOP,
+    H_WC,
+    H_KSTOP_S,
+    H_BSTOP_S,
+    H_WC_S,
+    H_LA0,
+    H_WFRIC,
+    H_WSTRIB,
+    H_WBRAKE,
+    H_INV_TAUB,
+    H_WLVDT,
+    H_WNRES,
+    H_ZRES,
+    H_WCUR,
+    H_WOF,
+    H_ALPHA,
+    H_TREF,
+    H_XS0,
+    H_RFA,
+    H_RFB,
+    H_RFC,
+    H_LFA,
+    H_LFB,
+    H_LFC,
+    H_WLD,
+    H_ZLD,
+    H_PIVW,
+    H_HGAP,
+) = range(len(H_COEFFS))
 N_H = len(H_COEFFS)
 
 # --- held vector (zero-order hold over one current-loop period) ----------------------------------
@@ -82,16 +208,52 @@ Q_VA, Q_VB, Q_VC, Q_MSP, Q_TLOAD, Q_BRAKE, Q_ROTOR, Q_WIMP, Q_MAGDEG, Q_EFFLOSS 
 N_Q = 10
 
 # --- digital EACU state -----------------------------------------------------------------------------
-(CS_INT_POS, CS_INT_SPD, CS_INT_IQ, CS_INT_ID, CS_AA1, CS_AA2, CS_SM1, CS_POS_SP, CS_SPD_CMD,
- CS_SPD_REF, CS_IQ_CMD, CS_X_MEAS, CS_W_MEAS, CS_ID_M, CS_IQ_M) = range(15)
-CS_EACU = CS_INT_POS        # the EACU state block (core.physics.eacu E_* order) starts here
+(
+    CS_INT_POS,
+    CS_INT_SPD,
+    CS_INT_IQ,
+    CS_INT_ID,
+    CS_AA1,
+    CS_AA2,
+    CS_SM1,
+    CS_POS_SP,
+    CS_SPD_CMD,
+    CS_SPD_REF,
+    CS_IQ_CMD,
+    CS_X_MEAS,
+    CS_W_MEAS,
+    CS_ID_M,
+    CS_IQ_M,
+) = range(15)
+CS_EACU = CS_INT_POS  # the EACU state block (core.physics.eacu E_* order) starts here
 N_CS = 15
-CS_NAMES = ("int_pos", "int_spd", "int_iq", "int_id", "aa_z1", "aa_z2", "sm_z1", "pos_sp",
-            "spd_cmd", "spd_ref", "iq_cmd")   # the digital states (the rest are sample values)
+CS_NAMES = (
+    "int_pos",
+    "int_spd",
+    "int_iq",
+    "int_id",
+    "aa_z1",
+    "aa_z2",
+    "sm_z1",
+    "pos_sp",
+    "spd_cmd",
+    "spd_ref",
+    "iq_cmd",
+)  # the digital states (the rest are sample values)
 
-(KS_PRBS, KS_SP_CNT, KS_POS_CNT, KS_SPD_CNT, KS_VSAT, KS_ISAT, KS_ROD_STOP, KS_SURF_STOP,
- KS_BRAKE, KS_STEPS) = range(10)
-KS_EACU = KS_SP_CNT         # the EACU countdown block (core.physics.eacu EK_* order) starts here
+(
+    KS_PRBS,
+    KS_SP_CNT,
+    KS_POS_CNT,
+    KS_SPD_CNT,
+    KS_VSAT,
+    KS_ISAT,
+    KS_ROD_STOP,
+    KS_SURF_STOP,
+    KS_BRAKE,
+    KS_STEPS,
+) = range(10)
+KS_EACU = KS_SP_CNT  # the EACU countdown block (core.physics.eacu EK_* order) starts here
 N_KS = 10
 
 # --- recorded hifi-only signals (besides the real-time OUTPUTS names) -------------------------------
@@ -116,6 +278,24 @@ EXTRA_OUTPUTS = (
     ("solver_steps", "1", "accepted solver steps within the current-loop period"),
 )
 EXTRA_NAMES = tuple(n for n, _, _ in EXTRA_OUTPUTS)
-(X_IA, X_IB, X_IC, X_ISUM, X_VN, X_DVA, X_WN, X_TWIST, X_XP, X_DLA, X_FSTOP, X_TBRAKE, X_BRK,
- X_RA, X_XL, X_THR, X_WR, X_NSTEPS) = range(len(EXTRA_OUTPUTS))
+(
+    X_IA,
+    X_IB,
+    X_IC,
+    X_ISUM,
+    X_VN,
+    X_DVA,
+    X_WN,
+    X_TWIST,
+    X_XP,
+    X_DLA,
+    X_FSTOP,
+    X_TBRAKE,
+    X_BRK,
+    X_RA,
+    X_XL,
+    X_THR,
+    X_WR,
+    X_NSTEPS,
+) = range(len(EXTRA_OUTPUTS))
 N_X = len(EXTRA_OUTPUTS)

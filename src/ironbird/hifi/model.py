@@ -29,24 +29,26 @@ from ironbird.hifi.controller import INPUT_KEYS, eacu_sample
 from ironbird.hifi.kinematics import lever_arm_rate
 from ironbird.hifi.solver import FreshSolveIvp, ZohRadau
 
-N_DIGITAL_STATES = len(H.CS_NAMES) + 3      # EACU states + the three held phase voltages
+N_DIGITAL_STATES = len(H.CS_NAMES) + 3  # EACU states + the three held phase voltages
 
 
 def state_names() -> list[str]:
     """Every state of the model: continuous (integrated) then digital (held between samples)."""
-    return list(H.Y_NAMES) + [f"eacu.{n}" for n in H.CS_NAMES] + ["eacu.v_a_cmd", "eacu.v_b_cmd",
-                                                                   "eacu.v_c_cmd"]
+    return (
+        list(H.Y_NAMES) + [f"eacu.{n}" for n in H.CS_NAMES] + ["eacu.v_a_cmd", "eacu.v_b_cmd", "eacu.v_c_cmd"]
+    )
 
 
-def build_hifi_coefficients(ps, phase_resistance_factors=(1.0, 1.0, 1.0),
-                            phase_inductance_factors=(1.0, 1.0, 1.0)) -> np.ndarray:
+def build_hifi_coefficients(
+    ps, phase_resistance_factors=(1.0, 1.0, 1.0), phase_inductance_factors=(1.0, 1.0, 1.0)
+) -> np.ndarray:
     """Pack the [hifi] group and the derived hifi quantities (layout.H_COEFFS)."""
     g = ps.__getitem__
     lead_k = g("screw.lead_m") / (2.0 * math.pi)
     je = g("motor.ema_inertia_kg_m2")
     share = g("hifi.rotor_inertia_share")
     jr, jn = share * je, (1.0 - share) * je
-    k_th = g("hifi.screw_stiffness_n_per_m") * lead_k ** 2
+    k_th = g("hifi.screw_stiffness_n_per_m") * lead_k**2
     c_th = 2.0 * g("hifi.screw_damping_ratio") * math.sqrt(k_th * jr * jn / (jr + jn))
     # kc > kt: a rule of every parameter set (ironbird.params.checks)
     kt, kc = g("kinematics.stiffness_n_per_m"), g("hifi.backlash_contact_stiffness_n_per_m")
@@ -54,33 +56,52 @@ def build_hifi_coefficients(ps, phase_resistance_factors=(1.0, 1.0, 1.0),
     # the real-time damper acts across the whole compliance; here it is across the structure:
     # scale it so that the modal damping of the series pair stays that of k_t, b_t
     b_s = max(g("kinematics.damping_n_s_per_m") * (k_s / kt) ** 2, 1.0)
-    es, rs, b0 = (g("kinematics.hinge_to_airframe_m"), g("kinematics.hinge_to_rod_end_m"),
-                  g("kinematics.neutral_angle_rad"))
+    es, rs, b0 = (
+        g("kinematics.hinge_to_airframe_m"),
+        g("kinematics.hinge_to_rod_end_m"),
+        g("kinematics.neutral_angle_rad"),
+    )
     from ironbird.core.physics.kinematics import lever_arm_exact
+
     la0 = lever_arm_exact(0.0, es, rs, b0)
     wc = g("hifi.contact_smoothing_m")
     v = {
         "v_dead": g("supply.voltage_v") * g("hifi.dead_time_s") * g("inverter.pwm_frequency_hz"),
         "i_dead": g("hifi.dead_time_current_window_a"),
-        "j_r": jr, "j_n": jn, "inv_jr": 1.0 / jr, "inv_jn": 1.0 / jn, "k_th": k_th, "c_th": c_th,
-        "k_struct": k_s, "b_struct": b_s, "k_contact": kc,
-        "k_stop": g("hifi.endstop_stiffness_n_per_m"), "b_stop": g("hifi.endstop_damping_n_s_per_m"),
+        "j_r": jr,
+        "j_n": jn,
+        "inv_jr": 1.0 / jr,
+        "inv_jn": 1.0 / jn,
+        "k_th": k_th,
+        "c_th": c_th,
+        "k_struct": k_s,
+        "b_struct": b_s,
+        "k_contact": kc,
+        "k_stop": g("hifi.endstop_stiffness_n_per_m"),
+        "b_stop": g("hifi.endstop_damping_n_s_per_m"),
         "w_contact": wc,
-        "k_stop_s": g("hifi.endstop_stiffness_n_per_m") * la0 ** 2,
-        "b_stop_s": g("hifi.endstop_damping_n_s_per_m") * la0 ** 2, "w_contact_s": wc / la0,
-        "la0": la0, "w_fric": g("hifi.friction_velocity_window_rad_s"),
-        "w_strib": g("hifi.stribeck_velocity_rad_s"), "w_brake": g("hifi.brake_velocity_window_rad_s"),
+        "k_stop_s": g("hifi.endstop_stiffness_n_per_m") * la0**2,
+        "b_stop_s": g("hifi.endstop_damping_n_s_per_m") * la0**2,
+        "w_contact_s": wc / la0,
+        "la0": la0,
+        "w_fric": g("hifi.friction_velocity_window_rad_s"),
+        "w_strib": g("hifi.stribeck_velocity_rad_s"),
+        "w_brake": g("hifi.brake_velocity_window_rad_s"),
         "inv_tau_brake": 1.0 / g("hifi.brake_time_constant_s"),
         "w_lvdt": 2 * math.pi * g("hifi.lvdt_bandwidth_hz"),
-        "wn_res": 2 * math.pi * g("hifi.resolver_bandwidth_hz"), "z_res": g("hifi.resolver_damping_ratio"),
+        "wn_res": 2 * math.pi * g("hifi.resolver_bandwidth_hz"),
+        "z_res": g("hifi.resolver_damping_ratio"),
         "w_cur": 2 * math.pi * g("hifi.current_sensor_bandwidth_hz"),
         "w_of": 2 * math.pi * g("sensors.phase_output_filter_cutoff_hz"),
         "alpha_cu": g("hifi.copper_temperature_coefficient_per_k"),
         "t_ref": g("hifi.resistance_reference_temperature_k"),
         "x_s0": rod_length(0.0, es, rs, b0),
-        "r_fa": phase_resistance_factors[0], "r_fb": phase_resistance_factors[1],
-        "r_fc": phase_resistance_factors[2], "l_fa": phase_inductance_factors[0],
-        "l_fb": phase_inductance_factors[1], "l_fc": phase_inductance_factors[2],
+        "r_fa": phase_resistance_factors[0],
+        "r_fb": phase_resistance_factors[1],
+        "r_fc": phase_resistance_factors[2],
+        "l_fa": phase_inductance_factors[0],
+        "l_fb": phase_inductance_factors[1],
+        "l_fc": phase_inductance_factors[2],
         "w_ld": 2 * math.pi * g("loading_actuator.natural_frequency_hz"),
         "z_ld": g("loading_actuator.damping_ratio"),
         "piv_w": g("surface.pivot_velocity_window_rad_s"),
@@ -94,11 +115,14 @@ def build_hifi_coefficients(ps, phase_resistance_factors=(1.0, 1.0, 1.0),
 
 def surface_angle_for(ps, x_r: float) -> float:
     """Surface angle at which the exact linkage puts the rod-end at x_r."""
-    es, rs, b0 = (ps["kinematics.hinge_to_airframe_m"], ps["kinematics.hinge_to_rod_end_m"],
-                  ps["kinematics.neutral_angle_rad"])
+    es, rs, b0 = (
+        ps["kinematics.hinge_to_airframe_m"],
+        ps["kinematics.hinge_to_rod_end_m"],
+        ps["kinematics.neutral_angle_rad"],
+    )
     lo, hi = ps["kinematics.min_surface_angle_rad"], ps["kinematics.max_surface_angle_rad"]
     x0 = rod_length(0.0, es, rs, b0)
-    f = lambda b: rod_length(b, es, rs, b0) - x0 - x_r   # noqa: E731
+    f = lambda b: rod_length(b, es, rs, b0) - x0 - x_r  # noqa: E731
     if f(lo) * f(hi) > 0:
         raise ValueError(f"initial rod position {x_r!r} m is outside the linkage range")
     return brentq(f, lo, hi, xtol=1e-15)
@@ -202,16 +226,26 @@ def _record(y, c, h, q, cs, status, n_steps, out, extra):
 
 def _params(params, overrides=()):
     from ironbird.params import load_params
+
     if params is None or isinstance(params, (str, bytes)) or hasattr(params, "__fspath__"):
         return load_params(params, overrides)
     return params.with_overrides(list(overrides)) if overrides else params
 
 
-def simulate_hifi(scenario, params=None, *, overrides=(), rtol=None, atol=None,
-                  method: str = "zoh-Radau", duration_s: float | None = None,
-                  phase_resistance_factors=(1.0, 1.0, 1.0),
-                  phase_inductance_factors=(1.0, 1.0, 1.0), ideal_sensors: bool = False,
-                  progress=None):
+def simulate_hifi(
+    scenario,
+    params=None,
+    *,
+    overrides=(),
+    rtol=None,
+    atol=None,
+    method: str = "zoh-Radau",
+    duration_s: float | None = None,
+    phase_resistance_factors=(1.0, 1.0, 1.0),
+    phase_inductance_factors=(1.0, 1.0, 1.0),
+    ideal_sensors: bool = False,
+    progress=None,
+):
     """Run a scenario (name, path or Scenario) on the high-fidelity model; returns Results.
 
     rtol/atol default to hifi.rtol/hifi.atol (atol relative to each state's nominal scale);
@@ -219,22 +253,22 @@ def simulate_hifi(scenario, params=None, *, overrides=(), rtol=None, atol=None,
     method name restarted every period (comparison only); phase factors scale R and L of each
     phase (1 = healthy); ``progress`` a stream for a progress line every ~5 % of the run.
     """
-    from ironbird.sim.coefficients import build_coefficients
-    from ironbird.sim.levels import get_level
     from ironbird.results import Results
     from ironbird.scenarios import Scenario, load_scenario
+    from ironbird.sim.coefficients import build_coefficients
+    from ironbird.sim.levels import get_level
 
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     ps = _params(params, overrides)
-    scenario.check_params(ps)       # InputError before any allocation (as the real-time model)
+    scenario.check_params(ps)  # InputError before any allocation (as the real-time model)
     c = build_coefficients(ps, get_level("full"))
     h = build_hifi_coefficients(ps, phase_resistance_factors, phase_inductance_factors)
     rate = 1.0 / c[L.C_DT]
     dt = c[L.C_DT]
     inputs = scenario.inputs(rate)
     if duration_s is not None:
-        inputs = inputs[:max(1, int(round(duration_s * rate)))]
+        inputs = inputs[: max(1, int(round(duration_s * rate)))]
     n = inputs.shape[0]
     ii = np.array([L.INPUT_NAMES.index(k) for k in INPUT_KEYS], dtype=np.int64)
     x_r0 = float(scenario.initial.get("rod_position_m", 0.0))
@@ -280,8 +314,12 @@ def simulate_hifi(scenario, params=None, *, overrides=(), rtol=None, atol=None,
         n_steps = integ.advance((k + 1) * dt)
         if progress is not None and (k + 1) % every == 0:
             el = time.perf_counter() - t_start
-            print(f"  hifi {scenario.name}: {100 * (k + 1) / n:3.0f} % ({(k + 1) * dt:.3f} s "
-                  f"simulated, {el:.1f} s wall)", file=progress, flush=True)
+            print(
+                f"  hifi {scenario.name}: {100 * (k + 1) / n:3.0f} % ({(k + 1) * dt:.3f} s "
+                f"simulated, {el:.1f} s wall)",
+                file=progress,
+                flush=True,
+            )
     wall = time.perf_counter() - t_start
     y1 = integ.y
     stored1 = float(R.stored_energy(y1, c, h))
@@ -293,7 +331,7 @@ def simulate_hifi(scenario, params=None, *, overrides=(), rtol=None, atol=None,
 
     signals, units = {}, {}
     for i, (name, unit) in enumerate(zip(L.OUTPUT_NAMES, L.OUTPUT_UNITS)):
-        if not np.all(np.isnan(out[:, i])):          # outputs the hifi model does not produce
+        if not np.all(np.isnan(out[:, i])):  # outputs the hifi model does not produce
             signals[name] = out[:, i]
             units[name] = unit
     for i, (name, unit, _) in enumerate(H.EXTRA_OUTPUTS):
@@ -302,25 +340,42 @@ def simulate_hifi(scenario, params=None, *, overrides=(), rtol=None, atol=None,
     for i, (name, unit) in enumerate(zip(L.INPUT_NAMES, L.INPUT_UNITS)):
         signals["input_" + name] = inputs[:, i]
         units["input_" + name] = unit
-    breakdown = {name: float(y1[H.Y_ENERGY_FIRST + i])
-                 for i, name in enumerate(H.Y_NAMES[H.Y_ENERGY_FIRST:])}
+    breakdown = {
+        name: float(y1[H.Y_ENERGY_FIRST + i]) for i, name in enumerate(H.Y_NAMES[H.Y_ENERGY_FIRST :])
+    }
     metadata = {
-        "scenario": scenario.to_dict(), "scenario_name": scenario.name,
+        "scenario": scenario.to_dict(),
+        "scenario_name": scenario.name,
         "key_signals": list(scenario.key_signals),
-        "level": "hifi", "version": "hifi", "model": "ironbird.hifi", "ideal_sensors": bool(ideal_sensors),
-        "states": len(state_names()), "state_names": state_names(),
-        "continuous_states": H.N_Y, "step_rate_hz": rate, "steps": n,
-        "solver": {"method": method, "rtol": rtol, "atol": float(ps["hifi.atol"] if atol is None else atol[0] / H.Y_SCALES[0]),
-                   "accepted_steps": int(integ.steps),
-                   "nfev": int(getattr(getattr(integ, "solver", None), "nfev", 0)),
-                   "njev": int(getattr(getattr(integ, "solver", None), "njev", 0)),
-                   "nlu": int(getattr(getattr(integ, "solver", None), "nlu", 0))},
-        "parameters": ps.to_nested(), "parameter_source": str(ps.source),
+        "level": "hifi",
+        "version": "hifi",
+        "model": "ironbird.hifi",
+        "ideal_sensors": bool(ideal_sensors),
+        "states": len(state_names()),
+        "state_names": state_names(),
+        "continuous_states": H.N_Y,
+        "step_rate_hz": rate,
+        "steps": n,
+        "solver": {
+            "method": method,
+            "rtol": rtol,
+            "atol": float(ps["hifi.atol"] if atol is None else atol[0] / H.Y_SCALES[0]),
+            "accepted_steps": int(integ.steps),
+            "nfev": int(getattr(getattr(integ, "solver", None), "nfev", 0)),
+            "njev": int(getattr(getattr(integ, "solver", None), "njev", 0)),
+            "nlu": int(getattr(getattr(integ, "solver", None), "nlu", 0)),
+        },
+        "parameters": ps.to_nested(),
+        "parameter_source": str(ps.source),
         "parameter_overrides": list(ps.overrides),
-        "status_counts": {"steps": n, "voltage_saturated_steps": int(ks[H.KS_VSAT]),
-                          "current_saturated_samples": int(ks[H.KS_ISAT])},
+        "status_counts": {
+            "steps": n,
+            "voltage_saturated_steps": int(ks[H.KS_VSAT]),
+            "current_saturated_samples": int(ks[H.KS_ISAT]),
+        },
         "energy_j": {**breakdown, "stored_start": stored0, "stored_end": stored1},
-        "energy_balance_relative_error": balance, "wall_s": wall,
+        "energy_balance_relative_error": balance,
+        "wall_s": wall,
         "ironbird_version": __version__,
     }
     return Results(np.arange(n) * dt, signals, units, metadata)

@@ -28,14 +28,37 @@ from ironbird.hifi.contact import dead_band, endstop
 from ironbird.hifi.inverter import current_magnitude, dead_time_error
 from ironbird.hifi.kinematics import linkage
 from ironbird.hifi.loading import loader_derivatives
-from ironbird.hifi.motor import (electromagnetic_torque, emf_shapes, star_derivatives,
-                                 winding_resistance)
+from ironbird.hifi.motor import electromagnetic_torque, emf_shapes, star_derivatives, winding_resistance
 from ironbird.hifi.screw import brake_torque, compliance_torque, screw_friction
 from ironbird.hifi.sensors import resolver_rates
 from ironbird.hifi.thermal import thermal_derivatives
 
-(A_TEM, A_TF, A_FMODE, A_FROD, A_LA, A_XR, A_XS, A_PDC, A_PFE, A_PCU, A_PCOND, A_VA, A_VB, A_VC,
- A_VN, A_DVA, A_FSTOP, A_CSTOP, A_CSURF, A_TBRAKE, A_RA, A_MAPP, A_TSP, A_PRIG) = range(24)
+(
+    A_TEM,
+    A_TF,
+    A_FMODE,
+    A_FROD,
+    A_LA,
+    A_XR,
+    A_XS,
+    A_PDC,
+    A_PFE,
+    A_PCU,
+    A_PCOND,
+    A_VA,
+    A_VB,
+    A_VC,
+    A_VN,
+    A_DVA,
+    A_FSTOP,
+    A_CSTOP,
+    A_CSURF,
+    A_TBRAKE,
+    A_RA,
+    A_MAPP,
+    A_TSP,
+    A_PRIG,
+) = range(24)
 N_A = 24
 
 
@@ -76,7 +99,8 @@ def evaluate(y, c, h, q, dy, aux):
     u_b = v_b - (r_b + r_sw) * i_b - k_e * s_b
     u_c = v_c - (r_c + r_sw) * i_c - k_e * s_c
     dy[H.Y_IA], dy[H.Y_IB], dy[H.Y_IC], v_n = star_derivatives(
-        u_a, u_b, u_c, l0 * h[H.H_LFA], l0 * h[H.H_LFB], l0 * h[H.H_LFC])
+        u_a, u_b, u_c, l0 * h[H.H_LFA], l0 * h[H.H_LFB], l0 * h[H.H_LFC]
+    )
     t_em = electromagnetic_torque(s_a, s_b, s_c, i_a, i_b, i_c, psi, p)
     t_cog = c[L.C_TCOG] * math.sin(c[L.C_NCOG] * th)
 
@@ -89,11 +113,21 @@ def evaluate(y, c, h, q, dy, aux):
     d_s = y[H.Y_DS]
     f_rod, _ = dead_band(x_r - d_s - x_s, h[H.H_HGAP], h[H.H_KC], h[H.H_WC])
     dd_s = (f_rod - h[H.H_KS] * d_s) / h[H.H_BS]
-    f_stop, _, p_stop, c_stop = endstop(x_r, v_r, c[L.C_XRMIN], c[L.C_XRMAX], h[H.H_KSTOP],
-                                        h[H.H_BSTOP], h[H.H_WC])
+    f_stop, _, p_stop, c_stop = endstop(
+        x_r, v_r, c[L.C_XRMIN], c[L.C_XRMAX], h[H.H_KSTOP], h[H.H_BSTOP], h[H.H_WC]
+    )
     t_ds = (f_rod - f_stop) * lead_k
-    t_f, fmode = screw_friction(w_n, t_ds, c[L.C_ETAD] * eff, c[L.C_ETAI] * eff, c[L.C_TNLD],
-                                c[L.C_TNDB], c[L.C_STICTION], h[H.H_WFRIC], h[H.H_WSTRIB])
+    t_f, fmode = screw_friction(
+        w_n,
+        t_ds,
+        c[L.C_ETAD] * eff,
+        c[L.C_ETAI] * eff,
+        c[L.C_TNLD],
+        c[L.C_TNDB],
+        c[L.C_STICTION],
+        h[H.H_WFRIC],
+        h[H.H_WSTRIB],
+    )
     t_b = brake_torque(w, y[H.Y_BRK], c[L.C_BRAKET], h[H.H_WBRAKE])
     t_load = q[H.Q_TLOAD]
     t_net = t_em + t_cog - t_sp - t_load - t_b
@@ -106,13 +140,13 @@ def evaluate(y, c, h, q, dy, aux):
     # ---- surface, loading actuator ------------------------------------------------------------------
     m_app = y[H.Y_ML]
     t_piv = c[L.C_PIVB] * ws + c[L.C_PIVC] * math.tanh(ws / h[H.H_PIVW])
-    f_ss, _, p_ss, c_ss = endstop(beta, ws, c[L.C_BSMIN], c[L.C_BSMAX], h[H.H_KSTOP_S],
-                                  h[H.H_BSTOP_S], h[H.H_WC_S])
+    f_ss, _, p_ss, c_ss = endstop(
+        beta, ws, c[L.C_BSMIN], c[L.C_BSMAX], h[H.H_KSTOP_S], h[H.H_BSTOP_S], h[H.H_WC_S]
+    )
     dy[H.Y_BETA] = ws
     dy[H.Y_WS] = (la * f_rod - m_app - t_piv + f_ss) * c[L.C_INV_JS]
     dy[H.Y_DS] = dd_s
-    dy[H.Y_ML], dy[H.Y_MLD] = loader_derivatives(q[H.Q_MSP], m_app, y[H.Y_MLD], h[H.H_WLD],
-                                                 h[H.H_ZLD])
+    dy[H.Y_ML], dy[H.Y_MLD] = loader_derivatives(q[H.Q_MSP], m_app, y[H.Y_MLD], h[H.H_WLD], h[H.H_ZLD])
 
     # ---- losses and thermal network -------------------------------------------------------------------
     i2 = i_a * i_a + i_b * i_b + i_c * i_c
@@ -120,8 +154,20 @@ def evaluate(y, c, h, q, dy, aux):
     p_cond = r_sw * i2
     p_fe = c[L.C_VDC] * c[L.C_KFE] * current_magnitude(i_a, i_b, i_c)
     dy[H.Y_TW], dy[H.Y_THH], dy[H.Y_TP] = thermal_derivatives(
-        y[H.Y_TW], y[H.Y_THH], y[H.Y_TP], p_cu, p_fe, p_cond, c[L.C_TAMB], c[L.C_INV_CW],
-        c[L.C_G_WH], c[L.C_INV_CH], c[L.C_G_HA], c[L.C_INV_CP], c[L.C_G_PA])
+        y[H.Y_TW],
+        y[H.Y_THH],
+        y[H.Y_TP],
+        p_cu,
+        p_fe,
+        p_cond,
+        c[L.C_TAMB],
+        c[L.C_INV_CW],
+        c[L.C_G_WH],
+        c[L.C_INV_CH],
+        c[L.C_G_HA],
+        c[L.C_INV_CP],
+        c[L.C_G_PA],
+    )
 
     # ---- sensors, output filter, brake engagement --------------------------------------------------------
     dy[H.Y_XL] = h[H.H_WLVDT] * (x_r - y[H.Y_XL])
@@ -136,7 +182,7 @@ def evaluate(y, c, h, q, dy, aux):
     dy[H.Y_IFC] = wo * (i_c - y[H.Y_IFC])
     dy[H.Y_BRK] = (q[H.Q_BRAKE] - y[H.Y_BRK]) * h[H.H_INV_TAUB]
 
-    # ---- energy ---------------------------------------------------------------------------------------------
+    # ---- energy --------------------------------------------------------------------------------------------
     p_dc = v_a * i_a + v_b * i_b + v_c * i_c + p_fe
     tw_rate = w - w_n
     p_rig = 0.0 if free else t_net * w
@@ -216,8 +262,7 @@ def stored_energy(y, c, h):
     ws = y[H.Y_WS]
     e = 0.5 * h[H.H_JR] * w * w + 0.5 * h[H.H_JN] * w_n * w_n + 0.5 * c[L.C_JS] * ws * ws
     l0 = c[L.C_LQ]
-    e += 0.5 * l0 * (h[H.H_LFA] * y[H.Y_IA] ** 2 + h[H.H_LFB] * y[H.Y_IB] ** 2
-                     + h[H.H_LFC] * y[H.Y_IC] ** 2)
+    e += 0.5 * l0 * (h[H.H_LFA] * y[H.Y_IA] ** 2 + h[H.H_LFB] * y[H.Y_IB] ** 2 + h[H.H_LFC] * y[H.Y_IC] ** 2)
     _, e_sp = compliance_torque(y[H.Y_PHI], 0.0, h[H.H_KTH], 0.0)
     e += e_sp
     lead_k = c[L.C_LEADK]
@@ -228,8 +273,7 @@ def stored_energy(y, c, h):
     _, e_c = dead_band(x_r - d_s - x_s, h[H.H_HGAP], h[H.H_KC], h[H.H_WC])
     e += e_c
     _, e_st, _, _ = endstop(x_r, 0.0, c[L.C_XRMIN], c[L.C_XRMAX], h[H.H_KSTOP], 0.0, h[H.H_WC])
-    _, e_ss, _, _ = endstop(y[H.Y_BETA], 0.0, c[L.C_BSMIN], c[L.C_BSMAX], h[H.H_KSTOP_S], 0.0,
-                            h[H.H_WC_S])
+    _, e_ss, _, _ = endstop(y[H.Y_BETA], 0.0, c[L.C_BSMIN], c[L.C_BSMAX], h[H.H_KSTOP_S], 0.0, h[H.H_WC_S])
     e += e_st + e_ss
     if c[L.C_TCOG] > 0.0:
         th = y[H.Y_THN] + y[H.Y_PHI]

@@ -44,11 +44,19 @@ class ZohRadau:
     def __init__(self, y0, c, h, q, rtol, atol_scaled, first_step=1e-6):
         self.c, self.h, self.q = c, h, q
         self.scale = np.asarray(H.Y_SCALES, dtype=np.float64)
-        fun = lambda t, y: rhs(y, c, h, q)             # noqa: E731
+        fun = lambda t, y: rhs(y, c, h, q)  # noqa: E731
         jac = lambda t, y: jacobian(y, c, h, q, self.scale)  # noqa: E731
         self.fun = fun
-        self.solver = Radau(fun, 0.0, np.array(y0, dtype=np.float64), np.inf, rtol=rtol,
-                            atol=atol_scaled, jac=jac, first_step=first_step)
+        self.solver = Radau(
+            fun,
+            0.0,
+            np.array(y0, dtype=np.float64),
+            np.inf,
+            rtol=rtol,
+            atol=atol_scaled,
+            jac=jac,
+            first_step=first_step,
+        )
         self.steps = 0
 
     @property
@@ -65,15 +73,17 @@ class ZohRadau:
         s = self.solver
         s.t_bound = t1
         s.status = "running"
-        s.f = self.fun(s.t, s.y)          # the right-hand side jumped at the sample instant
-        s.sol = None                      # no Newton predictor across the discontinuity
+        s.f = self.fun(s.t, s.y)  # the right-hand side jumped at the sample instant
+        s.sol = None  # no Newton predictor across the discontinuity
         n = 0
         while s.t < t1:
             s.step()
             n += 1
             if s.status == "failed":
-                raise RuntimeError(f"hifi solver failed at t = {s.t:.9g} s (step size "
-                                   f"{s.h_abs:.3g} s); loosen hifi.rtol/atol or check parameters")
+                raise RuntimeError(
+                    f"hifi solver failed at t = {s.t:.9g} s (step size "
+                    f"{s.h_abs:.3g} s); loosen hifi.rtol/atol or check parameters"
+                )
         s.t = t1
         self.steps += n
         return n
@@ -105,8 +115,15 @@ class FreshSolveIvp:
             kw["jac"] = lambda t, y: jacobian(y, c, h, q, sc)
         if self.h_last is not None:
             kw["first_step"] = min(self.h_last, t1 - self.t)
-        sol = solve_ivp(lambda t, y: rhs(y, c, h, q), (self.t, t1), self._y, method=self.method,
-                        rtol=self.rtol, atol=self.atol, **kw)
+        sol = solve_ivp(
+            lambda t, y: rhs(y, c, h, q),
+            (self.t, t1),
+            self._y,
+            method=self.method,
+            rtol=self.rtol,
+            atol=self.atol,
+            **kw,
+        )
         if not sol.success:
             raise RuntimeError(sol.message)
         self._y = sol.y[:, -1].copy()

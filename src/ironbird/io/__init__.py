@@ -10,5 +10,4 @@ from ironbird.io.writers import (
     write_results,
 )
 
-__all__ = ["SUFFIXES", "read_csv", "read_parquet", "write_csv", "write_mat", "write_parquet",
-           "write_results"]
+__all__ = ["SUFFIXES", "read_csv", "read_parquet", "write_csv", "write_mat", "write_parquet", "write_results"]

@@ -48,8 +48,10 @@ def write_results(results: Results, path) -> Path:
     suffix = Path(path).suffix.lower()
     writer = {".parquet": write_parquet, ".csv": write_csv, ".mat": write_mat}.get(suffix)
     if writer is None:
-        raise ValueError(f"cannot write results to {str(path)!r}: unsupported suffix "
-                         f"{suffix or '(none)'!r}; allowed: {', '.join(SUFFIXES)}")
+        raise ValueError(
+            f"cannot write results to {str(path)!r}: unsupported suffix "
+            f"{suffix or '(none)'!r}; allowed: {', '.join(SUFFIXES)}"
+        )
     return writer(results, path)
 
 
@@ -61,16 +63,19 @@ def write_parquet(results: Results, path) -> Path:
     path = _prepare(path)
     units = _all_units(results)
     columns = {TIME_NAME: results.time_s, **{n: results[n] for n in results.names}}
-    fields = [pa.field(n, pa.float64(), nullable=False, metadata={b"unit": units[n].encode()})
-              for n in columns]
-    schema = pa.schema(fields, metadata={
-        _KEY_UNITS: _dumps(units).encode(),
-        _KEY_META: _dumps(results.metadata).encode(),
-        _KEY_VERSION: __version__.encode(),
-        _KEY_PANDAS_ATTRS: _dumps({"units": units, "metadata": results.metadata}).encode(),
-    })
-    table = pa.Table.from_arrays([pa.array(v, type=pa.float64()) for v in columns.values()],
-                                 schema=schema)
+    fields = [
+        pa.field(n, pa.float64(), nullable=False, metadata={b"unit": units[n].encode()}) for n in columns
+    ]
+    schema = pa.schema(
+        fields,
+        metadata={
+            _KEY_UNITS: _dumps(units).encode(),
+            _KEY_META: _dumps(results.metadata).encode(),
+            _KEY_VERSION: __version__.encode(),
+            _KEY_PANDAS_ATTRS: _dumps({"units": units, "metadata": results.metadata}).encode(),
+        },
+    )
+    table = pa.Table.from_arrays([pa.array(v, type=pa.float64()) for v in columns.values()], schema=schema)
     pq.write_table(table, path)
     return path
 
@@ -103,11 +108,13 @@ def write_csv(results: Results, path) -> Path:
     path = _prepare(path)
     units = _all_units(results)
     names = [TIME_NAME, *results.names]
-    data = np.column_stack([results.time_s, *(results[n] for n in results.names)]) \
-        if len(results) else np.empty((0, len(names)))
+    data = (
+        np.column_stack([results.time_s, *(results[n] for n in results.names)])
+        if len(results)
+        else np.empty((0, len(names)))
+    )
     with open(path, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write(f"# ironbird {__version__} results: {len(results)} samples, "
-                 f"{len(results.names)} signals\n")
+        fh.write(f"# ironbird {__version__} results: {len(results)} samples, {len(results.names)} signals\n")
         fh.write(f"# ironbird metadata: {_dumps(results.metadata)}\n")
         fh.write(",".join(f"{n} [{units[n]}]" for n in names) + "\n")
         np.savetxt(fh, data, fmt="%.17g", delimiter=",")
@@ -139,8 +146,7 @@ def read_csv(path) -> Results:
     data = data.reshape(-1, len(names))
     units.pop(TIME_NAME)
     try:
-        return Results(data[:, 0], {n: data[:, i] for i, n in enumerate(names) if i},
-                       units, metadata)
+        return Results(data[:, 0], {n: data[:, i] for i, n in enumerate(names) if i}, units, metadata)
     except ValueError as exc:
         raise ValueError(f"{str(path)!r}: {exc}") from None
 
@@ -162,7 +168,7 @@ def matlab_names(names) -> dict[str, str]:
         cand, k = base, 1
         while cand in taken:
             tail = f"_{k}"
-            cand = base[:_MAT_MAX - len(tail)] + tail
+            cand = base[: _MAT_MAX - len(tail)] + tail
             k += 1
         taken.add(cand)
         out[name] = cand
@@ -180,6 +186,5 @@ def write_mat(results: Results, path) -> Path:
     variables["units"] = {TIME_NAME: TIME_UNIT, **{mnames[n]: results.unit(n) for n in mnames}}
     variables["signal_names"] = {TIME_NAME: TIME_NAME, **{m: n for n, m in mnames.items()}}
     variables["metadata_json"] = _dumps(results.metadata)
-    scipy.io.savemat(path, variables, oned_as="column", long_field_names=True,
-                     do_compression=True)
+    scipy.io.savemat(path, variables, oned_as="column", long_field_names=True, do_compression=True)
     return path

@@ -24,10 +24,31 @@ from ironbird.link.server import LinkServer, serve
 
 def run_demo(*args, **kwargs):
     from ironbird.link.demo import run_demo as _run
+
     return _run(*args, **kwargs)
 
 
-__all__ = ["FaultEvent", "FlightPlayer", "Frame", "FrameError", "Header", "Icd", "IcdSignal",
-           "LinkServer", "LinkSettings", "MANOEUVRES", "Manoeuvre", "Peer", "decode", "encode",
-           "fly", "generate_icd", "get_manoeuvre", "load_icd", "run_demo", "serve",
-           "unpack_header", "write_icd"]
+__all__ = [
+    "MANOEUVRES",
+    "FaultEvent",
+    "FlightPlayer",
+    "Frame",
+    "FrameError",
+    "Header",
+    "Icd",
+    "IcdSignal",
+    "LinkServer",
+    "LinkSettings",
+    "Manoeuvre",
+    "Peer",
+    "decode",
+    "encode",
+    "fly",
+    "generate_icd",
+    "get_manoeuvre",
+    "load_icd",
+    "run_demo",
+    "serve",
+    "unpack_header",
+    "write_icd",
+]

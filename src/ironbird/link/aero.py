@@ -40,7 +40,7 @@ SURFACES = {
     "wingtip": SurfaceAero(0.50, 0.40, 0.55, 0.25),
     "generic": SurfaceAero(0.70, 0.35, 0.60, 0.20),
 }
-Q_REF_PA = 6600.0          # servo loads are scaled by q / Q_REF_PA
+Q_REF_PA = 6600.0  # servo loads are scaled by q / Q_REF_PA
 
 
 def surface_kind(name: str) -> str:

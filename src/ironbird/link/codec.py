@@ -31,8 +31,8 @@ from ironbird.core.jit import kernel
 HEADER_BYTES = 16
 VERSION = 2
 TYPE_DATA, TYPE_START, TYPE_STOP = 0, 1, 2
-MAX_VALUES = 2000                      # the ICD limit per direction (uint16 would allow 65535)
-RX_BUFFER_BYTES = 65536                # larger than any UDP datagram: truncation cannot hide a size error
+MAX_VALUES = 2000  # the ICD limit per direction (uint16 would allow 65535)
+RX_BUFFER_BYTES = 65536  # larger than any UDP datagram: truncation cannot hide a size error
 
 # value types (per index, from the ICD)
 T_FLOAT, T_INT = 0, 1
@@ -42,8 +42,7 @@ TYPE_NAMES = {T_FLOAT: "float", T_INT: "integer"}
 # decode verdicts (0 = valid); the server counts each reason
 OK = 0
 R_SIZE, R_VERSION, R_TYPE, R_RESERVED, R_COUNT, R_SOURCE, R_TIMESTAMP, R_NONFINITE = range(1, 9)
-REASONS = ("ok", "size", "version", "type", "reserved", "count", "source", "timestamp",
-           "nonfinite")
+REASONS = ("ok", "size", "version", "type", "reserved", "count", "source", "timestamp", "nonfinite")
 
 # meta slots written by the decoder
 M_SEQ, M_SEC, M_NSEC, M_SOURCE, M_COUNT, M_VERSION, M_TYPE = range(7)
@@ -97,8 +96,9 @@ def _put_u32(b, o, x):
 
 @kernel
 def _get_u32(b, o):
-    return ((np.int64(b[o]) << 24) | (np.int64(b[o + 1]) << 16) | (np.int64(b[o + 2]) << 8)
-            | np.int64(b[o + 3]))
+    return (
+        (np.int64(b[o]) << 24) | (np.int64(b[o + 1]) << 16) | (np.int64(b[o + 2]) << 8) | np.int64(b[o + 3])
+    )
 
 
 @kernel
@@ -215,7 +215,7 @@ class Frame:
         self.source_index = int(source_index)
         self.buffer = bytearray(max(self.nbytes, RX_BUFFER_BYTES))
         self.view = memoryview(self.buffer)
-        self.datagram = self.view[:self.nbytes]
+        self.datagram = self.view[: self.nbytes]
         self.u8 = np.frombuffer(self.buffer, dtype=np.uint8)
         self.values = np.zeros(self.n)
         self.meta = np.zeros(N_META, dtype=np.int64)
@@ -226,8 +226,18 @@ class Frame:
 
     # sending
     def encode(self, sequence: int, sec: int, nsec: int, msg_type: int = TYPE_DATA) -> memoryview:
-        encode_frame(self.u8, self.values, self.types, self.n, self._scratch, msg_type,
-                     self.source_index, sequence, sec, nsec)
+        encode_frame(
+            self.u8,
+            self.values,
+            self.types,
+            self.n,
+            self._scratch,
+            msg_type,
+            self.source_index,
+            sequence,
+            sec,
+            nsec,
+        )
         return self.datagram
 
     # receiving: into self.buffer (recv_into(frame.view)) then decode(nbytes), or decode(bytes)
@@ -241,8 +251,9 @@ class Frame:
             if nbytes > len(self.buffer):
                 return R_SIZE
             self.view[:nbytes] = data
-        return decode_frame(self.u8, nbytes, self.n, self.types, self.values, self.meta,
-                            self._scratch, want_source)
+        return decode_frame(
+            self.u8, nbytes, self.n, self.types, self.values, self.meta, self._scratch, want_source
+        )
 
     @property
     def sequence(self) -> int:
@@ -253,8 +264,15 @@ class Frame:
         return int(self.meta[M_SEC]) * 1_000_000_000 + int(self.meta[M_NSEC])
 
 
-def encode(values, types, sequence: int, sec: int = 0, nsec: int = 0, source_index: int = 0,
-           msg_type: int = TYPE_DATA) -> bytes:
+def encode(
+    values,
+    types,
+    sequence: int,
+    sec: int = 0,
+    nsec: int = 0,
+    source_index: int = 0,
+    msg_type: int = TYPE_DATA,
+) -> bytes:
     """One message as bytes (convenience; allocates)."""
     f = Frame(types, source_index)
     f.values[:] = values
@@ -280,15 +298,30 @@ def unpack_header(data) -> Header:
 
 
 # ---- the numpy/struct reference ---------------------------------------------------------------------
-def encode_numpy(values, types, sequence: int, sec: int = 0, nsec: int = 0,
-                 source_index: int = 0, msg_type: int = TYPE_DATA) -> bytes:
+def encode_numpy(
+    values,
+    types,
+    sequence: int,
+    sec: int = 0,
+    nsec: int = 0,
+    source_index: int = 0,
+    msg_type: int = TYPE_DATA,
+) -> bytes:
     """The same message as :func:`encode`, written with struct and '>f4'/'>i4' arrays."""
     codes = type_codes(types)
     v = np.asarray(values, dtype=np.float64)
     n = codes.size
     buf = bytearray(frame_bytes(n))
-    _HDR.pack_into(buf, 0, (VERSION << 4) | ((msg_type & 3) << 2), source_index & 0xFF, n,
-                   sequence & 0xFFFFFFFF, sec & 0xFFFFFFFF, nsec & 0xFFFFFFFF)
+    _HDR.pack_into(
+        buf,
+        0,
+        (VERSION << 4) | ((msg_type & 3) << 2),
+        source_index & 0xFF,
+        n,
+        sequence & 0xFFFFFFFF,
+        sec & 0xFFFFFFFF,
+        nsec & 0xFFFFFFFF,
+    )
     f4 = np.frombuffer(buf, dtype=">f4", count=n, offset=HEADER_BYTES)
     u4 = np.frombuffer(buf, dtype=">u4", count=n, offset=HEADER_BYTES)
     fl = codes == T_FLOAT

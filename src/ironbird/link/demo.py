@@ -31,10 +31,23 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
     return port
 
 
-def server_command(rig: str, icd_path, bind: str, peer: str, realtime: bool = True,
-                   extra=()) -> list[str]:
-    cmd = [sys.executable, "-m", "ironbird", "serve", "--rig", str(rig), "--icd", str(icd_path),
-           "--bind", bind, "--peer", peer, "--json", "--quiet"]
+def server_command(rig: str, icd_path, bind: str, peer: str, realtime: bool = True, extra=()) -> list[str]:
+    cmd = [
+        sys.executable,
+        "-m",
+        "ironbird",
+        "serve",
+        "--rig",
+        str(rig),
+        "--icd",
+        str(icd_path),
+        "--bind",
+        bind,
+        "--peer",
+        peer,
+        "--json",
+        "--quiet",
+    ]
     if not realtime:
         cmd.append("--no-realtime")
     return cmd + list(extra)
@@ -43,18 +56,20 @@ def server_command(rig: str, icd_path, bind: str, peer: str, realtime: bool = Tr
 def subprocess_env() -> dict:
     """This process's environment with the ironbird package importable (source checkouts too)."""
     import ironbird
+
     src = str(Path(ironbird.__file__).resolve().parents[1])
     env = dict(os.environ)
     env["PYTHONPATH"] = src + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     return env
 
 
-def start_server(rig, icd_path, server_port: int, peer_port: int, realtime: bool = True,
-                 extra=()) -> subprocess.Popen:
-    cmd = server_command(rig, icd_path, f"127.0.0.1:{server_port}", f"127.0.0.1:{peer_port}",
-                         realtime, extra)
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=subprocess_env())
+def start_server(
+    rig, icd_path, server_port: int, peer_port: int, realtime: bool = True, extra=()
+) -> subprocess.Popen:
+    cmd = server_command(rig, icd_path, f"127.0.0.1:{server_port}", f"127.0.0.1:{peer_port}", realtime, extra)
+    return subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=subprocess_env()
+    )
 
 
 def stop_server(proc: subprocess.Popen, timeout_s: float = 30.0) -> dict:
@@ -72,8 +87,14 @@ def stop_server(proc: subprocess.Popen, timeout_s: float = 30.0) -> dict:
     return json.loads(lines[-1])
 
 
-def run_demo(duration_s: float = 20.0, report_dir=DEFAULT_REPORT_DIR, status=None,
-             manoeuvre: str = "demo", realtime: bool = True, rig: str = "half_wing") -> dict:
+def run_demo(
+    duration_s: float = 20.0,
+    report_dir=DEFAULT_REPORT_DIR,
+    status=None,
+    manoeuvre: str = "demo",
+    realtime: bool = True,
+    rig: str = "half_wing",
+) -> dict:
     from ironbird.link.icd import generate_icd, write_icd
     from ironbird.link.manoeuvres import get_manoeuvre
     from ironbird.link.peer import FlightPlayer, Peer, fly
@@ -98,16 +119,26 @@ def run_demo(duration_s: float = 20.0, report_dir=DEFAULT_REPORT_DIR, status=Non
     peer = Peer(icd, server=("127.0.0.1", server_port), sock=sock)
     player = FlightPlayer(man, rig_obj, icd)
     if status is not None:
-        status.write(f"[demo] starting the server: rig {rig_obj.name} ({len(rig_obj.actuators)} EMAs, "
-                     f"{len(rig_obj.servos)} servos), {icd.summary()}, 127.0.0.1:{server_port} <-> "
-                     f"127.0.0.1:{peer_port}\n")
+        status.write(
+            f"[demo] starting the server: rig {rig_obj.name} ({len(rig_obj.actuators)} EMAs, "
+            f"{len(rig_obj.servos)} servos), {icd.summary()}, 127.0.0.1:{server_port} <-> "
+            f"127.0.0.1:{peer_port}\n"
+        )
         status.flush()
     proc = start_server(rig, icd_path, server_port, peer_port, realtime)
     extra = _status_extra(icd, player)
     try:
         try:
-            flight = fly(peer, player, duration_s, record=out_dir is not None, status=status,
-                         realtime=realtime, alive=lambda: proc.poll() is None, status_extra=extra)
+            flight = fly(
+                peer,
+                player,
+                duration_s,
+                record=out_dir is not None,
+                status=status,
+                realtime=realtime,
+                alive=lambda: proc.poll() is None,
+                status_extra=extra,
+            )
         except InputError:
             if proc.poll() is not None:
                 err = proc.stderr.read() if proc.stderr else ""
@@ -134,16 +165,17 @@ def run_demo(duration_s: float = 20.0, report_dir=DEFAULT_REPORT_DIR, status=Non
     if out_dir is not None:
         from ironbird.io import write_results
         from ironbird.link.report import write_report
+
         write_results(flight.results, out_dir / "flight.parquet")
         (out_dir / "server.json").write_text(json.dumps(server, indent=1))
         report_path = write_report(out_dir, flight, server, rig_obj, icd, summary)
     text = _format(summary, flight, server, report_path)
-    return {"summary": summary, "flight": flight, "server": server, "report": report_path,
-            "text": text}
+    return {"summary": summary, "flight": flight, "server": server, "report": report_path, "text": text}
 
 
 def _status_extra(icd, player):
     from ironbird.link import icd as I
+
     i_bus = icd.find("outputs", I.BUS, "dc_power")
     fault = player.faults[0] if player.faults else None
     i_fault = icd.find("outputs", fault[3].actuator, "i_q") if fault else None
@@ -157,6 +189,7 @@ def _status_extra(icd, player):
             on = "ON " if player._next_fault > 0 else f"at {ev.time_s:g} s"
             parts.append(f"{ev.actuator} i_q {peer.outputs[i_fault]:6.2f} A ({ev.signal} {on})")
         return "  ".join(parts)
+
     return extra
 
 
@@ -169,7 +202,8 @@ def _format(summary, flight, server, report_path) -> str:
         f"demo: {flight.manoeuvre} flown for {flight.elapsed_s:.1f} s against rig "
         f"{ex['rig']} ({ex['actuators']} EMAs + {ex['servos']} servos) over UDP loopback, villas.binary",
         f"  input frames: sent {summary['frames_sent']}, received {summary['frames_received']}, lost "
-        f"{summary['lost']}, late {link['late']}, malformed {summary['malformed']}, foreign {link['foreign']}",
+        f"{summary['lost']}, late {link['late']}, malformed {summary['malformed']}, "
+        f"foreign {link['foreign']}",
         f"  output frames: sent {link['sent']}, received by the peer {flight.peer['received']}",
         f"  round trip us: p50 {r['p50']:.0f}  p99 {r['p99']:.0f}  max {r['max']:.0f}",
         f"  executive: {ex['frames']} frames, overruns {summary['overruns']}, TET per frame us mean "
@@ -201,8 +235,10 @@ def realtime_check(duration_s: float = 4.0, n_actuators: int = 20, realtime: boo
         rig_path = Path(tmp) / "check.toml"
         lines = ['[rig]\nname = "link_check"\nframe_rate_hz = 500.0\n']
         for i in range(n_actuators):
-            lines.append(f'[[actuator]]\nname = "ema_{i:02d}"\nlevel = "full"\n'
-                         f'rod_position_m = 0.0\ncommand_amplitude_m = 0.004\n')
+            lines.append(
+                f'[[actuator]]\nname = "ema_{i:02d}"\nlevel = "full"\n'
+                f"rod_position_m = 0.0\ncommand_amplitude_m = 0.004\n"
+            )
         rig_path.write_text("\n".join(lines))
         rig = load_rig(rig_path)
         icd = generate_icd(rig)
@@ -213,8 +249,9 @@ def realtime_check(duration_s: float = 4.0, n_actuators: int = 20, realtime: boo
         peer = Peer(icd, server=("127.0.0.1", server_port), sock=sock)
         player = FlightPlayer(get_manoeuvre("sweep"), rig, icd)
         try:
-            flight = fly(peer, player, duration_s, record=True, realtime=realtime,
-                         alive=lambda: proc.poll() is None)
+            flight = fly(
+                peer, player, duration_s, record=True, realtime=realtime, alive=lambda: proc.poll() is None
+            )
         finally:
             peer.close()
             server = stop_server(proc)
@@ -222,17 +259,27 @@ def realtime_check(duration_s: float = 4.0, n_actuators: int = 20, realtime: boo
     sent = max(flight.peer["sent"], 1)
     half = flight.frames // 2
     res = flight.results
-    err = max(float(np.nanmax(np.abs(res[f"{a.name}.rod_position"][half:]
-                                     - res[f"{a.name}.position_cmd"][half:])))
-              for a in rig.actuators)
+    err = max(
+        float(np.nanmax(np.abs(res[f"{a.name}.rod_position"][half:] - res[f"{a.name}.position_cmd"][half:])))
+        for a in rig.actuators
+    )
     rtt = flight.peer["rtt_us"].get("p50", float("nan"))
     back = flight.peer["received"] / max(ex["frames"], 1)
     return [
-        {"goal": f"link: share of the input frames received ({n_actuators} EMAs, loopback)",
-         "value": link["received"] / sent, "met": link["received"] >= 0.99 * sent},
-        {"goal": "link: share of the server's output frames back at the peer", "value": back,
-         "met": back >= 0.9},
+        {
+            "goal": f"link: share of the input frames received ({n_actuators} EMAs, loopback)",
+            "value": link["received"] / sent,
+            "met": link["received"] >= 0.99 * sent,
+        },
+        {
+            "goal": "link: share of the server's output frames back at the peer",
+            "value": back,
+            "met": back >= 0.9,
+        },
         {"goal": "link: round trip p50 < 20 ms [us]", "value": rtt, "met": 0 < rtt < 20_000},
-        {"goal": "link: rods follow the sweep within 2 mm over the second half [m]", "value": err,
-         "met": err < 0.002},
+        {
+            "goal": "link: rods follow the sweep within 2 mm over the second half [m]",
+            "value": err,
+            "met": err < 0.002,
+        },
     ]

@@ -14,21 +14,38 @@ a phase-shifted sine so that any rig moves.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from ironbird.errors import InputError, close_match
 
-GROUPS = ("aileron", "spoiler", "flap", "winglet", "wingtip", "elevator", "rudder", "trim", "gear",
-          "steering", "other")
+GROUPS = (
+    "aileron",
+    "spoiler",
+    "flap",
+    "winglet",
+    "wingtip",
+    "elevator",
+    "rudder",
+    "trim",
+    "gear",
+    "steering",
+    "other",
+)
 
 
 def group_of(name: str) -> str:
     n = name.lower()
-    for g, prefixes in (("aileron", ("aileron",)), ("spoiler", ("spoiler",)), ("flap", ("flap",)),
-                        ("winglet", ("winglet",)), ("wingtip", ("wingtip",)),
-                        ("elevator", ("elevator",)), ("rudder", ("rudder",)),
-                        ("trim", ("pitch_trim", "trim", "stabiliser", "stabilizer"))):
+    for g, prefixes in (
+        ("aileron", ("aileron",)),
+        ("spoiler", ("spoiler",)),
+        ("flap", ("flap",)),
+        ("winglet", ("winglet",)),
+        ("wingtip", ("wingtip",)),
+        ("elevator", ("elevator",)),
+        ("rudder", ("rudder",)),
+        ("trim", ("pitch_trim", "trim", "stabiliser", "stabilizer")),
+    ):
         if n.startswith(prefixes):
             return g
     if "gear" in n:
@@ -57,8 +74,8 @@ def bump(t: float, t0: float, t1: float) -> float:
 @dataclass(frozen=True)
 class FaultEvent:
     time_s: float
-    actuator: str          # a unit name; "" = the first EMA of the rig
-    signal: str            # an ICD input signal (magnet_degradation, efficiency_loss, ...)
+    actuator: str  # a unit name; "" = the first EMA of the rig
+    signal: str  # an ICD input signal (magnet_degradation, efficiency_loss, ...)
     value: float
 
 
@@ -66,7 +83,7 @@ class FaultEvent:
 class Flight:
     airspeed_m_s: float
     rho_kg_m3: float
-    alpha_rad: float       # total angle of attack, gusts included
+    alpha_rad: float  # total angle of attack, gusts included
     gust_alpha_rad: float  # the gust part alone (load alleviation commands)
 
 
@@ -76,7 +93,7 @@ class Manoeuvre:
     description: str
     duration_s: float
     flight: Callable[[float], Flight]
-    commands: Callable[[float, Flight], dict]      # group -> u
+    commands: Callable[[float, Flight], dict]  # group -> u
     faults: tuple[FaultEvent, ...] = ()
     other_amplitude: float = 0.6
     other_frequency_hz: float = 0.5
@@ -103,9 +120,12 @@ def _demo_flight(t: float) -> Flight:
 
 
 def _demo_commands(t: float, fl: Flight) -> dict:
-    ail = (0.7 * (smooth(t, 1.5, 2.0) - smooth(t, 2.5, 3.0)) - 0.7 * (smooth(t, 3.0, 3.5) - smooth(t, 4.0, 4.5))
-           + 0.35 * (smooth(t, 6.0, 6.8) - smooth(t, 9.0, 9.8))
-           + 0.4 * smooth(t, 15.5, 16.5) * math.sin(2 * math.pi * 0.8 * (t - 15.5)))
+    ail = (
+        0.7 * (smooth(t, 1.5, 2.0) - smooth(t, 2.5, 3.0))
+        - 0.7 * (smooth(t, 3.0, 3.5) - smooth(t, 4.0, 4.5))
+        + 0.35 * (smooth(t, 6.0, 6.8) - smooth(t, 9.0, 9.8))
+        + 0.4 * smooth(t, 15.5, 16.5) * math.sin(2 * math.pi * 0.8 * (t - 15.5))
+    )
     spoiler = 0.8 * max(0.0, -ail) + 0.5 * (smooth(t, 9.0, 10.0) - smooth(t, 12.0, 13.0))
     return {
         "aileron": ail,
@@ -114,7 +134,7 @@ def _demo_commands(t: float, fl: Flight) -> dict:
         "winglet": 0.1 * smooth(t, 0.5, 2.0) - 8.0 * fl.gust_alpha_rad,
         "wingtip": 0.5 * (smooth(t, 3.0, 6.0) - smooth(t, 12.0, 15.0)) - 5.0 * fl.gust_alpha_rad,
         "elevator": 0.5 * (smooth(t, 5.0, 5.5) - 2 * smooth(t, 5.5, 6.5) + smooth(t, 6.5, 7.0))
-                    + 0.4 * (smooth(t, 16.0, 17.0) - smooth(t, 18.0, 19.0)),
+        + 0.4 * (smooth(t, 16.0, 17.0) - smooth(t, 18.0, 19.0)),
         "rudder": 0.3 * (smooth(t, 6.0, 6.8) - smooth(t, 9.0, 9.8)),
         "trim": 0.6 * smooth(t, 9.0, 16.0),
         "gear": smooth(t, 14.0, 18.0),
@@ -129,10 +149,18 @@ def _cruise(t: float) -> Flight:
 def _roll_commands(t: float, fl: Flight) -> dict:
     ail = 0.0
     for t0, sign in ((1.0, 1.0), (4.0, -1.0), (7.0, 1.0)):
-        ail += sign * 0.8 * (smooth(t, t0, t0 + 0.4) - 2 * smooth(t, t0 + 0.8, t0 + 1.2)
-                             + smooth(t, t0 + 1.6, t0 + 2.0))
-    return {"aileron": ail, "spoiler": 0.9 * max(0.0, -ail), "rudder": 0.25 * ail,
-            "winglet": 0.1, "wingtip": 0.0}
+        ail += (
+            sign
+            * 0.8
+            * (smooth(t, t0, t0 + 0.4) - 2 * smooth(t, t0 + 0.8, t0 + 1.2) + smooth(t, t0 + 1.6, t0 + 2.0))
+        )
+    return {
+        "aileron": ail,
+        "spoiler": 0.9 * max(0.0, -ail),
+        "rudder": 0.25 * ail,
+        "winglet": 0.1,
+        "wingtip": 0.0,
+    }
 
 
 def _approach_flight(t: float) -> Flight:
@@ -141,24 +169,39 @@ def _approach_flight(t: float) -> Flight:
 
 
 def _approach_commands(t: float, fl: Flight) -> dict:
-    return {"flap": 0.5 * smooth(t, 2.0, 5.0) + 0.5 * smooth(t, 8.0, 11.0),
-            "spoiler": 0.6 * (smooth(t, 1.0, 2.0) - smooth(t, 6.0, 7.0)),
-            "gear": smooth(t, 6.0, 10.0), "trim": 0.8 * smooth(t, 1.0, 14.0),
-            "elevator": 0.3 * smooth(t, 12.0, 15.0),
-            "aileron": 0.25 * math.sin(2 * math.pi * 0.4 * t) * smooth(t, 0.0, 1.0)}
+    return {
+        "flap": 0.5 * smooth(t, 2.0, 5.0) + 0.5 * smooth(t, 8.0, 11.0),
+        "spoiler": 0.6 * (smooth(t, 1.0, 2.0) - smooth(t, 6.0, 7.0)),
+        "gear": smooth(t, 6.0, 10.0),
+        "trim": 0.8 * smooth(t, 1.0, 14.0),
+        "elevator": 0.3 * smooth(t, 12.0, 15.0),
+        "aileron": 0.25 * math.sin(2 * math.pi * 0.4 * t) * smooth(t, 0.0, 1.0),
+    }
 
 
 def _gust_flight(t: float) -> Flight:
-    gust = sum(a * bump(t, t0, t0 + d) for t0, d, a in
-               ((1.5, 0.6, 0.03), (3.5, 1.0, -0.025), (5.5, 0.5, 0.035), (7.5, 1.5, 0.03),
-                (9.8, 0.8, -0.03)))
+    gust = sum(
+        a * bump(t, t0, t0 + d)
+        for t0, d, a in (
+            (1.5, 0.6, 0.03),
+            (3.5, 1.0, -0.025),
+            (5.5, 0.5, 0.035),
+            (7.5, 1.5, 0.03),
+            (9.8, 0.8, -0.03),
+        )
+    )
     return Flight(120.0, 0.95, 0.04 + gust + _turbulence(t), gust)
 
 
 def _gust_commands(t: float, fl: Flight) -> dict:
     g = fl.gust_alpha_rad
-    return {"winglet": -10.0 * g, "wingtip": -8.0 * g, "aileron": -6.0 * g,
-            "spoiler": max(0.0, 12.0 * g), "elevator": -4.0 * g}
+    return {
+        "winglet": -10.0 * g,
+        "wingtip": -8.0 * g,
+        "aileron": -6.0 * g,
+        "spoiler": max(0.0, 12.0 * g),
+        "elevator": -4.0 * g,
+    }
 
 
 def _sweep_flight(t: float) -> Flight:
@@ -178,30 +221,70 @@ def _hold_commands(t: float, fl: Flight) -> dict:
 
 
 MANOEUVRES: dict[str, Manoeuvre] = {
-    m.name: m for m in (
-        Manoeuvre("demo", "20 s: roll doublet, coordinated turn, pitch doublet, wingtip morphing, "
-                  "deceleration with speed brakes, flap and gear extension, two gusts with load "
-                  "alleviation; magnet degradation (EMDMD, 50 %) on aileron_inboard at 10 s",
-                  20.0, _demo_flight, _demo_commands,
-                  (FaultEvent(10.0, "aileron_inboard", "magnet_degradation", 0.5),)),
-        Manoeuvre("roll", "10 s cruise with three aileron doublets, spoiler roll assist and "
-                  "rudder coordination", 10.0, _cruise, _roll_commands),
-        Manoeuvre("approach", "16 s deceleration 110 -> 70 m/s: speed brakes, flaps in two steps, "
-                  "gear down, trim", 16.0, _approach_flight, _approach_commands),
-        Manoeuvre("gust", "12 s through five 1-cos gusts with load alleviation (winglet tabs, "
-                  "wingtip, ailerons, spoilers)", 12.0, _gust_flight, _gust_commands),
-        Manoeuvre("sweep", "20 s chirp 0.2 -> 3 Hz on every surface", 20.0, _sweep_flight,
-                  _sweep_commands, other_amplitude=0.6, other_frequency_hz=0.8),
-        Manoeuvre("hold", "every surface at its neutral position, cruise loads", 10.0, _cruise,
-                  _hold_commands, other_amplitude=0.0),
+    m.name: m
+    for m in (
+        Manoeuvre(
+            "demo",
+            "20 s: roll doublet, coordinated turn, pitch doublet, wingtip morphing, "
+            "deceleration with speed brakes, flap and gear extension, two gusts with load "
+            "alleviation; magnet degradation (EMDMD, 50 %) on aileron_inboard at 10 s",
+            20.0,
+            _demo_flight,
+            _demo_commands,
+            (FaultEvent(10.0, "aileron_inboard", "magnet_degradation", 0.5),),
+        ),
+        Manoeuvre(
+            "roll",
+            "10 s cruise with three aileron doublets, spoiler roll assist and rudder coordination",
+            10.0,
+            _cruise,
+            _roll_commands,
+        ),
+        Manoeuvre(
+            "approach",
+            "16 s deceleration 110 -> 70 m/s: speed brakes, flaps in two steps, gear down, trim",
+            16.0,
+            _approach_flight,
+            _approach_commands,
+        ),
+        Manoeuvre(
+            "gust",
+            "12 s through five 1-cos gusts with load alleviation (winglet tabs, wingtip, ailerons, spoilers)",
+            12.0,
+            _gust_flight,
+            _gust_commands,
+        ),
+        Manoeuvre(
+            "sweep",
+            "20 s chirp 0.2 -> 3 Hz on every surface",
+            20.0,
+            _sweep_flight,
+            _sweep_commands,
+            other_amplitude=0.6,
+            other_frequency_hz=0.8,
+        ),
+        Manoeuvre(
+            "hold",
+            "every surface at its neutral position, cruise loads",
+            10.0,
+            _cruise,
+            _hold_commands,
+            other_amplitude=0.0,
+        ),
     )
 }
 
 
 def get_manoeuvre(name: str) -> Manoeuvre:
     if name not in MANOEUVRES:
-        raise InputError("--manoeuvre", "manoeuvre", "unknown manoeuvre", value=name,
-                         allowed=", ".join(MANOEUVRES), suggestion=close_match(name, MANOEUVRES))
+        raise InputError(
+            "--manoeuvre",
+            "manoeuvre",
+            "unknown manoeuvre",
+            value=name,
+            allowed=", ".join(MANOEUVRES),
+            suggestion=close_match(name, MANOEUVRES),
+        )
     return MANOEUVRES[name]
 
 
@@ -216,8 +299,9 @@ def parse_fault(text: str) -> FaultEvent:
     except ValueError:
         raise InputError("--fault", "fault", "cannot parse", value=text, allowed=allowed) from None
     if not (math.isfinite(ev.time_s) and ev.time_s >= 0 and math.isfinite(ev.value)):
-        raise InputError("--fault", "fault", "time must be >= 0 s and the value finite", value=text,
-                         allowed=allowed)
+        raise InputError(
+            "--fault", "fault", "time must be >= 0 s and the value finite", value=text, allowed=allowed
+        )
     return ev
 
 
@@ -225,5 +309,16 @@ def describe() -> str:
     return "\n".join(f"{m.name:9s} {m.duration_s:5.1f} s  {m.description}" for m in MANOEUVRES.values())
 
 
-__all__ = ["FaultEvent", "Flight", "GROUPS", "MANOEUVRES", "Manoeuvre", "describe", "get_manoeuvre",
-           "group_of", "parse_fault", "smooth", "bump"]
+__all__ = [
+    "GROUPS",
+    "MANOEUVRES",
+    "FaultEvent",
+    "Flight",
+    "Manoeuvre",
+    "bump",
+    "describe",
+    "get_manoeuvre",
+    "group_of",
+    "parse_fault",
+    "smooth",
+]

@@ -48,8 +48,15 @@ class Peer:
     >>> peer.send(); peer.poll(); peer.output("aileron_inboard.rod_position")
     """
 
-    def __init__(self, icd: I.Icd, server=DEFAULT_BIND, bind=DEFAULT_PEER, source_index: int = 0,
-                 sock: socket.socket | None = None, clock=None):
+    def __init__(
+        self,
+        icd: I.Icd,
+        server=DEFAULT_BIND,
+        bind=DEFAULT_PEER,
+        source_index: int = 0,
+        sock: socket.socket | None = None,
+        clock=None,
+    ):
         self.icd = icd
         # the time stamps (CLOCK_REALTIME): ``clock.wall_ns()`` when a clock is given (a virtual
         # one in tests: send and arrival times on the server's clock, no kernel time stamps)
@@ -80,10 +87,17 @@ class Peer:
         self.last_echo = -1
         self.rtt = Histogram()
         self.last_rtt_ns = math.nan
-        self.last_arrival_ns = 0               # CLOCK_REALTIME of the newest valid output frame
+        self.last_arrival_ns = 0  # CLOCK_REALTIME of the newest valid output frame
         self.rx_highest = -1
-        self.counts = {"sent": 0, "received": 0, "lost": 0, "late": 0, "malformed": 0,
-                       "foreign": 0, "send_errors": 0}
+        self.counts = {
+            "sent": 0,
+            "received": 0,
+            "lost": 0,
+            "late": 0,
+            "malformed": 0,
+            "foreign": 0,
+            "send_errors": 0,
+        }
         self.server_seq = -1
 
     # -- values ----------------------------------------------------------------------------------------
@@ -102,8 +116,11 @@ class Peer:
             return table[name]
         except KeyError:
             from ironbird.errors import close_match
+
             hint = close_match(name, table)
-            raise KeyError(f"unknown {what} signal {name!r}" + (f"; did you mean {hint!r}?" if hint else "")) from None
+            raise KeyError(
+                f"unknown {what} signal {name!r}" + (f"; did you mean {hint!r}?" if hint else "")
+            ) from None
 
     def set_defaults(self, rig) -> None:
         """Every input at the value the server starts with: rod at its rig position, brake
@@ -173,7 +190,7 @@ class Peer:
             s = self.rx.sequence
             if self.rx_highest >= 0:
                 d = (s - self.rx_highest) & 0xFFFFFFFF
-                if d == 0 or d >= 2 ** 31:
+                if d == 0 or d >= 2**31:
                     c["late"] += 1
                     continue
                 c["lost"] += d - 1
@@ -185,8 +202,7 @@ class Peer:
             self.last_arrival_ns = arrival
             if self.i_echo is not None:
                 echo = int(self.outputs[self.i_echo]) & 0xFFFFFFFF
-                if echo != self.last_echo and self._sent_seq[echo % RING] == echo \
-                        and self.server_seq >= 0:
+                if echo != self.last_echo and self._sent_seq[echo % RING] == echo and self.server_seq >= 0:
                     rtt = arrival - int(self._sent_ns[echo % RING])
                     self.last_rtt_ns = rtt
                     self.rtt.add(float(rtt))
@@ -241,8 +257,10 @@ class FlightPlayer:
         self.e_phase = np.array([2 * math.pi * acts.index(a) / n_units for a, _ in e])
         self.e_other = self.e_group == gidx["other"]
         # hinge moments: need the moment input and, for the deflection, the surface angle output
-        h = [(a.name, find("inputs", a.name, "hinge_moment"), find("outputs", a.name, "surface_angle"))
-             for a in acts]
+        h = [
+            (a.name, find("inputs", a.name, "hinge_moment"), find("outputs", a.name, "surface_angle"))
+            for a in acts
+        ]
         h = [x for x in h if x[1] is not None]
         self.h_in = np.array([x[1] for x in h], dtype=np.int64)
         self.h_out = np.array([x[2] if x[2] is not None else -1 for x in h], dtype=np.int64)
@@ -277,19 +295,31 @@ class FlightPlayer:
             act = ev.actuator
             if act not in names:
                 if ev in self.m.faults and first is not None:
-                    act = first                  # a manoeuvre's default target missing: first EMA
+                    act = first  # a manoeuvre's default target missing: first EMA
                 else:
                     from ironbird.errors import close_match
-                    raise InputError("--fault", "actuator", "no such actuator in the rig", value=act,
-                                     allowed=", ".join(sorted(names)),
-                                     suggestion=close_match(act, names))
+
+                    raise InputError(
+                        "--fault",
+                        "actuator",
+                        "no such actuator in the rig",
+                        value=act,
+                        allowed=", ".join(sorted(names)),
+                        suggestion=close_match(act, names),
+                    )
             idx = self.icd.find("inputs", act, ev.signal)
             if idx is None:
                 from ironbird.errors import close_match
+
                 sigs = [s.signal for s in self.icd.inputs if s.actuator == act]
-                raise InputError("--fault", "signal", f"{act}.{ev.signal} is not an input of the ICD",
-                                 value=ev.signal, allowed=", ".join(sigs),
-                                 suggestion=close_match(ev.signal, sigs))
+                raise InputError(
+                    "--fault",
+                    "signal",
+                    f"{act}.{ev.signal} is not an input of the ICD",
+                    value=ev.signal,
+                    allowed=", ".join(sigs),
+                    suggestion=close_match(ev.signal, sigs),
+                )
             out.append((ev.time_s, idx, float(ev.value), FaultEvent(ev.time_s, act, ev.signal, ev.value)))
         return out
 
@@ -330,9 +360,9 @@ class FlightPlayer:
 
 @dataclass
 class FlightResult:
-    results: object                    # ironbird.results.Results (None when not recorded)
+    results: object  # ironbird.results.Results (None when not recorded)
     peer: dict
-    server_view: dict                  # the server's counters from its last output frame
+    server_view: dict  # the server's counters from its last output frame
     frames: int
     elapsed_s: float
     faults: list = field(default_factory=list)
@@ -340,11 +370,18 @@ class FlightResult:
     send_late_us: dict = field(default_factory=dict)
 
     def to_json_dict(self) -> dict:
-        return {"manoeuvre": self.manoeuvre, "frames": self.frames, "elapsed_s": self.elapsed_s,
-                "peer": self.peer, "server_view": self.server_view,
-                "send_late_us": self.send_late_us,
-                "faults": [{"time_s": f.time_s, "actuator": f.actuator, "signal": f.signal,
-                            "value": f.value} for f in self.faults]}
+        return {
+            "manoeuvre": self.manoeuvre,
+            "frames": self.frames,
+            "elapsed_s": self.elapsed_s,
+            "peer": self.peer,
+            "server_view": self.server_view,
+            "send_late_us": self.send_late_us,
+            "faults": [
+                {"time_s": f.time_s, "actuator": f.actuator, "signal": f.signal, "value": f.value}
+                for f in self.faults
+            ],
+        }
 
     def format(self) -> str:
         p = self.peer
@@ -364,13 +401,25 @@ class FlightResult:
         return "\n".join(lines)
 
 
-def fly(peer: Peer, player: FlightPlayer, duration_s: float, record: bool = True,
-        align: bool = True, lead_us: float = 500.0, status=None, status_interval_s: float = 0.25,
-        realtime: bool = False, first_timeout_s: float = 60.0, alive=None, status_extra=None,
-        stop_after_s: float | None = None) -> FlightResult:
+def fly(
+    peer: Peer,
+    player: FlightPlayer,
+    duration_s: float,
+    record: bool = True,
+    align: bool = True,
+    lead_us: float = 500.0,
+    status=None,
+    status_interval_s: float = 0.25,
+    realtime: bool = False,
+    first_timeout_s: float = 60.0,
+    alive=None,
+    status_extra=None,
+    stop_after_s: float | None = None,
+) -> FlightResult:
     """Fly ``player``'s manoeuvre for ``duration_s`` against the server; record what comes back."""
     from ironbird.rt.sched import RealtimeSettings
     from ironbird.rt.timebase import set_timer_slack_ns
+
     icd = peer.icd
     rate = icd.frame_rate_hz
     period_ns = int(round(1e9 / rate))
@@ -381,17 +430,23 @@ def fly(peer: Peer, player: FlightPlayer, duration_s: float, record: bool = True
     late = np.zeros(n)
     peer.set_defaults(player.rig)
     if not peer.wait_first(first_timeout_s, alive):
-        raise InputError("peer", "server", f"no output frame from {format_address(peer.server)} "
-                         f"within {first_timeout_s:g} s (is `ironbird serve` running with "
-                         f"--peer {format_address(peer.bind)}?)")
+        raise InputError(
+            "peer",
+            "server",
+            f"no output frame from {format_address(peer.server)} "
+            f"within {first_timeout_s:g} s (is `ironbird serve` running with "
+            f"--peer {format_address(peer.bind)}?)",
+        )
     player.start(peer.outputs)
-    off = time.time_ns() - time.monotonic_ns()       # realtime - monotonic, for the phase lock
+    off = time.time_ns() - time.monotonic_ns()  # realtime - monotonic, for the phase lock
     lead_ns = int(lead_us * 1000)
     mono = time.monotonic_ns
     import os
+
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [0]
-    settings = RealtimeSettings(realtime, priority=40, cpu=cpus[0] if len(cpus) > 1 else -1,
-                                lock_memory=False)
+    settings = RealtimeSettings(
+        realtime, priority=40, cpu=cpus[0] if len(cpus) > 1 else -1, lock_memory=False
+    )
     status_every = max(1, int(round(status_interval_s * rate)))
     sock = peer.sock
     phase = 0
@@ -426,7 +481,7 @@ def fly(peer: Peer, player: FlightPlayer, duration_s: float, record: bool = True
                 if rec is not None:
                     row = rec[k]
                     row[:n_in] = peer.inputs
-                    row[n_in:n_in + n_out] = peer.outputs
+                    row[n_in : n_in + n_out] = peer.outputs
                     row[n_in + n_out] = peer.last_rtt_ns * 1e-3
                     row[n_in + n_out + 1] = late[k]
                     row[n_in + n_out + 2] = peer.counts["received"]
@@ -454,12 +509,20 @@ def fly(peer: Peer, player: FlightPlayer, duration_s: float, record: bool = True
         if i is not None:
             server_view[sig] = int(peer.outputs[i])
     from ironbird.rt.stats import summarize
+
     res = None
     if rec is not None:
         res = _results(icd, rec[:frames], extra, rate, player, peer, server_view)
-    return FlightResult(res, peer.stats(), server_view, frames, elapsed,
-                        [f[3] for f in player.faults if f[0] <= frames / rate],
-                        player.m.name, summarize(late[:frames]))
+    return FlightResult(
+        res,
+        peer.stats(),
+        server_view,
+        frames,
+        elapsed,
+        [f[3] for f in player.faults if f[0] <= frames / rate],
+        player.m.name,
+        summarize(late[:frames]),
+    )
 
 
 def _status(stream, peer, player, t, duration, extra) -> None:
@@ -467,8 +530,10 @@ def _status(stream, peer, player, t, duration, extra) -> None:
     r = peer.rtt
     p50 = r.quantile(0.5) * 1e-6 if r.count else math.nan
     fl = player.flight
-    text = (f"\r[peer {player.m.name}] {t:6.2f}/{duration:.2f} s  sent {c['sent']}  rx {c['received']}"
-            f"  lost {c['lost']}  rtt p50 {p50:5.2f} ms  V {fl.airspeed_m_s:5.1f} m/s")
+    text = (
+        f"\r[peer {player.m.name}] {t:6.2f}/{duration:.2f} s  sent {c['sent']}  rx {c['received']}"
+        f"  lost {c['lost']}  rtt p50 {p50:5.2f} ms  V {fl.airspeed_m_s:5.1f} m/s"
+    )
     if extra is not None:
         text += "  " + extra(peer)
     stream.write(text + " ")
@@ -477,19 +542,26 @@ def _status(stream, peer, player, t, duration, extra) -> None:
 
 def _results(icd, rec, extra, rate, player, peer, server_view):
     from ironbird.results import Results
+
     n = rec.shape[0]
     names = [s.name for s in icd.inputs] + [s.name for s in icd.outputs] + list(extra)
     units = [s.unit for s in icd.inputs] + [s.unit for s in icd.outputs] + ["us", "us", "1"]
     signals = {name: rec[:, j] for j, name in enumerate(names)}
     meta = {
         "kind": "ironbird.link flight record",
-        "rig": icd.rig, "manoeuvre": player.m.name, "description": player.m.description,
+        "rig": icd.rig,
+        "manoeuvre": player.m.name,
+        "description": player.m.description,
         "frame_rate_hz": rate,
-        "inputs": [s.name for s in icd.inputs], "outputs": [s.name for s in icd.outputs],
-        "faults": [{"time_s": f[0], "actuator": f[3].actuator, "signal": f[3].signal,
-                    "value": f[2]} for f in player.faults],
-        "peer": peer.stats(), "server_view": server_view,
+        "inputs": [s.name for s in icd.inputs],
+        "outputs": [s.name for s in icd.outputs],
+        "faults": [
+            {"time_s": f[0], "actuator": f[3].actuator, "signal": f[3].signal, "value": f[2]}
+            for f in player.faults
+        ],
+        "peer": peer.stats(),
+        "server_view": server_view,
         "note": "row k: the inputs sent at t = k / frame_rate and the newest outputs received "
-                "by then (held between frames)",
+        "by then (held between frames)",
     }
     return Results(np.arange(n) / rate, signals, dict(zip(names, units)), meta)

@@ -20,8 +20,10 @@ from ironbird.link.manoeuvres import group_of
 
 def _plt():
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     return plt
 
 
@@ -57,14 +59,19 @@ def twin_of(rig, name):
     if ref is None:
         return None
     for a in rig.actuators:
-        if a.name != name and group_of(a.name) == group_of(name) and \
-                a.rod_position_m == ref.rod_position_m and a.command_amplitude_m == ref.command_amplitude_m:
+        if (
+            a.name != name
+            and group_of(a.name) == group_of(name)
+            and a.rod_position_m == ref.rod_position_m
+            and a.command_amplitude_m == ref.command_amplitude_m
+        ):
             return a.name
     return None
 
 
 def fault_signature(t, iq_fault, iq_twin, t_fault, settle_s=0.5):
     """Least-squares slope of the faulty unit's q current against its twin's, before and after."""
+
     def slope(mask):
         x, y = iq_twin[mask], iq_fault[mask]
         ok = np.isfinite(x) & np.isfinite(y)
@@ -72,6 +79,7 @@ def fault_signature(t, iq_fault, iq_twin, t_fault, settle_s=0.5):
         if x.size < 10 or np.dot(x, x) == 0:
             return math.nan
         return float(np.dot(x, y) / np.dot(x, x))
+
     before = (t > max(0.5, t_fault - 8.0)) & (t < t_fault)
     after = t > t_fault + settle_s
     return slope(before), slope(after)
@@ -102,8 +110,14 @@ def write_report(out_dir, flight, server, rig, icd, summary) -> Path:
                 ax.set_visible(False)
                 continue
             if cmd is not None and rod is not None:
-                ax.plot(t, np.degrees(command_angle(cmd, rod, ang)), color="0.55", lw=1.2, ls="--",
-                        label="command")
+                ax.plot(
+                    t,
+                    np.degrees(command_angle(cmd, rod, ang)),
+                    color="0.55",
+                    lw=1.2,
+                    ls="--",
+                    label="command",
+                )
             ax.plot(t, np.degrees(ang), color="tab:blue", lw=1.0, label="surface")
             _mark_faults(ax, [f for f in faults if f.actuator == name])
             ax.set_title(name, fontsize=9)
@@ -115,8 +129,10 @@ def write_report(out_dir, flight, server, rig, icd, summary) -> Path:
             ax.set_ylabel("deg")
         for ax in axes[-1]:
             ax.set_xlabel("time [s]")
-        fig.suptitle("Surface angles (returned by the server) vs commands (rod command through the "
-                     "linkage)", fontsize=11)
+        fig.suptitle(
+            "Surface angles (returned by the server) vs commands (rod command through the linkage)",
+            fontsize=11,
+        )
         fig.tight_layout()
         figs["surfaces"] = _save(fig, out / "surfaces.png", plt)
 
@@ -148,7 +164,7 @@ def write_report(out_dir, flight, server, rig, icd, summary) -> Path:
             a1.plot(t, iq, lw=0.8, color=f"C{k % 10}", label=name)
         ia, ib, ic = (_col(res, icd, name, s) for s in ("i_a", "i_b", "i_c"))
         if ia is not None and ib is not None and ic is not None:
-            amp = np.sqrt(2.0 / 3.0 * (ia ** 2 + ib ** 2 + ic ** 2))
+            amp = np.sqrt(2.0 / 3.0 * (ia**2 + ib**2 + ic**2))
             a2.plot(t, amp, lw=0.8, color=f"C{k % 10}")
     a1.set_ylabel("q-axis current [A]")
     a1.set_title("Motor currents of every EMA")
@@ -201,29 +217,44 @@ def write_report(out_dir, flight, server, rig, icd, summary) -> Path:
         hm = _col(res, icd, f.actuator, "hinge_moment_applied")
         fig, axes = plt.subplots(3, 1, figsize=(12, 9), sharex=False)
         if iqf is not None:
-            axes[0].plot(t, iqf, lw=0.9, color="crimson", label=f"{f.actuator} ({f.signal} {f.value:g} "
-                         f"from {f.time_s:g} s)")
+            axes[0].plot(
+                t,
+                iqf,
+                lw=0.9,
+                color="crimson",
+                label=f"{f.actuator} ({f.signal} {f.value:g} from {f.time_s:g} s)",
+            )
         if pf is not None:
             axes[1].plot(t, pf, lw=0.9, color="crimson", label=f.actuator)
         if twin is not None:
             iqt = _col(res, icd, twin, "i_q")
             pt = _col(res, icd, twin, "dc_power")
-            axes[0].plot(t, iqt, lw=0.9, color="tab:blue", label=f"{twin} (healthy twin, same command and loads)")
+            axes[0].plot(
+                t, iqt, lw=0.9, color="tab:blue", label=f"{twin} (healthy twin, same command and loads)"
+            )
             axes[1].plot(t, pt, lw=0.9, color="tab:blue", label=twin)
             if iqf is not None and iqt is not None:
                 sb, sa = fault_signature(t, iqf, iqt, f.time_s)
                 before = (t < f.time_s) & (t > 0.5)
                 after = t > f.time_s + 0.5
-                axes[2].plot(iqt[before], iqf[before], ".", ms=2, color="tab:blue",
-                             label=f"before: slope {sb:.3f}")
-                axes[2].plot(iqt[after], iqf[after], ".", ms=2, color="crimson",
-                             label=f"after: slope {sa:.3f}")
+                axes[2].plot(
+                    iqt[before], iqf[before], ".", ms=2, color="tab:blue", label=f"before: slope {sb:.3f}"
+                )
+                axes[2].plot(
+                    iqt[after], iqf[after], ".", ms=2, color="crimson", label=f"after: slope {sa:.3f}"
+                )
                 lim = np.nanmax(np.abs(iqt)) if np.isfinite(np.nanmax(np.abs(iqt))) else 1.0
                 xs = np.array([-lim, lim])
                 axes[2].plot(xs, xs, color="0.6", lw=0.8)
                 if f.signal == "magnet_degradation" and f.value < 1:
-                    axes[2].plot(xs, xs / (1 - f.value), color="0.3", lw=0.8, ls="--",
-                                 label=f"1/(1 - {f.value:g}) = {1 / (1 - f.value):.3f}")
+                    axes[2].plot(
+                        xs,
+                        xs / (1 - f.value),
+                        color="0.3",
+                        lw=0.8,
+                        ls="--",
+                        label=f"1/(1 - {f.value:g}) = {1 / (1 - f.value):.3f}",
+                    )
                 axes[2].set_xlabel(f"{twin} i_q [A]")
                 axes[2].set_ylabel(f"{f.actuator} i_q [A]")
                 axes[2].legend(fontsize=8)
@@ -236,8 +267,12 @@ def write_report(out_dir, flight, server, rig, icd, summary) -> Path:
                     f"- healthy twin with the same command and the same aerodynamic model: `{twin}`",
                     f"- q current of the faulty unit against the twin's (least-squares slope): "
                     f"{sb:.3f} before, {sa:.3f} after"
-                    + (f" (expected 1/(1 - {f.value:g}) = {1 / (1 - f.value):.3f}: the same torque from "
-                       f"{(1 - f.value) * 100:.0f} % of the flux)" if f.signal == "magnet_degradation" else ""),
+                    + (
+                        f" (expected 1/(1 - {f.value:g}) = {1 / (1 - f.value):.3f}: the same torque from "
+                        f"{(1 - f.value) * 100:.0f} % of the flux)"
+                        if f.signal == "magnet_degradation"
+                        else ""
+                    ),
                     f"- mean |DC power|: faulty {pb:.1f} W -> {pa:.1f} W, twin {ptb:.1f} W -> {pta:.1f} W",
                 ]
         if hm is not None:
@@ -266,15 +301,19 @@ def write_report(out_dir, flight, server, rig, icd, summary) -> Path:
     ex = server["executive"]
     a1.set_xlabel("frame TET [us] (wake-up -> outputs sent)")
     a1.set_ylabel("frames")
-    a1.set_title(f"Executive TET per 2 ms frame: mean {ex['tet_frame_us']['mean']:.0f} us, "
-                 f"max {ex['tet_frame_us']['max']:.0f} us", fontsize=10)
+    a1.set_title(
+        f"Executive TET per 2 ms frame: mean {ex['tet_frame_us']['mean']:.0f} us, "
+        f"max {ex['tet_frame_us']['max']:.0f} us",
+        fontsize=10,
+    )
     rtt = res["peer.rtt_us"] if "peer.rtt_us" in res else np.zeros(0)
     rtt = rtt[np.isfinite(rtt)]
     if rtt.size:
         a2.hist(rtt, bins=80, color="tab:green", log=True)
     a2.set_xlabel("round trip [us] (peer send -> echo received)")
-    a2.set_title(f"Round trip: p50 {np.median(rtt) if rtt.size else math.nan:.0f} us "
-                 f"({rtt.size} echoes)", fontsize=10)
+    a2.set_title(
+        f"Round trip: p50 {np.median(rtt) if rtt.size else math.nan:.0f} us ({rtt.size} echoes)", fontsize=10
+    )
     for ax in (a1, a2):
         ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -350,12 +389,22 @@ def _markdown(flight, server, rig, icd, summary, figs, sig_text) -> str:
         img("power", "DC power"),
     ]
     if "fault" in figs:
-        lines += ["## Fault injected mid-flight and its signature", "", *sig_text, "",
-                  img("fault", "fault signature")]
-    lines += ["## Timing and link", "", img("timing", "TET and RTT"),
-              f"Executive: {ex['frames']} frames executed, overruns {ex['overruns']}, "
-              f"skipped {ex['skipped']}, max lateness {ex['max_lateness_us']:.0f} us; "
-              f"sleep overshoot p50 {ex['sleep_overshoot_us']['p50']:.0f} us.",
-              f"Input age at the server (peer stamp -> applied, same clock): p50 "
-              f"{link['input_age_us']['p50']:.0f} us, p99 {link['input_age_us']['p99']:.0f} us.", ""]
+        lines += [
+            "## Fault injected mid-flight and its signature",
+            "",
+            *sig_text,
+            "",
+            img("fault", "fault signature"),
+        ]
+    lines += [
+        "## Timing and link",
+        "",
+        img("timing", "TET and RTT"),
+        f"Executive: {ex['frames']} frames executed, overruns {ex['overruns']}, "
+        f"skipped {ex['skipped']}, max lateness {ex['max_lateness_us']:.0f} us; "
+        f"sleep overshoot p50 {ex['sleep_overshoot_us']['p50']:.0f} us.",
+        f"Input age at the server (peer stamp -> applied, same clock): p50 "
+        f"{link['input_age_us']['p50']:.0f} us, p99 {link['input_age_us']['p99']:.0f} us.",
+        "",
+    ]
     return "\n".join(lines)

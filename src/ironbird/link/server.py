@@ -36,9 +36,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ironbird.core import layout as L
-from ironbird.core.physics import servo as SV
 from ironbird.core.drivers import timed as T
 from ironbird.core.jit import kernel
+from ironbird.core.physics import servo as SV
 from ironbird.errors import InputError
 from ironbird.link import codec as C
 from ironbird.link import icd as I
@@ -53,10 +53,28 @@ RESYNC_AFTER = 8
 MAX_DRAIN = 512
 
 # counters (int64 array; also copied into the global outputs)
-(K_DATAGRAMS, K_RECEIVED, K_APPLIED, K_SUPERSEDED, K_LOST, K_LATE, K_MALFORMED, K_FOREIGN,
- K_DUPLICATE, K_STALE, K_RESYNCS, K_SENT, K_SEND_ERRORS, K_RECV_ERRORS, K_SAFE_ENTRIES,
- K_SAFE_FRAMES, K_OVERRUNS, K_FIRST_SEQ, K_LAST_SEQ) = range(19)
-K_REASON0 = 19                                   # + codec reason code (size .. nonfinite)
+(
+    K_DATAGRAMS,
+    K_RECEIVED,
+    K_APPLIED,
+    K_SUPERSEDED,
+    K_LOST,
+    K_LATE,
+    K_MALFORMED,
+    K_FOREIGN,
+    K_DUPLICATE,
+    K_STALE,
+    K_RESYNCS,
+    K_SENT,
+    K_SEND_ERRORS,
+    K_RECV_ERRORS,
+    K_SAFE_ENTRIES,
+    K_SAFE_FRAMES,
+    K_OVERRUNS,
+    K_FIRST_SEQ,
+    K_LAST_SEQ,
+) = range(19)
+K_REASON0 = 19  # + codec reason code (size .. nonfinite)
 N_COUNTERS = K_REASON0 + len(C.REASONS)
 # sequence state
 Q_HAS, Q_HIGHEST, Q_BAD_RUN, Q_SAFE, Q_PENDING, Q_P_SEQ, Q_P_SEC, Q_P_NSEC = range(8)
@@ -72,8 +90,9 @@ def _clear_window(seen):
 
 
 @kernel
-def rx_datagram(b, nbytes, n_in, types, stage, pending, meta, scratch, want_source, q, seen, cnt,
-                now_ns, max_age_ns):
+def rx_datagram(
+    b, nbytes, n_in, types, stage, pending, meta, scratch, want_source, q, seen, cnt, now_ns, max_age_ns
+):
     """Classify one datagram from the peer, update the counters; a new valid frame is copied into
     ``pending`` (q[Q_PENDING] = 1).  Returns V_NEW, V_LATE or V_MALFORMED."""
     cnt[K_DATAGRAMS] += 1
@@ -188,13 +207,18 @@ def parse_address(text: str, option: str) -> tuple[str, int]:
     else:
         host, sep, port = t.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise InputError(option, "address", "must be HOST:PORT (IPv6: [HOST]:PORT)", value=text,
-                         allowed="e.g. 127.0.0.1:12000")
+        raise InputError(
+            option,
+            "address",
+            "must be HOST:PORT (IPv6: [HOST]:PORT)",
+            value=text,
+            allowed="e.g. 127.0.0.1:12000",
+        )
     try:
         infos = socket.getaddrinfo(host, int(port), type=socket.SOCK_DGRAM)
     except socket.gaierror as exc:
         raise InputError(option, "address", f"cannot resolve host ({exc.strerror})", value=text) from None
-    fam, _, _, _, sa = infos[0]
+    _fam, _, _, _, sa = infos[0]
     return sa[0], int(sa[1])
 
 
@@ -215,8 +239,9 @@ def open_socket(bind: tuple[str, int], rcvbuf: int = 4 << 20, option: str = "--b
         sock.bind(bind)
     except OSError as exc:
         sock.close()
-        raise InputError(option, "address", f"cannot bind: {exc.strerror or exc}",
-                         value=format_address(bind)) from None
+        raise InputError(
+            option, "address", f"cannot bind: {exc.strerror or exc}", value=format_address(bind)
+        ) from None
     sock.setblocking(False)
     return sock
 
@@ -232,22 +257,36 @@ class LinkServer:
     input age; default the real one) is the executive's, so that a virtual clock drives both.
     """
 
-    def __init__(self, icd: I.Icd, runtime, bind=DEFAULT_BIND, peer=DEFAULT_PEER,
-                 timeout_s: float | None = None, safe_state: str | None = None,
-                 max_drain: int = MAX_DRAIN, status=None, status_interval_s: float = 0.5,
-                 clock=None):
+    def __init__(
+        self,
+        icd: I.Icd,
+        runtime,
+        bind=DEFAULT_BIND,
+        peer=DEFAULT_PEER,
+        timeout_s: float | None = None,
+        safe_state: str | None = None,
+        max_drain: int = MAX_DRAIN,
+        status=None,
+        status_interval_s: float = 0.5,
+        clock=None,
+    ):
         self.icd = icd
         self.clock = system_clock() if clock is None else clock
         self.runtime = runtime
-        runtime.drive = False                       # inputs come from the link, not the script
+        runtime.drive = False  # inputs come from the link, not the script
         self.map = icd.resolve(runtime)
         self.n_in = len(icd.inputs)
         self.n_out = len(icd.outputs)
         self.timeout_s = icd.link.timeout_s if timeout_s is None else float(timeout_s)
         self.safe_state = icd.link.safe_state if safe_state is None else safe_state
         if self.safe_state not in I.SAFE_STATES:
-            raise InputError("--safe-state", "safe_state", "unknown safe state", value=safe_state,
-                             allowed=", ".join(I.SAFE_STATES))
+            raise InputError(
+                "--safe-state",
+                "safe_state",
+                "unknown safe state",
+                value=safe_state,
+                allowed=", ".join(I.SAFE_STATES),
+            )
         self.period_s = runtime.steps_per_frame / runtime.step_rate_hz
         self.timeout_frames = max(1, int(math.ceil(self.timeout_s / self.period_s - 1e-9)))
         self.max_age_ns = int(icd.link.max_age_s * 1e9)
@@ -276,10 +315,10 @@ class LinkServer:
         self.last_valid_k = 0
         self.k = 0
         self.out_seq = 0
-        self.t0_ns = None                           # the executive's grid, once attached
+        self.t0_ns = None  # the executive's grid, once attached
         self._grid_report = None
         self.period_num = self.period_den = 1
-        self.tet = Histogram()                      # rx start -> datagram sent, per frame
+        self.tet = Histogram()  # rx start -> datagram sent, per frame
         self._t_rx = 0
         self.status = status
         self.status_every = max(1, int(round(status_interval_s / self.period_s)))
@@ -297,16 +336,41 @@ class LinkServer:
         C.warm()
         m = self.map
         rt = self.runtime
-        scatter_inputs(self.pending[:0], m.in_kind[:0], m.in_row[:0], m.in_col[:0], rt.batch.U,
-                       rt.servos.U)
-        tx_frame(self.tx_frame.u8, np.zeros(0), m.out_kind[:0], m.out_row[:0], m.out_col[:0],
-                 m.out_types[:0], rt.batch.Y, rt.servos.Y, np.zeros(I.N_GLOBALS),
-                 self.tx_frame._scratch, 0, 0, 0, 0)
+        scatter_inputs(self.pending[:0], m.in_kind[:0], m.in_row[:0], m.in_col[:0], rt.batch.U, rt.servos.U)
+        tx_frame(
+            self.tx_frame.u8,
+            np.zeros(0),
+            m.out_kind[:0],
+            m.out_row[:0],
+            m.out_col[:0],
+            m.out_types[:0],
+            rt.batch.Y,
+            rt.servos.Y,
+            np.zeros(I.N_GLOBALS),
+            self.tx_frame._scratch,
+            0,
+            0,
+            0,
+            0,
+        )
         # a rejected datagram through the classifier (no counter is touched)
         f = C.Frame(["float"])
-        rx_datagram(f.u8, 0, 1, f.types, f.values, f.values.copy(), f.meta, f._scratch, -1,
-                    np.zeros(N_SEQ_STATE, np.int64), np.zeros(2, np.uint8),
-                    np.zeros(N_COUNTERS, np.int64), 0, 0)
+        rx_datagram(
+            f.u8,
+            0,
+            1,
+            f.types,
+            f.values,
+            f.values.copy(),
+            f.meta,
+            f._scratch,
+            -1,
+            np.zeros(N_SEQ_STATE, np.int64),
+            np.zeros(2, np.uint8),
+            np.zeros(N_COUNTERS, np.int64),
+            0,
+            0,
+        )
         T.hist_add(self.age.bins, self.age.acc, 0.0)
         self.age.reset()
 
@@ -345,22 +409,34 @@ class LinkServer:
             except InterruptedError:
                 continue
             except OSError:
-                cnt[K_RECV_ERRORS] += 1          # e.g. ICMP errors reported on the socket
+                cnt[K_RECV_ERRORS] += 1  # e.g. ICMP errors reported on the socket
                 continue
             if addr[1] != self._peer_port or addr[0] != self._peer_host:
                 cnt[K_FOREIGN] += 1
                 continue
-            rx_datagram(u8, nbytes, self.n_in, self.rx_frame.types, self.stage, self.pending,
-                        self.meta, self.rx_frame._scratch, self.want_source, q, self.seen, cnt,
-                        now, self.max_age_ns)
+            rx_datagram(
+                u8,
+                nbytes,
+                self.n_in,
+                self.rx_frame.types,
+                self.stage,
+                self.pending,
+                self.meta,
+                self.rx_frame._scratch,
+                self.want_source,
+                q,
+                self.seen,
+                cnt,
+                now,
+                self.max_age_ns,
+            )
         runtime = self.runtime
         if q[Q_PENDING]:
             q[Q_PENDING] = 0
             if self.state == I.STATE_SAFE:
                 self._leave_safe()
             m = self.map
-            scatter_inputs(self.pending, m.in_kind, m.in_row, m.in_col, runtime.batch.U,
-                           runtime.servos.U)
+            scatter_inputs(self.pending, m.in_kind, m.in_row, m.in_col, runtime.batch.U, runtime.servos.U)
             cnt[K_APPLIED] += 1
             self.G[I.G_ECHO_SEQ] = q[Q_P_SEQ]
             self.G[I.G_ECHO_SEC] = q[Q_P_SEC]
@@ -428,9 +504,22 @@ class LinkServer:
         rt = self.runtime
         f = self.tx_frame
         now = self.clock.wall_ns()
-        n = tx_frame(f.u8, f.values, m.out_kind, m.out_row, m.out_col, m.out_types, rt.batch.Y,
-                     rt.servos.Y, G, f._scratch, self.source_index, self.out_seq,
-                     now // 1_000_000_000, now % 1_000_000_000)
+        n = tx_frame(
+            f.u8,
+            f.values,
+            m.out_kind,
+            m.out_row,
+            m.out_col,
+            m.out_types,
+            rt.batch.Y,
+            rt.servos.Y,
+            G,
+            f._scratch,
+            self.source_index,
+            self.out_seq,
+            now // 1_000_000_000,
+            now % 1_000_000_000,
+        )
         try:
             self.sock.sendto(f.datagram, self.peer)
             cnt[K_SENT] += 1
@@ -451,7 +540,7 @@ class LinkServer:
         self.runtime.frame(k * self.period_s)
         self.tx()
 
-    # -- reporting ---------------------------------------------------------------------------------------------
+    # -- reporting -------------------------------------------------------------------------------------------
     def _status_line(self, k: int) -> None:
         c = self.cnt
         state = {I.STATE_OK: "ok", I.STATE_SAFE: "SAFE", I.STATE_WAITING: "waiting"}[self.state]
@@ -460,7 +549,8 @@ class LinkServer:
             f"\r[serve {self.runtime.name}] {(k + 1) * self.period_s:8.2f} s  link {state:7s} "
             f"rx {c[K_RECEIVED]} lost {c[K_LOST]} late {c[K_LATE]} bad {c[K_MALFORMED]} "
             f"foreign {c[K_FOREIGN]}  tx {c[K_SENT]}  TET {tet:6.1f} us  overruns {c[K_OVERRUNS]} "
-            + (f" MODEL RESETS {resets} " if (resets := self.model_resets()) else ""))
+            + (f" MODEL RESETS {resets} " if (resets := self.model_resets()) else "")
+        )
         self.status.flush()
 
     def model_resets(self) -> int:
@@ -474,20 +564,32 @@ class LinkServer:
         reasons["duplicate"] = int(c[K_DUPLICATE])
         reasons["stale"] = int(c[K_STALE])
         return {
-            "bind": format_address(self.bind), "peer": format_address(self.peer),
-            "inputs": self.n_in, "outputs": self.n_out,
-            "input_bytes": C.frame_bytes(self.n_in), "output_bytes": C.frame_bytes(self.n_out),
-            "timeout_s": self.timeout_s, "timeout_frames": self.timeout_frames,
+            "bind": format_address(self.bind),
+            "peer": format_address(self.peer),
+            "inputs": self.n_in,
+            "outputs": self.n_out,
+            "input_bytes": C.frame_bytes(self.n_in),
+            "output_bytes": C.frame_bytes(self.n_out),
+            "timeout_s": self.timeout_s,
+            "timeout_frames": self.timeout_frames,
             "safe_state_mode": self.safe_state,
             "datagrams": int(c[K_DATAGRAMS] + c[K_FOREIGN]),
-            "received": int(c[K_RECEIVED]), "applied": int(c[K_APPLIED]),
-            "superseded": int(c[K_SUPERSEDED]), "lost": int(c[K_LOST]), "late": int(c[K_LATE]),
-            "malformed": int(c[K_MALFORMED]), "malformed_reasons": reasons,
-            "foreign": int(c[K_FOREIGN]), "resyncs": int(c[K_RESYNCS]),
-            "first_sequence": int(c[K_FIRST_SEQ]), "last_sequence": int(c[K_LAST_SEQ]),
-            "sent": int(c[K_SENT]), "send_errors": int(c[K_SEND_ERRORS]),
+            "received": int(c[K_RECEIVED]),
+            "applied": int(c[K_APPLIED]),
+            "superseded": int(c[K_SUPERSEDED]),
+            "lost": int(c[K_LOST]),
+            "late": int(c[K_LATE]),
+            "malformed": int(c[K_MALFORMED]),
+            "malformed_reasons": reasons,
+            "foreign": int(c[K_FOREIGN]),
+            "resyncs": int(c[K_RESYNCS]),
+            "first_sequence": int(c[K_FIRST_SEQ]),
+            "last_sequence": int(c[K_LAST_SEQ]),
+            "sent": int(c[K_SENT]),
+            "send_errors": int(c[K_SEND_ERRORS]),
             "recv_errors": int(c[K_RECV_ERRORS]),
-            "safe_entries": int(c[K_SAFE_ENTRIES]), "safe_frames": int(c[K_SAFE_FRAMES]),
+            "safe_entries": int(c[K_SAFE_ENTRIES]),
+            "safe_frames": int(c[K_SAFE_FRAMES]),
             "state": {I.STATE_OK: "ok", I.STATE_SAFE: "safe", I.STATE_WAITING: "waiting"}[self.state],
             "overruns_at_send": int(c[K_OVERRUNS]),
             "input_age_us": self.age.summary(1e-3),
@@ -516,12 +618,15 @@ class LinkedRuntime:
 @dataclass
 class ServeReport:
     link: dict
-    executive: object                       # ironbird.rt.executive.RunReport
+    executive: object  # ironbird.rt.executive.RunReport
     tet_frame_hist: dict = field(default_factory=dict)
 
     def to_json_dict(self) -> dict:
-        return {"link": self.link, "executive": self.executive.to_json_dict(),
-                "tet_frame_hist": self.tet_frame_hist}
+        return {
+            "link": self.link,
+            "executive": self.executive.to_json_dict(),
+            "tet_frame_hist": self.tet_frame_hist,
+        }
 
     def format(self) -> str:
         s = self.link
@@ -534,8 +639,7 @@ class ServeReport:
             f"  input frames: received {s['received']} (applied {s['applied']}, superseded "
             f"{s['superseded']}), lost {s['lost']}, late {s['late']}; sequence "
             f"{s['first_sequence']}..{s['last_sequence']}",
-            f"  dropped: malformed {s['malformed']} ({bad}), foreign {s['foreign']}; resyncs "
-            f"{s['resyncs']}",
+            f"  dropped: malformed {s['malformed']} ({bad}), foreign {s['foreign']}; resyncs {s['resyncs']}",
             f"  output frames sent {s['sent']} (errors {s['send_errors']})",
             f"  peer timeout {s['timeout_s'] * 1e3:g} ms ({s['timeout_frames']} frames): safe state "
             f"'{s['safe_state_mode']}' entered {s['safe_entries']} time(s), {s['safe_frames']} frames;"
@@ -546,11 +650,25 @@ class ServeReport:
         return "\n".join(lines) + "\n" + self.executive.format()
 
 
-def serve(rig, icd=None, bind=DEFAULT_BIND, peer=DEFAULT_PEER, duration_s: float | None = None,
-          timeout_s: float | None = None, safe_state: str | None = None, status=None,
-          realtime: bool = True, policy=None, cpu=None, priority: int = 50,
-          spin_us: float | None = None, lock_memory: bool = True, on_ready=None,
-          frame_hook=None, clock=None) -> ServeReport:
+def serve(
+    rig,
+    icd=None,
+    bind=DEFAULT_BIND,
+    peer=DEFAULT_PEER,
+    duration_s: float | None = None,
+    timeout_s: float | None = None,
+    safe_state: str | None = None,
+    status=None,
+    realtime: bool = True,
+    policy=None,
+    cpu=None,
+    priority: int = 50,
+    spin_us: float | None = None,
+    lock_memory: bool = True,
+    on_ready=None,
+    frame_hook=None,
+    clock=None,
+) -> ServeReport:
     """Run ``rig`` on the executive with the link; until ``duration_s`` or Ctrl-C.
 
     ``clock``: the executive's and the link's (default the real one); ``frame_hook(k, server)``
@@ -558,6 +676,7 @@ def serve(rig, icd=None, bind=DEFAULT_BIND, peer=DEFAULT_PEER, duration_s: float
     """
     from ironbird.rt.executive import Executive
     from ironbird.rt.rig import Rig, load_rig
+
     if not isinstance(rig, Rig):
         rig = load_rig(rig)
     if icd is None:
@@ -565,19 +684,29 @@ def serve(rig, icd=None, bind=DEFAULT_BIND, peer=DEFAULT_PEER, duration_s: float
     elif not isinstance(icd, I.Icd):
         icd = I.load_icd(icd, rig)
     runtime = rig.build()
-    server = LinkServer(icd, runtime, bind, peer, timeout_s, safe_state, status=status,
-                        clock=clock)
+    server = LinkServer(icd, runtime, bind, peer, timeout_s, safe_state, status=status, clock=clock)
     rx = server.rx
     if frame_hook is not None:
+
         def rx(k, rt=None):
             frame_hook(k, server)
             server.rx(k, rt)
+
     try:
-        ex = Executive(server.linked, pacing="frame", policy=policy, realtime=realtime,
-                       priority=priority, cpu=cpu, lock_memory=lock_memory, spin_us=spin_us,
-                       status=None, frame_hook=rx, clock=server.clock,
-                       start_hook=lambda rep: server.attach_grid(None, ex.period_num,
-                                                                 ex.period_den, report=rep))
+        ex = Executive(
+            server.linked,
+            pacing="frame",
+            policy=policy,
+            realtime=realtime,
+            priority=priority,
+            cpu=cpu,
+            lock_memory=lock_memory,
+            spin_us=spin_us,
+            status=None,
+            frame_hook=rx,
+            clock=server.clock,
+            start_hook=lambda rep: server.attach_grid(None, ex.period_num, ex.period_den, report=rep),
+        )
         if on_ready is not None:
             on_ready(server)
         rep = ex.run(duration_s if duration_s else 1e7)
@@ -593,6 +722,7 @@ def _tet_histogram(rep) -> dict:
     """Histogram of the executive's per-frame TET (its frame records), for the report."""
     try:
         from ironbird.rt import frame as F
+
         if getattr(rep, "record", None) is None or not rep.frames:
             return {}
         _, rec = rep.records()

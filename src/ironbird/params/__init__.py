@@ -14,8 +14,8 @@ All values are SI.  Bad input raises :class:`ironbird.errors.InputError` (one pr
 :class:`ironbird.errors.InputErrors` (several), naming source, key, value, unit and allowed range.
 """
 
-from ironbird.params.dynamics import table2_rows
 from ironbird.params.checks import parse_override
+from ironbird.params.dynamics import table2_rows
 from ironbird.params.loader import REFERENCE_PATH, load_params
 from ironbird.params.paramset import ParameterSet
 from ironbird.params.report import check_file, format_params

@@ -11,17 +11,20 @@ Each message names the keys and values involved; units are SI (m, rad, Hz, A, ra
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Iterable, Mapping
 
 from ironbird.config.fields import BAD, Errors
 from ironbird.errors import InputError, close_match
-from ironbird.params.schema import Spec, format_number as _f, groups, load_schema
+from ironbird.params.schema import Spec, groups, load_schema
+from ironbird.params.schema import format_number as _f
 
 RATE_RATIO_RTOL = 1e-9  # relative tolerance on "step_rate / loop_rate is a whole number"
 
 
 # --- linkage geometry (eq. 2-3 of the paper) -----------------------------------------------------
+
 
 def rod_length(es: float, rs: float, beta0: float, beta: float) -> float:
     """Actuator length L(beta) = sqrt(E_s^2 + R_s^2 - 2 E_s R_s cos(beta + beta_s0)) [m]."""
@@ -40,6 +43,7 @@ def lever_arm(es: float, rs: float, beta0: float, beta: float) -> float:
 
 # --- cross-parameter rules -----------------------------------------------------------------------
 
+
 class _Ctx:
     """Values, per-key sources and the collected errors of one consistency pass."""
 
@@ -53,8 +57,9 @@ class _Ctx:
     def fail(self, key: str, problem: str, allowed: str, *others: str) -> None:
         """Record that ``key`` (checked against ``others``) breaks a rule."""
         src = next((self.origins[k] for k in (key, *others) if k in self.origins), self.source)
-        self.errors.append(InputError(src, key, problem, value=self.v[key],
-                                      unit=self.specs[key].unit, allowed=allowed))
+        self.errors.append(
+            InputError(src, key, problem, value=self.v[key], unit=self.specs[key].unit, allowed=allowed)
+        )
 
     def kv(self, key: str) -> str:
         unit = self.specs[key].unit
@@ -86,7 +91,11 @@ def _endstops(c: _Ctx) -> None:
 
 
 def _linkage(c: _Ctx) -> None:
-    e, r, b0 = "kinematics.hinge_to_airframe_m", "kinematics.hinge_to_rod_end_m", "kinematics.neutral_angle_rad"
+    e, r, b0 = (
+        "kinematics.hinge_to_airframe_m",
+        "kinematics.hinge_to_rod_end_m",
+        "kinematics.neutral_angle_rad",
+    )
     lo, hi = "kinematics.min_surface_angle_rad", "kinematics.max_surface_angle_rad"
     if not c.has(e, r, b0, lo, hi):
         return
@@ -96,26 +105,40 @@ def _linkage(c: _Ctx) -> None:
         c.fail(e, f"must be longer than {c.kv(r)} (3-bar linkage E_s > R_s)", f"> {_f(v[r])}", r)
         geometry_ok = False
     if not v[b0] + v[lo] > 0.0:
-        c.fail(lo, f"{c.kv(b0)} + {c.kv(lo)} must stay above 0 rad so that the rod length is monotonic",
-               f"> {_f(-v[b0])}", b0)
+        c.fail(
+            lo,
+            f"{c.kv(b0)} + {c.kv(lo)} must stay above 0 rad so that the rod length is monotonic",
+            f"> {_f(-v[b0])}",
+            b0,
+        )
         geometry_ok = False
     if not v[b0] + v[hi] < math.pi:
-        c.fail(hi, f"{c.kv(b0)} + {c.kv(hi)} must stay below pi rad so that the rod length is monotonic",
-               f"< {_f(math.pi - v[b0])}", b0)
+        c.fail(
+            hi,
+            f"{c.kv(b0)} + {c.kv(hi)} must stay below pi rad so that the rod length is monotonic",
+            f"< {_f(math.pi - v[b0])}",
+            b0,
+        )
         geometry_ok = False
     if not geometry_ok or not v[lo] < v[hi] or not c.has("endstops.rod_min_m", "endstops.rod_max_m"):
         return
     x_lo = rod_position(v[e], v[r], v[b0], v[lo])
     x_hi = rod_position(v[e], v[r], v[b0], v[hi])
     stroke = f"[{x_lo:.6g}, {x_hi:.6g}]"
-    why = (f"must lie inside the rod stroke {stroke} m that the linkage ({c.kv(e)}, {c.kv(r)}, {c.kv(b0)}) "
-           f"produces over [{_f(v[lo])}, {_f(v[hi])}] rad")
+    why = (
+        f"must lie inside the rod stroke {stroke} m that the linkage ({c.kv(e)}, {c.kv(r)}, {c.kv(b0)}) "
+        f"produces over [{_f(v[lo])}, {_f(v[hi])}] rad"
+    )
     for key in ("endstops.rod_min_m", "endstops.rod_max_m"):
         if not x_lo <= v[key] <= x_hi:
             c.fail(key, why, stroke, e, r, b0, lo, hi)
 
 
-_LOOP_RATES = ("controller.setpoint_rate_hz", "controller.position_loop_rate_hz", "controller.speed_loop_rate_hz")
+_LOOP_RATES = (
+    "controller.setpoint_rate_hz",
+    "controller.position_loop_rate_hz",
+    "controller.speed_loop_rate_hz",
+)
 
 
 def _rates(c: _Ctx) -> None:
@@ -130,10 +153,14 @@ def _rates(c: _Ctx) -> None:
             if k < 1 or abs(n - k) > RATE_RATIO_RTOL * n:
                 k1 = max(1, math.floor(n))
                 near = sorted({fs / k1, fs / (k1 + 1)}, reverse=True)
-                c.fail(key, f"{c.kv(step)} divided by it is {n:.6g}, not a whole number of steps",
-                       f"{step} / whole number, e.g. " + " or ".join(f"{x:.6g}" for x in near), step)
+                c.fail(
+                    key,
+                    f"{c.kv(step)} divided by it is {n:.6g}, not a whole number of steps",
+                    f"{step} / whole number, e.g. " + " or ".join(f"{x:.6g}" for x in near),
+                    step,
+                )
     chain = (*_LOOP_RATES, step)
-    for low, high in zip(chain, chain[1:]):
+    for low, high in itertools.pairwise(chain):
         _cmp(c, low, "<=", high)
 
 
@@ -147,8 +174,12 @@ def _filters(c: _Ctx) -> None:
     loop = "controller.speed_loop_rate_hz"
     for key in ("controller.speed_filter_cutoff_hz", "controller.command_filter_cutoff_hz"):
         if c.has(key, loop) and not c.v[key] < c.v[loop] / 2.0:
-            c.fail(key, f"must be below the Nyquist frequency of the speed loop ({c.kv(loop)} / 2)",
-                   f"< {_f(c.v[loop] / 2.0)}", loop)
+            c.fail(
+                key,
+                f"must be below the Nyquist frequency of the speed loop ({c.kv(loop)} / 2)",
+                f"< {_f(c.v[loop] / 2.0)}",
+                loop,
+            )
 
 
 def _hifi(c: _Ctx) -> None:
@@ -156,15 +187,21 @@ def _hifi(c: _Ctx) -> None:
     contact must be stiffer than the whole compliance (kinematics.stiffness_n_per_m)."""
     kc, kt = "hifi.backlash_contact_stiffness_n_per_m", "kinematics.stiffness_n_per_m"
     if c.has(kc, kt) and not c.v[kc] > c.v[kt]:
-        c.fail(kc, f"must exceed {c.kv(kt)} (the structure in series with the contact makes up "
-               "the rest of the compliance)", f"> {_f(c.v[kt])}", kt)
+        c.fail(
+            kc,
+            f"must exceed {c.kv(kt)} (the structure in series with the contact makes up "
+            "the rest of the compliance)",
+            f"> {_f(c.v[kt])}",
+            kt,
+        )
 
 
 RULES: tuple[Callable[[_Ctx], None], ...] = (_endstops, _linkage, _rates, _limits, _filters, _hifi)
 
 
-def check_consistency(values: Mapping, specs: Mapping[str, Spec], source: str,
-                      origins: Mapping[str, str] | None = None) -> list[InputError]:
+def check_consistency(
+    values: Mapping, specs: Mapping[str, Spec], source: str, origins: Mapping[str, str] | None = None
+) -> list[InputError]:
     """Every violated cross-parameter rule, as InputErrors (empty list: consistent).
 
     ``values`` may be partial (keys that failed their own checks are left out); a rule whose keys
@@ -178,6 +215,7 @@ def check_consistency(values: Mapping, specs: Mapping[str, Spec], source: str,
 
 
 # --- values against the schema --------------------------------------------------------------------
+
 
 def suggest(group: str, key: str, schema: Mapping[str, Spec]) -> str | None:
     """Best guess for an unknown ``group.key``: a key of the same group, else a dotted key elsewhere."""
@@ -196,14 +234,22 @@ def suggest(group: str, key: str, schema: Mapping[str, Spec]) -> str | None:
     return close_match(f"{group}.{key}", schema)
 
 
-def unknown_parameter(source: str, name: str, value, hint: str | None, group: str,
-                      schema: Mapping[str, Spec]) -> InputError:
+def unknown_parameter(
+    source: str, name: str, value, hint: str | None, group: str, schema: Mapping[str, Spec]
+) -> InputError:
     """Unknown-key error; with a suggestion, it also shows the suggested key's unit and range."""
     spec = schema.get(hint if hint and "." in hint else f"{group}.{hint}") if hint else None
     if spec is None:
         return InputError(source, name, "unknown parameter", value=value, suggestion=hint)
-    return InputError(source, name, f"unknown parameter (range shown is that of {spec.name})",
-                      value=value, unit=spec.unit, allowed=spec.allowed(), suggestion=hint)
+    return InputError(
+        source,
+        name,
+        f"unknown parameter (range shown is that of {spec.name})",
+        value=value,
+        unit=spec.unit,
+        allowed=spec.allowed(),
+        suggestion=hint,
+    )
 
 
 def check_flat(flat: Mapping, source: str, schema: Mapping[str, Spec]) -> tuple[dict, list[InputError]]:
@@ -214,8 +260,9 @@ def check_flat(flat: Mapping, source: str, schema: Mapping[str, Spec]) -> tuple[
         spec = schema.get(name)
         if spec is None:
             group, _, key = str(name).partition(".")
-            errors.errors.append(unknown_parameter(source, str(name), raw, suggest(group, key, schema),
-                                                   group, schema))
+            errors.errors.append(
+                unknown_parameter(source, str(name), raw, suggest(group, key, schema), group, schema)
+            )
             continue
         value = spec.read(errors, name, raw)
         if value is not BAD:
@@ -245,6 +292,7 @@ def validate_flat(values: Mapping, source: str = "<memory>") -> dict:
 
 def _parse_text(spec: Spec, text: str, source: str):
     """Override text -> typed value (not yet range-checked)."""
+
     def bad(problem: str):
         return InputError(source, spec.name, problem, value=text, unit=spec.unit, allowed=spec.allowed())
 
@@ -280,8 +328,12 @@ def parse_override(text: str, schema: Mapping[str, Spec] | None = None) -> tuple
     name, eq, value_text = str(text).partition("=")
     name, value_text = name.strip(), value_text.strip()
     if not eq or not name:
-        raise InputError(source, name or "(none)", "malformed override, expected GROUP.KEY=VALUE",
-                         allowed="e.g. motor.resistance_ohm=0.4")
+        raise InputError(
+            source,
+            name or "(none)",
+            "malformed override, expected GROUP.KEY=VALUE",
+            allowed="e.g. motor.resistance_ohm=0.4",
+        )
     spec = schema.get(name)
     if spec is None:
         group, dot, key = name.partition(".")
@@ -295,8 +347,9 @@ def parse_override(text: str, schema: Mapping[str, Spec] | None = None) -> tuple
     return name, value
 
 
-def merge_overrides(values: dict, source: str, base: tuple[str, ...], overrides: Iterable[str],
-                    errors: list[InputError]) -> tuple[dict, tuple[str, ...]]:
+def merge_overrides(
+    values: dict, source: str, base: tuple[str, ...], overrides: Iterable[str], errors: list[InputError]
+) -> tuple[dict, tuple[str, ...]]:
     """Apply overrides to ``values`` (in place), check the result, append every problem to
     ``errors``; returns the values and every override applied (``base`` first)."""
     schema = load_schema()

@@ -47,13 +47,22 @@ def flatten(doc: Mapping, source: str, schema: Mapping[str, Spec]) -> tuple[dict
     for group, table in doc.items():
         if group not in by_group:
             if isinstance(table, dict):
-                errors.err(group, f"unknown parameter group [{cut(group)}]", allowed=", ".join(by_group),
-                           suggestion=close_match(group, by_group))
+                errors.err(
+                    group,
+                    f"unknown parameter group [{cut(group)}]",
+                    allowed=", ".join(by_group),
+                    suggestion=close_match(group, by_group),
+                )
             else:
                 err = unknown_parameter(source, group, table, suggest("", group, schema), "", schema)
-                errors.err(group, err.problem.replace("unknown parameter",
-                                                      "unknown parameter outside any [group] table"),
-                           value=table, unit=err.unit, allowed=err.allowed, suggestion=err.suggestion)
+                errors.err(
+                    group,
+                    err.problem.replace("unknown parameter", "unknown parameter outside any [group] table"),
+                    value=table,
+                    unit=err.unit,
+                    allowed=err.allowed,
+                    suggestion=err.suggestion,
+                )
             continue
         if not isinstance(table, dict):
             errors.err(group, f"must be a table [{group}] of parameters", value=table)

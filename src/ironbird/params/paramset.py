@@ -24,10 +24,11 @@ class ParameterSet:
     ``overrides`` (tuple of the ``"group.key=value"`` strings applied on top of ``source``).
     """
 
-    __slots__ = ("_values", "_source", "_overrides", "_schema")
+    __slots__ = ("_overrides", "_schema", "_source", "_values")
 
-    def __init__(self, values: Mapping[str, object], source: str = "<memory>",
-                 overrides: Iterable[str] = ()) -> None:
+    def __init__(
+        self, values: Mapping[str, object], source: str = "<memory>", overrides: Iterable[str] = ()
+    ) -> None:
         """Validate ``values`` (flat ``"group.key"`` mapping, every key) like a file; raise InputError(s)."""
         checked = validate_flat(values, source)
         self._setup(checked, source, tuple(overrides))
@@ -64,7 +65,9 @@ class ParameterSet:
             return self._values[key]
         except KeyError:
             hint = close_match(key, self._values)
-            raise KeyError(f"unknown parameter {key!r}" + (f"; did you mean {hint!r}?" if hint else "")) from None
+            raise KeyError(
+                f"unknown parameter {key!r}" + (f"; did you mean {hint!r}?" if hint else "")
+            ) from None
 
     def __contains__(self, key: object) -> bool:
         return key in self._values
@@ -101,7 +104,9 @@ class ParameterSet:
         out = {s.key: self._values[k] for k, s in self._schema.items() if s.group == name}
         if not out:
             hint = close_match(name, self.group_names())
-            raise KeyError(f"unknown parameter group {name!r}" + (f"; did you mean {hint!r}?" if hint else ""))
+            raise KeyError(
+                f"unknown parameter group {name!r}" + (f"; did you mean {hint!r}?" if hint else "")
+            )
         return out
 
     def to_nested(self) -> dict[str, dict[str, Any]]:
@@ -112,15 +117,18 @@ class ParameterSet:
     def with_overrides(self, overrides: Iterable[str]) -> ParameterSet:
         """A new set with ``"group.key=value"`` overrides applied (validated; raises InputError(s))."""
         errors = Errors(self._source)
-        values, applied = merge_overrides(self.values, self._source, self._overrides, overrides,
-                                          errors.errors)
+        values, applied = merge_overrides(
+            self.values, self._source, self._overrides, overrides, errors.errors
+        )
         errors.raise_if_any()
         return ParameterSet._trusted(values, self._source, applied)
 
     def to_toml(self) -> str:
         """TOML text that :func:`ironbird.params.load_params` reads back to identical values."""
-        lines = ["# ironbird parameter set, written by ParameterSet.to_toml()",
-                 f"# source: {_one_line(self._source)}"]
+        lines = [
+            "# ironbird parameter set, written by ParameterSet.to_toml()",
+            f"# source: {_one_line(self._source)}",
+        ]
         for text in self._overrides:
             lines.append(f"# override: {_one_line(text)}")
         lines.append("# units are SI; each line: key = value  # unit; meaning")

@@ -14,8 +14,10 @@ def format_params(ps: ParameterSet) -> str:
     overridden = {text.partition("=")[0].strip() for text in ps.overrides}
     header = f"parameter set: {ps.source} ({len(ps)} parameters"
     header += f"; overrides: {', '.join(ps.overrides)})" if ps.overrides else ")"
-    rows = [(k, format_number(v) + (" *" if k in overridden else ""), ps.unit(k), ps.meaning(k))
-            for k, v in ps.items()]
+    rows = [
+        (k, format_number(v) + (" *" if k in overridden else ""), ps.unit(k), ps.meaning(k))
+        for k, v in ps.items()
+    ]
     wk = max(len(k.partition(".")[2]) for k, *_ in rows)
     wv = max(len(v) for _, v, *_ in rows)
     wu = max(len(u) for _, _, u, _ in rows)

@@ -10,8 +10,8 @@ parameter file (every group and key required, nothing else allowed).
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 from ironbird.config.fields import Field, format_number, table_schema  # noqa: F401 (re-export)
@@ -22,7 +22,7 @@ SCHEMA_PATH = Path(__file__).with_name("schema.toml")
 TYPES = ("float", "int", "bool")
 
 
-Spec = Field   # a parameter's field: name "group.key", type float/int/bool, SI unit, closed range
+Spec = Field  # a parameter's field: name "group.key", type float/int/bool, SI unit, closed range
 
 
 def _parse_spec(source: str, group: str, key: str, table: dict) -> Spec:
@@ -91,6 +91,10 @@ def json_schema() -> dict:
     for group, specs in by_group.items():
         table = table_schema([Field(s.key, s.type, s.unit, s.min, s.max, s.meaning) for s in specs])
         props[group] = table
-    return {"type": "object", "properties": props, "required": list(props),
-            "additionalProperties": False,
-            "description": "ironbird parameter set: every group and parameter of the schema, SI units"}
+    return {
+        "type": "object",
+        "properties": props,
+        "required": list(props),
+        "additionalProperties": False,
+        "description": "ironbird parameter set: every group and parameter of the schema, SI units",
+    }

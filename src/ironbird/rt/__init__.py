@@ -18,11 +18,22 @@ The documentation with measured figures: docs/realtime.md.
 import importlib
 
 _EXPORTS = {
-    "AbsoluteSleeper": "timebase", "calibrate": "timebase", "now_ns": "timebase",
-    "Executive": "executive", "OverrunPolicy": "executive", "RunReport": "executive",
-    "run_rig": "executive", "Histogram": "stats", "summarize": "stats",
-    "ModelBatch": "batch", "ServoBank": "batch", "RealtimeSettings": "sched",
-    "Rig": "rig", "load_rig": "rig", "parse_rig": "rig", "rig_names": "rig",
+    "AbsoluteSleeper": "timebase",
+    "calibrate": "timebase",
+    "now_ns": "timebase",
+    "Executive": "executive",
+    "OverrunPolicy": "executive",
+    "RunReport": "executive",
+    "run_rig": "executive",
+    "Histogram": "stats",
+    "summarize": "stats",
+    "ModelBatch": "batch",
+    "ServoBank": "batch",
+    "RealtimeSettings": "sched",
+    "Rig": "rig",
+    "load_rig": "rig",
+    "parse_rig": "rig",
+    "rig_names": "rig",
 }
 __all__ = sorted(_EXPORTS)
 

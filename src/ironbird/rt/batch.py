@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ironbird.core.drivers import batch as K
 from ironbird.core import layout as L
+from ironbird.core.drivers import batch as K
 from ironbird.core.physics import servo as SV
 
 
@@ -24,7 +24,7 @@ class ModelBatch:
         self.levels = list(levels)
 
     @classmethod
-    def from_models(cls, models, names=None) -> "ModelBatch":
+    def from_models(cls, models, names=None) -> ModelBatch:
         n = len(models)
 
         def stack(attr, dtype, width):
@@ -33,20 +33,34 @@ class ModelBatch:
                 a[i] = getattr(m, attr)
             return a
 
-        return cls(stack("x", np.float64, L.N_STATES), stack("ks", np.int64, L.N_KSTATES),
-                   stack("u", np.float64, L.N_INPUTS), stack("coefficients", np.float64, L.N_COEFFS),
-                   stack("flags", np.int64, L.N_FLAGS), stack("y", np.float64, L.N_OUTPUTS),
-                   names if names is not None else [f"model_{i}" for i in range(n)],
-                   [m.level.name for m in models])
+        return cls(
+            stack("x", np.float64, L.N_STATES),
+            stack("ks", np.int64, L.N_KSTATES),
+            stack("u", np.float64, L.N_INPUTS),
+            stack("coefficients", np.float64, L.N_COEFFS),
+            stack("flags", np.int64, L.N_FLAGS),
+            stack("y", np.float64, L.N_OUTPUTS),
+            names if names is not None else [f"model_{i}" for i in range(n)],
+            [m.level.name for m in models],
+        )
 
     @classmethod
-    def replicate(cls, model, n: int, prefix: str = "model") -> "ModelBatch":
+    def replicate(cls, model, n: int, prefix: str = "model") -> ModelBatch:
         """n identical copies of one model (capacity measurements)."""
+
         def tile(a):
             return np.ascontiguousarray(np.tile(a, (n, 1)))
-        return cls(tile(model.x), tile(model.ks), tile(model.u), tile(model.coefficients),
-                   tile(model.flags), tile(model.y), [f"{prefix}_{i}" for i in range(n)],
-                   [model.level.name] * n)
+
+        return cls(
+            tile(model.x),
+            tile(model.ks),
+            tile(model.u),
+            tile(model.coefficients),
+            tile(model.flags),
+            tile(model.y),
+            [f"{prefix}_{i}" for i in range(n)],
+            [model.level.name] * n,
+        )
 
     def __len__(self) -> int:
         return self.X.shape[0]
@@ -59,8 +73,11 @@ class ModelBatch:
 
     def status_totals(self) -> dict[str, int]:
         """Event counters summed over the batch (steps, rejected inputs, saturations, ...)."""
-        return {n: int(self.KS[:, i].sum()) for i, n in enumerate(L.KSTATE_NAMES)
-                if n != "prbs" and not n.endswith("_countdown")}
+        return {
+            n: int(self.KS[:, i].sum())
+            for i, n in enumerate(L.KSTATE_NAMES)
+            if n != "prbs" and not n.endswith("_countdown")
+        }
 
 
 class ServoBank:
@@ -91,9 +108,18 @@ class ServoBank:
         return {n: int(self.KS[:, i].sum()) for i, n in enumerate(SV.SERVO_KSTATE_NAMES)}
 
 
-def servo_params_row(order: int, bandwidth_hz: float, damping_ratio: float, rate_limit: float,
-                     stroke_min: float, stroke_max: float, efficiency: float, idle_power_w: float,
-                     dt: float, load_max: float) -> np.ndarray:
+def servo_params_row(
+    order: int,
+    bandwidth_hz: float,
+    damping_ratio: float,
+    rate_limit: float,
+    stroke_min: float,
+    stroke_max: float,
+    efficiency: float,
+    idle_power_w: float,
+    dt: float,
+    load_max: float,
+) -> np.ndarray:
     """The ``core.physics.servo`` parameter row of one servo."""
     p = np.zeros(SV.N_SV_PARAMS)
     p[SV.SP_ORDER] = float(order)

@@ -12,7 +12,6 @@ import math
 import sys
 
 
-
 def _positive(text: str) -> float:
     try:
         v = float(text)
@@ -35,17 +34,26 @@ def _count(text: str) -> int:
 
 # ---- ironbird rt --------------------------------------------------------------------------------------
 def cmd_rt(args) -> int:
+    from ironbird.results import jsonable
     from ironbird.rt.executive import Executive, OverrunPolicy
     from ironbird.rt.rig import load_rig
-    from ironbird.results import jsonable
+
     rig_name = args.rig or ("single" if args.pacing == "step" else "half_wing")
     rig = load_rig(rig_name)
     runtime = rig.build()
     policy = OverrunPolicy(args.policy, args.stop_after)
     status = None if args.quiet else sys.stderr
-    ex = Executive(runtime, pacing=args.pacing, policy=policy, realtime=not args.no_realtime,
-                   priority=args.priority, cpu=args.cpu, lock_memory=not args.no_mlock,
-                   spin_us=args.spin_us, status=status)
+    ex = Executive(
+        runtime,
+        pacing=args.pacing,
+        policy=policy,
+        realtime=not args.no_realtime,
+        priority=args.priority,
+        cpu=args.cpu,
+        lock_memory=not args.no_mlock,
+        spin_us=args.spin_us,
+        status=status,
+    )
     rep = ex.run(args.duration)
     if args.json:
         print(json.dumps(jsonable(rep.to_json_dict())))
@@ -58,11 +66,19 @@ def cmd_rt(args) -> int:
 def cmd_bench(args) -> int:
     from ironbird.bench.step import format_bench, plot_bench, run_bench, to_json
     from ironbird.params import load_params
+
     params = load_params(args.params, args.set or ())
-    rep = run_bench(levels=args.levels, runs=args.runs, params=params, progress=sys.stderr,
-                    ablations=not args.quick, capacity_check=not args.quick,
-                    subprocesses=not (args.quick or args.no_subprocess), cold=not args.no_cold,
-                    realtime=not args.no_realtime)
+    rep = run_bench(
+        levels=args.levels,
+        runs=args.runs,
+        params=params,
+        progress=sys.stderr,
+        ablations=not args.quick,
+        capacity_check=not args.quick,
+        subprocesses=not (args.quick or args.no_subprocess),
+        cold=not args.no_cold,
+        realtime=not args.no_realtime,
+    )
     if args.plot:
         plot_bench(rep, args.plot)
     if args.json:
@@ -76,52 +92,90 @@ def cmd_bench(args) -> int:
 
 def register(subparsers) -> None:
     """Add ``rt`` and ``bench`` to an ``argparse`` subparsers object."""
-    s = subparsers.add_parser("rt", help="run a rig in real time (frames synchronised to the clock)",
-                              description="Run a rig of actuator models synchronised to wall-clock "
-                              "time on a built-in scripted manoeuvre; live status on stderr, "
-                              "statistics on stdout.")
-    s.add_argument("--rig", metavar="F", help="shipped rig name (half_wing, single) or rig .toml "
-                   "file (default: half_wing; single with --pacing step)")
-    s.add_argument("--duration", metavar="S", type=_positive, default=10.0,
-                   help="seconds of real time (default 10)")
-    s.add_argument("--pacing", choices=("frame", "step"), default="frame",
-                   help="frame: 24 steps per 2 ms frame (default); step: every 83.3 us step on "
-                   "its own deadline (one model)")
-    s.add_argument("--policy", choices=("skip", "catchup"), default="skip",
-                   help="after an overrun: skip late frames and resynchronise to the grid "
-                   "(default) or catch up the missed frames")
-    s.add_argument("--stop-after", metavar="N", type=_count, default=None,
-                   help="stop after N overruns (default: never, count them)")
-    s.add_argument("--spin-us", metavar="US", type=float, default=None,
-                   help="spin this long before each release after the absolute sleep "
-                   "(default 200 frame / 50 step)")
+    s = subparsers.add_parser(
+        "rt",
+        help="run a rig in real time (frames synchronised to the clock)",
+        description="Run a rig of actuator models synchronised to wall-clock "
+        "time on a built-in scripted manoeuvre; live status on stderr, "
+        "statistics on stdout.",
+    )
+    s.add_argument(
+        "--rig",
+        metavar="F",
+        help="shipped rig name (half_wing, single) or rig .toml "
+        "file (default: half_wing; single with --pacing step)",
+    )
+    s.add_argument(
+        "--duration", metavar="S", type=_positive, default=10.0, help="seconds of real time (default 10)"
+    )
+    s.add_argument(
+        "--pacing",
+        choices=("frame", "step"),
+        default="frame",
+        help="frame: 24 steps per 2 ms frame (default); step: every 83.3 us step on "
+        "its own deadline (one model)",
+    )
+    s.add_argument(
+        "--policy",
+        choices=("skip", "catchup"),
+        default="skip",
+        help="after an overrun: skip late frames and resynchronise to the grid "
+        "(default) or catch up the missed frames",
+    )
+    s.add_argument(
+        "--stop-after",
+        metavar="N",
+        type=_count,
+        default=None,
+        help="stop after N overruns (default: never, count them)",
+    )
+    s.add_argument(
+        "--spin-us",
+        metavar="US",
+        type=float,
+        default=None,
+        help="spin this long before each release after the absolute sleep (default 200 frame / 50 step)",
+    )
     s.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority (default 50)")
-    s.add_argument("--cpu", type=int, default=None,
-                   help="CPU to pin to (default: the last allowed CPU; -1: do not pin)")
-    s.add_argument("--no-realtime", action="store_true",
-                   help="do not request SCHED_FIFO, affinity or mlockall")
+    s.add_argument(
+        "--cpu", type=int, default=None, help="CPU to pin to (default: the last allowed CPU; -1: do not pin)"
+    )
+    s.add_argument(
+        "--no-realtime", action="store_true", help="do not request SCHED_FIFO, affinity or mlockall"
+    )
     s.add_argument("--no-mlock", action="store_true", help="do not lock memory")
     s.add_argument("--quiet", action="store_true", help="no live status line")
     s.add_argument("--json", action="store_true", help="print the statistics as JSON")
     s.set_defaults(func=cmd_rt)
 
-    s = subparsers.add_parser("bench", help="TET per fidelity level (Table 5, Figure 16), "
-                              "ablations, capacity, start-up")
-    s.add_argument("--levels", nargs="+", metavar="L",
-                   help="levels to time (default: every level of ironbird levels)")
-    s.add_argument("--runs", type=_count, default=100,
-                   help="runs of the 3 s tet_sequence per level (default 100, as the paper)")
+    s = subparsers.add_parser(
+        "bench", help="TET per fidelity level (Table 5, Figure 16), ablations, capacity, start-up"
+    )
+    s.add_argument(
+        "--levels", nargs="+", metavar="L", help="levels to time (default: every level of ironbird levels)"
+    )
+    s.add_argument(
+        "--runs",
+        type=_count,
+        default=100,
+        help="runs of the 3 s tet_sequence per level (default 100, as the paper)",
+    )
     s.add_argument("--params", metavar="FILE", help="parameter set (default: reference)")
-    s.add_argument("--set", action="append", metavar="GROUP.KEY=VALUE",
-                   help="override one parameter (repeatable)")
-    s.add_argument("--quick", action="store_true",
-                   help="levels only: no ablations, capacity or subprocess measurements")
-    s.add_argument("--no-subprocess", action="store_true",
-                   help="skip the interpreted run and the start-up measurements")
-    s.add_argument("--no-cold", action="store_true",
-                   help="skip the cold-compile measurement (fresh NUMBA_CACHE_DIR)")
-    s.add_argument("--no-realtime", action="store_true",
-                   help="do not pin / request SCHED_FIFO while measuring")
+    s.add_argument(
+        "--set", action="append", metavar="GROUP.KEY=VALUE", help="override one parameter (repeatable)"
+    )
+    s.add_argument(
+        "--quick", action="store_true", help="levels only: no ablations, capacity or subprocess measurements"
+    )
+    s.add_argument(
+        "--no-subprocess", action="store_true", help="skip the interpreted run and the start-up measurements"
+    )
+    s.add_argument(
+        "--no-cold", action="store_true", help="skip the cold-compile measurement (fresh NUMBA_CACHE_DIR)"
+    )
+    s.add_argument(
+        "--no-realtime", action="store_true", help="do not pin / request SCHED_FIFO while measuring"
+    )
     s.add_argument("--plot", metavar="F.png", help="draw the Figure 16 analog")
     s.add_argument("--json", action="store_true", help="print the report as JSON")
     s.set_defaults(func=cmd_bench)

@@ -73,13 +73,23 @@ class OverrunPolicy:
     def __post_init__(self):
         if self.mode not in POLICIES:
             from ironbird.errors import close_match
-            raise InputError("overrun policy", "mode", "unknown overrun policy", value=self.mode,
-                             allowed=", ".join(POLICIES), suggestion=close_match(self.mode, POLICIES))
-        if self.stop_after is not None and (isinstance(self.stop_after, bool)
-                                            or int(self.stop_after) != self.stop_after
-                                            or self.stop_after < 1):
-            raise InputError("overrun policy", "stop_after", "must be a positive integer or None",
-                             value=self.stop_after)
+
+            raise InputError(
+                "overrun policy",
+                "mode",
+                "unknown overrun policy",
+                value=self.mode,
+                allowed=", ".join(POLICIES),
+                suggestion=close_match(self.mode, POLICIES),
+            )
+        if self.stop_after is not None and (
+            isinstance(self.stop_after, bool)
+            or int(self.stop_after) != self.stop_after
+            or self.stop_after < 1
+        ):
+            raise InputError(
+                "overrun policy", "stop_after", "must be a positive integer or None", value=self.stop_after
+            )
 
 
 @dataclass
@@ -116,8 +126,8 @@ class RunReport:
     health_counts: dict = field(default_factory=dict)
     t0_ns: int = 0
     first_frame_end_ns: int | None = None
-    record_k: np.ndarray | None = field(default=None, repr=False)     # frame index per slot
-    record: np.ndarray | None = field(default=None, repr=False)       # (slots, N_REC) ns
+    record_k: np.ndarray | None = field(default=None, repr=False)  # frame index per slot
+    record: np.ndarray | None = field(default=None, repr=False)  # (slots, N_REC) ns
 
     # the frame records in execution order (oldest first), when the ring did not wrap
     def records(self) -> tuple[np.ndarray, np.ndarray]:
@@ -125,34 +135,53 @@ class RunReport:
         if self.frames <= self.record_k.shape[0]:
             return self.record_k[:n].copy(), self.record[:n].copy()
         start = self.frames % self.record_k.shape[0]
-        order = np.r_[start:self.record_k.shape[0], 0:start]
+        order = np.r_[start : self.record_k.shape[0], 0:start]
         return self.record_k[order], self.record[order]
 
     def to_json_dict(self) -> dict:
         def four(d):
             return {k: d.get(k, math.nan) for k in ("mean", "p50", "p99", "p99.9", "max")}
+
         return {
-            "frames": self.frames, "overruns": self.overruns, "skipped": self.skipped,
-            "tet_step_us": four(self.tet_step_us), "tet_frame_us": four(self.tet_frame_us),
-            "lateness_us": four(self.lateness_us), "cpu_utilisation": self.cpu_utilisation,
+            "frames": self.frames,
+            "overruns": self.overruns,
+            "skipped": self.skipped,
+            "tet_step_us": four(self.tet_step_us),
+            "tet_frame_us": four(self.tet_frame_us),
+            "lateness_us": four(self.lateness_us),
+            "cpu_utilisation": self.cpu_utilisation,
             "scheduler": self.scheduler,
-            "rig": self.rig, "pacing": self.pacing, "policy": self.policy,
-            "frame_period_us": self.period_s * 1e6, "steps_per_frame": self.steps_per_frame,
-            "actuators": self.n_actuators, "servos": self.n_servos,
-            "frames_total": self.frames_total, "not_run": self.not_run,
-            "stop_reason": self.stop_reason, "elapsed_s": self.elapsed_s,
-            "max_lateness_us": self.max_lateness_us, "max_overrun_us": self.max_overrun_us,
-            "idle_us": four(self.idle_us), "work_us": four(self.work_us),
+            "rig": self.rig,
+            "pacing": self.pacing,
+            "policy": self.policy,
+            "frame_period_us": self.period_s * 1e6,
+            "steps_per_frame": self.steps_per_frame,
+            "actuators": self.n_actuators,
+            "servos": self.n_servos,
+            "frames_total": self.frames_total,
+            "not_run": self.not_run,
+            "stop_reason": self.stop_reason,
+            "elapsed_s": self.elapsed_s,
+            "max_lateness_us": self.max_lateness_us,
+            "max_overrun_us": self.max_overrun_us,
+            "idle_us": four(self.idle_us),
+            "work_us": four(self.work_us),
             "sleep_overshoot_us": four(self.sleep_overshoot_us),
-            "sleep_method": self.sleep_method, "spin_us": self.spin_us,
-            "cycle_counter_hz": self.tick_hz, "realtime": self.realtime,
-            "input_counts": self.input_counts, "health_counts": self.health_counts,
+            "sleep_method": self.sleep_method,
+            "spin_us": self.spin_us,
+            "cycle_counter_hz": self.tick_hz,
+            "realtime": self.realtime,
+            "input_counts": self.input_counts,
+            "health_counts": self.health_counts,
         }
 
     def format(self) -> str:
         def row(label, d):
-            return (f"  {label:22s} mean {d['mean']:9.3f}  p50 {d['p50']:9.3f}  p99 {d['p99']:9.3f}"
-                    f"  p99.9 {d['p99.9']:9.3f}  max {d['max']:9.3f}")
+            return (
+                f"  {label:22s} mean {d['mean']:9.3f}  p50 {d['p50']:9.3f}  p99 {d['p99']:9.3f}"
+                f"  p99.9 {d['p99.9']:9.3f}  max {d['max']:9.3f}"
+            )
+
         lines = [
             f"rig {self.rig}: {self.n_actuators} EMA{'' if self.n_actuators == 1 else 's'} + "
             f"{self.n_servos} servo{'' if self.n_servos == 1 else 's'}, {self.pacing} "
@@ -194,21 +223,42 @@ class Executive:
                  CLOCK_MONOTONIC with absolute sleeps; tests pass a ``VirtualClock``)
     """
 
-    def __init__(self, runtime, pacing: str = "frame", policy: OverrunPolicy | None = None,
-                 realtime: bool = True, priority: int = 50, cpu: int | None = None,
-                 lock_memory: bool = True, spin_us: float | None = None, status=None,
-                 status_interval_s: float = 0.5, frame_hook=None, start_hook=None,
-                 record_cap: int = RECORD_CAP, clock=None):
+    def __init__(
+        self,
+        runtime,
+        pacing: str = "frame",
+        policy: OverrunPolicy | None = None,
+        realtime: bool = True,
+        priority: int = 50,
+        cpu: int | None = None,
+        lock_memory: bool = True,
+        spin_us: float | None = None,
+        status=None,
+        status_interval_s: float = 0.5,
+        frame_hook=None,
+        start_hook=None,
+        record_cap: int = RECORD_CAP,
+        clock=None,
+    ):
         if pacing not in PACINGS:
             from ironbird.errors import close_match
-            raise InputError("--pacing", "pacing", "unknown pacing", value=pacing,
-                             allowed=", ".join(PACINGS), suggestion=close_match(pacing, PACINGS))
+
+            raise InputError(
+                "--pacing",
+                "pacing",
+                "unknown pacing",
+                value=pacing,
+                allowed=", ".join(PACINGS),
+                suggestion=close_match(pacing, PACINGS),
+            )
         if pacing == "step" and (runtime.n_actuators != 1 or runtime.n_servos != 0):
-            raise InputError("--pacing", "step",
-                             f"step pacing runs one model; rig {runtime.name!r} has "
-                             f"{runtime.n_actuators} EMA(s) and {runtime.n_servos} servo(s)",
-                             allowed="a rig with exactly one [[actuator]] and no [[servo]], "
-                             "e.g. --rig single")
+            raise InputError(
+                "--pacing",
+                "step",
+                f"step pacing runs one model; rig {runtime.name!r} has "
+                f"{runtime.n_actuators} EMA(s) and {runtime.n_servos} servo(s)",
+                allowed="a rig with exactly one [[actuator]] and no [[servo]], e.g. --rig single",
+            )
         self.runtime = runtime
         self.pacing = pacing
         self.policy = policy or OverrunPolicy()
@@ -218,8 +268,7 @@ class Executive:
         self.lock_memory = lock_memory
         self.spin_us = DEFAULT_SPIN_US[pacing] if spin_us is None else float(spin_us)
         if not (self.spin_us >= 0.0 and math.isfinite(self.spin_us)):
-            raise InputError("--spin-us", "spin_us", "must be a finite number >= 0",
-                             value=spin_us, unit="us")
+            raise InputError("--spin-us", "spin_us", "must be a finite number >= 0", value=spin_us, unit="us")
         self.status = status
         try:
             self._status_tty = bool(status is not None and status.isatty())
@@ -235,7 +284,7 @@ class Executive:
         else:
             self.steps = 1
         # frame period in ns as an exact fraction num/den
-        period = Fraction(10 ** 9) * self.steps / Fraction(runtime.step_rate_hz).limit_denominator(10 ** 6)
+        period = Fraction(10**9) * self.steps / Fraction(runtime.step_rate_hz).limit_denominator(10**6)
         self.period_num = period.numerator
         self.period_den = period.denominator
         self.period_s = float(period) * 1e-9
@@ -243,20 +292,30 @@ class Executive:
     # -----------------------------------------------------------------------------------------------
     def run(self, duration_s: float) -> RunReport:
         if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0):
-            raise InputError("--duration", "duration", "must be a positive number of seconds",
-                             value=duration_s, unit="s")
+            raise InputError(
+                "--duration", "duration", "must be a positive number of seconds", value=duration_s, unit="s"
+            )
         n_total = max(1, int(round(duration_s / self.period_s)))
         rt = self.runtime
         slots = max(1, min(n_total, self.record_cap))
         rec_k = np.full(slots, -1, dtype=np.int64)
         rec = np.zeros((slots, F.N_REC))
         H, A, hists = Histogram.stacked(F.N_REC)
-        rep = RunReport(rig=rt.name, pacing=self.pacing, period_s=self.period_s,
-                        steps_per_frame=self.steps, n_actuators=rt.n_actuators,
-                        n_servos=rt.n_servos, policy=self.policy.mode, frames_total=n_total,
-                        sleep_method=getattr(self.clock, "method", type(self.clock).__name__),
-                        spin_us=self.spin_us,
-                        tick_hz=rt.calibration.tick_hz, record_k=rec_k, record=rec)
+        rep = RunReport(
+            rig=rt.name,
+            pacing=self.pacing,
+            period_s=self.period_s,
+            steps_per_frame=self.steps,
+            n_actuators=rt.n_actuators,
+            n_servos=rt.n_servos,
+            policy=self.policy.mode,
+            frames_total=n_total,
+            sleep_method=getattr(self.clock, "method", type(self.clock).__name__),
+            spin_us=self.spin_us,
+            tick_hz=rt.calibration.tick_hz,
+            record_k=rec_k,
+            record=rec,
+        )
         # warm the compiled paths (and the caches) outside the timed loop, without touching the
         # models: a zero-row call of the frame kernel and a record into a scratch ring
         self._warm(H, A)
@@ -291,10 +350,31 @@ class Executive:
     def _warm(self, H, A) -> None:
         rt = self.runtime
         b, s = rt.batch, rt.servos
-        F.rig_frame(b.X[:0], b.KS[:0], b.U[:0], b.C[:0], b.FL[:0], b.Y[:0], s.S[:0], s.KS[:0],
-                    s.P[:0], s.U[:0], s.Y[:0], rt.man[:0], rt.sman[:0], 0.0, rt.ramp_s,
-                    rt.col_pos, rt.col_hinge, rt.drive, self.steps, rt.cyc, rt.step_hist.bins,
-                    rt.step_hist.acc, rt.ns_per_tick)
+        F.rig_frame(
+            b.X[:0],
+            b.KS[:0],
+            b.U[:0],
+            b.C[:0],
+            b.FL[:0],
+            b.Y[:0],
+            s.S[:0],
+            s.KS[:0],
+            s.P[:0],
+            s.U[:0],
+            s.Y[:0],
+            rt.man[:0],
+            rt.sman[:0],
+            0.0,
+            rt.ramp_s,
+            rt.col_pos,
+            rt.col_hinge,
+            rt.drive,
+            self.steps,
+            rt.cyc,
+            rt.step_hist.bins,
+            rt.step_hist.acc,
+            rt.ns_per_tick,
+        )
         k0 = np.zeros(1, dtype=np.int64)
         r0 = np.zeros((1, F.N_REC))
         h0, a0, _ = Histogram.stacked(F.N_REC)
@@ -314,7 +394,8 @@ class Executive:
             ("\r" if tty else "") + f"[rt {rt.name}] {el:7.2f}/{rep.frames_total * self.period_s:.2f} s  "
             f"TET step {tet_step:6.3f} us  frame {tet_frame:8.2f} us  CPU {cpu:5.2f} %  "
             f"late max {late:8.1f} us  overruns {rep.overruns}  skipped {rep.skipped} "
-            + ("" if tty else "\n"))
+            + ("" if tty else "\n")
+        )
         self.status.flush()
 
     def _loop(self, rep, n_total, rec_k, rec, H, A) -> None:
@@ -340,7 +421,7 @@ class Executive:
         skipped = 0
         max_over = 0
         end = 0
-        t0 = clock() + 2 * (num // den) + 1_000_000      # start 1 ms + 2 periods from now
+        t0 = clock() + 2 * (num // den) + 1_000_000  # start 1 ms + 2 periods from now
         rep.t0_ns = t0
         if self.start_hook is not None:
             self.start_hook(rep)
@@ -364,8 +445,19 @@ class Executive:
                 end = clock()
                 deadline = t0 + ((k + 1) * num) // den
                 over = end - deadline
-                record(rec_k, rec, executed, k, float(wake - release), float(end - wake),
-                       float(-over if over < 0 else 0), ticks * ns_tick, slept, H, A)
+                record(
+                    rec_k,
+                    rec,
+                    executed,
+                    k,
+                    float(wake - release),
+                    float(end - wake),
+                    float(-over if over < 0 else 0),
+                    ticks * ns_tick,
+                    slept,
+                    H,
+                    A,
+                )
                 if executed == 0:
                     rep.first_frame_end_ns = end
                 executed += 1
@@ -406,6 +498,7 @@ class Executive:
 def run_rig(rig="half_wing", duration_s: float = 10.0, pacing: str = "frame", **kw) -> RunReport:
     """Load (name, path or Rig), build and run a rig; keyword arguments go to :class:`Executive`."""
     from ironbird.rt.rig import Rig, load_rig
+
     if not isinstance(rig, Rig):
         if rig is None:
             rig = "single" if pacing == "step" else "half_wing"
@@ -413,25 +506,37 @@ def run_rig(rig="half_wing", duration_s: float = 10.0, pacing: str = "frame", **
     return Executive(rig.build(), pacing=pacing, **kw).run(duration_s)
 
 
-def realtime_check(duration_s: float = 1.0, slack_s: float = 0.5, realtime: bool = True,
-                   clock=None) -> list[dict]:
+def realtime_check(
+    duration_s: float = 1.0, slack_s: float = 0.5, realtime: bool = True, clock=None
+) -> list[dict]:
     """Wall-clock goals of the executive on the real clock (``ironbird bench``; the tests run on
     a virtual clock and cannot assert them): a rig of 3 EMAs (full, lean, reference) and 2 servos
     runs ``duration_s`` and ends within ``slack_s`` of its last release, with every frame of the
     grid executed (no overrun, nothing skipped)."""
     from ironbird.rt.rig import parse_rig
-    doc = {"rig": {"name": "check3"},
-           "actuator": [{"name": f"ema_{i}", "level": lvl, "rod_position_m": 0.001 * i}
-                        for i, lvl in enumerate(["full", "lean", "reference"])],
-           "servo": [{"name": f"servo_{j}"} for j in range(2)]}
-    rep = Executive(parse_rig(doc, "<realtime check>").build(), realtime=realtime,
-                    clock=clock).run(duration_s)
+
+    doc = {
+        "rig": {"name": "check3"},
+        "actuator": [
+            {"name": f"ema_{i}", "level": lvl, "rod_position_m": 0.001 * i}
+            for i, lvl in enumerate(["full", "lean", "reference"])
+        ],
+        "servo": [{"name": f"servo_{j}"} for j in range(2)],
+    }
+    rep = Executive(parse_rig(doc, "<realtime check>").build(), realtime=realtime, clock=clock).run(
+        duration_s
+    )
     last_release = (rep.frames_total - 1) * rep.period_s
     return [
-        {"goal": f"executive: {duration_s:g} s of 3 EMAs + 2 servos on the real clock ends within "
-                 f"{slack_s:g} s of its last release [s]",
-         "value": rep.elapsed_s, "met": last_release <= rep.elapsed_s < last_release + slack_s},
-        {"goal": "executive: every frame of that run executed on time (overruns + skipped)",
-         "value": rep.overruns + rep.skipped,
-         "met": rep.overruns == 0 and rep.frames == rep.frames_total},
+        {
+            "goal": f"executive: {duration_s:g} s of 3 EMAs + 2 servos on the real clock ends within "
+            f"{slack_s:g} s of its last release [s]",
+            "value": rep.elapsed_s,
+            "met": last_release <= rep.elapsed_s < last_release + slack_s,
+        },
+        {
+            "goal": "executive: every frame of that run executed on time (overruns + skipped)",
+            "value": rep.overruns + rep.skipped,
+            "met": rep.overruns == 0 and rep.frames == rep.frames_total,
+        },
     ]

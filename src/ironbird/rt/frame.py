@@ -14,13 +14,13 @@ little (mostly opposing, aiding near the reversals).  Inputs are set once per fr
 
 import math
 
+from ironbird.core.drivers.timed import hist_add, hist_add_cycles, timed_batch_step_n
 from ironbird.core.jit import kernel
 from ironbird.core.physics.servo import SU_CMD, SU_LOAD, servo_batch_step_n
-from ironbird.core.drivers.timed import hist_add, hist_add_cycles, timed_batch_step_n
 
 M_X0, M_AMP, M_LOAD, M_OMEGA, M_PHASE = 0, 1, 2, 3, 4
 N_MAN = 5
-HINGE_LAG = 0.3                       # rad
+HINGE_LAG = 0.3  # rad
 
 # frame record columns (the executive's ring buffer and its histograms)
 R_LATE, R_TET, R_IDLE, R_WORK, R_SLEEP = 0, 1, 2, 3, 4
@@ -51,8 +51,31 @@ def manoeuvre(U, man, SU, sman, t, ramp, col_pos, col_hinge):
 
 
 @kernel
-def rig_frame(X, KS, U, C, FL, Y, SS, SK, SP, SU, SY, man, sman, t, ramp, col_pos, col_hinge,
-              drive, n, cyc, h_step, a_step, ns_per_tick):
+def rig_frame(
+    X,
+    KS,
+    U,
+    C,
+    FL,
+    Y,
+    SS,
+    SK,
+    SP,
+    SU,
+    SY,
+    man,
+    sman,
+    t,
+    ramp,
+    col_pos,
+    col_hinge,
+    drive,
+    n,
+    cyc,
+    h_step,
+    a_step,
+    ns_per_tick,
+):
     """One frame: inputs (when ``drive``), n timed steps of every EMA, n steps of every servo,
     step TETs into the histogram.  Returns the ticks of the EMA stepping."""
     if drive:

@@ -53,8 +53,8 @@ from pathlib import Path
 
 from ironbird.config.fields import Errors, Field, read_table, table_schema
 from ironbird.config.toml import read_toml
-from ironbird.errors import InputError, InputErrors, close_match, cut
 from ironbird.core.catalog import FRAME_RATE_HZ
+from ironbird.errors import InputError, InputErrors, close_match, cut
 from ironbird.sim import levels
 
 RIGS_DIR = Path(__file__).with_name("rigs")
@@ -71,7 +71,7 @@ class ActuatorSpec:
     command_amplitude_m: float = 0.004
     hinge_moment_amplitude_nm: float = 100.0
     phase_deg: float | None = None
-    label: str = field(default="", repr=False)      # "actuator[2] (spoiler_1)", for messages
+    label: str = field(default="", repr=False)  # "actuator[2] (spoiler_1)", for messages
 
 
 @dataclass
@@ -104,7 +104,7 @@ class Rig:
     actuators: list[ActuatorSpec] = field(default_factory=list)
     servos: list[ServoSpec] = field(default_factory=list)
     # resolved at load time
-    param_sets: dict = field(default_factory=dict, repr=False)   # actuator name -> ParameterSet
+    param_sets: dict = field(default_factory=dict, repr=False)  # actuator name -> ParameterSet
     step_rate_hz: float = 12000.0
 
     @property
@@ -114,6 +114,7 @@ class Rig:
     def build(self):
         """The runtime arrays of this rig (:class:`ironbird.rt.runtime.RigRuntime`)."""
         from ironbird.rt.runtime import RigRuntime
+
         return RigRuntime.from_rig(self)
 
 
@@ -126,43 +127,83 @@ def _f(name, lo, hi, default, unit="1", meaning="") -> Field:
     return Field(name, "float", unit, lo, hi, meaning, default)
 
 
-RIG_FIELDS = {f.name: f for f in (
-    Field("name", "str", meaning="rig name (default: the file name without .toml)", default=None),
-    Field("description", "str", meaning="free text", default=""),
-    _f("frame_rate_hz", 1.0, 100000.0, FRAME_RATE_HZ, "Hz",
-       "data exchange rate; the step rate divided by it must be an integer"),
-)}
-MANOEUVRE_FIELDS = {f.name: f for f in (
-    _f("frequency_hz", 0.001, 50.0, 0.5, "Hz", "frequency of the phase-shifted manoeuvre sines"),
-    _f("ramp_s", 0.0, 3600.0, 1.0, "s", "the amplitudes ramp in smoothly over this time"),
-)}
-ACTUATOR_FIELDS = {f.name: f for f in (
-    Field("name", "name", meaning="unique name of the unit"),
-    Field("params", "str", meaning='"reference" or a parameter file (relative to the rig file)',
-          default="reference"),
-    Field("set", "strlist", meaning='overrides "group.key=value" of that parameter set', default=()),
-    Field("level", "choice", choices=LEVEL_NAMES, meaning="fidelity level", default="full"),
-    _f("rod_position_m", -2.0, 2.0, 0.0, "m", "initial rod position (at rest), inside the rod endstops"),
-    _f("command_amplitude_m", 0.0, 2.0, 0.004, "m", "manoeuvre: rod command amplitude around rod_position_m"),
-    _f("hinge_moment_amplitude_nm", 0.0, 1e6, 100.0, "N*m", "manoeuvre: hinge-moment amplitude"),
-    _f("phase_deg", -360.0, 360.0, None, "deg", "manoeuvre phase (default: spread evenly over the units)"),
-)}
-SERVO_FIELDS = {f.name: f for f in (
-    Field("name", "name", meaning="unique name of the unit"),
-    Field("order", "choice", choices=(1, 2), meaning="order of the servo (1 or 2)", default=2),
-    _f("bandwidth_hz", 0.01, 500.0, 4.0, "Hz", "first order: 1/(2 pi tau); second order: natural frequency"),
-    _f("damping_ratio", 0.05, 10.0, 0.7, "1", "second order only"),
-    _f("rate_limit_m_s", 1e-6, 100.0, 0.1, "m/s", "rate limit of the position"),
-    _f("stroke_min_m", -100.0, 100.0, -0.05, "m", "lower end of the stroke"),
-    _f("stroke_max_m", -100.0, 100.0, 0.05, "m", "upper end of the stroke"),
-    _f("position_m", -100.0, 100.0, 0.0, "m", "initial position"),
-    _f("efficiency", 0.01, 1.0, 0.7, "1", "overall electrical-to-mechanical efficiency"),
-    _f("idle_power_w", 0.0, 1e5, 15.0, "W", "electronics and holding draw"),
-    _f("load_max_n", 0.0, 1e8, 1e5, "N", "load-force input clamp"),
-    _f("command_amplitude_m", 0.0, 100.0, 0.01, "m", "manoeuvre: command amplitude"),
-    _f("load_amplitude_n", 0.0, 1e8, 0.0, "N", "manoeuvre: load amplitude (positive opposes extension)"),
-    _f("phase_deg", -360.0, 360.0, None, "deg", "manoeuvre phase (default: spread evenly over the units)"),
-)}
+RIG_FIELDS = {
+    f.name: f
+    for f in (
+        Field("name", "str", meaning="rig name (default: the file name without .toml)", default=None),
+        Field("description", "str", meaning="free text", default=""),
+        _f(
+            "frame_rate_hz",
+            1.0,
+            100000.0,
+            FRAME_RATE_HZ,
+            "Hz",
+            "data exchange rate; the step rate divided by it must be an integer",
+        ),
+    )
+}
+MANOEUVRE_FIELDS = {
+    f.name: f
+    for f in (
+        _f("frequency_hz", 0.001, 50.0, 0.5, "Hz", "frequency of the phase-shifted manoeuvre sines"),
+        _f("ramp_s", 0.0, 3600.0, 1.0, "s", "the amplitudes ramp in smoothly over this time"),
+    )
+}
+ACTUATOR_FIELDS = {
+    f.name: f
+    for f in (
+        Field("name", "name", meaning="unique name of the unit"),
+        Field(
+            "params",
+            "str",
+            meaning='"reference" or a parameter file (relative to the rig file)',
+            default="reference",
+        ),
+        Field("set", "strlist", meaning='overrides "group.key=value" of that parameter set', default=()),
+        Field("level", "choice", choices=LEVEL_NAMES, meaning="fidelity level", default="full"),
+        _f("rod_position_m", -2.0, 2.0, 0.0, "m", "initial rod position (at rest), inside the rod endstops"),
+        _f(
+            "command_amplitude_m",
+            0.0,
+            2.0,
+            0.004,
+            "m",
+            "manoeuvre: rod command amplitude around rod_position_m",
+        ),
+        _f("hinge_moment_amplitude_nm", 0.0, 1e6, 100.0, "N*m", "manoeuvre: hinge-moment amplitude"),
+        _f(
+            "phase_deg", -360.0, 360.0, None, "deg", "manoeuvre phase (default: spread evenly over the units)"
+        ),
+    )
+}
+SERVO_FIELDS = {
+    f.name: f
+    for f in (
+        Field("name", "name", meaning="unique name of the unit"),
+        Field("order", "choice", choices=(1, 2), meaning="order of the servo (1 or 2)", default=2),
+        _f(
+            "bandwidth_hz",
+            0.01,
+            500.0,
+            4.0,
+            "Hz",
+            "first order: 1/(2 pi tau); second order: natural frequency",
+        ),
+        _f("damping_ratio", 0.05, 10.0, 0.7, "1", "second order only"),
+        _f("rate_limit_m_s", 1e-6, 100.0, 0.1, "m/s", "rate limit of the position"),
+        _f("stroke_min_m", -100.0, 100.0, -0.05, "m", "lower end of the stroke"),
+        _f("stroke_max_m", -100.0, 100.0, 0.05, "m", "upper end of the stroke"),
+        _f("position_m", -100.0, 100.0, 0.0, "m", "initial position"),
+        _f("efficiency", 0.01, 1.0, 0.7, "1", "overall electrical-to-mechanical efficiency"),
+        _f("idle_power_w", 0.0, 1e5, 15.0, "W", "electronics and holding draw"),
+        _f("load_max_n", 0.0, 1e8, 1e5, "N", "load-force input clamp"),
+        _f("command_amplitude_m", 0.0, 100.0, 0.01, "m", "manoeuvre: command amplitude"),
+        _f("load_amplitude_n", 0.0, 1e8, 0.0, "N", "manoeuvre: load amplitude (positive opposes extension)"),
+        _f(
+            "phase_deg", -360.0, 360.0, None, "deg", "manoeuvre phase (default: spread evenly over the units)"
+        ),
+    )
+}
 _TOP = {"rig": "table", "manoeuvre": "table", "actuator": "array", "servo": "array"}
 
 
@@ -177,17 +218,22 @@ def _label(kind: str, i: int, table) -> str:
 
 def json_schema() -> dict:
     """JSON Schema (draft 2020-12 body) of a rig file."""
+
     def units(fields, what):
         return {"type": "array", "items": table_schema(fields), "description": what}
 
-    return {"type": "object", "additionalProperties": False,
-            "description": "ironbird rig: the actuators the real-time executive runs",
-            "properties": {
-                "rig": table_schema(RIG_FIELDS),
-                "manoeuvre": table_schema(MANOEUVRE_FIELDS, "the built-in scripted manoeuvre"),
-                "actuator": units(ACTUATOR_FIELDS, "full EMA models"),
-                "servo": units(SERVO_FIELDS, "simplified rate-limited position servos")},
-            "anyOf": [{"required": ["actuator"]}, {"required": ["servo"]}]}
+    return {
+        "type": "object",
+        "additionalProperties": False,
+        "description": "ironbird rig: the actuators the real-time executive runs",
+        "properties": {
+            "rig": table_schema(RIG_FIELDS),
+            "manoeuvre": table_schema(MANOEUVRE_FIELDS, "the built-in scripted manoeuvre"),
+            "actuator": units(ACTUATOR_FIELDS, "full EMA models"),
+            "servo": units(SERVO_FIELDS, "simplified rate-limited position servos"),
+        },
+        "anyOf": [{"required": ["actuator"]}, {"required": ["servo"]}],
+    }
 
 
 # ---- loading ------------------------------------------------------------------------------------------
@@ -203,9 +249,14 @@ def resolve_rig_path(name_or_path) -> Path:
         if shipped.exists():
             return shipped
         names = rig_names()
-        raise InputError("--rig", "rig", "unknown rig (not a shipped rig name nor a file)",
-                         value=str(name_or_path), allowed=", ".join(names) + " or a .toml file",
-                         suggestion=close_match(str(name_or_path), names))
+        raise InputError(
+            "--rig",
+            "rig",
+            "unknown rig (not a shipped rig name nor a file)",
+            value=str(name_or_path),
+            allowed=", ".join(names) + " or a .toml file",
+            suggestion=close_match(str(name_or_path), names),
+        )
     return p
 
 
@@ -221,17 +272,20 @@ def load_rig(name_or_path="half_wing") -> Rig:
     return parse_rig(doc, source, path.parent, default_name=path.stem)
 
 
-def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
-              default_name: str = "rig") -> Rig:
+def parse_rig(doc: dict, source: str, base_dir: Path | None = None, default_name: str = "rig") -> Rig:
     """A rig from an already parsed TOML document."""
     from ironbird.params import load_params
 
     ctx = Errors(source)
     for key, val in doc.items():
         if key not in _TOP:
-            ctx.err(key, "unknown top-level key or table", value=val if not isinstance(val, (dict, list)) else None,
-                    allowed="[rig], [manoeuvre], [[actuator]], [[servo]]",
-                    suggestion=close_match(key, _TOP))
+            ctx.err(
+                key,
+                "unknown top-level key or table",
+                value=val if not isinstance(val, (dict, list)) else None,
+                allowed="[rig], [manoeuvre], [[actuator]], [[servo]]",
+                suggestion=close_match(key, _TOP),
+            )
     rig_t = doc.get("rig", {})
     if not isinstance(rig_t, dict):
         ctx.err("rig", "must be a table [rig]", value=rig_t)
@@ -256,10 +310,10 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
     actuators: list[ActuatorSpec] = []
     servos: list[ServoSpec] = []
     seen: dict[str, str] = {}
-    for kind, tables, fields, cls, out in (("actuator", array_of_tables("actuator"), ACTUATOR_FIELDS,
-                                            ActuatorSpec, actuators),
-                                           ("servo", array_of_tables("servo"), SERVO_FIELDS,
-                                            ServoSpec, servos)):
+    for kind, tables, fields, cls, out in (
+        ("actuator", array_of_tables("actuator"), ACTUATOR_FIELDS, ActuatorSpec, actuators),
+        ("servo", array_of_tables("servo"), SERVO_FIELDS, ServoSpec, servos),
+    ):
         for i, table in enumerate(tables):
             label = _label(kind, i, table)
             vals = read_table(ctx, label, table, fields)
@@ -269,8 +323,7 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
                 vals["level"] = levels.get_level(vals["level"]).name
             name = vals["name"]
             if name in seen:
-                ctx.err(f"{label}.name", f"duplicate name (already used by {seen[name]})",
-                        value=name)
+                ctx.err(f"{label}.name", f"duplicate name (already used by {seen[name]})", value=name)
                 continue
             seen[name] = label
             if "set" in vals:
@@ -279,11 +332,16 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
     if not doc.get("actuator") and not doc.get("servo") and "actuator" not in [e.key for e in ctx.errors]:
         ctx.err("actuator", "a rig needs at least one [[actuator]] or [[servo]]")
 
-    rig = Rig(name=rig_v.get("name", default_name), source=source,
-              description=rig_v.get("description", ""),
-              frame_rate_hz=rig_v.get("frame_rate_hz", FRAME_RATE_HZ),
-              frequency_hz=man_v.get("frequency_hz", 0.5), ramp_s=man_v.get("ramp_s", 1.0),
-              actuators=actuators, servos=servos)
+    rig = Rig(
+        name=rig_v.get("name", default_name),
+        source=source,
+        description=rig_v.get("description", ""),
+        frame_rate_hz=rig_v.get("frame_rate_hz", FRAME_RATE_HZ),
+        frequency_hz=man_v.get("frequency_hz", 0.5),
+        ramp_s=man_v.get("ramp_s", 1.0),
+        actuators=actuators,
+        servos=servos,
+    )
 
     # parameter sets (loaded once per distinct file + overrides) and physical consistency
     cache: dict = {}
@@ -297,8 +355,12 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
             if not ppath.is_absolute() and base_dir is not None:
                 ppath = base_dir / ppath
             if not ppath.exists():
-                ctx.err(key_p, f"no such parameter file ({ppath})", value=a.params,
-                        allowed="\"reference\" or a parameter .toml file (relative to the rig file)")
+                ctx.err(
+                    key_p,
+                    f"no such parameter file ({ppath})",
+                    value=a.params,
+                    allowed='"reference" or a parameter .toml file (relative to the rig file)',
+                )
                 continue
         ck = (str(ppath), a.overrides)
         if ck not in cache:
@@ -308,9 +370,11 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
                 inner = exc.errors if isinstance(exc, InputErrors) else [exc]
                 for e in inner:
                     from_set = a.overrides and str(e.source).startswith("--set")
-                    ctx.err(f"{a.label}.set" if from_set else key_p,
-                            f"invalid parameter set: {e}",
-                            value=list(a.overrides) if from_set else a.params)
+                    ctx.err(
+                        f"{a.label}.set" if from_set else key_p,
+                        f"invalid parameter set: {e}",
+                        value=list(a.overrides) if from_set else a.params,
+                    )
                 cache[ck] = None
         ps = cache[ck]
         if ps is None:
@@ -320,14 +384,23 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
         rates.setdefault(rate, a.label)
         lo, hi = float(ps["endstops.rod_min_m"]), float(ps["endstops.rod_max_m"])
         if not lo <= a.rod_position_m <= hi:
-            ctx.err(f"{a.label}.rod_position_m", "outside the rod endstops of its parameter set",
-                    value=a.rod_position_m, unit="m", allowed=f"[{_fmt(lo)}, {_fmt(hi)}]")
+            ctx.err(
+                f"{a.label}.rod_position_m",
+                "outside the rod endstops of its parameter set",
+                value=a.rod_position_m,
+                unit="m",
+                allowed=f"[{_fmt(lo)}, {_fmt(hi)}]",
+            )
         else:
             amax = min(a.rod_position_m - lo, hi - a.rod_position_m)
             if a.command_amplitude_m > amax:
-                ctx.err(f"{a.label}.command_amplitude_m",
-                        "the manoeuvre would command the rod beyond an endstop",
-                        value=a.command_amplitude_m, unit="m", allowed=f"[0, {amax:.6g}]")
+                ctx.err(
+                    f"{a.label}.command_amplitude_m",
+                    "the manoeuvre would command the rod beyond an endstop",
+                    value=a.command_amplitude_m,
+                    unit="m",
+                    allowed=f"[0, {amax:.6g}]",
+                )
     if len(rates) > 1:
         desc = ", ".join(f"{r:g} Hz ({lab})" for r, lab in rates.items())
         ctx.err("actuator", "all actuators of a rig must share one step rate", value=desc)
@@ -337,26 +410,49 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None,
     if "frame_rate_hz" in rig_v and (spf < 1.0 or abs(spf - round(spf)) > 1e-9):  # else reported
         step = rig.step_rate_hz
         divisors = [d for d in (1000, 500, 250, 200, 100, 50) if (step / d).is_integer()]
-        ctx.err("rig.frame_rate_hz", f"the step rate {step:g} Hz is not an integer multiple of it",
-                value=rig.frame_rate_hz, unit="Hz",
-                allowed=f"{step:g} Hz divided by an integer"
-                + (f", e.g. {', '.join(map(str, divisors))}" if divisors else ""))
+        ctx.err(
+            "rig.frame_rate_hz",
+            f"the step rate {step:g} Hz is not an integer multiple of it",
+            value=rig.frame_rate_hz,
+            unit="Hz",
+            allowed=f"{step:g} Hz divided by an integer"
+            + (f", e.g. {', '.join(map(str, divisors))}" if divisors else ""),
+        )
     for s in servos:
         if s.stroke_min_m >= s.stroke_max_m:
-            ctx.err(f"{s.label}.stroke_max_m", "must be greater than stroke_min_m",
-                    value=s.stroke_max_m, unit="m", allowed=f"> {s.stroke_min_m:g}")
+            ctx.err(
+                f"{s.label}.stroke_max_m",
+                "must be greater than stroke_min_m",
+                value=s.stroke_max_m,
+                unit="m",
+                allowed=f"> {s.stroke_min_m:g}",
+            )
             continue
         if not s.stroke_min_m <= s.position_m <= s.stroke_max_m:
-            ctx.err(f"{s.label}.position_m", "outside the stroke", value=s.position_m, unit="m",
-                    allowed=f"[{s.stroke_min_m:g}, {s.stroke_max_m:g}]")
+            ctx.err(
+                f"{s.label}.position_m",
+                "outside the stroke",
+                value=s.position_m,
+                unit="m",
+                allowed=f"[{s.stroke_min_m:g}, {s.stroke_max_m:g}]",
+            )
             continue
         amax = min(s.position_m - s.stroke_min_m, s.stroke_max_m - s.position_m)
         if s.command_amplitude_m > amax:
-            ctx.err(f"{s.label}.command_amplitude_m",
-                    "the manoeuvre would command the servo beyond its stroke",
-                    value=s.command_amplitude_m, unit="m", allowed=f"[0, {amax:.6g}]")
+            ctx.err(
+                f"{s.label}.command_amplitude_m",
+                "the manoeuvre would command the servo beyond its stroke",
+                value=s.command_amplitude_m,
+                unit="m",
+                allowed=f"[0, {amax:.6g}]",
+            )
         if s.load_amplitude_n > s.load_max_n:
-            ctx.err(f"{s.label}.load_amplitude_n", "exceeds load_max_n",
-                    value=s.load_amplitude_n, unit="N", allowed=f"[0, {s.load_max_n:g}]")
+            ctx.err(
+                f"{s.label}.load_amplitude_n",
+                "exceeds load_max_n",
+                value=s.load_amplitude_n,
+                unit="N",
+                allowed=f"[0, {s.load_max_n:g}]",
+            )
     ctx.raise_if_any()
     return rig

@@ -37,10 +37,16 @@ class RealtimeReport:
         return "; ".join(parts) + ("" if not self.notes else " [" + "; ".join(self.notes) + "]")
 
     def to_dict(self) -> dict:
-        return {"requested": self.requested, "scheduler": self.scheduler, "fifo": self.fifo,
-                "priority": self.priority, "affinity": self.affinity,
-                "memory_locked": self.memory_locked, "timer_slack_ns": self.timer_slack_ns,
-                "notes": list(self.notes)}
+        return {
+            "requested": self.requested,
+            "scheduler": self.scheduler,
+            "fifo": self.fifo,
+            "priority": self.priority,
+            "affinity": self.affinity,
+            "memory_locked": self.memory_locked,
+            "timer_slack_ns": self.timer_slack_ns,
+            "notes": list(self.notes),
+        }
 
 
 def _errtext(exc: BaseException) -> str:
@@ -59,8 +65,9 @@ class RealtimeSettings:
     lock_memory  mlockall(MCL_CURRENT | MCL_FUTURE): no page faults in the loop
     """
 
-    def __init__(self, enable: bool = True, priority: int = 50, cpu: int | None = None,
-                 lock_memory: bool = True):
+    def __init__(
+        self, enable: bool = True, priority: int = 50, cpu: int | None = None, lock_memory: bool = True
+    ):
         self.enable = enable
         self.priority = int(priority)
         self.cpu = cpu

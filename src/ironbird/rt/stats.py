@@ -24,7 +24,7 @@ class Histogram:
         self.acc = acc
 
     @classmethod
-    def stacked(cls, n: int) -> tuple[np.ndarray, np.ndarray, list["Histogram"]]:
+    def stacked(cls, n: int) -> tuple[np.ndarray, np.ndarray, list[Histogram]]:
         """n histograms as rows of one (n, bins) / (n, acc) pair (fewer kernel arguments)."""
         bins = np.zeros((n, T.N_HIST_BINS), dtype=np.int64)
         acc = np.zeros((n, T.N_ACC))
@@ -81,8 +81,7 @@ class Histogram:
         out = {"mean": self.mean * scale}
         for name, q in QUANTILES:
             out[name] = self.quantile(q) * scale
-        out.update(max=self.max * scale, min=self.min * scale, std=self.std * scale,
-                   count=self.count)
+        out.update(max=self.max * scale, min=self.min * scale, std=self.std * scale, count=self.count)
         return out
 
 
@@ -91,9 +90,24 @@ def summarize(values, scale: float = 1.0) -> dict:
     v = np.asarray(values, dtype=np.float64)
     if v.size == 0:
         nan = math.nan
-        return {"mean": nan, "p50": nan, "p99": nan, "p99.9": nan, "max": nan, "min": nan,
-                "std": nan, "count": 0}
+        return {
+            "mean": nan,
+            "p50": nan,
+            "p99": nan,
+            "p99.9": nan,
+            "max": nan,
+            "min": nan,
+            "std": nan,
+            "count": 0,
+        }
     p50, p99, p999 = np.percentile(v, [50.0, 99.0, 99.9])
-    return {"mean": float(v.mean()) * scale, "p50": float(p50) * scale, "p99": float(p99) * scale,
-            "p99.9": float(p999) * scale, "max": float(v.max()) * scale,
-            "min": float(v.min()) * scale, "std": float(v.std()) * scale, "count": int(v.size)}
+    return {
+        "mean": float(v.mean()) * scale,
+        "p50": float(p50) * scale,
+        "p99": float(p99) * scale,
+        "p99.9": float(p999) * scale,
+        "max": float(v.max()) * scale,
+        "min": float(v.min()) * scale,
+        "std": float(v.std()) * scale,
+        "count": int(v.size),
+    }

@@ -103,8 +103,12 @@ class VirtualClock:
     virtual = True
     method = "virtual clock"
 
-    def __init__(self, start_ns: int = 1_000_000_000, read_ns: int = 1_000,
-                 epoch_ns: int = 1_700_000_000 * 1_000_000_000):
+    def __init__(
+        self,
+        start_ns: int = 1_000_000_000,
+        read_ns: int = 1_000,
+        epoch_ns: int = 1_700_000_000 * 1_000_000_000,
+    ):
         self.t = int(start_ns)
         self.read_ns = int(read_ns)
         self.epoch_ns = int(epoch_ns)
@@ -139,7 +143,7 @@ class Calibration:
 
     ns_per_tick: float
     tick_hz: float
-    spread: float            # (max - min) / median of the individual measurements
+    spread: float  # (max - min) / median of the individual measurements
     samples: int
 
     @property
@@ -160,6 +164,7 @@ def calibrate(interval_s: float = 0.02, repeats: int = 3, cached: bool = True) -
     if cached and _CACHED is not None:
         return _CACHED
     from ironbird.core.clock import counter_works, cycles
+
     if not counter_works():
         cal = Calibration(float("nan"), float("nan"), float("nan"), 0)
         _CACHED = cal
@@ -208,6 +213,7 @@ def cpu_name() -> str:
     except OSError:
         pass
     import platform
+
     return platform.processor() or platform.machine() or os.uname().machine
 
 
@@ -216,6 +222,7 @@ def probe_interruptions(duration_s: float = 0.5, threshold_us: float = 20.0) -> 
     ``threshold_us`` between consecutive readings: the time the process lost the CPU (interrupts,
     other tasks, a hypervisor descheduling the vCPU).  A platform property no executive can beat."""
     import numpy as np
+
     clock = time.clock_gettime_ns
     mono = CLOCK_MONOTONIC
     thr = int(threshold_us * 1000)
@@ -230,7 +237,11 @@ def probe_interruptions(duration_s: float = 0.5, threshold_us: float = 20.0) -> 
             n += 1
         prev = now
     g = gaps[:n]
-    return {"duration_s": duration_s, "threshold_us": threshold_us, "gaps": int(n),
-            "lost_share": float(g.sum()) / (duration_s * 1e9),
-            "max_gap_us": float(g.max()) * 1e-3 if n else 0.0,
-            "p99_gap_us": float(np.percentile(g, 99)) * 1e-3 if n else 0.0}
+    return {
+        "duration_s": duration_s,
+        "threshold_us": threshold_us,
+        "gaps": int(n),
+        "lost_share": float(g.sum()) / (duration_s * 1e9),
+        "max_gap_us": float(g.max()) * 1e-3 if n else 0.0,
+        "p99_gap_us": float(np.percentile(g, 99)) * 1e-3 if n else 0.0,
+    }

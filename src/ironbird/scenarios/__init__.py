@@ -88,8 +88,25 @@ from ironbird.scenarios.signals import (
 )
 
 __all__ = [
-    "BUILTIN_DIR", "CHOICES", "DEFAULTS", "FORMAT_VERSION", "INITIAL_CONDITIONS", "INTERPOLATIONS",
-    "SIGNAL_FIELDS", "SIGNAL_KINDS", "Chirp", "Constant", "Csv", "Ramp", "Scenario", "Signal",
-    "Sine", "Step", "Table", "builtin_names", "describe_builtins", "load_scenario",
+    "BUILTIN_DIR",
+    "CHOICES",
+    "DEFAULTS",
+    "FORMAT_VERSION",
+    "INITIAL_CONDITIONS",
+    "INTERPOLATIONS",
+    "SIGNAL_FIELDS",
+    "SIGNAL_KINDS",
+    "Chirp",
+    "Constant",
+    "Csv",
+    "Ramp",
+    "Scenario",
+    "Signal",
+    "Sine",
+    "Step",
+    "Table",
+    "builtin_names",
+    "describe_builtins",
+    "load_scenario",
     "parse_scenario",
 ]

@@ -44,17 +44,18 @@ BUILTIN_DIR = Path(__file__).resolve().with_name("builtin")
 UNITS = dict(zip(layout.INPUT_NAMES, layout.INPUT_UNITS))
 
 #: value of every input that a scenario does not drive
-DEFAULTS = {name: 0.0 for name in layout.INPUT_NAMES}
-DEFAULTS.update(mode=float(layout.MODE_POSITION), brake_release=1.0,
-                rotor_condition=float(layout.ROTOR_FREE))
+DEFAULTS = dict.fromkeys(layout.INPUT_NAMES, 0.0)
+DEFAULTS.update(mode=float(layout.MODE_POSITION), brake_release=1.0, rotor_condition=float(layout.ROTOR_FREE))
 DEFAULTS.update(getattr(layout, "INPUT_DEFAULTS", {}))
 
 #: discrete inputs: the names accepted in place of their numeric values
 CHOICES = {
-    "mode": {"position": layout.MODE_POSITION, "speed": layout.MODE_SPEED,
-             "current": layout.MODE_CURRENT},
-    "rotor_condition": {"free": layout.ROTOR_FREE, "blocked": layout.ROTOR_BLOCKED,
-                        "imposed": layout.ROTOR_IMPOSED},
+    "mode": {"position": layout.MODE_POSITION, "speed": layout.MODE_SPEED, "current": layout.MODE_CURRENT},
+    "rotor_condition": {
+        "free": layout.ROTOR_FREE,
+        "blocked": layout.ROTOR_BLOCKED,
+        "imposed": layout.ROTOR_IMPOSED,
+    },
     "brake_release": {"engaged": 0, "released": 1},
 }
 #: signal kinds that can drive a discrete input (the others would produce in-between values)
@@ -63,32 +64,67 @@ DISCRETE_KINDS = ("constant", "step", "table", "csv")
 #: the whole input array (steps x inputs) of one run is bounded: a duration_s at a step rate that
 #: would need more is refused with a clear error instead of a MemoryError (2**27 float64 = 1 GiB;
 #: at 12 kHz, 745 s of the 15 inputs)
-MAX_INPUT_VALUES = 2 ** 27
+MAX_INPUT_VALUES = 2**27
 
 TOP_LEVEL_KEYS = ("scenario", "initial", "inputs")
 #: [scenario] keys
-SCENARIO_FIELDS = {f.name: f for f in (
-    Field("name", "str", meaning="scenario name (default: the file name without .toml)", default=None),
-    Field("description", "description", meaning="first line: a one-line summary", default="",
-          schema={"type": "string"}),
-    Field("duration_s", "float", "s", 0.0, MAX_DURATION_S, "simulated time span [0, duration_s]",
-          lo_open=True),
-    Field("key_signals", "key_signals", meaning="what a plot shows (free strings)", default=(),
-          schema={"type": "array", "items": {"type": "string", "pattern": r"\S"}}),
-    Field("format_version", "choice", choices=(FORMAT_VERSION,), default=FORMAT_VERSION,
-          meaning="version of this file format"),
-)}
+SCENARIO_FIELDS = {
+    f.name: f
+    for f in (
+        Field("name", "str", meaning="scenario name (default: the file name without .toml)", default=None),
+        Field(
+            "description",
+            "description",
+            meaning="first line: a one-line summary",
+            default="",
+            schema={"type": "string"},
+        ),
+        Field(
+            "duration_s",
+            "float",
+            "s",
+            0.0,
+            MAX_DURATION_S,
+            "simulated time span [0, duration_s]",
+            lo_open=True,
+        ),
+        Field(
+            "key_signals",
+            "key_signals",
+            meaning="what a plot shows (free strings)",
+            default=(),
+            schema={"type": "array", "items": {"type": "string", "pattern": r"\S"}},
+        ),
+        Field(
+            "format_version",
+            "choice",
+            choices=(FORMAT_VERSION,),
+            default=FORMAT_VERSION,
+            meaning="version of this file format",
+        ),
+    )
+}
 SCENARIO_KEYS = tuple(SCENARIO_FIELDS)
 #: [initial] keys
-INITIAL_CONDITIONS = {f.name: f for f in (
-    Field("rod_position_m", "float", "m", -2.0, 2.0,
-          "rod position at t = 0; the model starts at rest there, the surface follows through the "
-          "linkage; inside the rod endstops of the parameter set it runs with", 0.0),
-)}
+INITIAL_CONDITIONS = {
+    f.name: f
+    for f in (
+        Field(
+            "rod_position_m",
+            "float",
+            "m",
+            -2.0,
+            2.0,
+            "rod position at t = 0; the model starts at rest there, the surface follows through the "
+            "linkage; inside the rod endstops of the parameter set it runs with",
+            0.0,
+        ),
+    )
+}
 
 # --- signal fields ----------------------------------------------------------------------------------
-_DURATION = object()   # default: the scenario duration
-_INTERP = object()     # default: "previous" on discrete inputs, "linear" otherwise
+_DURATION = object()  # default: the scenario duration
+_INTERP = object()  # default: "previous" on discrete inputs, "linear" otherwise
 _INPUT_DEFAULT = object()  # default: the driven input's DEFAULTS value (0; brake_release 1)
 
 _NUMBER = {"type": "number"}
@@ -114,32 +150,67 @@ def _sf(name: str, ftype: str, default=REQUIRED, meaning: str = "") -> Field:
 
 
 #: kind -> {field: Field}; Field.type is the signal field type (a key of _FIELD_TYPES)
-SIGNAL_FIELDS = {kind: {f.name: f for f in fields} for kind, fields in {
-    "constant": (_sf("value", "value"),),
-    "step": (_sf("time_s", "time"), _sf("final", "value"),
-             _sf("initial", "value", _INPUT_DEFAULT, "value before time_s (default: the input's default)"),
-             _sf("end_time_s", "time", None, "back to initial here (default: never)")),
-    "ramp": (_sf("start_s", "time"), _sf("end_s", "time"), _sf("final", "value"),
-             _sf("initial", "value", _INPUT_DEFAULT, "value before start_s (default: the input's default)")),
-    "sine": (_sf("amplitude", "amplitude"), _sf("frequency_hz", "frequency"),
-             _sf("offset", "value", 0.0), _sf("phase_rad", "phase", 0.0), _sf("start_s", "time", 0.0),
-             _sf("end_s", "time", _DURATION, "default: the scenario duration")),
-    "chirp": (_sf("amplitude", "amplitude"), _sf("f0_hz", "frequency"), _sf("f1_hz", "frequency"),
-              _sf("start_s", "time", 0.0), _sf("end_s", "time", _DURATION, "default: the scenario duration"),
-              _sf("offset", "value", 0.0), _sf("phase_rad", "phase", 0.0)),
-    "table": (_sf("times_s", "times"), _sf("values", "values"),
-              _sf("interpolation", "interpolation", _INTERP,
-                  "default: previous on discrete inputs, linear otherwise")),
-    "csv": (_sf("file", "text", meaning="CSV file (relative to the scenario file)"),
-            _sf("column", "text"), _sf("time_column", "text", "time_s"),
-            _sf("interpolation", "interpolation", _INTERP,
-                "default: previous on discrete inputs, linear otherwise"),
-            _sf("sha256", "text", None, "digest of the CSV file (checked when given)")),
-}.items()}
+SIGNAL_FIELDS = {
+    kind: {f.name: f for f in fields}
+    for kind, fields in {
+        "constant": (_sf("value", "value"),),
+        "step": (
+            _sf("time_s", "time"),
+            _sf("final", "value"),
+            _sf("initial", "value", _INPUT_DEFAULT, "value before time_s (default: the input's default)"),
+            _sf("end_time_s", "time", None, "back to initial here (default: never)"),
+        ),
+        "ramp": (
+            _sf("start_s", "time"),
+            _sf("end_s", "time"),
+            _sf("final", "value"),
+            _sf("initial", "value", _INPUT_DEFAULT, "value before start_s (default: the input's default)"),
+        ),
+        "sine": (
+            _sf("amplitude", "amplitude"),
+            _sf("frequency_hz", "frequency"),
+            _sf("offset", "value", 0.0),
+            _sf("phase_rad", "phase", 0.0),
+            _sf("start_s", "time", 0.0),
+            _sf("end_s", "time", _DURATION, "default: the scenario duration"),
+        ),
+        "chirp": (
+            _sf("amplitude", "amplitude"),
+            _sf("f0_hz", "frequency"),
+            _sf("f1_hz", "frequency"),
+            _sf("start_s", "time", 0.0),
+            _sf("end_s", "time", _DURATION, "default: the scenario duration"),
+            _sf("offset", "value", 0.0),
+            _sf("phase_rad", "phase", 0.0),
+        ),
+        "table": (
+            _sf("times_s", "times"),
+            _sf("values", "values"),
+            _sf(
+                "interpolation",
+                "interpolation",
+                _INTERP,
+                "default: previous on discrete inputs, linear otherwise",
+            ),
+        ),
+        "csv": (
+            _sf("file", "text", meaning="CSV file (relative to the scenario file)"),
+            _sf("column", "text"),
+            _sf("time_column", "text", "time_s"),
+            _sf(
+                "interpolation",
+                "interpolation",
+                _INTERP,
+                "default: previous on discrete inputs, linear otherwise",
+            ),
+            _sf("sha256", "text", None, "digest of the CSV file (checked when given)"),
+        ),
+    }.items()
+}
 assert set(SIGNAL_FIELDS) == set(SIGNAL_KINDS)
 
-_CHECK_RATE_HZ = 12000.0        # load-time range check: at least this dense ...
-_CHECK_POINTS_PER_PERIOD = 32   # ... and this many points per period of the fastest sine/chirp
+_CHECK_RATE_HZ = 12000.0  # load-time range check: at least this dense ...
+_CHECK_POINTS_PER_PERIOD = 32  # ... and this many points per period of the fastest sine/chirp
 _CHECK_MAX_POINTS = 2_000_000
 
 
@@ -160,12 +231,12 @@ class _Ctx(Errors):
         self.duration: float | None = None
 
     # --- scalar readers; each returns BAD after recording an error ----------------------------
-    def number(self, key: str, raw: Any, unit: str | None, allowed: str | None,
-               what: str = "a number"):
+    def number(self, key: str, raw: Any, unit: str | None, allowed: str | None, what: str = "a number"):
         return read_number(self, key, raw, unit, allowed, what)
 
-    def bounded(self, key: str, raw: Any, unit: str, lo: float, hi: float, allowed: str,
-                problem: str = "out of range"):
+    def bounded(
+        self, key: str, raw: Any, unit: str, lo: float, hi: float, allowed: str, problem: str = "out of range"
+    ):
         x = self.number(key, raw, unit, allowed)
         if x is not BAD and not lo <= x <= hi:
             return self.err(key, problem, value=x, unit=unit, allowed=allowed)
@@ -182,8 +253,15 @@ class _Ctx(Errors):
 def _read_time(ctx: _Ctx, key: str, raw: Any, name: str):
     if ctx.duration is None:
         return ctx.bounded(key, raw, "s", 0.0, math.inf, ">= 0", "time before the scenario start")
-    return ctx.bounded(key, raw, "s", 0.0, ctx.duration, _fmt_range(0.0, ctx.duration),
-                       "time outside the scenario [0, duration_s]")
+    return ctx.bounded(
+        key,
+        raw,
+        "s",
+        0.0,
+        ctx.duration,
+        _fmt_range(0.0, ctx.duration),
+        "time outside the scenario [0, duration_s]",
+    )
 
 
 def _read_value(ctx: _Ctx, key: str, raw: Any, name: str):
@@ -194,8 +272,13 @@ def _read_value(ctx: _Ctx, key: str, raw: Any, name: str):
         if isinstance(raw, str):
             if raw in choices:
                 return float(choices[raw])
-            ctx.err(key, f"unknown {name} name", value=raw, allowed=allowed,
-                    suggestion=close_match(raw.lower(), choices))
+            ctx.err(
+                key,
+                f"unknown {name} name",
+                value=raw,
+                allowed=allowed,
+                suggestion=close_match(raw.lower(), choices),
+            )
             return BAD
         x = ctx.number(key, raw, unit, allowed, what="a number or a name")
         if x is not BAD and x not in choices.values():
@@ -209,8 +292,15 @@ def _read_value(ctx: _Ctx, key: str, raw: Any, name: str):
 def _read_amplitude(ctx: _Ctx, key: str, raw: Any, name: str):
     lo, hi = layout.INPUT_RANGES[name]
     span = hi - lo
-    return ctx.bounded(key, raw, UNITS[name], -span, span, _fmt_range(-span, span),
-                       "amplitude larger than the whole input range")
+    return ctx.bounded(
+        key,
+        raw,
+        UNITS[name],
+        -span,
+        span,
+        _fmt_range(-span, span),
+        "amplitude larger than the whole input range",
+    )
 
 
 def _read_frequency(ctx: _Ctx, key: str, raw: Any, name: str):
@@ -222,14 +312,18 @@ def _read_frequency(ctx: _Ctx, key: str, raw: Any, name: str):
 
 
 def _read_phase(ctx: _Ctx, key: str, raw: Any, name: str):
-    return ctx.bounded(key, raw, "rad", -2 * math.pi, 2 * math.pi,
-                       _fmt_range(-2 * math.pi, 2 * math.pi))
+    return ctx.bounded(key, raw, "rad", -2 * math.pi, 2 * math.pi, _fmt_range(-2 * math.pi, 2 * math.pi))
 
 
 def _read_times(ctx: _Ctx, key: str, raw: Any, name: str):
     if not isinstance(raw, list) or not raw:
-        ctx.err(key, "must be a non-empty array of times", value=raw, unit="s",
-                allowed=_fmt_range(0.0, ctx.duration) if ctx.duration else ">= 0")
+        ctx.err(
+            key,
+            "must be a non-empty array of times",
+            value=raw,
+            unit="s",
+            allowed=_fmt_range(0.0, ctx.duration) if ctx.duration else ">= 0",
+        )
         return BAD
     out, ok = [], True
     for i, item in enumerate(raw):
@@ -239,9 +333,13 @@ def _read_times(ctx: _Ctx, key: str, raw: Any, name: str):
             continue
         if out and t <= out[-1]:
             upper = f"{ctx.duration:g}]" if ctx.duration is not None else "inf)"
-            ctx.err(f"{key}[{i}]",
-                    f"times must be strictly increasing ({key}[{i - 1}] = {out[-1]!r})",
-                    value=t, unit="s", allowed=f"({out[-1]:g}, {upper}")
+            ctx.err(
+                f"{key}[{i}]",
+                f"times must be strictly increasing ({key}[{i - 1}] = {out[-1]!r})",
+                value=t,
+                unit="s",
+                allowed=f"({out[-1]:g}, {upper}",
+            )
             ok = False
         out.append(t)
     return tuple(out) if ok else BAD
@@ -258,8 +356,13 @@ def _read_values(ctx: _Ctx, key: str, raw: Any, name: str):
 def _read_interpolation(ctx: _Ctx, key: str, raw: Any, name: str):
     if isinstance(raw, str) and raw in INTERPOLATIONS:
         return raw
-    ctx.err(key, "unknown interpolation", value=raw, allowed=", ".join(INTERPOLATIONS),
-            suggestion=close_match(raw, INTERPOLATIONS) if isinstance(raw, str) else None)
+    ctx.err(
+        key,
+        "unknown interpolation",
+        value=raw,
+        allowed=", ".join(INTERPOLATIONS),
+        suggestion=close_match(raw, INTERPOLATIONS) if isinstance(raw, str) else None,
+    )
     return BAD
 
 
@@ -267,9 +370,17 @@ def _read_text(ctx: _Ctx, key: str, raw: Any, name: str):
     return ctx.text(key, raw)
 
 
-_READERS = {"time": _read_time, "value": _read_value, "amplitude": _read_amplitude,
-            "frequency": _read_frequency, "phase": _read_phase, "times": _read_times,
-            "values": _read_values, "interpolation": _read_interpolation, "text": _read_text}
+_READERS = {
+    "time": _read_time,
+    "value": _read_value,
+    "amplitude": _read_amplitude,
+    "frequency": _read_frequency,
+    "phase": _read_phase,
+    "times": _read_times,
+    "values": _read_values,
+    "interpolation": _read_interpolation,
+    "text": _read_text,
+}
 
 
 def _allowed_for(ctx: _Ctx, ftype: str, name: str) -> tuple[str | None, str | None]:
@@ -307,8 +418,12 @@ def _read_csv(ctx: _Ctx, key: str, f: dict, name: str):
         return BAD
     digest = hashlib.sha256(data).hexdigest()
     if f["sha256"] is not None and f["sha256"].lower() != digest:
-        ctx.err(f"{key}.sha256", f"CSV file {path} has changed since the digest was recorded",
-                value=f["sha256"], allowed=digest)
+        ctx.err(
+            f"{key}.sha256",
+            f"CSV file {path} has changed since the digest was recorded",
+            value=f["sha256"],
+            allowed=digest,
+        )
         return BAD
     try:
         text = data.decode("utf-8-sig")
@@ -332,8 +447,13 @@ def _read_csv(ctx: _Ctx, key: str, f: dict, name: str):
     for field in ("time_column", "column"):
         col = f[field]
         if col not in header:
-            ctx.err(f"{key}.{field}", f"no such column in CSV file {path}", value=col,
-                    allowed=", ".join(header), suggestion=close_match(col, header))
+            ctx.err(
+                f"{key}.{field}",
+                f"no such column in CSV file {path}",
+                value=col,
+                allowed=", ".join(header),
+                suggestion=close_match(col, header),
+            )
         else:
             cols[field] = header.index(col)
     if len(cols) < 2:
@@ -363,10 +483,14 @@ def _read_csv(ctx: _Ctx, key: str, f: dict, name: str):
     bad = np.nonzero(np.diff(times) <= 0.0)[0]
     if bad.size:
         k = int(bad[0]) + 1
-        ctx.err(f"{key}.time_column",
-                f"{path} line {rows[k][0]}: times in column {f['time_column']!r} must be strictly "
-                f"increasing (previous {times[k - 1]!r})", value=float(times[k]), unit="s",
-                allowed=f"> {times[k - 1]:g}")
+        ctx.err(
+            f"{key}.time_column",
+            f"{path} line {rows[k][0]}: times in column {f['time_column']!r} must be strictly "
+            f"increasing (previous {times[k - 1]!r})",
+            value=float(times[k]),
+            unit="s",
+            allowed=f"> {times[k - 1]:g}",
+        )
         return BAD
     return tuple(times.tolist()), tuple(values.tolist()), str(path), digest
 
@@ -379,19 +503,32 @@ def _parse_signal(ctx: _Ctx, key: str, raw: dict, name: str) -> Signal | None:
         ctx.err(f"{key}.kind", "missing field 'kind'", allowed=kinds)
         return None
     if not isinstance(kind, str) or kind not in SIGNAL_KINDS:
-        ctx.err(f"{key}.kind", "unknown signal kind", value=kind, allowed=kinds,
-                suggestion=close_match(kind, SIGNAL_KINDS) if isinstance(kind, str) else None)
+        ctx.err(
+            f"{key}.kind",
+            "unknown signal kind",
+            value=kind,
+            allowed=kinds,
+            suggestion=close_match(kind, SIGNAL_KINDS) if isinstance(kind, str) else None,
+        )
         return None
     if name in CHOICES and kind not in DISCRETE_KINDS:
-        ctx.err(f"{key}.kind", f"a '{kind}' signal cannot drive the discrete input {name!r}",
-                value=kind, allowed=", ".join(DISCRETE_KINDS))
+        ctx.err(
+            f"{key}.kind",
+            f"a '{kind}' signal cannot drive the discrete input {name!r}",
+            value=kind,
+            allowed=", ".join(DISCRETE_KINDS),
+        )
         return None
     fields = SIGNAL_FIELDS[kind]
     ok = True
     for field in raw:
         if field != "kind" and field not in fields:
-            ctx.err(f"{key}.{field}", f"unknown field of a '{kind}' signal",
-                    allowed=", ".join(["kind", *fields]), suggestion=close_match(field, fields))
+            ctx.err(
+                f"{key}.{field}",
+                f"unknown field of a '{kind}' signal",
+                allowed=", ".join(["kind", *fields]),
+                suggestion=close_match(field, fields),
+            )
             ok = False
     f: dict[str, Any] = {}
     for field, spec in fields.items():
@@ -400,8 +537,9 @@ def _parse_signal(ctx: _Ctx, key: str, raw: dict, name: str) -> Signal | None:
             value = _READERS[ftype](ctx, f"{key}.{field}", raw[field], name)
         elif default is REQUIRED:
             allowed, unit = _allowed_for(ctx, ftype, name)
-            ctx.err(f"{key}.{field}", f"missing required field of a '{kind}' signal",
-                    unit=unit, allowed=allowed)
+            ctx.err(
+                f"{key}.{field}", f"missing required field of a '{kind}' signal", unit=unit, allowed=allowed
+            )
             value = BAD
         elif default is _DURATION:
             value = ctx.duration if ctx.duration is not None else math.inf
@@ -420,29 +558,48 @@ def _parse_signal(ctx: _Ctx, key: str, raw: dict, name: str) -> Signal | None:
     def after(later: str, earlier: str) -> bool:
         if f[later] is not None and not f[later] > f[earlier]:
             upper = f"{ctx.duration:g}]" if ctx.duration is not None else "inf)"
-            ctx.err(f"{key}.{later}", f"must be after {earlier} = {f[earlier]!r} s", value=f[later],
-                    unit="s", allowed=f"({f[earlier]:g}, {upper}")
+            ctx.err(
+                f"{key}.{later}",
+                f"must be after {earlier} = {f[earlier]!r} s",
+                value=f[later],
+                unit="s",
+                allowed=f"({f[earlier]:g}, {upper}",
+            )
             return False
         return True
 
     if kind == "constant":
         return Constant(f["value"])
     if kind == "step":
-        return Step(f["time_s"], f["final"], f["initial"], f["end_time_s"]) \
-            if after("end_time_s", "time_s") else None
+        return (
+            Step(f["time_s"], f["final"], f["initial"], f["end_time_s"])
+            if after("end_time_s", "time_s")
+            else None
+        )
     if kind == "ramp":
-        return Ramp(f["start_s"], f["end_s"], f["final"], f["initial"]) \
-            if after("end_s", "start_s") else None
+        return Ramp(f["start_s"], f["end_s"], f["final"], f["initial"]) if after("end_s", "start_s") else None
     if kind == "sine":
-        return Sine(f["amplitude"], f["frequency_hz"], f["offset"], f["phase_rad"], f["start_s"],
-                    f["end_s"]) if after("end_s", "start_s") else None
+        return (
+            Sine(f["amplitude"], f["frequency_hz"], f["offset"], f["phase_rad"], f["start_s"], f["end_s"])
+            if after("end_s", "start_s")
+            else None
+        )
     if kind == "chirp":
-        return Chirp(f["amplitude"], f["f0_hz"], f["f1_hz"], f["start_s"], f["end_s"], f["offset"],
-                     f["phase_rad"]) if after("end_s", "start_s") else None
+        return (
+            Chirp(
+                f["amplitude"], f["f0_hz"], f["f1_hz"], f["start_s"], f["end_s"], f["offset"], f["phase_rad"]
+            )
+            if after("end_s", "start_s")
+            else None
+        )
     if kind == "table":
         if len(f["values"]) != len(f["times_s"]):
-            ctx.err(f"{key}.values", f"{len(f['values'])} values for {len(f['times_s'])} times",
-                    value=len(f["values"]), allowed=f"{len(f['times_s'])} values (one per time)")
+            ctx.err(
+                f"{key}.values",
+                f"{len(f['values'])} values for {len(f['times_s'])} times",
+                value=len(f["values"]),
+                allowed=f"{len(f['times_s'])} values (one per time)",
+            )
             return None
         return Table(f["times_s"], f["values"], f["interpolation"])
     # csv
@@ -450,8 +607,7 @@ def _parse_signal(ctx: _Ctx, key: str, raw: dict, name: str) -> Signal | None:
     if got is BAD:
         return None
     times, values, path, digest = got
-    return Csv(f["file"], f["column"], f["time_column"], f["interpolation"], path, digest,
-               times, values)
+    return Csv(f["file"], f["column"], f["time_column"], f["interpolation"], path, digest, times, values)
 
 
 # --- generated-value checks -----------------------------------------------------------------------
@@ -464,18 +620,28 @@ def check_values(source: str, name: str, t: np.ndarray, v: np.ndarray) -> InputE
     if not inside.all():
         excess = np.where(np.isnan(v), np.inf, np.maximum(lo - v, v - hi))
         k = int(np.argmax(excess))
-        return InputError(source, f"inputs.{name}",
-                          f"generated value out of range at t = {t[k]:.6g} s", value=float(v[k]),
-                          unit=unit, allowed=_fmt_range(lo, hi))
+        return InputError(
+            source,
+            f"inputs.{name}",
+            f"generated value out of range at t = {t[k]:.6g} s",
+            value=float(v[k]),
+            unit=unit,
+            allowed=_fmt_range(lo, hi),
+        )
     if name in CHOICES:
         valid = np.isin(v, np.array(sorted(set(CHOICES[name].values())), dtype=np.float64))
         if not valid.all():
             k = int(np.argmin(valid))
-            return InputError(source, f"inputs.{name}",
-                              f"generated value at t = {t[k]:.6g} s is not one of the {name} "
-                              "values (summed components or a table with interpolation other than "
-                              "'previous'?)", value=float(v[k]), unit=unit,
-                              allowed=_choices_text(name))
+            return InputError(
+                source,
+                f"inputs.{name}",
+                f"generated value at t = {t[k]:.6g} s is not one of the {name} "
+                "values (summed components or a table with interpolation other than "
+                "'previous'?)",
+                value=float(v[k]),
+                unit=unit,
+                allowed=_choices_text(name),
+            )
     return None
 
 
@@ -534,22 +700,43 @@ class Scenario:
     def n_steps(self, step_rate_hz: float) -> int:
         """``round(duration_s * step_rate_hz)``, the number of rows of :meth:`inputs`."""
         allowed = f">= {0.5 / self.duration_s:g} (at least one step in {self.duration_s:g} s)"
-        if isinstance(step_rate_hz, bool) or not isinstance(step_rate_hz, (int, float, np.number)) \
-                or not math.isfinite(step_rate_hz) or step_rate_hz <= 0:
-            raise InputError(self.source, "step_rate_hz", "must be a positive finite number",
-                             value=step_rate_hz, unit="Hz", allowed=allowed)
+        if (
+            isinstance(step_rate_hz, bool)
+            or not isinstance(step_rate_hz, (int, float, np.number))
+            or not math.isfinite(step_rate_hz)
+            or step_rate_hz <= 0
+        ):
+            raise InputError(
+                self.source,
+                "step_rate_hz",
+                "must be a positive finite number",
+                value=step_rate_hz,
+                unit="Hz",
+                allowed=allowed,
+            )
         n = int(round(self.duration_s * float(step_rate_hz)))
         if n < 1:
-            raise InputError(self.source, "step_rate_hz", "too low for the scenario duration",
-                             value=step_rate_hz, unit="Hz", allowed=allowed)
+            raise InputError(
+                self.source,
+                "step_rate_hz",
+                "too low for the scenario duration",
+                value=step_rate_hz,
+                unit="Hz",
+                allowed=allowed,
+            )
         if n * layout.N_INPUTS > MAX_INPUT_VALUES:
             longest = MAX_INPUT_VALUES // layout.N_INPUTS / float(step_rate_hz)
-            raise InputError(self.source, "scenario.duration_s",
-                             f"at {float(step_rate_hz):g} Hz, {n} steps x {layout.N_INPUTS} inputs "
-                             f"would need {n * layout.N_INPUTS} input values; one run holds at most "
-                             f"{MAX_INPUT_VALUES} ({MAX_INPUT_VALUES * 8 // 2 ** 20} MiB): shorten "
-                             "or split the scenario", value=self.duration_s, unit="s",
-                             allowed=f"(0, {longest:.6g}]")
+            raise InputError(
+                self.source,
+                "scenario.duration_s",
+                f"at {float(step_rate_hz):g} Hz, {n} steps x {layout.N_INPUTS} inputs "
+                f"would need {n * layout.N_INPUTS} input values; one run holds at most "
+                f"{MAX_INPUT_VALUES} ({MAX_INPUT_VALUES * 8 // 2**20} MiB): shorten "
+                "or split the scenario",
+                value=self.duration_s,
+                unit="s",
+                allowed=f"(0, {longest:.6g}]",
+            )
         return n
 
     def check_params(self, params) -> None:
@@ -565,10 +752,15 @@ class Scenario:
         x0 = self.initial.get("rod_position_m", 0.0)
         lo, hi = params["endstops.rod_min_m"], params["endstops.rod_max_m"]
         if not lo <= x0 <= hi:
-            raise InputError(self.source, "initial.rod_position_m",
-                             f"outside the rod endstops of the parameter set {params.source} "
-                             "(endstops.rod_min_m, endstops.rod_max_m)", value=x0, unit="m",
-                             allowed=f"[{lo!r}, {hi!r}]")
+            raise InputError(
+                self.source,
+                "initial.rod_position_m",
+                f"outside the rod endstops of the parameter set {params.source} "
+                "(endstops.rod_min_m, endstops.rod_max_m)",
+                value=x0,
+                unit="m",
+                allowed=f"[{lo!r}, {hi!r}]",
+            )
 
     def times(self, step_rate_hz: float) -> np.ndarray:
         """``t_k = k / step_rate_hz`` for ``k = 0 .. n_steps - 1``."""
@@ -577,8 +769,13 @@ class Scenario:
     def signal(self, name: str, t: np.ndarray) -> np.ndarray:
         """Input ``name`` (a ``core.layout.INPUTS`` name) at the times ``t``, unchecked."""
         if name not in UNITS:
-            raise InputError(self.source, name, "unknown input", allowed=", ".join(UNITS),
-                             suggestion=close_match(name, UNITS))
+            raise InputError(
+                self.source,
+                name,
+                "unknown input",
+                allowed=", ".join(UNITS),
+                suggestion=close_match(name, UNITS),
+            )
         t = np.asarray(t, dtype=np.float64)
         comps = self.signals.get(name)
         if not comps:
@@ -614,24 +811,29 @@ class Scenario:
             dicts = [c.to_dict() for c in comps]
             inputs[name] = dicts[0] if len(dicts) == 1 else dicts
         return {
-            "scenario": {"name": self.name, "description": self.description,
-                         "duration_s": self.duration_s, "key_signals": list(self.key_signals),
-                         "format_version": FORMAT_VERSION},
+            "scenario": {
+                "name": self.name,
+                "description": self.description,
+                "duration_s": self.duration_s,
+                "key_signals": list(self.key_signals),
+                "format_version": FORMAT_VERSION,
+            },
             "initial": dict(self.initial),
             "inputs": inputs,
             "source": self.source,
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping, source: str | None = None) -> "Scenario":
+    def from_dict(cls, data: Mapping, source: str | None = None) -> Scenario:
         """Rebuild (and revalidate) a scenario from :meth:`to_dict` output or a parsed TOML dict."""
         data = dict(data)
         stored = data.pop("source", None)
         return parse_scenario(data, source or (str(stored) if stored else "<dict>"))
 
 
-def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
-                   default_name: str | None = None) -> Scenario:
+def parse_scenario(
+    data: Mapping, source: str, base_dir: Path | None = None, default_name: str | None = None
+) -> Scenario:
     """Validate a parsed scenario document (the dict ``tomllib`` returns) into a :class:`Scenario`.
 
     ``source`` names the document in error messages; relative CSV paths resolve against
@@ -640,8 +842,12 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
     ctx = _Ctx(source, base_dir)
     for k in data:
         if k not in TOP_LEVEL_KEYS:
-            ctx.err(k, "unknown top-level table", allowed=", ".join(TOP_LEVEL_KEYS),
-                    suggestion=close_match(k, TOP_LEVEL_KEYS))
+            ctx.err(
+                k,
+                "unknown top-level table",
+                allowed=", ".join(TOP_LEVEL_KEYS),
+                suggestion=close_match(k, TOP_LEVEL_KEYS),
+            )
 
     # [scenario]
     head = data.get("scenario")
@@ -653,10 +859,15 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
         ctx.err("scenario", "must be a table", value=head, allowed=", ".join(SCENARIO_KEYS))
         head = {}
     ctx.unknown_keys("scenario", head, SCENARIO_KEYS)
-    if "format_version" in head and (isinstance(head["format_version"], bool)
-                                     or head["format_version"] != FORMAT_VERSION):
-        ctx.err("scenario.format_version", "unsupported format version",
-                value=head["format_version"], allowed=str(FORMAT_VERSION))
+    if "format_version" in head and (
+        isinstance(head["format_version"], bool) or head["format_version"] != FORMAT_VERSION
+    ):
+        ctx.err(
+            "scenario.format_version",
+            "unsupported format version",
+            value=head["format_version"],
+            allowed=str(FORMAT_VERSION),
+        )
     if "name" in head:
         got = SCENARIO_FIELDS["name"].read(ctx, "scenario.name", head["name"])
         name = None if got is BAD else got.strip()
@@ -676,8 +887,13 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
             if 0.0 < d <= MAX_DURATION_S:
                 duration = ctx.duration = d
             else:
-                ctx.err("scenario.duration_s", "duration must be positive" if d <= 0 else
-                        "duration too long", value=d, unit="s", allowed=allowed_d)
+                ctx.err(
+                    "scenario.duration_s",
+                    "duration must be positive" if d <= 0 else "duration too long",
+                    value=d,
+                    unit="s",
+                    allowed=allowed_d,
+                )
     if "key_signals" in head:
         ks = head["key_signals"]
         if not isinstance(ks, list) or not all(isinstance(s, str) and s.strip() for s in ks):
@@ -689,14 +905,16 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
     initial = {k: f.default for k, f in INITIAL_CONDITIONS.items()}
     raw_initial = data.get("initial", {})
     if not isinstance(raw_initial, dict):
-        ctx.err("initial", "must be a table", value=raw_initial,
-                allowed=", ".join(INITIAL_CONDITIONS))
+        ctx.err("initial", "must be a table", value=raw_initial, allowed=", ".join(INITIAL_CONDITIONS))
         raw_initial = {}
     for k, raw in raw_initial.items():
         if k not in INITIAL_CONDITIONS:
-            ctx.err(f"initial.{k}", "unknown initial condition",
-                    allowed=", ".join(INITIAL_CONDITIONS),
-                    suggestion=close_match(k, INITIAL_CONDITIONS))
+            ctx.err(
+                f"initial.{k}",
+                "unknown initial condition",
+                allowed=", ".join(INITIAL_CONDITIONS),
+                suggestion=close_match(k, INITIAL_CONDITIONS),
+            )
             continue
         x = INITIAL_CONDITIONS[k].read(ctx, f"initial.{k}", raw)
         if x is not BAD:
@@ -706,14 +924,22 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
     signals: dict[str, tuple[Signal, ...]] = {}
     raw_inputs = data.get("inputs", {})
     if not isinstance(raw_inputs, dict):
-        ctx.err("inputs", "must be a table of input signals", value=raw_inputs,
-                allowed=", ".join(layout.INPUT_NAMES))
+        ctx.err(
+            "inputs",
+            "must be a table of input signals",
+            value=raw_inputs,
+            allowed=", ".join(layout.INPUT_NAMES),
+        )
         raw_inputs = {}
     for input_name, raw in raw_inputs.items():
         key = f"inputs.{input_name}"
         if input_name not in UNITS:
-            ctx.err(key, "unknown input", allowed=", ".join(layout.INPUT_NAMES),
-                    suggestion=close_match(input_name, layout.INPUT_NAMES))
+            ctx.err(
+                key,
+                "unknown input",
+                allowed=", ".join(layout.INPUT_NAMES),
+                suggestion=close_match(input_name, layout.INPUT_NAMES),
+            )
             continue
         if isinstance(raw, dict):
             items = [(key, raw)]
@@ -722,10 +948,14 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
         elif isinstance(raw, (int, float, str)) and not isinstance(raw, list):
             items = None
         else:
-            ctx.err(key, "must be a signal table, a non-empty array of signal tables (summed) or "
-                    "a constant", value=raw, allowed="kind = " + " | ".join(SIGNAL_KINDS))
+            ctx.err(
+                key,
+                "must be a signal table, a non-empty array of signal tables (summed) or a constant",
+                value=raw,
+                allowed="kind = " + " | ".join(SIGNAL_KINDS),
+            )
             continue
-        if items is None:   # shorthand: input = <number or name>
+        if items is None:  # shorthand: input = <number or name>
             v = _read_value(ctx, key, raw, input_name)
             comps = None if v is BAD else (Constant(v),)
         else:
@@ -740,11 +970,17 @@ def parse_scenario(data: Mapping, source: str, base_dir: Path | None = None,
             if e is not None:
                 ctx.errors.append(e)
 
-    if ctx.errors:   # always InputErrors, even for one problem
+    if ctx.errors:  # always InputErrors, even for one problem
         raise InputErrors(ctx.errors)
-    return Scenario(name=name, description=description, duration_s=duration,
-                    key_signals=key_signals, initial=types.MappingProxyType(initial),
-                    source=source, signals=types.MappingProxyType(signals))
+    return Scenario(
+        name=name,
+        description=description,
+        duration_s=duration,
+        key_signals=key_signals,
+        initial=types.MappingProxyType(initial),
+        source=source,
+        signals=types.MappingProxyType(signals),
+    )
 
 
 # --- loading --------------------------------------------------------------------------------------
@@ -752,14 +988,20 @@ def _load_file(path: Path, source: str) -> Scenario:
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
-        raise InputError(source, "(file)", "scenario file not found", value=str(path),
-                         allowed="an existing .toml file or a built-in name ("
-                         + ", ".join(builtin_names()) + ")") from None
+        raise InputError(
+            source,
+            "(file)",
+            "scenario file not found",
+            value=str(path),
+            allowed="an existing .toml file or a built-in name (" + ", ".join(builtin_names()) + ")",
+        ) from None
     except OSError as e:
-        raise InputError(source, "(file)", f"cannot read the scenario file: {e.strerror or e}",
-                         value=str(path)) from None
-    return parse_scenario(parse_toml(raw, source), source, base_dir=path.resolve().parent,
-                          default_name=path.stem)
+        raise InputError(
+            source, "(file)", f"cannot read the scenario file: {e.strerror or e}", value=str(path)
+        ) from None
+    return parse_scenario(
+        parse_toml(raw, source), source, base_dir=path.resolve().parent, default_name=path.stem
+    )
 
 
 def builtin_names() -> list[str]:
@@ -775,17 +1017,27 @@ def load_scenario(name_or_path: str | os.PathLike) -> Scenario:
     names = builtin_names()
     if not isinstance(name_or_path, os.PathLike):
         if not isinstance(name_or_path, str):
-            raise InputError("scenario", "name", "must be a built-in name or a path",
-                             value=name_or_path, allowed=", ".join(names))
+            raise InputError(
+                "scenario",
+                "name",
+                "must be a built-in name or a path",
+                value=name_or_path,
+                allowed=", ".join(names),
+            )
         s = name_or_path.strip()
-        bare = s[len("builtin:"):] if s.startswith("builtin:") else s
+        bare = s[len("builtin:") :] if s.startswith("builtin:") else s
         if bare in names:
             return _load_file(BUILTIN_DIR / f"{bare}.toml", f"builtin:{bare}")
-        looks_like_path = (s.endswith(".toml") or os.sep in s or "/" in s or Path(s).exists())
+        looks_like_path = s.endswith(".toml") or os.sep in s or "/" in s or Path(s).exists()
         if s.startswith("builtin:") or not looks_like_path:
-            raise InputError("scenario", "name", "neither a built-in scenario nor a .toml file",
-                             value=s, allowed=", ".join(names) + " or a path to a .toml file",
-                             suggestion=close_match(bare, names))
+            raise InputError(
+                "scenario",
+                "name",
+                "neither a built-in scenario nor a .toml file",
+                value=s,
+                allowed=", ".join(names) + " or a path to a .toml file",
+                suggestion=close_match(bare, names),
+            )
     path = Path(name_or_path).expanduser()
     return _load_file(path, str(path))
 
@@ -806,21 +1058,33 @@ def json_schema() -> dict:
     the duration, generated values inside each input's range, CSV files and columns."""
     kinds = []
     for kind, fields in SIGNAL_FIELDS.items():
-        table = table_schema([Field("kind", "choice", choices=(kind,), meaning=f"a '{kind}' signal"),
-                              *fields.values()])
+        table = table_schema(
+            [Field("kind", "choice", choices=(kind,), meaning=f"a '{kind}' signal"), *fields.values()]
+        )
         table["properties"]["kind"] = {"const": kind}
         kinds.append(table)
     signal = {"$ref": "#/$defs/signal"}
-    inputs = {name: {"$ref": "#/$defs/input", "description": f"{text} [{unit}]"}
-              for name, unit, text in layout.INPUTS}
-    return {"$defs": {"signal": {"oneOf": kinds},
-                      "input": {"anyOf": [_VALUE, signal,
-                                          {"type": "array", "minItems": 1, "items": signal}]}},
-            "type": "object", "additionalProperties": False, "required": ["scenario"],
-            "description": "ironbird scenario: what is commanded and imposed over [0, duration_s]",
-            "properties": {
-                "scenario": table_schema(SCENARIO_FIELDS),
-                "initial": table_schema(INITIAL_CONDITIONS, "initial conditions"),
-                "inputs": {"type": "object", "properties": inputs, "additionalProperties": False,
-                           "description": "one signal (or constant, or array of summed signals) "
-                                          "per input"}}}
+    inputs = {
+        name: {"$ref": "#/$defs/input", "description": f"{text} [{unit}]"}
+        for name, unit, text in layout.INPUTS
+    }
+    return {
+        "$defs": {
+            "signal": {"oneOf": kinds},
+            "input": {"anyOf": [_VALUE, signal, {"type": "array", "minItems": 1, "items": signal}]},
+        },
+        "type": "object",
+        "additionalProperties": False,
+        "required": ["scenario"],
+        "description": "ironbird scenario: what is commanded and imposed over [0, duration_s]",
+        "properties": {
+            "scenario": table_schema(SCENARIO_FIELDS),
+            "initial": table_schema(INITIAL_CONDITIONS, "initial conditions"),
+            "inputs": {
+                "type": "object",
+                "properties": inputs,
+                "additionalProperties": False,
+                "description": "one signal (or constant, or array of summed signals) per input",
+            },
+        },
+    }

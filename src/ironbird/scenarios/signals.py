@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar, Union
+from typing import ClassVar
 
 import numpy as np
 
@@ -23,8 +23,7 @@ import numpy as np
 INTERPOLATIONS = ("linear", "previous", "smooth")
 
 
-def interpolate(t: np.ndarray, times: np.ndarray, values: np.ndarray,
-                interpolation: str) -> np.ndarray:
+def interpolate(t: np.ndarray, times: np.ndarray, values: np.ndarray, interpolation: str) -> np.ndarray:
     """Evaluate the table ``(times, values)`` at ``t``, holding the end values outside it.
 
     ``linear``: piecewise linear.  ``previous``: zero-order hold, each value holds from its time
@@ -114,8 +113,9 @@ class Ramp:
     initial: float = 0.0
 
     def evaluate(self, t: np.ndarray) -> np.ndarray:
-        return np.interp(np.asarray(t, dtype=np.float64), (self.start_s, self.end_s),
-                         (self.initial, self.final))
+        return np.interp(
+            np.asarray(t, dtype=np.float64), (self.start_s, self.end_s), (self.initial, self.final)
+        )
 
     def breakpoints(self) -> tuple[float, ...]:
         return (self.start_s, self.end_s)
@@ -124,8 +124,13 @@ class Ramp:
         return 0.0
 
     def to_dict(self) -> dict:
-        return {"kind": self.kind, "start_s": self.start_s, "end_s": self.end_s,
-                "initial": self.initial, "final": self.final}
+        return {
+            "kind": self.kind,
+            "start_s": self.start_s,
+            "end_s": self.end_s,
+            "initial": self.initial,
+            "final": self.final,
+        }
 
 
 @dataclass(frozen=True)
@@ -143,8 +148,7 @@ class Sine:
 
     def evaluate(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=np.float64)
-        wave = self.amplitude * np.sin(2.0 * np.pi * self.frequency_hz * (t - self.start_s)
-                                       + self.phase_rad)
+        wave = self.amplitude * np.sin(2.0 * np.pi * self.frequency_hz * (t - self.start_s) + self.phase_rad)
         return np.where(_window(t, self.start_s, self.end_s), self.offset + wave, self.offset)
 
     def breakpoints(self) -> tuple[float, ...]:
@@ -154,9 +158,15 @@ class Sine:
         return self.frequency_hz
 
     def to_dict(self) -> dict:
-        return {"kind": self.kind, "amplitude": self.amplitude, "frequency_hz": self.frequency_hz,
-                "offset": self.offset, "phase_rad": self.phase_rad, "start_s": self.start_s,
-                "end_s": self.end_s}
+        return {
+            "kind": self.kind,
+            "amplitude": self.amplitude,
+            "frequency_hz": self.frequency_hz,
+            "offset": self.offset,
+            "phase_rad": self.phase_rad,
+            "start_s": self.start_s,
+            "end_s": self.end_s,
+        }
 
 
 @dataclass(frozen=True)
@@ -191,9 +201,16 @@ class Chirp:
         return max(self.f0_hz, self.f1_hz)
 
     def to_dict(self) -> dict:
-        return {"kind": self.kind, "amplitude": self.amplitude, "f0_hz": self.f0_hz,
-                "f1_hz": self.f1_hz, "start_s": self.start_s, "end_s": self.end_s,
-                "offset": self.offset, "phase_rad": self.phase_rad}
+        return {
+            "kind": self.kind,
+            "amplitude": self.amplitude,
+            "f0_hz": self.f0_hz,
+            "f1_hz": self.f1_hz,
+            "start_s": self.start_s,
+            "end_s": self.end_s,
+            "offset": self.offset,
+            "phase_rad": self.phase_rad,
+        }
 
 
 @dataclass(frozen=True)
@@ -206,8 +223,12 @@ class Table:
     interpolation: str = "linear"
 
     def evaluate(self, t: np.ndarray) -> np.ndarray:
-        return interpolate(t, np.asarray(self.times_s, dtype=np.float64),
-                           np.asarray(self.values, dtype=np.float64), self.interpolation)
+        return interpolate(
+            t,
+            np.asarray(self.times_s, dtype=np.float64),
+            np.asarray(self.values, dtype=np.float64),
+            self.interpolation,
+        )
 
     def breakpoints(self) -> tuple[float, ...]:
         return self.times_s
@@ -216,8 +237,12 @@ class Table:
         return 0.0
 
     def to_dict(self) -> dict:
-        return {"kind": self.kind, "times_s": list(self.times_s), "values": list(self.values),
-                "interpolation": self.interpolation}
+        return {
+            "kind": self.kind,
+            "times_s": list(self.times_s),
+            "values": list(self.values),
+            "interpolation": self.interpolation,
+        }
 
 
 @dataclass(frozen=True)
@@ -239,8 +264,12 @@ class Csv:
     values: tuple[float, ...]
 
     def evaluate(self, t: np.ndarray) -> np.ndarray:
-        return interpolate(t, np.asarray(self.times_s, dtype=np.float64),
-                           np.asarray(self.values, dtype=np.float64), self.interpolation)
+        return interpolate(
+            t,
+            np.asarray(self.times_s, dtype=np.float64),
+            np.asarray(self.values, dtype=np.float64),
+            self.interpolation,
+        )
 
     def breakpoints(self) -> tuple[float, ...]:
         return self.times_s
@@ -250,10 +279,15 @@ class Csv:
 
     def to_dict(self) -> dict:
         # the resolved path, so that the stored dict can be loaded again from anywhere
-        return {"kind": self.kind, "file": self.path, "column": self.column,
-                "time_column": self.time_column, "interpolation": self.interpolation,
-                "sha256": self.sha256}
+        return {
+            "kind": self.kind,
+            "file": self.path,
+            "column": self.column,
+            "time_column": self.time_column,
+            "interpolation": self.interpolation,
+            "sha256": self.sha256,
+        }
 
 
-Signal = Union[Constant, Step, Ramp, Sine, Chirp, Table, Csv]
+Signal = Constant | Step | Ramp | Sine | Chirp | Table | Csv
 SIGNAL_KINDS = {cls.kind: cls for cls in (Constant, Step, Ramp, Sine, Chirp, Table, Csv)}

@@ -33,8 +33,11 @@ RECORDABLE = tuple(s.name for s in C.OUTPUTS if s.recordable)
 DISCRETE = tuple(s.name for s in C.OUTPUTS if s.kind != "continuous")
 UNITS = dict(zip(L.OUTPUT_NAMES, L.OUTPUT_UNITS))
 #: (fault map, input column, graded) of the faults whose kernel code reads an offline map
-_MAPS = tuple((f.fault_map, L.INPUT_NAMES.index(f.input), f.injection == "scale")
-              for f in C.FAULTS if f.fault_map is not None)
+_MAPS = tuple(
+    (f.fault_map, L.INPUT_NAMES.index(f.input), f.injection == "scale")
+    for f in C.FAULTS
+    if f.fault_map is not None
+)
 KERNELS = ("single", "batch")
 
 
@@ -69,6 +72,7 @@ def anti_alias_sos(order: int, record_rate_hz: float, step_rate_hz: float) -> np
     if order == 0:
         return np.zeros((0, 5))
     from scipy.signal import butter
+
     sos = butter(order, 0.4 * record_rate_hz, fs=step_rate_hz, output="sos")
     return np.ascontiguousarray(sos[:, [0, 1, 2, 4, 5]])
 
@@ -77,8 +81,10 @@ def decimation(record_rate_hz: float, step_rate_hz: float) -> int:
     """Steps per record; the record rate must divide the step rate."""
     n = step_rate_hz / record_rate_hz
     if not (math.isfinite(n) and n >= 1.0 and abs(n - round(n)) < 1e-9):
-        raise ValueError(f"record_rate_hz: {record_rate_hz!r} Hz must divide the step rate "
-                         f"{step_rate_hz:g} Hz (allowed: {step_rate_hz:g}/k Hz, k = 1, 2, ...)")
+        raise ValueError(
+            f"record_rate_hz: {record_rate_hz!r} Hz must divide the step rate "
+            f"{step_rate_hz:g} Hz (allowed: {step_rate_hz:g}/k Hz, k = 1, 2, ...)"
+        )
     return int(round(n))
 
 
@@ -87,7 +93,9 @@ def _signal_indices(signals) -> tuple[np.ndarray, np.ndarray]:
     if bad:
         raise ValueError(f"signals: unknown signal(s) {bad}; allowed: {', '.join(RECORDABLE)}")
     if len(set(signals)) != len(signals):
-        raise ValueError(f"signals: listed twice: {sorted(s for s in set(signals) if list(signals).count(s) > 1)}")
+        raise ValueError(
+            f"signals: listed twice: {sorted(s for s in set(signals) if list(signals).count(s) > 1)}"
+        )
     sig = np.array([L.OUTPUT_NAMES.index(s) for s in signals], dtype=np.int64)
     flt = np.array([0 if s in DISCRETE else 1 for s in signals], dtype=np.int64)
     return sig, flt
@@ -99,13 +107,15 @@ class Prepared:
     def __init__(self, inst: Instance):
         frames = np.ascontiguousarray(inst.frame_inputs, dtype=np.float64)
         if frames.ndim != 2 or frames.shape[1] != L.N_INPUTS or frames.shape[0] < 1:
-            raise ValueError(f"frame_inputs: shape {frames.shape}; expected (n_frames >= 1, "
-                             f"{L.N_INPUTS})")
+            raise ValueError(f"frame_inputs: shape {frames.shape}; expected (n_frames >= 1, {L.N_INPUTS})")
         # the fault maps this run can read (the frames are its only inputs): a fault input that
         # never turns on leaves its map unread, so it is not computed
         # (the kernel: a graded severity acts above 0, a whole-valued input once it rounds to 1)
-        maps = tuple(name for name, col, graded in _MAPS
-                     if np.any(frames[:, col] > 0.0 if graded else frames[:, col] >= 0.5))
+        maps = tuple(
+            name
+            for name, col, graded in _MAPS
+            if np.any(frames[:, col] > 0.0 if graded else frames[:, col] >= 0.5)
+        )
         m = Model(inst.params, inst.level, rod_position_m=inst.rod_position_m, fault_maps=maps)
         self.model = m
         self.frames = frames
@@ -113,8 +123,9 @@ class Prepared:
         self.step_rate_hz = m.step_rate_hz
 
 
-def _result(p: Prepared, n_written: int, n_rec: int, n_dec: int, out: np.ndarray, signals,
-            throughput_j: float) -> InstanceResult:
+def _result(
+    p: Prepared, n_written: int, n_rec: int, n_dec: int, out: np.ndarray, signals, throughput_j: float
+) -> InstanceResult:
     m = p.model
     dt = 1.0 / p.step_rate_hz
     t = ((np.arange(n_written) + 1) * n_dec - 1) * dt
@@ -124,17 +135,25 @@ def _result(p: Prepared, n_written: int, n_rec: int, n_dec: int, out: np.ndarray
     if n_written < n_rec:
         bad = [n for n, v in zip(L.STATE_NAMES, m.x) if not math.isfinite(v)]
         t_bad = (n_written + 1) * n_dec * dt
-        return InstanceResult(False, f"non-finite state {', '.join(bad[:4])} by t = {t_bad:.4f} s "
-                              f"(run diverged)", t, data, units, counts)
+        return InstanceResult(
+            False,
+            f"non-finite state {', '.join(bad[:4])} by t = {t_bad:.4f} s (run diverged)",
+            t,
+            data,
+            units,
+            counts,
+        )
     breakdown = m.energy_breakdown()
     losses = sum(v for k, v in breakdown.items() if k not in ("e_dc", "e_load"))
-    bal = energy_balance(breakdown["e_dc"], losses, p.stored0, m.stored_energy(),
-                         breakdown["e_load"], throughput_j)
+    bal = energy_balance(
+        breakdown["e_dc"], losses, p.stored0, m.stored_energy(), breakdown["e_load"], throughput_j
+    )
     return InstanceResult(True, None, t, data, units, counts, float(bal))
 
 
-def simulate_batch(instances, signals, record_rate_hz: float, anti_alias_order: int = 4,
-                   kernel: str = "batch") -> list[InstanceResult]:
+def simulate_batch(
+    instances, signals, record_rate_hz: float, anti_alias_order: int = 4, kernel: str = "batch"
+) -> list[InstanceResult]:
     """Record ``signals`` of every instance at ``record_rate_hz``; results in instance order."""
     if kernel not in KERNELS:
         raise ValueError(f"kernel: {kernel!r}; allowed: {', '.join(KERNELS)}")
@@ -151,8 +170,10 @@ def simulate_batch(instances, signals, record_rate_hz: float, anti_alias_order: 
     for (rate, n_frames), idx in groups.items():
         n_frame = int(round(rate / FRAME_RATE_HZ))
         if abs(rate / FRAME_RATE_HZ - n_frame) > 1e-9:
-            raise ValueError(f"controller.step_rate_hz: {rate:g} Hz is not a multiple of the "
-                             f"{FRAME_RATE_HZ:g} Hz frame rate")
+            raise ValueError(
+                f"controller.step_rate_hz: {rate:g} Hz is not a multiple of the "
+                f"{FRAME_RATE_HZ:g} Hz frame rate"
+            )
         n_dec = decimation(record_rate_hz, rate)
         n_rec = n_frames * n_frame // n_dec
         sos = anti_alias_sos(anti_alias_order, record_rate_hz, rate)
@@ -161,10 +182,10 @@ def simulate_batch(instances, signals, record_rate_hz: float, anti_alias_order: 
             outs, written, acc = _run_single(group, sig, flt, sos, n_rec, n_frame, n_dec)
         else:
             from ironbird.sim.lanes import run_soa
+
             outs, written, acc = run_soa(group, sig, flt, sos, n_rec, n_frame, n_dec)
         for k, i in enumerate(idx):
-            results[i] = _result(prepared[i], int(written[k]), n_rec, n_dec, outs[k], signals,
-                                 float(acc[k]))
+            results[i] = _result(prepared[i], int(written[k]), n_rec, n_dec, outs[k], signals, float(acc[k]))
     return results
 
 
@@ -177,10 +198,31 @@ def _run_single(group, sig, flt, sos, n_rec, n_frame, n_dec):
     for k, p in enumerate(group):
         m = p.model
         z = np.zeros((sig.size, sos.shape[0], 2))
-        written[k] = R.record_run(m.x, m.ks, p.frames, m.coefficients, m.flags, m.y, sig, flt,
-                                  sos, z, outs[k], n_frame, n_dec, acc[k])
+        written[k] = R.record_run(
+            m.x,
+            m.ks,
+            p.frames,
+            m.coefficients,
+            m.flags,
+            m.y,
+            sig,
+            flt,
+            sos,
+            z,
+            outs[k],
+            n_frame,
+            n_dec,
+            acc[k],
+        )
     return outs, written, acc[:, 0]
 
 
-__all__ = ["Instance", "InstanceResult", "simulate_batch", "RECORDABLE", "FRAME_RATE_HZ",
-           "anti_alias_sos", "decimation"]
+__all__ = [
+    "FRAME_RATE_HZ",
+    "RECORDABLE",
+    "Instance",
+    "InstanceResult",
+    "anti_alias_sos",
+    "decimation",
+    "simulate_batch",
+]

@@ -17,7 +17,6 @@ from ironbird.faults.tts_map import tts_map_for
 from ironbird.sim.design import anti_alias_filter, fit_lever_arm, loading_actuator, smoothing_filter
 from ironbird.sim.levels import Level
 
-
 FAULT_MAPS = ("tts", "ecc")
 
 
@@ -36,56 +35,95 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
     n_spd = round(f_step / g("controller.speed_loop_rate_hz"))
     n_sp = round(f_step / g("controller.setpoint_rate_hz"))
     aa_b, aa_a = anti_alias_filter(g("controller.speed_filter_cutoff_hz"), f_step)
-    sm_b, sm_a = smoothing_filter(g("controller.command_filter_cutoff_hz"),
-                                  g("controller.speed_loop_rate_hz"))
+    sm_b, sm_a = smoothing_filter(
+        g("controller.command_filter_cutoff_hz"), g("controller.speed_loop_rate_hz")
+    )
     fit = lever_arm_fit(ps)
     if "tts" in fault_maps:
         tts_table, tts_w_max, tts_we_max = tts_map_for(ps)
     else:
         tts_table, tts_w_max, tts_we_max = np.zeros(L.C_ECC_MAP - L.C_TTS_MAP), 0.0, 0.0
     ecc_table = eccentricity_map_for(ps) if "ecc" in fault_maps else None
-    ad, bd = loading_actuator(g("loading_actuator.natural_frequency_hz"),
-                              g("loading_actuator.damping_ratio"), dt)
+    ad, bd = loading_actuator(
+        g("loading_actuator.natural_frequency_hz"), g("loading_actuator.damping_ratio"), dt
+    )
     lead = g("screw.lead_m")
-    es, rs, b0 = (g("kinematics.hinge_to_airframe_m"), g("kinematics.hinge_to_rod_end_m"),
-                  g("kinematics.neutral_angle_rad"))
+    es, rs, b0 = (
+        g("kinematics.hinge_to_airframe_m"),
+        g("kinematics.hinge_to_rod_end_m"),
+        g("kinematics.neutral_angle_rad"),
+    )
     values = {
-        "dt": dt, "v_dc": g("supply.voltage_v"), "r_c": g("inverter.conduction_resistance_ohm"),
+        "dt": dt,
+        "v_dc": g("supply.voltage_v"),
+        "r_c": g("inverter.conduction_resistance_ohm"),
         "k_fe": g("inverter.iron_loss_current_ratio"),
         "v_max": g("inverter.max_modulation") * g("supply.voltage_v") / math.sqrt(3.0),
-        "p": float(g("motor.pole_pairs")), "r": g("motor.resistance_ohm"),
-        "l_d": g("motor.d_inductance_h"), "l_q": g("motor.q_inductance_h"),
-        "psi": g("motor.flux_linkage_wb"), "j_e": g("motor.ema_inertia_kg_m2"),
-        "t_cog": g("motor.cogging_torque_nm"), "n_cog": float(g("motor.cogging_periods_per_rev")),
-        "n_sp": float(n_sp), "n_pos": float(n_pos), "n_spd": float(n_spd),
+        "p": float(g("motor.pole_pairs")),
+        "r": g("motor.resistance_ohm"),
+        "l_d": g("motor.d_inductance_h"),
+        "l_q": g("motor.q_inductance_h"),
+        "psi": g("motor.flux_linkage_wb"),
+        "j_e": g("motor.ema_inertia_kg_m2"),
+        "t_cog": g("motor.cogging_torque_nm"),
+        "n_cog": float(g("motor.cogging_periods_per_rev")),
+        "n_sp": float(n_sp),
+        "n_pos": float(n_pos),
+        "n_spd": float(n_spd),
         "k_x": g("controller.position_gain_per_s"),
         "ki_x": g("controller.position_integral_gain_per_s2"),
         "dt_pos": n_pos * dt if sampled else dt,
-        "kp_w": g("controller.speed_kp_a_s_per_rad"), "ki_w": g("controller.speed_ki_a_per_rad"),
+        "kp_w": g("controller.speed_kp_a_s_per_rad"),
+        "ki_w": g("controller.speed_ki_a_per_rad"),
         "dt_spd": n_spd * dt if sampled else dt,
-        "kp_i": g("controller.current_kp_v_per_a"), "ki_i": g("controller.current_ki_v_per_a_s"),
-        "w_lim": g("controller.speed_limit_rad_s"), "i_lim": g("controller.current_limit_a"),
-        "aa_b0": aa_b[0], "aa_b1": aa_b[1], "aa_b2": aa_b[2], "aa_a1": aa_a[1], "aa_a2": aa_a[2],
-        "sm_b0": sm_b[0], "sm_b1": sm_b[1], "sm_a1": sm_a[1],
+        "kp_i": g("controller.current_kp_v_per_a"),
+        "ki_i": g("controller.current_ki_v_per_a_s"),
+        "w_lim": g("controller.speed_limit_rad_s"),
+        "i_lim": g("controller.current_limit_a"),
+        "aa_b0": aa_b[0],
+        "aa_b1": aa_b[1],
+        "aa_b2": aa_b[2],
+        "aa_a1": aa_a[1],
+        "aa_a2": aa_a[2],
+        "sm_b0": sm_b[0],
+        "sm_b1": sm_b[1],
+        "sm_a1": sm_a[1],
         "lvdt_lsb": g("sensors.lvdt_range_m") / 2.0 ** g("sensors.lvdt_bits"),
         "res_lsb": 2.0 * math.pi / 2.0 ** g("sensors.resolver_bits"),
         "spd_lsb": g("sensors.speed_lsb_rad_s"),
         "cur_lsb": 2.0 * g("sensors.current_range_a") / 2.0 ** g("sensors.current_bits"),
         "noise": g("sensors.noise_lsb") if g("sensors.noise_enabled") else 0.0,
-        "lead_k": lead / (2.0 * math.pi), "eta_d": g("screw.direct_efficiency"),
-        "eta_i": g("screw.indirect_efficiency"), "t_nld": g("screw.no_load_driving_torque_nm"),
-        "t_ndb": g("screw.no_drive_backdriving_torque_nm"), "stiction": g("screw.stiction_ratio"),
+        "lead_k": lead / (2.0 * math.pi),
+        "eta_d": g("screw.direct_efficiency"),
+        "eta_i": g("screw.indirect_efficiency"),
+        "t_nld": g("screw.no_load_driving_torque_nm"),
+        "t_ndb": g("screw.no_drive_backdriving_torque_nm"),
+        "stiction": g("screw.stiction_ratio"),
         "w0": g("screw.karnopp_window_rad_s"),
-        "es": es, "rs": rs, "beta0": b0, "len0": math.sqrt(es * es + rs * rs - 2 * es * rs * math.cos(b0)),
-        "p1": fit.coefficients[0], "p2": fit.coefficients[1], "p3": fit.coefficients[2],
+        "es": es,
+        "rs": rs,
+        "beta0": b0,
+        "len0": math.sqrt(es * es + rs * rs - 2 * es * rs * math.cos(b0)),
+        "p1": fit.coefficients[0],
+        "p2": fit.coefficients[1],
+        "p3": fit.coefficients[2],
         "p4": fit.coefficients[3],
-        "k_t": g("kinematics.stiffness_n_per_m"), "b_t": g("kinematics.damping_n_s_per_m"),
-        "j_s": g("surface.inertia_kg_m2"), "piv_b": g("surface.pivot_viscous_nm_s_per_rad"),
-        "piv_c": g("surface.pivot_coulomb_nm"), "piv_w0": g("surface.pivot_velocity_window_rad_s"),
-        "ld_a11": ad[0, 0], "ld_a12": ad[0, 1], "ld_a21": ad[1, 0], "ld_a22": ad[1, 1],
-        "ld_b1": bd[0], "ld_b2": bd[1],
-        "xr_min": g("endstops.rod_min_m"), "xr_max": g("endstops.rod_max_m"),
-        "bs_min": g("endstops.surface_min_rad"), "bs_max": g("endstops.surface_max_rad"),
+        "k_t": g("kinematics.stiffness_n_per_m"),
+        "b_t": g("kinematics.damping_n_s_per_m"),
+        "j_s": g("surface.inertia_kg_m2"),
+        "piv_b": g("surface.pivot_viscous_nm_s_per_rad"),
+        "piv_c": g("surface.pivot_coulomb_nm"),
+        "piv_w0": g("surface.pivot_velocity_window_rad_s"),
+        "ld_a11": ad[0, 0],
+        "ld_a12": ad[0, 1],
+        "ld_a21": ad[1, 0],
+        "ld_a22": ad[1, 1],
+        "ld_b1": bd[0],
+        "ld_b2": bd[1],
+        "xr_min": g("endstops.rod_min_m"),
+        "xr_max": g("endstops.rod_max_m"),
+        "bs_min": g("endstops.surface_min_rad"),
+        "bs_max": g("endstops.surface_max_rad"),
         "brake_t": g("brake.holding_torque_nm"),
         "t_amb": g("thermal.ambient_temperature_k"),
         "inv_cw": 1.0 / g("thermal.winding_capacitance_j_per_k"),
@@ -95,8 +133,10 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
         "inv_cp": 1.0 / g("thermal.pdu_capacitance_j_per_k"),
         "g_pa": 1.0 / g("thermal.pdu_to_ambient_k_per_w"),
         "of_a": 1.0 - math.exp(-2.0 * math.pi * g("sensors.phase_output_filter_cutoff_hz") * dt),
-        "inv_ld": 1.0 / g("motor.d_inductance_h"), "inv_lq": 1.0 / g("motor.q_inductance_h"),
-        "inv_je": 1.0 / g("motor.ema_inertia_kg_m2"), "inv_js": 1.0 / g("surface.inertia_kg_m2"),
+        "inv_ld": 1.0 / g("motor.d_inductance_h"),
+        "inv_lq": 1.0 / g("motor.q_inductance_h"),
+        "inv_je": 1.0 / g("motor.ema_inertia_kg_m2"),
+        "inv_js": 1.0 / g("surface.inertia_kg_m2"),
         "inv_vdc": 1.0 / g("supply.voltage_v"),
         "th_min": g("endstops.rod_min_m") / (lead / (2.0 * math.pi)),
         "th_max": g("endstops.rod_max_m") / (lead / (2.0 * math.pi)),
@@ -105,27 +145,36 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
         "beta_hi": g("kinematics.max_surface_angle_rad"),
         # forward Euler keeps at least half its resistive damping below this electrical speed
         # (core.physics.motor: (w_e dt)^2 < a dt with a = R_tot / max(L_d, L_q))
-        "we_fe": math.sqrt((g("motor.resistance_ohm") + g("inverter.conduction_resistance_ohm"))
-                           / max(g("motor.d_inductance_h"), g("motor.q_inductance_h")) / dt),
+        "we_fe": math.sqrt(
+            (g("motor.resistance_ohm") + g("inverter.conduction_resistance_ohm"))
+            / max(g("motor.d_inductance_h"), g("motor.q_inductance_h"))
+            / dt
+        ),
         "tts_k_ref": g("faults.tts_reference_growth_per_s"),
         "tts_ea_ev": g("faults.tts_activation_energy_ev"),
         "tts_t_ref": g("faults.tts_reference_temperature_k"),
-        "tts_w_init": g("faults.tts_initial_fraction"), "tts_w_max": tts_w_max,
+        "tts_w_init": g("faults.tts_initial_fraction"),
+        "tts_w_max": tts_w_max,
         "tts_we_max": tts_we_max,
-        "bk_rate": g("faults.backlash_wear_rate_m_per_j"), "bk_max": g("faults.backlash_max_m"),
+        "bk_rate": g("faults.backlash_wear_rate_m_per_j"),
+        "bk_max": g("faults.backlash_max_m"),
     }
     for i, name in enumerate(L.COEFFS):
         c[i] = values[name]
     for i, name in enumerate(L.INPUT_NAMES):
         c[L.C_IN_LO + i], c[L.C_IN_HI + i] = L.INPUT_RANGES[name]
-    c[L.C_TTS_MAP:L.C_ECC_MAP] = tts_table.ravel()
+    c[L.C_TTS_MAP : L.C_ECC_MAP] = tts_table.ravel()
     if ecc_table is not None:
-        c[L.C_ECC_MAP:L.N_COEFFS] = eccentricity_fourier(ecc_table).ravel()
+        c[L.C_ECC_MAP : L.N_COEFFS] = eccentricity_fourier(ecc_table).ravel()
     return c
 
 
 def lever_arm_fit(ps):
     """The offline cubic fit of the parameter set's linkage (eq. 5)."""
-    return fit_lever_arm(ps["kinematics.hinge_to_airframe_m"], ps["kinematics.hinge_to_rod_end_m"],
-                         ps["kinematics.neutral_angle_rad"], ps["kinematics.min_surface_angle_rad"],
-                         ps["kinematics.max_surface_angle_rad"])
+    return fit_lever_arm(
+        ps["kinematics.hinge_to_airframe_m"],
+        ps["kinematics.hinge_to_rod_end_m"],
+        ps["kinematics.neutral_angle_rad"],
+        ps["kinematics.min_surface_angle_rad"],
+        ps["kinematics.max_surface_angle_rad"],
+    )

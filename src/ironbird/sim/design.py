@@ -24,7 +24,7 @@ class LeverArmFit:
     beta_max_rad: float
     max_relative_error: float
     rms_error_m: float
-    lever_arm_ratio: float          # max/min of the exact lever arm over the range
+    lever_arm_ratio: float  # max/min of the exact lever arm over the range
 
 
 def exact_lever_arm(beta, es, rs, beta0):
@@ -38,17 +38,23 @@ def exact_rod_position(beta, es, rs, beta0):
     return np.array([rod_length(float(b), es, rs, beta0) - l0 for b in np.atleast_1d(beta)])
 
 
-def fit_lever_arm(es: float, rs: float, beta0: float, beta_min: float, beta_max: float,
-                  points: int = 401) -> LeverArmFit:
+def fit_lever_arm(
+    es: float, rs: float, beta0: float, beta_min: float, beta_max: float, points: int = 401
+) -> LeverArmFit:
     """Least-squares cubic fit of the exact lever arm over [beta_min, beta_max] (section 4.1)."""
     beta = np.linspace(beta_min, beta_max, points)
     la = exact_lever_arm(beta, es, rs, beta0)
     vander = np.vander(beta, 4, increasing=True)
     coef, *_ = np.linalg.lstsq(vander, la, rcond=None)
     err = vander @ coef - la
-    return LeverArmFit(tuple(float(v) for v in coef), beta_min, beta_max,
-                       float(np.max(np.abs(err) / la)), float(np.sqrt(np.mean(err ** 2))),
-                       float(la.max() / la.min()))
+    return LeverArmFit(
+        tuple(float(v) for v in coef),
+        beta_min,
+        beta_max,
+        float(np.max(np.abs(err) / la)),
+        float(np.sqrt(np.mean(err**2))),
+        float(la.max() / la.min()),
+    )
 
 
 def anti_alias_filter(cutoff_hz: float, sample_rate_hz: float) -> tuple[np.ndarray, np.ndarray]:

@@ -52,14 +52,29 @@ def run_soa(group, sig, flt, sos, n_rec, n_frame, n_dec, lanes: int | None = Non
         b, l = divmod(k, per)
         m = p.model
         NL[b] += 1
-        BB[b, :L.N_STATES, l] = m.x
-        BB[b, K.R_K:K.R_K + L.N_KSTATES, l] = m.ks
-        BB[b, K.R_Y:K.R_Y + L.N_OUTPUTS, l] = m.y
+        BB[b, : L.N_STATES, l] = m.x
+        BB[b, K.R_K : K.R_K + L.N_KSTATES, l] = m.ks
+        BB[b, K.R_Y : K.R_Y + L.N_OUTPUTS, l] = m.y
         FB[b, :, :, l] = p.frames
-        CB[b, :, l] = m.coefficients[:K.N_SCALAR_COEFFS]
+        CB[b, :, l] = m.coefficients[: K.N_SCALAR_COEFFS]
         CAB[b, l] = m.coefficients
-    K.soa_record(BB.reshape(nb, -1), FB.reshape(nb, n_frames, -1), CB.reshape(nb, -1), CAB, NL,
-                 flags, sig, flt, sos, ZB, OUTB, n_frame, n_dec, ACCB, WB)
+    K.soa_record(
+        BB.reshape(nb, -1),
+        FB.reshape(nb, n_frames, -1),
+        CB.reshape(nb, -1),
+        CAB,
+        NL,
+        flags,
+        sig,
+        flt,
+        sos,
+        ZB,
+        OUTB,
+        n_frame,
+        n_dec,
+        ACCB,
+        WB,
+    )
     outs = np.empty((n, n_rec, n_sig))
     written = np.empty(n, dtype=np.int64)
     acc = np.empty(n)
@@ -68,7 +83,7 @@ def run_soa(group, sig, flt, sos, n_rec, n_frame, n_dec, lanes: int | None = Non
         outs[k] = OUTB[b, :, :, l]
         written[k] = WB[b, l]
         acc[k] = ACCB[b, l]
-        p.model.x[:] = BB[b, :L.N_STATES, l]
-        p.model.ks[:] = BB[b, K.R_K:K.R_K + L.N_KSTATES, l].astype(np.int64)
-        p.model.y[:] = BB[b, K.R_Y:K.R_Y + L.N_OUTPUTS, l]
+        p.model.x[:] = BB[b, : L.N_STATES, l]
+        p.model.ks[:] = BB[b, K.R_K : K.R_K + L.N_KSTATES, l].astype(np.int64)
+        p.model.y[:] = BB[b, K.R_Y : K.R_Y + L.N_OUTPUTS, l]
     return outs, written, acc

@@ -21,7 +21,7 @@ class Level:
     flags: tuple[int, ...]
     states: tuple[str, ...]
     description: str
-    fault_inputs: tuple[tuple[str, float], ...] = ()   # inputs held at these values (V15-V22)
+    fault_inputs: tuple[tuple[str, float], ...] = ()  # inputs held at these values (V15-V22)
 
 
 _BASE_STATES = ("i_q", "omega_m", "theta_m", "beta_s", "omega_s", "int_spd", "int_iq")
@@ -37,42 +37,86 @@ def _flags(*on: int) -> tuple[int, ...]:
 
 
 LEVELS = {
-    "reference": Level("reference", "V1", _flags(), _BASE_STATES + ("x_s",),
-                       "Figure 5: DC-equivalent motor, exact 3-bar kinematics (x_s integrated), "
-                       "constant Karnopp friction, continuous P-I loops"),
-    "V2": Level("V2", "V2", _flags(L.F_POLY), _BASE_STATES,
-                "V1 with the cubic polynomial lever arm and its integral (eqs. 5-6)"),
-    "V7": Level("V7", "V7", _flags(L.F_POLY, L.F_LOADDEP, L.F_LOADER), _V7,
-                "V2 + load-dependent Karnopp friction with nested-if stick test (Table 3, Fig. 10)"
-                " + iron-bird loading actuator dynamics"),
-    "V8": Level("V8", "V8", _flags(L.F_POLY, L.F_LOADDEP, L.F_LOADER, L.F_STOPS), _V8,
-                "V7 + rod and surface endstops (Table 4), rod-end backlash, pivot friction, brake"),
-    "V9": Level("V9", "V9", _flags(L.F_POLY, L.F_LOADDEP, L.F_LOADER, L.F_STOPS, L.F_SAMPLED),
-                _V9, "V8 + sampled position/speed loops, setpoint sampling, quantisation, "
-                "anti-aliasing and smoothing filters"),
-    "lean": Level("lean", "V11", _flags(L.F_POLY, L.F_LOADDEP, L.F_LOADER, L.F_STOPS,
-                                        L.F_SAMPLED, L.F_DQ), _V11,
-                  "V9 + dq PMSM with cogging, inverter voltage-vector limit, dq control (V10-V11)"),
-    "full": Level("full", "V14", _flags(L.F_POLY, L.F_LOADDEP, L.F_LOADER, L.F_STOPS,
-                                        L.F_SAMPLED, L.F_DQ, L.F_ABC), _V14,
-                  "V11 + abc PDU (hexagon voltage limit, abc current sensing through Clarke/Park),"
-                  " abc phase outputs with output filter, thermal network (V12-V14)"),
+    "reference": Level(
+        "reference",
+        "V1",
+        _flags(),
+        _BASE_STATES + ("x_s",),
+        "Figure 5: DC-equivalent motor, exact 3-bar kinematics (x_s integrated), "
+        "constant Karnopp friction, continuous P-I loops",
+    ),
+    "V2": Level(
+        "V2",
+        "V2",
+        _flags(L.F_POLY),
+        _BASE_STATES,
+        "V1 with the cubic polynomial lever arm and its integral (eqs. 5-6)",
+    ),
+    "V7": Level(
+        "V7",
+        "V7",
+        _flags(L.F_POLY, L.F_LOADDEP, L.F_LOADER),
+        _V7,
+        "V2 + load-dependent Karnopp friction with nested-if stick test (Table 3, Fig. 10)"
+        " + iron-bird loading actuator dynamics",
+    ),
+    "V8": Level(
+        "V8",
+        "V8",
+        _flags(L.F_POLY, L.F_LOADDEP, L.F_LOADER, L.F_STOPS),
+        _V8,
+        "V7 + rod and surface endstops (Table 4), rod-end backlash, pivot friction, brake",
+    ),
+    "V9": Level(
+        "V9",
+        "V9",
+        _flags(L.F_POLY, L.F_LOADDEP, L.F_LOADER, L.F_STOPS, L.F_SAMPLED),
+        _V9,
+        "V8 + sampled position/speed loops, setpoint sampling, quantisation, "
+        "anti-aliasing and smoothing filters",
+    ),
+    "lean": Level(
+        "lean",
+        "V11",
+        _flags(L.F_POLY, L.F_LOADDEP, L.F_LOADER, L.F_STOPS, L.F_SAMPLED, L.F_DQ),
+        _V11,
+        "V9 + dq PMSM with cogging, inverter voltage-vector limit, dq control (V10-V11)",
+    ),
+    "full": Level(
+        "full",
+        "V14",
+        _flags(L.F_POLY, L.F_LOADDEP, L.F_LOADER, L.F_STOPS, L.F_SAMPLED, L.F_DQ, L.F_ABC),
+        _V14,
+        "V11 + abc PDU (hexagon voltage limit, abc current sensing through Clarke/Park),"
+        " abc phase outputs with output filter, thermal network (V12-V14)",
+    ),
 }
 _FULL = LEVELS["full"]
 # Table 5, V15-V22: the final model with one fault of core.catalog.FAULTS held at its level's
 # value, then all at once (of the faults sharing an input, the first)
 for _f in C.FAULTS:
-    LEVELS[_f.level] = Level(_f.level, _f.level, _FULL.flags, _V14 + _f.states,
-                             f"full + {_f.code}: {_f.text}", ((_f.input, _f.on_value),))
-_FIRST = {}                    # input -> the first fault it injects (V22 holds that one)
+    LEVELS[_f.level] = Level(
+        _f.level,
+        _f.level,
+        _FULL.flags,
+        _V14 + _f.states,
+        f"full + {_f.code}: {_f.text}",
+        ((_f.input, _f.on_value),),
+    )
+_FIRST = {}  # input -> the first fault it injects (V22 holds that one)
 for _f in C.FAULTS:
     _FIRST.setdefault(_f.input, _f)
-_SHARED = ", ".join(f"{f.input} as {f.code}" for f in _FIRST.values()
-                    if sum(g.input == f.input for g in C.FAULTS) > 1)
-LEVELS["V22"] = Level("V22", "V22", _FULL.flags,
-                      _V14 + tuple(s for f in _FIRST.values() for s in f.states),
-                      "full + all faults at once" + (f" ({_SHARED})" if _SHARED else ""),
-                      tuple((f.input, f.on_value) for f in _FIRST.values()))
+_SHARED = ", ".join(
+    f"{f.input} as {f.code}" for f in _FIRST.values() if sum(g.input == f.input for g in C.FAULTS) > 1
+)
+LEVELS["V22"] = Level(
+    "V22",
+    "V22",
+    _FULL.flags,
+    _V14 + tuple(s for f in _FIRST.values() for s in f.states),
+    "full + all faults at once" + (f" ({_SHARED})" if _SHARED else ""),
+    tuple((f.input, f.on_value) for f in _FIRST.values()),
+)
 _ALIASES = {"V1": "reference", "V11": "lean", "V14": "full"}
 
 
@@ -81,8 +125,14 @@ def get_level(name: str) -> Level:
     key = _ALIASES.get(name, name)
     if key not in LEVELS:
         from ironbird.errors import InputError, close_match
-        choices = sorted(set(LEVELS) | set(_ALIASES))
-        raise InputError("--level", "level", "unknown fidelity level", value=name,
-                         allowed=", ".join(choices), suggestion=close_match(name, choices))
-    return LEVELS[key]
 
+        choices = sorted(set(LEVELS) | set(_ALIASES))
+        raise InputError(
+            "--level",
+            "level",
+            "unknown fidelity level",
+            value=name,
+            allowed=", ".join(choices),
+            suggestion=close_match(name, choices),
+        )
+    return LEVELS[key]

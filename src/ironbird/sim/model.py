@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 class NamedView:
     """Named access to a preallocated float array: ``view["i_q"]``, ``view["i_q"] = 1.0``."""
 
-    __slots__ = ("array", "_index", "units")
+    __slots__ = ("_index", "array", "units")
 
     def __init__(self, array: np.ndarray, names: Iterable[str], units: Iterable[str]) -> None:
         self.array = array
@@ -37,8 +37,11 @@ class NamedView:
             return self._index[name]
         except KeyError:
             from ironbird.errors import close_match
+
             hint = close_match(name, self._index)
-            raise KeyError(f"unknown signal {name!r}" + (f"; did you mean {hint!r}?" if hint else "")) from None
+            raise KeyError(
+                f"unknown signal {name!r}" + (f"; did you mean {hint!r}?" if hint else "")
+            ) from None
 
     def __getitem__(self, name: str) -> float:
         return float(self.array[self.index(name)])
@@ -60,9 +63,15 @@ class Model:
     >>> m.outputs["rod_position_m"]         # doctest: +SKIP
     """
 
-    def __init__(self, params: ParameterSet | None = None, level: str = "full", rod_position_m: float = 0.0,
-                 fault_maps: Iterable[str] = FAULT_MAPS) -> None:
+    def __init__(
+        self,
+        params: ParameterSet | None = None,
+        level: str = "full",
+        rod_position_m: float = 0.0,
+        fault_maps: Iterable[str] = FAULT_MAPS,
+    ) -> None:
         from ironbird.params import load_params
+
         self.params = params if params is not None else load_params()
         self.level = get_level(level)
         self.coefficients = build_coefficients(self.params, self.level, fault_maps)
@@ -92,7 +101,7 @@ class Model:
         self.x[L.S_XS] = rod_position_m
         self.x[L.S_POS_SP] = rod_position_m
         self.x[L.S_BACKLASH] = self.params["kinematics.rod_end_backlash_m"]
-        self.x[L.S_EL_PREV] = 0.0          # at rest: the attachment is unloaded
+        self.x[L.S_EL_PREV] = 0.0  # at rest: the attachment is unloaded
         for s in (L.S_TW, L.S_TH, L.S_TP):
             self.x[s] = self.params["thermal.ambient_temperature_k"]
         self.u[:] = 0.0
@@ -101,16 +110,24 @@ class Model:
             self.u[L.INPUT_NAMES.index(name)] = value
         for name, value in self.level.fault_inputs:
             self.u[L.INPUT_NAMES.index(name)] = value
-        self.x[L.S_U0:L.S_U0 + L.N_INPUTS] = self.u
+        self.x[L.S_U0 : L.S_U0 + L.N_INPUTS] = self.u
         self.y[:] = 0.0
 
     def _surface_angle_for(self, x_r: float) -> float:
         c = self.coefficients
-        lo, hi = self.params["kinematics.min_surface_angle_rad"], self.params["kinematics.max_surface_angle_rad"]
+        lo, hi = (
+            self.params["kinematics.min_surface_angle_rad"],
+            self.params["kinematics.max_surface_angle_rad"],
+        )
         if self.level.flags[L.F_POLY]:
-            f = lambda b: rod_position_poly(b, c[L.C_P1], c[L.C_P2], c[L.C_P3], c[L.C_P4]) - x_r
+
+            def f(b: float) -> float:
+                return float(rod_position_poly(b, c[L.C_P1], c[L.C_P2], c[L.C_P3], c[L.C_P4]) - x_r)
         else:
-            f = lambda b: float(exact_rod_position(b, c[L.C_ES], c[L.C_RS], c[L.C_BETA0])[0]) - x_r
+
+            def f(b: float) -> float:
+                return float(exact_rod_position(b, c[L.C_ES], c[L.C_RS], c[L.C_BETA0])[0]) - x_r
+
         if f(lo) * f(hi) > 0:
             raise ValueError(f"initial rod position {x_r!r} m is outside the linkage range")
         return brentq(f, lo, hi, xtol=1e-15)
@@ -122,8 +139,14 @@ class Model:
     def run(self, inputs: np.ndarray) -> np.ndarray:
         """Run one step per row of ``inputs`` (n, N_INPUTS); returns the (n, N_OUTPUTS) record."""
         out = np.empty((inputs.shape[0], L.N_OUTPUTS))
-        D.run(self.x, self.ks, np.ascontiguousarray(inputs, dtype=np.float64),
-                   self.coefficients, self.flags, out)
+        D.run(
+            self.x,
+            self.ks,
+            np.ascontiguousarray(inputs, dtype=np.float64),
+            self.coefficients,
+            self.flags,
+            out,
+        )
         return out
 
     def stored_energy(self) -> float:
@@ -131,9 +154,11 @@ class Model:
 
     def status_counts(self) -> dict[str, int]:
         """Event counters of the run (steps, rejected inputs, saturations, contacts)."""
-        return {n: int(self.ks[i]) for i, n in enumerate(L.KSTATE_NAMES)
-                if n != "prbs" and not n.endswith("_countdown")}
+        return {
+            n: int(self.ks[i])
+            for i, n in enumerate(L.KSTATE_NAMES)
+            if n != "prbs" and not n.endswith("_countdown")
+        }
 
     def energy_breakdown(self) -> dict[str, float]:
-        return {n: float(self.x[i]) for i, n in enumerate(L.STATE_NAMES)
-                if L.S_E_DC <= i <= L.S_E_LOAD}
+        return {n: float(self.x[i]) for i, n in enumerate(L.STATE_NAMES) if L.S_E_DC <= i <= L.S_E_LOAD}

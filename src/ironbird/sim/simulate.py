@@ -20,16 +20,20 @@ if TYPE_CHECKING:
     from ironbird.scenarios import Scenario
 
 
-def energy_balance(e_dc: float, losses: float, stored_start: float, stored_end: float, load_work: float,
-                   dc_throughput: float) -> float:
+def energy_balance(
+    e_dc: float, losses: float, stored_start: float, stored_end: float, load_work: float, dc_throughput: float
+) -> float:
     """Relative closing error of E_dc = losses + delta(stored) + W_load, over the DC throughput."""
     residual = e_dc - (losses + (stored_end - stored_start) + load_work)
     return abs(residual) / max(dc_throughput, 1e-12)
 
 
-def simulate(scenario: str | os.PathLike[str] | Scenario,
-             params: ParameterSet | str | os.PathLike[str] | None = None, level: str = "full",
-             overrides: Iterable[str] = ()) -> Results:
+def simulate(
+    scenario: str | os.PathLike[str] | Scenario,
+    params: ParameterSet | str | os.PathLike[str] | None = None,
+    level: str = "full",
+    overrides: Iterable[str] = (),
+) -> Results:
     """Run a scenario (name, path or Scenario) on the real-time model; returns Results."""
     from ironbird.params import load_params
     from ironbird.results import Results
@@ -41,10 +45,10 @@ def simulate(scenario: str | os.PathLike[str] | Scenario,
         params = load_params(params, overrides)
     elif overrides:
         params = params.with_overrides(list(overrides))
-    scenario.check_params(params)   # InputError before any compilation or allocation
+    scenario.check_params(params)  # InputError before any compilation or allocation
     model = Model(params, level, rod_position_m=float(scenario.initial.get("rod_position_m", 0.0)))
     inputs = scenario.inputs(model.step_rate_hz)
-    for name, value in model.level.fault_inputs:      # V15-V22: the level's fault, held on
+    for name, value in model.level.fault_inputs:  # V15-V22: the level's fault, held on
         inputs[:, L.INPUT_NAMES.index(name)] = value
     stored0 = model.stored_energy()
     t0 = time.perf_counter()
@@ -55,8 +59,14 @@ def simulate(scenario: str | os.PathLike[str] | Scenario,
     breakdown = model.energy_breakdown()
     stored1 = model.stored_energy()
     losses = sum(v for k, v in breakdown.items() if k not in ("e_dc", "e_load"))
-    balance = energy_balance(breakdown["e_dc"], losses, stored0, stored1, breakdown["e_load"],
-                             float(np.sum(np.abs(out[:, L.Y_PDC])) * dt))
+    balance = energy_balance(
+        breakdown["e_dc"],
+        losses,
+        stored0,
+        stored1,
+        breakdown["e_load"],
+        float(np.sum(np.abs(out[:, L.Y_PDC])) * dt),
+    )
     fit = lever_arm_fit(params)
     signals = {name: out[:, i] for i, name in enumerate(L.OUTPUT_NAMES)}
     units = dict(zip(L.OUTPUT_NAMES, L.OUTPUT_UNITS))
@@ -64,18 +74,27 @@ def simulate(scenario: str | os.PathLike[str] | Scenario,
         signals["input_" + name] = inputs[:, i]
         units["input_" + name] = unit
     metadata = {
-        "scenario": scenario.to_dict(), "scenario_name": scenario.name,
+        "scenario": scenario.to_dict(),
+        "scenario_name": scenario.name,
         "key_signals": list(scenario.key_signals),
-        "level": model.level.name, "version": model.level.version,
-        "states": len(model.level.states), "state_names": list(model.level.states),
-        "step_rate_hz": model.step_rate_hz, "steps": n,
-        "parameters": params.to_nested(), "parameter_source": str(params.source),
+        "level": model.level.name,
+        "version": model.level.version,
+        "states": len(model.level.states),
+        "state_names": list(model.level.states),
+        "step_rate_hz": model.step_rate_hz,
+        "steps": n,
+        "parameters": params.to_nested(),
+        "parameter_source": str(params.source),
         "parameter_overrides": list(params.overrides),
         "status_counts": model.status_counts(),
         "energy_j": {**breakdown, "stored_start": stored0, "stored_end": stored1},
-        "energy_balance_relative_error": balance, "wall_s": wall,
-        "lever_arm_fit": {"max_relative_error": fit.max_relative_error,
-                          "rms_error_m": fit.rms_error_m, "ratio": fit.lever_arm_ratio},
+        "energy_balance_relative_error": balance,
+        "wall_s": wall,
+        "lever_arm_fit": {
+            "max_relative_error": fit.max_relative_error,
+            "rms_error_m": fit.rms_error_m,
+            "ratio": fit.lever_arm_ratio,
+        },
         "ironbird_version": __version__,
     }
     return Results(np.arange(n) * dt, signals, units, metadata)

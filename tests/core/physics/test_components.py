@@ -24,10 +24,12 @@ def test_park_inverts_inverse_park_and_has_no_homopolar_part():
 
 
 def test_amplitude_invariant_phase_currents():
-    a, b, c = inverse_park(0.0, 2.0, 1.0, 0.0)        # q current at angle 0: i_a = -... sin
+    a, b, c = inverse_park(0.0, 2.0, 1.0, 0.0)  # q current at angle 0: i_a = -... sin
     assert max(abs(a), abs(b), abs(c)) <= 2.0 + 1e-12
-    amps = [max(abs(v) for v in inverse_park(0.0, 2.0, math.cos(t), math.sin(t)))
-            for t in np.linspace(0, 2 * math.pi, 3601)]
+    amps = [
+        max(abs(v) for v in inverse_park(0.0, 2.0, math.cos(t), math.sin(t)))
+        for t in np.linspace(0, 2 * math.pi, 3601)
+    ]
     assert max(amps) == pytest.approx(2.0, rel=1e-6)
 
 
@@ -35,10 +37,10 @@ def test_torque_and_back_emf_follow_the_dq_equations():
     p, psi, ld, lq = 3, 0.154, 2e-3, 3e-3
     assert torque(0.0, 10.0, ld, ld, psi, 0.0, 0.0, 0.0, p) == pytest.approx(1.5 * p * psi * 10.0)
     assert torque(-2.0, 10.0, ld, lq, psi, 0.0, 0.0, 0.0, p) == pytest.approx(
-        1.5 * p * (psi * 10 + (ld - lq) * -20))
+        1.5 * p * (psi * 10 + (ld - lq) * -20)
+    )
     # at zero current and v = 0 the q current is driven by the back-EMF p*omega*psi
-    did, diq = dq_derivatives(0.0, 0.0, 0.0, 0.0, 100.0, 1.0, ld, lq, psi, 0.0, 0.0, 0.0, p,
-                              1 / ld, 1 / lq)
+    did, diq = dq_derivatives(0.0, 0.0, 0.0, 0.0, 100.0, 1.0, ld, lq, psi, 0.0, 0.0, 0.0, p, 1 / ld, 1 / lq)
     assert did == 0.0 and diq == pytest.approx(-p * 100.0 * psi / lq)
 
 
@@ -48,11 +50,13 @@ def test_torque_is_the_back_emf_power_over_speed_with_a_perturbed_magnet_flux():
     p, ld, lq, w = 3, 2e-3, 3e-3, 50.0
     psi_d, psi_q, dpsi_d, dpsi_q = 0.16, 0.01, -0.004, 0.02
     i_d, i_q = 1.5, 7.0
-    did0, diq0 = dq_derivatives(0.0, 0.0, i_d, i_q, 0.0, 1.0, ld, lq, psi_d, psi_q, dpsi_d,
-                                dpsi_q, p, 1 / ld, 1 / lq)
-    did, diq = dq_derivatives(0.0, 0.0, i_d, i_q, w, 1.0, ld, lq, psi_d, psi_q, dpsi_d, dpsi_q,
-                              p, 1 / ld, 1 / lq)
-    emf_d, emf_q = -(did - did0) * ld, -(diq - diq0) * lq        # speed-dependent voltage terms
+    did0, diq0 = dq_derivatives(
+        0.0, 0.0, i_d, i_q, 0.0, 1.0, ld, lq, psi_d, psi_q, dpsi_d, dpsi_q, p, 1 / ld, 1 / lq
+    )
+    did, diq = dq_derivatives(
+        0.0, 0.0, i_d, i_q, w, 1.0, ld, lq, psi_d, psi_q, dpsi_d, dpsi_q, p, 1 / ld, 1 / lq
+    )
+    emf_d, emf_q = -(did - did0) * ld, -(diq - diq0) * lq  # speed-dependent voltage terms
     p_emf = 1.5 * (emf_d * i_d + emf_q * i_q)
     t = torque(i_d, i_q, ld, lq, psi_d, psi_q, dpsi_d, dpsi_q, p)
     assert t * w == pytest.approx(p_emf, rel=1e-12)
@@ -94,7 +98,7 @@ def test_dc_power_is_terminal_power_plus_iron_losses():
 
 def test_pi_anti_windup_freezes_the_integrator_in_saturation():
     u, integ, sat = pi_step(10.0, 0.9, 1.0, 100.0, 1e-3, 1.0)
-    assert sat and u == 1.0 and integ == 0.9          # frozen, error pushes further
+    assert sat and u == 1.0 and integ == 0.9  # frozen, error pushes further
     u, integ, sat = pi_step(-0.5, 0.9, 1.0, 100.0, 1e-3, 1.0)
     assert not sat and integ == pytest.approx(0.9 - 0.05)
     u, integ, sat = pi_step(0.1, 0.0, 2.0, 10.0, 0.01, 5.0)
@@ -103,6 +107,7 @@ def test_pi_anti_windup_freezes_the_integrator_in_saturation():
 
 def test_biquad_matches_scipy_lfilter():
     from scipy import signal
+
     b, a = signal.butter(2, 300.0, fs=12000.0)
     x = np.random.default_rng(3).normal(size=500)
     ref = signal.lfilter(b, a, x)
@@ -114,11 +119,17 @@ def test_biquad_matches_scipy_lfilter():
     assert np.allclose(out, ref, atol=1e-12)
 
 
-@pytest.mark.parametrize("pos,acc,expected", [
-    (1.0, 5.0, (0.0, 1)), (1.0, -5.0, (-5.0, 1)),      # Table 4, positive endstop
-    (-1.0, 5.0, (5.0, -1)), (-1.0, -5.0, (0.0, -1)),   # negative endstop
-    (0.0, 5.0, (5.0, 0)), (0.0, -5.0, (-5.0, 0)),      # free
-])
+@pytest.mark.parametrize(
+    "pos,acc,expected",
+    [
+        (1.0, 5.0, (0.0, 1)),
+        (1.0, -5.0, (-5.0, 1)),  # Table 4, positive endstop
+        (-1.0, 5.0, (5.0, -1)),
+        (-1.0, -5.0, (0.0, -1)),  # negative endstop
+        (0.0, 5.0, (5.0, 0)),
+        (0.0, -5.0, (-5.0, 0)),  # free
+    ],
+)
 def test_endstop_acceleration_logic_table_4(pos, acc, expected):
     assert limit_acceleration(pos, acc, -1.0, 1.0) == expected
 
@@ -158,5 +169,5 @@ def test_quantize_and_prbs():
         reg, b = prbs_next(reg)
         bits.append(b)
     assert set(bits) == {-1.0, 1.0}
-    assert abs(np.mean(bits)) < 0.1                     # balanced sequence
-    assert 0 < reg < 2 ** 31
+    assert abs(np.mean(bits)) < 0.1  # balanced sequence
+    assert 0 < reg < 2**31

@@ -2,7 +2,14 @@
 
 import pytest
 
-from ironbird.core.physics.friction import MODE_AIDING, MODE_OPPOSING, MODE_STICK, MODE_TRANSITION, dynamic_friction, karnopp
+from ironbird.core.physics.friction import (
+    MODE_AIDING,
+    MODE_OPPOSING,
+    MODE_STICK,
+    MODE_TRANSITION,
+    dynamic_friction,
+    karnopp,
+)
 
 ETA_D, ETA_I, T_NLD, T_NDB = 0.9, 0.8, 0.1, 0.15
 W0 = 1.0
@@ -10,7 +17,7 @@ W0 = 1.0
 
 @pytest.mark.parametrize("s", [1.0, -1.0])
 def test_opposing_region_formula(s):
-    t_ds = 2.0 * s                       # load torque against the motion
+    t_ds = 2.0 * s  # load torque against the motion
     t_f, mode = dynamic_friction(s, t_ds, ETA_D, ETA_I, T_NLD, T_NDB)
     assert mode == MODE_OPPOSING
     assert t_f == pytest.approx((1 / ETA_D - 1) * t_ds + T_NLD * s)
@@ -20,7 +27,7 @@ def test_opposing_region_formula(s):
 
 @pytest.mark.parametrize("s", [1.0, -1.0])
 def test_aiding_region_formula(s):
-    t_ds = -2.0 * s                      # load pushes in the direction of motion
+    t_ds = -2.0 * s  # load pushes in the direction of motion
     t_f, mode = dynamic_friction(s, t_ds, ETA_D, ETA_I, T_NLD, T_NDB)
     assert mode == MODE_AIDING
     assert t_f == pytest.approx((ETA_I - 1) * t_ds + T_NDB * ETA_I * s)
@@ -53,17 +60,17 @@ def test_friction_always_opposes_motion_when_sliding():
 
 
 def test_sticks_while_net_torque_below_static_limit_and_friction_is_reactive():
-    for t_a in (-0.11, -0.05, 0.0, 0.05, 0.11):        # below 1.2 * T_NLD = 0.12
+    for t_a in (-0.11, -0.05, 0.0, 0.05, 0.11):  # below 1.2 * T_NLD = 0.12
         t_f, stick, mode = karnopp(0.3, t_a, 0.0, W0, ETA_D, ETA_I, T_NLD, T_NDB, 1.2, 0.0, True)
         assert stick and mode == MODE_STICK
-        assert t_f == t_a                              # equals the net torque, never more
+        assert t_f == t_a  # equals the net torque, never more
 
 
 def test_breaks_away_above_static_limit_with_limit_torque():
     t_f, stick, mode = karnopp(0.0, 0.13, 0.0, W0, ETA_D, ETA_I, T_NLD, T_NDB, 1.2, 0.0, True)
-    assert not stick and mode == MODE_TRANSITION     # tau = 0 is the opposing/transition border
+    assert not stick and mode == MODE_TRANSITION  # tau = 0 is the opposing/transition border
     assert t_f == pytest.approx(1.2 * T_NLD)
-    assert 0.13 - t_f > 0.0                            # net torque left to accelerate
+    assert 0.13 - t_f > 0.0  # net torque left to accelerate
 
 
 def test_backdriving_starts_exactly_beyond_t_ndb():

@@ -8,8 +8,8 @@ actuator a runs exactly the code ``Model.step_n`` runs and gives bit-identical r
 allocated.  A real-time frame is ``batch_step_n(..., 24)`` (2 ms at 12 kHz).
 """
 
-from ironbird.core.jit import kernel
 from ironbird.core.drivers.run import step_n
+from ironbird.core.jit import kernel
 
 
 @kernel

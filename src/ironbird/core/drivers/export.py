@@ -27,9 +27,15 @@ from ironbird.core.drivers import run as K
 from ironbird.core.jit import native_entry
 
 #: argument order of the entry after (retptr, excinfo), and the element type behind each pointer
-ARGUMENTS = (("x", "double", L.N_STATES), ("ks", "int64_t", L.N_KSTATES),
-             ("u", "double", L.N_INPUTS), ("c", "double", L.N_COEFFS),
-             ("fl", "int64_t", L.N_FLAGS), ("y", "double", L.N_OUTPUTS), ("n", "int64_t", None))
+ARGUMENTS = (
+    ("x", "double", L.N_STATES),
+    ("ks", "int64_t", L.N_KSTATES),
+    ("u", "double", L.N_INPUTS),
+    ("c", "double", L.N_COEFFS),
+    ("fl", "int64_t", L.N_FLAGS),
+    ("y", "double", L.N_OUTPUTS),
+    ("n", "int64_t", None),
+)
 
 #: return codes of Numba's native calling convention that mean "returned normally"
 #: (a function returning None reports RETCODE_NONE)
@@ -39,14 +45,20 @@ _F64P = types.CPointer(types.float64)
 _I64P = types.CPointer(types.int64)
 SIGNATURE = types.void(_F64P, _I64P, _F64P, _F64P, _I64P, _F64P, types.int64)
 
-_NS, _NK, _NI, _NC, _NF, _NO = (L.N_STATES, L.N_KSTATES, L.N_INPUTS, L.N_COEFFS, L.N_FLAGS,
-                                L.N_OUTPUTS)
+_NS, _NK, _NI, _NC, _NF, _NO = (L.N_STATES, L.N_KSTATES, L.N_INPUTS, L.N_COEFFS, L.N_FLAGS, L.N_OUTPUTS)
 
 
 def _step_n_pointers(xp, kp, up, cp, fp, yp, n):
     """step_n on arrays given as raw pointers: n steps with the inputs u held."""
-    K.step_n(carray(xp, (_NS,)), carray(kp, (_NK,)), carray(up, (_NI,)), carray(cp, (_NC,)),
-             carray(fp, (_NF,)), carray(yp, (_NO,)), n)
+    K.step_n(
+        carray(xp, (_NS,)),
+        carray(kp, (_NK,)),
+        carray(up, (_NI,)),
+        carray(cp, (_NC,)),
+        carray(fp, (_NF,)),
+        carray(yp, (_NO,)),
+        n,
+    )
 
 
 def compile_step_n_entry():

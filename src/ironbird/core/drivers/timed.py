@@ -22,9 +22,9 @@ from ironbird.core.clock import read_cycles
 from ironbird.core.jit import kernel
 from ironbird.core.step import guard, step
 
-HIST_LINEAR = 128            # 1 ns bins below this
-HIST_SUB = 64                # bins per octave above it
-HIST_OCTAVES = 40            # up to 2^47 ns (~39 h); larger values land in the last bin
+HIST_LINEAR = 128  # 1 ns bins below this
+HIST_SUB = 64  # bins per octave above it
+HIST_OCTAVES = 40  # up to 2^47 ns (~39 h); larger values land in the last bin
 N_HIST_BINS = HIST_LINEAR + HIST_SUB * HIST_OCTAVES
 A_COUNT, A_SUM, A_MAX, A_MIN, A_SUMSQ = 0, 1, 2, 3, 4
 N_ACC = 5
@@ -45,7 +45,7 @@ def hist_index(v):
         if v < 0.0:
             return 0
         return int(v)
-    m, e = math.frexp(v)              # v = m 2^e, 0.5 <= m < 1, e >= 8
+    m, e = math.frexp(v)  # v = m 2^e, 0.5 <= m < 1, e >= 8
     i = HIST_LINEAR + (e - 8) * HIST_SUB + int((2.0 * m - 1.0) * HIST_SUB)
     if i >= N_HIST_BINS:
         return N_HIST_BINS - 1
@@ -154,7 +154,7 @@ def timed_batch_step_n(X, KS, U, C, FL, Y, n, cyc):
             step(x, ks, u, c, fl, y)
             t1 = read_cycles()
             cyc[a, k] = t1 - t0
-        guard(x, ks, y, c, th0, b0, xs0)        # once per frame, outside the per-step TET
+        guard(x, ks, y, c, th0, b0, xs0)  # once per frame, outside the per-step TET
     return read_cycles() - t_start
 
 

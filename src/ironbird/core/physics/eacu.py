@@ -19,11 +19,12 @@ starting at ``k0`` (order: ``EK_*``).
 """
 
 from ironbird.core import layout as L
-from ironbird.core.physics.controller import biquad, first_order, pi_step
 from ironbird.core.jit import inline_kernel, kernel
+from ironbird.core.physics.controller import biquad, first_order, pi_step
 
-(E_INT_POS, E_INT_SPD, E_INT_IQ, E_INT_ID, E_AA1, E_AA2, E_SM1, E_POS_SP, E_SPD_CMD, E_SPD_REF,
- E_IQ_CMD) = range(11)
+(E_INT_POS, E_INT_SPD, E_INT_IQ, E_INT_ID, E_AA1, E_AA2, E_SM1, E_POS_SP, E_SPD_CMD, E_SPD_REF, E_IQ_CMD) = (
+    range(11)
+)
 N_E = 11
 EK_SP, EK_POS, EK_SPD = 0, 1, 2
 
@@ -56,17 +57,51 @@ def speed_feedback(e, e0, c, w_meas, sampled):
     """Anti-aliased speed feedback [rad/s] (the measured speed itself when not sampled)."""
     if not sampled:
         return w_meas
-    w_fb, e[e0 + E_AA1], e[e0 + E_AA2] = biquad(w_meas, e[e0 + E_AA1], e[e0 + E_AA2],
-                                                c[L.C_AA_B0], c[L.C_AA_B1], c[L.C_AA_B2],
-                                                c[L.C_AA_A1], c[L.C_AA_A2])
+    w_fb, e[e0 + E_AA1], e[e0 + E_AA2] = biquad(
+        w_meas,
+        e[e0 + E_AA1],
+        e[e0 + E_AA2],
+        c[L.C_AA_B0],
+        c[L.C_AA_B1],
+        c[L.C_AA_B2],
+        c[L.C_AA_A1],
+        c[L.C_AA_A2],
+    )
     return w_fb
 
 
 @inline_kernel
-def cascade_update(int_pos, int_spd, sm1, pos_sp, spd_cmd, spd_ref, iq_cmd, position_mode,
-                   current_mode, brake, sampled, pos_tick, spd_tick, speed_cmd, current_cmd, x_meas,
-                   w_fb, w_lim, i_lim, lead_k, k_x, ki_x, dt_pos, kp_w, ki_w, dt_spd, sm_b0, sm_b1,
-                   sm_a1):
+def cascade_update(
+    int_pos,
+    int_spd,
+    sm1,
+    pos_sp,
+    spd_cmd,
+    spd_ref,
+    iq_cmd,
+    position_mode,
+    current_mode,
+    brake,
+    sampled,
+    pos_tick,
+    spd_tick,
+    speed_cmd,
+    current_cmd,
+    x_meas,
+    w_fb,
+    w_lim,
+    i_lim,
+    lead_k,
+    k_x,
+    ki_x,
+    dt_pos,
+    kp_w,
+    ki_w,
+    dt_spd,
+    sm_b0,
+    sm_b1,
+    sm_a1,
+):
     """Position and speed loops on scalar state (speed mode when neither position_mode nor
     current_mode): returns the new
     (int_pos, int_spd, sm1, spd_cmd, spd_ref, iq_cmd, speed loop saturated)."""
@@ -81,8 +116,7 @@ def cascade_update(int_pos, int_spd, sm1, pos_sp, spd_cmd, spd_ref, iq_cmd, posi
     else:
         if position_mode:
             if pos_tick:
-                v_cmd, int_pos, _ = pi_step(pos_sp - x_meas, int_pos, k_x, ki_x, dt_pos,
-                                            w_lim * lead_k)
+                v_cmd, int_pos, _ = pi_step(pos_sp - x_meas, int_pos, k_x, ki_x, dt_pos, w_lim * lead_k)
                 spd_cmd = v_cmd / lead_k
         else:
             spd_cmd = min(max(speed_cmd, -w_lim), w_lim)
@@ -95,18 +129,48 @@ def cascade_update(int_pos, int_spd, sm1, pos_sp, spd_cmd, spd_ref, iq_cmd, posi
 
 
 @kernel
-def cascade(e, e0, c, mode, brake, sampled, pos_tick, spd_tick, speed_cmd, current_cmd, x_meas,
-            w_fb):
+def cascade(e, e0, c, mode, brake, sampled, pos_tick, spd_tick, speed_cmd, current_cmd, x_meas, w_fb):
     """Position and speed loops: update the held q-current demand. Returns True when the speed
     loop ran with its output saturated."""
-    (e[e0 + E_INT_POS], e[e0 + E_INT_SPD], e[e0 + E_SM1], e[e0 + E_SPD_CMD], e[e0 + E_SPD_REF],
-     e[e0 + E_IQ_CMD], isat) = cascade_update(
-        e[e0 + E_INT_POS], e[e0 + E_INT_SPD], e[e0 + E_SM1], e[e0 + E_POS_SP],
-        e[e0 + E_SPD_CMD], e[e0 + E_SPD_REF], e[e0 + E_IQ_CMD], mode == L.MODE_POSITION,
-        mode == L.MODE_CURRENT, brake, sampled, pos_tick,
-        spd_tick, speed_cmd, current_cmd, x_meas, w_fb, c[L.C_WLIM], c[L.C_ILIM], c[L.C_LEADK],
-        c[L.C_KX], c[L.C_KIX], c[L.C_DTPOS], c[L.C_KPW], c[L.C_KIW], c[L.C_DTSPD], c[L.C_SM_B0],
-        c[L.C_SM_B1], c[L.C_SM_A1])
+    (
+        e[e0 + E_INT_POS],
+        e[e0 + E_INT_SPD],
+        e[e0 + E_SM1],
+        e[e0 + E_SPD_CMD],
+        e[e0 + E_SPD_REF],
+        e[e0 + E_IQ_CMD],
+        isat,
+    ) = cascade_update(
+        e[e0 + E_INT_POS],
+        e[e0 + E_INT_SPD],
+        e[e0 + E_SM1],
+        e[e0 + E_POS_SP],
+        e[e0 + E_SPD_CMD],
+        e[e0 + E_SPD_REF],
+        e[e0 + E_IQ_CMD],
+        mode == L.MODE_POSITION,
+        mode == L.MODE_CURRENT,
+        brake,
+        sampled,
+        pos_tick,
+        spd_tick,
+        speed_cmd,
+        current_cmd,
+        x_meas,
+        w_fb,
+        c[L.C_WLIM],
+        c[L.C_ILIM],
+        c[L.C_LEADK],
+        c[L.C_KX],
+        c[L.C_KIX],
+        c[L.C_DTPOS],
+        c[L.C_KPW],
+        c[L.C_KIW],
+        c[L.C_DTSPD],
+        c[L.C_SM_B0],
+        c[L.C_SM_B1],
+        c[L.C_SM_A1],
+    )
     return isat
 
 
@@ -128,8 +192,21 @@ def voltage_demand(iq_cmd, int_iq, int_id, id_m, iq_m, w_fb, dq, kp_i, ff, p, ps
 @kernel
 def current_demand(e, e0, c, id_m, iq_m, w_fb, dq):
     """dq voltage demand [V] of the current loop: (v_d, v_q, error_d, error_q)."""
-    return voltage_demand(e[e0 + E_IQ_CMD], e[e0 + E_INT_IQ], e[e0 + E_INT_ID], id_m, iq_m, w_fb,
-                          dq, c[L.C_KPI], c[L.C_FF], c[L.C_P], c[L.C_PSI], c[L.C_LD], c[L.C_LQ])
+    return voltage_demand(
+        e[e0 + E_IQ_CMD],
+        e[e0 + E_INT_IQ],
+        e[e0 + E_INT_ID],
+        id_m,
+        iq_m,
+        w_fb,
+        dq,
+        c[L.C_KPI],
+        c[L.C_FF],
+        c[L.C_P],
+        c[L.C_PSI],
+        c[L.C_LD],
+        c[L.C_LQ],
+    )
 
 
 @kernel

@@ -24,13 +24,13 @@ import math
 
 from ironbird.core.jit import kernel
 
-K_BOLTZMANN_EV = 8.617333262e-5      # eV/K
+K_BOLTZMANN_EV = 8.617333262e-5  # eV/K
 
-TTS_NF = 16       # shorted-fraction grid points (ironbird.faults.tts_map.N_FRACTION)
-TTS_NW = 32       # electrical-speed grid points
+TTS_NF = 16  # shorted-fraction grid points (ironbird.faults.tts_map.N_FRACTION)
+TTS_NW = 32  # electrical-speed grid points
 TTS_NV = 8
-ECC_NE = 10       # severity grid points (ironbird.faults.eccentricity_map.N_SEVERITY)
-ECC_NC = 6        # Fourier coefficients per severity (mean and 2nd harmonic of dpsi_d, dpsi_q)
+ECC_NE = 10  # severity grid points (ironbird.faults.eccentricity_map.N_SEVERITY)
+ECC_NC = 6  # Fourier coefficients per severity (mean and 2nd harmonic of dpsi_d, dpsi_q)
 ECC_EMAX = 0.9
 TWO_PI = 6.283185307179586
 SQRT3_2 = 0.8660254037844386
@@ -70,7 +70,7 @@ def tts_gains(c, base, w_frac, w_max, omega_e, omega_max):
     g5 = w00 * c[r00 + 5] + w01 * c[r01 + 5] + w10 * c[r10 + 5] + w11 * c[r11 + 5]
     g6 = w00 * c[r00 + 6] + w01 * c[r01 + 6] + w10 * c[r10 + 6] + w11 * c[r11 + 6]
     g7 = w00 * c[r00 + 7] + w01 * c[r01 + 7] + w10 * c[r10 + 7] + w11 * c[r11 + 7]
-    if omega_e < 0.0:           # G(-w) = conj(G(w))
+    if omega_e < 0.0:  # G(-w) = conj(G(w))
         return g0, -g1, g2, -g3, g4, g5, g6, -g7
     return g0, g1, g2, g3, g4, g5, g6, g7
 
@@ -117,8 +117,12 @@ def eccentricity_flux(c, base, severity, cos_e, sin_e):
     b_s = w0 * c[r0 + 5] + fi * c[r1 + 5]
     c2 = cos_e * cos_e - sin_e * sin_e
     s2 = 2.0 * sin_e * cos_e
-    return (a0 + ac * c2 + a_s * s2, b0 + bc * c2 + b_s * s2,
-            2.0 * (a_s * c2 - ac * s2), 2.0 * (b_s * c2 - bc * s2))
+    return (
+        a0 + ac * c2 + a_s * s2,
+        b0 + bc * c2 + b_s * s2,
+        2.0 * (a_s * c2 - ac * s2),
+        2.0 * (b_s * c2 - bc * s2),
+    )
 
 
 @kernel
@@ -135,11 +139,11 @@ def open_switch_correction(v_a, v_b, v_c, i_a, i_b, i_c, switch, v_dc, cos_e, si
     upper = (switch & 1) == 1
     if k == 0:
         v_k, i_k, ck, sk = v_a, i_a, cos_e, sin_e
-    elif k == 1:   # theta - 2 pi/3
+    elif k == 1:  # theta - 2 pi/3
         v_k, i_k = v_b, i_b
         ck = -0.5 * cos_e + SQRT3_2 * sin_e
         sk = -0.5 * sin_e - SQRT3_2 * cos_e
-    else:          # theta + 2 pi/3
+    else:  # theta + 2 pi/3
         v_k, i_k = v_c, i_c
         ck = -0.5 * cos_e - SQRT3_2 * sin_e
         sk = -0.5 * sin_e + SQRT3_2 * cos_e

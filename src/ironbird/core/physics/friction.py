@@ -49,8 +49,7 @@ def dynamic_friction(s, t_ds, eta_d, eta_i, t_nld, t_ndb):
 
 
 @kernel
-def karnopp(omega, t_a, t_ds, omega0, eta_d, eta_i, t_nld, t_ndb, stiction, extra_coulomb,
-            load_dependent):
+def karnopp(omega, t_a, t_ds, omega0, eta_d, eta_i, t_nld, t_ndb, stiction, extra_coulomb, load_dependent):
     """Friction torque at the screw, Karnopp stick/slip with load-dependent friction.
 
     omega   rotor speed [rad/s];  t_a  net active torque without friction [N*m]

@@ -39,8 +39,7 @@ INV_SQRT3 = 0.5773502691896258
 
 
 @kernel
-def dq_derivatives(v_d, v_q, i_d, i_q, omega, r, l_d, l_q, psi_d, psi_q, dpsi_d, dpsi_q, p,
-                   inv_ld, inv_lq):
+def dq_derivatives(v_d, v_q, i_d, i_q, omega, r, l_d, l_q, psi_d, psi_q, dpsi_d, dpsi_q, p, inv_ld, inv_lq):
     """Current derivatives [A/s] of the dq model.
 
     psi_d, psi_q: magnet flux linkage in dq (healthy: psi, 0); dpsi_d, dpsi_q their derivatives

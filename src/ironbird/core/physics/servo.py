@@ -30,8 +30,7 @@ N_SV_STATES = 5
 SK_STEPS, SK_NONFINITE, SK_CLAMPED, SK_RATE = 0, 1, 2, 3
 N_SV_KSTATES = 4
 SERVO_KSTATE_NAMES = ("steps", "nonfinite_inputs", "clamped_inputs", "rate_limited_steps")
-(SP_ORDER, SP_WN, SP_ZETA, SP_RATE, SP_MIN, SP_MAX, SP_ETA, SP_IDLE, SP_DT,
- SP_LOAD_MAX) = range(10)
+(SP_ORDER, SP_WN, SP_ZETA, SP_RATE, SP_MIN, SP_MAX, SP_ETA, SP_IDLE, SP_DT, SP_LOAD_MAX) = range(10)
 N_SV_PARAMS = 10
 SU_CMD, SU_LOAD = 0, 1
 N_SV_INPUTS = 2

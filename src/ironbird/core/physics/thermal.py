@@ -13,8 +13,7 @@ from ironbird.core.jit import kernel
 
 
 @kernel
-def thermal_derivatives(t_w, t_h, t_p, p_cu, p_fe, p_cond, t_ext, inv_cw, g_wh, inv_ch, g_ha,
-                        inv_cp, g_pa):
+def thermal_derivatives(t_w, t_h, t_p, p_cu, p_fe, p_cond, t_ext, inv_cw, g_wh, inv_ch, g_ha, inv_cp, g_pa):
     """Temperature derivatives [K/s]; inv_c* = 1/C [K/J], g_* = 1/R thermal conductances [W/K]."""
     q_wh = (t_w - t_h) * g_wh
     dtw = (p_cu - q_wh) * inv_cw
