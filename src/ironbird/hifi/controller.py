@@ -1,14 +1,15 @@
 """The digital EACU, sampled at its true rates with zero-order hold (section 3.4, 5.4).
 
 The controller is digital in reality, so it is the real-time model's own EACU
-(``ironbird.core.physics.eacu``, called here on this model's state arrays, full level):
-setpoint sampling at 200 Hz, position P-I at 500 Hz, speed P-I at 1.5 kHz behind the anti-alias
-biquad (run every current-loop sample) and the smoothing filter, dq current P-I at 12 kHz with
-back-EMF/decoupling feedforward and conditional integration while the inverter limit is active, the hexagon limit, the brake inhibit.  It reuses
-the pure kernels of ``ironbird.core.physics.controller``/``sensors``/``motor``/``inverter``.  What
-differs is its input: the ADC samples the *sensor outputs* (LVDT demodulator, resolver tracking
-loop, current sensors), not the true states, with the same quantisation and PRBS noise (drawn in
-the same order, so a hifi and a real-time run with the same seed see the same noise sequence).
+(``ironbird.core.physics.eacu``, called here on this model's state arrays, full level): setpoint
+sampling at 200 Hz, position P-I at 500 Hz, speed P-I at 1.5 kHz behind the anti-alias biquad (run
+every current-loop sample) and the smoothing filter, dq current P-I at 12 kHz with
+back-EMF/decoupling feedforward and conditional integration while the inverter limit is active, the
+hexagon limit, the brake inhibit. It reuses the pure kernels of
+``ironbird.core.physics.controller``/``sensors``/``motor``/``inverter``. What differs is its input:
+the ADC samples the *sensor outputs* (LVDT demodulator, resolver tracking loop, current sensors),
+not the true states, with the same quantisation and PRBS noise (drawn in the same order, so a hifi
+and a real-time run with the same seed see the same noise sequence).
 """
 
 import math
