@@ -13,14 +13,15 @@ above it, except that ``ironbird`` (the public namespace, ``__init__.py``) conta
   0  python -m ironbird   ironbird.__main__
   1  command line         ironbird.cli: parse, call the library, print
   2  subcommands          analysis.cli_validation | campaign.cli | fmu.cli | link.cli | rt.cli
-  3  applications         analysis | bench | campaign | fmu | link
-                          (link serves a rig through the rt executive; bench times rt frames)
-  4  consumers of a model rt | hifi | io | plots | ironbird (the namespace: simulate, Model)
-  5  the model            sim: levels, coefficient packing, Model, simulate, batch runs
-  6  inputs and results   faults | scenarios | results
-  7  parameters           params (faults' maps are computed from a parameter set)
-  8  configuration files  config
-  9  foundations          errors | _version | core (the compiled kernels import nothing outside
+  3  benchmarks           bench (times the step, the rt frames and the link demo)
+  4  applications         analysis | campaign | fmu | link
+                          (link serves a rig through the rt executive)
+  5  consumers of a model rt | hifi | io | plots | ironbird (the namespace: simulate, Model)
+  6  the model            sim: levels, coefficient packing, Model, simulate, batch runs
+  7  inputs and results   faults | scenarios | results
+  8  parameters           params (faults' maps are computed from a parameter set)
+  9  configuration files  config
+ 10  foundations          errors | _version | core (the compiled kernels import nothing outside
                           ironbird.core: numpy, numba and math only, tests/core/test_boundary.py)
 
 Known exceptions are listed in ``EXCEPTIONS`` with their reason; an exception that no longer
@@ -47,7 +48,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "ironbird.link.cli",
         "ironbird.rt.cli",
     ),
-    ("ironbird.analysis", "ironbird.bench", "ironbird.campaign", "ironbird.fmu", "ironbird.link"),
+    ("ironbird.bench",),
+    ("ironbird.analysis", "ironbird.campaign", "ironbird.fmu", "ironbird.link"),
     ("ironbird.rt", "ironbird.hifi", "ironbird.io", "ironbird.plots", ROOT),
     ("ironbird.sim",),
     ("ironbird.faults", "ironbird.scenarios", "ironbird.results"),
