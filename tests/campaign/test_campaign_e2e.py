@@ -58,7 +58,7 @@ def test_labels_match_the_injected_faults(tiny_reference):
     assert list(records.columns[:3]) == ["run_id", "fault", "t_s"]
     assert list(records.columns[-3:]) == ["label_fault", "label_fault_active", "label_severity"]
     assert len(records) == 8 * 300 and (runs.status == "done").all()
-    by = dict(iter(records.groupby("fault", observed=True)))   # (pandas 3: no dict(GroupBy))
+    by = dict(iter(records.groupby("fault", observed=True)))  # (pandas 3: no dict(GroupBy))
     info = runs.set_index("fault")
     for fault, g in by.items():
         t, active, sev = g.t_s.to_numpy(), g.label_fault_active.to_numpy(), g.label_severity.to_numpy()
