@@ -66,6 +66,10 @@ def test_layout_indices_names_units_ranges_come_from_the_catalogue():
 def test_signal_entries_are_complete_and_consistent():
     from ironbird.fmu.exporter import si_exponents
 
+    # one name space for inputs and outputs (FMI variable names are unique; Results, plots and
+    # campaign records name a signal without saying which table it is in)
+    clash = {s.name for s in C.INPUTS} & {s.name for s in C.OUTPUTS}
+    assert not clash, clash
     for table in (C.INPUTS, C.OUTPUTS):
         assert len({s.name for s in table}) == len(table)
         assert len({s.icd for s in table}) == len(table)

@@ -140,7 +140,6 @@ def fmu_table() -> str:
     ins, outs = E.variable_names()
     discrete_in = ", ".join(f"`{s.name}`" for s in C.INPUTS if s.kind != "continuous")
     discrete_out = ", ".join(f"`{n}`" for s, n in zip(C.OUTPUTS, outs) if s.kind != "continuous")
-    renamed = ", ".join(f"`{n}`" for s, n in zip(C.OUTPUTS, outs) if n != s.name)
     rows = [
         _row(
             f"{E.VR_INPUT0} … {E.VR_INPUT0 + len(ins) - 1}",
@@ -153,10 +152,10 @@ def fmu_table() -> str:
         _row(
             f"{E.VR_OUTPUT0} … {E.VR_OUTPUT0 + len(outs) - 1}",
             "output",
-            "`core.catalog.OUTPUTS` in order.  FMI names must be unique: an output that shares "
-            f"its name with an input is prefixed `{E.OUTPUT_COLLISION_PREFIX}` ({renamed}); all "
-            f"other names are the catalogue's.  {discrete_out} are `discrete`, the others "
-            "`continuous`",
+            "`core.catalog.OUTPUTS` in order, with the catalogue's names (no output shares an "
+            "input's name, as FMI requires: the sampled setpoint, speed reference and current "
+            "demand are `position_setpoint_m`, `speed_reference_rad_s`, `current_demand_a`).  "
+            f"{discrete_out} are `discrete`, the others `continuous`",
         ),
         _row(
             E.VR_PARAM0,

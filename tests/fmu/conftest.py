@@ -25,15 +25,12 @@ N_SUB = 24
 
 def value_references(md, causality, names):
     """Value references of the exported FMU's variables of ``causality`` in the order of the
-    layout's ``names``, read from its modelDescription.xml (by name; an output that shares an
-    input's name carries the exporter's collision prefix)."""
-    from ironbird.fmu.exporter import OUTPUT_COLLISION_PREFIX
-
+    layout's ``names``, read from its modelDescription.xml (by name)."""
     found = {v.name: v.valueReference for v in md.modelVariables if v.causality == causality}
     assert len(found) == len(names), f"{len(found)} {causality}s in modelDescription.xml"
     vrs = []
     for n in names:
-        vr = found.get(n, found.get(OUTPUT_COLLISION_PREFIX + n))
+        vr = found.get(n)
         assert vr is not None, f"{causality} {n!r} missing from modelDescription.xml"
         vrs.append(vr)
     assert len(set(vrs)) == len(vrs)

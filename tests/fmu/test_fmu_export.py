@@ -49,12 +49,9 @@ def test_model_description_names_units_structure(export):
     inputs, outputs = by_causality["input"], by_causality["output"]
     assert [v.get("name") for v in inputs] == list(L.INPUT_NAMES)
     assert [v.get("name") for v in outputs] == list(variable_names()[1])
-    # layout names, except the three outputs whose name is also an input's
-    renamed = {n for n in L.OUTPUT_NAMES if n in L.INPUT_NAMES}
-    assert renamed == {"position_cmd_m", "speed_cmd_rad_s", "current_cmd_a"}
-    assert all(
-        f == (("output_" + n) if n in renamed else n) for n, f in zip(L.OUTPUT_NAMES, variable_names()[1])
-    )
+    # the catalogue's names, unique across inputs and outputs
+    assert variable_names() == (L.INPUT_NAMES, L.OUTPUT_NAMES)
+    assert len({v.get("name") for v in variables}) == len(variables)
     assert [v.find("Real").get("unit") for v in inputs] == list(L.INPUT_UNITS)
     assert [v.find("Real").get("unit") for v in outputs] == list(L.OUTPUT_UNITS)
     defined = {u.get("name") for u in root.find("UnitDefinitions")}

@@ -77,7 +77,7 @@ def test_current_loop_blocks_the_rotor_steps_1_a_and_imposes_1000_rpm_from_5_ms(
         layout.ROTOR_IMPOSED,
     ]
     assert sig(n, "imposed_speed_rad_s", 0.006)[0] == pytest.approx(1000 * 2 * np.pi / 60, abs=1e-3)
-    assert load_scenario(n).key_signals == ("i_q_a", "motor_torque_nm", "current_cmd_a")
+    assert load_scenario(n).key_signals == ("i_q_a", "motor_torque_nm", "current_demand_a")
 
 
 def test_speed_loop_pulses_2000_rpm_and_a_2_5_nm_shaft_load():
@@ -110,7 +110,12 @@ def test_position_loop_steps_half_a_millimetre_at_0_1_s_and_160_nm_at_0_3_s():
     x = sc.inputs(RATE_HZ)
     assert x[1199, POS] == 0.0 and x[1200, POS] == 0.0005
     assert x[3599, HINGE] == 0.0 and x[3600, HINGE] == 160.0
-    assert set(sc.key_signals) >= {"rod_position_m", "speed_cmd_rad_s", "rotor_speed_rad_s", "rod_force_n"}
+    assert set(sc.key_signals) >= {
+        "rod_position_m",
+        "speed_reference_rad_s",
+        "rotor_speed_rad_s",
+        "rod_force_n",
+    }
 
 
 def test_flight_profile_is_smooth_within_12_mm_with_hinge_moment_up_to_250_nm():

@@ -35,8 +35,8 @@ from ironbird.errors import InputError
 VALIDATION_SCENARIOS = ("current_loop", "speed_loop", "position_loop", "flight_profile", "full_stroke")
 SCENARIO_SIGNALS = {
     "current_loop": ("motor_torque_nm", "i_q_a", "i_a_a", "i_b_a", "i_c_a"),
-    "speed_loop": ("rotor_speed_rad_s", "speed_cmd_rad_s", "i_q_a", "motor_torque_nm", "i_a_a"),
-    "position_loop": ("rod_position_m", "speed_cmd_rad_s", "rotor_speed_rad_s", "rod_force_n", "i_q_a"),
+    "speed_loop": ("rotor_speed_rad_s", "speed_reference_rad_s", "i_q_a", "motor_torque_nm", "i_a_a"),
+    "position_loop": ("rod_position_m", "speed_reference_rad_s", "rotor_speed_rad_s", "rod_force_n", "i_q_a"),
     "flight_profile": (
         "surface_angle_rad",
         "rod_position_m",
@@ -47,7 +47,7 @@ SCENARIO_SIGNALS = {
     ),
     "full_stroke": ("surface_angle_rad", "rod_position_m", "rotor_speed_rad_s", "i_q_a"),
 }
-TIGHT = ("rod_position_m", "surface_angle_rad", "rotor_speed_rad_s", "speed_cmd_rad_s")
+TIGHT = ("rod_position_m", "surface_angle_rad", "rotor_speed_rad_s", "speed_reference_rad_s")
 GOALS = {
     "tight_nrmse": 0.02,
     "loose_nrmse": 0.05,

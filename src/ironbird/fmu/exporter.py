@@ -52,16 +52,20 @@ FAULT_INPUTS = tuple(n for n in L.INPUT_NAMES if any(f.input == n for f in C.FAU
 
 
 # ---- variable names ---------------------------------------------------------------------------------
-#: prefix of an output whose layout name is also an input's (FMI names are unique): the inputs keep
-#: the layout names, as the ICD's command signals; the mirror of Results' "input_" prefix
-OUTPUT_COLLISION_PREFIX = "output_"
-
-
 def variable_names() -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """FMI names of the inputs and of the outputs (layout names; see OUTPUT_COLLISION_PREFIX)."""
-    inputs = set(L.INPUT_NAMES)
-    outs = tuple(OUTPUT_COLLISION_PREFIX + n if n in inputs else n for n in L.OUTPUT_NAMES)
-    return L.INPUT_NAMES, outs
+    """FMI names of the inputs and of the outputs: the catalogue's names (``core.catalog``).
+
+    FMI names must be unique; the catalogue keeps input and output names apart (``tests/test_catalog.py``),
+    and an export stops here if a future entry breaks that."""
+    clash = sorted(set(L.INPUT_NAMES) & set(L.OUTPUT_NAMES))
+    if clash:
+        raise InputError(
+            "export-fmu",
+            "variable names",
+            "an input and an output share a name, which FMI forbids; rename one in core/catalog.py",
+            value=", ".join(clash),
+        )
+    return L.INPUT_NAMES, L.OUTPUT_NAMES
 
 
 # ---- units ------------------------------------------------------------------------------------------
@@ -637,7 +641,6 @@ def export_fmu(
         "fmi_parameters": [{k: v for k, v in p.items() if k != "apply"} for p in param_list],
         "supply_voltage_parameter": reason,
         "value_references": {"inputs": VR_INPUT0, "outputs": VR_OUTPUT0, "parameters": VR_PARAM0},
-        "renamed_outputs": {n: f for n, f in zip(L.OUTPUT_NAMES, variable_names()[1]) if n != f},
         "native": native,
     }
     with tempfile.TemporaryDirectory(prefix="ironbird_fmu_") as tmp:
