@@ -1,4 +1,4 @@
-"""``ironbird validate`` and ``ironbird calibrate`` subcommands.
+"""``ironbird validate``, ``ironbird calibrate`` and ``ironbird import-measured`` subcommands.
 
 Wire into ``ironbird.cli.build_parser`` with::
 
@@ -48,6 +48,35 @@ def cmd_calibrate(args) -> int:
     return 0
 
 
+def cmd_import_measured(args) -> int:
+    from ironbird.io import write_results
+    from ironbird.io.measured import import_measured
+
+    rec = import_measured(args.file, args.map, rate_hz=args.rate, progress=sys.stderr)
+    try:
+        path = write_results(rec, args.out)
+    except ValueError as exc:
+        from ironbird.errors import InputError
+
+        raise InputError(args.out, "--out", str(exc)) from None
+    rates = ", ".join(f"{k} {v:g} Hz" for k, v in rec.metadata["source_rate_hz"].items())
+    print(
+        f"{args.file}: {len(rec.names)} signals ({rates}) -> {rec.time_s.size} samples at "
+        f"{rec.metadata['rate_hz']:g} Hz, t = [{rec.time_s[0]:.6g}, {rec.time_s[-1]:.6g}] s"
+    )
+    for n in rec.names:
+        c = rec.metadata["channels"][n]
+        filled = rec.metadata["filled_samples"][n]
+        print(
+            f"  {n:28s} <- {c['channel']!r} [{c['unit']}] x {c['scale']:g} + {c['offset']:g}"
+            + (f", delay {c['delay_s']:g} s" if c["delay_s"] else "")
+            + (f", {filled} missing samples interpolated" if filled else "")
+            + f"   range [{float(rec[n].min()):.6g}, {float(rec[n].max()):.6g}] {rec.units[n]}"
+        )
+    print(f"wrote {path}")
+    return 0
+
+
 def register(subparsers) -> None:
     """Add the ``validate`` and ``calibrate`` subcommands to an argparse subparsers object."""
     s = subparsers.add_parser("validate", help="real-time model vs high-fidelity model (paper 6.2)")
@@ -90,3 +119,22 @@ def register(subparsers) -> None:
     s.add_argument("--out", metavar="F.toml", required=True, help="write the calibrated set here")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_calibrate)
+
+    s = subparsers.add_parser(
+        "import-measured",
+        help="a test-bench log (CSV, Parquet, .mat, TDMS, MDF4) as an ironbird record",
+        description="Read a measured-data file under a channel map (TOML: which channel is which "
+        "ironbird signal, its unit, offset/scale and the time base), convert to SI, resample to "
+        "the model's time base with anti-aliasing and write an ironbird record.",
+    )
+    s.add_argument("file", help="the measured-data file (.csv/.txt, .parquet, .mat, .tdms, .mf4)")
+    s.add_argument("--map", metavar="MAP.toml", required=True, help="the channel map")
+    s.add_argument("--out", metavar="F.parquet", required=True, help="the record (.parquet, .csv or .mat)")
+    s.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="new sample rate (default: the map's [resample] rate_hz, else 12 kHz)",
+    )
+    s.set_defaults(func=cmd_import_measured)
