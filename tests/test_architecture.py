@@ -14,14 +14,16 @@ above it, except that ``ironbird`` (the public namespace, ``__init__.py``) conta
   1  command line         ironbird.cli: parse, call the library, print
   2  subcommands          analysis.cli_validation | campaign.cli | fmu.cli | link.cli | rt.cli
   3  benchmarks           bench (times the step, the rt frames and the link demo)
-  4  applications         analysis | campaign | fmu | link
+  4  the public namespace ironbird (``import ironbird as ib``: simulate, Model, simulate_hifi,
+                          validate, calibrate, load_campaign, ...; every name loaded lazily)
+  5  applications         analysis | campaign | fmu | link
                           (link serves a rig through the rt executive)
-  5  consumers of a model rt | hifi | io | plots | ironbird (the namespace: simulate, Model)
-  6  the model            sim: levels, coefficient packing, Model, simulate, batch runs
-  7  inputs and results   faults | scenarios | results
-  8  parameters           params (faults' maps are computed from a parameter set)
-  9  configuration files  config
- 10  foundations          errors | _version | core (the compiled kernels import nothing outside
+  6  consumers of a model rt | hifi | io | plots
+  7  the model            sim: levels, coefficient packing, Model, simulate, batch runs
+  8  inputs and results   faults | scenarios | results
+  9  parameters           params (faults' maps are computed from a parameter set)
+ 10  configuration files  config
+ 11  foundations          errors | _version | core (the compiled kernels import nothing outside
                           ironbird.core: numpy, numba and math only, tests/core/test_boundary.py)
 
 Known exceptions are listed in ``EXCEPTIONS`` with their reason; an exception that no longer
@@ -49,8 +51,9 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "ironbird.rt.cli",
     ),
     ("ironbird.bench",),
+    (ROOT,),
     ("ironbird.analysis", "ironbird.campaign", "ironbird.fmu", "ironbird.link"),
-    ("ironbird.rt", "ironbird.hifi", "ironbird.io", "ironbird.plots", ROOT),
+    ("ironbird.rt", "ironbird.hifi", "ironbird.io", "ironbird.plots"),
     ("ironbird.sim",),
     ("ironbird.faults", "ironbird.scenarios", "ironbird.results"),
     ("ironbird.params",),

@@ -24,13 +24,19 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 
 from ironbird.analysis.metrics import compare_results, mean_relative_error, r2
 from ironbird.errors import InputError
+
+if TYPE_CHECKING:
+    from ironbird.params.paramset import ParameterSet
 
 VALIDATION_SCENARIOS = ("current_loop", "speed_loop", "position_loop", "flight_profile", "full_stroke")
 SCENARIO_SIGNALS = {
@@ -298,15 +304,29 @@ def compare_measured(path, scenario, ps, progress=None) -> dict:
 
 # ---- the whole validation ------------------------------------------------------------------------
 def run_validation(
-    scenarios=None,
-    params=None,
-    report_dir=None,
-    measured=None,
-    progress=None,
-    attribution=True,
+    scenarios: str | Sequence[str] | None = None,
+    params: ParameterSet | str | os.PathLike[str] | None = None,
+    report_dir: str | os.PathLike[str] | None = None,
+    measured: str | os.PathLike[str] | None = None,
+    progress: TextIO | None = None,
+    attribution: bool = True,
     saving_slice_s: float = 1.0,
 ) -> dict:
-    """Everything ``ironbird validate`` reports (``to_json`` gives the --json subset)."""
+    """Validate the real-time model against the high-fidelity one (or a measured record).
+
+    Everything ``ironbird validate`` reports, as a dict (``to_json`` gives the ``--json`` subset):
+    ``scenarios`` (per scenario the compared signals with their mean relative error, R² and
+    pass/fail against the goals, and the two ``Results``), ``compute_saving`` (wall time of the
+    two models over the same flight slice), ``euler_vs_continuous`` and
+    ``lever_arm_max_relative_error``.
+
+    ``scenarios``: a built-in name, a ``.toml`` path, a list of them, or None / "all" for the
+    validation set; ``params``: a parameter set or file (None: the reference set); ``report_dir``:
+    write ``report.md`` with plots there; ``measured``: compare against that measured record
+    instead of the high-fidelity model; ``progress``: a stream for progress lines; ``attribution``:
+    rerun a failing short scenario on the high-fidelity model without dead time and with ideal
+    sensors, to show how much of the gap those two account for.
+    """
     from ironbird.scenarios import builtin_names
 
     ps = _params(params)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import os
 import uuid
+from collections.abc import Iterable
 from pathlib import Path
 from typing import NamedTuple
 
@@ -185,7 +186,7 @@ def prepare_output(spec, resume: bool) -> bool:
     """Create the output folder for ``spec`` or check it for a resume.  Returns True when an
     existing dataset is resumed.  Raises InputError for a folder that holds something else, an
     existing dataset without ``resume``, or a resume with a changed spec."""
-    from ironbird import __version__
+    from ironbird._version import __version__
 
     out = Path(spec.output_dir)
     canonical = json.loads(dumps(spec.canonical()))
@@ -305,7 +306,7 @@ def dataset_bytes(out: Path) -> int:
 
 def write_manifest(spec, runs: list[Run], status: dict, sessions: list[dict]) -> dict:
     """Write ``manifest.json`` (atomically) and return it."""
-    from ironbird import __version__
+    from ironbird._version import __version__
 
     out = Path(spec.output_dir)
     by_fault: dict[str, dict[str, int]] = {}
@@ -391,7 +392,13 @@ def _run_row(entry: dict, meta: dict | None, rec: dict | None) -> dict:
     return row
 
 
-def load(path, *, faults=None, columns=None, backend: str = "pandas") -> CampaignData:
+def load(
+    path: str | os.PathLike[str],
+    *,
+    faults: Iterable[str] | None = None,
+    columns: Iterable[str] | None = None,
+    backend: str = "pandas",
+) -> CampaignData:
     """Load a campaign dataset folder.
 
     Returns ``CampaignData(records, runs)`` (unpack as ``records, runs = load(path)``):

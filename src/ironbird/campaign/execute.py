@@ -22,6 +22,7 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import TextIO
 
 from ironbird.campaign import dataset as D
 from ironbird.campaign.plan import Run, plan, run_params
@@ -54,7 +55,7 @@ def _scenario(payload: dict, name: str):
 
 
 def _run_meta(payload: dict, run: Run, result, units: dict, scenario) -> dict:
-    from ironbird import __version__
+    from ironbird._version import __version__
 
     fs = run.fault_settings
     return {
@@ -425,14 +426,14 @@ def _payload(spec: CampaignSpec, batch: list[Run], scenario_dicts: dict) -> dict
 
 
 def run_campaign(
-    spec,
+    spec: CampaignSpec | str | os.PathLike[str],
     *,
-    output_dir=None,
+    output_dir: str | os.PathLike[str] | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
     resume: bool = False,
     progress: bool = True,
-    stream=None,
+    stream: TextIO | None = None,
 ) -> dict:
     """Run (or resume) a campaign; returns the summary (see ``docs/campaign.md``).
 

@@ -34,7 +34,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from ironbird import __version__
+from ironbird._version import __version__
 from ironbird.core import catalog as C
 from ironbird.core import layout as L
 from ironbird.errors import InputError, close_match

@@ -55,9 +55,9 @@ def server_command(rig: str, icd_path, bind: str, peer: str, realtime: bool = Tr
 
 def subprocess_env() -> dict:
     """This process's environment with the ironbird package importable (source checkouts too)."""
-    import ironbird
+    from ironbird import _version  # a module of the package (not the namespace, a layer above)
 
-    src = str(Path(ironbird.__file__).resolve().parents[1])
+    src = str(Path(_version.__file__).resolve().parents[1])
     env = dict(os.environ)
     env["PYTHONPATH"] = src + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     return env

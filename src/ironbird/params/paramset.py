@@ -50,14 +50,17 @@ class ParameterSet:
     # --- read access ------------------------------------------------------------------------------
     @property
     def source(self) -> str:
+        """Where the values came from: the file path, or a label such as ``reference``."""
         return self._source
 
     @property
     def values(self) -> dict[str, Any]:
+        """A copy of every value, ``{"group.key": value}`` in SI units."""
         return dict(self._values)
 
     @property
     def overrides(self) -> tuple[str, ...]:
+        """The ``group.key=value`` overrides applied on top of the source, in order."""
         return self._overrides
 
     def __getitem__(self, key: str) -> Any:
@@ -79,9 +82,11 @@ class ParameterSet:
         return len(self._values)
 
     def get(self, key: str, default: Any = None) -> Any:
+        """The value of ``"group.key"``, or ``default`` when the set has no such key."""
         return self._values.get(key, default)
 
     def items(self) -> ItemsView[str, Any]:
+        """``("group.key", value)`` pairs in schema order."""
         return self._values.items()
 
     def spec(self, key: str) -> Spec:
@@ -94,9 +99,11 @@ class ParameterSet:
         return self.spec(key).unit
 
     def meaning(self, key: str) -> str:
+        """The one-line meaning of ``key`` from the schema (what ``ironbird params show`` prints)."""
         return self.spec(key).meaning
 
     def group_names(self) -> list[str]:
+        """The component groups (``supply``, ``inverter``, ``motor``, ...) in schema order."""
         return list(dict.fromkeys(s.group for s in self._schema.values()))
 
     def group(self, name: str) -> dict[str, Any]:

@@ -87,6 +87,7 @@ class Model:
 
     @property
     def step_rate_hz(self) -> float:
+        """The fixed step rate [Hz] of the compiled model (12 kHz for the shipped sets)."""
         return 1.0 / self.coefficients[L.C_DT]
 
     def reset(self, rod_position_m: float = 0.0) -> None:
@@ -150,6 +151,7 @@ class Model:
         return out
 
     def stored_energy(self) -> float:
+        """Energy stored in the present state [J]: kinetic, magnetic, elastic, cogging potential."""
         return float(stored_energy(self.x, self.coefficients, self.flags))
 
     def status_counts(self) -> dict[str, int]:
@@ -161,4 +163,5 @@ class Model:
         }
 
     def energy_breakdown(self) -> dict[str, float]:
+        """The energy integrators since the last reset [J], by state name (DC input, each loss, load work)."""
         return {n: float(self.x[i]) for i, n in enumerate(L.STATE_NAMES) if L.S_E_DC <= i <= L.S_E_LOAD}
