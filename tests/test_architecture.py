@@ -59,7 +59,10 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 )
 
 #: (importing module, imported module) -> why the import is allowed although it breaks a rule
-EXCEPTIONS: dict[tuple[str, str], str] = {}
+EXCEPTIONS: dict[tuple[str, str], str] = {
+    ("ironbird.results", "ironbird.plots"): "Results.plot(): the method form of plots.plot_results, "
+    "imported lazily when called (plots needs Results, so it cannot live below it)",
+}
 
 
 # ---- the graph --------------------------------------------------------------------------------------

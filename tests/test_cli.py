@@ -21,13 +21,18 @@ def test_simulate_json_for_every_builtin_scenario(capsys, scenario):
     assert code == 0
     d = json.loads(out)
     assert set(d) == {
+        "ironbird_version",
         "scenario",
         "level",
+        "level_requested",
+        "version",
         "steps",
         "states",
+        "record_rate_hz",
         "energy_balance_relative_error",
         "status_counts",
         "wall_s",
+        "outputs",
     }
     assert d["scenario"] == scenario and d["level"] == "full" and d["states"] >= 23
     assert d["energy_balance_relative_error"] <= 0.005
@@ -54,7 +59,8 @@ def test_simulate_level_and_override(capsys):
     code, out, _ = run(
         capsys, "simulate", "speed_loop", "--level", "V1", "--json", "--set", "motor.resistance_ohm=1.2"
     )
-    assert code == 0 and json.loads(out)["level"] == "reference"
+    d = json.loads(out)
+    assert code == 0 and (d["level"], d["level_requested"], d["version"]) == ("reference", "V1", "V1")
 
 
 def _loop_resistance(path):

@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 import argparse
-import json
+import logging
+import signal
 import sys
 import time
 
+from ironbird._version import __version__
 from ironbird.errors import InputError, InputErrors
+from ironbird.results import json_text
+
+log = logging.getLogger("ironbird")
+#: seconds between two progress lines of a long command
+PROGRESS_S = 2.0
 
 
 def _load_params(args):
@@ -17,67 +24,73 @@ def _load_params(args):
 
 
 def cmd_simulate(args) -> int:
-    params = _load_params(args)
-    t0 = time.perf_counter()
-    if args.model == "hifi":
-        from ironbird.hifi.model import simulate_hifi
-        from ironbird.scenarios import load_scenario
+    from ironbird.io import check_output
+    from ironbird.plots import SUFFIXES as PLOT_SUFFIXES
 
-        if args.level != "full":
-            raise InputError(
-                "--level",
-                "level",
-                "applies to the real-time model only (the high-fidelity model has one level)",
-                value=args.level,
-                allowed="full (the default) with --model hifi",
-            )
-        scenario = load_scenario(args.scenario)
-        # a progress line every 5 % on stderr for runs that take a while (the hifi runs at
-        # about 1/20 of real time on the built-in scenarios)
-        res = simulate_hifi(scenario, params, progress=sys.stderr if scenario.duration_s >= 0.5 else None)
-    else:
-        from ironbird.sim.simulate import simulate
-
-        res = simulate(args.scenario, params, level=args.level)
-    wall = time.perf_counter() - t0
-    md = res.metadata
-    written = []
+    # every output name is checked before anything runs: a wrong suffix or a missing folder
+    # costs nothing
     if args.out:
-        from ironbird.io import write_results
+        check_output(args.out, "--out")
+    if args.plot:
+        check_output(args.plot, "--plot", PLOT_SUFFIXES)
+    signals = _signal_list(args.signals)
+    params = _load_params(args)
+    if args.model == "hifi":
+        res = _simulate_hifi(args, params, signals)
+        md = res.metadata
+        if args.out:
+            from ironbird.io import write_results
 
-        write_results(res, args.out)
-        written.append(args.out)
+            write_results(res, args.out)
+        summary = {n: _Extent.of(res[n]) for n in md["key_signals"] if n in res}
+        units = res.units
+    else:
+        res, md, summary, units = _simulate_stream(args, params, signals)
     if args.plot:
         from ironbird.plots import plot_results
 
-        plot_results(res, args.plot, title=f"{md['scenario_name']} ({md['level']}/{md['version']})")
-        written.append(args.plot)
+        names = [n for n in md["key_signals"] if n in res.names] or list(res.names[:4])
+        plot_results(res, args.plot, names, title=f"{md['scenario_name']} ({md['level']}/{md['version']})")
+    for path in (args.out, args.plot):
+        if path:
+            log.info("wrote %s", path)
     if args.json:
         print(
-            json.dumps(
+            json_text(
                 {
                     "scenario": md["scenario_name"],
                     "level": md["level"],
+                    "level_requested": md.get("level_requested", md["level"]),
+                    "version": md["version"],
                     "steps": md["steps"],
                     "states": md["states"],
+                    "record_rate_hz": md.get("record_rate_hz", md.get("step_rate_hz")),
                     "energy_balance_relative_error": md["energy_balance_relative_error"],
                     "status_counts": md["status_counts"],
-                    "wall_s": wall,
+                    "wall_s": md["wall_s"],
+                    "outputs": [p for p in (args.out, args.plot) if p],
                 }
             )
         )
         return 0
     e = md["energy_j"]
     sim_s = md["steps"] / md["step_rate_hz"]
+    asked = md.get("level_requested")
+    level = md["level"] + (f" (asked as {asked})" if asked and asked != md["level"] else "")
     print(
-        f"{md['scenario_name']}: {sim_s:g} s simulated, level {md['level']} ({md['version']}, "
+        f"{md['scenario_name']}: {sim_s:g} s simulated, level {level} ({md['version']}, "
         f"{md['states']} states), {md['steps']} steps in {md['wall_s']:.3f} s "
         f"({sim_s / max(md['wall_s'], 1e-9):.3g}x real time)"
     )
-    for name in md["key_signals"]:
-        if name in res:
-            v = res[name]
-            print(f"  {name:28s} final {v[-1]: .6g} {res.unit(name):6s} range [{v.min():.6g}, {v.max():.6g}]")
+    if md.get("record_decimation", 1) > 1:
+        aa = md["anti_alias"]
+        print(
+            f"  recorded {len(units)} signals at {md['record_rate_hz']:g} Hz (every "
+            f"{md['record_decimation']}th step, order-{aa['order']} Butterworth anti-alias at "
+            f"{aa['cutoff_hz']:g} Hz)"
+        )
+    for name, ext in summary.items():
+        print(f"  {name:28s} final {ext.final: .6g} {units[name]:6s} range [{ext.lo:.6g}, {ext.hi:.6g}]")
     losses = sum(v for k, v in e.items() if k not in ("e_dc", "e_load", "stored_start", "stored_end"))
     print(
         f"  energy: DC {e['e_dc']:.4g} J = losses {losses:.4g} J + stored change "
@@ -86,9 +99,125 @@ def cmd_simulate(args) -> int:
     )
     counts = ", ".join(f"{k} {v}" for k, v in md["status_counts"].items() if v and k != "steps")
     print(f"  status: {counts or 'nothing to report'}")
-    for path in written:
-        print(f"  wrote {path}")
     return 0
+
+
+def _signal_list(text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    from ironbird.sim.simulate import check_signals
+
+    return check_signals([s.strip() for s in text.split(",") if s.strip()])
+
+
+class _Extent:
+    """Running min, max and final value of a signal (the summary of a streamed run)."""
+
+    __slots__ = ("final", "hi", "lo")
+
+    def __init__(self) -> None:
+        self.lo, self.hi, self.final = float("inf"), float("-inf"), float("nan")
+
+    def add(self, v) -> None:
+        if len(v):
+            self.lo, self.hi, self.final = (
+                min(self.lo, float(v.min())),
+                max(self.hi, float(v.max())),
+                float(v[-1]),
+            )
+
+    @classmethod
+    def of(cls, v) -> _Extent:
+        ext = cls()
+        ext.add(v)
+        return ext
+
+
+def _simulate_hifi(args, params, signals):
+    from ironbird.hifi.model import simulate_hifi
+    from ironbird.scenarios import load_scenario
+
+    for option, value, default in (
+        ("--level", args.level, "full"),
+        ("--record-rate", args.record_rate, None),
+    ):
+        if value != default:
+            raise InputError(
+                option,
+                option.lstrip("-").replace("-", "_"),
+                "applies to the real-time model only (the high-fidelity model has one level and "
+                "records at its output rate)",
+                value=value,
+                allowed=f"{default or 'nothing'} with --model hifi",
+            )
+    scenario = load_scenario(args.scenario)
+    # a progress line every 5 % on stderr for runs that take a while (the hifi runs at
+    # about 1/20 of real time on the built-in scenarios)
+    res = simulate_hifi(scenario, params, progress=sys.stderr if scenario.duration_s >= 0.5 else None)
+    return res.select(signals) if signals else res
+
+
+def _simulate_stream(args, params, signals):
+    """The real-time model in bounded memory: chunks written as they come, a running summary, the
+    plotted signals kept (decimated to the record rate)."""
+    from ironbird.results import Results
+    from ironbird.sim.simulate import simulate_stream
+
+    stream = simulate_stream(
+        args.scenario, params, level=args.level, record_rate_hz=args.record_rate, signals=signals
+    )
+    md = stream.metadata
+    key = [n for n in md["key_signals"] if n in stream.units]
+    summary = {n: _Extent() for n in key}
+    kept: dict[str, list] = {n: [] for n in key} if args.plot else {}
+    times: list = []
+    duration = stream.scenario.duration_s
+    wall0 = time.perf_counter()
+    last = [wall0]
+
+    def on_chunk(st, chunk) -> None:
+        for n, ext in summary.items():
+            ext.add(chunk[n])
+        if kept:
+            times.append(chunk.time_s)
+            for n in kept:
+                kept[n].append(chunk[n])
+        now = time.perf_counter()
+        if st.steps_done < st.steps and (now - last[0] >= PROGRESS_S or last[0] == wall0):
+            last[0] = now
+            done = st.steps_done / md["step_rate_hz"]
+            log.info(
+                "simulate %s: %.6g of %g s simulated (%.0f %%), %.3gx real time",
+                md["scenario_name"], done, duration, 100.0 * st.steps_done / st.steps,
+                done / max(now - wall0, 1e-9),
+            )  # fmt: skip
+
+    def kept_line() -> str:
+        done = stream.steps_done / md["step_rate_hz"]
+        if not args.out:
+            return f"{done:g} of {duration:g} s simulated; nothing written (no --out)"
+        return f"kept {args.out}: the first {done:g} of {duration:g} s (its metadata says complete: false)"
+
+    args.interrupted_note = kept_line
+    if args.out:
+        from ironbird.io import write_stream
+
+        write_stream(stream, args.out, on_chunk=on_chunk)
+    else:
+        for chunk in stream:
+            on_chunk(stream, chunk)
+    import numpy as np
+
+    if kept:
+        res = Results(
+            np.concatenate(times),
+            {n: np.concatenate(v) for n, v in kept.items()},
+            {n: stream.units[n] for n in kept},
+            md,
+        )
+    else:
+        res = Results(np.empty(0), {}, {}, md)
+    return res, md, summary, stream.units
 
 
 def cmd_params(args) -> int:
@@ -109,7 +238,7 @@ def cmd_scenarios(args) -> int:
 
     rows = describe_builtins()
     if args.json:
-        print(json.dumps([{"name": n, "duration_s": d, "description": t} for n, d, t in rows]))
+        print(json_text({"scenarios": [{"name": n, "duration_s": d, "description": t} for n, d, t in rows]}))
         return 0
     for name, duration, text in rows:
         print(f"{name:15s} {duration:7.3f} s  {text}")
@@ -131,7 +260,7 @@ def cmd_dynamics(args) -> int:
     rep = dynamics_report(_load_params(args), level=args.level)
     if args.json:
         print(
-            json.dumps(
+            json_text(
                 {
                     "tau_position_s": rep["tau_position_s"],
                     "tau_position_phases_s": rep["tau_position_phases_s"],
@@ -200,7 +329,25 @@ def _level_help() -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="ironbird", description="Real-time EMA simulator for a hybrid iron bird")
-    sub = p.add_subparsers(dest="command", required=True)
+    p.add_argument("--version", action="version", version=f"ironbird {__version__}")
+    g = p.add_argument_group("messages (on standard error; results go to standard output)")
+    g.add_argument(
+        "-v",
+        "--verbose",
+        dest="log_verbose",
+        action="count",
+        default=0,
+        help="more diagnostics: the library's debug messages (before the command: ironbird -v simulate ...)",
+    )
+    g.add_argument(
+        "-q",
+        "--quiet",
+        dest="log_quiet",
+        action="count",
+        default=0,
+        help="only warnings and errors: no progress or 'wrote' lines (ironbird -q COMMAND ...)",
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def params_opts(sp, with_file=True):
         if with_file:
@@ -223,19 +370,43 @@ def build_parser() -> argparse.ArgumentParser:
         "reference model (continuous-time, Radau), same outputs, units and writers",
     )
     s.add_argument("--level", default="full", help=_level_help())
-    s.add_argument("--out", metavar="FILE", help="write results (.parquet, .csv or .mat)")
-    s.add_argument("--plot", metavar="FILE.png", help="plot the scenario's key signals")
+    s.add_argument(
+        "--out",
+        metavar="FILE",
+        help="write results: .parquet (streamed in row groups as the run goes), .csv (streamed, "
+        "metadata in FILE.json beside it) or .mat (Simulink structure with time, written at the "
+        "end); the folder must exist",
+    )
+    s.add_argument(
+        "--plot", metavar="FILE", help="plot the scenario's key signals (.png, .svg or .pdf, from the suffix)"
+    )
+    s.add_argument(
+        "--record-rate",
+        type=float,
+        metavar="HZ",
+        help="record at HZ (a divisor of the 12 kHz step rate, e.g. 1000): continuous signals pass "
+        "the campaigns' anti-alias filter (4th-order Butterworth at 0.4 x HZ, started in steady "
+        "state) and are decimated; default: every step",
+    )
+    s.add_argument(
+        "--signals",
+        metavar="A,B,...",
+        help="record only these signals (comma-separated output names, input_<name> for an "
+        "input); default: every output and input",
+    )
     s.add_argument("--json", action="store_true", help="print a JSON summary")
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("params", help="show or check a parameter set")
-    s.add_argument("action", choices=("show", "check"))
+    s.add_argument("action", choices=("show", "check"), help="show: print the set; check: validate a file")
     s.add_argument("file", nargs="?", help="parameter file (default for show: reference)")
     params_opts(s, with_file=False)
     s.set_defaults(func=cmd_params)
 
     s = sub.add_parser("scenarios", help="list the built-in scenarios")
-    s.add_argument("--json", action="store_true")
+    s.add_argument(
+        "--json", action="store_true", help='print {"scenarios": [{"name", "duration_s", "description"}]}'
+    )
     s.set_defaults(func=cmd_scenarios)
 
     s = sub.add_parser("levels", help="list the fidelity levels and their states")
@@ -243,8 +414,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("dynamics", help="Table 2 time scales of a parameter set")
     params_opts(s)
-    s.add_argument("--level", default="full")
-    s.add_argument("--json", action="store_true")
+    s.add_argument(
+        "--level", default="full", help="fidelity level whose time scales to compute (default full)"
+    )
+    s.add_argument(
+        "--json",
+        action="store_true",
+        help='print {"tau_position_s", "tau_position_phases_s", "rows"} as JSON',
+    )
     s.set_defaults(func=cmd_dynamics)
 
     from ironbird.config.schema import KINDS
@@ -255,7 +432,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="JSON Schema (draft 2020-12) of a file kind, for editors to "
         "complete and check the TOML files: " + "; ".join(f"{k}: {what}" for k, (_, what) in KINDS.items()),
     )
-    s.add_argument("kind", choices=tuple(KINDS))
+    s.add_argument("kind", choices=tuple(KINDS), help="the configuration file kind")
     s.add_argument("--out", metavar="FILE.json", help="write to this file (default: standard output)")
     s.set_defaults(func=cmd_schema)
 
@@ -276,13 +453,81 @@ def _extensions():
     return (rt, validation, fmu, link, campaign, bench_batch)
 
 
+class _StderrHandler(logging.StreamHandler):
+    """Writes to the current ``sys.stderr`` (so that a test's capture sees it)."""
+
+    @property  # type: ignore[override]
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
+class _Formatter(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        msg = record.getMessage()
+        if record.levelno >= logging.ERROR:
+            return f"ironbird: error: {msg}"
+        if record.levelno >= logging.WARNING:
+            return f"ironbird: warning: {msg}"
+        if record.levelno < logging.INFO:
+            return f"ironbird: debug: {record.name}: {msg}"
+        return f"ironbird: {msg}"
+
+
+def setup_logging(verbose: int = 0, quiet: int = 0) -> None:
+    """Messages of the library (logger ``ironbird``) and Python warnings on standard error:
+    INFO (progress, 'wrote ...') by default, DEBUG with -v, WARNING and above with -q."""
+    level = logging.DEBUG if verbose > quiet else logging.WARNING if quiet > verbose else logging.INFO
+    logging.captureWarnings(True)
+    for name in ("ironbird", "py.warnings"):
+        lg = logging.getLogger(name)
+        for h in [h for h in lg.handlers if isinstance(h, _StderrHandler)]:
+            lg.removeHandler(h)
+        h = _StderrHandler()
+        h.setFormatter(_Formatter())
+        lg.addHandler(h)
+        lg.setLevel(level)
+        lg.propagate = False
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that every command stops through the same path."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    setup_logging(args.log_verbose, args.log_quiet)
+    try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (an embedding application): leave signals alone
+        previous = None
     try:
         return args.func(args)
     except (InputError, InputErrors) as err:
-        print(f"ironbird: error: {err}", file=sys.stderr)
+        log.error("%s", err)
         return 2
+    except KeyboardInterrupt as exc:
+        # Ctrl-C or SIGTERM: one line saying what was kept, no traceback
+        term = isinstance(exc, _Terminated)
+        note = getattr(args, "interrupted_note", None)
+        note = note() if callable(note) else note
+        sys.stderr.write(
+            f"ironbird {args.command}: interrupted ({'SIGTERM' if term else 'Ctrl-C'}): "
+            f"{note or 'stopped before anything was written'}\n"
+        )
+        sys.stderr.flush()
+        return 143 if term else 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

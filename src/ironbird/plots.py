@@ -1,7 +1,10 @@
-"""Quick-look PNG plots of :class:`ironbird.results.Results`.
+"""Quick-look plots of :class:`ironbird.results.Results`, as matplotlib Figures.
 
-One panel per unit (signals sharing a unit, e.g. a command and its response, are overlaid), panels
-stacked on a shared time axis.  Figures are built with the object-oriented API on the Agg canvas, so
+:func:`plot_results` and :func:`plot_overlay` return a ``matplotlib.figure.Figure`` and save it
+only when given a path, in the format its suffix names (``.png``, ``.svg`` or ``.pdf``,
+:data:`SUFFIXES`).  In a notebook the returned Figure shows itself.  One panel per unit
+(signals sharing a unit, e.g. a command and its response, are overlaid), panels stacked on a
+shared time axis.  Figures are built with the object-oriented API on the Agg canvas, so
 plotting works headless and never touches (or leaks into) pyplot's figure registry.
 """
 
@@ -17,6 +20,8 @@ FIG_WIDTH_IN = 10.0
 PANEL_HEIGHT_IN = 2.2
 DPI = 120
 DEFAULT_SIGNAL_COUNT = 4
+#: the file types a plot is saved as (the suffix chooses the format)
+SUFFIXES = (".png", ".svg", ".pdf")
 
 
 def _use_agg():
@@ -82,14 +87,31 @@ def _finish_axes(ax, unit: str, names: list[str], last: bool):
         ax.set_xlabel("time [s]")
 
 
-def _save(fig, path) -> Path:
+def save_figure(fig, path) -> Path:
+    """Save ``fig`` to ``path`` in the format its suffix names (:data:`SUFFIXES`); a missing
+    parent folder is created.  Returns the path."""
     import matplotlib
 
     path = Path(path)
+    fmt = path.suffix.lower()
+    if fmt not in SUFFIXES:
+        raise ValueError(
+            f"cannot save a plot to {str(path)!r}: unsupported suffix {fmt or '(none)'!r}; "
+            f"allowed: {', '.join(SUFFIXES)}"
+        )
     path.parent.mkdir(parents=True, exist_ok=True)
-    with matplotlib.rc_context({"agg.path.chunksize": 20000}):  # very long runs
-        fig.savefig(path, dpi=DPI, format="png")
+    with matplotlib.rc_context({"agg.path.chunksize": 20000, "svg.hashsalt": "ironbird"}):  # long runs
+        fig.savefig(path, dpi=DPI, format=fmt[1:], metadata=_file_metadata(fmt))
     return path
+
+
+def _file_metadata(fmt: str) -> dict:
+    from ironbird._version import __version__
+
+    creator = f"ironbird {__version__}"
+    if fmt == ".png":
+        return {"Software": creator}
+    return {"Creator": creator}
 
 
 def _results_figure(results: Results, signals: list[str] | None = None, title: str | None = None):
@@ -110,9 +132,13 @@ def _results_figure(results: Results, signals: list[str] | None = None, title: s
     return fig
 
 
-def plot_results(results: Results, path, signals: list[str] | None = None, title: str | None = None) -> Path:
-    """Plot ``signals`` (default: ``metadata["key_signals"]`` or the first 4) to a PNG at ``path``."""
-    return _save(_results_figure(results, signals, title), path)
+def plot_results(results: Results, path=None, signals: list[str] | None = None, title: str | None = None):
+    """A Figure of ``signals`` (default: ``metadata["key_signals"]`` or the first 4), one panel per
+    unit; saved to ``path`` (.png, .svg or .pdf) when given.  Returns the Figure."""
+    fig = _results_figure(results, signals, title)
+    if path is not None:
+        save_figure(fig, path)
+    return fig
 
 
 def _overlay_figure(
@@ -158,10 +184,16 @@ def _overlay_figure(
 def plot_overlay(
     reference: Results,
     other: Results,
-    path,
-    signals: list[str],
+    path=None,
+    signals: list[str] | None = None,
     labels=("reference", "model"),
     title: str | None = None,
-) -> Path:
-    """Overlay ``signals`` of ``reference`` (solid) and ``other`` (dashed) in a PNG at ``path``."""
-    return _save(_overlay_figure(reference, other, signals, labels, title), path)
+):
+    """A Figure overlaying ``signals`` of ``reference`` (solid) and ``other`` (dashed); saved to
+    ``path`` (.png, .svg or .pdf) when given.  Returns the Figure."""
+    if signals is None:
+        raise ValueError("plot_overlay: signals: name the signals to overlay")
+    fig = _overlay_figure(reference, other, signals, labels, title)
+    if path is not None:
+        save_figure(fig, path)
+    return fig

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from collections.abc import Iterable, Mapping
 from typing import TYPE_CHECKING, Any
@@ -21,6 +22,7 @@ from ironbird.errors import close_match
 
 if TYPE_CHECKING:
     import pandas as pd
+    from matplotlib.figure import Figure
 
 TIME_NAME = "time_s"
 TIME_UNIT = "s"
@@ -46,6 +48,16 @@ def jsonable(obj: Any, *, finite: bool = True) -> Any:
     if finite and isinstance(obj, float) and not math.isfinite(obj):
         return None
     return obj
+
+
+def json_text(obj: Any, *, finite: bool = True, indent: int | None = None) -> str:
+    """The ``--json`` output of a command: ``obj`` through :func:`jsonable`, a dict with
+    ``"ironbird_version"`` added first (every command's JSON names the version that made it)."""
+    from ironbird._version import __version__
+
+    if isinstance(obj, dict):
+        obj = {"ironbird_version": __version__, **obj}
+    return json.dumps(jsonable(obj, finite=finite), indent=indent)
 
 
 def _readonly_f64(values: ArrayLike, what: str) -> np.ndarray:
@@ -159,7 +171,20 @@ class Results:
         return int(self._time.size)
 
     def __repr__(self) -> str:
-        return f"Results({len(self)} samples, {self.duration_s:g} s, signals={list(self._signals)})"
+        n = len(self._signals)
+        shown = ", ".join(list(self._signals)[:4]) + (f", ... ({n - 4} more)" if n > 4 else "")
+        rate = ""
+        if self._time.size > 1 and self.duration_s > 0:
+            rate = f" at {(self._time.size - 1) / self.duration_s:.6g} Hz"
+        meta = self.metadata
+        about = [
+            f"{k} {meta[k]}" for k in ("scenario_name", "level") if isinstance(meta.get(k), (str, int, float))
+        ]
+        return (
+            f"Results({len(self)} samples, {self.duration_s:g} s{rate}, {n} signals: {shown}"
+            + (f"; {', '.join(about)}" if about else "")
+            + ")"
+        )
 
     @property
     def duration_s(self) -> float:
@@ -206,6 +231,20 @@ class Results:
         df.attrs["units"] = {TIME_NAME: TIME_UNIT, **self._units}
         df.attrs["metadata"] = self.metadata
         return df
+
+    def plot(
+        self,
+        signals: Iterable[str] | str | None = None,
+        path: str | os.PathLike[str] | None = None,
+        title: str | None = None,
+    ) -> Figure:
+        """A matplotlib Figure of ``signals`` (default: the scenario's key signals, else the first
+        4), one panel per unit; saved to ``path`` (.png, .svg, .pdf) only when given
+        (:func:`ironbird.plots.plot_results`)."""
+        from ironbird.plots import plot_results
+
+        names = None if signals is None else ([signals] if isinstance(signals, str) else list(signals))
+        return plot_results(self, path, names, title)
 
     def summary(self) -> dict:
         """``{name: {"min", "max", "final", "unit"}}`` (NaN-aware min/max)."""

@@ -555,6 +555,8 @@ def _results(icd, rec, extra, rate, player, peer, server_view):
         "frame_rate_hz": rate,
         "inputs": [s.name for s in icd.inputs],
         "outputs": [s.name for s in icd.outputs],
+        # the actuator of each signal: one Simulink structure with time per actuator in a .mat file
+        "signal_groups": {s.name: s.actuator for s in (*icd.inputs, *icd.outputs)},
         "faults": [
             {"time_s": f[0], "actuator": f[3].actuator, "signal": f[3].signal, "value": f[2]}
             for f in player.faults

@@ -24,6 +24,7 @@ from ironbird.core import catalog as C
 from ironbird.core import layout as L
 from ironbird.core.drivers import record as R
 from ironbird.sim.model import Model
+from ironbird.sim.recording import anti_alias_sos, decimation
 from ironbird.sim.simulate import energy_balance
 
 FRAME_RATE_HZ = C.FRAME_RATE_HZ
@@ -64,28 +65,6 @@ class InstanceResult:
     @property
     def simulated_s(self) -> float:
         return float(self.t_s[-1]) if self.t_s.size else 0.0
-
-
-def anti_alias_sos(order: int, record_rate_hz: float, step_rate_hz: float) -> np.ndarray:
-    """Butterworth low-pass of ``order`` at 0.4 x record_rate_hz as (n_sec, 5) rows
-    (b0, b1, b2, a1, a2) for ``core.drivers.record.sos_filter``; order 0 gives no section."""
-    if order == 0:
-        return np.zeros((0, 5))
-    from scipy.signal import butter
-
-    sos = butter(order, 0.4 * record_rate_hz, fs=step_rate_hz, output="sos")
-    return np.ascontiguousarray(sos[:, [0, 1, 2, 4, 5]])
-
-
-def decimation(record_rate_hz: float, step_rate_hz: float) -> int:
-    """Steps per record; the record rate must divide the step rate."""
-    n = step_rate_hz / record_rate_hz
-    if not (math.isfinite(n) and n >= 1.0 and abs(n - round(n)) < 1e-9):
-        raise ValueError(
-            f"record_rate_hz: {record_rate_hz!r} Hz must divide the step rate "
-            f"{step_rate_hz:g} Hz (allowed: {step_rate_hz:g}/k Hz, k = 1, 2, ...)"
-        )
-    return int(round(n))
 
 
 def _signal_indices(signals) -> tuple[np.ndarray, np.ndarray]:
