@@ -35,7 +35,7 @@ test-fast: $(BIN)/python
 # the whole suite on the lowest versions (.ci/constraints-lowest.txt), in its own venv and Numba
 # cache; without the fmu extra (fmpy needs numpy>=2.1.3): tests/fmu skip there
 test-lowest: $(LOWEST_BIN)/python
-	$(LOWEST_BIN)/python -m pip install -q -c $(LOWEST) -e '.[campaign]' pytest pandas jsonschema
+	$(LOWEST_BIN)/python -m pip install -q -c $(LOWEST) -e '.[campaign]' pytest pandas jsonschema villas-node
 	NUMBA_CACHE_DIR=$(CURDIR)/$(LOWEST_VENV)/numba-cache $(LOWEST_BIN)/python -m pytest -q $(PYTEST_ARGS)
 
 # lint (ruff) and type check (mypy on the public API), configured in pyproject.toml

@@ -54,7 +54,7 @@ def test_float64_is_rounded_to_nearest_binary32_like_numpy():
     assert np.array_equal(_bits(got), _bits(v.astype(np.float32)))
 
 
-def test_integer_round_trip_is_bit_exact_over_the_int32_range():
+def test_integer_round_trip_is_bit_exact_over_32_bits_read_unsigned_like_villasnode():
     rng = np.random.default_rng(11)
     ints = np.concatenate(
         [[0, 1, -1, 2**31 - 1, -(2**31), 255, -256], rng.integers(-(2**31), 2**31, 1993)]
@@ -67,13 +67,16 @@ def test_integer_round_trip_is_bit_exact_over_the_int32_range():
     assert np.array_equal(np.frombuffer(dgram, ">i4", offset=16), ints.astype(np.int32))
     g = C.Frame(types)
     assert g.decode(dgram) == C.OK
-    assert np.array_equal(g.values, ints.astype(np.float64))
-    # uint32 quantities (sequence numbers) travel modulo 2**32 and come back as int32
+    # read back as VILLASnode reads them: the 32 bits as an unsigned integer (uint32_t -> int64),
+    # so a negative value arrives as 2**32 + value (which is why ironbird sends none)
+    assert np.array_equal(g.values, (ints % 2**32).astype(np.float64))
+    assert np.array_equal(C.decode_numpy(dgram, types)[1], g.values)
+    # uint32 quantities (sequence numbers) travel modulo 2**32 and come back whole
     f2 = C.Frame(["integer"])
     f2.values[0] = 2**32 - 5
     g2 = C.Frame(["integer"])
     g2.decode(f2.encode(0, 0, 0))
-    assert int(g2.values[0]) & 0xFFFFFFFF == 2**32 - 5
+    assert int(g2.values[0]) == 2**32 - 5
 
 
 def test_mixed_types_header_fields_and_numpy_views():
@@ -97,7 +100,7 @@ def test_mixed_types_header_fields_and_numpy_views():
     assert f.f4[0] == 0.5 and f.i4[1] == -7 and f.i4[3] == 123456
     header, out = C.decode(dgram, types)
     assert header.sequence == 2**32 - 1
-    assert out[1] == -7 and out[3] == 123456 and out[0] == 0.5
+    assert out[1] == 2**32 - 7 and out[3] == 123456 and out[0] == 0.5
     assert len(dgram) == C.frame_bytes(4) == 32
 
 

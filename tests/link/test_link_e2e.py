@@ -18,6 +18,7 @@ import sys
 import numpy as np
 import pytest
 
+from ironbird.link import formats as FM
 from ironbird.link import icd as I
 from ironbird.link.demo import free_udp_port, start_server, stop_server, subprocess_env
 from ironbird.link.manoeuvres import get_manoeuvre
@@ -29,7 +30,7 @@ from ironbird.rt.timebase import VirtualClock
 RATE = 500.0
 
 
-def _twenty(tmp_path):
+def _twenty(tmp_path, fmt=FM.BINARY):
     rig_path = tmp_path / "twenty.toml"
     lines = ['[rig]\nname = "twenty"\nframe_rate_hz = 500.0\n']
     for i in range(20):
@@ -39,7 +40,7 @@ def _twenty(tmp_path):
         )
     rig_path.write_text("\n".join(lines))
     rig = load_rig(rig_path)
-    return rig_path, rig, I.generate_icd(rig)
+    return rig_path, rig, I.generate_icd(rig, link=I.LinkSettings(format=fmt))
 
 
 def _wait_readable(sock):
@@ -49,8 +50,9 @@ def _wait_readable(sock):
 
 
 @pytest.mark.slow
-def test_ten_seconds_twenty_actuators_on_virtual_time_every_frame_accounted_for(tmp_path):
-    _, rig, icd = _twenty(tmp_path)
+@pytest.mark.parametrize("fmt", FM.FORMATS)
+def test_ten_seconds_twenty_actuators_on_virtual_time_every_frame_accounted_for(tmp_path, fmt):
+    _, rig, icd = _twenty(tmp_path, fmt)
     n = 5000
     clock = VirtualClock(read_ns=1_000)
     peer = Peer(icd, server=("127.0.0.1", free_udp_port()), sock=open_socket(("127.0.0.1", 0)), clock=clock)

@@ -1,4 +1,5 @@
-"""The link server, frame by frame (no executive): fuzzing, peer timeout and recovery, faults.
+"""The link server, frame by frame (no executive): fuzzing, peer timeout and recovery, faults,
+in every wire format (villas.binary, protobuf, villas.human) and with several samples per datagram.
 
 The server's per-frame work is ``rx`` (drain + apply), one frame of the models, ``tx``; the
 executive calls the same two functions (``frame_hook`` and the wrapped runtime), here
@@ -14,10 +15,39 @@ import pytest
 
 from ironbird.core import layout as L
 from ironbird.link import codec as C
+from ironbird.link import formats as FM
 from ironbird.link import icd as I
 from ironbird.link.server import SEQ_WINDOW, LinkServer
 from ironbird.rt.rig import load_rig
 from ironbird.rt.timebase import VirtualClock
+
+FORMATS = pytest.mark.parametrize("fmt", FM.FORMATS)
+
+
+class Wire:
+    """One direction of the link as a test peer sees it: ``values`` of the next sample, encoded
+    in the ICD's format (one or several samples per datagram); decoding keeps the newest sample."""
+
+    def __init__(self, fmt, types):
+        self.fmt = fmt
+        self.types = list(types)
+        self.codec = FM.Codec(fmt, types)
+        self.values = np.zeros(len(types))
+        self.view = self.codec.view
+
+    def encode(self, seq, sec=0, nsec=0, values=None):
+        v = self.values if values is None else values
+        return self.codec.encode_bytes([(seq, sec, nsec, v)])
+
+    def encode_many(self, seqs, sec=0, nsec=0):
+        return self.codec.encode_bytes([(s, sec, nsec, self.values) for s in seqs])
+
+    def decode(self, data_or_nbytes):
+        r, m = self.codec.decode(data_or_nbytes)
+        if r == C.OK:
+            self.values[:] = self.codec.vals[m - 1]
+        return r
+
 
 RIG = """
 [rig]
@@ -37,19 +67,19 @@ position_m = 0.0
 """
 
 
-def make(tmp_path, level="full", name="pair", **kw):
+def make(tmp_path, level="full", name="pair", fmt=FM.BINARY, vectorize=1, **kw):
     p = tmp_path / f"{name}.toml"
     p.write_text(RIG.format(name=name, level=level))
     rig = load_rig(p)
-    icd = I.generate_icd(rig)
+    icd = I.generate_icd(rig, link=I.LinkSettings(format=fmt, vectorize=vectorize))
     peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     peer.bind(("127.0.0.1", 0))
     peer.setblocking(False)
     srv = LinkServer(icd, rig.build(), ("127.0.0.1", 0), peer.getsockname(), clock=VirtualClock(), **kw)
-    tx = C.Frame(icd.input_types)
+    tx = Wire(fmt, icd.input_types)
     for s in icd.inputs:  # the server's initial inputs: brake released, at rest
         tx.values[s.index] = 1.0 if s.signal == "brake_release" else 0.0
-    rx = C.Frame(icd.output_types)
+    rx = Wire(fmt, icd.output_types)
     return rig, icd, srv, peer, tx, rx
 
 
@@ -92,16 +122,17 @@ def out(icd, rx, actuator, signal):
 
 
 class Oracle:
-    """The sequence rules of docs/link.md, written independently (sets instead of a ring)."""
+    """The sequence rules of docs/link.md, written independently (sets instead of a ring): lost =
+    the numbers between the lowest and the highest received that were never received."""
 
     def __init__(self):
-        self.highest = None
+        self.highest = self.lowest = None
         self.seen = set()
         self.received = self.late = self.lost = self.duplicate = self.stale = 0
 
     def valid(self, s):
         if self.highest is None:
-            self.highest = s
+            self.highest = self.lowest = s
             self.seen = {s}
             self.received += 1
             return "new"
@@ -119,12 +150,108 @@ class Oracle:
             return "dup"
         self.seen.add(s)
         self.late += 1
-        self.lost -= 1
+        if s < self.lowest:  # before the first received: never counted lost
+            self.lost += self.lowest - s - 1
+            self.lowest = s
+        else:
+            self.lost -= 1
         return "late"
 
 
-def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path):
-    _rig, icd, srv, peer, tx, rx = make(tmp_path, level="V8", name="fuzz", timeout_s=3600.0)
+def _corruptions(fmt, rng, tx, icd, n_in, valid_bytes):
+    """A function giving (a malformed datagram of ``fmt``, its reason)."""
+    fl = [s.index for s in icd.inputs if s.type == "float"]
+    ints = [s.index for s in icd.inputs if s.type == "integer"]
+
+    def other_count():
+        k = int(rng.integers(1, 4))
+        types = tx.types[:-k] if rng.random() < 0.5 else tx.types + ["float"] * k
+        w = Wire(fmt, types)
+        w.values[: min(len(types), n_in)] = tx.values[: min(len(types), n_in)]
+        return w.encode(int(rng.integers(0, 2**32)), 1_700_000_000, 0), "count"
+
+    def nonfinite():
+        v = tx.values.copy()
+        v[int(rng.choice(fl))] = float(rng.choice([np.nan, np.inf, -np.inf]))
+        return tx.encode(int(rng.integers(0, 2**32)), 1_700_000_000, 0, values=v), "nonfinite"
+
+    def timestamp():
+        nsec = int(rng.integers(10**9, 2**32))
+        return tx.encode(int(rng.integers(0, 2**32)), 1_700_000_000, nsec), "timestamp"
+
+    def value():  # a fractional value in an integer slot (a float on the wire)
+        types = list(tx.types)
+        i = int(rng.choice(ints))
+        types[i] = "float"
+        w = Wire(fmt, types)
+        w.values[:] = tx.values
+        w.values[i] = 0.5
+        return w.encode(int(rng.integers(0, 2**32)), 1_700_000_000, 0), "value"
+
+    if fmt == FM.BINARY:
+        n_ok = C.frame_bytes(n_in)
+
+        def binary():
+            b = bytearray(valid_bytes(int(rng.integers(0, 2**32))))
+            kind = rng.integers(0, 6)
+            if kind == 0:
+                b[0] = int(rng.choice([0, 1, 3, 15])) << 4
+                return bytes(b), "version"
+            if kind == 1:
+                b[0] |= int(rng.integers(1, 4)) << 2
+                return bytes(b), "type"
+            if kind == 2:
+                b[0] |= int(rng.integers(1, 4))
+                return bytes(b), "reserved"
+            if kind == 3:
+                return bytes(b[: int(rng.integers(16, n_ok))]), "size"
+            if kind == 4:
+                return bytes(b) + bytes(int(rng.integers(1, 16))), "size"
+            return bytes(b[: int(rng.integers(0, 16))]), "size"
+
+        makers = [binary, binary, other_count, nonfinite, timestamp]
+    elif fmt == FM.PROTOBUF:
+
+        def sample_type():
+            b = bytearray(valid_bytes(int(rng.integers(0, 2**32))))
+            i = 1
+            while b[i] & 0x80:
+                i += 1
+            assert b[i + 1 : i + 3] == b"\x08\x01"  # Sample.type = DATA
+            b[i + 2] = int(rng.choice([FM.PB_START, FM.PB_STOP]))
+            return bytes(b), "type"
+
+        def truncated():
+            b = valid_bytes(int(rng.integers(0, 2**32)))
+            return b[: int(rng.integers(1, len(b)))], "encoding"
+
+        def empty():
+            return b"", "size"
+
+        makers = [sample_type, truncated, empty, other_count, nonfinite, timestamp, value]
+    else:
+
+        def header():
+            b = bytearray(valid_bytes(int(rng.integers(0, 2**32))))
+            i = int(rng.integers(0, 3))  # "-" or "+" after a digit would read as a time offset
+            b[i] = ord(str(rng.choice(list("x(#" if i == 0 else "x("))))
+            return bytes(b), ("size" if b[0] == ord("#") else "encoding")
+
+        def non_ascii():
+            b = bytearray(valid_bytes(int(rng.integers(0, 2**32))))
+            b[int(rng.integers(0, len(b)))] = int(rng.integers(128, 256))
+            return bytes(b), "encoding"
+
+        def empty():
+            return b"\n" * int(rng.integers(0, 3)), "size"
+
+        makers = [header, non_ascii, empty, other_count, nonfinite, timestamp, value]
+    return lambda: makers[int(rng.integers(0, len(makers)))]()
+
+
+@FORMATS
+def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path, fmt):
+    _rig, icd, srv, peer, tx, rx = make(tmp_path, level="V8", name="fuzz", fmt=fmt, timeout_s=3600.0)
     f1 = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     f1.bind(("127.0.0.2", 0))  # another loopback address
     f2 = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -132,53 +259,24 @@ def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path):
     dest = srv.bind
     rng = np.random.default_rng(2024)
     oracle = Oracle()
-    n_ok = tx.nbytes
     expect_reason = dict.fromkeys(C.REASONS[1:], 0)
     garbage = foreign = 0
     seq = 0
     withheld = []  # sequence numbers skipped, maybe sent late
     sent = 0
+    vectorized = 0
+    applied = 0
     k = 0
 
     def valid_bytes(s, values=None):
         if values is not None:
             tx.values[:] = values
-        return bytes(tx.encode(s, 1_700_000_000, 0))
+        return tx.encode(s, 1_700_000_000, 0)
 
-    def corrupt():
-        b = bytearray(valid_bytes(int(rng.integers(0, 2**32))))
-        kind = rng.integers(0, 9)
-        if kind == 0:
-            b[0] = int(rng.choice([0, 1, 3, 15])) << 4
-            return bytes(b), "version"
-        if kind == 1:
-            b[0] |= int(rng.integers(1, 4)) << 2
-            return bytes(b), "type"
-        if kind == 2:
-            b[0] |= int(rng.integers(1, 4))
-            return bytes(b), "reserved"
-        if kind == 3:
-            c = int(rng.integers(0, 60))
-            c = c if c != srv.n_in else c + 1
-            b[2:4] = c.to_bytes(2, "big")
-            return bytes(b[:16]) + bytes(4 * c), "count"
-        if kind == 4:
-            return bytes(b[: int(rng.integers(16, n_ok))]), "size"
-        if kind == 5:
-            return bytes(b) + bytes(int(rng.integers(1, 64))), "size"
-        if kind == 6:
-            return bytes(b[: int(rng.integers(0, 16))]), "size"
-        if kind == 7:
-            b[12:16] = int(rng.integers(10**9, 2**32)).to_bytes(4, "big")
-            return bytes(b), "timestamp"
-        fl = [s.index for s in icd.inputs if s.type == "float"]
-        i = int(rng.choice(fl))
-        b[16 + 4 * i : 20 + 4 * i] = bytes.fromhex(
-            str(rng.choice(["7fc00000", "7f800000", "ff800000", "7f800001"]))
-        )
-        return bytes(b), "nonfinite"
+    corrupt = _corruptions(fmt, rng, tx, icd, srv.n_in, valid_bytes)
 
     while sent < 10_500:
+        received_before = oracle.received
         batch = []  # (bytes, socket, kind)
         # 1-3 new frames in order, sometimes after a gap (withheld for later, or lost for good)
         for _ in range(int(rng.integers(1, 4))):
@@ -186,26 +284,31 @@ def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path):
                 gap = int(rng.integers(1, 4))
                 withheld.extend(range(seq, seq + gap))
                 seq += gap
-            batch.append((valid_bytes(seq), peer, "valid", seq))
-            seq += 1
+            if rng.random() < 0.2:  # several new samples in one datagram (VILLASnode vectorize)
+                seqs = list(range(seq, seq + int(rng.integers(2, 5))))
+                batch.append((tx.encode_many(seqs, 1_700_000_000, 0), peer, "valid", seqs))
+                seq += len(seqs)
+                vectorized += 1
+            else:
+                batch.append((valid_bytes(seq), peer, "valid", [seq]))
+                seq += 1
         # at most 3 duplicates / stale per round (the server resynchronises after 8 in a row)
         others = []
         for _ in range(int(rng.integers(0, 3))):
             if oracle.seen and rng.random() < 0.7:
                 s = int(rng.choice(sorted(oracle.seen)[-200:]))
-                others.append((valid_bytes(s), peer, "valid", s))
+                others.append((valid_bytes(s), peer, "valid", [s]))
             elif seq > SEQ_WINDOW + 10:
                 s = int(rng.integers(0, seq - SEQ_WINDOW - 8))
-                others.append((valid_bytes(s), peer, "valid", s))
+                others.append((valid_bytes(s), peer, "valid", [s]))
         if withheld and rng.random() < 0.3:  # a late one, inside the window
             s = withheld.pop(int(rng.integers(0, len(withheld))))
             if seq - s < SEQ_WINDOW - 10:
-                others.append((valid_bytes(s), peer, "valid", s))
+                others.append((valid_bytes(s), peer, "valid", [s]))
         for _ in range(int(rng.integers(5, 25))):
             r = rng.random()
             if r < 0.25:
-                n = int(rng.integers(0, 3000))
-                n = n if n != n_ok else n + 1
+                n = int(rng.integers(1, 3000))
                 others.append((rng.bytes(n), peer, "garbage", None))
             elif r < 0.75:
                 b, reason = corrupt()
@@ -215,11 +318,12 @@ def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path):
                 others.append((valid_bytes(max(s, 0)), f1 if r < 0.87 else f2, "foreign", None))
         order = rng.permutation(len(others))
         items = batch[:1] + [others[i] for i in order] + batch[1:]
-        for data, sock, kind, s in items:
+        for data, sock, kind, seqs in items:
             sock.sendto(data, dest)
             sent += 1
             if kind == "valid":
-                oracle.valid(s)
+                for s in seqs:
+                    oracle.valid(s)
             elif kind == "garbage":
                 garbage += 1
             elif kind == "foreign":
@@ -227,6 +331,7 @@ def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path):
             else:
                 expect_reason[kind] += 1
         k = run_until_seen(srv, k, sent)
+        applied += oracle.received > received_before
         drain_outputs(peer, rx)
 
     st = srv.stats()
@@ -244,6 +349,10 @@ def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path):
     assert st["resyncs"] == 0
     assert st["received"] + st["late"] + st["lost"] == oracle.highest + 1  # every sequence number
     assert oracle.late > 50 and oracle.duplicate > 100 and oracle.stale > 50 and oracle.lost > 50
+    # the newest new sample of a frame is applied, the others (of one datagram or several) superseded
+    assert vectorized > 200 and st["applied"] == applied and st["superseded"] == st["received"] - applied
+    for reason, n in expect_reason.items():
+        assert n == 0 or n > 50, (reason, n)
 
     # still serving: a new command goes through and comes back
     tx.values[icd.find("inputs", "left", "position_cmd")] = 0.002
@@ -258,8 +367,9 @@ def test_fuzz_ten_thousand_datagrams_survived_and_counted_exactly(tmp_path):
     srv.close()
 
 
-def test_peer_timeout_safe_state_and_recovery(tmp_path):
-    _rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=0.02)  # 10 frames
+@FORMATS
+def test_peer_timeout_safe_state_and_recovery(tmp_path, fmt):
+    _rig, icd, srv, peer, tx, rx = make(tmp_path, fmt=fmt, timeout_s=0.02)  # 10 frames
     assert srv.timeout_frames == 10
     i_cmd = icd.find("inputs", "left", "position_cmd")
     i_brake = icd.find("inputs", "left", "brake_release")
@@ -313,8 +423,11 @@ def test_peer_timeout_safe_state_and_recovery(tmp_path):
     srv.close()
 
 
-def test_safe_state_neutral_returns_to_the_rig_positions(tmp_path):
-    _rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=0.02, safe_state="neutral", name="neutral")
+@FORMATS
+def test_safe_state_neutral_returns_to_the_rig_positions(tmp_path, fmt):
+    _rig, icd, srv, peer, tx, rx = make(
+        tmp_path, fmt=fmt, timeout_s=0.02, safe_state="neutral", name="neutral"
+    )
     tx.values[icd.find("inputs", "left", "position_cmd")] = 0.003
     tx.values[icd.find("inputs", "left", "hinge_moment")] = 100.0
     k = 0
@@ -331,8 +444,9 @@ def test_safe_state_neutral_returns_to_the_rig_positions(tmp_path):
     srv.close()
 
 
-def test_fault_injected_through_the_link_raises_q_current_and_dc_power(tmp_path):
-    _rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=1.0, name="fault")
+@FORMATS
+def test_fault_injected_through_the_link_raises_q_current_and_dc_power(tmp_path, fmt):
+    _rig, icd, srv, peer, tx, rx = make(tmp_path, fmt=fmt, timeout_s=1.0, name="fault")
     for a in ("left", "right"):
         tx.values[icd.find("inputs", a, "position_cmd")] = 0.0005
         tx.values[icd.find("inputs", a, "hinge_moment")] = 160.0  # held by the motor
@@ -367,8 +481,9 @@ def test_fault_injected_through_the_link_raises_q_current_and_dc_power(tmp_path)
     srv.close()
 
 
-def test_overrun_flag_and_input_age_on_the_virtual_clock(tmp_path):
-    _rig, icd, srv, peer, tx, rx = make(tmp_path, timeout_s=1.0, name="clocked")
+@FORMATS
+def test_overrun_flag_and_input_age_on_the_virtual_clock(tmp_path, fmt):
+    _rig, icd, srv, peer, tx, rx = make(tmp_path, fmt=fmt, timeout_s=1.0, name="clocked")
     clock = srv.clock
     t0 = clock.t
     srv.attach_grid(t0, 2_000_000, 1)  # frame k ends at t0 + (k + 1) * 2 ms

@@ -9,8 +9,10 @@ network byte order (big-endian), as VILLASnode's ``struct Message`` (``villas/fo
     bytes 4-7    sequence number (uint32), +1 per message
     bytes 8-11   timestamp, seconds since the Unix epoch (uint32)
     bytes 12-15  timestamp, nanoseconds of that second (uint32, < 1e9)
-    bytes 16-    count values, 4 bytes each: IEEE 754 binary32 ("float") or two's-complement
-                 32-bit integer ("integer"), as the interface control document says per index
+    bytes 16-    count values, 4 bytes each: IEEE 754 binary32 ("float") or a 32-bit integer
+                 ("integer"), as the interface control document says per index; integers are
+                 sent modulo 2**32 and read unsigned, as VILLASnode reads them (its ``uint32_t``
+                 widened to int64): ironbird's integer outputs are never negative
 
 The hot path (:class:`Frame`, used by the server loop and the peer) runs in compiled kernels on
 preallocated buffers: no allocation per datagram.  :func:`encode_numpy` / :func:`decode_numpy`
@@ -42,7 +44,23 @@ TYPE_NAMES = {T_FLOAT: "float", T_INT: "integer"}
 # decode verdicts (0 = valid); the server counts each reason
 OK = 0
 R_SIZE, R_VERSION, R_TYPE, R_RESERVED, R_COUNT, R_SOURCE, R_TIMESTAMP, R_NONFINITE = range(1, 9)
-REASONS = ("ok", "size", "version", "type", "reserved", "count", "source", "timestamp", "nonfinite")
+# the other formats (formats.py): not parseable in the format (protobuf wire errors, villas.human
+# syntax), a value of the wrong kind for its slot, more samples in one datagram than accepted
+R_ENCODING, R_VALUE, R_VECTORIZE = range(9, 12)
+REASONS = (
+    "ok",
+    "size",
+    "version",
+    "type",
+    "reserved",
+    "count",
+    "source",
+    "timestamp",
+    "nonfinite",
+    "encoding",
+    "value",
+    "vectorize",
+)
 
 # meta slots written by the decoder
 M_SEQ, M_SEC, M_NSEC, M_SOURCE, M_COUNT, M_VERSION, M_TYPE = range(7)
@@ -65,9 +83,9 @@ class Header(NamedTuple):
 class FrameError(ValueError):
     """A datagram that is not a valid message for the expected layout; ``reason`` names why."""
 
-    def __init__(self, reason: str, detail: str = ""):
+    def __init__(self, reason: str, detail: str = "", fmt: str = "villas.binary"):
         self.reason = reason
-        super().__init__(f"malformed villas.binary message: {reason}" + (f" ({detail})" if detail else ""))
+        super().__init__(f"malformed {fmt} message: {reason}" + (f" ({detail})" if detail else ""))
 
 
 def frame_bytes(count: int) -> int:
@@ -146,8 +164,9 @@ def encode_frame(b, values, types, n, scratch, msg_type, source, seq, sec, nsec)
 @kernel
 def decode_frame(b, nbytes, n_expected, types, out, meta, scratch, want_source):
     """Check a received datagram b[0:nbytes] against the expected layout and decode its values
-    into out[0:n] (float64; integers as signed int32).  Returns OK or the first R_* reason found
-    (in the order size < 16, version, type, reserved, count, size, source, timestamp, non-finite).
+    into out[0:n] (float64; integers as unsigned uint32, as VILLASnode reads them).  Returns OK
+    or the first R_* reason found (in the order size < 16, version, type, reserved, count, size,
+    source, timestamp, non-finite).
     ``meta`` gets sequence, seconds, nanoseconds, source index, count, version, type.
     ``want_source`` < 0 accepts any source index."""
     if nbytes < HEADER_BYTES:
@@ -186,9 +205,7 @@ def decode_frame(b, nbytes, n_expected, types, out, meta, scratch, want_source):
                 bad = True
             out[i] = v
         else:
-            if x >= 2147483648:
-                x -= 4294967296
-            out[i] = np.float64(x)
+            out[i] = np.float64(x)  # unsigned, as VILLASnode reads it (uint32_t widened to int64)
     if bad:
         return R_NONFINITE
     return OK
@@ -332,13 +349,16 @@ def encode_numpy(
 
 
 def decode_numpy(data, types) -> tuple[Header, np.ndarray]:
-    """Reference decoder: header by struct, payload by '>f4' / '>i4' views (no validation)."""
+    """Reference decoder: header by struct, payload by '>f4' / '>u4' views (no validation)."""
     codes = type_codes(types)
     hdr = unpack_header(data)
     n = codes.size
     f4 = np.frombuffer(data, dtype=">f4", count=n, offset=HEADER_BYTES)
-    i4 = np.frombuffer(data, dtype=">i4", count=n, offset=HEADER_BYTES)
-    out = np.where(codes == T_FLOAT, f4.astype(np.float64), i4.astype(np.float64))
+    u4 = np.frombuffer(data, dtype=">u4", count=n, offset=HEADER_BYTES)
+    fl = codes == T_FLOAT
+    out = np.empty(n)
+    out[fl] = f4[fl]
+    out[~fl] = u4[~fl]
     return hdr, out
 
 

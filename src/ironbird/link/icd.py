@@ -3,13 +3,14 @@
 An ICD is a TOML file generated from a rig (``ironbird icd --rig F --out F.toml``) and editable:
 
     [icd]
-    format = "villas.binary"         # the wire format (ironbird.link.codec)
     version = 1                      # of this ICD layout
     rig = "half_wing"                # the rig it was made for (checked when loaded)
     pattern = "{actuator}.{signal}"  # how the names below were made (informative once written)
     frame_rate_hz = 500.0            # one datagram per frame and direction
 
     [link]
+    format = "villas.binary"         # the wire format: villas.binary | protobuf | villas.human
+    vectorize = 1                    # samples per output datagram (VILLASnode out.vectorize)
     timeout_s = 0.1                  # peer silence beyond this -> safe state
     safe_state = "hold_brake"        # hold_brake | hold | neutral
     max_age_s = 0.0                  # > 0: frames whose peer timestamp is older are late (same clock)
@@ -51,7 +52,8 @@ from ironbird.config.toml import read_toml
 from ironbird.core import catalog as C
 from ironbird.core.physics import servo as SV
 from ironbird.errors import InputError, close_match
-from ironbird.link.codec import MAX_VALUES, TYPE_CODES, frame_bytes
+from ironbird.link.codec import MAX_VALUES, TYPE_CODES
+from ironbird.link.formats import FORMATS, MAX_SAMPLES, max_sample_bytes, max_vectorize
 
 ICD_VERSION = 1
 FORMAT = "villas.binary"
@@ -252,6 +254,8 @@ class IcdSignal:
 
 @dataclass
 class LinkSettings:
+    format: str = FORMAT
+    vectorize: int = 1
     timeout_s: float = 0.1
     safe_state: str = "hold_brake"
     max_age_s: float = 0.0
@@ -291,9 +295,12 @@ class Icd:
         return None
 
     def summary(self) -> str:
+        f = self.link.format
+        v = self.link.vectorize
         return (
-            f"{len(self.inputs)} inputs ({frame_bytes(len(self.inputs))} bytes per datagram), "
-            f"{len(self.outputs)} outputs ({frame_bytes(len(self.outputs))} bytes)"
+            f"{len(self.inputs)} inputs (<= {max_sample_bytes(f, len(self.inputs))} bytes per sample), "
+            f"{len(self.outputs)} outputs (<= {max_sample_bytes(f, len(self.outputs))} bytes), {f}"
+            + (f", {v} samples per output datagram" if v > 1 else "")
         )
 
     def resolve(self, runtime) -> IcdMap:
@@ -479,17 +486,20 @@ def _q(s: str) -> str:
 def format_icd(icd: Icd) -> str:
     lines = [
         "# Interface control document of the ironbird link (ironbird.link, docs/link.md).",
-        "# Datagrams are VILLASnode binary messages: 16-byte header + one 32-bit big-endian value",
-        "# per signal, at its index.  Edit freely: rename, reorder (keep every index 0..count-1 once),",
-        "# drop signals, or add others of the same actuator (ironbird icd --list shows them all).",
+        "# Datagrams are VILLASnode samples in the wire format given below (villas.binary: 16-byte",
+        "# header + one 32-bit big-endian value per signal, at its index).  Edit freely: rename,",
+        "# reorder (keep every index 0..count-1 once), drop signals, or add others of the same",
+        "# actuator (ironbird icd --list shows them all).",
         "[icd]",
-        f"format = {_q(FORMAT)}",
         f"version = {ICD_VERSION}",
         f"rig = {_q(icd.rig)}",
         f"pattern = {_q(icd.pattern)}",
         f"frame_rate_hz = {float(icd.frame_rate_hz)!r}",
         "",
         "[link]",
+        f"format = {_q(icd.link.format)}   # {' | '.join(FORMATS)}",
+        f"vectorize = {int(icd.link.vectorize)}            # samples per output datagram (VILLASnode "
+        "out.vectorize)",
         f"timeout_s = {float(icd.link.timeout_s)!r}          # peer silence beyond this -> safe state",
         f"safe_state = {_q(icd.link.safe_state)}   # {' | '.join(SAFE_STATES)}",
         f"max_age_s = {float(icd.link.max_age_s)!r}          # > 0: input frames whose timestamp is "
@@ -505,7 +515,8 @@ def format_icd(icd: Icd) -> str:
     ):
         lines += [
             "",
-            f"[{direction}]   # {note}: {len(sigs)} values, {frame_bytes(len(sigs))} bytes per datagram",
+            f"[{direction}]   # {note}: {len(sigs)} values, <= "
+            f"{max_sample_bytes(icd.link.format, len(sigs))} bytes per sample",
             "signals = [",
         ]
         wn = max((len(_q(s.name)) for s in sigs), default=0)
@@ -550,7 +561,13 @@ def describe_catalog() -> str:
 ICD_FIELDS = {
     f.name: f
     for f in (
-        Field("format", "choice", choices=(FORMAT,), default=FORMAT, meaning="the wire format"),
+        Field(
+            "format",
+            "choice",
+            choices=FORMATS,
+            default=FORMAT,
+            meaning="the wire format (older ICDs; now [link] format, which wins when both are given)",
+        ),
         Field(
             "version",
             "choice",
@@ -576,6 +593,22 @@ ICD_FIELDS = {
 LINK_FIELDS = {
     f.name: f
     for f in (
+        Field(
+            "format",
+            "choice",
+            choices=FORMATS,
+            default=FORMAT,
+            meaning="the wire format of both directions (VILLASnode format names)",
+        ),
+        Field(
+            "vectorize",
+            "int",
+            min=1,
+            max=MAX_SAMPLES,
+            default=1,
+            meaning="samples per output datagram (VILLASnode out.vectorize); inputs may carry any "
+            f"number up to {MAX_SAMPLES}",
+        ),
         Field("timeout_s", "float", "s", 0.002, 3600.0, "peer silence beyond this -> safe state", 0.1),
         Field(
             "safe_state",
@@ -690,9 +723,9 @@ def parse_icd(doc: dict, source: str, rig) -> Icd:
                 allowed=", ".join(ICD_FIELDS),
                 suggestion=close_match(key, ICD_FIELDS),
             )
-    fmt = head.get("format", FORMAT)
-    if fmt != FORMAT:
-        ctx.err("icd.format", "unsupported wire format", value=fmt, allowed=_q(FORMAT))
+    fmt = head.get("format")
+    if fmt is not None:
+        ICD_FIELDS["format"].read(ctx, "icd.format", fmt)
     ver = head.get("version", ICD_VERSION)
     if ver != ICD_VERSION or isinstance(ver, bool):
         ctx.err("icd.version", "unsupported ICD version", value=ver, allowed=str(ICD_VERSION))
@@ -729,7 +762,10 @@ def parse_icd(doc: dict, source: str, rig) -> Icd:
             allowed=f"{rig.frame_rate_hz:g}",
         )
 
-    link = LinkSettings(**read_table(ctx, "link", _table(ctx, doc, "link"), LINK_FIELDS))
+    link_table = _table(ctx, doc, "link")
+    link = LinkSettings(**read_table(ctx, "link", link_table, LINK_FIELDS))
+    if "format" not in link_table and fmt in FORMATS:
+        link = replace(link, format=fmt)  # an older ICD: the format in [icd]
 
     units = {a.name: "ema" for a in rig.actuators}
     units.update({s.name: "servo" for s in rig.servos})
@@ -737,6 +773,15 @@ def parse_icd(doc: dict, source: str, rig) -> Icd:
     lists = {}
     for direction in ("inputs", "outputs"):
         lists[direction] = _read_signals(ctx, doc, direction, units, names_seen)
+    for direction in ("inputs", "outputs"):
+        n = len(lists[direction])
+        if direction == "outputs" and n and link.vectorize > max_vectorize(link.format, n):
+            ctx.err(
+                "link.vectorize",
+                f"{link.vectorize} samples of {n} values do not fit one UDP datagram in {link.format}",
+                value=link.vectorize,
+                allowed=f"1 .. {max_vectorize(link.format, n)}",
+            )
     ctx.raise_if_any()
     return Icd(rig.name, float(rate), lists["inputs"], lists["outputs"], pattern, link, source)
 
@@ -897,4 +942,14 @@ def with_link(icd: Icd, **changes) -> Icd:
         if ctx.errors:
             raise ctx.errors[0]
         icd = replace(icd, link=replace(icd.link, **{key: v}))
+    limit = max_vectorize(icd.link.format, len(icd.outputs))
+    if icd.link.vectorize > limit:
+        raise InputError(
+            "command line",
+            "--vectorize",
+            f"{icd.link.vectorize} samples of {len(icd.outputs)} values do not fit one UDP datagram "
+            f"in {icd.link.format}",
+            value=icd.link.vectorize,
+            allowed=f"1 .. {limit}",
+        )
     return icd

@@ -30,10 +30,11 @@ import numpy as np
 from ironbird.core import layout as L
 from ironbird.errors import InputError
 from ironbird.link import codec as C
+from ironbird.link import formats as FM
 from ironbird.link import icd as I
 from ironbird.link.aero import Q_REF_PA, HingeMoments, dynamic_pressure
 from ironbird.link.manoeuvres import GROUPS, FaultEvent, Manoeuvre, group_of
-from ironbird.link.server import DEFAULT_BIND, DEFAULT_PEER, format_address, open_socket
+from ironbird.link.server import DEFAULT_BIND, DEFAULT_PEER, format_address, open_socket, peer_address
 from ironbird.rt.stats import Histogram
 
 RING = 4096
@@ -56,16 +57,17 @@ class Peer:
         source_index: int = 0,
         sock: socket.socket | None = None,
         clock=None,
+        vectorize: int = 1,
     ):
         self.icd = icd
         # the time stamps (CLOCK_REALTIME): ``clock.wall_ns()`` when a clock is given (a virtual
         # one in tests: send and arrival times on the server's clock, no kernel time stamps)
         self.clock = clock
         self._wall = time.time_ns if clock is None else clock.wall_ns
-        self.server = (server[0], int(server[1]))
         self.sock = sock if sock is not None else open_socket(bind, option="--bind")
         self.sock.setblocking(False)
         self.bind = self.sock.getsockname()[:2]
+        self.server = peer_address(self.sock, server, "--server")
         self._kernel_ts = False
         if hasattr(socket, "SO_TIMESTAMPNS") and clock is None:
             try:
@@ -74,9 +76,10 @@ class Peer:
             except OSError:
                 pass
         self._anc = socket.CMSG_SPACE(_TS.size) if self._kernel_ts else 0
-        self.tx = C.Frame(icd.input_types, source_index)
-        self.inputs = self.tx.values
-        self.rx = C.Frame(icd.output_types)
+        # the ICD's format; ``vectorize`` input samples per datagram (the server takes the newest)
+        self.tx = FM.Codec(icd.link.format, icd.input_types, vectorize, source_index)
+        self.inputs = np.zeros(len(icd.inputs))
+        self.rx = FM.Codec(icd.link.format, icd.output_types)
         self.outputs = np.zeros(len(icd.outputs))
         self._in_index = {s.name: s.index for s in icd.inputs}
         self._out_index = {s.name: s.index for s in icd.outputs}
@@ -144,16 +147,18 @@ class Peer:
         """Send ``inputs`` as the next input frame; returns its sequence number."""
         seq = self.seq
         now = self._wall()
-        dgram = self.tx.encode(seq, now // 1_000_000_000, now % 1_000_000_000)
+        dgram = self.tx.queue(seq, now // 1_000_000_000, now % 1_000_000_000, self.inputs)
         slot = seq % RING
         self._sent_ns[slot] = now
         self._sent_seq[slot] = seq
+        self.seq = (seq + 1) & 0xFFFFFFFF
+        if dgram is None:  # queued: sent with the next ones (vectorize > 1)
+            return seq
         try:
             self.sock.sendto(dgram, self.server)
-            self.counts["sent"] += 1
+            self.counts["sent"] += self.tx.vectorize
         except OSError:
             self.counts["send_errors"] += 1
-        self.seq = (seq + 1) & 0xFFFFFFFF
         return seq
 
     def poll(self) -> int:
@@ -183,31 +188,37 @@ class Peer:
             if addr[1] != self.server[1] or addr[0] != self.server[0]:
                 c["foreign"] += 1
                 continue
-            r = self.rx.decode(nbytes)
+            r, m = self.rx.decode(nbytes)
             if r != C.OK:
                 c["malformed"] += 1
                 continue
-            s = self.rx.sequence
-            if self.rx_highest >= 0:
-                d = (s - self.rx_highest) & 0xFFFFFFFF
-                if d == 0 or d >= 2**31:
-                    c["late"] += 1
-                    continue
-                c["lost"] += d - 1
-            self.rx_highest = s
-            self.server_seq = s
-            c["received"] += 1
-            new += 1
-            np.copyto(self.outputs, self.rx.values)
-            self.last_arrival_ns = arrival
-            if self.i_echo is not None:
-                echo = int(self.outputs[self.i_echo]) & 0xFFFFFFFF
-                if echo != self.last_echo and self._sent_seq[echo % RING] == echo and self.server_seq >= 0:
-                    rtt = arrival - int(self._sent_ns[echo % RING])
-                    self.last_rtt_ns = rtt
-                    self.rtt.add(float(rtt))
-                    self.last_echo = echo
+            for j in range(m):
+                new += self._sample(j, arrival)
         return new
+
+    def _sample(self, j: int, arrival: int) -> int:
+        """Sample j of the datagram just decoded: 1 when it is newer than every one before."""
+        c = self.counts
+        s = int(self.rx.meta[j, C.M_SEQ])
+        if self.rx_highest >= 0:
+            d = (s - self.rx_highest) & 0xFFFFFFFF
+            if d == 0 or d >= 2**31:
+                c["late"] += 1
+                return 0
+            c["lost"] += d - 1
+        self.rx_highest = s
+        self.server_seq = s
+        c["received"] += 1
+        np.copyto(self.outputs, self.rx.vals[j])
+        self.last_arrival_ns = arrival
+        if self.i_echo is not None:
+            echo = int(self.outputs[self.i_echo]) & 0xFFFFFFFF
+            if echo != self.last_echo and self._sent_seq[echo % RING] == echo and self.server_seq >= 0:
+                rtt = arrival - int(self._sent_ns[echo % RING])
+                self.last_rtt_ns = rtt
+                self.rtt.add(float(rtt))
+                self.last_echo = echo
+        return 1
 
     def wait_first(self, timeout_s: float = 60.0, alive=None) -> bool:
         """Wait until the server's first output frame arrives (it sends every frame)."""

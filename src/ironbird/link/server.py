@@ -41,6 +41,7 @@ from ironbird.core.jit import kernel
 from ironbird.core.physics import servo as SV
 from ironbird.errors import InputError
 from ironbird.link import codec as C
+from ironbird.link import formats as FM
 from ironbird.link import icd as I
 from ironbird.results import jsonable
 from ironbird.rt.stats import Histogram
@@ -77,8 +78,8 @@ MAX_DRAIN = 512
 K_REASON0 = 19  # + codec reason code (size .. nonfinite)
 N_COUNTERS = K_REASON0 + len(C.REASONS)
 # sequence state
-Q_HAS, Q_HIGHEST, Q_BAD_RUN, Q_SAFE, Q_PENDING, Q_P_SEQ, Q_P_SEC, Q_P_NSEC = range(8)
-N_SEQ_STATE = 8
+Q_HAS, Q_HIGHEST, Q_BAD_RUN, Q_SAFE, Q_PENDING, Q_P_SEQ, Q_P_SEC, Q_P_NSEC, Q_FIRST = range(9)
+N_SEQ_STATE = 9
 # verdicts of one datagram
 V_NEW, V_LATE, V_MALFORMED = 0, 1, 2
 
@@ -90,17 +91,26 @@ def _clear_window(seen):
 
 
 @kernel
-def rx_datagram(
-    b, nbytes, n_in, types, stage, pending, meta, scratch, want_source, q, seen, cnt, now_ns, max_age_ns
-):
-    """Classify one datagram from the peer, update the counters; a new valid frame is copied into
-    ``pending`` (q[Q_PENDING] = 1).  Returns V_NEW, V_LATE or V_MALFORMED."""
+def rx_samples(r, m, vals, metas, n_in, pending, q, seen, cnt, now_ns, max_age_ns):
+    """Count one datagram from the peer and classify its samples (``formats.Codec.decode``
+    verdict ``r`` and ``m`` samples in vals[:m], metas[:m]); a new valid sample is copied into
+    ``pending`` (q[Q_PENDING] = 1): the newest of a datagram, as of a frame, is applied, the
+    others are superseded.  Returns the number of new samples."""
     cnt[K_DATAGRAMS] += 1
-    r = C.decode_frame(b, nbytes, n_in, types, stage, meta, scratch, want_source)
     if r != C.OK:
         cnt[K_MALFORMED] += 1
         cnt[K_REASON0 + r] += 1
-        return V_MALFORMED
+        return 0
+    new = 0
+    for j in range(m):
+        if rx_sample(vals[j], metas[j], n_in, pending, q, seen, cnt, now_ns, max_age_ns) == V_NEW:
+            new += 1
+    return new
+
+
+@kernel
+def rx_sample(stage, meta, n_in, pending, q, seen, cnt, now_ns, max_age_ns):
+    """The sequence accounting of one valid sample; returns V_NEW, V_LATE or V_MALFORMED."""
     s = meta[C.M_SEQ]
     w = seen.shape[0]
     mask = w - 1
@@ -112,6 +122,7 @@ def rx_datagram(
     if q[Q_HAS] == 0:
         q[Q_HAS] = 1
         q[Q_HIGHEST] = s
+        q[Q_FIRST] = s
         _clear_window(seen)
         seen[s & mask] = 1
         cnt[K_FIRST_SEQ] = s
@@ -130,9 +141,17 @@ def rx_datagram(
             q[Q_HIGHEST] = s
         elif d < 0 and -d < w and seen[s & mask] == 0:
             seen[s & mask] = 1
-            cnt[K_LOST] -= 1
             cnt[K_LATE] += 1
             q[Q_BAD_RUN] = 0
+            b = (s - q[Q_FIRST]) & 0xFFFFFFFF
+            if b >= 2147483648:
+                # older than the first sample received: it was never counted lost; the numbers
+                # between it and the first are skipped ones now (the accounted range grows)
+                cnt[K_LOST] += 4294967296 - b - 1
+                q[Q_FIRST] = s
+                cnt[K_FIRST_SEQ] = s
+            else:
+                cnt[K_LOST] -= 1  # a number skipped before, counted lost until now
             return V_LATE
         else:
             # seen before (d == 0 or inside the window) or older than the window
@@ -149,7 +168,7 @@ def rx_datagram(
                 cnt[K_RESYNCS] += 1
             return V_MALFORMED
     q[Q_BAD_RUN] = 0
-    cnt[K_LAST_SEQ] = s
+    cnt[K_LAST_SEQ] = q[Q_HIGHEST]
     if not fresh:
         cnt[K_LATE] += 1
         return V_LATE
@@ -175,8 +194,8 @@ def scatter_inputs(vals, kind, row, col, U, SU):
 
 
 @kernel
-def tx_frame(b, vals, kind, row, col, types, Y, SY, G, scratch, source, seq, sec, nsec):
-    """Bus totals into G, gather every output, encode the datagram; returns its size."""
+def gather_outputs(vals, kind, row, col, Y, SY, G):
+    """Bus totals into G, then every output of the ICD into vals (one sample)."""
     p = 0.0
     i_dc = 0.0
     for a in range(Y.shape[0]):
@@ -186,8 +205,7 @@ def tx_frame(b, vals, kind, row, col, types, Y, SY, G, scratch, source, seq, sec
         p += SY[s, SV.SY_POWER]
     G[I.G_BUS_POWER] = p
     G[I.G_BUS_CURRENT] = i_dc
-    n = vals.shape[0]
-    for i in range(n):
+    for i in range(vals.shape[0]):
         k = kind[i]
         if k == I.KIND_EMA:
             vals[i] = Y[row[i], col[i]]
@@ -195,7 +213,6 @@ def tx_frame(b, vals, kind, row, col, types, Y, SY, G, scratch, source, seq, sec
             vals[i] = SY[row[i], col[i]]
         else:
             vals[i] = G[col[i]]
-    return C.encode_frame(b, vals, types, n, scratch, C.TYPE_DATA, source, seq, sec, nsec)
 
 
 # ---- addresses ----------------------------------------------------------------------------------------
@@ -227,7 +244,20 @@ def format_address(addr) -> str:
     return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
 
 
+def _numeric(host: str) -> tuple[int, str] | None:
+    """(family, the host as the kernel writes it) of a numeric address, None for a name."""
+    for fam in (socket.AF_INET, socket.AF_INET6):
+        try:
+            return fam, socket.inet_ntop(fam, socket.inet_pton(fam, host.split("%")[0]))
+        except (OSError, ValueError):
+            continue
+    return None
+
+
 def open_socket(bind: tuple[str, int], rcvbuf: int = 4 << 20, option: str = "--bind") -> socket.socket:
+    """A non-blocking UDP socket bound to ``bind``.  An IPv6 address gives an AF_INET6 socket that
+    also takes IPv4 traffic when bound to ``::`` (dual stack: IPV6_V6ONLY off, IPv4 peers appear
+    as ``::ffff:a.b.c.d``)."""
     fam = socket.AF_INET6 if ":" in bind[0] else socket.AF_INET
     sock = socket.socket(fam, socket.SOCK_DGRAM)
     try:
@@ -235,6 +265,11 @@ def open_socket(bind: tuple[str, int], rcvbuf: int = 4 << 20, option: str = "--b
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
     except OSError:
         pass
+    if fam == socket.AF_INET6:
+        try:
+            sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 0)
+        except (OSError, AttributeError):
+            pass
     try:
         sock.bind(bind)
     except OSError as exc:
@@ -244,6 +279,54 @@ def open_socket(bind: tuple[str, int], rcvbuf: int = 4 << 20, option: str = "--b
         ) from None
     sock.setblocking(False)
     return sock
+
+
+def peer_address(sock: socket.socket, peer, option: str = "--peer", bind_option: str = "--bind"):
+    """The one peer as ``sock`` sends to it and as ``recvfrom`` reports it: ``(host, port)`` with
+    the host written as the kernel writes it.  An IPv4 peer of a dual-stack socket (bound to ``::``
+    or to an IPv4-mapped address) becomes ``::ffff:a.b.c.d``; an IPv4-mapped peer of an IPv4
+    socket becomes ``a.b.c.d``.  A peer the socket cannot reach (IPv4 peer, IPv6-only bind; IPv6
+    peer, IPv4 bind) is an InputError naming both options."""
+    host, port = str(peer[0]), int(peer[1])
+    num = _numeric(host)
+    if num is None:  # a name: resolved in the socket's family
+        try:
+            infos = socket.getaddrinfo(host, port, sock.family, socket.SOCK_DGRAM)
+        except socket.gaierror as exc:
+            raise InputError(
+                option, "address", f"cannot resolve host ({exc.strerror})", value=f"{host}:{port}"
+            ) from None
+        num = _numeric(infos[0][4][0])
+        assert num is not None
+    fam, text = num
+    bound = sock.getsockname()
+    bound_text = format_address(bound)
+    if sock.family == socket.AF_INET6:
+        if fam == socket.AF_INET6:
+            return text, port
+        bhost = _numeric(bound[0])[1]
+        if bhost == "::" or (bhost.startswith("::ffff:") and "." in bhost):
+            return "::ffff:" + text, port
+        raise InputError(
+            option,
+            "address",
+            f"an IPv4 peer cannot reach a socket bound to the IPv6 address {bound_text} ({bind_option})",
+            value=format_address((host, port)),
+            allowed=f"an IPv6 peer, or {bind_option} [::]:{bound[1]} (IPv4 and IPv6) or "
+            f"{bind_option} 127.0.0.1:{bound[1]}",
+        )
+    if fam == socket.AF_INET:
+        return text, port
+    if text.startswith("::ffff:") and "." in text:
+        return text[7:], port
+    raise InputError(
+        option,
+        "address",
+        f"an IPv6 peer cannot reach a socket bound to the IPv4 address {bound_text} ({bind_option})",
+        value=format_address((host, port)),
+        allowed=f"an IPv4 peer, or {bind_option} [::]:{bound[1]} (IPv4 and IPv6) or "
+        f"{bind_option} [::1]:{bound[1]}",
+    )
 
 
 # ---- the server --------------------------------------------------------------------------------------------
@@ -293,16 +376,20 @@ class LinkServer:
         self.want_source = int(icd.link.peer_source_index)
         self.source_index = int(icd.link.source_index)
         self.max_drain = int(max_drain)
+        self.format = icd.link.format
+        self.vectorize = int(icd.link.vectorize)
         self.sock = open_socket(bind)
         self.bind = self.sock.getsockname()[:2]
-        self.peer = (peer[0], int(peer[1]))
+        try:
+            self.peer = peer_address(self.sock, peer)
+        except InputError:
+            self.sock.close()
+            raise
         self._peer_host, self._peer_port = self.peer
-        # preallocated buffers
-        self.rx_frame = C.Frame(icd.input_types)
-        self.tx_frame = C.Frame(icd.output_types, self.source_index)
-        self.stage = self.rx_frame.values
+        # preallocated buffers: a codec per direction (formats.Codec), the sample to apply
+        self.rxc = FM.Codec(self.format, icd.input_types)
+        self.txc = FM.Codec(self.format, icd.output_types, self.vectorize, self.source_index)
         self.pending = np.zeros(self.n_in)
-        self.meta = self.rx_frame.meta
         self.q = np.zeros(N_SEQ_STATE, dtype=np.int64)
         self.seen = np.zeros(SEQ_WINDOW, dtype=np.uint8)
         self.cnt = np.zeros(N_COUNTERS, dtype=np.int64)
@@ -333,44 +420,25 @@ class LinkServer:
 
     # -- setup ----------------------------------------------------------------------------------------
     def _warm(self) -> None:
-        C.warm()
+        FM.warm()
         m = self.map
         rt = self.runtime
         scatter_inputs(self.pending[:0], m.in_kind[:0], m.in_row[:0], m.in_col[:0], rt.batch.U, rt.servos.U)
-        tx_frame(
-            self.tx_frame.u8,
+        gather_outputs(
             np.zeros(0),
             m.out_kind[:0],
             m.out_row[:0],
             m.out_col[:0],
-            m.out_types[:0],
             rt.batch.Y,
             rt.servos.Y,
             np.zeros(I.N_GLOBALS),
-            self.tx_frame._scratch,
-            0,
-            0,
-            0,
-            0,
         )
-        # a rejected datagram through the classifier (no counter is touched)
-        f = C.Frame(["float"])
-        rx_datagram(
-            f.u8,
-            0,
-            1,
-            f.types,
-            f.values,
-            f.values.copy(),
-            f.meta,
-            f._scratch,
-            -1,
-            np.zeros(N_SEQ_STATE, np.int64),
-            np.zeros(2, np.uint8),
-            np.zeros(N_COUNTERS, np.int64),
-            0,
-            0,
-        )
+        # a rejected datagram and a valid sample through the classifier, on scratch counters
+        c = FM.Codec(FM.BINARY, ["float"])
+        q = np.zeros(N_SEQ_STATE, np.int64)
+        cnt = np.zeros(N_COUNTERS, np.int64)
+        for r, n in ((C.R_SIZE, 0), (C.OK, 1)):
+            rx_samples(r, n, c.vals, c.meta, 1, np.zeros(1), q, np.zeros(2, np.uint8), cnt, 0, 0)
         T.hist_add(self.age.bins, self.age.acc, 0.0)
         self.age.reset()
 
@@ -396,8 +464,8 @@ class LinkServer:
             if t0:
                 self.t0_ns = int(t0)
         sock = self.sock
-        buf = self.rx_frame.view
-        u8 = self.rx_frame.u8
+        rxc = self.rxc
+        buf = rxc.view
         cnt = self.cnt
         q = self.q
         now = self.clock.wall_ns()
@@ -414,16 +482,14 @@ class LinkServer:
             if addr[1] != self._peer_port or addr[0] != self._peer_host:
                 cnt[K_FOREIGN] += 1
                 continue
-            rx_datagram(
-                u8,
-                nbytes,
+            r, m = rxc.decode(nbytes, self.want_source)
+            rx_samples(
+                r,
+                m,
+                rxc.vals,
+                rxc.meta,
                 self.n_in,
-                self.rx_frame.types,
-                self.stage,
                 self.pending,
-                self.meta,
-                self.rx_frame._scratch,
-                self.want_source,
                 q,
                 self.seen,
                 cnt,
@@ -502,31 +568,18 @@ class LinkServer:
         G[I.G_FOREIGN] = cnt[K_FOREIGN]
         m = self.map
         rt = self.runtime
-        f = self.tx_frame
+        txc = self.txc
+        gather_outputs(txc.row(), m.out_kind, m.out_row, m.out_col, rt.batch.Y, rt.servos.Y, G)
         now = self.clock.wall_ns()
-        n = tx_frame(
-            f.u8,
-            f.values,
-            m.out_kind,
-            m.out_row,
-            m.out_col,
-            m.out_types,
-            rt.batch.Y,
-            rt.servos.Y,
-            G,
-            f._scratch,
-            self.source_index,
-            self.out_seq,
-            now // 1_000_000_000,
-            now % 1_000_000_000,
-        )
-        try:
-            self.sock.sendto(f.datagram, self.peer)
-            cnt[K_SENT] += 1
-        except (BlockingIOError, InterruptedError):
-            cnt[K_SEND_ERRORS] += 1
-        except OSError:
-            cnt[K_SEND_ERRORS] += 1
+        dgram = txc.queue(self.out_seq, now // 1_000_000_000, now % 1_000_000_000)
+        n = 0
+        if dgram is not None:  # every ``vectorize`` frames
+            n = txc.nbytes
+            try:
+                self.sock.sendto(dgram, self.peer)
+                cnt[K_SENT] += 1
+            except OSError:  # BlockingIOError, InterruptedError, unreachable, ...
+                cnt[K_SEND_ERRORS] += 1
         self.out_seq += 1
         done = self.clock.now()
         T.hist_add(self.tet.bins, self.tet.acc, float(done - self._t_rx))
@@ -568,8 +621,10 @@ class LinkServer:
             "peer": format_address(self.peer),
             "inputs": self.n_in,
             "outputs": self.n_out,
-            "input_bytes": C.frame_bytes(self.n_in),
-            "output_bytes": C.frame_bytes(self.n_out),
+            "format": self.format,
+            "vectorize": self.vectorize,
+            "input_bytes": FM.max_sample_bytes(self.format, self.n_in),
+            "output_bytes": FM.max_sample_bytes(self.format, self.n_out),
             "timeout_s": self.timeout_s,
             "timeout_frames": self.timeout_frames,
             "safe_state_mode": self.safe_state,
@@ -634,13 +689,14 @@ class ServeReport:
         bad = ", ".join(f"{k} {v}" for k, v in r.items() if v) or "none"
         age = s["input_age_us"]
         lines = [
-            f"link {s['bind']} <-> peer {s['peer']}: {s['inputs']} inputs ({s['input_bytes']} B), "
-            f"{s['outputs']} outputs ({s['output_bytes']} B) per frame",
+            f"link {s['bind']} <-> peer {s['peer']}, {s['format']}: {s['inputs']} inputs "
+            f"(<= {s['input_bytes']} B), {s['outputs']} outputs (<= {s['output_bytes']} B) per sample, "
+            f"{s['vectorize']} output sample(s) per datagram",
             f"  input frames: received {s['received']} (applied {s['applied']}, superseded "
             f"{s['superseded']}), lost {s['lost']}, late {s['late']}; sequence "
             f"{s['first_sequence']}..{s['last_sequence']}",
             f"  dropped: malformed {s['malformed']} ({bad}), foreign {s['foreign']}; resyncs {s['resyncs']}",
-            f"  output frames sent {s['sent']} (errors {s['send_errors']})",
+            f"  output datagrams sent {s['sent']} (errors {s['send_errors']})",
             f"  peer timeout {s['timeout_s'] * 1e3:g} ms ({s['timeout_frames']} frames): safe state "
             f"'{s['safe_state_mode']}' entered {s['safe_entries']} time(s), {s['safe_frames']} frames;"
             f" state now {s['state']}",
