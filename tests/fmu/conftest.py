@@ -44,17 +44,25 @@ def fmu_dir(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def export(fmu_dir):
-    """export(level="full", faults=(), rod_position_m=0.0) -> Path, each FMU built once."""
+    """export(level="full", faults=(), rod_position_m=0.0, fmi=2, windows=False) -> Path, each FMU
+    built once (``windows``: with the Windows DLL, which needs MinGW-w64)."""
     from ironbird.fmu import export_fmu
 
     built = {}
 
-    def get(level="full", faults=(), rod_position_m=0.0):
-        key = (level, tuple(faults), float(rod_position_m))
+    def get(level="full", faults=(), rod_position_m=0.0, fmi=2, windows=False):
+        key = (level, tuple(faults), float(rod_position_m), fmi, windows)
         if key not in built:
-            name = f"ema_{len(built)}_{level}.fmu"
+            name = f"ema_{len(built)}_{level}_fmi{fmi}.fmu"
             built[key] = export_fmu(
-                None, level, list(faults), 0.002, fmu_dir / name, rod_position_m=rod_position_m
+                None,
+                level,
+                list(faults),
+                0.002,
+                fmu_dir / name,
+                rod_position_m=rod_position_m,
+                fmi_version=fmi,
+                windows=windows,
             )
         return built[key]
 

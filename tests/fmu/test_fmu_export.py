@@ -116,7 +116,7 @@ def test_metadata_records_level_faults_parameters_and_native_build(export, tmp_p
 def test_exports_are_reproducible(export, fmu_dir):
     from ironbird.fmu import export_fmu
 
-    again = export_fmu(None, "full", (), 0.002, fmu_dir / "again.fmu")
+    again = export_fmu(None, "full", (), 0.002, fmu_dir / "again.fmu", windows=False)
     assert again.read_bytes() == export("full").read_bytes()
 
 

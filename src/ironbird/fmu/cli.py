@@ -1,4 +1,4 @@
-"""``ironbird export-fmu``: the FMI 2.0 co-simulation export on the command line.
+"""``ironbird export-fmu``: the FMI 2.0 / 3.0 co-simulation export on the command line.
 
 Wiring (in ``ironbird.cli.build_parser``, after the other subcommands)::
 
@@ -20,7 +20,14 @@ def cmd_export_fmu(args) -> int:
 
     params = load_params(args.params, args.set or ())
     path = export_fmu(
-        params, args.level, args.fault or (), args.step, args.out, rod_position_m=args.rod_position
+        params,
+        args.level,
+        args.fault or (),
+        args.step,
+        args.out,
+        rod_position_m=args.rod_position,
+        fmi_version=args.fmi,
+        windows=args.windows,
     )
     meta = fmu_metadata(path)
     if args.json:
@@ -36,6 +43,8 @@ def cmd_export_fmu(args) -> int:
                         "communication_step_s",
                         "steps_per_communication_step",
                         "requires_glibc",
+                        "fmi_version",
+                        "binaries",
                     )
                 }
                 | {"fmu": str(path)}
@@ -44,16 +53,28 @@ def cmd_export_fmu(args) -> int:
         return 0
     faults = ", ".join(f"{k}={v:g}" for k, v in meta["start_values"].items() if k in FAULT_INPUTS and v)
     print(
-        f"wrote {path}: FMI 2.0 co-simulation, level {meta['level']} ({meta['version']}), "
+        f"wrote {path}: FMI {meta['fmi_version']} co-simulation, level {meta['level']} ({meta['version']}), "
         f"{meta['steps_per_communication_step']} steps of 1/{meta['step_rate_hz']:g} s per "
         f"{meta['communication_step_s']:g} s communication step"
         + (f", fault start values {faults}" if faults else "")
     )
     print(
-        f"  binary: binaries/linux64/{meta['model_identifier']}.so (Linux x86_64, "
+        f"  binary: {meta['binaries']['linux']} (Linux x86_64, "
         f"{meta['native']['target_cpu']}, glibc >= {meta['requires_glibc']}); "
         f"guid {meta['guid']}"
     )
+    if "windows" in meta["binaries"]:
+        print(
+            f"  binary: {meta['binaries']['windows']} (Windows x86_64, MinGW-w64, imports "
+            + ", ".join(meta["windows_imports"])
+            + ")"
+        )
+    else:
+        print(
+            "  no Windows binary ("
+            + ("--no-windows" if args.windows is False else "x86_64-w64-mingw32-gcc not found")
+            + ")"
+        )
     return 0
 
 
@@ -64,10 +85,32 @@ def register(subparsers) -> None:
 
     s = subparsers.add_parser(
         "export-fmu",
-        help="export the real-time model as an FMI 2.0 co-simulation FMU",
-        description="Build an FMI 2.0 co-simulation FMU (Linux x86_64 shared library) of one "
-        "actuator: the compiled step with the parameter set, level and fault start "
-        "values baked in.  Needs a C compiler (cc/gcc) and FMPy's FMI headers.",
+        help="export the real-time model as an FMI 2.0 or 3.0 co-simulation FMU",
+        description="Build an FMI 2.0 or 3.0 co-simulation FMU of one actuator (Linux x86_64 "
+        "shared library, and a Windows x86_64 DLL when MinGW-w64 is installed): the compiled step "
+        "with the parameter set, level and fault start values baked in.  Needs a C compiler "
+        "(cc/gcc) and FMPy's FMI headers; the Windows DLL needs x86_64-w64-mingw32-gcc.",
+    )
+    s.add_argument(
+        "--fmi",
+        type=int,
+        choices=(2, 3),
+        default=2,
+        help="FMI version: 2 (FMI 2.0, Real variables; the default) or 3 (FMI 3.0: Float64, Int32 "
+        "and Boolean variables, the same names and value references)",
+    )
+    win = s.add_mutually_exclusive_group()
+    win.add_argument(
+        "--windows",
+        dest="windows",
+        action="store_const",
+        const=True,
+        default=None,
+        help="require the Windows x86_64 DLL (binaries/win64 or binaries/x86_64-windows); "
+        "default: built when x86_64-w64-mingw32-gcc is on PATH",
+    )
+    win.add_argument(
+        "--no-windows", dest="windows", action="store_const", const=False, help="Linux binary only"
     )
     s.add_argument("--params", metavar="FILE", help="parameter set (default: reference)")
     s.add_argument(

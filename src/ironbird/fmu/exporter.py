@@ -1,4 +1,4 @@
-"""``export_fmu``: one actuator as an FMI 2.0 co-simulation FMU (Linux x86_64 binary).
+"""``export_fmu``: one actuator as an FMI 2.0 or 3.0 co-simulation FMU (Linux and Windows x86_64).
 
 The FMU is the compiled step of this process's kernel (``ironbird.fmu.build``) with a parameter
 set, a level and fault start values baked in:
@@ -39,7 +39,7 @@ from ironbird.core import catalog as C
 from ironbird.core import layout as L
 from ironbird.errors import InputError, close_match
 from ironbird.fmu import build
-from ironbird.fmu.references import VR_INPUT0, VR_OUTPUT0, VR_PARAM0
+from ironbird.fmu.references import VR_INPUT0, VR_OUTPUT0, VR_PARAM0, VR_TIME
 
 MODEL_IDENTIFIER = "ironbird_ema"
 DEFAULT_STEP_S = 0.002
@@ -66,6 +66,29 @@ def variable_names() -> tuple[tuple[str, ...], tuple[str, ...]]:
             value=", ".join(clash),
         )
     return L.INPUT_NAMES, L.OUTPUT_NAMES
+
+
+# ---- FMI 3.0 variable types -----------------------------------------------------------------------
+#: type codes of the generated C configuration (fmi3_wrapper.c IB_T_*) and their FMI 3.0 elements
+FMI3_TYPES = ("Float64", "Int32", "Boolean")
+
+
+def fmi3_type(signal, is_input: bool) -> str:
+    """The FMI 3.0 type of a catalogue signal: ``Float64`` for continuous signals; a discrete
+    input with the two values 0 and 1 is ``Boolean`` (false/true), any other whole-valued signal
+    (modes, selectors, ``friction_mode``) and the ``status`` bit word are ``Int32``."""
+    if signal.kind == "continuous":
+        return "Float64"
+    if is_input and tuple(signal.range) == (0.0, 1.0):
+        return "Boolean"
+    return "Int32"
+
+
+def fmi3_types() -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Type codes (index into FMI3_TYPES) of the inputs and of the outputs, in layout order."""
+    ins = tuple(FMI3_TYPES.index(fmi3_type(s, True)) for s in C.INPUTS)
+    outs = tuple(FMI3_TYPES.index(fmi3_type(s, False)) for s in C.OUTPUTS)
+    return ins, outs
 
 
 # ---- units ------------------------------------------------------------------------------------------
@@ -375,10 +398,14 @@ def _config_h(guid, model_name, rate_hz, n_sub, step_s, params, status_ok) -> st
             f"#define IB_VR_INPUT0 {VR_INPUT0}u",
             f"#define IB_VR_OUTPUT0 {VR_OUTPUT0}u",
             f"#define IB_VR_PARAM0 {VR_PARAM0}u",
+            f"#define IB_VR_TIME {VR_TIME}u",
             f"#define IB_STEP_RATE_HZ {_c_double(rate_hz)}",
             f"#define IB_N_SUB {n_sub}",
             f"#define IB_COMMUNICATION_STEP_S {_c_double(step_s)}",
             f"#define IB_MAX_STEPS_PER_CALL {int(round(MAX_SECONDS_PER_CALL * rate_hz))}",
+            "/* FMI 3.0 types of the inputs and outputs: 0 Float64, 1 Int32, 2 Boolean */",
+            "#define IB_INPUT_TYPES {" + ", ".join(map(str, fmi3_types()[0])) + "}",
+            "#define IB_OUTPUT_TYPES {" + ", ".join(map(str, fmi3_types()[1])) + "}",
             f"#define IB_STATUS_OK {status_ok[0]}",
             f"#define IB_STATUS_NONE {status_ok[1]}",
             "extern const double ib_coefficients[IB_N_COEFFS];",
@@ -520,6 +547,113 @@ def _model_description(guid, model_name, description, u0, step_s, params) -> str
     return "\n".join(x)
 
 
+def _model_description3(guid, model_name, description, u0, step_s, params, rate_hz) -> str:
+    """modelDescription.xml of FMI 3.0: the same variables, value references and names as
+    :func:`_model_description` (FMI 2.0), typed (:func:`fmi3_type`)."""
+    units = sorted(
+        {"s"}
+        | {s.unit for s in C.INPUTS if fmi3_type(s, True) == "Float64"}
+        | {s.unit for s in C.OUTPUTS if fmi3_type(s, False) == "Float64"}
+        | {p["unit"] for p in params}
+    )
+    x = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        '<fmiModelDescription fmiVersion="3.0"'
+        f" modelName={quoteattr(model_name)} instantiationToken={quoteattr(guid)}"
+        f" description={quoteattr(description)}"
+        f" generationTool={quoteattr('ironbird ' + __version__)}"
+        ' variableNamingConvention="flat">',
+        f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false"'
+        ' canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="false"'
+        ' canSerializeFMUState="false" providesDirectionalDerivatives="false"'
+        ' providesAdjointDerivatives="false" providesPerElementDependencies="false"'
+        ' canHandleVariableCommunicationStepSize="true"'
+        f' fixedInternalStepSize="{_num(1.0 / rate_hz)}" maxOutputDerivativeOrder="0"'
+        ' providesIntermediateUpdate="false" mightReturnEarlyFromDoStep="false"'
+        ' canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"'
+        ' providesEvaluateDiscreteStates="false"/>',
+        "  <UnitDefinitions>",
+    ]
+    for u in units:
+        e = si_exponents(u)
+        attrs = "".join(f' {b}="{e[b]}"' for b in _BASE if b in e)
+        x.append(f"    <Unit name={quoteattr(u)}><BaseUnit{attrs}/></Unit>")
+    x += [
+        "  </UnitDefinitions>",
+        "  <LogCategories>",
+        '    <Category name="logStatusError" description="errors: bad calls, rejected values"/>',
+        '    <Category name="logAll" description="information (with debug logging on)"/>',
+        "  </LogCategories>",
+        f'  <DefaultExperiment startTime="0.0" stepSize="{_num(step_s)}"/>',
+        "  <ModelVariables>",
+    ]
+    outputs = []
+
+    def var(kind, name, vr, causality, variability, desc, attrs, initial=None):
+        init = f' initial="{initial}"' if initial else ""
+        x.append(
+            f'    <{kind} name={quoteattr(name)} valueReference="{vr}"'
+            f' description={quoteattr(desc)} causality="{causality}"'
+            f' variability="{variability}"{init}{attrs}/>'
+        )
+
+    def typed(s, kind, start=None):
+        if kind == "Float64":
+            a = f" unit={quoteattr(s.unit)}"
+            if s.range is not None:
+                a += f' min="{_num(s.range[0])}" max="{_num(s.range[1])}"'
+            return a + (f' start="{_num(start)}"' if start is not None else "")
+        if kind == "Boolean":
+            return "" if start is None else f' start="{"true" if start else "false"}"'
+        a = "" if s.range is None else f' min="{int(s.range[0])}" max="{int(s.range[1])}"'
+        return a + ("" if start is None else f' start="{int(start)}"')
+
+    names_in, names_out = variable_names()
+    var("Float64", "time", VR_TIME, "independent", "continuous", "simulation time", ' unit="s"')
+    for i, s in enumerate(C.INPUTS):
+        kind = fmi3_type(s, True)
+        var(
+            kind,
+            names_in[i],
+            VR_INPUT0 + i,
+            "input",
+            "continuous" if kind == "Float64" else "discrete",
+            s.meaning + " (out-of-range values are clamped, non-finite ones hold the last value)",
+            typed(s, kind, u0[i]),
+        )
+    for i, s in enumerate(C.OUTPUTS):
+        kind = fmi3_type(s, False)
+        var(
+            kind,
+            names_out[i],
+            VR_OUTPUT0 + i,
+            "output",
+            "continuous" if kind == "Float64" else "discrete",
+            s.meaning,
+            typed(s, kind),
+            initial="calculated",
+        )
+        outputs.append(VR_OUTPUT0 + i)
+    for k, p in enumerate(params):
+        var(
+            "Float64",
+            p["name"],
+            VR_PARAM0 + k,
+            "parameter",
+            "fixed",
+            p["description"].replace("fmi2ExitInitializationMode", "fmi3ExitInitializationMode"),
+            f' unit={quoteattr(p["unit"])} min="{_num(p["min"])}" max="{_num(p["max"])}"'
+            f' start="{_num(p["start"])}"',
+            initial="exact",
+        )
+    x += ["  </ModelVariables>", "  <ModelStructure>"]
+    # as for FMI 2.0: an output at a communication point comes from the kernel steps before it
+    x += [f'    <Output valueReference="{vr}" dependencies=""/>' for vr in outputs]
+    x += [f'    <InitialUnknown valueReference="{vr}" dependencies=""/>' for vr in outputs]
+    x += ["  </ModelStructure>", "</fmiModelDescription>", ""]
+    return "\n".join(x)
+
+
 # ---- export -------------------------------------------------------------------------------------------
 def _params(params):
     from ironbird.params import ParameterSet, load_params
@@ -546,6 +680,8 @@ def export_fmu(
     rod_position_m: float = 0.0,
     cpu: str = build.DEFAULT_CPU,
     supply_voltage_parameter: bool = True,
+    fmi_version: int = 2,
+    windows: bool | None = None,
 ) -> Path:
     """Build an FMI 2.0 co-simulation FMU of one actuator; returns its path.
 
@@ -556,6 +692,10 @@ def export_fmu(
     steps); the FMU also accepts other whole multiples at run time.  ``rod_position_m``: the
     initial rod position (the state is at rest there, as ``Model(..., rod_position_m)``).
     ``cpu``: LLVM target CPU of the kernel object (default the x86-64 baseline).
+    ``fmi_version``: 2 (FMI 2.0, every variable Real) or 3 (FMI 3.0: Float64, Int32 and Boolean
+    variables, :func:`fmi3_type`), with the same names and value references.  ``windows``: also
+    build the Windows x86-64 DLL (``binaries/win64`` / ``binaries/x86_64-windows``) with MinGW-w64;
+    None (default): when ``x86_64-w64-mingw32-gcc`` is on PATH, True: required.
     """
     from ironbird.core.drivers import export
     from ironbird.sim.levels import get_level
@@ -564,9 +704,17 @@ def export_fmu(
     out_path = Path(out_path)
     if out_path.suffix != ".fmu":
         raise InputError("--out", "out", "an FMU file name ends in .fmu", value=str(out_path))
+    if fmi_version not in (2, 3):
+        raise InputError(
+            "--fmi", "FMI version", "writes FMI 2.0 and 3.0", value=fmi_version, allowed="2 or 3"
+        )
     build.check_platform()
     build.find_c_compiler()
-    build.fmi2_headers()
+    build.fmi_headers(fmi_version)
+    if windows is None:
+        windows = build.has_mingw()
+    elif windows:
+        build.find_mingw()
     ps = _params(params)
     lev = get_level(level)
     fault_values = parse_faults(faults, lev)
@@ -595,6 +743,7 @@ def export_fmu(
             param_list.append(p)
 
     obj, native = build.kernel_object(cpu)
+    win_obj, win_native = build.kernel_object(cpu, "windows") if windows else (b"", None)
     start_values = {n: float(v) for n, v in zip(L.INPUT_NAMES, model.u)}
     model_name = f"ironbird EMA, level {lev.name} ({lev.version})"
     active = {k: v for k, v in start_values.items() if k in FAULT_INPUTS and v}
@@ -605,22 +754,35 @@ def export_fmu(
     )
     data_c = _data_c(c, model.flags, model.x, model.ks, model.u, param_list)
     digest = hashlib.sha256()
-    for part in (
+    parts = [
         data_c.encode(),
         obj,
-        build.WRAPPER_C.read_bytes(),
+        build.WRAPPERS_C[fmi_version].read_bytes(),
         model_name.encode(),
         description.encode(),
         repr(step_s).encode(),
-    ):
+    ]
+    if fmi_version != 2:
+        parts.append(f"fmi{fmi_version}".encode())
+    if windows:
+        parts.append(win_obj)
+    for part in parts:
         digest.update(hashlib.sha256(part).digest())
     h = digest.hexdigest()
     guid = "{" + f"{h[0:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
-    xml = _model_description(guid, model_name, description, model.u, step_s, param_list)
+    if fmi_version == 3:
+        xml = _model_description3(guid, model_name, description, model.u, step_s, param_list, rate)
+    else:
+        xml = _model_description(guid, model_name, description, model.u, step_s, param_list)
+    binaries = {}
+    for target in ("linux", "windows") if windows else ("linux",):
+        spec = build.TARGETS[target]
+        binaries[target] = f"binaries/{spec[fmi_version]}/{MODEL_IDENTIFIER}{spec['suffix']}"
     config_h = _config_h(guid, model_name, rate, n_sub, step_s, param_list, export.STATUS_OK)
     meta = {
         "ironbird_version": __version__,
-        "fmi_version": "2.0",
+        "fmi_version": f"{fmi_version}.0",
+        "binaries": binaries,
         "fmu_type": "CoSimulation",
         "model_identifier": MODEL_IDENTIFIER,
         "guid": guid,
@@ -640,19 +802,31 @@ def export_fmu(
         "n_coefficients": int(c.size),
         "fmi_parameters": [{k: v for k, v in p.items() if k != "apply"} for p in param_list],
         "supply_voltage_parameter": reason,
-        "value_references": {"inputs": VR_INPUT0, "outputs": VR_OUTPUT0, "parameters": VR_PARAM0},
+        "value_references": {"inputs": VR_INPUT0, "outputs": VR_OUTPUT0, "parameters": VR_PARAM0}
+        | ({"time": VR_TIME} if fmi_version == 3 else {}),
         "native": native,
     }
+    if fmi_version == 3:
+        ins, outs = fmi3_types()
+        meta["fmi3_types"] = {
+            n: FMI3_TYPES[k] for n, k in zip(L.INPUT_NAMES + L.OUTPUT_NAMES, ins + outs) if k != 0
+        }
+    if windows:
+        meta["native_windows"] = win_native
     with tempfile.TemporaryDirectory(prefix="ironbird_fmu_") as tmp:
         work = Path(tmp)
         so = work / f"{MODEL_IDENTIFIER}.so"
-        cmd = build.link_shared_library(work, config_h, data_c, obj, so)
-        meta["link_command"] = [
-            a.replace(str(work), "<build>")
-            .replace(str(build.WRAPPER_C.parent), "<ironbird/fmu>")
-            .replace(str(build.fmi2_headers()), "<fmpy/c-code>")
-            for a in [Path(cmd[0]).name] + cmd[1:]
-        ]
+        cmd = build.link_shared_library(work, config_h, data_c, obj, so, fmi_version)
+
+        def portable(cmd, folder):
+            return [
+                a.replace(str(folder), "<build>")
+                .replace(str(build.WRAPPER_C.parent), "<ironbird/fmu>")
+                .replace(str(build.fmi_headers(fmi_version)), "<fmpy/c-code>")
+                for a in [Path(cmd[0]).name] + cmd[1:]
+            ]
+
+        meta["link_command"] = portable(cmd, work)
         glibc = build.glibc_versions(so)
         meta["glibc_symbols"] = glibc
         meta["requires_glibc"] = max(
@@ -660,10 +834,20 @@ def export_fmu(
             key=lambda v: tuple(int(p) for p in v.split(".")),
             default=None,
         )
+        files = {binaries["linux"]: so.read_bytes()}
+        if windows:
+            dll = work / "win" / f"{MODEL_IDENTIFIER}.dll"
+            wcmd = build.link_shared_library(
+                work / "win", config_h, data_c, win_obj, dll, fmi_version, "windows"
+            )
+            meta["windows_link_command"] = portable(wcmd, work / "win")
+            meta["windows_imports"] = build.windows_imports(dll)
+            files[binaries["windows"]] = dll.read_bytes()
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w") as zf:
             _zip_write(zf, "modelDescription.xml", xml.encode())
-            _zip_write(zf, f"binaries/linux64/{MODEL_IDENTIFIER}.so", so.read_bytes(), True)
+            for name, data in files.items():
+                _zip_write(zf, name, data, True)
             _zip_write(zf, "resources/parameters.toml", ps.to_toml().encode())
             _zip_write(
                 zf, "resources/ironbird.json", (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode()
@@ -681,11 +865,14 @@ def fmu_metadata(fmu_path) -> dict:
 
 __all__ = [
     "DEFAULT_STEP_S",
+    "FMI3_TYPES",
     "MODEL_IDENTIFIER",
     "VR_INPUT0",
     "VR_OUTPUT0",
     "VR_PARAM0",
     "export_fmu",
+    "fmi3_type",
+    "fmi3_types",
     "fmu_metadata",
     "parse_faults",
     "si_exponents",

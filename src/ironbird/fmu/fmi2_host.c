@@ -1,6 +1,6 @@
 /* A minimal FMI 2.0 co-simulation host for an ironbird FMU's shared library (tests, benchmark).
  *
- *   fmi2_host LIBRARY.so GUID RESOURCE_URI STEPS STEP_S [bench REPEATS]
+ *   fmi2_host LIBRARY GUID RESOURCE_URI STEPS STEP_S [bench REPEATS | trace FILE]
  *
  * Check mode (default): instance A alone runs STEPS doSteps of STEP_S with a position command
  * step; then A is reset and run again interleaved with a second instance B driven differently;
@@ -10,15 +10,13 @@
  * Bench mode: REPEATS runs of STEPS doSteps on one instance, each from fmi2Reset (one more run
  * first warms the caches up); prints the mean and the best
  * nanoseconds per doStep (clock_gettime CLOCK_MONOTONIC).
+ * Trace mode: one instance runs STEPS doSteps with the bench's command and writes every output
+ * after every doStep to FILE (N_OUT little-endian doubles per doStep): the Linux and the Windows
+ * binary (this host built with MinGW-w64, run under Wine) are compared from these files.
  * Value references: inputs 0.., outputs 1000.. (ironbird.fmu.exporter).
+ * Builds on Linux (dlopen) and, with MinGW-w64, on Windows (LoadLibrary): fmu_host_os.h.
  */
-#define _POSIX_C_SOURCE 200809L
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-#include <time.h>
+#include "fmu_host_os.h"
 
 #include "fmi2Functions.h"
 
@@ -58,15 +56,6 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     fputc('\n', stderr);
 }
 
-static void *sym(void *lib, const char *name)
-{
-    void *p = dlsym(lib, name);
-    if (p == NULL) {
-        fprintf(stderr, "missing symbol %s\n", name);
-        exit(1);
-    }
-    return p;
-}
 
 #define CHECK(call)                                                               \
     do {                                                                          \
@@ -97,12 +86,6 @@ static double command(int which, long k, double h)
     return which == 0 ? (t >= 0.01 ? 0.0015 : 0.001) : -0.002;
 }
 
-static double now_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec * 1e9 + ts.tv_nsec;
-}
 
 int main(int argc, char **argv)
 {
@@ -111,22 +94,19 @@ int main(int argc, char **argv)
     fmi2ValueReference vout[N_OUT];
     double ya[N_OUT], ya2[N_OUT], yb[N_OUT];
     api f;
-    void *lib;
+    ib_lib lib;
     long steps, k;
     double h;
     int i;
     if (argc < 6) {
-        fprintf(stderr, "usage: %s LIBRARY.so GUID RESOURCE_URI STEPS STEP_S [bench REPEATS]\n",
+        fprintf(stderr, "usage: %s LIBRARY GUID RESOURCE_URI STEPS STEP_S [bench REPEATS | "
+                "trace FILE]\n",
                 argv[0]);
         return 2;
     }
     steps = strtol(argv[4], NULL, 10);
     h = strtod(argv[5], NULL);
-    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (lib == NULL) {
-        fprintf(stderr, "dlopen: %s\n", dlerror());
-        return 1;
-    }
+    lib = lib_open(argv[1]);
     f.instantiate = (fmi2InstantiateTYPE *)sym(lib, "fmi2Instantiate");
     f.free_instance = (fmi2FreeInstanceTYPE *)sym(lib, "fmi2FreeInstance");
     f.setup = (fmi2SetupExperimentTYPE *)sym(lib, "fmi2SetupExperiment");
@@ -140,6 +120,30 @@ int main(int argc, char **argv)
     for (i = 0; i < N_OUT; i++)
         vout[i] = VR_OUT0 + (fmi2ValueReference)i;
 
+    if (argc >= 8 && strcmp(argv[6], "trace") == 0) {
+        FILE *out = fopen(argv[7], "wb");
+        fmi2Component a = start(&f, "trace", argv[2], argv[3], &cb);
+        if (out == NULL) {
+            fprintf(stderr, "cannot write %s\n", argv[7]);
+            return 2;
+        }
+        for (k = 0; k < steps; k++) {
+            double x = TRACE_COMMAND(k);
+            CHECK(f.set_real(a, &vin, 1, &x));
+            CHECK(f.do_step(a, k * h, h, fmi2True));
+            CHECK(f.get_real(a, vout, N_OUT, ya));
+            if (fwrite(ya, sizeof ya, 1, out) != 1) {
+                fprintf(stderr, "cannot write %s\n", argv[7]);
+                return 2;
+            }
+        }
+        fclose(out);
+        printf("{\"steps\": %ld, \"rod_position_m\": %.17g}\n", steps, ya[0]);
+        CHECK(f.terminate(a));
+        f.free_instance(a);
+        lib_close(lib);
+        return 0;
+    }
     if (argc >= 8 && strcmp(argv[6], "bench") == 0) {
         long repeats = strtol(argv[7], NULL, 10), r;
         double best = 1e300, total = 0.0, x;
@@ -152,7 +156,7 @@ int main(int argc, char **argv)
             CHECK(f.exit_init(a));
             t0 = now_ns();
             for (k = 0; k < steps; k++) {
-                x = (k / 250) % 2 ? 0.0005 : -0.0005;   /* 0.5 mm square wave, 1 Hz at 2 ms */
+                x = TRACE_COMMAND(k);
                 if (f.set_real(a, &vin, 1, &x) != fmi2OK || f.do_step(a, k * h, h, fmi2True)
                     != fmi2OK || f.get_real(a, vout, N_OUT, ya) != fmi2OK) {
                     fprintf(stderr, "FMI call failed at step %ld\n", k);
@@ -171,7 +175,7 @@ int main(int argc, char **argv)
                steps, repeats, total / (double)repeats, best, ya[0]);
         CHECK(f.terminate(a));
         f.free_instance(a);
-        dlclose(lib);
+        lib_close(lib);
         return 0;
     }
 
@@ -204,7 +208,7 @@ int main(int argc, char **argv)
         f.free_instance(a);
         f.free_instance(b);
     }
-    dlclose(lib);
+    lib_close(lib);
     printf("{\"steps\": %ld, \"a_rod_position_m\": %.17g, \"b_rod_position_m\": %.17g, "
            "\"a_repeat_identical\": %s}\n", steps, ya[0], yb[0],
            memcmp(ya, ya2, sizeof ya) == 0 ? "true" : "false");

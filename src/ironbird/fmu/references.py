@@ -2,7 +2,8 @@
 configuration of the wrapper (``fmi2_wrapper.c``) and the C host (``fmi2_host.c``).
 
 Input ``i`` of ``layout.INPUTS`` is ``VR_INPUT0 + i``, output ``i`` of ``layout.OUTPUTS`` is
-``VR_OUTPUT0 + i`` and exported parameter ``k`` is ``VR_PARAM0 + k``.
+``VR_OUTPUT0 + i`` and exported parameter ``k`` is ``VR_PARAM0 + k``; FMI 3.0 adds its
+independent variable ``time`` as ``VR_TIME`` (the FMI 2.0 export has no such variable).
 """
 
-VR_INPUT0, VR_OUTPUT0, VR_PARAM0 = 0, 1000, 2000
+VR_INPUT0, VR_OUTPUT0, VR_PARAM0, VR_TIME = 0, 1000, 2000, 3000
