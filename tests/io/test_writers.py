@@ -87,7 +87,10 @@ def test_csv_is_plain_for_pandas_with_metadata_in_a_sidecar(results, tmp_path):
     df = pd.read_csv(path)
     assert list(df.columns)[2] == "rod_position_m [m]" and len(df) == len(results)
     assert all(dt == np.float64 for dt in df.dtypes[:4])
-    np.testing.assert_allclose(df["motor_current_a [A]"], results["motor_current_a"], rtol=1e-15, atol=0)
+    # the values round-trip exactly (17 significant digits); pandas' default C parser is itself
+    # accurate to ~1 ulp only, so the exact check reads with its round-trip parser
+    exact = pd.read_csv(path, float_precision="round_trip")
+    np.testing.assert_array_equal(exact["motor_current_a [A]"], results["motor_current_a"])
     side = json.loads(csv_sidecar(path).read_text())
     assert csv_sidecar(path).name == "run.csv.json"
     assert side["metadata"] == META and side["rows"] == len(results) and side["data_file"] == "run.csv"

@@ -36,7 +36,7 @@ import sys
 from pathlib import Path
 
 from ironbird.errors import InputError
-from ironbird.fmu.references import VR_INPUT0, VR_OUTPUT0
+from ironbird.fmu.references import VR_INPUT0, VR_OUTPUT0, fmi3_types
 
 WRAPPER_C = Path(__file__).with_name("fmi2_wrapper.c")
 HOST_C = Path(__file__).with_name("fmi2_host.c")
@@ -498,7 +498,6 @@ def compile_host(out_exe: Path, fmi_version: int = 2, target: str = "linux") -> 
     runs co-simulation calls): for Linux with the system compiler, for Windows (``.exe``, run under
     Wine) with MinGW-w64."""
     from ironbird.core import layout as L
-    from ironbird.fmu.exporter import fmi3_types
 
     cc = find_c_compiler() if target == "linux" else find_mingw()
     _, out_types = fmi3_types()

@@ -39,7 +39,15 @@ from ironbird.core import catalog as C
 from ironbird.core import layout as L
 from ironbird.errors import InputError, close_match
 from ironbird.fmu import build
-from ironbird.fmu.references import VR_INPUT0, VR_OUTPUT0, VR_PARAM0, VR_TIME
+from ironbird.fmu.references import (
+    FMI3_TYPES,
+    VR_INPUT0,
+    VR_OUTPUT0,
+    VR_PARAM0,
+    VR_TIME,
+    fmi3_type,
+    fmi3_types,
+)
 
 MODEL_IDENTIFIER = "ironbird_ema"
 DEFAULT_STEP_S = 0.002
@@ -66,29 +74,6 @@ def variable_names() -> tuple[tuple[str, ...], tuple[str, ...]]:
             value=", ".join(clash),
         )
     return L.INPUT_NAMES, L.OUTPUT_NAMES
-
-
-# ---- FMI 3.0 variable types -----------------------------------------------------------------------
-#: type codes of the generated C configuration (fmi3_wrapper.c IB_T_*) and their FMI 3.0 elements
-FMI3_TYPES = ("Float64", "Int32", "Boolean")
-
-
-def fmi3_type(signal, is_input: bool) -> str:
-    """The FMI 3.0 type of a catalogue signal: ``Float64`` for continuous signals; a discrete
-    input with the two values 0 and 1 is ``Boolean`` (false/true), any other whole-valued signal
-    (modes, selectors, ``friction_mode``) and the ``status`` bit word are ``Int32``."""
-    if signal.kind == "continuous":
-        return "Float64"
-    if is_input and tuple(signal.range) == (0.0, 1.0):
-        return "Boolean"
-    return "Int32"
-
-
-def fmi3_types() -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """Type codes (index into FMI3_TYPES) of the inputs and of the outputs, in layout order."""
-    ins = tuple(FMI3_TYPES.index(fmi3_type(s, True)) for s in C.INPUTS)
-    outs = tuple(FMI3_TYPES.index(fmi3_type(s, False)) for s in C.OUTPUTS)
-    return ins, outs
 
 
 # ---- units ------------------------------------------------------------------------------------------
