@@ -27,22 +27,37 @@ def cmd_validate(args) -> int:
     return 0
 
 
-def cmd_calibrate(args) -> int:
-    from ironbird.analysis.calibrate import calibrate, format_calibration
+def _names(text):
+    return [s.strip() for s in (text or "").split(",") if s.strip()]
 
-    stages = [s.strip() for s in args.stages.split(",") if s.strip()]
+
+def cmd_calibrate(args) -> int:
+    from ironbird.analysis.calibration import calibrate, format_calibration, load_data
+
+    heldout = load_data(args.validate) if args.validate else ()
     rep = calibrate(
         args.data,
-        stages=stages,
+        stages=_names(args.stages),
         params=args.params,
         out=args.out,
         scenario=args.scenario,
+        parameters=_names(args.parameters),
+        offsets=_names(args.offsets),
+        delays=_names(args.delays),
+        n_boot=args.bootstrap,
+        fit_unidentifiable=args.fit_unidentifiable,
+        report_dir=args.report,
+        validate=heldout,
         progress=sys.stderr,
     )
     if args.json:
         from ironbird.results import jsonable
 
-        print(json.dumps(jsonable({k: v for k, v in rep.items() if k != "params"}, finite=False)))
+        keep = {k: v for k, v in rep.items() if k not in ("params", "start", "validation")}
+        keep["validation"] = [
+            {k: v for k, v in x.items() if k in ("name", "signals")} for x in rep.get("validation", [])
+        ]
+        print(json.dumps(jsonable(keep, finite=False)))
     else:
         print(format_calibration(rep))
     return 0
@@ -97,24 +112,52 @@ def register(subparsers) -> None:
     )
     s.set_defaults(func=cmd_validate)
 
-    s = subparsers.add_parser("calibrate", help="three-stage least-squares tuning (paper 6.2)")
+    s = subparsers.add_parser(
+        "calibrate",
+        help="three-stage calibration (paper 6.2): electrical, mechanical+friction, structural+loading",
+    )
     s.add_argument(
         "data",
-        help="reference record: ironbird Parquet/CSV of a hifi run or measured "
-        "data (one file per stage: current,speed,position; or a directory "
-        "holding <stage>.parquet/.csv)",
+        help="reference records: ironbird Parquet/CSV of hifi runs or imported measured data "
+        "(import-measured); a file, a comma-separated list or a directory; each record's "
+        "scenario (metadata scenario_name or its file name) says which stage uses it",
     )
     s.add_argument(
         "--stages",
-        default="current,speed,position",
-        help="comma-separated subset of current,speed,position (in this order)",
+        default="electrical,mechanical,structural",
+        help="comma-separated subset of electrical,mechanical,structural (run in this order; "
+        "current,speed,position are accepted too)",
     )
     s.add_argument("--params", metavar="FILE", help="starting parameter set (default: reference)")
     s.add_argument(
+        "--parameters",
+        metavar="LIST",
+        help="fit only these parameters (comma-separated schema keys of the chosen stages; "
+        "default: each stage's set)",
+    )
+    s.add_argument("--offsets", metavar="SIGNALS", help="fit a sensor offset of these signals (nuisance)")
+    s.add_argument(
+        "--delays", metavar="SIGNALS", help="fit a time offset of these channels (nuisance, +-5 ms)"
+    )
+    s.add_argument(
+        "--bootstrap", type=int, default=400, metavar="N", help="block-bootstrap resamples for the intervals"
+    )
+    s.add_argument(
+        "--fit-unidentifiable",
+        action="store_true",
+        help="fit parameters the identifiability check finds not identifiable (default: keep them)",
+    )
+    s.add_argument("--report", metavar="DIR", help="write DIR/calibration.md and .html with overlays")
+    s.add_argument(
+        "--validate",
+        metavar="RECORDS",
+        help="held-out records (scenarios not used in the fit): the calibrated model against them "
+        "with the validation goals, in the output and the report",
+    )
+    s.add_argument(
         "--scenario",
         default=None,
-        help="scenario of a single-file DATA (default: the record's metadata, else "
-        "the stage's standard test)",
+        help="scenario of a single-file DATA (default: the record's metadata, else its file name)",
     )
     s.add_argument("--out", metavar="F.toml", required=True, help="write the calibrated set here")
     s.add_argument("--json", action="store_true")
