@@ -157,3 +157,80 @@ def test_bench_json_reports_every_level(capsys):
         r["level"] for r in d["levels"]
     ] == list(LEVELS)
     assert all(np.isfinite(r["tet_mean_us"]) and r["tet_mean_us"] > 0 for r in d["levels"])
+
+
+# ---- conventions: --version, JSON, messages, output checks --------------------------------------------
+def test_version_everywhere(capsys, tmp_path):
+    from ironbird._version import __version__
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"ironbird {__version__}"
+    for argv in (["scenarios", "--json"], ["dynamics", "--json"], ["simulate", "position_loop", "--json"]):
+        code, out, _ = run(capsys, *argv)
+        assert code == 0 and json.loads(out)["ironbird_version"] == __version__, argv
+    code, out, _ = run(capsys, "scenarios", "--json")
+    assert {s["name"] for s in json.loads(out)["scenarios"]} == set(builtin_names())
+
+
+def test_results_on_stdout_messages_on_stderr_and_quiet(capsys, tmp_path):
+    path = tmp_path / "r.csv"
+    code, out, err = run(capsys, "simulate", "position_loop", "--out", str(path))
+    assert code == 0 and out.startswith("position_loop: 0.6 s simulated") and "wrote" not in out
+    assert err.strip() == f"ironbird: wrote {path}"
+    code, out2, err = run(capsys, "-q", "simulate", "position_loop", "--out", str(path))
+    assert code == 0 and err == "" and out2.splitlines()[1:] == out.splitlines()[1:]
+
+
+@pytest.mark.parametrize(
+    ("argv", "says"),
+    [
+        (["--out", "x.xlsx"], "--out: file: unsupported file type '.xlsx'"),
+        (["--plot", "x.jpg"], "--plot: file: unsupported file type '.jpg'"),
+        (["--out", "no/such/folder/x.parquet"], "--out: folder: the folder does not exist"),
+        (["--signals", "rod_positon_m"], "did you mean 'rod_position_m'"),
+    ],
+)
+def test_bad_outputs_fail_before_running(capsys, tmp_path, monkeypatch, argv, says):
+    import ironbird.sim.simulate as S
+
+    monkeypatch.chdir(tmp_path)
+
+    def must_not_run(*a, **k):
+        raise AssertionError("simulated before the output check")
+
+    monkeypatch.setattr(S, "simulate_stream", must_not_run)
+    code, out, err = run(capsys, "simulate", "position_loop", *argv)
+    assert code == 2 and out == "" and says in err
+    assert list(tmp_path.iterdir()) == []  # no folder made, no file
+
+
+def test_a_record_rate_that_does_not_divide_the_step_rate(capsys, tmp_path):
+    out = tmp_path / "x.parquet"
+    code, text, err = run(capsys, "simulate", "position_loop", "--record-rate", "700", "--out", str(out))
+    assert code == 2 and text == "" and not out.exists()
+    assert "--record-rate: record_rate_hz: must divide the step rate 12000 Hz; got 700.0 Hz" in err
+
+
+def test_plot_format_follows_the_suffix(capsys, tmp_path):
+    svg, pdf = tmp_path / "p.svg", tmp_path / "p.pdf"
+    assert run(capsys, "simulate", "position_loop", "--plot", str(svg))[0] == 0
+    assert run(capsys, "simulate", "position_loop", "--plot", str(pdf))[0] == 0
+    assert b"<svg" in svg.read_bytes()[:400] and pdf.read_bytes()[:5] == b"%PDF-"
+
+
+def test_record_rate_and_signals(capsys, tmp_path):
+    from ironbird.io import read_parquet
+
+    path = tmp_path / "d.parquet"
+    code, out, _ = run(
+        capsys, "simulate", "position_loop", "--record-rate", "1000",
+        "--signals", "rod_position_m,input_mode", "--out", str(path),
+    )  # fmt: skip
+    assert code == 0 and "recorded 2 signals at 1000 Hz (every 12th step" in out
+    rec = read_parquet(path)
+    assert rec.names == ("rod_position_m", "input_mode") and len(rec) == 600
+    assert rec["rod_position_m"][-1] == pytest.approx(0.0005, abs=5e-6)
+    from ironbird.core.layout import MODE_POSITION
+
+    assert set(rec["input_mode"]) == {float(MODE_POSITION)}  # sampled, never filtered

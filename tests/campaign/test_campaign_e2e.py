@@ -337,7 +337,10 @@ def test_ctrl_c_stops_cleanly_with_a_consistent_manifest(tmp_path):
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
-    assert "interrupted: continue with" in stdout and "--resume" in stdout
+    # the summary on stdout, one line on stderr saying what was kept, no traceback
+    assert "campaign" in stdout and "Traceback" not in stderr
+    (line,) = [ln for ln in stderr.splitlines() if "interrupted" in ln]
+    assert "continue with" in line and "--resume" in line and "the dataset keeps the" in line
     m = manifest(out)
     files = {p.stem[len("run-") :] for p in out.glob("fault=*/run-*.parquet")}
     assert {r["run_id"] for r in m["runs"] if r["status"] == "done"} == files

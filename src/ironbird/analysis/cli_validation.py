@@ -5,13 +5,21 @@ Wire into ``ironbird.cli.build_parser`` with::
     from ironbird.analysis.cli_validation import register
     register(sub)          # sub = p.add_subparsers(...)
 
-Handlers catch nothing: ``cli.main`` reports InputError / InputErrors.  Progress goes to stderr.
+Handlers catch nothing: ``cli.main`` reports InputError / InputErrors and stops cleanly on Ctrl-C.
+Progress goes to stderr (none with ``ironbird -q``); ``--json`` names the ironbird version.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+
+from ironbird.results import json_text
+
+
+def _progress(args):
+    """Where progress lines go: standard error, or nowhere with ``ironbird -q``."""
+    return None if getattr(args, "log_quiet", 0) else sys.stderr
 
 
 def cmd_validate(args) -> int:
@@ -21,9 +29,9 @@ def cmd_validate(args) -> int:
     if args.measured is not None and scenario == "all":
         scenario = "full_stroke"
     rep = run_validation(
-        scenario, params=args.params, report_dir=args.report, measured=args.measured, progress=sys.stderr
+        scenario, params=args.params, report_dir=args.report, measured=args.measured, progress=_progress(args)
     )
-    print(dumps_json(rep) if args.json else format_text(rep))
+    print(json_text(json.loads(dumps_json(rep)), finite=False) if args.json else format_text(rep))
     return 0
 
 
@@ -37,12 +45,10 @@ def cmd_calibrate(args) -> int:
         params=args.params,
         out=args.out,
         scenario=args.scenario,
-        progress=sys.stderr,
+        progress=_progress(args),
     )
     if args.json:
-        from ironbird.results import jsonable
-
-        print(json.dumps(jsonable({k: v for k, v in rep.items() if k != "params"}, finite=False)))
+        print(json_text({k: v for k, v in rep.items() if k != "params"}, finite=False))
     else:
         print(format_calibration(rep))
     return 0
@@ -88,5 +94,9 @@ def register(subparsers) -> None:
         "the stage's standard test)",
     )
     s.add_argument("--out", metavar="F.toml", required=True, help="write the calibrated set here")
-    s.add_argument("--json", action="store_true")
+    s.add_argument(
+        "--json",
+        action="store_true",
+        help="print the calibration report (stages, fitted values, errors) as JSON",
+    )
     s.set_defaults(func=cmd_calibrate)

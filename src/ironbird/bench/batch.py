@@ -15,9 +15,7 @@ maps) is excluded because a campaign does it once per run whatever the kernel.
 
 from __future__ import annotations
 
-import json
 import os
-import sys
 import time
 
 import numba
@@ -150,22 +148,25 @@ def format_report(r: dict) -> str:
 
 
 def cmd_bench_batch(args) -> int:
-    r = measure(
-        args.instances,
-        args.duration,
-        args.scenario,
-        repeats=args.repeats,
-        progress=lambda m: print(m, file=sys.stderr, flush=True),
-    )
-    print(json.dumps(r, indent=2) if args.json else format_report(r))
+    import logging
+
+    from ironbird.results import json_text
+
+    log = logging.getLogger("ironbird.bench")
+    r = measure(args.instances, args.duration, args.scenario, repeats=args.repeats, progress=log.info)
+    print(json_text(r, indent=2) if args.json else format_report(r))
     return 0
 
 
 def register(sub) -> None:
     s = sub.add_parser("bench-batch", help="campaign throughput: single-instance vs lane kernel")
-    s.add_argument("--instances", type=int, default=64)
+    s.add_argument("--instances", type=int, default=64, help="actuator instances run together (default 64)")
     s.add_argument("--duration", type=float, default=1.0, help="simulated seconds per instance")
-    s.add_argument("--scenario", default="flight_profile")
-    s.add_argument("--repeats", type=int, default=3)
-    s.add_argument("--json", action="store_true")
+    s.add_argument(
+        "--scenario",
+        default="flight_profile",
+        help="built-in scenario every instance runs (default flight_profile)",
+    )
+    s.add_argument("--repeats", type=int, default=3, help="timed repeats of each variant; the best counts")
+    s.add_argument("--json", action="store_true", help="print the figures as JSON instead of a table")
     s.set_defaults(func=cmd_bench_batch)

@@ -3,13 +3,18 @@
 Wiring: ``ironbird.cli._extensions()`` returns this module's :func:`register`.  Errors are
 ``InputError`` (printed by ``ironbird.cli.main`` as ``ironbird: error: ...``, exit code 2).
 Exit code 0 when every planned run is recorded (done or failed with its reason), 1 when runs are
-left to do (a lost worker; ``--resume`` retries them), 130 when interrupted.
+left to do (a lost worker; ``--resume`` retries them), 130 when interrupted (Ctrl-C) with runs left
+to do; a Ctrl-C that arrives after every run finished (during the pool's shutdown) changes
+nothing: the dataset is complete and the summary says so.
 """
 
 from __future__ import annotations
 
-import json
-import sys
+import logging
+
+from ironbird.results import json_text
+
+log = logging.getLogger("ironbird.campaign")
 
 
 def _size(n: int) -> str:
@@ -43,7 +48,7 @@ def cmd_campaign(args) -> int:
         runs = plan(spec)
         if args.json:
             print(
-                json.dumps(
+                json_text(
                     {
                         "planned": len(runs),
                         "output": str(spec.output_dir),
@@ -68,11 +73,20 @@ def cmd_campaign(args) -> int:
             )
         print(f"  output: {spec.output_dir}")
         return 0
-    if not args.json and not args.quiet:
-        print(_plan_line(spec, plan(spec)), file=sys.stderr, flush=True)
-    s = run_campaign(
-        spec, workers=args.workers, scheduler=args.scheduler, resume=args.resume, progress=not args.quiet
+    quiet = args.quiet or getattr(args, "log_quiet", 0)
+    if not args.json and not quiet:
+        log.info("%s", _plan_line(spec, plan(spec)))
+    again = f"ironbird campaign {args.spec}" + (f" --out {args.out}" if args.out else "")
+    # a Ctrl-C that escapes run_campaign (e.g. during the pool's shutdown): ironbird.cli.main prints
+    args.interrupted_note = (
+        f"the dataset in {spec.output_dir} keeps every run finished (its manifest says which); "
+        f"continue with  {again} --resume"
     )
+    s = run_campaign(
+        spec, workers=args.workers, scheduler=args.scheduler, resume=args.resume, progress=not quiet
+    )
+    # interrupted only if something is left to do: a Ctrl-C after the last run changes nothing
+    s["interrupted"] = bool(s["interrupted"] and s["pending"])
     code = (
         130 if s["interrupted"] else (1 if s["pending"] or any(f["retryable"] for f in s["failures"]) else 0)
     )
@@ -96,7 +110,7 @@ def cmd_campaign(args) -> int:
             "by_fault",
             "failures",
         )
-        print(json.dumps({k: s[k] for k in keys}))
+        print(json_text({k: s[k] for k in keys}))
         return code
     print(
         f"campaign {s['campaign']}: {s['planned']} planned, {s['done']} done, {s['failed']} "
@@ -137,8 +151,13 @@ def cmd_campaign(args) -> int:
         if len(s["failures"]) > 20:
             print(f"    ... {len(s['failures']) - 20} more in {s['output']}/failed/")
     if s["interrupted"]:
-        again = f"ironbird campaign {args.spec}" + (f" --out {args.out}" if args.out else "")
-        print(f"  interrupted: continue with  {again} --resume")
+        log.warning(
+            "campaign interrupted: %d runs left to do; the dataset keeps the %d finished; "
+            "continue with  %s --resume",
+            s["pending"],
+            s["done"] + s["failed"],
+            again,
+        )
     return code
 
 

@@ -11,8 +11,6 @@ Wiring (in ``ironbird.cli.build_parser``, after the other subcommands)::
 
 from __future__ import annotations
 
-import json
-
 
 def cmd_export_fmu(args) -> int:
     from ironbird.fmu.exporter import FAULT_INPUTS, export_fmu, fmu_metadata
@@ -24,8 +22,10 @@ def cmd_export_fmu(args) -> int:
     )
     meta = fmu_metadata(path)
     if args.json:
+        from ironbird.results import json_text
+
         print(
-            json.dumps(
+            json_text(
                 {
                     k: meta[k]
                     for k in (

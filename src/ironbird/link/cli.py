@@ -7,7 +7,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import signal
 import sys
@@ -26,19 +25,9 @@ def _positive(text: str) -> float:
 
 
 def _interruptible(fn):
-    """Ctrl-C outside the real-time loops (set-up, waiting for the server): a clean exit 130
-    under ``ironbird.cli.main``."""
-    import functools
-
-    @functools.wraps(fn)
-    def run(args):
-        try:
-            return fn(args)
-        except KeyboardInterrupt:
-            print("ironbird: interrupted", file=sys.stderr)
-            return 130
-
-    return run
+    """Ctrl-C or SIGTERM outside the real-time loops (set-up, waiting for the server): passed on
+    to ``ironbird.cli.main``, which stops with one line (exit 130 / 143) and no traceback."""
+    return fn
 
 
 def _load_rig_icd(args):
@@ -84,7 +73,7 @@ def cmd_icd(args) -> int:
 @_interruptible
 def cmd_serve(args) -> int:
     from ironbird.link.icd import with_link
-    from ironbird.link.server import dumps, parse_address, serve
+    from ironbird.link.server import parse_address, serve
     from ironbird.rt.executive import OverrunPolicy
 
     rig, icd = _load_rig_icd(args)
@@ -116,7 +105,9 @@ def cmd_serve(args) -> int:
         signal.signal(signal.SIGTERM, prev)
         signal.signal(signal.SIGINT, prev_int)
     if args.json:
-        print(dumps(rep))
+        from ironbird.results import json_text
+
+        print(json_text(rep.to_json_dict()))
     else:
         print(rep.format())
     return 0
@@ -180,9 +171,9 @@ def cmd_peer(args) -> int:
 
         write_results(res.results, args.record)
     if args.json:
-        from ironbird.results import jsonable
+        from ironbird.results import json_text
 
-        print(json.dumps(jsonable(res.to_json_dict())))
+        print(json_text(res.to_json_dict()))
     else:
         print(res.format())
         if args.record:
@@ -203,7 +194,9 @@ def cmd_demo(args) -> int:
         realtime=not args.no_realtime,
     )
     if args.json:
-        print(json.dumps(out["summary"]))
+        from ironbird.results import json_text
+
+        print(json_text(out["summary"]))
     else:
         print(out["text"])
     return 0

@@ -49,8 +49,12 @@ def command_angle(rod_cmd, rod, angle):
     if ok.sum() < 8 or np.ptp(rod[ok]) < 1e-6:
         slope = np.nanmedian(angle / np.where(rod == 0, np.nan, rod)) if ok.any() else 0.0
         return rod_cmd * (slope if np.isfinite(slope) else 0.0)
-    p = np.polyfit(rod[ok], angle[ok], 3)
-    return np.polyval(p, rod_cmd)
+    # the fit in a scaled variable (Polynomial.fit maps the rod range onto [-1, 1]): in metres the
+    # Vandermonde columns of a few-mm stroke span 9 decades and np.polyfit warns (RankWarning);
+    # no higher degree than the distinct positions allow (a unit held still for most of a run)
+    x, y = rod[ok], angle[ok]
+    deg = min(3, np.unique(x).size - 1)
+    return np.polynomial.Polynomial.fit(x, y, deg)(rod_cmd)
 
 
 def twin_of(rig, name):

@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import sys
+
+log = logging.getLogger("ironbird.rt")
 
 
 def _positive(text: str) -> float:
@@ -34,7 +37,7 @@ def _count(text: str) -> int:
 
 # ---- ironbird rt --------------------------------------------------------------------------------------
 def cmd_rt(args) -> int:
-    from ironbird.results import jsonable
+    from ironbird.results import json_text
     from ironbird.rt.executive import Executive, OverrunPolicy
     from ironbird.rt.rig import load_rig
 
@@ -42,7 +45,7 @@ def cmd_rt(args) -> int:
     rig = load_rig(rig_name)
     runtime = rig.build()
     policy = OverrunPolicy(args.policy, args.stop_after)
-    status = None if args.quiet else sys.stderr
+    status = None if (args.quiet or getattr(args, "log_quiet", 0)) else sys.stderr
     ex = Executive(
         runtime,
         pacing=args.pacing,
@@ -56,7 +59,7 @@ def cmd_rt(args) -> int:
     )
     rep = ex.run(args.duration)
     if args.json:
-        print(json.dumps(jsonable(rep.to_json_dict())))
+        print(json_text(rep.to_json_dict()))
     else:
         print(rep.format())
     return 0
@@ -66,13 +69,14 @@ def cmd_rt(args) -> int:
 def cmd_bench(args) -> int:
     from ironbird.bench.step import format_bench, plot_bench, run_bench, to_json
     from ironbird.params import load_params
+    from ironbird.results import json_text
 
     params = load_params(args.params, args.set or ())
     rep = run_bench(
         levels=args.levels,
         runs=args.runs,
         params=params,
-        progress=sys.stderr,
+        progress=None if getattr(args, "log_quiet", 0) else sys.stderr,
         ablations=not args.quick,
         capacity_check=not args.quick,
         subprocesses=not (args.quick or args.no_subprocess),
@@ -82,11 +86,11 @@ def cmd_bench(args) -> int:
     if args.plot:
         plot_bench(rep, args.plot)
     if args.json:
-        print(json.dumps(to_json(rep)))
+        print(json_text(json.loads(json.dumps(to_json(rep)))))
         return 0
     print(format_bench(rep))
     if args.plot:
-        print(f"wrote {args.plot}")
+        log.info("wrote %s", args.plot)
     return 0
 
 
