@@ -234,3 +234,19 @@ def test_record_rate_and_signals(capsys, tmp_path):
     from ironbird.core.layout import MODE_POSITION
 
     assert set(rec["input_mode"]) == {float(MODE_POSITION)}  # sampled, never filtered
+
+
+def test_plots_of_long_records_keep_the_envelope_not_every_record():
+    from ironbird.cli import PLOT_POINTS, _envelope, _plot_bucket
+
+    assert _plot_bucket(PLOT_POINTS, 1000) == 1  # short records: every sample
+    b = _plot_bucket(3_600_000, 1000)  # 1 h at 1 kHz in chunks of 1000 records
+    assert 1000 % b == 0 and 2 * 3_600_000 / b <= PLOT_POINTS
+    rng = np.random.default_rng(3)
+    t = np.arange(1001) * 1e-3
+    v = rng.normal(size=t.size)
+    tt, out = _envelope(t, {"v": v}, 10)
+    assert tt.size == out["v"].size == 2 * 100 + 1 and np.all(np.diff(tt) > 0)
+    np.testing.assert_array_equal(out["v"][0:2], [v[:10].min(), v[:10].max()])
+    assert out["v"].min() == v.min() and out["v"].max() == v.max()  # no peak is lost
+    assert out["v"][-1] == v[-1]  # a last bucket of one record: one point

@@ -13,8 +13,10 @@ from ironbird.errors import InputError, InputErrors
 from ironbird.results import json_text
 
 log = logging.getLogger("ironbird")
-#: seconds between two progress lines of a long command
+#: a long simulate run says how far it got after its first chunk, then every PROGRESS_PERCENT of
+#: the run or every PROGRESS_S seconds, whichever comes later (about 20 lines whatever the length)
 PROGRESS_S = 2.0
+PROGRESS_PERCENT = 5.0
 
 
 def _load_params(args):
@@ -153,8 +155,41 @@ def _simulate_hifi(args, params, signals):
     scenario = load_scenario(args.scenario)
     # a progress line every 5 % on stderr for runs that take a while (the hifi runs at
     # about 1/20 of real time on the built-in scenarios)
-    res = simulate_hifi(scenario, params, progress=sys.stderr if scenario.duration_s >= 0.5 else None)
+    quiet = args.log_quiet or scenario.duration_s < 0.5
+    res = simulate_hifi(scenario, params, progress=None if quiet else sys.stderr)
     return res.select(signals) if signals else res
+
+
+#: a plot of a longer record shows its min/max envelope over buckets of records (about this many
+#: points per line), so that --plot costs no memory that grows with the duration
+PLOT_POINTS = 20000
+
+
+def _plot_bucket(records: int, chunk_records: int) -> int:
+    """Records per plotted bucket: 1 (every record) up to PLOT_POINTS records, else the smallest
+    divisor of the chunk's record count that keeps about PLOT_POINTS points (2 per bucket)."""
+    if records <= PLOT_POINTS:
+        return 1
+    need = -(-2 * records // PLOT_POINTS)
+    return next(b for b in range(max(need, 2), chunk_records + 1) if chunk_records % b == 0)
+
+
+def _envelope(t, values: dict, bucket: int):
+    """The min and max of each bucket of ``bucket`` records, at the bucket's first and last time
+    (one point for a bucket of one record): a line through them draws the signal's envelope."""
+    if bucket == 1:
+        return t, values
+    import numpy as np
+
+    starts = np.arange(0, t.size, bucket)
+    ends = np.minimum(starts + bucket, t.size) - 1
+    keep = np.column_stack([np.ones(starts.size, dtype=bool), ends > starts]).ravel()
+    tt = np.column_stack([t[starts], t[ends]]).ravel()[keep]
+    out = {}
+    for n, v in values.items():
+        lo, hi = np.minimum.reduceat(v, starts), np.maximum.reduceat(v, starts)
+        out[n] = np.column_stack([lo, hi]).ravel()[keep]
+    return tt, out
 
 
 def _simulate_stream(args, params, signals):
@@ -171,25 +206,28 @@ def _simulate_stream(args, params, signals):
     summary = {n: _Extent() for n in key}
     kept: dict[str, list] = {n: [] for n in key} if args.plot else {}
     times: list = []
+    bucket = _plot_bucket(stream.records, stream.chunk_steps // stream.n_dec)
     duration = stream.scenario.duration_s
     wall0 = time.perf_counter()
-    last = [wall0]
+    last = [wall0, -1.0]  # time and percentage of the last progress line
 
     def on_chunk(st, chunk) -> None:
         for n, ext in summary.items():
             ext.add(chunk[n])
         if kept:
-            times.append(chunk.time_s)
+            t, values = _envelope(chunk.time_s, {n: chunk[n] for n in kept}, bucket)
+            times.append(t)
             for n in kept:
-                kept[n].append(chunk[n])
+                kept[n].append(values[n])
         now = time.perf_counter()
-        if st.steps_done < st.steps and (now - last[0] >= PROGRESS_S or last[0] == wall0):
-            last[0] = now
+        pct = 100.0 * st.steps_done / st.steps
+        due = now - last[0] >= PROGRESS_S and pct - last[1] >= PROGRESS_PERCENT
+        if st.steps_done < st.steps and (due or last[1] < 0):
+            last[0], last[1] = now, pct
             done = st.steps_done / md["step_rate_hz"]
             log.info(
                 "simulate %s: %.6g of %g s simulated (%.0f %%), %.3gx real time",
-                md["scenario_name"], done, duration, 100.0 * st.steps_done / st.steps,
-                done / max(now - wall0, 1e-9),
+                md["scenario_name"], done, duration, pct, done / max(now - wall0, 1e-9),
             )  # fmt: skip
 
     def kept_line() -> str:

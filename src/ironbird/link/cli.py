@@ -80,7 +80,7 @@ def cmd_serve(args) -> int:
     icd = with_link(icd, timeout_s=args.timeout, safe_state=args.safe_state)
     bind = parse_address(args.bind, "--bind")
     peer = parse_address(args.peer, "--peer")
-    status = None if (args.quiet or args.json) else sys.stderr
+    status = None if (args.quiet or args.json or getattr(args, "log_quiet", 0)) else sys.stderr
     # SIGTERM and SIGINT (even when started with SIGINT ignored, e.g. in the background) stop the
     # loop cleanly: the executive catches KeyboardInterrupt and the statistics are printed
     prev = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -160,7 +160,7 @@ def cmd_peer(args) -> int:
             record=bool(args.record),
             align=not args.no_align,
             lead_us=args.lead_us,
-            status=None if (args.quiet or args.json) else sys.stderr,
+            status=None if (args.quiet or args.json or getattr(args, "log_quiet", 0)) else sys.stderr,
             realtime=not args.no_realtime,
             first_timeout_s=args.wait,
         )
@@ -189,7 +189,7 @@ def cmd_demo(args) -> int:
     out = run_demo(
         duration_s=args.duration,
         report_dir=None if args.no_report else args.report,
-        status=None if args.quiet else sys.stderr,
+        status=None if (args.quiet or getattr(args, "log_quiet", 0)) else sys.stderr,
         manoeuvre=args.manoeuvre,
         realtime=not args.no_realtime,
     )
