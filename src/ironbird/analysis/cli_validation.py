@@ -5,13 +5,21 @@ Wire into ``ironbird.cli.build_parser`` with::
     from ironbird.analysis.cli_validation import register
     register(sub)          # sub = p.add_subparsers(...)
 
-Handlers catch nothing: ``cli.main`` reports InputError / InputErrors.  Progress goes to stderr.
+Handlers catch nothing: ``cli.main`` reports InputError / InputErrors and stops cleanly on Ctrl-C.
+Progress goes to stderr (none with ``ironbird -q``); ``--json`` names the ironbird version.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+
+from ironbird.results import json_text
+
+
+def _progress(args):
+    """Where progress lines go: standard error, or nowhere with ``ironbird -q``."""
+    return None if getattr(args, "log_quiet", 0) else sys.stderr
 
 
 def cmd_validate(args) -> int:
@@ -21,9 +29,9 @@ def cmd_validate(args) -> int:
     if args.measured is not None and scenario == "all":
         scenario = "full_stroke"
     rep = run_validation(
-        scenario, params=args.params, report_dir=args.report, measured=args.measured, progress=sys.stderr
+        scenario, params=args.params, report_dir=args.report, measured=args.measured, progress=_progress(args)
     )
-    print(dumps_json(rep) if args.json else format_text(rep))
+    print(json_text(json.loads(dumps_json(rep)), finite=False) if args.json else format_text(rep))
     return 0
 
 
@@ -48,16 +56,14 @@ def cmd_calibrate(args) -> int:
         fit_unidentifiable=args.fit_unidentifiable,
         report_dir=args.report,
         validate=heldout,
-        progress=sys.stderr,
+        progress=_progress(args),
     )
     if args.json:
-        from ironbird.results import jsonable
-
         keep = {k: v for k, v in rep.items() if k not in ("params", "start", "validation")}
         keep["validation"] = [
             {k: v for k, v in x.items() if k in ("name", "signals")} for x in rep.get("validation", [])
         ]
-        print(json.dumps(jsonable(keep, finite=False)))
+        print(json_text(keep, finite=False))
     else:
         print(format_calibration(rep))
     return 0
@@ -160,7 +166,11 @@ def register(subparsers) -> None:
         help="scenario of a single-file DATA (default: the record's metadata, else its file name)",
     )
     s.add_argument("--out", metavar="F.toml", required=True, help="write the calibrated set here")
-    s.add_argument("--json", action="store_true")
+    s.add_argument(
+        "--json",
+        action="store_true",
+        help="print the calibration report (stages, fitted values, errors) as JSON",
+    )
     s.set_defaults(func=cmd_calibrate)
 
     s = subparsers.add_parser(

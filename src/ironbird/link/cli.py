@@ -7,7 +7,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import signal
 import sys
@@ -26,19 +25,9 @@ def _positive(text: str) -> float:
 
 
 def _interruptible(fn):
-    """Ctrl-C outside the real-time loops (set-up, waiting for the server): a clean exit 130
-    under ``ironbird.cli.main``."""
-    import functools
-
-    @functools.wraps(fn)
-    def run(args):
-        try:
-            return fn(args)
-        except KeyboardInterrupt:
-            print("ironbird: interrupted", file=sys.stderr)
-            return 130
-
-    return run
+    """Ctrl-C or SIGTERM outside the real-time loops (set-up, waiting for the server): passed on
+    to ``ironbird.cli.main``, which stops with one line (exit 130 / 143) and no traceback."""
+    return fn
 
 
 def _load_rig_icd(args):
@@ -84,14 +73,14 @@ def cmd_icd(args) -> int:
 @_interruptible
 def cmd_serve(args) -> int:
     from ironbird.link.icd import with_link
-    from ironbird.link.server import dumps, parse_address, serve
+    from ironbird.link.server import parse_address, serve
     from ironbird.rt.executive import OverrunPolicy
 
     rig, icd = _load_rig_icd(args)
     icd = with_link(icd, timeout_s=args.timeout, safe_state=args.safe_state)
     bind = parse_address(args.bind, "--bind")
     peer = parse_address(args.peer, "--peer")
-    status = None if (args.quiet or args.json) else sys.stderr
+    status = None if (args.quiet or args.json or getattr(args, "log_quiet", 0)) else sys.stderr
     # SIGTERM and SIGINT (even when started with SIGINT ignored, e.g. in the background) stop the
     # loop cleanly: the executive catches KeyboardInterrupt and the statistics are printed
     prev = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -116,7 +105,9 @@ def cmd_serve(args) -> int:
         signal.signal(signal.SIGTERM, prev)
         signal.signal(signal.SIGINT, prev_int)
     if args.json:
-        print(dumps(rep))
+        from ironbird.results import json_text
+
+        print(json_text(rep.to_json_dict()))
     else:
         print(rep.format())
     return 0
@@ -169,7 +160,7 @@ def cmd_peer(args) -> int:
             record=bool(args.record),
             align=not args.no_align,
             lead_us=args.lead_us,
-            status=None if (args.quiet or args.json) else sys.stderr,
+            status=None if (args.quiet or args.json or getattr(args, "log_quiet", 0)) else sys.stderr,
             realtime=not args.no_realtime,
             first_timeout_s=args.wait,
         )
@@ -180,9 +171,9 @@ def cmd_peer(args) -> int:
 
         write_results(res.results, args.record)
     if args.json:
-        from ironbird.results import jsonable
+        from ironbird.results import json_text
 
-        print(json.dumps(jsonable(res.to_json_dict())))
+        print(json_text(res.to_json_dict()))
     else:
         print(res.format())
         if args.record:
@@ -198,12 +189,14 @@ def cmd_demo(args) -> int:
     out = run_demo(
         duration_s=args.duration,
         report_dir=None if args.no_report else args.report,
-        status=None if args.quiet else sys.stderr,
+        status=None if (args.quiet or getattr(args, "log_quiet", 0)) else sys.stderr,
         manoeuvre=args.manoeuvre,
         realtime=not args.no_realtime,
     )
     if args.json:
-        print(json.dumps(out["summary"]))
+        from ironbird.results import json_text
+
+        print(json_text(out["summary"]))
     else:
         print(out["text"])
     return 0
