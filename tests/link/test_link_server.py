@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from ironbird.core import layout as L
+from ironbird.errors import InputError, InputErrors
 from ironbird.link import codec as C
 from ironbird.link import formats as FM
 from ironbird.link import icd as I
@@ -509,3 +510,117 @@ def test_overrun_flag_and_input_age_on_the_virtual_clock(tmp_path, fmt):
     # the input age of the applied frame: its stamp to the rx reading (1 ms + one clock read)
     assert st["input_age_us"]["max"] == pytest.approx(1000.0 + clock.read_ns * 1e-3)
     srv.close()
+
+
+def _send_and_frame(srv, peer, data, k):
+    peer.sendto(data, srv.bind)
+    return run_until_seen(srv, k, total_seen(srv) + 1)
+
+
+def test_lost_never_below_zero_frames_older_than_the_first_are_late(tmp_path):
+    """1000, 999, 998: two late frames, nothing lost (it was -2); the accounted range grows down to
+    998 so that received + late + lost = last - first + 1 still holds; then 990 makes 991..997
+    skipped numbers: lost 7, and 995 arriving after all is late and no longer lost."""
+    _rig, icd, srv, peer, tx, _rx = make(tmp_path, name="lost", timeout_s=3600.0)
+    i_lost = icd.find("outputs", I.LINK, "lost")
+    ints = [s.index for s in icd.outputs if s.type == "integer"]
+    k = 0
+    expect = [  # sequence sent -> (received, late, lost, first)
+        (1000, (1, 0, 0, 1000)),
+        (999, (1, 1, 0, 999)),
+        (998, (1, 2, 0, 998)),
+        (990, (1, 3, 7, 990)),
+        (995, (1, 4, 6, 990)),
+        (1003, (2, 4, 8, 990)),
+    ]
+    for seq, (received, late, lost, first) in expect:
+        k = _send_and_frame(srv, peer, tx.encode(seq), k)
+        st = srv.stats()
+        assert (st["received"], st["late"], st["lost"], st["first_sequence"]) == (received, late, lost, first)
+        assert st["received"] + st["late"] + st["lost"] == st["last_sequence"] - st["first_sequence"] + 1
+        # on the wire: every integer output non-negative (a VILLASnode peer reads them unsigned)
+        while True:
+            try:
+                raw = peer.recv(65536)
+            except BlockingIOError:
+                break
+        ((_, _, _, vals),) = FM.decode_samples(FM.BINARY, raw, icd.output_types)
+        assert vals[i_lost] == lost
+        assert np.all(np.frombuffer(raw, ">i4", offset=16)[ints] >= 0)
+    srv.close()
+
+
+@FORMATS
+def test_several_input_samples_per_datagram_the_newest_is_applied(tmp_path, fmt):
+    _rig, icd, srv, peer, tx, _rx = make(tmp_path, name="vecin", fmt=fmt, timeout_s=3600.0)
+    i_cmd = icd.find("inputs", "left", "position_cmd")
+    samples = []
+    for s in range(5):
+        v = tx.values.copy()
+        v[i_cmd] = 0.001 * (s + 1)
+        samples.append((s, 0, 0, v))
+    k = _send_and_frame(srv, peer, tx.codec.encode_bytes(samples), 0)
+    st = srv.stats()
+    assert (st["datagrams"], st["received"], st["applied"], st["superseded"]) == (1, 5, 1, 4)
+    assert srv.runtime.batch.U[0, L.IN_POSITION_CMD] == pytest.approx(0.005)
+    assert srv.G[I.G_ECHO_SEQ] == 4
+    # a datagram with a duplicate inside: the new samples count, the duplicate is dropped
+    k = _send_and_frame(srv, peer, tx.codec.encode_bytes([samples[4], (5, 0, 0, samples[0][3])]), k)
+    st = srv.stats()
+    assert (st["received"], st["malformed_reasons"]["duplicate"], st["superseded"]) == (6, 1, 4)
+    assert srv.runtime.batch.U[0, L.IN_POSITION_CMD] == pytest.approx(0.001)
+    srv.close()
+
+
+@FORMATS
+@pytest.mark.parametrize("vectorize", [1, 3])
+def test_vectorized_output_datagrams(tmp_path, fmt, vectorize):
+    """`[link] vectorize = N`: one datagram every N frames carrying those N frames, in order."""
+    _rig, icd, srv, peer, _tx, _rx = make(tmp_path, name="vecout", fmt=fmt, vectorize=vectorize)
+    i_frame = icd.find("outputs", I.LINK, "frame")
+    for k in range(12):
+        srv.frame_once(k)
+    got = []
+    while len(got) < 12:
+        r, _, _ = select.select([peer], [], [], 30.0)
+        assert r
+        samples = FM.decode_samples(fmt, peer.recv(65536), icd.output_types)
+        assert len(samples) == vectorize
+        got += samples
+    assert [s[0] for s in got] == list(range(12))  # sequence numbers
+    assert [int(s[3][i_frame]) for s in got] == list(range(12))
+    assert srv.stats()["sent"] == 12 // vectorize
+    srv.close()
+
+
+def test_vectorize_and_format_checked_in_the_icd(tmp_path):
+    rig, icd, srv, _peer, _tx, _rx = make(tmp_path, name="checked")
+    srv.close()
+    text = I.format_icd(icd)
+    assert 'format = "villas.binary"' in text and "vectorize = 1" in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(
+        text.replace('format = "villas.binary"', 'format = "protobuff"').replace(
+            "vectorize = 1 ", "vectorize = 65"
+        )
+    )
+    with pytest.raises(InputErrors) as e:
+        I.load_icd(bad, rig)
+    msg = str(e.value)
+    assert "link.format: unknown choice; got 'protobuff'" in msg and "did you mean 'protobuf'?" in msg
+    assert "link.vectorize: out of range; got 65" in msg
+    # the datagram limit: 2000 values of villas.binary (8016 bytes) fit 8 to one UDP datagram;
+    # 57 outputs in villas.human (<= 1468 bytes) 44
+    assert FM.max_vectorize("villas.binary", 2000) == 8
+    assert FM.max_vectorize("villas.human", len(icd.outputs)) == 44
+    assert I.with_link(icd, format="villas.human", vectorize=44).link.vectorize == 44
+    with pytest.raises(InputError, match=r"--vectorize: 64 samples of 57 values do not fit"):
+        I.with_link(icd, format="villas.human", vectorize=64)
+    # an older ICD with the format in [icd] still loads, and a conflict is the [link] one's
+    old = tmp_path / "old.toml"
+    old.write_text(
+        text.replace("[icd]\n", '[icd]\nformat = "villas.human"\n').replace(
+            'format = "villas.binary"   #', "#"
+        )
+    )
+    assert I.load_icd(old, rig).link.format == "villas.human"
