@@ -164,6 +164,8 @@ def test_demo_json_and_report(tmp_path):
     assert p.returncode == 0, p.stderr
     summary = json.loads(p.stdout.strip().splitlines()[-1])
     assert set(summary) == {
+        "format",
+        "vectorize",
         "frames_sent",
         "frames_received",
         "lost",
@@ -174,7 +176,10 @@ def test_demo_json_and_report(tmp_path):
     }
     assert set(summary["rtt_us"]) == {"p50", "p99", "max"}
     assert set(summary["tet_frame_us"]) == {"mean", "p99", "max"}
-    assert summary["frames_sent"] == 1500
+    assert summary["frames_sent"] == 1500 and (summary["format"], summary["vectorize"]) == (
+        "villas.binary",
+        1,
+    )
     assert 0 < summary["frames_received"] and summary["frames_received"] + summary["lost"] <= 1500
     assert summary["malformed"] == 0
     for name in (

@@ -52,7 +52,7 @@ def _load_rig_icd(args):
 
 # ---- ironbird icd ---------------------------------------------------------------------------------------
 def cmd_icd(args) -> int:
-    from ironbird.link.icd import LinkSettings, describe_catalog, generate_icd, load_icd, write_icd
+    from ironbird.link.icd import LinkSettings, describe_catalog, generate_icd, load_icd, with_link, write_icd
 
     if args.list:
         print(describe_catalog())
@@ -62,14 +62,19 @@ def cmd_icd(args) -> int:
     rig = load_rig(args.rig)
     if args.check:
         icd = load_icd(args.check, rig)
+        icd = with_link(icd, format=args.format, vectorize=args.vectorize)
         print(f"OK: {args.check}: {icd.summary()}, checked against rig {rig.name} ({rig.source})")
+        if args.villas_config:
+            _villas_config(args, icd)
         return 0
-    link = LinkSettings()
-    icd = generate_icd(rig, args.pattern, link)
-    if args.timeout is not None or args.safe_state is not None:
-        from ironbird.link.icd import with_link
-
-        icd = with_link(icd, timeout_s=args.timeout, safe_state=args.safe_state)
+    icd = generate_icd(rig, args.pattern, LinkSettings())
+    icd = with_link(
+        icd, timeout_s=args.timeout, safe_state=args.safe_state, format=args.format, vectorize=args.vectorize
+    )
+    if args.villas_config:
+        _villas_config(args, icd)
+        if not args.out:
+            return 0
     if not args.out:
         from ironbird.link.icd import format_icd
 
@@ -80,6 +85,29 @@ def cmd_icd(args) -> int:
     return 0
 
 
+def _villas_config(args, icd) -> None:
+    from ironbird.link.server import parse_address
+    from ironbird.link.villas import write_villas_config
+
+    text = write_villas_config(
+        icd,
+        args.villas_config,
+        server=parse_address(args.server, "--server"),
+        gateway=parse_address(args.gateway, "--gateway"),
+        simulator=parse_address(args.simulator, "--simulator"),
+        simulator_in=parse_address(args.simulator_in, "--simulator-in"),
+        simulator_format=args.simulator_format,
+    )
+    if args.villas_config == "-":
+        sys.stdout.write(text)
+    else:
+        print(
+            f"wrote {args.villas_config}: VILLASnode gateway, {icd.link.format}, "
+            f"{len(icd.outputs)} + {len(icd.inputs)} signals (run: villas-node {args.villas_config})",
+            file=sys.stderr,
+        )
+
+
 # ---- ironbird serve ------------------------------------------------------------------------------------
 @_interruptible
 def cmd_serve(args) -> int:
@@ -88,7 +116,9 @@ def cmd_serve(args) -> int:
     from ironbird.rt.executive import OverrunPolicy
 
     rig, icd = _load_rig_icd(args)
-    icd = with_link(icd, timeout_s=args.timeout, safe_state=args.safe_state)
+    icd = with_link(
+        icd, timeout_s=args.timeout, safe_state=args.safe_state, format=args.format, vectorize=args.vectorize
+    )
     bind = parse_address(args.bind, "--bind")
     peer = parse_address(args.peer, "--peer")
     status = None if (args.quiet or args.json) else sys.stderr
@@ -159,7 +189,12 @@ def cmd_peer(args) -> int:
             raise InputError(
                 "--record", "file", "unknown file type", value=args.record, allowed=", ".join(SUFFIXES)
             )
-    peer = Peer(icd, server=parse_address(args.server, "--server"), bind=parse_address(args.bind, "--bind"))
+    peer = Peer(
+        icd,
+        server=parse_address(args.server, "--server"),
+        bind=parse_address(args.bind, "--bind"),
+        vectorize=args.vectorize,
+    )
     player = FlightPlayer(man, rig, icd, faults)
     try:
         res = fly(
@@ -201,6 +236,8 @@ def cmd_demo(args) -> int:
         status=None if args.quiet else sys.stderr,
         manoeuvre=args.manoeuvre,
         realtime=not args.no_realtime,
+        fmt=args.format,
+        vectorize=args.vectorize,
     )
     if args.json:
         print(json.dumps(out["summary"]))
@@ -212,7 +249,19 @@ def cmd_demo(args) -> int:
 # ---- parser ------------------------------------------------------------------------------------------------
 def register(subparsers) -> None:
     """Add ``icd``, ``serve``, ``peer`` and ``demo`` to an ``argparse`` subparsers object."""
+    from ironbird.link.formats import FORMATS, MAX_SAMPLES
     from ironbird.link.icd import DEFAULT_PATTERN, SAFE_STATES
+
+    def wire(s, icd=True):
+        what = "the ICD's, " if icd else ""
+        s.add_argument("--format", choices=FORMATS, help=f"wire format (default: {what}villas.binary)")
+        s.add_argument(
+            "--vectorize",
+            type=int,
+            metavar="N",
+            help=f"output samples per datagram, 1..{MAX_SAMPLES} (VILLASnode out.vectorize; "
+            f"default: {what}1)",
+        )
 
     def rig_icd(s, icd_required=False):
         s.add_argument(
@@ -248,9 +297,40 @@ def register(subparsers) -> None:
     )
     s.add_argument("--timeout", metavar="S", type=_positive, help="peer timeout written into [link]")
     s.add_argument("--safe-state", choices=SAFE_STATES, help="safe state written into [link]")
+    wire(s, icd=False)
     s.add_argument("--out", metavar="F.toml", help="write here (default: print)")
     s.add_argument("--check", metavar="F.toml", help="check an existing ICD against the rig instead")
     s.add_argument("--list", action="store_true", help="list every signal an ICD may carry")
+    s.add_argument(
+        "--villas-config",
+        metavar="F.conf",
+        help="write a VILLASnode gateway configuration for this ICD (libconfig; F.json: JSON; -: print)",
+    )
+    s.add_argument(
+        "--server",
+        default="127.0.0.1:12000",
+        metavar="HOST:PORT",
+        help="villas config: `ironbird serve --bind`",
+    )
+    s.add_argument(
+        "--gateway",
+        default="127.0.0.1:12001",
+        metavar="HOST:PORT",
+        help="villas config: the gateway's address toward ironbird, `ironbird serve --peer`",
+    )
+    s.add_argument(
+        "--simulator",
+        default="127.0.0.1:12010",
+        metavar="HOST:PORT",
+        help="villas config: the other simulator's address (default 127.0.0.1:12010)",
+    )
+    s.add_argument(
+        "--simulator-in",
+        default="0.0.0.0:12011",
+        metavar="HOST:PORT",
+        help="villas config: where the gateway listens for the simulator (default 0.0.0.0:12011)",
+    )
+    s.add_argument("--simulator-format", choices=FORMATS, help="villas config: the simulator's format")
     s.set_defaults(func=cmd_icd)
 
     s = subparsers.add_parser(
@@ -306,6 +386,7 @@ def register(subparsers) -> None:
     s.add_argument("--no-realtime", action="store_true", help="no SCHED_FIFO, affinity or mlockall")
     s.add_argument("--no-mlock", action="store_true", help="do not lock memory")
     s.add_argument("--quiet", action="store_true", help="no live status line")
+    wire(s)
     s.add_argument("--json", action="store_true", help="print the statistics as JSON")
     s.set_defaults(func=cmd_serve)
 
@@ -360,6 +441,13 @@ def register(subparsers) -> None:
     s.add_argument("--no-realtime", action="store_true", help="do not request SCHED_FIFO")
     s.add_argument("--list", action="store_true", help="list the manoeuvres")
     s.add_argument("--quiet", action="store_true", help="no live status line")
+    s.add_argument(
+        "--vectorize",
+        type=int,
+        default=1,
+        metavar="N",
+        help=f"input samples per datagram, 1..{MAX_SAMPLES} (the server applies the newest; default 1)",
+    )
     s.add_argument("--json", action="store_true", help="print the statistics as JSON")
     s.set_defaults(func=cmd_peer)
 
@@ -382,5 +470,6 @@ def register(subparsers) -> None:
     s.add_argument("--no-report", action="store_true", help="write no report")
     s.add_argument("--no-realtime", action="store_true", help="no SCHED_FIFO for server and peer")
     s.add_argument("--quiet", action="store_true", help="no live status line")
+    wire(s, icd=False)
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.set_defaults(func=cmd_demo)

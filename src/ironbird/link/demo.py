@@ -94,8 +94,10 @@ def run_demo(
     manoeuvre: str = "demo",
     realtime: bool = True,
     rig: str = "half_wing",
+    fmt: str | None = None,
+    vectorize: int | None = None,
 ) -> dict:
-    from ironbird.link.icd import generate_icd, write_icd
+    from ironbird.link.icd import generate_icd, with_link, write_icd
     from ironbird.link.manoeuvres import get_manoeuvre
     from ironbird.link.peer import FlightPlayer, Peer, fly
     from ironbird.link.server import open_socket
@@ -103,7 +105,7 @@ def run_demo(
 
     man = get_manoeuvre(manoeuvre)
     rig_obj = load_rig(rig)
-    icd = generate_icd(rig_obj)
+    icd = with_link(generate_icd(rig_obj), format=fmt, vectorize=vectorize)
     out_dir = Path(report_dir) if report_dir else None
     tmp = None
     if out_dir is not None:
@@ -153,6 +155,8 @@ def run_demo(
     ex = server["executive"]
     rtt = flight.peer["rtt_us"]
     summary = {
+        "format": icd.link.format,
+        "vectorize": int(icd.link.vectorize),
         "frames_sent": int(flight.peer["sent"]),
         "frames_received": int(link["received"]),
         "lost": int(link["lost"]),
@@ -200,7 +204,9 @@ def _format(summary, flight, server, report_path) -> str:
     t = summary["tet_frame_us"]
     lines = [
         f"demo: {flight.manoeuvre} flown for {flight.elapsed_s:.1f} s against rig "
-        f"{ex['rig']} ({ex['actuators']} EMAs + {ex['servos']} servos) over UDP loopback, villas.binary",
+        f"{ex['rig']} ({ex['actuators']} EMAs + {ex['servos']} servos) over UDP loopback, "
+        f"{summary['format']}"
+        + (f", {summary['vectorize']} samples per output datagram" if summary["vectorize"] > 1 else ""),
         f"  input frames: sent {summary['frames_sent']}, received {summary['frames_received']}, lost "
         f"{summary['lost']}, late {link['late']}, malformed {summary['malformed']}, "
         f"foreign {link['foreign']}",

@@ -77,7 +77,12 @@ class Peer:
                 pass
         self._anc = socket.CMSG_SPACE(_TS.size) if self._kernel_ts else 0
         # the ICD's format; ``vectorize`` input samples per datagram (the server takes the newest)
-        self.tx = FM.Codec(icd.link.format, icd.input_types, vectorize, source_index)
+        try:
+            self.tx = FM.Codec(icd.link.format, icd.input_types, vectorize, source_index)
+        except ValueError as exc:
+            if sock is None:
+                self.sock.close()
+            raise InputError("--vectorize", "vectorize", str(exc), value=vectorize) from None
         self.inputs = np.zeros(len(icd.inputs))
         self.rx = FM.Codec(icd.link.format, icd.output_types)
         self.outputs = np.zeros(len(icd.outputs))
