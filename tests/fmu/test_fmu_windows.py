@@ -140,12 +140,12 @@ def test_the_dll_imports_only_the_windows_c_runtime_and_exports_the_fmi_function
     assert not any(n.startswith(("NRT_", "Py", "numba_")) for n in meta["external_functions"])
 
 
-def _reference_trace():
+def _reference_trace(level="full"):
     """The in-process model through the hosts' trace: the square-wave command, one 24-step
     frame per doStep, every output after every frame."""
     from ironbird.sim.model import Model
 
-    m = Model(None, "full")
+    m = Model(None, level)
     out = np.empty((STEPS, L.N_OUTPUTS))
     for k in range(STEPS):
         m.u[L.IN_POSITION_CMD] = 0.0005 if (k // 250) % 2 else -0.0005
@@ -191,6 +191,43 @@ def test_a_windows_host_under_wine_runs_10000_dosteps_bit_for_bit_as_linux(windo
     )
     assert linux.tobytes() == _reference_trace().tobytes()
     assert np.ptp(win[:, L.Y_XR]) > 9e-4  # the rod followed the +-0.5 mm square wave
+
+
+@pytest.mark.slow
+def test_the_exact_kinematics_level_differs_only_by_the_libm_bound(mingw, wine, export, tmp_path):
+    """Level ``reference`` (V1) computes the exact 3-bar lever arm with libm's sin and cos every
+    step (every other level uses the polynomial, and the electrical angles use the kernel's own
+    ``core/trig.py``): there the DLL's libm, MinGW-w64's x87 ``sincos`` (linked into the DLL from
+    libmingwex, so the same on Windows and Wine), differs from glibc's by an ulp now and then.
+    Measured: the traces part from doStep 134 on, by at most 2.1e-12 of an output's peak
+    (friction torque; 7e-14 for the others); the discrete outputs stay equal.  Bound: 1e-10."""
+    from fmpy import read_model_description
+
+    path = export("reference", fmi=2, windows=True)
+    with zipfile.ZipFile(path) as zf:
+        zf.extractall(tmp_path / "fmu")
+    guid = read_model_description(str(path)).guid
+    args = [guid, (tmp_path / "fmu/resources").as_uri(), STEPS, H, "trace"]
+    exe = build.compile_host(tmp_path / "h.exe", 2, "windows")
+    host = build.compile_host(tmp_path / "h", 2)
+    for cmd, env, out in (
+        ([*build.wine_command(), exe, _lib(tmp_path / "fmu", 2, "windows")], wine, "win.bin"),
+        ([host, _lib(tmp_path / "fmu", 2, "linux")], None, "linux.bin"),
+    ):
+        proc = subprocess.run(
+            [str(c) for c in [*cmd, *args, tmp_path / out]], env=env, capture_output=True, text=True
+        )
+        assert proc.returncode == 0, proc.stderr[-3000:]
+    win, linux = (np.fromfile(tmp_path / n).reshape(-1, L.N_OUTPUTS) for n in ("win.bin", "linux.bin"))
+    assert linux.tobytes() == _reference_trace("reference").tobytes()
+    peak = np.abs(linux).max(axis=0)
+    worst = (np.abs(win - linux).max(axis=0) / np.where(peak > 0, peak, 1.0)).max()
+    assert worst <= 1e-10, worst
+    for k in (L.Y_FMODE, L.Y_STATUS):
+        assert np.array_equal(win[:, k], linux[:, k])
+    # the libm path is real: the traces do differ in the last bits (if they stop differing, the
+    # DLL's sin/cos became glibc's and the full-level test above covers this level too)
+    assert worst > 0, "no libm difference left: fold this level into the bit-for-bit test"
 
 
 def test_a_symbol_the_dll_needs_and_nobody_provides_fails_the_export_naming_it(mingw, monkeypatch, tmp_path):
