@@ -140,6 +140,14 @@ def fmu_table() -> str:
     ins, outs = E.variable_names()
     discrete_in = ", ".join(f"`{s.name}`" for s in C.INPUTS if s.kind != "continuous")
     discrete_out = ", ".join(f"`{n}`" for s, n in zip(C.OUTPUTS, outs) if s.kind != "continuous")
+
+    def typed(signals, names, is_input):
+        by_type = {}
+        for s, n in zip(signals, names):
+            by_type.setdefault(E.fmi3_type(s, is_input), []).append(f"`{n}`")
+        parts = [f"{', '.join(v)} `{k}`" for k, v in by_type.items() if k != "Float64"]
+        return "FMI 3.0: " + "; ".join(parts) + ", the others `Float64`"
+
     rows = [
         _row(
             f"{E.VR_INPUT0} … {E.VR_INPUT0 + len(ins) - 1}",
@@ -147,7 +155,7 @@ def fmu_table() -> str:
             "`core.catalog.INPUTS` in order: names, units, meanings and `min`/`max` (the input "
             "ranges) as in the catalogue; `start` = the model's defaults (brake released) with "
             f"the level's and `--fault` fault values.  {discrete_in} are `discrete`, the others "
-            "`continuous`",
+            f"`continuous`.  {typed(C.INPUTS, ins, True)}",
         ),
         _row(
             f"{E.VR_OUTPUT0} … {E.VR_OUTPUT0 + len(outs) - 1}",
@@ -155,17 +163,24 @@ def fmu_table() -> str:
             "`core.catalog.OUTPUTS` in order, with the catalogue's names (no output shares an "
             "input's name, as FMI requires: the sampled setpoint, speed reference and current "
             "demand are `position_setpoint_m`, `speed_reference_rad_s`, `current_demand_a`).  "
-            f"{discrete_out} are `discrete`, the others `continuous`",
+            f"{discrete_out} are `discrete`, the others `continuous`.  {typed(C.OUTPUTS, outs, False)}",
         ),
         _row(
             E.VR_PARAM0,
             "parameter (fixed)",
             f"`supply_voltage_v` [V], {_range(volts.min, volts.max)} V: set before "
-            "`fmi2ExitInitializationMode`, which recomputes the three coefficients it enters "
+            "`fmi2ExitInitializationMode` / `fmi3ExitInitializationMode`, which recomputes the "
+            "three coefficients it enters "
             "(`v_dc`, `v_max = max_modulation·V/√3`, `1/v_dc`) at no per-step cost.  The exporter "
             "checks against `build_coefficients` that the recomputed vector equals, bit for bit, "
             "the one of the parameter set with that voltage; if a future model makes the voltage "
             "enter other coefficients, the parameter is left out (with a warning).",
+        ),
+        _row(
+            E.VR_TIME,
+            "independent (FMI 3.0 only)",
+            "`time` [s], the independent variable FMI 3.0 requires; read-only (`fmi3GetFloat64` gives the "
+            "time of the last communication point)",
         ),
     ]
     return _table(("value reference", "causality", "names"), rows)

@@ -61,7 +61,8 @@ def cmd_export_fmu(args) -> int:
     print(
         f"  binary: {meta['binaries']['linux']} (Linux x86_64, "
         f"{meta['native']['target_cpu']}, glibc >= {meta['requires_glibc']}); "
-        f"guid {meta['guid']}"
+        + ("instantiationToken " if meta["fmi_version"] == "3.0" else "guid ")
+        + meta["guid"]
     )
     if "windows" in meta["binaries"]:
         print(
