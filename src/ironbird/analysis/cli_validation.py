@@ -39,6 +39,25 @@ def _names(text):
     return [s.strip() for s in (text or "").split(",") if s.strip()]
 
 
+def _windows(items):
+    """{scenario: (t0, t1)} of ``--window SCENARIO=T0:T1`` options."""
+    from ironbird.errors import InputError
+
+    out = {}
+    for item in items or ():
+        name, _, span = item.partition("=")
+        try:
+            t0, t1 = (float(v) for v in span.split(":"))
+        except ValueError:
+            raise InputError(
+                "--window", item, "not SCENARIO=T0:T1", allowed="e.g. current_loop=0:0.005"
+            ) from None
+        if not (t1 > t0 >= 0.0):
+            raise InputError("--window", item, "needs 0 <= T0 < T1", unit="s")
+        out[name.strip()] = (t0, t1)
+    return out
+
+
 def cmd_calibrate(args) -> int:
     from ironbird.analysis.calibration import calibrate, format_calibration, load_data
 
@@ -147,6 +166,24 @@ def register(subparsers) -> None:
     )
     s.add_argument(
         "--bootstrap", type=int, default=400, metavar="N", help="block-bootstrap resamples for the intervals"
+    )
+    s.add_argument(
+        "--noise-replicates",
+        type=int,
+        default=100,
+        metavar="N",
+        help="sensor-noise bootstrap replicates (model runs) for the intervals; 0: block bootstrap only",
+    )
+    s.add_argument(
+        "--window",
+        action="append",
+        metavar="SCENARIO=T0:T1",
+        help="fit only this time span [s] of the scenario's record (repeatable)",
+    )
+    s.add_argument(
+        "--refine-quantised",
+        action="store_true",
+        help="a second pass on the model with its ADC quantisation (default: the smooth model only)",
     )
     s.add_argument(
         "--fit-unidentifiable",

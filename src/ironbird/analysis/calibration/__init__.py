@@ -149,13 +149,14 @@ def fit_stage(
     seed=0,
     rel_floor=1e-3,
     n_noise=100,
-    refine=True,
+    refine=False,
+    windows=None,
 ) -> tuple[dict, object]:
     """Fit one stage on ``records`` [(scenario, Results)]; returns (report, fitted ParameterSet)."""
     st = STAGES[ALIASES.get(stage, stage)]
     names = list(parameters) if parameters else list(st.parameters(ps))
     # a start on a bound has no room on one side: nudge it 1e-6 inside
-    prob = Problem(records, ps, names, st.signals, offsets, delays, rel_floor=rel_floor)
+    prob = Problem(records, ps, names, st.signals, offsets, delays, rel_floor=rel_floor, windows=windows)
     x0 = prob.x0()
     _say(
         progress,
@@ -179,6 +180,7 @@ def fit_stage(
     nfev0 = prob.nfev
     out = fit(prob, mask, n_boot=n_boot, seed=seed, progress=progress, n_noise=n_noise, refine=refine)
     x = out["x"]
+    blo, bhi = prob.bounds()
     free = list(out["free"])
     values = prob.values(x)
     rows = []
@@ -186,7 +188,8 @@ def fit_stage(
         row = {"name": name, "verdict": verdict[name], "fitted": bool(mask[i])}
         if i < prob.n_p:
             row.update(unit=ps.unit(name), initial=float(prob.p0[i]), value=float(values[i]))
-            conv = lambda z, i=i: float(prob.p0[i] * math.exp(z - 1.0))  # noqa: E731
+            # an interval end beyond the schema range is the range's end
+            conv = lambda z, i=i: float(prob.p0[i] * math.exp(min(max(z, blo[i]), bhi[i]) - 1.0))  # noqa: E731
         else:
             nu = prob.nuisance(x)
             kind, sig = name.split(":", 1)
@@ -233,6 +236,7 @@ def fit_stage(
         "status": out["status"],
         "bootstrap": n_boot,
         "noise_replicates": n_noise,
+        "windows": {sc: list(w) for sc, w in (windows or {}).items() if sc in [c for c, _ in records]},
     }
     _say(
         progress,
@@ -263,7 +267,8 @@ def calibrate(
     validate=(),
     progress=None,
     n_noise=100,
-    refine=True,
+    refine=False,
+    windows=None,
 ) -> dict:
     """Run the requested stages in the paper's order on the records in ``data`` (see
     :func:`load_data`); write the calibrated parameter file to ``out`` and the report to
@@ -301,6 +306,7 @@ def calibrate(
             progress=progress,
             n_noise=n_noise,
             refine=refine,
+            windows=windows,
         )
         rep["stages"].append(r)
     rep["params"] = ps

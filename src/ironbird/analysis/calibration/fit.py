@@ -137,6 +137,7 @@ class Problem:
         rel_floor=1e-3,
         level="full",
         sigmas=None,
+        windows=None,
     ):
         from ironbird.scenarios import load_scenario
 
@@ -160,6 +161,10 @@ class Problem:
                     continue
                 y = np.asarray(rec[s], dtype=np.float64)
                 ok = np.isfinite(y)
+                win = (windows or {}).get(_sc)
+                if win is not None:  # the part of the record where the stage's parameters show
+                    t = np.asarray(rec.time_s)
+                    ok &= (t >= win[0]) & (t <= win[1])
                 if ok.sum() < 3 or np.ptp(y[ok]) <= 0.0:
                     continue
                 span = float(np.ptp(y[ok]))
@@ -443,7 +448,7 @@ def fit(
     seed=0,
     progress=None,
     max_nfev=60,
-    refine=True,
+    refine=False,
     n_noise=100,
 ) -> dict:
     """Fit the free unknowns (``fit_mask``: bool per label); returns the raw numbers."""
