@@ -10,7 +10,7 @@ LOWEST_BIN := $(LOWEST_VENV)/bin
 LOWEST := .ci/constraints-lowest.txt
 PYTEST_ARGS ?=
 
-.PHONY: demo test test-fast test-lowest lint format typecheck check bench clean
+.PHONY: demo test test-fast test-lowest lint format typecheck check bench bench-memory clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -63,3 +63,9 @@ bench: $(BIN)/python
 
 clean:
 	rm -rf $(VENV) $(LOWEST_VENV) build src/*.egg-info
+
+# peak memory of a 1 h run recorded at 1 kHz and of 60 s at the full rate (GNU time: apt-get
+# install time); a benchmark, not a test: docs/files.md has the figures
+bench-memory: $(BIN)/python
+	$(BIN)/python -m pip install -q -e .
+	$(BIN)/python benchmarks/long_run_memory.py

@@ -73,6 +73,7 @@ def test_measured_comparison_json_has_exactly_the_documented_keys(tmp_path, caps
     assert _cli(["validate", "--measured", str(path), "--json", "--report", str(tmp_path / "rep")]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert set(doc) == {
+        "ironbird_version",
         "scenarios",
         "compute_saving_percent",
         "euler_vs_continuous",

@@ -162,6 +162,7 @@ def test_demo_json_and_report(tmp_path):
     assert p.returncode == 0, p.stderr
     summary = json.loads(p.stdout.strip().splitlines()[-1])
     assert set(summary) == {
+        "ironbird_version",
         "frames_sent",
         "frames_received",
         "lost",
