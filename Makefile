@@ -10,7 +10,7 @@ LOWEST_BIN := $(LOWEST_VENV)/bin
 LOWEST := .ci/constraints-lowest.txt
 PYTEST_ARGS ?=
 
-.PHONY: demo test test-fast test-lowest lint format typecheck check bench clean
+.PHONY: demo test test-fast test-lowest lint docs format typecheck check bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -45,6 +45,12 @@ lint: $(BIN)/python
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 
+# the user guide and API reference (mkdocs.yml): docs/*.md, the docstrings (mkdocstrings), the
+# tutorials; every warning (a broken link, a missing page, a bad docstring reference) is an error
+docs: $(BIN)/python
+	$(BIN)/python -m pip install -q -e '.[docs]'
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
+
 typecheck: $(BIN)/python
 	$(BIN)/python -m pip install -q -e '.[lint]'
 	$(BIN)/mypy
@@ -55,11 +61,11 @@ format: $(BIN)/python
 	$(BIN)/ruff check --fix .
 	$(BIN)/ruff format .
 
-check: lint test
+check: lint docs test
 
 bench: $(BIN)/python
 	$(BIN)/python -m pip install -q -e .
 	$(BIN)/ironbird bench --plot bench.png
 
 clean:
-	rm -rf $(VENV) $(LOWEST_VENV) build src/*.egg-info
+	rm -rf $(VENV) $(LOWEST_VENV) build site src/*.egg-info
