@@ -25,15 +25,12 @@ N_SUB = 24
 
 def value_references(md, causality, names):
     """Value references of the exported FMU's variables of ``causality`` in the order of the
-    layout's ``names``, read from its modelDescription.xml (by name; an output that shares an
-    input's name carries the exporter's collision prefix)."""
-    from ironbird.fmu.exporter import OUTPUT_COLLISION_PREFIX
-
+    layout's ``names``, read from its modelDescription.xml (by name)."""
     found = {v.name: v.valueReference for v in md.modelVariables if v.causality == causality}
     assert len(found) == len(names), f"{len(found)} {causality}s in modelDescription.xml"
     vrs = []
     for n in names:
-        vr = found.get(n, found.get(OUTPUT_COLLISION_PREFIX + n))
+        vr = found.get(n)
         assert vr is not None, f"{causality} {n!r} missing from modelDescription.xml"
         vrs.append(vr)
     assert len(set(vrs)) == len(vrs)
@@ -47,17 +44,25 @@ def fmu_dir(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def export(fmu_dir):
-    """export(level="full", faults=(), rod_position_m=0.0) -> Path, each FMU built once."""
+    """export(level="full", faults=(), rod_position_m=0.0, fmi=2, windows=False) -> Path, each FMU
+    built once (``windows``: with the Windows DLL, which needs MinGW-w64)."""
     from ironbird.fmu import export_fmu
 
     built = {}
 
-    def get(level="full", faults=(), rod_position_m=0.0):
-        key = (level, tuple(faults), float(rod_position_m))
+    def get(level="full", faults=(), rod_position_m=0.0, fmi=2, windows=False):
+        key = (level, tuple(faults), float(rod_position_m), fmi, windows)
         if key not in built:
-            name = f"ema_{len(built)}_{level}.fmu"
+            name = f"ema_{len(built)}_{level}_fmi{fmi}.fmu"
             built[key] = export_fmu(
-                None, level, list(faults), 0.002, fmu_dir / name, rod_position_m=rod_position_m
+                None,
+                level,
+                list(faults),
+                0.002,
+                fmu_dir / name,
+                rod_position_m=rod_position_m,
+                fmi_version=fmi,
+                windows=windows,
             )
         return built[key]
 
