@@ -30,6 +30,7 @@ import numpy as np
 
 from ironbird.core.jit import kernel
 
+FORMAT_NAME = "villas.binary"
 HEADER_BYTES = 16
 VERSION = 2
 TYPE_DATA, TYPE_START, TYPE_STOP = 0, 1, 2

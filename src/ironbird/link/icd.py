@@ -297,6 +297,11 @@ class Icd:
     def summary(self) -> str:
         f = self.link.format
         v = self.link.vectorize
+        if f == FORMAT and v == 1:  # sizes exact
+            return (
+                f"{len(self.inputs)} inputs ({max_sample_bytes(f, len(self.inputs))} bytes per datagram), "
+                f"{len(self.outputs)} outputs ({max_sample_bytes(f, len(self.outputs))} bytes)"
+            )
         return (
             f"{len(self.inputs)} inputs (<= {max_sample_bytes(f, len(self.inputs))} bytes per sample), "
             f"{len(self.outputs)} outputs (<= {max_sample_bytes(f, len(self.outputs))} bytes), {f}"

@@ -688,15 +688,26 @@ class ServeReport:
         r = s["malformed_reasons"]
         bad = ", ".join(f"{k} {v}" for k, v in r.items() if v) or "none"
         age = s["input_age_us"]
+        if s["format"] == C.FORMAT_NAME and s["vectorize"] == 1:  # sizes exact
+            head = (
+                f"link {s['bind']} <-> peer {s['peer']}: {s['inputs']} inputs ({s['input_bytes']} B), "
+                f"{s['outputs']} outputs ({s['output_bytes']} B) per frame"
+            )
+            sent = "output frames sent"
+        else:
+            head = (
+                f"link {s['bind']} <-> peer {s['peer']}, {s['format']}: {s['inputs']} inputs "
+                f"(<= {s['input_bytes']} B), {s['outputs']} outputs (<= {s['output_bytes']} B) per "
+                f"sample, {s['vectorize']} output sample(s) per datagram"
+            )
+            sent = "output datagrams sent"
         lines = [
-            f"link {s['bind']} <-> peer {s['peer']}, {s['format']}: {s['inputs']} inputs "
-            f"(<= {s['input_bytes']} B), {s['outputs']} outputs (<= {s['output_bytes']} B) per sample, "
-            f"{s['vectorize']} output sample(s) per datagram",
+            head,
             f"  input frames: received {s['received']} (applied {s['applied']}, superseded "
             f"{s['superseded']}), lost {s['lost']}, late {s['late']}; sequence "
             f"{s['first_sequence']}..{s['last_sequence']}",
             f"  dropped: malformed {s['malformed']} ({bad}), foreign {s['foreign']}; resyncs {s['resyncs']}",
-            f"  output datagrams sent {s['sent']} (errors {s['send_errors']})",
+            f"  {sent} {s['sent']} (errors {s['send_errors']})",
             f"  peer timeout {s['timeout_s'] * 1e3:g} ms ({s['timeout_frames']} frames): safe state "
             f"'{s['safe_state_mode']}' entered {s['safe_entries']} time(s), {s['safe_frames']} frames;"
             f" state now {s['state']}",
