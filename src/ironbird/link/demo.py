@@ -140,6 +140,7 @@ def run_demo(
                 realtime=realtime,
                 alive=lambda: proc.poll() is None,
                 status_extra=extra,
+                first_timeout_s=180.0,  # the server compiles its kernels first on a cold cache
             )
         except InputError:
             if proc.poll() is not None:

@@ -644,10 +644,12 @@ def encode_samples(fmt: str, samples, types, source_index: int = 0) -> bytes:
     return Codec(fmt, types, source_index=source_index).encode_bytes(samples)
 
 
-def warm() -> None:
-    """Compile (or load from the cache) the kernels of every format."""
+def warm(formats=(BINARY, PROTOBUF)) -> None:
+    """Compile (or load from the cache) the kernels of these formats (villas.human has none)."""
     C.warm()
-    for fmt in (BINARY, PROTOBUF):
+    for fmt in formats:
+        if fmt == HUMAN:
+            continue
         c = Codec(fmt, ["float", "integer"])
         d = c.encode_bytes([(1, 2, 3, (1.0, 2.0))])
         c.decode(d)

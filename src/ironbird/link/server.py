@@ -420,7 +420,7 @@ class LinkServer:
 
     # -- setup ----------------------------------------------------------------------------------------
     def _warm(self) -> None:
-        FM.warm()
+        FM.warm((self.format,))
         m = self.map
         rt = self.runtime
         scatter_inputs(self.pending[:0], m.in_kind[:0], m.in_row[:0], m.in_col[:0], rt.batch.U, rt.servos.U)
