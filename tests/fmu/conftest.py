@@ -44,14 +44,15 @@ def fmu_dir(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def export(fmu_dir):
-    """export(level="full", faults=(), rod_position_m=0.0, fmi=2, windows=False) -> Path, each FMU
-    built once (``windows``: with the Windows DLL, which needs MinGW-w64)."""
+    """export(level="full", faults=(), rod_position_m=0.0, fmi=2, windows=False, scheduled=False)
+    -> Path, each FMU built once (``windows``: with the Windows DLL, which needs MinGW-w64;
+    ``scheduled``: FMI 3.0 with Scheduled Execution)."""
     from ironbird.fmu import export_fmu
 
     built = {}
 
-    def get(level="full", faults=(), rod_position_m=0.0, fmi=2, windows=False):
-        key = (level, tuple(faults), float(rod_position_m), fmi, windows)
+    def get(level="full", faults=(), rod_position_m=0.0, fmi=2, windows=False, scheduled=False):
+        key = (level, tuple(faults), float(rod_position_m), fmi, windows, scheduled)
         if key not in built:
             name = f"ema_{len(built)}_{level}_fmi{fmi}.fmu"
             built[key] = export_fmu(
@@ -63,6 +64,7 @@ def export(fmu_dir):
                 rod_position_m=rod_position_m,
                 fmi_version=fmi,
                 windows=windows,
+                scheduled=scheduled,
             )
         return built[key]
 

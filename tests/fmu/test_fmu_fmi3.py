@@ -307,6 +307,69 @@ def test_typed_access_is_checked_and_the_instance_stays_usable(export, slave3, e
         me.instantiate()
 
 
+# ---- Scheduled Execution ----------------------------------------------------------------------------
+def test_scheduled_execution_500_hz_frame_clock_equals_co_simulation(export, extracted, held, reference):
+    """``--scheduled``: the periodic input clock frame_clock (2 ms, 500 Hz) whose partition runs
+    the frame's 24 kernel steps; driven through FMPy's FMU3ScheduledExecution, activation by
+    activation, it equals Model.step_n(24) per frame (and so the co-simulation) bit for bit."""
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi3 import FMU3ScheduledExecution
+    from fmpy.validation import validate_fmu
+
+    path = export("full", fmi=3, scheduled=True)
+    assert validate_fmu(str(path)) == []
+    root, _ = _md(path)
+    assert root.find("ScheduledExecution").get("modelIdentifier") == "ironbird_ema"
+    assert root.find("CoSimulation") is not None
+    clock = root.find("ModelVariables/Clock")
+    assert (clock.get("name"), clock.get("valueReference"), clock.get("causality")) == (
+        "frame_clock",
+        "4000",
+        "input",
+    )
+    assert clock.get("intervalVariability") == "constant" and float(clock.get("intervalDecimal")) == 0.002
+    # the plain FMI 3 export offers no Scheduled Execution and no clock
+    plain, _ = _md(export("full", fmi=3))
+    assert plain.find("ScheduledExecution") is None and plain.find("ModelVariables/Clock") is None
+
+    md, unzipdir = extracted(path)
+    fmu = FMU3ScheduledExecution(
+        guid=md.guid, unzipDirectory=unzipdir, modelIdentifier="ironbird_ema", instanceName="se"
+    )
+    fmu.instantiate()
+    fmu.enterInitializationMode(startTime=0.0)
+    fmu.exitInitializationMode()
+    u_frames, _ = held("position_loop")
+    floats = [i for i, n in enumerate(L.INPUT_NAMES) if n not in TYPED]
+    ints_out = [i for i, n in enumerate(L.OUTPUT_NAMES) if n in TYPED]
+    floats_out = [i for i in range(L.N_OUTPUTS) if i not in ints_out]
+    y = np.empty((u_frames.shape[0], L.N_OUTPUTS))
+    for k, row in enumerate(u_frames):
+        fmu.setFloat64(floats, [float(row[i]) for i in floats])
+        fmu.activateModelPartition(4000, k * 0.002)
+        y[k, floats_out] = fmu.getFloat64([1000 + i for i in floats_out])
+        y[k, ints_out] = fmu.getInt32([1000 + i for i in ints_out])
+    for i in set(range(L.N_INPUTS)) - set(floats):  # the typed inputs keep their start values
+        assert np.ptp(u_frames[:, i]) == 0
+    np.testing.assert_array_equal(y, reference(u_frames, "full"))
+    assert fmu.getFloat64([3000]) == [u_frames.shape[0] * 0.002]
+    # another clock, doStep on a scheduled instance, co-simulation calls: errors, instance usable
+    with pytest.raises(FMICallException):
+        fmu.activateModelPartition(4001, 0.0)
+    with pytest.raises(FMICallException):
+        fmu.fmi3DoStep(fmu.component, 0.0, 0.002, True, None, None, None, None)
+    fmu.activateModelPartition(4000, u_frames.shape[0] * 0.002)
+    fmu.terminate()
+    fmu.freeInstance()
+    # a co-simulation-only FMU refuses Scheduled Execution
+    md3, unzip3 = extracted(export("full", fmi=3))
+    refused = FMU3ScheduledExecution(
+        guid=md3.guid, unzipDirectory=unzip3, modelIdentifier="ironbird_ema", instanceName="no"
+    )
+    with pytest.raises(Exception, match=r"[Ff]ailed to instantiate"):
+        refused.instantiate()
+
+
 # ---- the C host -----------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def native3(export, tmp_path_factory):
@@ -389,3 +452,14 @@ def test_valgrind_memcheck_fmi3(native3):
         heap.append(re.search(r"total heap usage: (.*)", proc.stderr).group(1))
         assert json.loads(proc.stdout)["a_repeat_identical"] is True
     assert heap[0] == heap[1], heap
+
+
+def test_scheduled_execution_needs_fmi3_and_the_fmi_version_is_checked(tmp_path):
+    from ironbird.errors import InputError
+    from ironbird.fmu import export_fmu
+
+    with pytest.raises(InputError, match=r"--scheduled.*FMI 3\.0 interface.*--fmi 2"):
+        export_fmu(None, "full", (), 0.002, tmp_path / "x.fmu", scheduled=True, windows=False)
+    with pytest.raises(InputError, match=r"--fmi.*got 4.*2 or 3"):
+        export_fmu(None, "full", (), 0.002, tmp_path / "x.fmu", fmi_version=4)
+    assert not (tmp_path / "x.fmu").exists()

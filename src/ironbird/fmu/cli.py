@@ -28,6 +28,7 @@ def cmd_export_fmu(args) -> int:
         rod_position_m=args.rod_position,
         fmi_version=args.fmi,
         windows=args.windows,
+        scheduled=args.scheduled,
     )
     meta = fmu_metadata(path)
     if args.json:
@@ -53,7 +54,12 @@ def cmd_export_fmu(args) -> int:
         return 0
     faults = ", ".join(f"{k}={v:g}" for k, v in meta["start_values"].items() if k in FAULT_INPUTS and v)
     print(
-        f"wrote {path}: FMI {meta['fmi_version']} co-simulation, level {meta['level']} ({meta['version']}), "
+        f"wrote {path}: FMI {meta['fmi_version']} "
+        + " and ".join(
+            {"CoSimulation": "co-simulation", "ScheduledExecution": "scheduled execution"}[i]
+            for i in meta.get("interfaces", ["CoSimulation"])
+        )
+        + f", level {meta['level']} ({meta['version']}), "
         f"{meta['steps_per_communication_step']} steps of 1/{meta['step_rate_hz']:g} s per "
         f"{meta['communication_step_s']:g} s communication step"
         + (f", fault start values {faults}" if faults else "")
@@ -99,6 +105,12 @@ def register(subparsers) -> None:
         default=2,
         help="FMI version: 2 (FMI 2.0, Real variables; the default) or 3 (FMI 3.0: Float64, Int32 "
         "and Boolean variables, the same names and value references)",
+    )
+    s.add_argument(
+        "--scheduled",
+        action="store_true",
+        help="FMI 3.0 only: also offer Scheduled Execution, a periodic input clock frame_clock of the "
+        "communication step (500 Hz by default) whose partition runs the step's kernel steps",
     )
     win = s.add_mutually_exclusive_group()
     win.add_argument(

@@ -39,7 +39,7 @@ from ironbird.core import catalog as C
 from ironbird.core import layout as L
 from ironbird.errors import InputError, close_match
 from ironbird.fmu import build
-from ironbird.fmu.references import VR_INPUT0, VR_OUTPUT0, VR_PARAM0, VR_TIME
+from ironbird.fmu.references import VR_CLOCK, VR_INPUT0, VR_OUTPUT0, VR_PARAM0, VR_TIME
 
 MODEL_IDENTIFIER = "ironbird_ema"
 DEFAULT_STEP_S = 0.002
@@ -371,7 +371,7 @@ def _c_string(s: str) -> str:
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def _config_h(guid, model_name, rate_hz, n_sub, step_s, params, status_ok) -> str:
+def _config_h(guid, model_name, rate_hz, n_sub, step_s, params, status_ok, scheduled=False) -> str:
     from ironbird.core.drivers import export
 
     proto = ", ".join(
@@ -399,6 +399,8 @@ def _config_h(guid, model_name, rate_hz, n_sub, step_s, params, status_ok) -> st
             f"#define IB_VR_OUTPUT0 {VR_OUTPUT0}u",
             f"#define IB_VR_PARAM0 {VR_PARAM0}u",
             f"#define IB_VR_TIME {VR_TIME}u",
+            f"#define IB_VR_CLOCK {VR_CLOCK}u",
+            f"#define IB_SCHEDULED {int(scheduled)}",
             f"#define IB_STEP_RATE_HZ {_c_double(rate_hz)}",
             f"#define IB_N_SUB {n_sub}",
             f"#define IB_COMMUNICATION_STEP_S {_c_double(step_s)}",
@@ -547,7 +549,7 @@ def _model_description(guid, model_name, description, u0, step_s, params) -> str
     return "\n".join(x)
 
 
-def _model_description3(guid, model_name, description, u0, step_s, params, rate_hz) -> str:
+def _model_description3(guid, model_name, description, u0, step_s, params, rate_hz, scheduled=False) -> str:
     """modelDescription.xml of FMI 3.0: the same variables, value references and names as
     :func:`_model_description` (FMI 2.0), typed (:func:`fmi3_type`)."""
     units = sorted(
@@ -572,6 +574,15 @@ def _model_description3(guid, model_name, description, u0, step_s, params, rate_
         ' providesIntermediateUpdate="false" mightReturnEarlyFromDoStep="false"'
         ' canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"'
         ' providesEvaluateDiscreteStates="false"/>',
+    ]
+    if scheduled:
+        x.append(
+            f'  <ScheduledExecution modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false"'
+            ' canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="false"'
+            ' canSerializeFMUState="false" providesDirectionalDerivatives="false"'
+            ' providesAdjointDerivatives="false" providesPerElementDependencies="false"/>'
+        )
+    x += [
         "  <UnitDefinitions>",
     ]
     for u in units:
@@ -610,6 +621,19 @@ def _model_description3(guid, model_name, description, u0, step_s, params, rate_
 
     names_in, names_out = variable_names()
     var("Float64", "time", VR_TIME, "independent", "continuous", "simulation time", ' unit="s"')
+    if scheduled:
+        # Scheduled Execution: one periodic input clock, the frame; its model partition runs the
+        # communication step's kernel steps (fmi3ActivateModelPartition)
+        var(
+            "Clock",
+            "frame_clock",
+            VR_CLOCK,
+            "input",
+            "discrete",
+            f"periodic frame clock ({1.0 / step_s:g} Hz): each activation runs "
+            f"{round(step_s * rate_hz)} kernel steps of 1/{rate_hz:g} s with the inputs held",
+            f' intervalVariability="constant" intervalDecimal="{_num(step_s)}" priority="0"',
+        )
     for i, s in enumerate(C.INPUTS):
         kind = fmi3_type(s, True)
         var(
@@ -682,6 +706,7 @@ def export_fmu(
     supply_voltage_parameter: bool = True,
     fmi_version: int = 2,
     windows: bool | None = None,
+    scheduled: bool = False,
 ) -> Path:
     """Build an FMI 2.0 co-simulation FMU of one actuator; returns its path.
 
@@ -695,7 +720,9 @@ def export_fmu(
     ``fmi_version``: 2 (FMI 2.0, every variable Real) or 3 (FMI 3.0: Float64, Int32 and Boolean
     variables, :func:`fmi3_type`), with the same names and value references.  ``windows``: also
     build the Windows x86-64 DLL (``binaries/win64`` / ``binaries/x86_64-windows``) with MinGW-w64;
-    None (default): when ``x86_64-w64-mingw32-gcc`` is on PATH, True: required.
+    None (default): when ``x86_64-w64-mingw32-gcc`` is on PATH, True: required.  ``scheduled``
+    (FMI 3.0 only): also offer Scheduled Execution, one periodic input clock ``frame_clock`` of
+    the communication step whose model partition runs that step's kernel steps.
     """
     from ironbird.core.drivers import export
     from ironbird.sim.levels import get_level
@@ -707,6 +734,14 @@ def export_fmu(
     if fmi_version not in (2, 3):
         raise InputError(
             "--fmi", "FMI version", "writes FMI 2.0 and 3.0", value=fmi_version, allowed="2 or 3"
+        )
+    if scheduled and fmi_version != 3:
+        raise InputError(
+            "--scheduled",
+            "Scheduled Execution",
+            "is an FMI 3.0 interface",
+            value=f"--fmi {fmi_version}",
+            allowed="--fmi 3",
         )
     build.check_platform()
     build.find_c_compiler()
@@ -763,7 +798,7 @@ def export_fmu(
         repr(step_s).encode(),
     ]
     if fmi_version != 2:
-        parts.append(f"fmi{fmi_version}".encode())
+        parts.append(f"fmi{fmi_version}{' scheduled' if scheduled else ''}".encode())
     if windows:
         parts.append(win_obj)
     for part in parts:
@@ -771,17 +806,18 @@ def export_fmu(
     h = digest.hexdigest()
     guid = "{" + f"{h[0:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
     if fmi_version == 3:
-        xml = _model_description3(guid, model_name, description, model.u, step_s, param_list, rate)
+        xml = _model_description3(guid, model_name, description, model.u, step_s, param_list, rate, scheduled)
     else:
         xml = _model_description(guid, model_name, description, model.u, step_s, param_list)
     binaries = {}
     for target in ("linux", "windows") if windows else ("linux",):
         spec = build.TARGETS[target]
         binaries[target] = f"binaries/{spec[fmi_version]}/{MODEL_IDENTIFIER}{spec['suffix']}"
-    config_h = _config_h(guid, model_name, rate, n_sub, step_s, param_list, export.STATUS_OK)
+    config_h = _config_h(guid, model_name, rate, n_sub, step_s, param_list, export.STATUS_OK, scheduled)
     meta = {
         "ironbird_version": __version__,
         "fmi_version": f"{fmi_version}.0",
+        "interfaces": ["CoSimulation"] + (["ScheduledExecution"] if scheduled else []),
         "binaries": binaries,
         "fmu_type": "CoSimulation",
         "model_identifier": MODEL_IDENTIFIER,
@@ -803,7 +839,8 @@ def export_fmu(
         "fmi_parameters": [{k: v for k, v in p.items() if k != "apply"} for p in param_list],
         "supply_voltage_parameter": reason,
         "value_references": {"inputs": VR_INPUT0, "outputs": VR_OUTPUT0, "parameters": VR_PARAM0}
-        | ({"time": VR_TIME} if fmi_version == 3 else {}),
+        | ({"time": VR_TIME} if fmi_version == 3 else {})
+        | ({"frame_clock": VR_CLOCK} if scheduled else {}),
         "native": native,
     }
     if fmi_version == 3:

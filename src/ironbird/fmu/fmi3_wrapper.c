@@ -56,6 +56,7 @@ typedef struct {
     double time;
     ib_state state;
     int logging_on;
+    int scheduled; /* instantiated for Scheduled Execution (fmi3ActivateModelPartition) */
     char instance_name[128];
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback log;
@@ -162,6 +163,27 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
     return NULL;
 }
 
+static ib_instance *ib_new(fmi3String instanceName, fmi3Boolean loggingOn,
+                           fmi3InstanceEnvironment instanceEnvironment,
+                           fmi3LogMessageCallback logMessage, int scheduled)
+{
+    ib_instance *inst = (ib_instance *)calloc(1, sizeof(ib_instance));
+    if (inst == NULL)
+        return NULL;
+    inst->env = instanceEnvironment;
+    inst->log = logMessage;
+    inst->scheduled = scheduled;
+    if (instanceName != NULL) {
+        strncpy(inst->instance_name, instanceName, sizeof inst->instance_name - 1);
+        inst->instance_name[sizeof inst->instance_name - 1] = '\0';
+    }
+    inst->logging_on = loggingOn ? 1 : 0;
+    ib_reset(inst);
+    ib_log(inst, fmi3OK, "logAll", scheduled ? "fmi3InstantiateScheduledExecution: " IB_MODEL_NAME
+                                              : "fmi3InstantiateCoSimulation: " IB_MODEL_NAME);
+    return inst;
+}
+
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
                                          fmi3String resourcePath, fmi3Boolean visible,
                                          fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
@@ -172,7 +194,6 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3LogMessageCallback logMessage,
                                          fmi3IntermediateUpdateCallback intermediateUpdate)
 {
-    ib_instance *inst;
     (void)resourcePath; (void)visible; (void)earlyReturnAllowed;
     (void)requiredIntermediateVariables; (void)intermediateUpdate;
     if (instantiationToken == NULL || strcmp(instantiationToken, IB_GUID) != 0 || eventModeUsed
@@ -187,19 +208,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                              "this FMU's modelDescription.xml (" IB_GUID ")");
         return NULL;
     }
-    inst = (ib_instance *)calloc(1, sizeof(ib_instance));
-    if (inst == NULL)
-        return NULL;
-    inst->env = instanceEnvironment;
-    inst->log = logMessage;
-    if (instanceName != NULL) {
-        strncpy(inst->instance_name, instanceName, sizeof inst->instance_name - 1);
-        inst->instance_name[sizeof inst->instance_name - 1] = '\0';
-    }
-    inst->logging_on = loggingOn ? 1 : 0;
-    ib_reset(inst);
-    ib_log(inst, fmi3OK, "logAll", "fmi3InstantiateCoSimulation: " IB_MODEL_NAME);
-    return (fmi3Instance)inst;
+    return (fmi3Instance)ib_new(instanceName, loggingOn, instanceEnvironment, logMessage, 0);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(
@@ -208,12 +217,22 @@ fmi3Instance fmi3InstantiateScheduledExecution(
     fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate,
     fmi3LockPreemptionCallback lockPreemption, fmi3UnlockPreemptionCallback unlockPreemption)
 {
-    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible;
-    (void)loggingOn; (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
-    if (logMessage != NULL)
-        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
-                   "fmi3InstantiateScheduledExecution: this FMU supports co-simulation only");
-    return NULL;
+    /* one input clock and no clock raised by the FMU: clockUpdate and the preemption locks are
+     * never called */
+    (void)resourcePath; (void)visible; (void)clockUpdate; (void)lockPreemption;
+    (void)unlockPreemption;
+    if (!IB_SCHEDULED || instantiationToken == NULL || strcmp(instantiationToken, IB_GUID) != 0) {
+        if (logMessage != NULL)
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                       !IB_SCHEDULED ? "fmi3InstantiateScheduledExecution: this FMU was exported "
+                                       "for co-simulation only (export-fmu --fmi 3 --scheduled "
+                                       "adds Scheduled Execution)"
+                                     : "fmi3InstantiateScheduledExecution: instantiationToken "
+                                       "does not match this FMU's modelDescription.xml (" IB_GUID
+                                       ")");
+        return NULL;
+    }
+    return (fmi3Instance)ib_new(instanceName, loggingOn, instanceEnvironment, logMessage, 1);
 }
 
 void fmi3FreeInstance(fmi3Instance instance)
@@ -567,10 +586,6 @@ IB_UNSUPPORTED(fmi3GetAdjointDerivative,
                (void)nsens)
 IB_UNSUPPORTED(fmi3EnterConfigurationMode, (fmi3Instance instance), (void)0)
 IB_UNSUPPORTED(fmi3ExitConfigurationMode, (fmi3Instance instance), (void)0)
-IB_UNSUPPORTED(fmi3GetIntervalDecimal,
-               (fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
-                fmi3Float64 iv[], fmi3IntervalQualifier q[]),
-               (void)vr; (void)n; (void)iv; (void)q)
 IB_UNSUPPORTED(fmi3GetIntervalFraction,
                (fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
                 fmi3UInt64 c[], fmi3UInt64 r[], fmi3IntervalQualifier q[]),
@@ -627,10 +642,21 @@ IB_UNSUPPORTED(fmi3GetOutputDerivatives,
                (fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
                 const fmi3Int32 o[], fmi3Float64 v[], size_t nv),
                (void)vr; (void)n; (void)o; (void)v; (void)nv)
-/* scheduled execution */
-IB_UNSUPPORTED(fmi3ActivateModelPartition,
-               (fmi3Instance instance, fmi3ValueReference clock, fmi3Float64 t),
-               (void)clock; (void)t)
+/* the interval of the frame clock (constant: the communication step) */
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
+                                  fmi3Float64 iv[], fmi3IntervalQualifier q[])
+{
+    size_t i;
+    if (instance == NULL || (n > 0 && (vr == NULL || iv == NULL || q == NULL)))
+        return fmi3Error;
+    for (i = 0; i < n; i++) {
+        if (!IB_SCHEDULED || vr[i] != IB_VR_CLOCK)
+            return ib_bad_vr((ib_instance *)instance, "fmi3GetIntervalDecimal", vr[i], -1, 0);
+        iv[i] = IB_COMMUNICATION_STEP_S;
+        q[i] = fmi3IntervalUnchanged;
+    }
+    return fmi3OK;
+}
 
 /* ---- stepping ------------------------------------------------------------------------------- */
 fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
@@ -648,6 +674,11 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!ib_allowed(inst, "fmi3DoStep", IB_STEPPING))
         return fmi3Error;
+    if (inst->scheduled) {
+        ib_log(inst, fmi3Error, "logStatusError", "fmi3DoStep: a Scheduled Execution instance is "
+               "stepped by fmi3ActivateModelPartition");
+        return fmi3Error;
+    }
     if (eventHandlingNeeded != NULL)
         *eventHandlingNeeded = fmi3False;
     if (terminateSimulation != NULL)
@@ -679,5 +710,38 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     inst->time = currentCommunicationPoint + communicationStepSize;
     if (lastSuccessfulTime != NULL)
         *lastSuccessfulTime = inst->time;
+    return fmi3OK;
+}
+
+/* ---- Scheduled Execution: the frame clock's model partition ----------------------------------- */
+fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
+                                      fmi3Float64 activationTime)
+{
+    ib_instance *inst = (ib_instance *)instance;
+    int32_t rc;
+    void *retptr = NULL;
+    void *excinfo = NULL;
+    char msg[200];
+    if (!ib_allowed(inst, "fmi3ActivateModelPartition", IB_STEPPING))
+        return fmi3Error;
+    if (!inst->scheduled || clockReference != IB_VR_CLOCK) {
+        snprintf(msg, sizeof msg, "fmi3ActivateModelPartition: %s (clock %u)",
+                 inst->scheduled ? "not an input clock of this FMU; its clock is frame_clock"
+                                 : "the instance was made for co-simulation",
+                 (unsigned)clockReference);
+        ib_log(inst, fmi3Error, "logStatusError", msg);
+        return fmi3Error;
+    }
+    /* one frame: the communication step's kernel steps with the inputs held, as fmi3DoStep */
+    rc = ironbird_kernel_step_n(&retptr, &excinfo, inst->x, inst->ks, inst->u, inst->c, inst->fl,
+                                inst->y, (int64_t)IB_N_SUB);
+    if (rc != IB_STATUS_OK && rc != IB_STATUS_NONE) {
+        snprintf(msg, sizeof msg, "fmi3ActivateModelPartition: the kernel returned status %d",
+                 (int)rc);
+        inst->state = IB_ERROR;
+        ib_log(inst, fmi3Error, "logStatusError", msg);
+        return fmi3Error;
+    }
+    inst->time = activationTime + IB_COMMUNICATION_STEP_S;
     return fmi3OK;
 }
