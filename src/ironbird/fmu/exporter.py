@@ -8,14 +8,17 @@ set, a level and fault start values baked in:
   variability (discrete: the whole-valued ones) and descriptions as in the catalogue --
   the names of the iron-bird ICD; the supply voltage as a fixed parameter; UnitDefinitions;
   ModelStructure (outputs and initial unknowns, no direct feedthrough: an output after doStep is
-  the signal of the last kernel step of that communication step).
-* ``binaries/linux64/ironbird_ema.so``
+  the signal of the last kernel step of that communication step).  FMI 2.0: every variable
+  Real; FMI 3.0: typed (:func:`fmi3_type`: Float64, Int32, Boolean), the same names and value
+  references, plus ``time`` and, with ``scheduled``, the input clock ``frame_clock``.
+* ``binaries/linux64/ironbird_ema.so`` (FMI 3.0: ``binaries/x86_64-linux``) and, with MinGW-w64,
+  ``binaries/win64/ironbird_ema.dll`` (FMI 3.0: ``binaries/x86_64-windows``)
 * ``resources/parameters.toml`` (the parameter set, ``ParameterSet.to_toml()``) and
   ``resources/ironbird.json`` (level, faults, start values, step, versions, coefficient digest,
   how the kernel's external symbols were resolved).
 
-Semantics: ``fmi2DoStep(t, h)`` runs ``h * 12000`` kernel steps (``step_n``) with the inputs held,
-exactly like ``Model.step_n``; the initial state is ``Model(params, level, rod_position_m)``'s.
+Semantics: ``fmi2DoStep(t, h)`` / ``fmi3DoStep`` runs ``h * 12000`` kernel steps (``step_n``) with the
+inputs held, exactly like ``Model.step_n``; the initial state is ``Model(params, level, rod_position_m)``'s.
 """
 
 from __future__ import annotations
