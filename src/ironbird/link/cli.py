@@ -7,7 +7,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import signal
 import sys
@@ -26,19 +25,9 @@ def _positive(text: str) -> float:
 
 
 def _interruptible(fn):
-    """Ctrl-C outside the real-time loops (set-up, waiting for the server): a clean exit 130
-    under ``ironbird.cli.main``."""
-    import functools
-
-    @functools.wraps(fn)
-    def run(args):
-        try:
-            return fn(args)
-        except KeyboardInterrupt:
-            print("ironbird: interrupted", file=sys.stderr)
-            return 130
-
-    return run
+    """Ctrl-C or SIGTERM outside the real-time loops (set-up, waiting for the server): passed on
+    to ``ironbird.cli.main``, which stops with one line (exit 130 / 143) and no traceback."""
+    return fn
 
 
 def _load_rig_icd(args):
@@ -52,7 +41,7 @@ def _load_rig_icd(args):
 
 # ---- ironbird icd ---------------------------------------------------------------------------------------
 def cmd_icd(args) -> int:
-    from ironbird.link.icd import LinkSettings, describe_catalog, generate_icd, load_icd, write_icd
+    from ironbird.link.icd import LinkSettings, describe_catalog, generate_icd, load_icd, with_link, write_icd
 
     if args.list:
         print(describe_catalog())
@@ -62,14 +51,19 @@ def cmd_icd(args) -> int:
     rig = load_rig(args.rig)
     if args.check:
         icd = load_icd(args.check, rig)
+        icd = with_link(icd, format=args.format, vectorize=args.vectorize)
         print(f"OK: {args.check}: {icd.summary()}, checked against rig {rig.name} ({rig.source})")
+        if args.villas_config:
+            _villas_config(args, icd)
         return 0
-    link = LinkSettings()
-    icd = generate_icd(rig, args.pattern, link)
-    if args.timeout is not None or args.safe_state is not None:
-        from ironbird.link.icd import with_link
-
-        icd = with_link(icd, timeout_s=args.timeout, safe_state=args.safe_state)
+    icd = generate_icd(rig, args.pattern, LinkSettings())
+    icd = with_link(
+        icd, timeout_s=args.timeout, safe_state=args.safe_state, format=args.format, vectorize=args.vectorize
+    )
+    if args.villas_config:
+        _villas_config(args, icd)
+        if not args.out:
+            return 0
     if not args.out:
         from ironbird.link.icd import format_icd
 
@@ -80,18 +74,43 @@ def cmd_icd(args) -> int:
     return 0
 
 
+def _villas_config(args, icd) -> None:
+    from ironbird.link.server import parse_address
+    from ironbird.link.villas import write_villas_config
+
+    text = write_villas_config(
+        icd,
+        args.villas_config,
+        server=parse_address(args.server, "--server"),
+        gateway=parse_address(args.gateway, "--gateway"),
+        simulator=parse_address(args.simulator, "--simulator"),
+        simulator_in=parse_address(args.simulator_in, "--simulator-in"),
+        simulator_format=args.simulator_format,
+    )
+    if args.villas_config == "-":
+        sys.stdout.write(text)
+    else:
+        print(
+            f"wrote {args.villas_config}: VILLASnode gateway, {icd.link.format}, "
+            f"{len(icd.outputs)} + {len(icd.inputs)} signals (run: villas-node {args.villas_config})",
+            file=sys.stderr,
+        )
+
+
 # ---- ironbird serve ------------------------------------------------------------------------------------
 @_interruptible
 def cmd_serve(args) -> int:
     from ironbird.link.icd import with_link
-    from ironbird.link.server import dumps, parse_address, serve
+    from ironbird.link.server import parse_address, serve
     from ironbird.rt.executive import OverrunPolicy
 
     rig, icd = _load_rig_icd(args)
-    icd = with_link(icd, timeout_s=args.timeout, safe_state=args.safe_state)
+    icd = with_link(
+        icd, timeout_s=args.timeout, safe_state=args.safe_state, format=args.format, vectorize=args.vectorize
+    )
     bind = parse_address(args.bind, "--bind")
     peer = parse_address(args.peer, "--peer")
-    status = None if (args.quiet or args.json) else sys.stderr
+    status = None if (args.quiet or args.json or getattr(args, "log_quiet", 0)) else sys.stderr
     # SIGTERM and SIGINT (even when started with SIGINT ignored, e.g. in the background) stop the
     # loop cleanly: the executive catches KeyboardInterrupt and the statistics are printed
     prev = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -116,7 +135,9 @@ def cmd_serve(args) -> int:
         signal.signal(signal.SIGTERM, prev)
         signal.signal(signal.SIGINT, prev_int)
     if args.json:
-        print(dumps(rep))
+        from ironbird.results import json_text
+
+        print(json_text(rep.to_json_dict()))
     else:
         print(rep.format())
     return 0
@@ -159,7 +180,12 @@ def cmd_peer(args) -> int:
             raise InputError(
                 "--record", "file", "unknown file type", value=args.record, allowed=", ".join(SUFFIXES)
             )
-    peer = Peer(icd, server=parse_address(args.server, "--server"), bind=parse_address(args.bind, "--bind"))
+    peer = Peer(
+        icd,
+        server=parse_address(args.server, "--server"),
+        bind=parse_address(args.bind, "--bind"),
+        vectorize=args.vectorize,
+    )
     player = FlightPlayer(man, rig, icd, faults)
     try:
         res = fly(
@@ -169,7 +195,7 @@ def cmd_peer(args) -> int:
             record=bool(args.record),
             align=not args.no_align,
             lead_us=args.lead_us,
-            status=None if (args.quiet or args.json) else sys.stderr,
+            status=None if (args.quiet or args.json or getattr(args, "log_quiet", 0)) else sys.stderr,
             realtime=not args.no_realtime,
             first_timeout_s=args.wait,
         )
@@ -180,9 +206,9 @@ def cmd_peer(args) -> int:
 
         write_results(res.results, args.record)
     if args.json:
-        from ironbird.results import jsonable
+        from ironbird.results import json_text
 
-        print(json.dumps(jsonable(res.to_json_dict())))
+        print(json_text(res.to_json_dict()))
     else:
         print(res.format())
         if args.record:
@@ -198,12 +224,16 @@ def cmd_demo(args) -> int:
     out = run_demo(
         duration_s=args.duration,
         report_dir=None if args.no_report else args.report,
-        status=None if args.quiet else sys.stderr,
+        status=None if (args.quiet or getattr(args, "log_quiet", 0)) else sys.stderr,
         manoeuvre=args.manoeuvre,
         realtime=not args.no_realtime,
+        fmt=args.format,
+        vectorize=args.vectorize,
     )
     if args.json:
-        print(json.dumps(out["summary"]))
+        from ironbird.results import json_text
+
+        print(json_text(out["summary"]))
     else:
         print(out["text"])
     return 0
@@ -212,7 +242,19 @@ def cmd_demo(args) -> int:
 # ---- parser ------------------------------------------------------------------------------------------------
 def register(subparsers) -> None:
     """Add ``icd``, ``serve``, ``peer`` and ``demo`` to an ``argparse`` subparsers object."""
+    from ironbird.link.formats import FORMATS, MAX_SAMPLES
     from ironbird.link.icd import DEFAULT_PATTERN, SAFE_STATES
+
+    def wire(s, icd=True):
+        what = "the ICD's, " if icd else ""
+        s.add_argument("--format", choices=FORMATS, help=f"wire format (default: {what}villas.binary)")
+        s.add_argument(
+            "--vectorize",
+            type=int,
+            metavar="N",
+            help=f"output samples per datagram, 1..{MAX_SAMPLES} (VILLASnode out.vectorize; "
+            f"default: {what}1)",
+        )
 
     def rig_icd(s, icd_required=False):
         s.add_argument(
@@ -248,9 +290,40 @@ def register(subparsers) -> None:
     )
     s.add_argument("--timeout", metavar="S", type=_positive, help="peer timeout written into [link]")
     s.add_argument("--safe-state", choices=SAFE_STATES, help="safe state written into [link]")
+    wire(s, icd=False)
     s.add_argument("--out", metavar="F.toml", help="write here (default: print)")
     s.add_argument("--check", metavar="F.toml", help="check an existing ICD against the rig instead")
     s.add_argument("--list", action="store_true", help="list every signal an ICD may carry")
+    s.add_argument(
+        "--villas-config",
+        metavar="F.conf",
+        help="write a VILLASnode gateway configuration for this ICD (libconfig; F.json: JSON; -: print)",
+    )
+    s.add_argument(
+        "--server",
+        default="127.0.0.1:12000",
+        metavar="HOST:PORT",
+        help="villas config: `ironbird serve --bind`",
+    )
+    s.add_argument(
+        "--gateway",
+        default="127.0.0.1:12001",
+        metavar="HOST:PORT",
+        help="villas config: the gateway's address toward ironbird, `ironbird serve --peer`",
+    )
+    s.add_argument(
+        "--simulator",
+        default="127.0.0.1:12010",
+        metavar="HOST:PORT",
+        help="villas config: the other simulator's address (default 127.0.0.1:12010)",
+    )
+    s.add_argument(
+        "--simulator-in",
+        default="0.0.0.0:12011",
+        metavar="HOST:PORT",
+        help="villas config: where the gateway listens for the simulator (default 0.0.0.0:12011)",
+    )
+    s.add_argument("--simulator-format", choices=FORMATS, help="villas config: the simulator's format")
     s.set_defaults(func=cmd_icd)
 
     s = subparsers.add_parser(
@@ -306,6 +379,7 @@ def register(subparsers) -> None:
     s.add_argument("--no-realtime", action="store_true", help="no SCHED_FIFO, affinity or mlockall")
     s.add_argument("--no-mlock", action="store_true", help="do not lock memory")
     s.add_argument("--quiet", action="store_true", help="no live status line")
+    wire(s)
     s.add_argument("--json", action="store_true", help="print the statistics as JSON")
     s.set_defaults(func=cmd_serve)
 
@@ -360,6 +434,13 @@ def register(subparsers) -> None:
     s.add_argument("--no-realtime", action="store_true", help="do not request SCHED_FIFO")
     s.add_argument("--list", action="store_true", help="list the manoeuvres")
     s.add_argument("--quiet", action="store_true", help="no live status line")
+    s.add_argument(
+        "--vectorize",
+        type=int,
+        default=1,
+        metavar="N",
+        help=f"input samples per datagram, 1..{MAX_SAMPLES} (the server applies the newest; default 1)",
+    )
     s.add_argument("--json", action="store_true", help="print the statistics as JSON")
     s.set_defaults(func=cmd_peer)
 
@@ -382,5 +463,6 @@ def register(subparsers) -> None:
     s.add_argument("--no-report", action="store_true", help="write no report")
     s.add_argument("--no-realtime", action="store_true", help="no SCHED_FIFO for server and peer")
     s.add_argument("--quiet", action="store_true", help="no live status line")
+    wire(s, icd=False)
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.set_defaults(func=cmd_demo)
