@@ -18,7 +18,15 @@ from pathlib import Path
 import numpy as np
 
 GOLDEN = Path(__file__).parent / "data" / "golden.json"
-SCENARIOS = ("current_loop", "speed_loop", "position_loop", "full_stroke", "flight_profile", "tet_sequence")
+SCENARIOS = (
+    "current_loop",
+    "speed_loop",
+    "position_loop",
+    "full_stroke",
+    "flight_profile",
+    "tet_sequence",
+    "loaded_chirp",
+)
 
 
 def environment_key() -> str:

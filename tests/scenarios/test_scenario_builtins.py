@@ -10,7 +10,15 @@ RATE_HZ = 12000.0
 POS = layout.INPUT_NAMES.index("position_cmd_m")
 HINGE = layout.INPUT_NAMES.index("hinge_moment_nm")
 BRAKE = layout.INPUT_NAMES.index("brake_release")
-EXPECTED = ["current_loop", "flight_profile", "full_stroke", "position_loop", "speed_loop", "tet_sequence"]
+EXPECTED = [
+    "current_loop",
+    "flight_profile",
+    "full_stroke",
+    "loaded_chirp",
+    "position_loop",
+    "speed_loop",
+    "tet_sequence",
+]
 
 
 def sig(name, key, *times):
@@ -43,6 +51,7 @@ def test_describe_builtins_gives_name_duration_and_one_line_description():
         "current_loop": 0.01,
         "flight_profile": 10.0,
         "full_stroke": 1.5,
+        "loaded_chirp": 4.0,
         "position_loop": 0.6,
         "speed_loop": 0.2,
         "tet_sequence": 3.0,
@@ -185,3 +194,20 @@ def test_tet_sequence_lasts_3_s_and_visits_every_configuration():
     # the description documents which window exercises what
     for word in ("stick", "aiding", "opposing", "endstop", "brake", "speed saturation", "current saturation"):
         assert word in sc.description
+
+
+def test_loaded_chirp_sweeps_4_mm_from_0_1_to_20_hz_under_200_nm():
+    n = "loaded_chirp"
+    sc = load_scenario(n)
+    assert sig(n, "mode", 0.0, 3.99).tolist() == [layout.MODE_POSITION] * 2
+    assert sig(n, "hinge_moment_nm", 0.0, 0.1, 0.2, 3.9).tolist() == [0.0, 100.0, 200.0, 200.0]
+    t = np.arange(0.0, 4.0, 1.0 / RATE_HZ)
+    x = sc.signal("position_cmd_m", t)
+    assert np.max(np.abs(x)) == pytest.approx(0.004, rel=1e-4)
+    assert np.all(x[(t < 0.3) | (t >= 3.9)] == 0.0)
+    # the instantaneous frequency from the zero crossings: 0.1 Hz at the start, 20 Hz at the end
+    up = t[1:][(x[:-1] < 0.0) & (x[1:] >= 0.0)]
+    f = 1.0 / np.diff(up)
+    f_start, f_end = 0.1 + 19.9 * (up[:-1] - 0.3) / 3.6, 0.1 + 19.9 * (up[1:] - 0.3) / 3.6
+    assert np.all((f >= 0.97 * f_start) & (f <= 1.03 * f_end))
+    assert f[-1] > 19.0

@@ -54,7 +54,7 @@ def register(subparsers) -> None:
     s.add_argument(
         "--scenario",
         default="all",
-        help="current_loop|speed_loop|position_loop|flight_profile|full_stroke|all "
+        help="current_loop|speed_loop|position_loop|flight_profile|full_stroke|loaded_chirp|all "
         "(default all; with --measured: full_stroke)",
     )
     s.add_argument("--params", metavar="FILE", help="parameter set (default: reference)")

@@ -1,7 +1,7 @@
 """``ironbird validate``: the real-time model against the high-fidelity model (paper section 6.2).
 
 For each validation scenario (current_loop, speed_loop, position_loop, flight_profile,
-full_stroke) both models run the same scenario file; each key signal gets NRMSE, R^2 and the
+full_stroke, loaded_chirp) both models run the same scenario file; each key signal gets NRMSE, R^2 and the
 largest absolute error with the high-fidelity model as the reference (``analysis.metrics``), and
 an overlay plot like Figs. 18-21.  Also reported:
 
@@ -32,7 +32,14 @@ import numpy as np
 from ironbird.analysis.metrics import compare_results, mean_relative_error, r2
 from ironbird.errors import InputError
 
-VALIDATION_SCENARIOS = ("current_loop", "speed_loop", "position_loop", "flight_profile", "full_stroke")
+VALIDATION_SCENARIOS = (
+    "current_loop",
+    "speed_loop",
+    "position_loop",
+    "flight_profile",
+    "full_stroke",
+    "loaded_chirp",
+)
 SCENARIO_SIGNALS = {
     "current_loop": ("motor_torque_nm", "i_q_a", "i_a_a", "i_b_a", "i_c_a"),
     "speed_loop": ("rotor_speed_rad_s", "speed_cmd_rad_s", "i_q_a", "motor_torque_nm", "i_a_a"),
@@ -46,6 +53,7 @@ SCENARIO_SIGNALS = {
         "i_a_a",
     ),
     "full_stroke": ("surface_angle_rad", "rod_position_m", "rotor_speed_rad_s", "i_q_a"),
+    "loaded_chirp": ("rod_position_m", "surface_angle_rad", "rotor_speed_rad_s", "rod_force_n", "i_q_a"),
 }
 TIGHT = ("rod_position_m", "surface_angle_rad", "rotor_speed_rad_s", "speed_cmd_rad_s")
 GOALS = {
@@ -444,8 +452,17 @@ _NOTES = {
     ),
     "position_loop": (
         "The 160 N*m hinge-moment step excites the structural mode; the high-fidelity model splits the "
-        "real-time compliance into structure and rod-end contact and adds the screw compliance, which "
-        "shifts the mode and its damping slightly (rod force)."
+        "rod compliance into structure and rod-end contact and has the screw compliance between rotor "
+        "and nut.  The real-time model (full) puts the screw's axial compliance in series with the rod's "
+        "(sim.coefficients.drivetrain); the nut inertia it lumps with the rotor shifts the mode by about "
+        "1 % (rod force)."
+    ),
+    "loaded_chirp": (
+        "The +-4 mm, 0.1-20 Hz position sweep under 200 N*m saturates the speed demand above ~6 Hz; "
+        "every speed reversal rings the structural mode (~104 Hz closed loop), which carries almost "
+        "all of the rod-force error.  With the rod compliance alone the real-time mode sat 10 % above "
+        "the hifi one and the rod force missed its goal (6.5 % NRMSE); the screw's axial compliance in "
+        "series (full level) brings it to about 2 %."
     ),
 }
 

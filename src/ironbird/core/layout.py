@@ -179,7 +179,8 @@ F_STOPS = 3  # V8+: endstops, brake, rod-end backlash, pivot friction
 F_SAMPLED = 4  # V9+: multi-rate sampled loops, quantisation, anti-alias and smoothing filters
 F_DQ = 5  # V10+: dq PMSM, inverter vector limit, cogging, Clarke/Park, dq control
 F_ABC = 6  # V12+: abc PDU (hexagon limit), abc phase outputs and output filter, thermal
-N_FLAGS = 7
+F_ELASTIC = 7  # full+: elastic endstops, screw axial compliance in series with the rod's
+N_FLAGS = 8
 
 # --- coefficients (built by ironbird.sim.coefficients from a parameter set) ---------------------------------
 COEFFS = (
@@ -253,6 +254,12 @@ COEFFS = (
     "xr_max",
     "bs_min",
     "bs_max",
+    "k_stop_r",
+    "b_stop_r",
+    "den_stop_r",
+    "k_stop_s",
+    "b_stop_s",
+    "den_stop_s",
     "brake_t",
     "t_amb",
     "inv_cw",
@@ -355,6 +362,12 @@ COEFFS = (
     C_XRMAX,
     C_BSMIN,
     C_BSMAX,
+    C_KSTOP_R,
+    C_BSTOP_R,
+    C_DSTOP_R,
+    C_KSTOP_S,
+    C_BSTOP_S,
+    C_DSTOP_S,
     C_BRAKET,
     C_TAMB,
     C_INV_CW,

@@ -31,7 +31,7 @@ from ironbird.core import layout as L
 from ironbird.core.jit import kernel, parallel_kernel, prange
 from ironbird.core.physics.controller import biquad
 from ironbird.core.physics.eacu import cascade_update, countdown, voltage_demand
-from ironbird.core.physics.endstops import integrate_with_stops
+from ironbird.core.physics.endstops import integrate_elastic, integrate_with_stops, penetration
 from ironbird.core.physics.faults import (
     common_node_current,
     eccentricity_flux,
@@ -524,7 +524,7 @@ def _faults_sw(B, C, n):
 
 
 @kernel
-def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc):
+def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
     """Motor, torque, friction, rotor and surface motion, loads, energy, thermal, outputs."""
     for l in range(n):
         dt = C[(L.C_DT) * W + l]
@@ -608,8 +608,10 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc):
         t_cog, _ = cogging(th, C[(L.C_TCOG) * W + l], C[(L.C_NCOG) * W + l])
         t_em = t_em + t_cog if (dq and C[(L.C_TCOG) * W + l] > 0.0) else t_em
 
-        # rotor: screw friction, brake, rod endstops
+        # rotor: screw friction, brake, rod endstops (elastic: the stop force loads the screw)
         t_load = B[(L.S_U0 + L.IN_MOTOR_LOAD) * W + l]
+        pen_r = penetration(th, C[(L.C_THMIN) * W + l], C[(L.C_THMAX) * W + l]) if elastic else 0.0
+        t_ds = t_ds + C[(L.C_KSTOP_R) * W + l] * pen_r if elastic else t_ds
         t_a = t_em - t_ds - t_load
         t_brake = C[(L.C_BRAKET) * W + l] if brake else 0.0
         t_f, stick, fmode = karnopp(
@@ -625,15 +627,20 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc):
             t_brake,
             loaddep,
         )
-        th_free, w_free, at_stop = integrate_with_stops(
-            th,
-            w,
-            (t_a - t_f) * C[(L.C_INV_JE) * W + l],
-            dt,
-            C[(L.C_THMIN) * W + l],
-            C[(L.C_THMAX) * W + l],
-            stops,
-        )
+        if elastic:
+            th_free, w_free, at_stop = integrate_elastic(
+                th, w, (t_a - t_f) * C[(L.C_INV_JE) * W + l], dt, pen_r, C[(L.C_DSTOP_R) * W + l]
+            )
+        else:
+            th_free, w_free, at_stop = integrate_with_stops(
+                th,
+                w,
+                (t_a - t_f) * C[(L.C_INV_JE) * W + l],
+                dt,
+                C[(L.C_THMIN) * W + l],
+                C[(L.C_THMAX) * W + l],
+                stops,
+            )
         if not free:
             w1 = w
             th1 = th + dt * w
@@ -694,15 +701,22 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc):
             else 0.0
         )
         t_net_s = la * f_rod - m_app - t_piv
-        beta1, ws1, s_stop = integrate_with_stops(
-            beta,
-            ws,
-            t_net_s * C[(L.C_INV_JS) * W + l],
-            dt,
-            C[(L.C_BSMIN) * W + l],
-            C[(L.C_BSMAX) * W + l],
-            stops,
-        )
+        if elastic:
+            pen_s = penetration(beta, C[(L.C_BSMIN) * W + l], C[(L.C_BSMAX) * W + l])
+            t_net_s -= C[(L.C_KSTOP_S) * W + l] * pen_s
+            beta1, ws1, s_stop = integrate_elastic(
+                beta, ws, t_net_s * C[(L.C_INV_JS) * W + l], dt, pen_s, C[(L.C_DSTOP_S) * W + l]
+            )
+        else:
+            beta1, ws1, s_stop = integrate_with_stops(
+                beta,
+                ws,
+                t_net_s * C[(L.C_INV_JS) * W + l],
+                dt,
+                C[(L.C_BSMIN) * W + l],
+                C[(L.C_BSMAX) * W + l],
+                stops,
+            )
         B[(R_K + L.K_ENDSTOP) * W + l] += 1 if s_stop else 0
         status |= L.ST_SURF_STOP if s_stop else 0
         wsm = 0.5 * (ws + ws1)
@@ -819,11 +833,12 @@ def soa_step(B, U, C, CA, n, fl):
     sampled = fl[L.F_SAMPLED] != 0
     dq = fl[L.F_DQ] != 0
     abc = fl[L.F_ABC] != 0
+    elastic = fl[L.F_ELASTIC] != 0
     if _inputs(B, U, C, n, poly, stops, sampled, dq, abc) > 0:
         _faults_em(B, C, CA, n, dq)
     if _control(B, C, n, stops, sampled, dq, abc) > 0:
         _faults_sw(B, C, n)
-    _plant(B, C, n, poly, loaddep, loader, stops, dq, abc)
+    _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic)
     _outputs(B, n)
     _guard(B, C, n)
 

@@ -36,7 +36,7 @@ from ironbird.core.physics.eacu import (
     sample_clock,
     speed_feedback,
 )
-from ironbird.core.physics.endstops import integrate_with_stops
+from ironbird.core.physics.endstops import integrate_elastic, integrate_with_stops, penetration
 from ironbird.core.physics.faults import (
     common_node_current,
     eccentricity_flux,
@@ -174,6 +174,10 @@ def stored_energy(x, c, fl):
     # leapfrog elastic energy k e_n e_(n-1) / 2: the energy the semi-implicit Euler update of the
     # two inertias conserves exactly, so the balance shows losses rather than integrator ripple
     e += 0.5 * c[L.C_KT] * e_el * x[L.S_EL_PREV]
+    if fl[L.F_ELASTIC] != 0:  # elastic endstops: k d^2 / 2 of the rod stop and the surface stop
+        d_r = penetration(x[L.S_THETA_M], c[L.C_THMIN], c[L.C_THMAX])
+        d_s = penetration(x[L.S_BETA_S], c[L.C_BSMIN], c[L.C_BSMAX])
+        e += 0.5 * (c[L.C_KSTOP_R] * d_r * d_r + c[L.C_KSTOP_S] * d_s * d_s)
     if fl[L.F_DQ] != 0 and c[L.C_TCOG] > 0.0:
         _, u_cog = cogging(x[L.S_THETA_M], c[L.C_TCOG], c[L.C_NCOG])
         e += u_cog
@@ -194,6 +198,7 @@ def step(x, ks, u, c, fl, y):
     sampled = fl[L.F_SAMPLED] != 0
     dq = fl[L.F_DQ] != 0
     abc = fl[L.F_ABC] != 0
+    elastic = fl[L.F_ELASTIC] != 0
 
     # multi-rate sampling as step countdowns (no division in the step)
     pos_tick, spd_tick = sample_clock(x, L.S_EACU, ks, L.K_EACU, c, x[L.S_U0 + L.IN_POSITION_CMD], sampled)
@@ -460,6 +465,13 @@ def step(x, ks, u, c, fl, y):
 
     # ---- rotor: screw friction, brake, rod endstops ---------------------------------------------
     t_load = x[L.S_U0 + L.IN_MOTOR_LOAD]
+    pen_r = 0.0
+    if elastic:
+        # elastic rod stop at the nut: its force loads the screw like the rod force does
+        # (t_ds = (F_rod - F_stop) * lead / 2 pi, as in the hifi model); spring explicit here,
+        # damper implicit in integrate_elastic
+        pen_r = penetration(th, c[L.C_THMIN], c[L.C_THMAX])
+        t_ds = t_ds + c[L.C_KSTOP_R] * pen_r
     t_a = t_em - t_ds - t_load
     t_brake = c[L.C_BRAKET] if brake else 0.0
     t_f, stick, fmode = karnopp(
@@ -474,9 +486,13 @@ def step(x, ks, u, c, fl, y):
         ks[L.K_STICK] += 1
         status |= L.ST_STICK
     else:
-        th1, w1, at_stop = integrate_with_stops(
-            th, w, (t_a - t_f) * c[L.C_INV_JE], dt, c[L.C_THMIN], c[L.C_THMAX], stops
-        )
+        if elastic:
+            acc = (t_a - t_f) * c[L.C_INV_JE]
+            th1, w1, at_stop = integrate_elastic(th, w, acc, dt, pen_r, c[L.C_DSTOP_R])
+        else:
+            th1, w1, at_stop = integrate_with_stops(
+                th, w, (t_a - t_f) * c[L.C_INV_JE], dt, c[L.C_THMIN], c[L.C_THMAX], stops
+            )
         if at_stop:
             ks[L.K_ENDSTOP] += 1
             status |= L.ST_ROD_STOP
@@ -526,9 +542,14 @@ def step(x, ks, u, c, fl, y):
         m_app = m_sp
     t_piv = pivot_friction(ws, c[L.C_PIVB], c[L.C_PIVC], c[L.C_PIVW0]) if stops else 0.0
     t_net_s = la * f_rod - m_app - t_piv
-    beta1, ws1, at_stop = integrate_with_stops(
-        beta, ws, t_net_s * c[L.C_INV_JS], dt, c[L.C_BSMIN], c[L.C_BSMAX], stops
-    )
+    if elastic:
+        pen_s = penetration(beta, c[L.C_BSMIN], c[L.C_BSMAX])
+        t_net_s -= c[L.C_KSTOP_S] * pen_s
+        beta1, ws1, at_stop = integrate_elastic(beta, ws, t_net_s * c[L.C_INV_JS], dt, pen_s, c[L.C_DSTOP_S])
+    else:
+        beta1, ws1, at_stop = integrate_with_stops(
+            beta, ws, t_net_s * c[L.C_INV_JS], dt, c[L.C_BSMIN], c[L.C_BSMAX], stops
+        )
     if at_stop:
         ks[L.K_ENDSTOP] += 1
         status |= L.ST_SURF_STOP

@@ -196,7 +196,88 @@ def _hifi(c: _Ctx) -> None:
         )
 
 
-RULES: tuple[Callable[[_Ctx], None], ...] = (_endstops, _linkage, _rates, _limits, _filters, _hifi)
+def elastic_stop_limit(v: Mapping) -> tuple[float, float]:
+    """(omega_c * dt, the largest stable hifi.endstop_stiffness_n_per_m [N/m]) of the elastic
+    endstops of the real-time step (full level and above, ``sim.coefficients.drivetrain``).
+
+    In contact the stop spring and the rod compliance act together; the fastest mode of the
+    contact is bounded (Gershgorin) by the larger row of M^-1 K:
+
+        rotor:    (k_cs + 2 k_r) lead_k^2 / J_e          k_cs = k_c k_a / (k_c + k_a)
+        surface:  (k_c la0^2 + 2 k_r la_max^2) / J_s      k_r = k_t k_a / (k_t + k_a)
+
+    (k_c stop, k_a screw axial, k_t rod stiffness; la0 the lever arm at 0 and la_max its largest
+    value over the working range).  Semi-implicit Euler with the damper implicit is stable for
+    omega dt < 2 whatever the damping (docs/model.md); the rule asks omega_c dt <= 1, a factor
+    of 2 of margin for the stroke, the friction and the control loops."""
+    lead_k = v["screw.lead_m"] / (2.0 * math.pi)
+    dt = 1.0 / v["controller.step_rate_hz"]
+    e, r, b0 = (
+        v["kinematics.hinge_to_airframe_m"],
+        v["kinematics.hinge_to_rod_end_m"],
+        v["kinematics.neutral_angle_rad"],
+    )
+    lo, hi = v["kinematics.min_surface_angle_rad"], v["kinematics.max_surface_angle_rad"]
+    la0 = lever_arm(e, r, b0, 0.0)
+    la_max = max(abs(lever_arm(e, r, b0, lo + (hi - lo) * i / 200.0)) for i in range(201))
+    k_a, k_t, k_c = (
+        v["hifi.screw_stiffness_n_per_m"],
+        v["kinematics.stiffness_n_per_m"],
+        v["hifi.endstop_stiffness_n_per_m"],
+    )
+    k_r = k_t * k_a / (k_t + k_a)
+    j_e, j_s = v["motor.ema_inertia_kg_m2"], v["surface.inertia_kg_m2"]
+    k_cs = k_c * k_a / (k_c + k_a)
+    w2 = max((k_cs + 2.0 * k_r) * lead_k**2 / j_e, (k_c * la0**2 + 2.0 * k_r * la_max**2) / j_s)
+    # the stiffness at which omega_c dt = 1
+    k_rot = j_e / (lead_k * dt) ** 2 - 2.0 * k_r  # largest k_cs of the rotor row
+    k_max_rot = math.inf if k_rot >= k_a else (1.0 / (1.0 / k_rot - 1.0 / k_a) if k_rot > 0 else 0.0)
+    k_max_surf = max(j_s / dt**2 - 2.0 * k_r * la_max**2, 0.0) / la0**2
+    return math.sqrt(w2) * dt, min(k_max_rot, k_max_surf)
+
+
+_ELASTIC_KEYS = (
+    "screw.lead_m",
+    "controller.step_rate_hz",
+    "kinematics.hinge_to_airframe_m",
+    "kinematics.hinge_to_rod_end_m",
+    "kinematics.neutral_angle_rad",
+    "kinematics.min_surface_angle_rad",
+    "kinematics.max_surface_angle_rad",
+    "hifi.screw_stiffness_n_per_m",
+    "kinematics.stiffness_n_per_m",
+    "hifi.endstop_stiffness_n_per_m",
+    "motor.ema_inertia_kg_m2",
+    "surface.inertia_kg_m2",
+)
+
+
+def _elastic_stops(c: _Ctx) -> None:
+    """The elastic endstops of the real-time step (full level and above) must be stable at its
+    step rate: omega_c dt <= 1 (``elastic_stop_limit``)."""
+    if not c.has(*_ELASTIC_KEYS) or c.errors:
+        return
+    wdt, k_max = elastic_stop_limit(c.v)
+    if wdt > 1.0:
+        key = "hifi.endstop_stiffness_n_per_m"
+        c.fail(
+            key,
+            f"makes the elastic endstop contact of the real-time step too fast for its step rate "
+            f"(omega_c * dt = {wdt:.3g}, at most 1 with {c.kv('controller.step_rate_hz')})",
+            f"<= {_f(k_max)}",
+            "controller.step_rate_hz",
+        )
+
+
+RULES: tuple[Callable[[_Ctx], None], ...] = (
+    _endstops,
+    _linkage,
+    _rates,
+    _limits,
+    _filters,
+    _hifi,
+    _elastic_stops,
+)
 
 
 def check_consistency(

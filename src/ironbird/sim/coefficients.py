@@ -8,6 +8,7 @@ as numbers in ``core.layout.COEFFS`` order.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -48,6 +49,7 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
         g("loading_actuator.natural_frequency_hz"), g("loading_actuator.damping_ratio"), dt
     )
     lead = g("screw.lead_m")
+    dtr = drivetrain(ps, level)
     es, rs, b0 = (
         g("kinematics.hinge_to_airframe_m"),
         g("kinematics.hinge_to_rod_end_m"),
@@ -108,8 +110,8 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
         "p2": fit.coefficients[1],
         "p3": fit.coefficients[2],
         "p4": fit.coefficients[3],
-        "k_t": g("kinematics.stiffness_n_per_m"),
-        "b_t": g("kinematics.damping_n_s_per_m"),
+        "k_t": dtr.k_rod,
+        "b_t": dtr.b_rod,
         "j_s": g("surface.inertia_kg_m2"),
         "piv_b": g("surface.pivot_viscous_nm_s_per_rad"),
         "piv_c": g("surface.pivot_coulomb_nm"),
@@ -124,6 +126,12 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
         "xr_max": g("endstops.rod_max_m"),
         "bs_min": g("endstops.surface_min_rad"),
         "bs_max": g("endstops.surface_max_rad"),
+        "k_stop_r": dtr.k_stop_rotor,
+        "b_stop_r": dtr.b_stop_rotor,
+        "den_stop_r": 1.0 / (1.0 + dt * dtr.b_stop_rotor / g("motor.ema_inertia_kg_m2")),
+        "k_stop_s": dtr.k_stop_surface,
+        "b_stop_s": dtr.b_stop_surface,
+        "den_stop_s": 1.0 / (1.0 + dt * dtr.b_stop_surface / g("surface.inertia_kg_m2")),
         "brake_t": g("brake.holding_torque_nm"),
         "t_amb": g("thermal.ambient_temperature_k"),
         "inv_cw": 1.0 / g("thermal.winding_capacitance_j_per_k"),
@@ -167,6 +175,79 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
     if ecc_table is not None:
         c[L.C_ECC_MAP : L.N_COEFFS] = eccentricity_fourier(ecc_table).ravel()
     return c
+
+
+@dataclass(frozen=True)
+class Drivetrain:
+    """The compliances the real-time step sees between rotor, surface and the endstops.
+
+    k_rod [N/m], b_rod [N*s/m]: the spring-damper between the rod position x_r = theta lead/2pi
+    and the kinematic rod-end position x_s; k_stop_rotor [N*m/rad], b_stop_rotor [N*m*s/rad]: the
+    elastic rod stop on the rotor angle; k_stop_surface [N*m/rad], b_stop_surface [N*m*s/rad]:
+    the elastic surface stop on the surface angle (zero at levels with rigid stops)."""
+
+    k_rod: float
+    b_rod: float
+    k_stop_rotor: float
+    b_stop_rotor: float
+    k_stop_surface: float
+    b_stop_surface: float
+
+
+def series(k1: float, b1: float, k2: float, b2: float) -> tuple[float, float]:
+    """Two Kelvin-Voigt elements (k_i, b_i) in series, massless node between them, as one
+    spring-damper: compliance 1/(k + i w b) summed and expanded to first order in w b / k,
+
+        k = 1 / (1/k1 + 1/k2),      b = k^2 (b1 / k1^2 + b2 / k2^2),
+
+    exact in stiffness, and in damping to O((w b / k)^2) (< 1 % at the ~100 Hz structural mode
+    and the ~60 Hz contact mode of the reference set)."""
+    k = 1.0 / (1.0 / k1 + 1.0 / k2)
+    return k, k * k * (b1 / (k1 * k1) + b2 / (k2 * k2))
+
+
+def drivetrain(ps, level: Level) -> Drivetrain:
+    """Rod compliance and endstop contacts of the real-time step at ``level``.
+
+    The paper's levels (below full): the rod compliance k_t, b_t (``kinematics.*``) alone, rigid
+    stops.  Full and above (``F_ELASTIC``): the ball screw's axial compliance k_a (screw shaft,
+    bearings, balls; ``hifi.screw_stiffness_n_per_m``, damping from ``hifi.screw_damping_ratio``:
+    c_a = 2 zeta sqrt(k_a m_r m_n / (m_r + m_n)), m = J lead_k^-2 with the rotor/nut split of
+    ``hifi.rotor_inertia_share``) lies between the rotor and the nut, and the nut carries both the
+    rod and the rod stop.  The step keeps one rotor inertia J_e (rotor, screw, nut), so the nut is
+    massless there and each load path sees the screw in series (``series``):
+
+        rod:       k_t, b_t  in series with k_a, c_a                                   [N/m]
+        rod stop:  k_c, b_c  in series with k_a, c_a, on the rotor angle: x lead_k^2     [N*m/rad]
+        surface stop: k_c la0^2, b_c la0^2 on the surface angle (la0: lever arm at 0)    [N*m/rad]
+
+    with k_c, b_c the stop contact (``hifi.endstop_stiffness_n_per_m``,
+    ``hifi.endstop_damping_n_s_per_m``, the hifi model's own stops).  Where the structural mode
+    was 112 Hz (free rotor, k_t alone) it is 102 Hz with the screw, as in the hifi model's
+    three-inertia chain (docs/model.md, "Structural mode")."""
+    g = ps.__getitem__
+    kt, bt = g("kinematics.stiffness_n_per_m"), g("kinematics.damping_n_s_per_m")
+    if level.flags[L.F_ELASTIC] == 0:
+        return Drivetrain(kt, bt, 0.0, 0.0, 0.0, 0.0)
+    lead_k = g("screw.lead_m") / (2.0 * math.pi)
+    je, share = g("motor.ema_inertia_kg_m2"), g("hifi.rotor_inertia_share")
+    m_r, m_n = share * je / lead_k**2, (1.0 - share) * je / lead_k**2
+    k_a = g("hifi.screw_stiffness_n_per_m")
+    c_a = 2.0 * g("hifi.screw_damping_ratio") * math.sqrt(k_a * m_r * m_n / (m_r + m_n))
+    k_rod, b_rod = series(kt, bt, k_a, c_a)
+    k_c, b_c = g("hifi.endstop_stiffness_n_per_m"), g("hifi.endstop_damping_n_s_per_m")
+    k_stop, b_stop = series(k_c, b_c, k_a, c_a)
+    la0 = g("kinematics.hinge_to_airframe_m") * g("kinematics.hinge_to_rod_end_m")
+    la0 *= math.sin(g("kinematics.neutral_angle_rad"))
+    la0 /= math.sqrt(
+        g("kinematics.hinge_to_airframe_m") ** 2
+        + g("kinematics.hinge_to_rod_end_m") ** 2
+        - 2.0
+        * g("kinematics.hinge_to_airframe_m")
+        * g("kinematics.hinge_to_rod_end_m")
+        * math.cos(g("kinematics.neutral_angle_rad"))
+    )
+    return Drivetrain(k_rod, b_rod, k_stop * lead_k**2, b_stop * lead_k**2, k_c * la0**2, b_c * la0**2)
 
 
 def lever_arm_fit(ps):

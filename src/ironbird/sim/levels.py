@@ -85,10 +85,11 @@ LEVELS = {
     "full": Level(
         "full",
         "V14",
-        _flags(L.F_POLY, L.F_LOADDEP, L.F_LOADER, L.F_STOPS, L.F_SAMPLED, L.F_DQ, L.F_ABC),
+        _flags(L.F_POLY, L.F_LOADDEP, L.F_LOADER, L.F_STOPS, L.F_SAMPLED, L.F_DQ, L.F_ABC, L.F_ELASTIC),
         _V14,
         "V11 + abc PDU (hexagon voltage limit, abc current sensing through Clarke/Park),"
-        " abc phase outputs with output filter, thermal network (V12-V14)",
+        " abc phase outputs with output filter, thermal network (V12-V14);"
+        " elastic endstops and the screw's axial compliance in series with the rod's",
     ),
 }
 _FULL = LEVELS["full"]
