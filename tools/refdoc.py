@@ -24,7 +24,7 @@ from ironbird.analysis.dynamics import dynamics_report
 from ironbird.core.physics.faults import tts_growth_rate
 from ironbird.hifi import simulate_hifi
 from ironbird.params import ParameterSet, load_params
-from ironbird.params.checks import lever_arm, rod_position
+from ironbird.params.checks import elastic_stop_limit, lever_arm, rod_position
 from ironbird.params.dynamics import TABLE2, format_table2
 from ironbird.params.schema import format_number
 from ironbird.sim.simulate import simulate
@@ -399,16 +399,25 @@ def hifi_reasons(ps: ParameterSet, sims: dict) -> dict:
     ks = 1 / (1 / kt - 1 / kc) if kc > kt else float("nan")
     me = je / lead_k**2
     f_stop = math.sqrt(g("hifi.endstop_stiffness_n_per_m") / me) / (2 * math.pi)
+    k_r = 1 / (1 / kt + 1 / g("hifi.screw_stiffness_n_per_m"))
+    a0 = lever_arm(
+        g("kinematics.hinge_to_airframe_m"),
+        g("kinematics.hinge_to_rod_end_m"),
+        g("kinematics.neutral_angle_rad"),
+        0.0,
+    )
+    f_struct = math.sqrt(k_r * (1 / me + a0**2 / g("surface.inertia_kg_m2"))) / (2 * math.pi)
+    k_stop_max = elastic_stop_limit(ps)[1]
     t_nld = g("screw.no_load_driving_torque_nm")
     w_eps = g("hifi.friction_velocity_window_rad_s")
     return {
         "hifi.dead_time_s": f"200 ns, typical of a SiC MOSFET leg at 20 kHz: error V_dc*t_dead*f_pwm = {dv:.2f} V per phase, opposing the phase current (paper 6.3 lists dead time as not modelled in real time).",
         "hifi.dead_time_current_window_a": f"about half the peak-to-peak PWM current ripple V_dc/(4 L f_pwm) = {ripple:.2f} A: within the ripple the averaged dead-time error changes sign gradually, so sign(i) is tanh(i/{g('hifi.dead_time_current_window_a'):g} A).",
         "hifi.rotor_inertia_share": f"{100 * share:.0f} % of J_e ({jr:.3g} kg*m^2) on the rotor side (rotor, coupling), {j2:.3g} kg*m^2 on the screw/nut side (screw shaft, nut, rod reflected).",
-        "hifi.screw_stiffness_n_per_m": f"1 kN/um, a preloaded precision ball screw with its bearings: torsional {k_th:.0f} N*m/rad, rotor/nut mode at {f_screw:.0f} Hz, above the speed and current loop crossovers ({f_speed:.0f} Hz, {f_current:.0f} Hz: Kp_speed*K_t/J_e and Kp_current/L).",
+        "hifi.screw_stiffness_n_per_m": f"1 kN/um, a preloaded precision ball screw with its bearings: torsional {k_th:.0f} N*m/rad, rotor/nut mode at {f_screw:.0f} Hz, above the speed and current loop crossovers ({f_speed:.0f} Hz, {f_current:.0f} Hz: Kp_speed*K_t/J_e and Kp_current/L).  From the full level on the real-time step puts it in series with the rod compliance and with the rod stop (sim.coefficients.drivetrain): structural mode {f_struct:.0f} Hz at neutral with a free rotor.",
         "hifi.screw_damping_ratio": "5 % of critical: lightly damped metallic structure with lubricated contacts.",
         "hifi.backlash_contact_stiffness_n_per_m": f"pin/bore contact 20x stiffer than the lumped compliance; the structure in series is then k_s = 1/(1/k_t - 1/k_c) = {ks:.4g} N/m so that the series stiffness equals kinematics.stiffness_n_per_m when in contact.",
-        "hifi.endstop_stiffness_n_per_m": f"1e9 N/m steel-on-steel stop with a small elastomer ring: contact mode with the EMA mass ({me:.0f} kg reflected at the rod) at {f_stop:.0f} Hz.",
+        "hifi.endstop_stiffness_n_per_m": f"1e9 N/m steel-on-steel stop with a small elastomer ring: contact mode with the EMA mass ({me:.0f} kg reflected at the rod) at {f_stop:.0f} Hz.  Also the elastic stops of the real-time step from the full level on (rod stop in series with the screw, surface stop x l_a0^2); largest stiffness its 12 kHz step integrates (omega_c dt <= 1): {k_stop_max:.3g} N/m.",
         "hifi.endstop_damping_n_s_per_m": f"2e5 N*s/m, about {100 * g('hifi.endstop_damping_n_s_per_m') / (2 * math.sqrt(g('hifi.endstop_stiffness_n_per_m') * me)):.0f} % of critical for that contact mode (impact energy mostly absorbed).",
         "hifi.contact_smoothing_m": f"1 um: contact forces are smoothed over 1 um (of the order of the {lvdt_lsb * 1e6:.2f} um LVDT LSB), enough for a continuous Jacobian; with zero backlash the rod-end law is exactly linear.",
         "hifi.friction_velocity_window_rad_s": f"tanh window {w_eps:g} rad/s, {g('screw.karnopp_window_rad_s') / w_eps:.0f}x inside the Karnopp window of the real-time model (screw.karnopp_window_rad_s): beyond 3x the window the friction equals Table 3 to {100 * (1 - math.tanh(3)):.1f} % (1 - tanh 3); at rest it acts as a {t_nld / w_eps:.0f} N*m*s/rad viscous term.",
