@@ -138,3 +138,35 @@ def test_fault_maps_left_out_change_nothing_while_the_faults_are_off():
     b = Model(level="full", fault_maps=()).run(inputs)
     assert a.tobytes() == b.tobytes()
     assert Model(level="full", fault_maps=()).coefficients[L.C_TTS_MAP :].any() == False  # noqa: E712
+
+
+def test_elastic_endstop_impacts_at_the_full_level():
+    """Both rod stops and the surface stop in contact (elastic at full): still bit for bit."""
+    from ironbird.scenarios.scenario import parse_scenario
+
+    sc = parse_scenario(
+        {
+            "scenario": {"name": "impacts", "duration_s": 0.4},
+            "inputs": {
+                "mode": {"kind": "constant", "value": "position"},
+                "position_cmd_m": {
+                    "kind": "table",
+                    "interpolation": "previous",
+                    "times_s": [0.0, 0.01, 0.2],
+                    "values": [0.0, 0.0215, -0.0195],
+                },
+                "hinge_moment_nm": {"kind": "step", "time_s": 0.3, "final": -300.0},
+            },
+        },
+        "test",
+    )
+    f = sc.inputs_at(np.arange(200) / 500.0)
+    ps = load_params()
+    soft = ps.with_overrides(["hifi.endstop_stiffness_n_per_m=1e8", "hifi.endstop_damping_n_s_per_m=1e4"])
+    insts = [Instance(ps, "full", f), Instance(soft, "full", f.copy()), Instance(ps, "V22", f.copy())]
+    a, _b, bad = _compare(insts)
+    assert bad == []
+    for r in a:
+        assert r.status_counts["endstop_steps"] > 0
+        st = r.signals["status"].astype(int)
+        assert (st & L.ST_ROD_STOP).any() and (st & L.ST_SURF_STOP).any()
