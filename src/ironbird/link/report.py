@@ -49,9 +49,9 @@ def command_angle(rod_cmd, rod, angle):
     if ok.sum() < 8 or np.ptp(rod[ok]) < 1e-6:
         slope = np.nanmedian(angle / np.where(rod == 0, np.nan, rod)) if ok.any() else 0.0
         return rod_cmd * (slope if np.isfinite(slope) else 0.0)
-    # the fit in a scaled variable (Polynomial.fit maps the rod range onto [-1, 1]): in metres the
-    # Vandermonde columns of a few-mm stroke span 9 decades and np.polyfit warns (RankWarning);
-    # no higher degree than the distinct positions allow (a unit held still for most of a run)
+    # no higher degree than the distinct positions allow: a unit that held a few positions over
+    # the run (a short demo) gave a rank-deficient cubic (numpy's RankWarning); the fit in a
+    # scaled variable (Polynomial.fit maps the rod range onto [-1, 1])
     x, y = rod[ok], angle[ok]
     deg = min(3, np.unique(x).size - 1)
     return np.polynomial.Polynomial.fit(x, y, deg)(rod_cmd)
