@@ -10,7 +10,7 @@ LOWEST_BIN := $(LOWEST_VENV)/bin
 LOWEST := .ci/constraints-lowest.txt
 PYTEST_ARGS ?=
 
-.PHONY: demo test test-fast test-lowest lint format typecheck check bench bench-memory clean
+.PHONY: demo test test-fast test-lowest lint docs format typecheck check bench bench-memory clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -35,7 +35,7 @@ test-fast: $(BIN)/python
 # the whole suite on the lowest versions (.ci/constraints-lowest.txt), in its own venv and Numba
 # cache; without the fmu extra (fmpy needs numpy>=2.1.3): tests/fmu skip there
 test-lowest: $(LOWEST_BIN)/python
-	$(LOWEST_BIN)/python -m pip install -q -c $(LOWEST) -e '.[campaign]' pytest pandas jsonschema
+	$(LOWEST_BIN)/python -m pip install -q -c $(LOWEST) -e '.[campaign,measured]' pytest pandas jsonschema villas-node
 	NUMBA_CACHE_DIR=$(CURDIR)/$(LOWEST_VENV)/numba-cache $(LOWEST_BIN)/python -m pytest -q $(PYTEST_ARGS)
 
 # lint (ruff) and type check (mypy on the public API), configured in pyproject.toml
@@ -44,6 +44,12 @@ lint: $(BIN)/python
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
+
+# the user guide and API reference (mkdocs.yml): docs/*.md, the docstrings (mkdocstrings), the
+# tutorials; every warning (a broken link, a missing page, a bad docstring reference) is an error
+docs: $(BIN)/python
+	$(BIN)/python -m pip install -q -e '.[docs]'
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
 typecheck: $(BIN)/python
 	$(BIN)/python -m pip install -q -e '.[lint]'
@@ -55,14 +61,14 @@ format: $(BIN)/python
 	$(BIN)/ruff check --fix .
 	$(BIN)/ruff format .
 
-check: lint test
+check: lint docs test
 
 bench: $(BIN)/python
 	$(BIN)/python -m pip install -q -e .
 	$(BIN)/ironbird bench --plot bench.png
 
 clean:
-	rm -rf $(VENV) $(LOWEST_VENV) build src/*.egg-info
+	rm -rf $(VENV) $(LOWEST_VENV) build site src/*.egg-info
 
 # peak memory of a 1 h run recorded at 1 kHz and of 60 s at the full rate (GNU time: apt-get
 # install time); a benchmark, not a test: docs/files.md has the figures
