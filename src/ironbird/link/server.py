@@ -215,6 +215,14 @@ def gather_outputs(vals, kind, row, col, Y, SY, G):
             vals[i] = G[col[i]]
 
 
+@kernel
+def tx_frame(b, vals, kind, row, col, types, Y, SY, G, scratch, source, seq, sec, nsec):
+    """Gather (``gather_outputs``) and encode one villas.binary message; returns its size (the
+    one-sample binary path in one call, for other programs and ``tests/core/test_jit.py``)."""
+    gather_outputs(vals, kind, row, col, Y, SY, G)
+    return C.encode_frame(b, vals, types, vals.shape[0], scratch, C.TYPE_DATA, source, seq, sec, nsec)
+
+
 # ---- addresses ----------------------------------------------------------------------------------------
 def parse_address(text: str, option: str) -> tuple[str, int]:
     """HOST:PORT or [IPv6]:PORT -> (numeric host, port); InputError naming the option."""
