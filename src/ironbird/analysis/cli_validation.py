@@ -17,6 +17,14 @@ import sys
 def cmd_validate(args) -> int:
     from ironbird.analysis.validate import dumps_json, format_text, run_validation
 
+    if args.faults:
+        from ironbird.analysis import fault_validation as fv
+
+        codes = [c.strip() for c in args.fault.split(",") if c.strip()] if args.fault else None
+        rep = fv.run_fault_validation(args.params, codes, report_dir=args.report, progress=sys.stderr)
+        print(fv.dumps_json(rep) if args.json else fv.format_text(rep))
+        return 0
+
     scenario = args.scenario
     if args.measured is not None and scenario == "all":
         scenario = "full_stroke"
@@ -65,6 +73,17 @@ def register(subparsers) -> None:
         metavar="FILE",
         help="compare a measured record (CSV with 'name [unit]' headers or ironbird "
         "Parquet) with the real-time model instead of the high-fidelity model",
+    )
+    s.add_argument(
+        "--faults",
+        action="store_true",
+        help="instead of the scenarios: every failure mode at two severities and all at once (V22) "
+        "on both models; signal NRMSE and signature errors (with --report: DIR/fault_validation.md)",
+    )
+    s.add_argument(
+        "--fault",
+        metavar="CODES",
+        help="with --faults: only these comma-separated codes (EMDMD,EMSE,EMTTS,MBDO,MTEL,MTBCKL,REBCKL,V22)",
     )
     s.set_defaults(func=cmd_validate)
 

@@ -29,7 +29,23 @@ from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.hifi import layout as H
 
 # positions of the inputs in the index array ``ii`` (built from layout.INPUT_NAMES by name)
-I_MODE, I_POS, I_SPD, I_CUR, I_BRAKE, I_HINGE, I_TLOAD, I_ROTOR, I_WIMP, I_MAGDEG, I_EFF = range(11)
+(
+    I_MODE,
+    I_POS,
+    I_SPD,
+    I_CUR,
+    I_BRAKE,
+    I_HINGE,
+    I_TLOAD,
+    I_ROTOR,
+    I_WIMP,
+    I_MAGDEG,
+    I_EFF,
+    I_ECC,
+    I_TTS,
+    I_SWITCH,
+    I_BKF,
+) = range(15)
 INPUT_KEYS = (
     "mode",
     "position_cmd_m",
@@ -42,6 +58,10 @@ INPUT_KEYS = (
     "imposed_speed_rad_s",
     "magnet_degradation",
     "efficiency_loss",
+    "eccentricity",
+    "tts_onset",
+    "switch_open",
+    "backlash_fault",
 )
 
 
@@ -72,10 +92,10 @@ def eacu_sample(y, u, ii, c, cs, ks, q, ideal):
     theta_m = y[H.Y_THN] + y[H.Y_PHI]
     if ideal:
         x_s, w_s, th_s = y[H.Y_THN] * lead_k, y[H.Y_W], theta_m
-        ia_s, ib_s = y[H.Y_IA], y[H.Y_IB]
+        ia_s, ib_s, ic_s = y[H.Y_IA], y[H.Y_IB], y[H.Y_IC]
     else:
         x_s, w_s, th_s = y[H.Y_XL], y[H.Y_WR], theta_m - y[H.Y_EPS]
-        ia_s, ib_s = y[H.Y_ISA], y[H.Y_ISB]
+        ia_s, ib_s, ic_s = y[H.Y_ISA], y[H.Y_ISB], y[H.Y_ISC]
     lsb = c[L.C_LVDT_LSB]
     x_meas = quantize(x_s + amp * n_l * lsb, lsb)
     lsb = c[L.C_SPD_LSB]
@@ -86,7 +106,10 @@ def eacu_sample(y, u, ii, c, cs, ks, q, ideal):
     lsb = c[L.C_CUR_LSB]
     ia_m = quantize(ia_s + amp * n_a * lsb, lsb)
     ib_m = quantize(ib_s + amp * n_b * lsb, lsb)
-    id_m, iq_m, _ = park(ia_m, ib_m, -ia_m - ib_m, cos_m, sin_m)
+    # a floating star: two sensors suffice (i_c = -i_a - i_b); with the common node connected
+    # (EMTTS) the third phase sensor is read, so the zero sequence stays out of dq control
+    ic_m = quantize(ic_s, lsb) if y[H.Y_TTS] > 0.0 else -ia_m - ib_m
+    id_m, iq_m, _ = park(ia_m, ib_m, ic_m, cos_m, sin_m)
     cs[H.CS_X_MEAS] = x_meas
     cs[H.CS_W_MEAS] = w_meas
     cs[H.CS_ID_M] = id_m

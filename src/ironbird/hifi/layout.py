@@ -22,8 +22,12 @@ Continuous state ``y`` (integrated by the variable-step solver), in this order:
 18-20 is_a, is_b, is_c A       current sensor outputs
 21-23 if_a, if_b, if_c A       abc output filter sent to the rig (as the real-time V13 filter)
 24    brake_eng       1        brake engagement 0 (released) .. 1 (engaged)
-25-35 energy integrators, J: DC source, copper, conduction, iron, screw friction, screw damping,
-      brake, pivot friction, structural damping, endstops, work on the loads
+25    i_short         A        EMTTS: current in the shorted section of phase a (0 when healthy)
+26    tts_fraction    1        EMTTS: shorted-turn fraction W of phase a (0 when healthy)
+27    backlash        m        equivalent rod-end / ball-screw backlash b (the contact dead band)
+28-39 energy integrators, J: DC source, copper, conduction, iron, screw friction, screw damping,
+      brake, pivot friction, structural damping, endstops, work on the loads, fault dissipation
+      (the EMTTS breakdown path R_f i_f^2 and the elastic energy removed by backlash wear)
 ====  ==============  =======  ==========================================================
 
 Digital EACU state ``cs`` (changes only at sample instants; zero-order hold in between): the
@@ -59,6 +63,9 @@ Y_STATES = (
     ("if_b", "A", 1.0),
     ("if_c", "A", 1.0),
     ("brake_eng", "1", 1.0),
+    ("i_short", "A", 1.0),
+    ("tts_fraction", "1", 1e-3),
+    ("backlash", "m", 1e-6),
     ("e_dc", "J", 1.0),
     ("e_copper", "J", 1.0),
     ("e_conduction", "J", 1.0),
@@ -70,6 +77,7 @@ Y_STATES = (
     ("e_damping", "J", 1.0),
     ("e_endstop", "J", 1.0),
     ("e_load", "J", 1.0),
+    ("e_fault", "J", 1.0),
 )
 Y_NAMES = tuple(n for n, _, _ in Y_STATES)
 Y_UNITS = tuple(u for _, u, _ in Y_STATES)
@@ -101,6 +109,9 @@ N_Y = len(Y_STATES)
     Y_IFB,
     Y_IFC,
     Y_BRK,
+    Y_ISH,
+    Y_TTS,
+    Y_BKL,
     Y_EDC,
     Y_ECU,
     Y_ECOND,
@@ -112,9 +123,10 @@ N_Y = len(Y_STATES)
     Y_EDAMP,
     Y_ESTOP,
     Y_ELOAD,
+    Y_EFAULT,
 ) = range(N_Y)
 Y_ENERGY_FIRST = Y_EDC
-LOSS_STATES = (Y_ECU, Y_ECOND, Y_EFE, Y_ESCREW, Y_ESDAMP, Y_EBRAKE, Y_EPIV, Y_EDAMP, Y_ESTOP)
+LOSS_STATES = (Y_ECU, Y_ECOND, Y_EFE, Y_ESCREW, Y_ESDAMP, Y_EBRAKE, Y_EPIV, Y_EDAMP, Y_ESTOP, Y_EFAULT)
 
 # --- hifi coefficients (built from the [hifi] group and the shared parameters) -----------------
 H_COEFFS = (
@@ -158,6 +170,16 @@ H_COEFFS = (
     "z_ld",
     "piv_w",
     "half_gap",
+    "ecc_gain",
+    "tts_r_f",
+    "tts_k_ref",
+    "tts_ea_ev",
+    "tts_t_ref",
+    "tts_w_init",
+    "tts_w_max",
+    "bk_rate",
+    "bk_max",
+    "bk_init",
 )
 (
     H_VDEAD,
@@ -200,12 +222,42 @@ H_COEFFS = (
     H_ZLD,
     H_PIVW,
     H_HGAP,
+    H_ECCK,
+    H_RF,
+    H_TTS_KREF,
+    H_TTS_EA,
+    H_TTS_TREF,
+    H_TTS_WINIT,
+    H_TTS_WMAX,
+    H_BK_RATE,
+    H_BK_MAX,
+    H_BK_INIT,
 ) = range(len(H_COEFFS))
 N_H = len(H_COEFFS)
 
 # --- held vector (zero-order hold over one current-loop period) ----------------------------------
-Q_VA, Q_VB, Q_VC, Q_MSP, Q_TLOAD, Q_BRAKE, Q_ROTOR, Q_WIMP, Q_MAGDEG, Q_EFFLOSS = range(10)
-N_Q = 10
+# the fault inputs of core.catalog (held like every input): eccentricity, tts_onset, switch_open,
+# backlash_fault; Q_SA..Q_SC the EMSE per-phase flux scales evaluated from the eccentricity
+(
+    Q_VA,
+    Q_VB,
+    Q_VC,
+    Q_MSP,
+    Q_TLOAD,
+    Q_BRAKE,
+    Q_ROTOR,
+    Q_WIMP,
+    Q_MAGDEG,
+    Q_EFFLOSS,
+    Q_ECC,
+    Q_TTS,
+    Q_SWITCH,
+    Q_BKF,
+    Q_SA,
+    Q_SB,
+    Q_SC,
+) = range(17)
+N_Q = 17
 
 # --- digital EACU state -----------------------------------------------------------------------------
 (
@@ -276,6 +328,9 @@ EXTRA_OUTPUTS = (
     ("resolver_angle_rad", "rad", "resolver tracking-loop angle before the ADC"),
     ("resolver_speed_rad_s", "rad/s", "resolver tracking-loop speed before the ADC"),
     ("solver_steps", "1", "accepted solver steps within the current-loop period"),
+    ("short_current_a", "A", "EMTTS: current in the shorted section of phase a"),
+    ("fault_current_a", "A", "EMTTS: current in the insulation-breakdown path R_f (i_a - i_short)"),
+    ("rod_end_deflection_m", "m", "x_r - x_s: rod minus surface-side position through the exact linkage"),
 )
 EXTRA_NAMES = tuple(n for n, _, _ in EXTRA_OUTPUTS)
 (
@@ -297,5 +352,8 @@ EXTRA_NAMES = tuple(n for n, _, _ in EXTRA_OUTPUTS)
     X_THR,
     X_WR,
     X_NSTEPS,
+    X_ISH,
+    X_IFLT,
+    X_DEFL,
 ) = range(len(EXTRA_OUTPUTS))
 N_X = len(EXTRA_OUTPUTS)

@@ -7,8 +7,8 @@ hifi-only signals (``hifi.layout.EXTRA_OUTPUTS``).  Sample k holds the continuou
 and the controller outputs computed at t_k (the real-time convention).
 
 The scenario inputs enter through the same zero-order hold as in the real-time model (one value
-per current-loop period); fault inputs other than magnet_degradation and efficiency_loss are not
-modelled here and are ignored.
+per current-loop period), the fault inputs of ``core.catalog`` included: every failure mode of
+the real-time model is modelled here in continuous-time form (``ironbird.hifi.faults``).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from ironbird.core.physics.kinematics import rod_length
 from ironbird.hifi import layout as H
 from ironbird.hifi import rhs as R
 from ironbird.hifi.controller import INPUT_KEYS, eacu_sample
+from ironbird.hifi.faults import eccentric_phase_scales
 from ironbird.hifi.kinematics import lever_arm_rate
 from ironbird.hifi.solver import FreshSolveIvp, ZohRadau
 
@@ -106,6 +107,16 @@ def build_hifi_coefficients(
         "z_ld": g("loading_actuator.damping_ratio"),
         "piv_w": g("surface.pivot_velocity_window_rad_s"),
         "half_gap": 0.5 * g("kinematics.rod_end_backlash_m"),
+        "ecc_gain": g("faults.eccentricity_harmonic_gain"),
+        "tts_r_f": g("faults.tts_short_resistance_ohm"),
+        "tts_k_ref": g("faults.tts_reference_growth_per_s"),
+        "tts_ea_ev": g("faults.tts_activation_energy_ev"),
+        "tts_t_ref": g("faults.tts_reference_temperature_k"),
+        "tts_w_init": g("faults.tts_initial_fraction"),
+        "tts_w_max": g("faults.tts_max_fraction"),
+        "bk_rate": g("faults.backlash_wear_rate_m_per_j"),
+        "bk_max": g("faults.backlash_max_m"),
+        "bk_init": g("kinematics.rod_end_backlash_m"),
     }
     h = np.zeros(H.N_H)
     for i, name in enumerate(H.H_COEFFS):
@@ -137,6 +148,7 @@ def initial_state(ps, c, x_r0: float, brake_engaged: bool) -> np.ndarray:
     for s in (H.Y_TW, H.Y_THH, H.Y_TP):
         y[s] = ps["thermal.ambient_temperature_k"]
     y[H.Y_BRK] = 1.0 if brake_engaged else 0.0
+    y[H.Y_BKL] = ps["kinematics.rod_end_backlash_m"]
     return y
 
 
@@ -222,6 +234,34 @@ def _record(y, c, h, q, cs, status, n_steps, out, extra):
     extra[H.X_THR] = th - y[H.Y_EPS]
     extra[H.X_WR] = y[H.Y_WR]
     extra[H.X_NSTEPS] = n_steps
+    extra[H.X_ISH] = y[H.Y_ISH]
+    extra[H.X_IFLT] = ia - y[H.Y_ISH] if y[H.Y_TTS] > 0.0 else 0.0
+    extra[H.X_DEFL] = aux[R.A_XR] - aux[R.A_XS]
+    out[L.Y_I0] = (ia + ib + ic) / 3.0
+    out[L.Y_TTS] = y[H.Y_TTS]
+    out[L.Y_BACKLASH] = y[H.Y_BKL]
+
+
+def _fault_onset(integ, y, q, c, h):
+    """EMTTS onset / removal at a sample instant: the short appears with W = W_init and the
+    shorted section carrying the terminal current (no current step in the inductances); the
+    magnetic energy the split winding no longer stores (no mutual coupling between the sections)
+    is booked as fault dissipation, so the energy balance still closes."""
+    on = q[H.Q_TTS] >= 0.5
+    w_f = y[H.Y_TTS]
+    if on == (w_f > 0.0):
+        return y
+    before = float(R.stored_energy(y, c, h))
+    y = y.copy()
+    if on:
+        y[H.Y_TTS] = h[H.H_TTS_WINIT]
+        y[H.Y_ISH] = y[H.Y_IA]
+    else:
+        y[H.Y_TTS] = 0.0
+        y[H.Y_ISH] = 0.0
+    y[H.Y_EFAULT] += before - float(R.stored_energy(y, c, h))
+    integ.set_state(y)
+    return y
 
 
 def _params(params, overrides=()):
@@ -302,6 +342,12 @@ def simulate_hifi(
         q[H.Q_WIMP] = u[ii[8]]
         q[H.Q_MAGDEG] = u[ii[9]]
         q[H.Q_EFFLOSS] = u[ii[10]]
+        q[H.Q_ECC] = u[ii[11]]
+        q[H.Q_TTS] = u[ii[12]]
+        q[H.Q_SWITCH] = u[ii[13]]
+        q[H.Q_BKF] = u[ii[14]]
+        q[H.Q_SA], q[H.Q_SB], q[H.Q_SC] = eccentric_phase_scales(q[H.Q_ECC], h[H.H_ECCK])
+        y = _fault_onset(integ, y, q, c, h)
         if rotor != L.ROTOR_FREE:
             w_imp = 0.0 if rotor == L.ROTOR_BLOCKED else u[ii[8]]
             if y[H.Y_W] != w_imp:

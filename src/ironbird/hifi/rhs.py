@@ -24,7 +24,8 @@ import numpy as np
 from ironbird.core import layout as L
 from ironbird.core.jit import python_error_kernel
 from ironbird.hifi import layout as H
-from ironbird.hifi.contact import dead_band, endstop
+from ironbird.hifi.contact import dead_band, endstop, ramp
+from ironbird.hifi.faults import open_switch_voltages, short_growth_rate, wear_rate
 from ironbird.hifi.inverter import current_magnitude, dead_time_error
 from ironbird.hifi.kinematics import linkage
 from ironbird.hifi.loading import loader_derivatives
@@ -58,8 +59,9 @@ from ironbird.hifi.thermal import thermal_derivatives
     A_MAPP,
     A_TSP,
     A_PRIG,
-) = range(24)
-N_A = 24
+    A_PF,
+) = range(25)
+N_A = 25
 
 
 @python_error_kernel
@@ -80,9 +82,12 @@ def evaluate(y, c, h, q, dy, aux):
     eff = 1.0 - q[H.Q_EFFLOSS]
     lead_k = c[L.C_LEADK]
 
-    # ---- inverter and abc motor --------------------------------------------------------------
+    # ---- inverter and abc motor (EMSE flux scales, MBDO open leg, EMTTS shorted section) -------
     s_a, s_b, s_c = emf_shapes(p * th)
     k_e = -p * w * psi
+    e_a = k_e * q[H.Q_SA] * s_a
+    e_b = k_e * q[H.Q_SB] * s_b
+    e_c = k_e * q[H.Q_SC] * s_c
     r0 = winding_resistance(c[L.C_R], h[H.H_ALPHA], y[H.Y_TW], h[H.H_TREF])
     r_a = r0 * h[H.H_RFA]
     r_b = r0 * h[H.H_RFB]
@@ -95,13 +100,44 @@ def evaluate(y, c, h, q, dy, aux):
     v_a = q[H.Q_VA] + dv_a
     v_b = q[H.Q_VB] + dv_b
     v_c = q[H.Q_VC] + dv_c
-    u_a = v_a - (r_a + r_sw) * i_a - k_e * s_a
-    u_b = v_b - (r_b + r_sw) * i_b - k_e * s_b
-    u_c = v_c - (r_c + r_sw) * i_c - k_e * s_c
-    dy[H.Y_IA], dy[H.Y_IB], dy[H.Y_IC], v_n = star_derivatives(
-        u_a, u_b, u_c, l0 * h[H.H_LFA], l0 * h[H.H_LFB], l0 * h[H.H_LFC]
+    sw = int(q[H.Q_SWITCH] + 0.5)
+    if sw != 0:  # MBDO
+        v_a, v_b, v_c = open_switch_voltages(v_a, v_b, v_c, i_a, i_b, i_c, sw, c[L.C_VDC], h[H.H_IDEAD])
+    w_f = y[H.Y_TTS]
+    i_s = y[H.Y_ISH]
+    p_f = 0.0
+    if w_f > 0.0:  # EMTTS: phase a in two sections, the common node connected (v_N = 0)
+        i_f = i_a - i_s
+        u_f = h[H.H_RF] * i_f
+        l_a = l0 * h[H.H_LFA]
+        g_h = 1.0 - w_f
+        dy[H.Y_IA] = (v_a - (r_sw + g_h * r_a) * i_a - g_h * e_a - u_f) / (g_h * g_h * l_a)
+        dy[H.Y_ISH] = (u_f - w_f * r_a * i_s - w_f * e_a) / (w_f * w_f * l_a)
+        dy[H.Y_IB] = (v_b - (r_b + r_sw) * i_b - e_b) / (l0 * h[H.H_LFB])
+        dy[H.Y_IC] = (v_c - (r_c + r_sw) * i_c - e_c) / (l0 * h[H.H_LFC])
+        v_n = 0.0
+        i_ea = g_h * i_a + w_f * i_s  # the current that links phase a's magnet flux
+        p_cu = g_h * r_a * i_a * i_a + w_f * r_a * i_s * i_s + r_b * i_b * i_b + r_c * i_c * i_c
+        p_f = u_f * i_f
+        dy[H.Y_TTS] = (
+            short_growth_rate(y[H.Y_TW], h[H.H_TTS_KREF], h[H.H_TTS_EA], h[H.H_TTS_TREF])
+            if w_f < h[H.H_TTS_WMAX]
+            else 0.0
+        )
+    else:
+        u_a = v_a - (r_a + r_sw) * i_a - e_a
+        u_b = v_b - (r_b + r_sw) * i_b - e_b
+        u_c = v_c - (r_c + r_sw) * i_c - e_c
+        dy[H.Y_IA], dy[H.Y_IB], dy[H.Y_IC], v_n = star_derivatives(
+            u_a, u_b, u_c, l0 * h[H.H_LFA], l0 * h[H.H_LFB], l0 * h[H.H_LFC]
+        )
+        dy[H.Y_ISH] = 0.0
+        dy[H.Y_TTS] = 0.0
+        i_ea = i_a
+        p_cu = r_a * i_a * i_a + r_b * i_b * i_b + r_c * i_c * i_c
+    t_em = electromagnetic_torque(
+        q[H.Q_SA] * s_a, q[H.Q_SB] * s_b, q[H.Q_SC] * s_c, i_ea, i_b, i_c, psi, p
     )
-    t_em = electromagnetic_torque(s_a, s_b, s_c, i_a, i_b, i_c, psi, p)
     t_cog = c[L.C_TCOG] * math.sin(c[L.C_NCOG] * th)
 
     # ---- rotor, screw compliance, nut --------------------------------------------------------------
@@ -111,7 +147,9 @@ def evaluate(y, c, h, q, dy, aux):
     x_s, la = linkage(beta, c[L.C_ES], c[L.C_RS], c[L.C_BETA0], h[H.H_XS0])
     # structure (k_s, b_s) in series with the rod-end pin/bore contact (dead band) via the pin node
     d_s = y[H.Y_DS]
-    f_rod, _ = dead_band(x_r - d_s - x_s, h[H.H_HGAP], h[H.H_KC], h[H.H_WC])
+    b_gap = y[H.Y_BKL]
+    g_pin = x_r - d_s - x_s
+    f_rod, _ = dead_band(g_pin, 0.5 * b_gap, h[H.H_KC], h[H.H_WC])
     dd_s = (f_rod - h[H.H_KS] * d_s) / h[H.H_BS]
     f_stop, _, p_stop, c_stop = endstop(
         x_r, v_r, c[L.C_XRMIN], c[L.C_XRMAX], h[H.H_KSTOP], h[H.H_BSTOP], h[H.H_WC]
@@ -148,16 +186,26 @@ def evaluate(y, c, h, q, dy, aux):
     dy[H.Y_DS] = dd_s
     dy[H.Y_ML], dy[H.Y_MLD] = loader_derivatives(q[H.Q_MSP], m_app, y[H.Y_MLD], h[H.H_WLD], h[H.H_ZLD])
 
+    # ---- backlash wear (MTBCKL / REBCKL): the dead band grows; the elastic energy it releases
+    # from a loaded contact, -dE_c/db db/dt = k_c (r(g - b/2) + r(-g - b/2)) / 2 db/dt, is lost
+    p_wear = 0.0
+    if q[H.Q_BKF] >= 0.5:
+        db = wear_rate(v_r, f_rod, h[H.H_BK_RATE], b_gap, h[H.H_BK_MAX])
+        dy[H.Y_BKL] = db
+        hg = 0.5 * b_gap
+        p_wear = 0.5 * db * h[H.H_KC] * (ramp(g_pin - hg, h[H.H_WC]) + ramp(-g_pin - hg, h[H.H_WC]))
+    else:
+        dy[H.Y_BKL] = 0.0
+
     # ---- losses and thermal network -------------------------------------------------------------------
     i2 = i_a * i_a + i_b * i_b + i_c * i_c
-    p_cu = r_a * i_a * i_a + r_b * i_b * i_b + r_c * i_c * i_c
     p_cond = r_sw * i2
     p_fe = c[L.C_VDC] * c[L.C_KFE] * current_magnitude(i_a, i_b, i_c)
     dy[H.Y_TW], dy[H.Y_THH], dy[H.Y_TP] = thermal_derivatives(
         y[H.Y_TW],
         y[H.Y_THH],
         y[H.Y_TP],
-        p_cu,
+        p_cu + p_f,
         p_fe,
         p_cond,
         c[L.C_TAMB],
@@ -170,7 +218,9 @@ def evaluate(y, c, h, q, dy, aux):
     )
 
     # ---- sensors, output filter, brake engagement --------------------------------------------------------
-    dy[H.Y_XL] = h[H.H_WLVDT] * (x_r - y[H.Y_XL])
+    # the LVDT reads the rod, or the surface side of the dead band with a ball-screw backlash
+    x_lv = x_s if int(q[H.Q_BKF] + 0.5) == 1 else x_r
+    dy[H.Y_XL] = h[H.H_WLVDT] * (x_lv - y[H.Y_XL])
     dy[H.Y_EPS], dy[H.Y_WR] = resolver_rates(y[H.Y_EPS], y[H.Y_WR], w, h[H.H_WNRES], h[H.H_ZRES])
     wc = h[H.H_WCUR]
     dy[H.Y_ISA] = wc * (i_a - y[H.Y_ISA])
@@ -197,6 +247,7 @@ def evaluate(y, c, h, q, dy, aux):
     dy[H.Y_EDAMP] = h[H.H_BS] * dd_s * dd_s
     dy[H.Y_ESTOP] = p_stop + p_ss
     dy[H.Y_ELOAD] = t_load * w + m_app * ws + p_rig
+    dy[H.Y_EFAULT] = p_f + p_wear
 
     aux[A_TEM] = t_em + t_cog
     aux[A_TF] = t_f
@@ -223,6 +274,7 @@ def evaluate(y, c, h, q, dy, aux):
     aux[A_MAPP] = m_app
     aux[A_TSP] = t_sp
     aux[A_PRIG] = p_rig
+    aux[A_PF] = p_f
 
 
 @python_error_kernel
@@ -244,6 +296,8 @@ def jacobian(y, c, h, q, scale):
     jac = np.zeros((n, n))
     yp = y.copy()
     for j in range(H.Y_ENERGY_FIRST):
+        if j == H.Y_TTS and y[j] <= 0.0:
+            continue  # healthy winding: no short to perturb into (the branch would switch)
         d = 1.4901161193847656e-08 * max(abs(y[j]), scale[j])
         yp[j] = y[j] + d
         d = yp[j] - y[j]
@@ -262,7 +316,13 @@ def stored_energy(y, c, h):
     ws = y[H.Y_WS]
     e = 0.5 * h[H.H_JR] * w * w + 0.5 * h[H.H_JN] * w_n * w_n + 0.5 * c[L.C_JS] * ws * ws
     l0 = c[L.C_LQ]
-    e += 0.5 * l0 * (h[H.H_LFA] * y[H.Y_IA] ** 2 + h[H.H_LFB] * y[H.Y_IB] ** 2 + h[H.H_LFC] * y[H.Y_IC] ** 2)
+    w_f = y[H.Y_TTS]
+    l_a = l0 * h[H.H_LFA]
+    if w_f > 0.0:  # EMTTS: the two sections of phase a
+        e += 0.5 * l_a * ((1.0 - w_f) ** 2 * y[H.Y_IA] ** 2 + w_f * w_f * y[H.Y_ISH] ** 2)
+    else:
+        e += 0.5 * l_a * y[H.Y_IA] ** 2
+    e += 0.5 * l0 * (h[H.H_LFB] * y[H.Y_IB] ** 2 + h[H.H_LFC] * y[H.Y_IC] ** 2)
     _, e_sp = compliance_torque(y[H.Y_PHI], 0.0, h[H.H_KTH], 0.0)
     e += e_sp
     lead_k = c[L.C_LEADK]
@@ -270,7 +330,7 @@ def stored_energy(y, c, h):
     x_s, _ = linkage(y[H.Y_BETA], c[L.C_ES], c[L.C_RS], c[L.C_BETA0], h[H.H_XS0])
     d_s = y[H.Y_DS]
     e += 0.5 * h[H.H_KS] * d_s * d_s
-    _, e_c = dead_band(x_r - d_s - x_s, h[H.H_HGAP], h[H.H_KC], h[H.H_WC])
+    _, e_c = dead_band(x_r - d_s - x_s, 0.5 * y[H.Y_BKL], h[H.H_KC], h[H.H_WC])
     e += e_c
     _, e_st, _, _ = endstop(x_r, 0.0, c[L.C_XRMIN], c[L.C_XRMAX], h[H.H_KSTOP], 0.0, h[H.H_WC])
     _, e_ss, _, _ = endstop(y[H.Y_BETA], 0.0, c[L.C_BSMIN], c[L.C_BSMAX], h[H.H_KSTOP_S], 0.0, h[H.H_WC_S])
