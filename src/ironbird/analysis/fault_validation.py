@@ -22,8 +22,8 @@ EMDMD       extra mean i_q over the healthy run (the current the lost flux costs
 EMSE        2nd-electrical-harmonic phasor of i_q minus the healthy one's, |C2_f - C2_h|,
             C_n = 2 mean(x e^(-j n theta_e)) over whole electrical periods
 EMTTS       fundamental amplitude of the common-node (zero-sequence) current |C1(i_0)|
-MBDO        lost half-wave of the open switch's phase: 1 - (area of the half-wave the switch
-            carried) / (area of the other half-wave), on the phase current
+MBDO        lost half-wave of the open switch's phase: 1 - (mean of the half-wave the switch
+            carried) / (the same in the healthy run), on the phase current
 MTEL        extra mean DC power over the healthy run
 MTBCKL /    dead zone: median of (x_r - x_s(beta) - F_rod / k_t) with the rod force pushing,
 REBCKL      minus the median with it pulling (x_s through the exact linkage, k_t the
@@ -153,7 +153,8 @@ ALL_SIGNALS = (
     "rod_force_n",
     "dc_power_w",
 )
-ALL_SIGNATURES = ("zero_sequence_fundamental", "lost_half_wave", "dead_zone")
+# (V22 holds the healthy rod-end backlash, 0 in the reference set: no dead zone to measure)
+ALL_SIGNATURES = ("zero_sequence_fundamental", "lost_half_wave")
 SIGNATURE_UNITS = {
     "extra_mean_iq": "A",
     "iq_second_harmonic": "A",
@@ -196,14 +197,17 @@ def harmonic(res, name, n, t0):
     return 2.0 * np.mean(x[whole] * np.exp(-1j * n * th[whole]))
 
 
-def lost_half_wave(res, switch: int, t0):
-    """1 - area of the half-wave the open switch carried / area of the other half-wave."""
+def half_wave_area(res, switch: int, t0):
+    """Mean over the window of the phase current's half-wave that switch 1..6 carries [A]."""
     phase = "abc"[(switch - 1) // 2]
     i = res[f"i_{phase}_a"][_window(res, t0)]
-    pos = float(np.sum(np.clip(i, 0.0, None)))
-    neg = float(np.sum(np.clip(-i, 0.0, None)))
-    carried, other = (pos, neg) if switch % 2 == 1 else (neg, pos)
-    return 1.0 - carried / other if other > 0.0 else math.nan
+    return float(np.mean(np.clip(i if switch % 2 == 1 else -i, 0.0, None)))
+
+
+def lost_half_wave(res, healthy, switch: int, t0):
+    """1 - the half-wave the open switch carried / the same half-wave of the healthy run."""
+    ref = half_wave_area(healthy, switch, t0)
+    return 1.0 - half_wave_area(res, switch, t0) / ref if ref > 0.0 else math.nan
 
 
 def dead_zone(res, ps, t0, share=0.2):
@@ -240,7 +244,7 @@ def signature(kind, res, healthy, ps, inputs) -> float:
     if kind == "zero_sequence_fundamental":
         return float(abs(harmonic(res, "common_node_current_a", 1, t0)))
     if kind == "lost_half_wave":
-        return lost_half_wave(res, int(inputs.get("switch_open", 1)), t0)
+        return lost_half_wave(res, healthy, int(inputs.get("switch_open", 1)), t0)
     if kind == "extra_mean_dc_power":
         k = _window(res, t0)
         return float(np.mean(res["dc_power_w"][k]) - np.mean(healthy["dc_power_w"][_window(healthy, t0)]))
@@ -333,9 +337,8 @@ def run_fault_validation(params=None, faults=None, report_dir=None, progress=Non
             pf = ps.with_overrides(list(overrides)) if overrides else ps
             hb_use = hb
             if overrides and sig in ("extra_mean_iq", "extra_mean_dc_power", "iq_second_harmonic"):
-                hb_use = {
-                    k: v for k, v in zip(("hifi", "rt"), _run_pair(fault_scenario(kind, {}), pf, progress, label))
-                }
+                pair = _run_pair(fault_scenario(kind, {}), pf, progress, label)
+                hb_use = {"hifi": pair[0], "rt": pair[1]}
             hifi, rt = _run_pair(fault_scenario(kind, inputs), pf, progress, f"{code} {label}")
             runs.append(
                 {

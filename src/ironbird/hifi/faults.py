@@ -27,9 +27,9 @@ of the two is an independent check, not a copy:
          W grows at the Arrhenius rate of the winding temperature (a continuous state).
 * MBDO   an open switch as a switched topology: the leg of the open upper (lower) switch is
          held by the freewheeling diode at the negative (positive) rail while the phase current
-         is positive (negative), the averaged leg voltage changing over the PWM current ripple
-         (the dead-time window: the diode conducts for the part of the period in which the
-         rippling current has that sign).
+         is positive (negative): the current cannot take the sign the open switch carried, so
+         while the command would drive it there the phase slides at zero current.  The ideal
+         diode is regularised over DIODE_WINDOW_A (the clamped phase settles within it).
 * MTBCKL / REBCKL  backlash b = the dead band of the rod-end contact (stiffness k_c and the
          structure's damping in the continuous RHS), a continuous state growing with the wear
          law db/dt = k_w |v_rod F_rod| up to b_max; the LVDT reads the surface side of the
@@ -43,6 +43,10 @@ from ironbird.core.jit import python_error_kernel
 
 K_BOLTZMANN_EV = 8.617333262e-5  # eV/K
 PI = 3.141592653589793
+#: regularisation of the ideal freewheeling diode of an open switch [A]: the leg moves to its
+#: rail over this current window (the sliding current at which the clamped phase settles is
+#: below it); 0.05 A against phase currents of amperes
+DIODE_WINDOW_A = 0.05
 SPAN = 2.0943951023931953  # 2 pi / 3: each phase's coils fill a third of the bore
 
 
@@ -75,15 +79,15 @@ def eccentric_phase_scales(e, gain):
 
 @python_error_kernel
 def diode_share(i, upper, i_window):
-    """Share (0..1) of the PWM period in which the freewheeling diode of an open switch holds
-    its leg at the opposite rail: current positive for an open upper switch, negative for an
-    open lower one (smoothed over the current ripple, width i_window)."""
+    """Share (0..1) in which the freewheeling diode of an open switch holds its leg at the
+    opposite rail: current positive for an open upper switch, negative for an open lower one
+    (the ideal diode smoothed over i_window)."""
     t = math.tanh(i / i_window)
     return 0.5 * (1.0 + t) if upper else 0.5 * (1.0 - t)
 
 
 @python_error_kernel
-def open_switch_voltages(v_a, v_b, v_c, i_a, i_b, i_c, switch, v_dc, i_window):
+def open_switch_voltages(v_a, v_b, v_c, i_a, i_b, i_c, switch, v_dc):
     """Phase voltages [V] (star-point referred, as the commanded ones) with switch 1..6 open
     (1/2 phase a upper/lower, 3/4 b, 5/6 c); v_k include the dead-time error.
 
@@ -94,6 +98,7 @@ def open_switch_voltages(v_a, v_b, v_c, i_a, i_b, i_c, switch, v_dc, i_window):
     upper = (switch & 1) == 1
     v_0 = -0.5 * (max(v_a, max(v_b, v_c)) + min(v_a, min(v_b, v_c)))
     rail = -0.5 * v_dc if upper else 0.5 * v_dc
+    i_window = DIODE_WINDOW_A
     if k == 0:
         v_a += diode_share(i_a, upper, i_window) * (rail - (v_a + v_0))
     elif k == 1:

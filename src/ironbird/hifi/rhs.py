@@ -102,7 +102,7 @@ def evaluate(y, c, h, q, dy, aux):
     v_c = q[H.Q_VC] + dv_c
     sw = int(q[H.Q_SWITCH] + 0.5)
     if sw != 0:  # MBDO
-        v_a, v_b, v_c = open_switch_voltages(v_a, v_b, v_c, i_a, i_b, i_c, sw, c[L.C_VDC], h[H.H_IDEAD])
+        v_a, v_b, v_c = open_switch_voltages(v_a, v_b, v_c, i_a, i_b, i_c, sw, c[L.C_VDC])
     w_f = y[H.Y_TTS]
     i_s = y[H.Y_ISH]
     p_f = 0.0
@@ -135,9 +135,7 @@ def evaluate(y, c, h, q, dy, aux):
         dy[H.Y_TTS] = 0.0
         i_ea = i_a
         p_cu = r_a * i_a * i_a + r_b * i_b * i_b + r_c * i_c * i_c
-    t_em = electromagnetic_torque(
-        q[H.Q_SA] * s_a, q[H.Q_SB] * s_b, q[H.Q_SC] * s_c, i_ea, i_b, i_c, psi, p
-    )
+    t_em = electromagnetic_torque(q[H.Q_SA] * s_a, q[H.Q_SB] * s_b, q[H.Q_SC] * s_c, i_ea, i_b, i_c, psi, p)
     t_cog = c[L.C_TCOG] * math.sin(c[L.C_NCOG] * th)
 
     # ---- rotor, screw compliance, nut --------------------------------------------------------------
