@@ -298,8 +298,9 @@ def _sig_row(kind, hifi, rt, healthy, ps, inputs):
     }
 
 
-def run_fault_validation(params=None, faults=None, report_dir=None, progress=None) -> dict:
-    """Run every fault (or the codes in ``faults``; "V22" for all at once) on both models."""
+def run_fault_validation(params=None, faults=None, report_dir=None, progress=None, severities=(0, 1)) -> dict:
+    """Run every fault (or the codes in ``faults``; "V22" for all at once) on both models, at
+    the severities of ``CASES`` numbered in ``severities``."""
     from ironbird.errors import InputError
     from ironbird.params import load_params
     from ironbird.sim.levels import get_level
@@ -329,10 +330,10 @@ def run_fault_validation(params=None, faults=None, report_dir=None, progress=Non
         return healthy[kind]
 
     runs = []
-    for code, kind, names, sig, severities in CASES:
+    for code, kind, names, sig, cases in CASES:
         if code not in wanted:
             continue
-        for label, inputs, overrides in severities:
+        for label, inputs, overrides in (sv for i, sv in enumerate(cases) if i in severities):
             hb = base(kind)
             pf = ps.with_overrides(list(overrides)) if overrides else ps
             hb_use = hb

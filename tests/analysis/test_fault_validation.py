@@ -1,0 +1,54 @@
+"""``validate --faults``: the real-time and high-fidelity models agree on every fault's signature
+(one severity per fault, the goal 10 %), the features measure what they claim, bad input."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ironbird.analysis import fault_validation as fv
+from ironbird.errors import InputError
+from ironbird.params import load_params
+from ironbird.results import Results
+
+PS = load_params()
+
+
+def _record(t, **signals):
+    return Results(t, signals, dict.fromkeys(signals, "1"), {"parameters": PS.to_nested()})
+
+
+def test_harmonic_recovers_a_second_harmonic_phasor_over_whole_periods():
+    t = np.arange(0, 0.2, 1 / 12000)
+    theta_m = 150.0 * t
+    th_e = PS["motor.pole_pairs"] * theta_m
+    iq = 4.0 + 0.7 * np.cos(2 * th_e + 0.4)
+    res = _record(t, rotor_angle_rad=theta_m, i_q_a=iq)
+    c2 = fv.harmonic(res, "i_q_a", 2, 0.05)
+    assert abs(c2) == pytest.approx(0.7, rel=2e-3) and np.angle(c2) == pytest.approx(0.4, abs=1e-2)
+
+
+def test_lost_half_wave_of_a_removed_half_wave_is_one():
+    t = np.arange(0, 0.1, 1 / 12000)
+    i = 5.0 * np.sin(2 * math.pi * 70 * t)
+    healthy = _record(t, i_a_a=i)
+    assert fv.lost_half_wave(_record(t, i_a_a=np.minimum(i, 0.0)), healthy, 1, 0.0) == pytest.approx(1.0)
+    assert fv.lost_half_wave(_record(t, i_a_a=np.maximum(i, 0.0)), healthy, 1, 0.0) == pytest.approx(0.0)
+
+
+def test_unknown_fault_code_is_a_clear_error():
+    with pytest.raises(InputError, match="EMSE"):
+        fv.run_fault_validation(PS, ["EMSEE"])
+
+
+@pytest.mark.slow
+def test_rt_and_hifi_signatures_agree_at_one_severity_per_fault():
+    rep = fv.run_fault_validation(PS, ["EMDMD", "EMSE", "EMTTS", "MTEL", "MTBCKL", "REBCKL"], severities=(1,))
+    rep_mbdo = fv.run_fault_validation(PS, ["MBDO"], severities=(1,))  # phase b lower switch
+    runs = rep["runs"] + rep_mbdo["runs"]
+    assert {r["fault"] for r in runs} == {"EMDMD", "EMSE", "EMTTS", "MBDO", "MTEL", "MTBCKL", "REBCKL"}
+    for run in runs:
+        for s in run["signatures"]:
+            assert s["hifi"] != 0.0 and math.isfinite(s["rt"])
+            assert s["error"] <= fv.SIGNATURE_GOAL, (run["fault"], run["severity"], s)
+        assert run["energy_balance_hifi"] < 1e-5
