@@ -16,13 +16,18 @@ What it carries that the real-time model simplifies (one module per component):
 * ``sensors``: LVDT demodulator, resolver tracking loop, current-sensor bandwidth, ahead of the
   same ADC quantisation and PRBS noise;
 * ``thermal``: the winding/housing/PDU network, feeding the winding resistance;
+* ``faults``: every failure mode of section 5.6 in continuous-time form (closed-form eccentric
+  air-gap permeance per phase, the shorted turn as a second circuit in phase a with its own
+  current state and the common node connected, the open switch as a diode-clamped leg by the
+  sign of the phase current, the backlash dead band growing with the wear law), driven by the
+  same fault inputs as the real-time model;
 * ``controller``: the digital EACU at its true rates (200 Hz / 500 Hz / 1.5 kHz / 12 kHz) with
   zero-order hold -- the real-time logic;
 * ``solver``: integration period by period between the sample instants (persistent Radau).
 
-States (``state_names()``): 36 continuous (25 physical + 11 energy integrators, listed in
+States (``state_names()``): 40 continuous (28 physical + 12 energy integrators, listed in
 ``ironbird.hifi.layout``) and 14 digital (EACU integrators, filters, held setpoint/commands and the
-three held phase voltages): 50 in all.
+three held phase voltages): 54 in all.
 """
 
 from ironbird.hifi.model import build_hifi_coefficients, initial_state, simulate_hifi, state_names
