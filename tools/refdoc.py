@@ -145,16 +145,21 @@ def render(ps: ParameterSet | None = None, sims: dict | None = None) -> str:
     rod_speed = g("controller.speed_limit_rad_s") * lead / (2 * math.pi)
     cog = 2 * math.pi / (g("motor.cogging_periods_per_rev") * wmax)
     pwm_counts = 1 / (g("inverter.pwm_frequency_hz") * g("inverter.pwm_timer_resolution_s"))
+    dv = g("supply.voltage_v") * g("inverter.dead_time_s") * g("inverter.pwm_frequency_hz")
+    ripple = g("supply.voltage_v") / (4 * g("motor.q_inductance_h") * g("inverter.pwm_frequency_hz"))
     kp_c, ki_c = g("controller.current_kp_v_per_a"), g("controller.current_ki_v_per_a_s")
     kp_s, ki_s = g("controller.speed_kp_a_s_per_rad"), g("controller.speed_ki_a_per_rad")
     kpos = g("controller.position_gain_per_s")
 
     R_ = {
         "supply.voltage_v": 'more-electric-aircraft HVDC bus (the paper only says "constant DC"; 28 V legacy bus would not reach the speed). Ideal source: no DC-link model (paper 6.3).',
-        "inverter.conduction_resistance_ohm": f"conduction resistance of one switch, {100 * g('inverter.conduction_resistance_ohm') / R:.0f} % of the winding resistance; adds {g('inverter.conduction_resistance_ohm') * imax:.1f} V at {imax:g} A.",
+        "inverter.dead_time_s": f"200 ns, typical of a SiC MOSFET leg at 20 kHz: error V_dc*t_dead*f_pwm = {dv:.2f} V per phase, opposing the phase current (paper 6.3 lists dead time as not modelled in real time; both models carry it here). Below the smoothing current it acts like a resistance of {dv / g('inverter.sign_smoothing_current_a'):.2f} ohm.",
+        "inverter.device_drop_v": "0 V: SiC MOSFETs conduct through the channel in both directions (synchronous rectification), so a conducting leg drops only R_c*i; the body diode conducts only during the dead time (its drop over 2*t_dead*f_pwm of the period is below 0.03 V). An IGBT leg would have about 1 V.",
+        "inverter.sign_smoothing_current_a": f"about half the peak-to-peak PWM current ripple V_dc/(4 L f_pwm) = {ripple:.2f} A: within the ripple the averaged dead-time error changes sign gradually, so sign(i) is tanh(i/{g('inverter.sign_smoothing_current_a'):g} A).",
+        "inverter.conduction_resistance_ohm": f"on-resistance of the conducting device, {100 * g('inverter.conduction_resistance_ohm') / R:.0f} % of the winding resistance; adds {g('inverter.conduction_resistance_ohm') * imax:.1f} V at {imax:g} A.",
         "inverter.iron_loss_current_ratio": "iron losses as 1 % of the current magnitude (Figure 5, nonlinearity 1); a typical small share.",
         "inverter.max_modulation": f"95 % of the linear modulation range: |v_dq| <= 0.95 * V_dc/sqrt(3) = {0.95 * vph:.0f} V, the voltage margin used in the 2000 rpm check below.",
-        "inverter.pwm_frequency_hz": f"typical 20 kHz switching (above audible range); with the timer resolution below it gives {pwm_counts:.0f} counts per PWM period. Averaged out in real time.",
+        "inverter.pwm_frequency_hz": f"typical 20 kHz switching (above audible range); with the timer resolution below it gives {pwm_counts:.0f} counts per PWM period. Averaged out; it sets the dead-time error.",
         "inverter.pwm_timer_resolution_s": f"hardware property from Table 2: 7.35e-6 * tau_pos = {7.35e-6 * TAU * 1e6:.3f} us. Not simulated in real time.",
         "motor.pole_pairs": f"p = 3: with the Table 2 electric period 0.320 * tau_pos = {0.320 * TAU * 1e3:.2f} ms ({1 / (0.320 * TAU):.1f} Hz) the maximum speed is {wmax:g} rad/s = {rpm(wmax):.0f} rpm, which puts the 2000 rpm speed test at {100 * w2000 / wmax:.0f} % of maximum (p = 4 would give {rpm(2 * math.pi / (0.320 * TAU) / 4):.0f} rpm, too tight; p = 2 would need a larger flux linkage for the same torque constant).",
         "motor.resistance_ohm": f"R = 1.0 ohm per phase; with L it gives L/R = {L / R * 1e3:.2f} ms (Table 2 electric time constant 0.096). R*I = {ri2:.0f} V at {imax:g} A.",
@@ -178,7 +183,9 @@ def render(ps: ParameterSet | None = None, sims: dict | None = None) -> str:
         "controller.current_ki_v_per_a_s": f"Ki = Kp / 2.81 ms = {L * 2000 / 2.81e-3:.0f} V/(A*s); Kp/Ki = {kp_c / ki_c * 1e3:.3f} ms = {kp_c / ki_c / TAU:.4f} * tau_pos (Table 2: 0.123). The PI zero is placed below the electrical pole (2.81 ms vs L/R = 2.19 ms), as Table 2 says.",
         "controller.back_emf_feedforward": f"on: the current loop adds the dq decoupling and back-EMF terms p*omega*(psi + L_d i_d) on q and -p*omega*L_q i_q on d from the anti-aliased measured speed and the nominal flux, as EACUs do; without it the 1000 rpm speed step of the current-loop test ({emf1000:.0f} V of back-EMF) pulls i_q from +1 A to {sims['iq_min_off']:.1f} A and {1e3 * sims['iq_end_after_s']:.0f} ms later i_q is still {sims['iq_end_off']:.2f} A (with it: {sims['iq_min_on']:.1f} A and {sims['iq_end_on']:.2f} A; the feedforward uses the filtered speed, so the instantaneous speed step still shows). The nominal flux is used, so a degraded magnet (EMDMD) leaves a visible current error.",
         "controller.speed_limit_rad_s": f"{g('controller.speed_limit_rad_s'):g} rad/s, {100 * g('controller.speed_limit_rad_s') / wmax:.1f} % of max speed (margin for overshoot); rod speed {rod_speed * 1e3:.0f} mm/s, surface rate about {rod_speed / a0:.1f} rad/s at neutral.",
-        "controller.current_limit_a": f"= motor peak rating ({imax:g} A).",
+        "controller.current_limit_a": f"= motor peak rating ({imax:g} A): the speed loop's output limit and the drive's hard limit of |i_dq|.",
+        "controller.field_weakening": "on, as a real drive: above the voltage-limited speed (back-driven, or a fast stroke at full current) the current loop trades flux for voltage so that the current limit holds.",
+        "controller.field_weakening_voltage_share": "95 % of the voltage limit for the steady-state voltage, the rest is headroom for the current P-I; above that the current loop weakens the field (i_d < 0).",
         "controller.speed_filter_cutoff_hz": f"2nd-order Butterworth anti-alias on speed feedback: 300 Hz, below the {g('controller.speed_loop_rate_hz') / 2:g} Hz Nyquist frequency of the speed loop and well above its 250 rad/s ({250 / (2 * math.pi):.0f} Hz) crossover.",
         "controller.command_filter_cutoff_hz": "1st-order smoothing of the staircase speed command produced at 500 Hz: 100 Hz, below the 750 Hz Nyquist of the speed loop.",
         "sensors.lvdt_range_m": f"60 mm span (+/-30 mm) covers the rod stroke {xlo * 1e3:.1f} mm ... +{xhi * 1e3:.1f} mm.",
@@ -393,8 +400,6 @@ def hifi_reasons(ps: ParameterSet, sims: dict) -> dict:
     k_th = g("hifi.screw_stiffness_n_per_m") * lead_k**2
     jr, j2 = share * je, (1 - share) * je
     f_screw = math.sqrt(k_th * (1 / jr + 1 / j2)) / (2 * math.pi)
-    dv = g("supply.voltage_v") * g("hifi.dead_time_s") * g("inverter.pwm_frequency_hz")
-    ripple = g("supply.voltage_v") / (4 * g("motor.q_inductance_h") * g("inverter.pwm_frequency_hz"))
     kt, kc = g("kinematics.stiffness_n_per_m"), g("hifi.backlash_contact_stiffness_n_per_m")
     ks = 1 / (1 / kt - 1 / kc) if kc > kt else float("nan")
     me = je / lead_k**2
@@ -402,8 +407,6 @@ def hifi_reasons(ps: ParameterSet, sims: dict) -> dict:
     t_nld = g("screw.no_load_driving_torque_nm")
     w_eps = g("hifi.friction_velocity_window_rad_s")
     return {
-        "hifi.dead_time_s": f"200 ns, typical of a SiC MOSFET leg at 20 kHz: error V_dc*t_dead*f_pwm = {dv:.2f} V per phase, opposing the phase current (paper 6.3 lists dead time as not modelled in real time).",
-        "hifi.dead_time_current_window_a": f"about half the peak-to-peak PWM current ripple V_dc/(4 L f_pwm) = {ripple:.2f} A: within the ripple the averaged dead-time error changes sign gradually, so sign(i) is tanh(i/{g('hifi.dead_time_current_window_a'):g} A).",
         "hifi.rotor_inertia_share": f"{100 * share:.0f} % of J_e ({jr:.3g} kg*m^2) on the rotor side (rotor, coupling), {j2:.3g} kg*m^2 on the screw/nut side (screw shaft, nut, rod reflected).",
         "hifi.screw_stiffness_n_per_m": f"1 kN/um, a preloaded precision ball screw with its bearings: torsional {k_th:.0f} N*m/rad, rotor/nut mode at {f_screw:.0f} Hz, above the speed and current loop crossovers ({f_speed:.0f} Hz, {f_current:.0f} Hz: Kp_speed*K_t/J_e and Kp_current/L).",
         "hifi.screw_damping_ratio": "5 % of critical: lightly damped metallic structure with lubricated contacts.",
@@ -416,8 +419,8 @@ def hifi_reasons(ps: ParameterSet, sims: dict) -> dict:
         "hifi.brake_velocity_window_rad_s": f"0.01 rad/s: the engaged brake creeps at most 0.01*atanh(T/T_hold) rad/s below its holding torque ({g('brake.holding_torque_nm'):g} N*m).",
         "hifi.brake_time_constant_s": "5 ms armature engagement/release of a small spring-applied brake.",
         "hifi.lvdt_bandwidth_hz": f"500 Hz demodulator low-pass, a quarter of the {g('sensors.lvdt_carrier_frequency_hz'):g} Hz carrier (Table 2 row: the carrier limits the demodulator).",
-        "hifi.resolver_bandwidth_hz": "1 kHz type-II tracking loop of the resolver-to-digital converter (typical 0.5-2 kHz).",
-        "hifi.resolver_damping_ratio": "0.7, the usual tracking-loop damping.",
+        "sensors.resolver_bandwidth_hz": "1 kHz type-II tracking loop of the resolver-to-digital converter (typical 0.5-2 kHz); its speed output lags the rotor by about 2 zeta / w_n = 0.22 ms.",
+        "sensors.resolver_damping_ratio": "0.7, the usual tracking-loop damping.",
         "hifi.current_sensor_bandwidth_hz": f"10 kHz: Hall sensor (>100 kHz) behind a first-order ADC anti-alias filter at 10 kHz, above the {g('controller.step_rate_hz') / 2e3:g} kHz Nyquist frequency of the 12 kHz current loop ({1e6 / (2 * math.pi * f_cs):.0f} us of lag: {math.degrees(math.atan(f_current / f_cs)):.1f} deg at the {f_current:.0f} Hz current-loop crossover).",
         "hifi.copper_temperature_coefficient_per_k": "copper, 0.00393 1/K at 20 degC.",
         "hifi.resistance_reference_temperature_k": "motor.resistance_ohm is the value at 20 degC, the ambient temperature of the reference set.",

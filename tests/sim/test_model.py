@@ -20,9 +20,9 @@ PS = load_params()
 DT = 1.0 / PS["controller.step_rate_hz"]
 
 
-def _run(level, n, **inputs_by_step):
+def _run(level, n, params=PS, **inputs_by_step):
     """Run a model for n steps; each kwarg maps an input name to (first_step, value)."""
-    m = Model(PS, level)
+    m = Model(params, level)
     u = np.tile(m.u, (n, 1))
     for name, (k0, value) in inputs_by_step.items():
         u[k0:, L.INPUT_NAMES.index(name)] = value
@@ -78,9 +78,15 @@ def test_locked_rotor_current_step_follows_the_continuous_closed_loop():
 
 
 def test_full_level_current_loop_adds_only_quantisation_to_the_ideal_loop():
+    # with the PDU's dead time off (tests/sim/test_limits.py has the loop with it)
     n, k0 = 240, 6
     _, full = _run(
-        "full", n, mode=(0, L.MODE_CURRENT), rotor_condition=(0, L.ROTOR_BLOCKED), current_cmd_a=(k0, 1.0)
+        "full",
+        n,
+        params=PS.with_overrides(["inverter.dead_time_s=0"]),
+        mode=(0, L.MODE_CURRENT),
+        rotor_condition=(0, L.ROTOR_BLOCKED),
+        current_cmd_a=(k0, 1.0),
     )
     lsb = 2 * PS["sensors.current_range_a"] / 2 ** PS["sensors.current_bits"]
     expected = _locked_rotor_reference(n, k0, 1.0)

@@ -62,8 +62,9 @@ PAPER = {
     "euler_r2": 0.9999,
     "lever_arm_max_relative_error": 0.002,
 }
-# the hifi effects the real-time model neglects, switched off for the attribution runs
-REDUCED_HIFI = ("hifi.dead_time_s=0",)  # plus ideal_sensors=True
+# the hifi effects the real-time model neglects, switched off for the attribution runs: the sensor
+# dynamics (ideal_sensors=True); the dead time and device drops are modelled in both models
+REDUCED_HIFI: tuple[str, ...] = ()
 
 
 def goal_for(signal: str) -> float:
@@ -341,7 +342,7 @@ def run_validation(
                 and any(not r["pass"] for r in entry["signals"])
                 and entry["hifi"].duration_s <= 1.0
             ):
-                _say(progress, f"[validate] {s}: attribution run (hifi without dead time, ideal sensors) ...")
+                _say(progress, f"[validate] {s}: attribution run (hifi with ideal sensors) ...")
                 from ironbird.hifi import simulate_hifi
 
                 red = simulate_hifi(s, ps.with_overrides(REDUCED_HIFI), ideal_sensors=True)

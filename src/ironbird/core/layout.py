@@ -93,6 +93,8 @@ STATES = (
     ("tts_g5", "W/V^2", ""),
     ("tts_g6", "W/(A*V)", ""),
     ("tts_g7", "W/(A*V)", ""),
+    ("rdc_z1", "rad/s", "resolver-to-digital speed output filter state 1 (abc levels)"),
+    ("rdc_z2", "rad/s", "resolver-to-digital speed output filter state 2 (abc levels)"),
     # energy integrators, J
     ("e_dc", "J", "energy drawn from the DC source"),
     ("e_copper", "J", "winding copper losses"),
@@ -120,6 +122,7 @@ S_BACKLASH = 26
 S_EL_PREV = 27
 S_TTS = 28
 S_TTS_G = 29  # 8 held map gains
+S_RDC1, S_RDC2 = 37, 38
 (
     S_E_DC,
     S_E_CU,
@@ -132,8 +135,8 @@ S_TTS_G = 29  # 8 held map gains
     S_E_STOP,
     S_E_FAULT,
     S_E_LOAD,
-) = range(37, 48)
-S_U0 = 48  # last valid value of each input (N_INPUTS entries)
+) = range(39, 50)
+S_U0 = 50  # last valid value of each input (N_INPUTS entries)
 N_STATES = S_U0 + N_INPUTS
 N_ENERGY_FIRST, N_ENERGY_LAST = S_E_DC, S_E_LOAD
 
@@ -178,7 +181,7 @@ F_LOADER = 2  # V7+: iron-bird loading actuator dynamics
 F_STOPS = 3  # V8+: endstops, brake, rod-end backlash, pivot friction
 F_SAMPLED = 4  # V9+: multi-rate sampled loops, quantisation, anti-alias and smoothing filters
 F_DQ = 5  # V10+: dq PMSM, inverter vector limit, cogging, Clarke/Park, dq control
-F_ABC = 6  # V12+: abc PDU (hexagon limit), abc phase outputs and output filter, thermal
+F_ABC = 6  # V12+: abc PDU (dead time, device drops), abc phase outputs and output filter, thermal
 N_FLAGS = 7
 
 # --- coefficients (built by ironbird.sim.coefficients from a parameter set) ---------------------------------
@@ -272,6 +275,16 @@ COEFFS = (
     "th_max",
     "ff",  # 1.0: dq decoupling / back-EMF feedforward in the current loop
     "we_fe",  # electrical speed [rad/s] above which the currents integrate trapezoidally
+    # averaged dead time and device drops of the abc PDU (core.physics.inverter.device_errors)
+    "v_err",  # per-phase voltage error at full current sign: V_dc t_dead f_pwm + V_f [V]
+    "dev_share",  # share V_f / v_err of that error that the devices dissipate (0..1)
+    "inv_iband",  # 1 / smoothing current [1/A] of the sign of a phase current
+    "v_fw",  # steady-state voltage [V] above which the current loop weakens the field
+    "rdc_b0",  # resolver-to-digital speed output (sim.design.resolver_speed_filter), abc levels
+    "rdc_b1",
+    "rdc_b2",
+    "rdc_a1",
+    "rdc_a2",
     "beta_lo",
     "beta_hi",  # the linkage's working range [rad] (kinematics.min/max_surface_angle)
     # faults: Arrhenius growth of the short, its map grid, backlash wear
@@ -373,6 +386,15 @@ COEFFS = (
     C_THMAX,
     C_FF,
     C_WE_FE,
+    C_VERR,
+    C_DEVSHARE,
+    C_INV_IBAND,
+    C_VFW,
+    C_RDC_B0,
+    C_RDC_B1,
+    C_RDC_B2,
+    C_RDC_A1,
+    C_RDC_A2,
     C_BETA_LO,
     C_BETA_HI,
     C_TTS_KREF,

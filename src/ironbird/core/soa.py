@@ -20,8 +20,9 @@ Phases of one step (the line numbers of the single step follow the same order)::
 
     _inputs      sanitise inputs, sample clock, imposed rotor, kinematics, compliance, sin/cos
     _faults_em   EMSE flux perturbation, EMTTS map and growth          (lanes with the fault)
-    _control     sensors, quantisation, EACU cascade, current loop, voltage limit
+    _control     sensors, quantisation, EACU cascade, current loop, current and voltage limits
     _faults_sw   MBDO open-switch correction                           (lanes with the fault)
+    _devices     dead time and device drops of the abc PDU             (abc levels)
     _plant       motor, torque, friction, rotor, loading actuator, surface, energy, thermal, y
 """
 
@@ -30,7 +31,13 @@ import math
 from ironbird.core import layout as L
 from ironbird.core.jit import kernel, parallel_kernel, prange
 from ironbird.core.physics.controller import biquad
-from ironbird.core.physics.eacu import cascade_update, countdown, voltage_demand
+from ironbird.core.physics.eacu import (
+    cascade_update,
+    countdown,
+    current_limit,
+    field_weakening,
+    voltage_demand,
+)
 from ironbird.core.physics.endstops import integrate_with_stops
 from ironbird.core.physics.faults import (
     common_node_current,
@@ -40,7 +47,7 @@ from ironbird.core.physics.faults import (
     tts_growth_rate,
 )
 from ironbird.core.physics.friction import karnopp
-from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
+from ironbird.core.physics.inverter import dc_power, device_errors, limit_circle
 from ironbird.core.physics.kinematics import (
     compliance_force,
     lever_arm_exact,
@@ -95,8 +102,10 @@ N_SCALAR_COEFFS = L.C_TTS_MAP  # rows of C: coefficients and input bounds, no fa
     T_TH0,
     T_BETA0,
     T_XS0,
-) = range(28)
-N_T = 28
+    T_VDEVD,
+    T_VDEVQ,
+) = range(30)
+N_T = 30
 # int scratch rows (TI)
 TI_STATUS, TI_POS, TI_SPD, TI_VSAT, TI_FINITE = range(5)
 N_TI = 5
@@ -349,7 +358,21 @@ def _control(B, C, n, stops, sampled, dq, abc):
             lsb = C[(L.C_LVDT_LSB) * W + l]
             x_meas = quantize(x_lvdt + amp * n_lvdt * lsb, lsb)
             lsb = C[(L.C_SPD_LSB) * W + l]
-            w_meas = quantize(w + amp * n_spd * lsb, lsb)
+            r1 = B[(L.S_RDC1) * W + l]
+            r2 = B[(L.S_RDC2) * W + l]
+            w_rdc, r1n, r2n = biquad(
+                w,
+                r1,
+                r2,
+                C[(L.C_RDC_B0) * W + l],
+                C[(L.C_RDC_B1) * W + l],
+                C[(L.C_RDC_B2) * W + l],
+                C[(L.C_RDC_A1) * W + l],
+                C[(L.C_RDC_A2) * W + l],
+            )
+            B[(L.S_RDC1) * W + l] = r1n if abc else r1
+            B[(L.S_RDC2) * W + l] = r2n if abc else r2
+            w_meas = quantize((w_rdc if abc else w) + amp * n_spd * lsb, lsb)
             lsb = C[(L.C_CUR_LSB) * W + l]
             if abc:
                 lsb_r = C[(L.C_RES_LSB) * W + l]
@@ -440,8 +463,21 @@ def _control(B, C, n, stops, sampled, dq, abc):
         )
         B[(R_K + L.K_ISAT) * W + l] += 1 if isat else 0
         status = int(B[(R_TI + TI_STATUS) * W + l]) | (L.ST_ISAT if isat else 0)
-        vd_c, vq_c, e_d, e_q = voltage_demand(
+        id_ref, iq_ref = field_weakening(
             B[(L.S_IQ_CMD) * W + l],
+            w_fb,
+            dq,
+            C[(L.C_ILIM) * W + l],
+            C[(L.C_VFW) * W + l],
+            C[(L.C_R) * W + l] + C[(L.C_RC) * W + l],
+            C[(L.C_LD) * W + l],
+            C[(L.C_LQ) * W + l],
+            C[(L.C_PSI) * W + l],
+            p,
+        )
+        vd_c, vq_c, e_d, e_q = voltage_demand(
+            id_ref,
+            iq_ref,
             B[(L.S_INT_IQ) * W + l],
             B[(L.S_INT_ID) * W + l],
             id_m,
@@ -455,32 +491,45 @@ def _control(B, C, n, stops, sampled, dq, abc):
             C[(L.C_LD) * W + l],
             C[(L.C_LQ) * W + l],
         )
+        # the hard current limit (core.physics.eacu.limit_current)
+        vd_c, vq_c, ilim = current_limit(
+            vd_c,
+            vq_c,
+            id_m,
+            iq_m,
+            w_meas,
+            dq,
+            C[(L.C_ILIM) * W + l],
+            C[(L.C_VMAX) * W + l],
+            C[(L.C_R) * W + l] + C[(L.C_RC) * W + l],
+            C[(L.C_LD) * W + l],
+            C[(L.C_LQ) * W + l],
+            C[(L.C_INV_LD) * W + l],
+            C[(L.C_INV_LQ) * W + l],
+            C[(L.C_PSI) * W + l],
+            p,
+            dt,
+        )
+        status |= L.ST_ISAT if ilim else 0
         v_max = C[(L.C_VMAX) * W + l]
-        v_a = 0.0
-        v_b = 0.0
-        v_c = 0.0
-        if abc:
-            va_c, vb_c, vc_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
-            kv, vsat = limit_hexagon(va_c, vb_c, vc_c, v_max * 1.7320508075688772)
-            v_a = kv * va_c
-            v_b = kv * vb_c
-            v_c = kv * vc_c
-            vd_k = kv * vd_c
-            vq_k = kv * vq_c
-            v_d = vd_k * cd - vq_k * sd
-            v_q = vd_k * sd + vq_k * cd
-        elif dq:
-            v_d, v_q, vsat = limit_circle(vd_c, vq_c, v_max)
-        else:
-            v_d = 0.0
-            v_q = min(max(vq_c, -v_max), v_max)
-            vsat = v_q != vq_c
+        vd_l, vq_l, vsat_c = limit_circle(vd_c, vq_c, v_max)
+        vq_k = min(max(vq_c, -v_max), v_max)
+        vsat = vsat_c if dq else vq_k != vq_c
+        vd_c = vd_l if dq else vd_c
+        vq_c = vq_l if dq else vq_k
+        va_c, vb_c, vc_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
+        v_a = va_c if abc else 0.0
+        v_b = vb_c if abc else 0.0
+        v_c = vc_c if abc else 0.0
+        v_d = vd_c * cd - vq_c * sd if abc else vd_c
+        v_q = vd_c * sd + vq_c * cd if abc else vq_c
         # the conditional integration of the current loop (core.physics.eacu.current_integrate)
         kii_dt = C[(L.C_KII) * W + l]
         old_q = B[(L.S_INT_IQ) * W + l]
         old_d = B[(L.S_INT_ID) * W + l]
-        B[(L.S_INT_IQ) * W + l] = old_q if vsat else old_q + kii_dt * e_q * dt
-        B[(L.S_INT_ID) * W + l] = old_d if (vsat or not dq) else old_d + kii_dt * e_d * dt
+        hold = vsat or ilim
+        B[(L.S_INT_IQ) * W + l] = old_q if hold else old_q + kii_dt * e_q * dt
+        B[(L.S_INT_ID) * W + l] = old_d if (hold or not dq) else old_d + kii_dt * e_d * dt
         B[(R_K + L.K_VSAT) * W + l] += 1 if vsat else 0
         n_sw += 1 if (abc and B[(L.S_U0 + L.IN_SWITCH_OPEN) * W + l] + 0.5 >= 1.0) else 0
         B[(R_TI + TI_STATUS) * W + l] = status | (L.ST_VSAT if vsat else 0)
@@ -492,6 +541,8 @@ def _control(B, C, n, stops, sampled, dq, abc):
         B[(R_T + T_VC) * W + l] = v_c
         B[(R_T + T_VD) * W + l] = v_d
         B[(R_T + T_VQ) * W + l] = v_q
+        B[(R_T + T_VDEVD) * W + l] = 0.0
+        B[(R_T + T_VDEVQ) * W + l] = 0.0
         B[(R_T + T_XMEAS) * W + l] = x_meas
         B[(R_T + T_WMEAS) * W + l] = w_meas
     return n_sw
@@ -521,6 +572,37 @@ def _faults_sw(B, C, n):
         B[(R_T + T_VA) * W + l] += dv_a
         B[(R_T + T_VB) * W + l] += dv_b
         B[(R_T + T_VC) * W + l] += dv_c
+
+
+@kernel
+def _devices(B, C, n):
+    """Dead time and device drops of the abc PDU (core.physics.inverter.device_errors), after the
+    MBDO correction as in the single step."""
+    for l in range(n):
+        on = C[(L.C_VERR) * W + l] > 0.0
+        cos_e = B[(R_T + T_COS) * W + l]
+        sin_e = B[(R_T + T_SIN) * W + l]
+        dv_a, dv_b, dv_c = device_errors(
+            B[(R_T + T_IA) * W + l],
+            B[(R_T + T_IB) * W + l],
+            B[(R_T + T_IC) * W + l],
+            C[(L.C_VERR) * W + l],
+            C[(L.C_INV_IBAND) * W + l],
+        )
+        dv_d, dv_q, dv_0 = park(dv_a, dv_b, dv_c, cos_e, sin_e)
+        v_d = B[(R_T + T_VD) * W + l]
+        v_q = B[(R_T + T_VQ) * W + l]
+        v_a = B[(R_T + T_VA) * W + l]
+        v_b = B[(R_T + T_VB) * W + l]
+        v_c = B[(R_T + T_VC) * W + l]
+        B[(R_T + T_VD) * W + l] = v_d + dv_d if on else v_d
+        B[(R_T + T_VQ) * W + l] = v_q + dv_q if on else v_q
+        B[(R_T + T_VA) * W + l] = v_a + (dv_a - dv_0) if on else v_a
+        B[(R_T + T_VB) * W + l] = v_b + (dv_b - dv_0) if on else v_b
+        B[(R_T + T_VC) * W + l] = v_c + (dv_c - dv_0) if on else v_c
+        share = C[(L.C_DEVSHARE) * W + l]
+        B[(R_T + T_VDEVD) * W + l] = share * dv_d if on else 0.0
+        B[(R_T + T_VDEVQ) * W + l] = share * dv_q if on else 0.0
 
 
 @kernel
@@ -596,12 +678,13 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc):
         im_d = 0.5 * (i_d + i_d1)
         im_q = 0.5 * (i_q + i_q1)
         p_dc, p_fe = dc_power(v_d, v_q, im_d, im_q, C[(L.C_VDC) * W + l], C[(L.C_KFE) * W + l])
-        p_dc += dp_fault
+        p_dev = -1.5 * (B[(R_T + T_VDEVD) * W + l] * im_d + B[(R_T + T_VDEVQ) * W + l] * im_q)
+        p_dc += dp_fault + p_dev
         ie_d = im_d if trap else i_d
         ie_q = im_q if trap else i_q
         i2 = 1.5 * (ie_d * im_d + ie_q * im_q)
         p_cu = C[(L.C_R) * W + l] * i2
-        p_cond = C[(L.C_RC) * W + l] * i2
+        p_cond = C[(L.C_RC) * W + l] * i2 + p_dev
         B[(L.S_ID) * W + l] = i_d1
         B[(L.S_IQ) * W + l] = i_q1
         t_em = torque(im_d, im_q, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l], psi_d, psi_q, dpsi_d, dpsi_q, p)
@@ -823,6 +906,8 @@ def soa_step(B, U, C, CA, n, fl):
         _faults_em(B, C, CA, n, dq)
     if _control(B, C, n, stops, sampled, dq, abc) > 0:
         _faults_sw(B, C, n)
+    if abc:
+        _devices(B, C, n)
     _plant(B, C, n, poly, loaddep, loader, stops, dq, abc)
     _outputs(B, n)
     _guard(B, C, n)

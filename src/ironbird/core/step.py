@@ -29,10 +29,12 @@ import math
 
 from ironbird.core import layout as L
 from ironbird.core.jit import kernel
+from ironbird.core.physics.controller import biquad
 from ironbird.core.physics.eacu import (
     cascade,
     current_demand,
     current_integrate,
+    limit_current,
     sample_clock,
     speed_feedback,
 )
@@ -45,7 +47,7 @@ from ironbird.core.physics.faults import (
     tts_growth_rate,
 )
 from ironbird.core.physics.friction import karnopp
-from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
+from ironbird.core.physics.inverter import dc_power, device_errors, limit_circle
 from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, linkage_poly
 from ironbird.core.physics.loading import loader_step
 from ironbird.core.physics.motor import (
@@ -135,6 +137,7 @@ def safe_state(x, base, stride, t_amb, theta0, beta0, xs0):
             or L.S_INT_POS <= i <= L.S_SM1
             or L.S_SPD_CMD <= i <= L.S_IQ_CMD
             or L.S_IA_F <= i <= L.S_IC_F
+            or L.S_RDC1 <= i <= L.S_RDC2
         ):
             x[k] = 0.0
         elif not math.isfinite(v):
@@ -320,7 +323,19 @@ def step(x, ks, u, c, fl, y):
         lsb = c[L.C_LVDT_LSB]
         x_meas = quantize(x_lvdt + amp * n_lvdt * lsb, lsb)
         lsb = c[L.C_SPD_LSB]
-        w_meas = quantize(w + amp * n_spd * lsb, lsb)
+        w_rdc = w
+        if abc:  # the speed output of the resolver-to-digital converter's tracking loop
+            w_rdc, x[L.S_RDC1], x[L.S_RDC2] = biquad(
+                w,
+                x[L.S_RDC1],
+                x[L.S_RDC2],
+                c[L.C_RDC_B0],
+                c[L.C_RDC_B1],
+                c[L.C_RDC_B2],
+                c[L.C_RDC_A1],
+                c[L.C_RDC_A2],
+            )
+        w_meas = quantize(w_rdc + amp * n_spd * lsb, lsb)
         lsb = c[L.C_CUR_LSB]
         if abc:
             # resolver angle: quantised; its electrical angle differs from the true one by
@@ -375,21 +390,27 @@ def step(x, ks, u, c, fl, y):
     ):
         ks[L.K_ISAT] += 1
         status |= L.ST_ISAT
-    # current loop, every step (d axis regulated to zero: 90 degree torque angle)
+    # current loop, every step (d axis regulated to zero: 90 degree torque angle); the hard current
+    # limit on the measured speed, then the voltage limit |v_dq| <= v_max
     vd_c, vq_c, e_d, e_q = current_demand(x, L.S_EACU, c, id_m, iq_m, w_fb, dq)
+    vd_c, vq_c, ilim = limit_current(c, vd_c, vq_c, id_m, iq_m, w_meas, dq)
+    if ilim:
+        status |= L.ST_ISAT
     v_max = c[L.C_VMAX]
+    if dq:
+        vd_c, vq_c, vsat = limit_circle(vd_c, vq_c, v_max)
+    else:  # the DC-equivalent motor: a clamp of v_q
+        v_q = min(max(vq_c, -v_max), v_max)
+        vsat = v_q != vq_c
+        vq_c = v_q
+    v_dev_d = 0.0
+    v_dev_q = 0.0
     if abc:
-        va_c, vb_c, vc_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
-        kv, vsat = limit_hexagon(va_c, vb_c, vc_c, v_max * 1.7320508075688772)
-        v_a = kv * va_c
-        v_b = kv * vb_c
-        v_c = kv * vc_c
+        v_a, v_b, v_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
         # the motor sees the phase voltages in its true frame, rotated from the controller's
         # (resolver) frame by d = theta_meas - theta_true: v_true = v_cmd * exp(j d)
-        vd_k = kv * vd_c
-        vq_k = kv * vq_c
-        v_d = vd_k * cd - vq_k * sd
-        v_q = vd_k * sd + vq_k * cd
+        v_d = vd_c * cd - vq_c * sd
+        v_q = vd_c * sd + vq_c * cd
         sw = int(x[L.S_U0 + L.IN_SWITCH_OPEN] + 0.5)
         if sw != 0:  # MBDO
             dv_d, dv_q, dv_a, dv_b, dv_c = open_switch_correction(
@@ -400,16 +421,24 @@ def step(x, ks, u, c, fl, y):
             v_a += dv_a
             v_b += dv_b
             v_c += dv_c
-    elif dq:
-        v_d, v_q, vsat = limit_circle(vd_c, vq_c, v_max)
+        # dead time and device drops: a voltage error per leg from the sign of its current
+        if c[L.C_VERR] > 0.0:
+            dv_a, dv_b, dv_c = device_errors(ia, ib, ic, c[L.C_VERR], c[L.C_INV_IBAND])
+            dv_d, dv_q, dv_0 = park(dv_a, dv_b, dv_c, cos_e, sin_e)
+            v_d += dv_d
+            v_q += dv_q
+            v_a += dv_a - dv_0
+            v_b += dv_b - dv_0
+            v_c += dv_c - dv_0
+            v_dev_d = c[L.C_DEVSHARE] * dv_d
+            v_dev_q = c[L.C_DEVSHARE] * dv_q
     else:
-        v_d = 0.0
-        v_q = min(max(vq_c, -v_max), v_max)
-        vsat = v_q != vq_c
+        v_d = vd_c
+        v_q = vq_c
     if vsat:
         ks[L.K_VSAT] += 1
         status |= L.ST_VSAT
-    else:
+    elif not ilim:
         current_integrate(x, L.S_EACU, c, e_d, e_q, dq)
 
     # ---- motor electrical dynamics (forward Euler; trapezoidal past its stability) --------------
@@ -441,13 +470,15 @@ def step(x, ks, u, c, fl, y):
     im_d = 0.5 * (i_d + i_d1)
     im_q = 0.5 * (i_q + i_q1)
     p_dc, p_fe = dc_power(v_d, v_q, im_d, im_q, c[L.C_VDC], c[L.C_KFE])
-    p_dc += dp_fault  # the drive supplies the extra dissipation of a short
+    # the device drops are dissipated in the PDU: the source delivers them on top of v_dq i
+    p_dev = -1.5 * (v_dev_d * im_d + v_dev_q * im_q)
+    p_dc += dp_fault + p_dev  # the drive supplies the extra dissipation of a short
     # resistive losses at the current the rates were evaluated at (start or mean of the step)
     ie_d = im_d if trap else i_d
     ie_q = im_q if trap else i_q
     i2 = 1.5 * (ie_d * im_d + ie_q * im_q)
     p_cu = c[L.C_R] * i2
-    p_cond = c[L.C_RC] * i2
+    p_cond = c[L.C_RC] * i2 + p_dev
     x[L.S_ID] = i_d1
     x[L.S_IQ] = i_q1
 

@@ -5,8 +5,8 @@ What it carries that the real-time model simplifies (one module per component):
 
 * ``motor``: three-phase star-connected abc PMSM, per-phase R and L, sinusoidal back-EMF, cogging,
   winding resistance following the winding temperature (copper alpha);
-* ``inverter``: averaged source with dead time (dV = -V_dc t_dead f_pwm sign(i)), the hexagon
-  voltage limit of the real-time PDU, conduction and iron losses;
+* ``inverter``: averaged source with dead time and device drops (dV = -(V_dc t_dead f_pwm + V_f)
+  sign(i), as the real-time PDU), the voltage limit of the real-time PDU, conduction and iron losses;
 * ``screw``: rotor and nut as two inertias joined by the screw compliance; Table 3 friction
   smoothed (tanh, Stribeck stiction peak) at the nut; smooth brake with engagement lag;
 * ``kinematics``: exact 3-bar linkage (eqs. 2-4);

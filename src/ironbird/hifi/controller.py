@@ -4,8 +4,9 @@ The controller is digital in reality, so it is the real-time model's own EACU
 (``ironbird.core.physics.eacu``, called here on this model's state arrays, full level): setpoint
 sampling at 200 Hz, position P-I at 500 Hz, speed P-I at 1.5 kHz behind the anti-alias biquad (run
 every current-loop sample) and the smoothing filter, dq current P-I at 12 kHz with
-back-EMF/decoupling feedforward and conditional integration while the inverter limit is active, the
-hexagon limit, the brake inhibit. It reuses the pure kernels of
+back-EMF/decoupling feedforward and field weakening, the hard current limit on the measured speed,
+conditional integration while a limit is active, the voltage limit |v_dq| <= m V_dc/sqrt(3), the
+brake inhibit. It reuses the pure kernels of
 ``ironbird.core.physics.controller``/``sensors``/``motor``/``inverter``. What differs is its input:
 the ADC samples the *sensor outputs* (LVDT demodulator, resolver tracking loop, current sensors),
 not the true states, with the same quantisation and PRBS noise (drawn in the same order, so a hifi
@@ -20,10 +21,11 @@ from ironbird.core.physics.eacu import (
     cascade,
     current_demand,
     current_integrate,
+    limit_current,
     sample_clock,
     speed_feedback,
 )
-from ironbird.core.physics.inverter import limit_hexagon
+from ironbird.core.physics.inverter import limit_circle
 from ironbird.core.physics.motor import inverse_park, park
 from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.hifi import layout as H
@@ -103,15 +105,15 @@ def eacu_sample(y, u, ii, c, cs, ks, q, ideal):
         ks[H.KS_ISAT] += 1
         status |= L.ST_ISAT
     vd_c, vq_c, e_d, e_q = current_demand(cs, H.CS_EACU, c, id_m, iq_m, w_fb, True)
-    va_c, vb_c, vc_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
-    kv, vsat = limit_hexagon(va_c, vb_c, vc_c, c[L.C_VMAX] * 1.7320508075688772)
-    q[H.Q_VA] = kv * va_c
-    q[H.Q_VB] = kv * vb_c
-    q[H.Q_VC] = kv * vc_c
+    vd_c, vq_c, ilim = limit_current(c, vd_c, vq_c, id_m, iq_m, w_meas, True)
+    if ilim:
+        status |= L.ST_ISAT
+    vd_c, vq_c, vsat = limit_circle(vd_c, vq_c, c[L.C_VMAX])
+    q[H.Q_VA], q[H.Q_VB], q[H.Q_VC] = inverse_park(vd_c, vq_c, cos_m, sin_m)
     if vsat:
         ks[H.KS_VSAT] += 1
         status |= L.ST_VSAT
-    else:
+    elif not ilim:
         current_integrate(cs, H.CS_EACU, c, e_d, e_q, True)
     ks[H.KS_STEPS] += 1
     return status

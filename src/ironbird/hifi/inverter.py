@@ -1,17 +1,19 @@
 """Averaged two-level inverter with dead time, from a constant DC source.
 
-The modulator realises the EACU's phase-voltage demand v_k* (already inside the hexagon, the same
-limit as the real-time V12 PDU: span max - min <= m V_dc, ``ironbird.core.physics.inverter``).  During the
+The modulator realises the EACU's phase-voltage demand v_k* (inside the circle |v_dq| <= m V_dc/sqrt(3),
+the limit of the real-time PDU, ``ironbird.core.physics.inverter``).  During the
 dead time of each switching transition both switches of a leg are off and the freewheeling diode
 sets the leg voltage by the sign of the phase current, so each averaged leg voltage carries the
 error
 
-    dV_k = -V_dc t_dead f_pwm sign(i_k),     sign(i) ~ tanh(i / i_window)
+    dV_k = -(V_dc t_dead f_pwm + V_f) sign(i_k),     sign(i) ~ tanh(i / i_band)
 
 (the current ripple makes the averaged error change sign gradually over about half the
-peak-to-peak ripple).  Each phase has the switch conduction resistance R_c in series.  Averaged
-switch: I_dc = sum_k d_k i_k, so P_dc = sum_k (v_k* + dV_k) i_k + P_fe; the star point removes
-the common mode of the leg voltages.  Iron losses as in the real-time model: P_fe = V_dc k_fe |i|,
+peak-to-peak ripple), V_f the forward drop of the conducting device (inverter.device_drop_v; the
+parameters of the real-time PDU, ``ironbird.core.physics.inverter``).  Each phase has the device
+on-resistance R_c in series.  Averaged switch: the dead-time part is lossless, the V_f part is
+dissipated, so P_dc = sum_k (v_k* + dV_k) i_k + V_f sum_k sign(i_k) i_k + P_fe; the star point
+removes the common mode of the leg voltages.  Iron losses as in the real-time model: P_fe = V_dc k_fe |i|,
 |i| = sqrt(2/3 sum i_k^2) (the dq current magnitude).
 """
 

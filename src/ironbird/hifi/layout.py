@@ -120,6 +120,7 @@ LOSS_STATES = (Y_ECU, Y_ECOND, Y_EFE, Y_ESCREW, Y_ESDAMP, Y_EBRAKE, Y_EPIV, Y_ED
 H_COEFFS = (
     "v_dead",
     "i_dead",
+    "dev_share",
     "j_r",
     "j_n",
     "inv_jr",
@@ -162,6 +163,7 @@ H_COEFFS = (
 (
     H_VDEAD,
     H_IDEAD,
+    H_DEVSHARE,
     H_JR,
     H_JN,
     H_INV_JR,

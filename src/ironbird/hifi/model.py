@@ -65,9 +65,14 @@ def build_hifi_coefficients(
 
     la0 = lever_arm_exact(0.0, es, rs, b0)
     wc = g("hifi.contact_smoothing_m")
+    v_err = g("supply.voltage_v") * g("inverter.dead_time_s") * g("inverter.pwm_frequency_hz") + g(
+        "inverter.device_drop_v"
+    )
     v = {
-        "v_dead": g("supply.voltage_v") * g("hifi.dead_time_s") * g("inverter.pwm_frequency_hz"),
-        "i_dead": g("hifi.dead_time_current_window_a"),
+        # the same per-phase error as the real-time PDU (sim.coefficients: v_err, dev_share)
+        "v_dead": v_err,
+        "i_dead": g("inverter.sign_smoothing_current_a"),
+        "dev_share": g("inverter.device_drop_v") / v_err if v_err > 0.0 else 0.0,
         "j_r": jr,
         "j_n": jn,
         "inv_jr": 1.0 / jr,
@@ -89,8 +94,8 @@ def build_hifi_coefficients(
         "w_brake": g("hifi.brake_velocity_window_rad_s"),
         "inv_tau_brake": 1.0 / g("hifi.brake_time_constant_s"),
         "w_lvdt": 2 * math.pi * g("hifi.lvdt_bandwidth_hz"),
-        "wn_res": 2 * math.pi * g("hifi.resolver_bandwidth_hz"),
-        "z_res": g("hifi.resolver_damping_ratio"),
+        "wn_res": 2 * math.pi * g("sensors.resolver_bandwidth_hz"),
+        "z_res": g("sensors.resolver_damping_ratio"),
         "w_cur": 2 * math.pi * g("hifi.current_sensor_bandwidth_hz"),
         "w_of": 2 * math.pi * g("sensors.phase_output_filter_cutoff_hz"),
         "alpha_cu": g("hifi.copper_temperature_coefficient_per_k"),

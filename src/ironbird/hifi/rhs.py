@@ -151,7 +151,10 @@ def evaluate(y, c, h, q, dy, aux):
     # ---- losses and thermal network -------------------------------------------------------------------
     i2 = i_a * i_a + i_b * i_b + i_c * i_c
     p_cu = r_a * i_a * i_a + r_b * i_b * i_b + r_c * i_c * i_c
-    p_cond = r_sw * i2
+    # the device-drop share of the leg errors is dissipated in the devices (the dead-time share
+    # is a lossless voltage error): a conduction loss that the DC source supplies
+    p_dev = -h[H.H_DEVSHARE] * (dv_a * i_a + dv_b * i_b + dv_c * i_c)
+    p_cond = r_sw * i2 + p_dev
     p_fe = c[L.C_VDC] * c[L.C_KFE] * current_magnitude(i_a, i_b, i_c)
     dy[H.Y_TW], dy[H.Y_THH], dy[H.Y_TP] = thermal_derivatives(
         y[H.Y_TW],
@@ -183,7 +186,7 @@ def evaluate(y, c, h, q, dy, aux):
     dy[H.Y_BRK] = (q[H.Q_BRAKE] - y[H.Y_BRK]) * h[H.H_INV_TAUB]
 
     # ---- energy --------------------------------------------------------------------------------------------
-    p_dc = v_a * i_a + v_b * i_b + v_c * i_c + p_fe
+    p_dc = v_a * i_a + v_b * i_b + v_c * i_c + p_dev + p_fe
     tw_rate = w - w_n
     p_rig = 0.0 if free else t_net * w
     dy[H.Y_EDC] = p_dc

@@ -14,7 +14,13 @@ import numpy as np
 from ironbird.core import layout as L
 from ironbird.faults.eccentricity_map import eccentricity_fourier, eccentricity_map_for
 from ironbird.faults.tts_map import tts_map_for
-from ironbird.sim.design import anti_alias_filter, fit_lever_arm, loading_actuator, smoothing_filter
+from ironbird.sim.design import (
+    anti_alias_filter,
+    fit_lever_arm,
+    loading_actuator,
+    resolver_speed_filter,
+    smoothing_filter,
+)
 from ironbird.sim.levels import Level
 
 FAULT_MAPS = ("tts", "ecc")
@@ -38,6 +44,9 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
     sm_b, sm_a = smoothing_filter(
         g("controller.command_filter_cutoff_hz"), g("controller.speed_loop_rate_hz")
     )
+    rdc_b, rdc_a = resolver_speed_filter(
+        g("sensors.resolver_bandwidth_hz"), g("sensors.resolver_damping_ratio"), dt
+    )
     fit = lever_arm_fit(ps)
     if "tts" in fault_maps:
         tts_table, tts_w_max, tts_we_max = tts_map_for(ps)
@@ -48,6 +57,9 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
         g("loading_actuator.natural_frequency_hz"), g("loading_actuator.damping_ratio"), dt
     )
     lead = g("screw.lead_m")
+    v_err = g("supply.voltage_v") * g("inverter.dead_time_s") * g("inverter.pwm_frequency_hz") + g(
+        "inverter.device_drop_v"
+    )
     es, rs, b0 = (
         g("kinematics.hinge_to_airframe_m"),
         g("kinematics.hinge_to_rod_end_m"),
@@ -150,6 +162,24 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
             / max(g("motor.d_inductance_h"), g("motor.q_inductance_h"))
             / dt
         ),
+        # dead time and device drops (abc levels): the leg error at full sign, its dissipated share
+        "v_err": v_err,
+        "dev_share": g("inverter.device_drop_v") / v_err if v_err > 0.0 else 0.0,
+        "inv_iband": 1.0 / g("inverter.sign_smoothing_current_a"),
+        # field weakening off: a threshold no steady-state voltage reaches
+        "v_fw": (
+            g("controller.field_weakening_voltage_share")
+            * g("inverter.max_modulation")
+            * g("supply.voltage_v")
+            / math.sqrt(3.0)
+            if g("controller.field_weakening")
+            else 1e300
+        ),
+        "rdc_b0": rdc_b[0],
+        "rdc_b1": rdc_b[1],
+        "rdc_b2": rdc_b[2],
+        "rdc_a1": rdc_a[1],
+        "rdc_a2": rdc_a[2],
         "tts_k_ref": g("faults.tts_reference_growth_per_s"),
         "tts_ea_ev": g("faults.tts_activation_energy_ev"),
         "tts_t_ref": g("faults.tts_reference_temperature_k"),

@@ -1,7 +1,8 @@
 """Offline design: everything decided before a run and handed to the kernel as numbers.
 
 * the cubic lever-arm fit of the 3-bar linkage (eq. 5, least squares over the working range),
-* the discrete anti-aliasing and smoothing filters (scipy.signal, section 5.4 / V9),
+* the discrete anti-aliasing and smoothing filters (scipy.signal, section 5.4 / V9), the speed
+  response of the resolver-to-digital converter (V12+),
 * the zero-order-hold discretisation of the loading-actuator dynamics (section 5.1 / V7).
 """
 
@@ -67,6 +68,23 @@ def smoothing_filter(cutoff_hz: float, sample_rate_hz: float) -> tuple[np.ndarra
     """1st-order Butterworth low-pass (b, a), run at the speed-loop rate on the speed command."""
     b, a = signal.butter(1, cutoff_hz, btype="low", fs=sample_rate_hz)
     return b / a[0], a / a[0]
+
+
+def resolver_speed_filter(
+    bandwidth_hz: float, damping_ratio: float, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Speed output of the resolver-to-digital converter's type-II tracking loop (b, a), a[0] = 1.
+
+    Linearised loop (state eps = theta - theta_res, speed estimate w_res):
+    d eps/dt = w - w_res - 2 zeta w_n eps, d w_res/dt = w_n^2 eps, so
+    w_res / w = w_n^2 / (s^2 + 2 zeta w_n s + w_n^2), discretised with a zero-order hold on the
+    rotor speed at the step dt (b[0] = 0: the sample sees the speeds of the steps before)."""
+    wn = 2.0 * np.pi * bandwidth_hz
+    tf = ([wn * wn], [1.0, 2.0 * damping_ratio * wn, wn * wn])
+    num, den, _ = signal.cont2discrete(tf, dt, method="zoh")
+    b = np.ravel(num)
+    b = np.concatenate([np.zeros(3 - b.size), b])
+    return b / den[0], np.asarray(den) / den[0]
 
 
 def loading_actuator(natural_frequency_hz: float, damping_ratio: float, dt: float):

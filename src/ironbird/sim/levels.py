@@ -29,7 +29,7 @@ _V7 = _BASE_STATES + ("m_load", "m_load2")
 _V8 = _V7 + ("backlash",)
 _V9 = _V8 + ("aa_z1", "aa_z2", "sm_z1", "pos_sp", "spd_cmd", "spd_ref", "iq_cmd")
 _V11 = _V9 + ("i_d", "int_id")
-_V14 = _V11 + ("ia_f", "ib_f", "ic_f", "t_winding", "t_housing", "t_pdu")
+_V14 = _V11 + ("ia_f", "ib_f", "ic_f", "t_winding", "t_housing", "t_pdu", "rdc_z1", "rdc_z2")
 
 
 def _flags(*on: int) -> tuple[int, ...]:
@@ -87,8 +87,9 @@ LEVELS = {
         "V14",
         _flags(L.F_POLY, L.F_LOADDEP, L.F_LOADER, L.F_STOPS, L.F_SAMPLED, L.F_DQ, L.F_ABC),
         _V14,
-        "V11 + abc PDU (hexagon voltage limit, abc current sensing through Clarke/Park),"
-        " abc phase outputs with output filter, thermal network (V12-V14)",
+        "V11 + abc PDU (dead time, device drops), abc current sensing through Clarke/Park,"
+        " resolver-to-digital speed dynamics, abc phase outputs with output filter,"
+        " thermal network (V12-V14)",
     ),
 }
 _FULL = LEVELS["full"]

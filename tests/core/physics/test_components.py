@@ -8,7 +8,7 @@ import pytest
 
 from ironbird.core.physics.controller import biquad, pi_step
 from ironbird.core.physics.endstops import limit_acceleration, saturate_motion
-from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
+from ironbird.core.physics.inverter import dc_power, limit_circle
 from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, rod_length
 from ironbird.core.physics.motor import cogging, dq_derivatives, inverse_park, park, torque
 from ironbird.core.physics.sensors import prbs_next, quantize
@@ -77,17 +77,18 @@ def test_circle_limit_scales_along_the_vector():
     assert limit_circle(3.0, 4.0, 25.0) == (3.0, 4.0, False)
 
 
-def test_hexagon_limit_allows_2_over_sqrt3_more_at_the_corners():
-    vdc = 270.0
-    # along a phase axis (hexagon corner) the reachable amplitude is 2/3 Vdc, i.e. span = Vdc
-    a, b, c = inverse_park(2 * vdc / 3, 0.0, 1.0, 0.0)
-    k, sat = limit_hexagon(a, b, c, vdc)
-    assert not sat or k == pytest.approx(1.0)
-    # in the middle of a side it is Vdc/sqrt(3)
-    th = math.pi / 6
-    a, b, c = inverse_park(vdc / math.sqrt(3) * 1.01, 0.0, math.cos(th), math.sin(th))
-    k, sat = limit_hexagon(a, b, c, vdc)
-    assert sat and k == pytest.approx(1 / 1.01, rel=1e-9)
+def test_circle_limit_stays_inside_the_modulator_hexagon_and_reaches_the_same_magnitude_at_every_angle():
+    # the abc levels limit the dq vector to the circle m V_dc / sqrt(3) before the inverse Park
+    # transform: its phase voltages with min-max injection span sqrt(3) |v| = m V_dc at every
+    # angle (the modulator's hexagon, span <= V_dc, is never the binding limit for m <= 1)
+    vdc, m = 270.0, 0.95
+    v_max = m * vdc / math.sqrt(3)
+    for th in np.linspace(0.0, 2 * math.pi, 73):
+        vd, vq, sat = limit_circle(400.0 * math.cos(th), 400.0 * math.sin(th), v_max)
+        assert sat and math.hypot(vd, vq) == pytest.approx(v_max, rel=1e-12)
+        a, b, c = inverse_park(vd, vq, math.cos(0.3 * th), math.sin(0.3 * th))
+        span = max(a, b, c) - min(a, b, c)
+        assert m * vdc * math.sqrt(3) / 2 - 1e-9 <= span <= m * vdc + 1e-9
 
 
 def test_dc_power_is_terminal_power_plus_iron_losses():

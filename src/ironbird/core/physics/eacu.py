@@ -12,11 +12,18 @@ starting at ``k0`` (order: ``EK_*``).
 * Position P(-I): rod speed demand from the position error, limited to the speed limit.
 * Speed P-I behind the discrete anti-aliasing biquad (run every step on the measured speed) and
   the first-order smoothing filter on the speed command; output the q-current demand.
-* dq current P-I with i_d = 0 (90 degree torque angle), decoupling and back-EMF feedforward from
-  the anti-aliased speed and the nominal flux; conditional integration while the inverter's
-  voltage limit is active (``current_integrate`` is called only when it is not).
+* dq current P-I with i_d = 0 (90 degree torque angle) below the field-weakening speed and the
+  field-weakening i_d < 0 above it (``field_weakening``), decoupling and back-EMF feedforward from
+  the anti-aliased speed and the nominal flux; then the hard current limit (``current_limit``), which
+  predicts the current of the step from the measured speed of the sample (the back-EMF the motor
+  has now: the anti-aliased speed lags it by about a millisecond, which is what made the current
+  overshoot its limit when an endstop stops the rotor in one step); conditional integration while
+  the current limit or the inverter's voltage limit is active (``current_integrate`` is called only
+  when neither is).
 * An engaged brake inhibits the drive: no torque demand, position and speed integrators reset.
 """
+
+import math
 
 from ironbird.core import layout as L
 from ironbird.core.jit import inline_kernel, kernel
@@ -175,11 +182,43 @@ def cascade(e, e0, c, mode, brake, sampled, pos_tick, spd_tick, speed_cmd, curre
 
 
 @kernel
-def voltage_demand(iq_cmd, int_iq, int_id, id_m, iq_m, w_fb, dq, kp_i, ff, p, psi, l_d, l_q):
-    """dq voltage demand [V] of the current loop on scalar state: (v_d, v_q, error_d, error_q)."""
-    e_q = iq_cmd - iq_m
+def field_weakening(iq_cmd, w_fb, dq, i_max, v_fw, r, l_d, l_q, psi, p):
+    """Current references (i_d*, i_q*) [A] of the current loop: i_d* = 0 (90 degree torque angle)
+    while the steady-state voltage of (0, iq_cmd) at the speed w_fb [rad/s] fits in v_fw [V]
+    (controller.field_weakening_voltage_share of the voltage limit); above that speed the least
+    negative i_d* that brings it back to v_fw (field weakening), with |i_d*| <= i_max and
+    |i_q*| <= sqrt(i_max^2 - i_d*^2) so that the current vector stays within the drive's limit.
+
+    Steady state of the nominal dq equations (R = R + R_c, X_d = w_e L_d, X_q = w_e L_q,
+    w_e = p w_fb):  v_d = R i_d - X_q i_q,  v_q = R i_q + X_d i_d + w_e psi,  so
+    |v|^2 = v_fw^2 is  a i_d^2 + 2 b i_d + c = 0  with  a = R^2 + X_d^2,
+    b = X_d (R i_q + w_e psi) - R X_q i_q,  c = (X_q i_q)^2 + (R i_q + w_e psi)^2 - v_fw^2.
+    No real root (no i_d reaches v_fw with this i_q): i_d* = -b / a, the i_d of least voltage."""
+    if not dq:
+        return 0.0, iq_cmd
+    we = p * w_fb
+    xd = we * l_d
+    xq = we * l_q
+    e_q = r * iq_cmd + we * psi
+    c = xq * xq * iq_cmd * iq_cmd + e_q * e_q - v_fw * v_fw
+    if c <= 0.0:
+        return 0.0, iq_cmd
+    a = r * r + xd * xd
+    b = xd * e_q - r * xq * iq_cmd
+    disc = b * b - a * c
+    i_d = (math.sqrt(disc) - b) / a if disc >= 0.0 else -b / a
+    i_d = min(max(i_d, -i_max), 0.0)
+    iq_max = math.sqrt(i_max * i_max - i_d * i_d)
+    return i_d, min(max(iq_cmd, -iq_max), iq_max)
+
+
+@kernel
+def voltage_demand(id_ref, iq_ref, int_iq, int_id, id_m, iq_m, w_fb, dq, kp_i, ff, p, psi, l_d, l_q):
+    """dq voltage demand [V] of the current loop on scalar state: (v_d, v_q, error_d, error_q);
+    w_fb [rad/s] the anti-aliased speed of the speed loop (back-EMF feedforward)."""
+    e_q = iq_ref - iq_m
     vq_c = kp_i * e_q + int_iq
-    e_d = -id_m
+    e_d = id_ref - id_m
     vd_c = kp_i * e_d + int_id if dq else 0.0
     if ff > 0.0:
         we_m = p * w_fb
@@ -190,10 +229,82 @@ def voltage_demand(iq_cmd, int_iq, int_id, id_m, iq_m, w_fb, dq, kp_i, ff, p, ps
 
 
 @kernel
+def current_limit(vd_c, vq_c, id_m, iq_m, w_m, dq, i_max, v_max, r, l_d, l_q, inv_ld, inv_lq, psi, p, dt):
+    """The drive's hard current limit, aware of the voltage limit.  Returns (v_d, v_q, limited).
+
+    The voltage demand v* = (vd_c, vq_c) [V] is kept if the currents it predicts for the end of
+    the step stay within |i_dq| <= i_max [A].  Prediction: one forward-Euler step dt [s] of the
+    nominal dq equations (R = R + R_c [ohm], L_d, L_q [H], magnet flux psi [Wb], p pole pairs) from
+    the measured currents i_m = (id_m, iq_m) [A] and speed w_m [rad/s]:
+
+        i_1(v) = f + G v,   f = i_m + dt (A(p w_m) i_m - [0, p w_m psi / L_q]),
+        G = dt diag(1/L_d, 1/L_q).
+
+    Otherwise the target is a = i_max i_1(v*) / |i_1(v*)| (the same direction, on the limit
+    circle), reached by v_a = G^-1 (a - f) if |v_a| <= v_max.  If the voltage limit v_max [V] cuts
+    v_a: with the zero-current voltage v_0 = -G^-1 f inside the circle, the largest k in [0, 1]
+    with |G^-1 (k a - f)| = v_max (the current stays in the demanded direction, below the limit);
+    with v_0 outside (back-driven above the voltage-limited speed), v_max along v_0, the voltage
+    of least current: the limit holds if any voltage can hold it (docs/model.md).  The
+    DC-equivalent motor (not dq) predicts i_q alone."""
+    we = p * w_m
+    gd = dt * inv_ld
+    gq = dt * inv_lq
+    fd = id_m + gd * (we * l_q * iq_m - r * id_m) if dq else 0.0
+    fq = iq_m - gq * (r * iq_m + we * (l_d * id_m + psi))
+    pd = fd + gd * vd_c if dq else 0.0
+    pq = fq + gq * vq_c
+    m2 = pd * pd + pq * pq
+    if m2 <= i_max * i_max:
+        return vd_c, vq_c, False
+    k = i_max / math.sqrt(m2)
+    ad = k * pd * l_d / dt
+    aq = k * pq * l_q / dt
+    f_d = fd * l_d / dt
+    f_q = fq * l_q / dt
+    v_d = ad - f_d
+    v_q = aq - f_q
+    v2 = v_max * v_max
+    if v_d * v_d + v_q * v_q > v2:
+        f2 = f_d * f_d + f_q * f_q
+        if f2 > v2:
+            if abs(we) * psi > v_max:
+                # past the voltage-limited speed: the voltage of least steady-state current,
+                # v_max against the back-EMF (|i_ss| = |v - j w_e psi| / |Z| is least there)
+                v_d = 0.0
+                v_q = v_max if we >= 0.0 else -v_max
+            else:
+                # the voltage of least current at the end of the step
+                s = v_max / math.sqrt(f2)
+                v_d = -s * f_d
+                v_q = -s * f_q
+        else:
+            a2 = ad * ad + aq * aq
+            af = ad * f_d + aq * f_q
+            k = (af + math.sqrt(max(af * af - a2 * (f2 - v2), 0.0))) / a2
+            v_d = k * ad - f_d
+            v_q = k * aq - f_q
+    return v_d, v_q, True
+
+
+@kernel
 def current_demand(e, e0, c, id_m, iq_m, w_fb, dq):
     """dq voltage demand [V] of the current loop: (v_d, v_q, error_d, error_q)."""
-    return voltage_demand(
+    id_ref, iq_ref = field_weakening(
         e[e0 + E_IQ_CMD],
+        w_fb,
+        dq,
+        c[L.C_ILIM],
+        c[L.C_VFW],
+        c[L.C_R] + c[L.C_RC],
+        c[L.C_LD],
+        c[L.C_LQ],
+        c[L.C_PSI],
+        c[L.C_P],
+    )
+    return voltage_demand(
+        id_ref,
+        iq_ref,
         e[e0 + E_INT_IQ],
         e[e0 + E_INT_ID],
         id_m,
@@ -206,6 +317,30 @@ def current_demand(e, e0, c, id_m, iq_m, w_fb, dq):
         c[L.C_PSI],
         c[L.C_LD],
         c[L.C_LQ],
+    )
+
+
+@kernel
+def limit_current(c, vd_c, vq_c, id_m, iq_m, w_m, dq):
+    """``current_limit`` with the drive's limit (controller.current_limit_a) and the nominal
+    machine of the coefficient vector c."""
+    return current_limit(
+        vd_c,
+        vq_c,
+        id_m,
+        iq_m,
+        w_m,
+        dq,
+        c[L.C_ILIM],
+        c[L.C_VMAX],
+        c[L.C_R] + c[L.C_RC],
+        c[L.C_LD],
+        c[L.C_LQ],
+        c[L.C_INV_LD],
+        c[L.C_INV_LQ],
+        c[L.C_PSI],
+        c[L.C_P],
+        c[L.C_DT],
     )
 
 

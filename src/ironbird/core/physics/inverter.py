@@ -1,21 +1,42 @@
-"""Power drive unit: ideal three-phase inverter from a constant DC source (sections 3.4, V10, V12).
+"""Power drive unit: averaged three-phase inverter from a constant DC source (sections 3.4, V10, V12).
 
-Averaged (perfectly modulated) voltage source.  Voltage limit with space-vector modulation: the
-reachable phase-voltage vectors form a hexagon whose inscribed circle has radius V_dc/sqrt(3).
+Averaged (perfectly modulated) voltage source with the voltage error of real devices.
 
-* ``limit_circle``: the dq demand is scaled to |v_dq| <= m V_dc / sqrt(3) (lean levels).
-* ``limit_hexagon``: abc level (full level): the phase voltages of the demand with min-max
-  zero-sequence injection must span at most m V_dc; otherwise the vector is scaled down along its
-  own direction (the same vector the modulator would produce at the hexagon edge).
+Voltage limit.  Space-vector modulation reaches the phase-voltage vectors of a hexagon whose
+inscribed circle has radius V_dc/sqrt(3) (the linear range: every direction reachable, no low-order
+harmonics).  The EACU keeps its demand inside the circle of radius
 
-Losses (Figure 5): conduction losses of the switches, a resistance R_c in series with each phase
-(1.5 R_c |i_dq|^2), and iron losses drawn as a share k_fe of the motor current magnitude from the
-DC bus, P_fe = V_dc k_fe |i_dq| (nonlinearity 1: always dissipative).  DC power:
+    v_max = m V_dc / sqrt(3),     m = inverter.max_modulation <= 1,                        [V]
 
-    P_dc = 1.5 (v_d i_d + v_q i_q) + P_fe,   I_dc = P_dc / V_dc,
+at every level (``limit_circle``): the dq levels limit the dq vector; the abc levels (V12+) limit
+the same vector before the inverse Park transform, so that its phase voltages with min-max
+zero-sequence injection span sqrt(3) |v_dq| <= m V_dc, inside the modulator's hexagon.  (The
+hexagon's corners would allow 2/sqrt(3) = 1.155 times more along the phase axes; a drive that used
+them would make the no-load speed depend on the rotor angle; m is the ceiling of |v_dq| instead.)
 
-where v_dq is the inverter terminal voltage (switch drops included), so P_dc covers the
-conduction losses too.
+Dead time and device drops (abc levels, ``device_errors``).  During the dead time t_d of each
+switching transition both switches of a leg are off and the freewheeling diode sets the leg
+voltage by the sign of the phase current; the conducting device (switch or diode) drops its
+threshold voltage V_f plus R_c i.  Averaged over a PWM period each leg voltage carries the error
+
+    dv_k = -(V_dc t_d f_pwm + V_f) s(i_k) - R_c i_k,     s(i) = tanh(i / i_band),          [V]
+
+the same expression as the high-fidelity inverter (``ironbird.hifi.inverter``), where s smooths the
+sign over about half the peak-to-peak PWM current ripple (the ripple makes the averaged error change
+sign gradually).  R_c i_k is part of the motor circuit (R_tot = R + R_c).  The star point removes
+the zero sequence of the three errors, so the motor sees the Park transform of (dv_a, dv_b, dv_c).
+The dead-time part is a lossless voltage error: during the dead time the diode connects the leg to
+a rail, the DC source delivers (v* - V_dc t_d f_pwm s) i; the V_f part (and R_c i^2) is
+dissipated in the devices (PDU heat).
+
+Losses (Figure 5): conduction losses, 1.5 R_c |i_dq|^2 + V_f sum_k s(i_k) i_k, and iron losses
+drawn as a share k_fe of the motor current magnitude from the DC bus, P_fe = V_dc k_fe |i_dq|
+(nonlinearity 1: always dissipative).  DC power:
+
+    P_dc = 1.5 (v_d i_d + v_q i_q) + P_dev + P_fe,   I_dc = P_dc / V_dc,
+
+where v_dq is the inverter terminal voltage (dead time and device drops included; the R_c drop is
+in the motor circuit), so P_dc covers the conduction and device losses too.
 """
 
 import math
@@ -38,16 +59,15 @@ def limit_circle(v_d, v_q, v_max):
 
 
 @kernel
-def limit_hexagon(v_a, v_b, v_c, span_max):
-    """Scale the phase voltages so that max - min <= span_max. Returns (k, saturated)."""
-    hi = max(v_a, max(v_b, v_c))
-    lo = min(v_a, min(v_b, v_c))
-    span = hi - lo
-    sat = span > span_max
-    k = 1.0
-    if sat:
-        k = span_max / span
-    return k, sat
+def device_errors(i_a, i_b, i_c, v_err, inv_band):
+    """Averaged leg-voltage errors [V] of the dead time and the device drops of the three phases
+    carrying i_a, i_b, i_c [A]: -v_err tanh(i_k / i_band), v_err = V_dc t_d f_pwm + V_f [V],
+    inv_band = 1 / i_band [1/A]."""
+    return (
+        -v_err * math.tanh(i_a * inv_band),
+        -v_err * math.tanh(i_b * inv_band),
+        -v_err * math.tanh(i_c * inv_band),
+    )
 
 
 @kernel
