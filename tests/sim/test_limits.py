@@ -169,7 +169,7 @@ def test_current_limit_holds_back_driven_up_to_the_field_weakening_speed_and_is_
     """Back-driven (imposed speed) while the position loop brakes with all its current.  Up to
     400 rad/s (25 % above the 320 rad/s voltage-limited speed) field weakening holds |i| <= I_lim
     (before: 32-35 A at 400 rad/s); past the speed where even v_max cannot (600, 1000, 2000 rad/s:
-    least currents 31.6, 47.2, 59.1 A) the drive applies the voltage of least current and the current
+    least currents 31.6, 47.2, 58.9 A) the drive applies the voltage of least current and the current
     is within 1 % of that physical minimum (before: 58, 69, 70 A).  Dead time off: with it the
     error voltage adds at most (4/pi) V_err / |Z| (0.2 A at 1000 rad/s)."""
     ps = PS.with_overrides(NO_DEAD_TIME)
