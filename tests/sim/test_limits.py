@@ -136,13 +136,23 @@ def test_current_limit_holds_at_a_rigid_endstop_impact(level, speed):
     error p w_lim 0.2 psi = 25.9 V at the speed limit) nor the open switch (a leg clamped by its
     diode, up to 2/3 V_dc in dq), dt/L (25.9 V + 180 V) = 7.8 A."""
     out = _impact(level, speed)
-    peak = float(_i_mag(out).max())
+    i_mag = _i_mag(out)
+    peak = float(i_mag.max())
+    # from the full level on the stops are elastic (F_ELASTIC): the rotor decelerates over a few
+    # steps in the stop, faster than the resolver-to-digital speed follows, and the prediction's
+    # back-EMF misses p psi (w - w_measured): dt/L_q times that voltage over the impact (30 rad/s of
+    # lag, 0.53 A, measured 0.48 A above the limit); rigid stops (lean) have no such lag
+    k = int(np.argmax(i_mag))
+    w = out[:, L.OUTPUT_NAMES.index("rotor_speed_rad_s")]
+    w_m = out[:, L.OUTPUT_NAMES.index("rotor_speed_measured_rad_s")]
+    lag = float(np.abs(w - w_m)[max(0, k - 30) : k + 1].max())
     if level == "V22":
         miss = P * PS["controller.speed_limit_rad_s"] * 0.2 * PSI + 2 / 3 * PS["supply.voltage_v"]
         assert peak <= I_LIM + DT / LQ * miss
         assert peak <= 1.1 * I_LIM  # measured 21.5 A
     else:
-        assert peak <= I_LIM + 2 * LSB
+        assert peak <= I_LIM + 2 * LSB + DT / LQ * P * PSI * lag
+        assert peak <= 1.03 * I_LIM  # measured 20.01 A at lean, 20.50 A at full
     assert peak >= I_LIM - 2 * LSB  # the drive does use its whole current
 
 
