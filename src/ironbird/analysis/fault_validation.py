@@ -164,6 +164,8 @@ SIGNATURE_UNITS = {
     "dead_zone": "m",
 }
 SIGNAL_TIGHT = (*TIGHT, "backlash_m")
+#: the signatures measured against the same model's healthy run
+NEEDS_HEALTHY = ("extra_mean_iq", "iq_second_harmonic", "lost_half_wave", "extra_mean_dc_power")
 
 
 def signal_goal(name: str) -> float:
@@ -284,8 +286,8 @@ def _signal_rows(hifi, rt, names):
 
 
 def _sig_row(kind, hifi, rt, healthy, ps, inputs):
-    a = signature(kind, hifi, healthy["hifi"], ps, inputs)
-    b = signature(kind, rt, healthy["rt"], ps, inputs)
+    a = signature(kind, hifi, healthy.get("hifi"), ps, inputs)
+    b = signature(kind, rt, healthy.get("rt"), ps, inputs)
     err = abs(b - a) / abs(a) if a != 0.0 and math.isfinite(a) and math.isfinite(b) else math.nan
     return {
         "name": kind,
@@ -334,7 +336,7 @@ def run_fault_validation(params=None, faults=None, report_dir=None, progress=Non
         if code not in wanted:
             continue
         for label, inputs, overrides in (sv for i, sv in enumerate(cases) if i in severities):
-            hb = base(kind)
+            hb = base(kind) if sig in NEEDS_HEALTHY else {}
             pf = ps.with_overrides(list(overrides)) if overrides else ps
             hb_use = hb
             if overrides and sig in ("extra_mean_iq", "extra_mean_dc_power", "iq_second_harmonic"):
