@@ -108,11 +108,21 @@ def test_open_upper_switch_suppresses_positive_current_in_its_phase():
     t, out, _ = run("speed_loop", switch_open=(0.0, 1.0))
     load = hold_phase(t, 0.1, 0.15)  # 2.5 N*m shaft load: ~3.6 A
     ia, ib = out[load, L.Y_IA], out[load, L.Y_IB]
-    assert ia.max() < 0.35 * -ia.min()  # phase a cannot source current
+    # phase a cannot source current: the clamp holds its end-of-step current at zero (what is left
+    # is the step's rotor-angle update with the new speed, measured 2.4 mA) while it motors
+    assert -ia.min() > 5.0 and ia.max() < 0.02
     assert ib.max() > 0.5 * -ib.min()  # phase b still conducts both ways
     _, healthy, _ = run("speed_loop")
     iah = healthy[load, L.Y_IA]
     assert iah.max() > 0.8 * -iah.min()
+
+
+def test_open_lower_switch_suppresses_negative_current_in_its_phase():
+    t, out, _ = run("speed_loop", switch_open=(0.0, 4.0))
+    load = hold_phase(t, 0.1, 0.15)
+    ib, ic = out[load, L.Y_IB], out[load, L.Y_IC]
+    assert ib.max() > 5.0 and ib.min() > -0.02  # phase b cannot sink current
+    assert -ic.min() > 0.5 * ic.max()  # phase c still conducts both ways
 
 
 @pytest.mark.parametrize("mode,lvdt_follows", [(1, "surface"), (2, "rod")])

@@ -555,6 +555,29 @@ def _faults_sw(B, C, n):
         sw = int(B[(L.S_U0 + L.IN_SWITCH_OPEN) * W + l] + 0.5)
         if sw == 0:
             continue
+        # the clamp on the current predicted at the end of the step (core.step)
+        p = C[(L.C_P) * W + l]
+        w = B[(L.S_OMEGA_M) * W + l]
+        i_d = B[(L.S_ID) * W + l]
+        i_q = B[(L.S_IQ) * W + l]
+        r_sw = C[(L.C_R) * W + l] + C[(L.C_RC) * W + l]
+        did0, diq0 = dq_derivatives(
+            B[(R_T + T_VD) * W + l],
+            B[(R_T + T_VQ) * W + l],
+            i_d,
+            i_q,
+            w,
+            r_sw,
+            C[(L.C_LD) * W + l],
+            C[(L.C_LQ) * W + l],
+            B[(R_T + T_PSID) * W + l],
+            B[(R_T + T_PSIQ) * W + l],
+            B[(R_T + T_DPSID) * W + l],
+            B[(R_T + T_DPSIQ) * W + l],
+            p,
+            C[(L.C_INV_LD) * W + l],
+            C[(L.C_INV_LQ) * W + l],
+        )
         dv_d, dv_q, dv_a, dv_b, dv_c = open_switch_correction(
             B[(R_T + T_VA) * W + l],
             B[(R_T + T_VB) * W + l],
@@ -566,6 +589,18 @@ def _faults_sw(B, C, n):
             C[(L.C_VDC) * W + l],
             B[(R_T + T_COS) * W + l],
             B[(R_T + T_SIN) * W + l],
+            i_d,
+            i_q,
+            did0,
+            diq0,
+            abs(p * w) > C[(L.C_WE_FE) * W + l],
+            p * w,
+            r_sw,
+            C[(L.C_LD) * W + l],
+            C[(L.C_LQ) * W + l],
+            C[(L.C_INV_LD) * W + l],
+            C[(L.C_INV_LQ) * W + l],
+            C[(L.C_DT) * W + l],
         )
         B[(R_T + T_VD) * W + l] += dv_d
         B[(R_T + T_VQ) * W + l] += dv_q

@@ -418,8 +418,49 @@ def step(x, ks, u, c, fl, y):
         v_q = vd_c * sd + vq_c * cd
         sw = int(x[L.S_U0 + L.IN_SWITCH_OPEN] + 0.5)
         if sw != 0:  # MBDO
+            # the clamp on the current predicted at the end of the step, from the step's own
+            # dq integration (the rates at the uncorrected voltages)
+            r_sw = c[L.C_R] + c[L.C_RC]
+            did0, diq0 = dq_derivatives(
+                v_d,
+                v_q,
+                i_d,
+                i_q,
+                w,
+                r_sw,
+                c[L.C_LD],
+                c[L.C_LQ],
+                psi_d,
+                psi_q,
+                dpsi_d,
+                dpsi_q,
+                p,
+                c[L.C_INV_LD],
+                c[L.C_INV_LQ],
+            )
             dv_d, dv_q, dv_a, dv_b, dv_c = open_switch_correction(
-                v_a, v_b, v_c, ia, ib, ic, sw, c[L.C_VDC], cos_e, sin_e
+                v_a,
+                v_b,
+                v_c,
+                ia,
+                ib,
+                ic,
+                sw,
+                c[L.C_VDC],
+                cos_e,
+                sin_e,
+                i_d,
+                i_q,
+                did0,
+                diq0,
+                abs(p * w) > c[L.C_WE_FE],
+                p * w,
+                r_sw,
+                c[L.C_LD],
+                c[L.C_LQ],
+                c[L.C_INV_LD],
+                c[L.C_INV_LQ],
+                dt,
             )
             v_d += dv_d
             v_q += dv_q

@@ -12,8 +12,11 @@
          I_0 = G_I I_dq + G_E E and the extra dissipation; i_0 is added to the phase currents
          (inverse Clarke/Park with the zero-sequence component, Figure 14)
 * MBDO   MOSFET base-drive open circuit: the leg of the open switch cannot source (upper) or
-         sink (lower) current, so while the phase current flows through it the leg is clamped
-         to the opposite rail by the freewheeling diode
+         sink (lower) current; averaged over the step, the leg is moved towards the opposite
+         rail just far enough that the current predicted at the end of the step does not cross
+         zero in the forbidden direction (diode off, floating leg), or onto that rail when the
+         freewheeling diode conducts (a complementarity on the predicted current, one linear
+         solve)
 * MTBCKL / REBCKL  backlash wear: d(backlash)/dt = k_w |v_rod| |F_rod| up to a maximum; the LVDT
          reads downstream of the backlash for MTBCKL, upstream for REBCKL (Figure 15)
 
@@ -23,6 +26,8 @@ Map layout in the coefficient vector: row-major (severity or fraction, angle or 
 import math
 
 from ironbird.core.jit import kernel
+from ironbird.core.physics.motor import dq_trapezoid_rates
+from ironbird.core.trig import sincos
 
 K_BOLTZMANN_EV = 8.617333262e-5  # eV/K
 
@@ -126,14 +131,52 @@ def eccentricity_flux(c, base, severity, cos_e, sin_e):
 
 
 @kernel
-def open_switch_correction(v_a, v_b, v_c, i_a, i_b, i_c, switch, v_dc, cos_e, sin_e):
+def open_switch_correction(
+    v_a,
+    v_b,
+    v_c,
+    i_a,
+    i_b,
+    i_c,
+    switch,
+    v_dc,
+    cos_e,
+    sin_e,
+    i_d,
+    i_q,
+    did,
+    diq,
+    trap,
+    w_e,
+    r,
+    l_d,
+    l_q,
+    inv_ld,
+    inv_lq,
+    dt,
+):
     """dq voltage correction [V] of an open switch: 1/2 phase a upper/lower, 3/4 b, 5/6 c.
 
     Averaged legs: leg = phase voltage + min-max zero sequence + V_dc/2.  An open upper switch
-    cannot source current: while the phase current is positive the lower freewheeling diode
-    conducts and the leg sits at 0; an open lower switch likewise at V_dc.  A change dl of one
-    leg k moves the star-point-referred phase voltages by dl (e_k - 1/3), i.e. in dq by
-    (2/3) dl (cos(theta_e - 2 pi k/3), -sin(theta_e - 2 pi k/3)).
+    cannot source current: a positive phase current flows through the lower freewheeling diode
+    (leg at 0); at zero current both devices of the leg may be off and the leg floats, so the
+    phase current cannot cross zero upwards.  An open lower switch likewise (leg at V_dc, current
+    not below zero).  Averaged over one step this is a complementarity on the current predicted
+    at the END of the step, i_k1(l) (linear in the leg voltage l, from the step's own dq
+    integration: forward-Euler rates (did, diq) [A/s] at the uncorrected voltages, trapezoidal
+    if ``trap``, rotated by w_e dt):
+
+        upper open:  l = l*                      if i_k1(l*) <= 0   (normal PWM, negative current)
+                     l = max(l_0, 0)             otherwise,  i_k1(l_0) = 0
+        lower open:  l = l*                      if i_k1(l*) >= 0
+                     l = min(l_0, V_dc)          otherwise,
+
+    l* the commanded leg voltage: the leg is lowered (raised) only as far as keeps the current
+    at zero (the diode-off, floating leg), or to the rail when even the rail drives the
+    current the switch cannot carry (diode conduction).  One linear solve, no iteration.  A
+    change dl of one leg k moves the star-point-referred phase voltages by dl (e_k - 1/3), i.e.
+    in dq by (2/3) dl (cos(theta_e - 2 pi k/3), -sin(theta_e - 2 pi k/3)).  Any zero-sequence
+    part of i_k (EMTTS common-node current) is held over the step.
     Returns (dv_d, dv_q, dv_a, dv_b, dv_c)."""
     k = (switch - 1) // 2
     upper = (switch & 1) == 1
@@ -147,14 +190,33 @@ def open_switch_correction(v_a, v_b, v_c, i_a, i_b, i_c, switch, v_dc, cos_e, si
         v_k, i_k = v_c, i_c
         ck = -0.5 * cos_e - SQRT3_2 * sin_e
         sk = -0.5 * sin_e + SQRT3_2 * cos_e
-    if upper and i_k > 0.0:
-        target = 0.0
-    elif (not upper) and i_k < 0.0:
-        target = v_dc
-    else:
-        return 0.0, 0.0, 0.0, 0.0, 0.0
+    # rates per volt of leg k, (2/3)(ck, -sk) / L
+    gd = 2.0 / 3.0 * ck * inv_ld
+    gq = -2.0 / 3.0 * sk * inv_lq
+    if trap:
+        did, diq = dq_trapezoid_rates(did, diq, w_e, r, l_d, l_q, inv_ld, inv_lq, dt)
+        gd, gq = dq_trapezoid_rates(gd, gq, w_e, r, l_d, l_q, inv_ld, inv_lq, dt)
+    # phase k's axis at the end of the step
+    s_d, c_d = sincos(w_e * dt)
+    ck1 = ck * c_d - sk * s_d
+    sk1 = sk * c_d + ck * s_d
+    i_zero = i_k - (i_d * ck - i_q * sk)
+    i_k1 = (i_d + dt * did) * ck1 - (i_q + dt * diq) * sk1 + i_zero
+    g = dt * (gd * ck1 - gq * sk1)  # d i_k1 / d l  [A/V], (2/3) dt/L cos(w_e dt) for L_d = L_q
     v_0 = 0.5 * v_dc - 0.5 * (max(v_a, max(v_b, v_c)) + min(v_a, min(v_b, v_c)))
-    dl = target - (v_k + v_0)
+    leg = v_k + v_0
+    if upper:
+        if i_k1 <= 0.0:
+            return 0.0, 0.0, 0.0, 0.0, 0.0
+        dl = -leg  # the lower diode: leg at 0
+        if g > 0.0:
+            dl = max(dl, -i_k1 / g)
+    else:
+        if i_k1 >= 0.0:
+            return 0.0, 0.0, 0.0, 0.0, 0.0
+        dl = v_dc - leg  # the upper diode: leg at V_dc
+        if g > 0.0:
+            dl = min(dl, -i_k1 / g)
     third = dl / 3.0
     dva = (dl if k == 0 else 0.0) - third
     dvb = (dl if k == 1 else 0.0) - third
