@@ -46,20 +46,22 @@ def test_rt_and_hifi_signatures_agree_at_one_severity_per_fault():
     # the higher severity of each fault; MBDO both: the phase-a upper and the phase-b lower switch
     rep = fv.run_fault_validation(PS, ["EMDMD", "EMSE", "MTEL", "MTBCKL", "REBCKL"], severities=(1,))
     rep_mbdo = fv.run_fault_validation(PS, ["MBDO"], severities=(0, 1))
-    # EMTTS at W = 0.02 against the hifi without its inverter dead time: the real-time map has no
+    # EMTTS at W = 0.02 without the inverter dead time (both models): the real-time model has no
     # dead-time zero sequence through the common node (with it: 10.3 %, docs/faults.md)
-    rep_tts = fv.run_fault_validation(PS.with_overrides(["hifi.dead_time_s=0"]), ["EMTTS"], severities=(0,))
+    rep_tts = fv.run_fault_validation(
+        PS.with_overrides(["inverter.dead_time_s=0"]), ["EMTTS"], severities=(0,)
+    )
     runs = rep["runs"] + rep_mbdo["runs"] + rep_tts["runs"]
     assert [r["severity"] for r in rep_mbdo["runs"]] == ["a upper (1)", "b lower (4)"]
     assert {r["fault"] for r in runs} == {"EMDMD", "EMSE", "EMTTS", "MBDO", "MTEL", "MTBCKL", "REBCKL"}
-    for run in runs:
-        for s in run["signatures"]:
-            assert s["hifi"] != 0.0 and math.isfinite(s["rt"])
-            assert s["error"] <= fv.SIGNATURE_GOAL, (run["fault"], run["severity"], s)
-        assert run["energy_balance_hifi"] < 1e-5
     for run in rep_mbdo["runs"]:  # the phases, q current and torque of the drive that lost a switch
         # (phase a upper: its i_a sits in the hifi's 0.05 A diode window, and P_dc misses, docs/faults.md)
         keep = {"i_b_a", "i_c_a", "i_q_a", "motor_torque_nm"}
         for sig in run["signals"]:
             if sig["name"] in keep:
                 assert sig["nrmse"] <= sig["goal_nrmse"], (run["severity"], sig)
+    for run in runs:
+        for s in run["signatures"]:
+            assert s["hifi"] != 0.0 and math.isfinite(s["rt"])
+            assert s["error"] <= fv.SIGNATURE_GOAL, (run["fault"], run["severity"], s)
+        assert run["energy_balance_hifi"] < 1e-5
