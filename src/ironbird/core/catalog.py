@@ -502,8 +502,9 @@ FAULTS = (
         "switch",
         "1",
         min_level="full",
-        model="the leg of the open switch is clamped to the opposite rail while its phase "
-        "current would flow through it",
+        model="the leg of the open switch moves towards the opposite rail as far as keeps the "
+        "end-of-step phase current from crossing zero through the switch, or onto the rail "
+        "while the diode conducts",
         signature="one phase's current half-wave suppressed, voltage distortion, current-loop "
         "effort and voltage saturation",
     ),
