@@ -81,6 +81,11 @@ def test_protobuf_reads_what_villasnode_may_add_or_reorder():
     assert FM.decode_samples(FM.PROTOBUF, b"\x10\x01" + msg, ["float", "integer"])[0][0] == 9
 
 
+def _len_prefixed(sample_body: bytes) -> bytes:
+    """A Message of one Sample with this body (shorter than 128 bytes)."""
+    return b"\x0a" + bytes([len(sample_body)]) + sample_body
+
+
 def _pb_message(*samples):
     m = pb.Message()
     for s in samples:
@@ -121,6 +126,10 @@ def _pb_sample(values=(("f", 1.0), ("i", 2)), typ=pb.Sample.Type.DATA, sec=1, ns
         (lambda: _pb_message(_pb_sample())[:-1], "encoding"),  # truncated
         (lambda: b"\x0a\x80", "encoding"),  # a length that never ends
         (lambda: b"\x0b\x00", "encoding"),  # a group: not in villas.proto
+        # lengths near 2**63 (a sum with the offset would overflow): sample, value, unknown field
+        (lambda: b"\x0a" + b"\xff" * 8 + b"\x7f" + bytes(16), "encoding"),
+        (lambda: _len_prefixed(b"\x08\x01\xa2\x06" + b"\xfe" * 8 + b"\x7f" + bytes(8)), "encoding"),
+        (lambda: _len_prefixed(b"\x08\x01\x3a" + b"\xfd" * 8 + b"\x7f" + bytes(8)), "encoding"),
         (lambda: b"", "size"),  # no sample
         (lambda: _pb_message(*[_pb_sample()] * (FM.MAX_SAMPLES + 1)), "vectorize"),
     ],

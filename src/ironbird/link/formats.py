@@ -194,7 +194,7 @@ def _skip(b, o, end, wt, tmp):
         return o + 4 if o + 4 <= end else -1
     if wt == _WT_LEN:
         o = _get_varint(b, o, end, tmp)
-        if o < 0 or tmp[0] < 0 or o + tmp[0] > end:
+        if o < 0 or tmp[0] < 0 or tmp[0] > end - o:  # no overflow of o + length
             return -1
         return o + tmp[0]
     return -1  # groups (3, 4) and 6, 7: not in villas.proto
@@ -295,7 +295,7 @@ def _pb_sample(b, o, end, n_expected, types, out, meta, tmp, scratch):
         if wt == _WT_LEN and (field == 3 or field == 100):
             o = _get_varint(b, o, end, tmp)
             ln = tmp[0]
-            if o < 0 or ln < 0 or o + ln > end:
+            if o < 0 or ln < 0 or ln > end - o:
                 return C.R_ENCODING
             if field == 3:
                 r = _pb_timestamp(b, o, o + ln, tmp, meta)
@@ -345,7 +345,7 @@ def decode_protobuf(b, nbytes, n_expected, types, vals, meta, scratch, tmp):
         if field == 1 and wt == _WT_LEN:
             o = _get_varint(b, o, nbytes, tmp)
             ln = tmp[0]
-            if o < 0 or ln < 0 or o + ln > nbytes:
+            if o < 0 or ln < 0 or ln > nbytes - o:
                 return C.R_ENCODING, m
             if m >= cap:
                 return C.R_VECTORIZE, m
