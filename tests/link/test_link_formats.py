@@ -240,3 +240,42 @@ def test_vectorized_sending_and_the_datagram_limit(fmt):
     assert FM.Codec(fmt, types).decode(d) == (C.OK, limit)
     with pytest.raises(ValueError, match=r"carry 1 \.\."):
         FM.Codec(fmt, types, vectorize=limit + 1)
+
+
+def test_protobuf_differential_fuzz_against_the_protobuf_library():
+    """Random bit flips, byte changes, cuts and insertions in valid protobuf datagrams: ironbird's
+    decoder always returns a verdict, and whenever it accepts a datagram, villas-node's decoder
+    (the protobuf library) parses it to the same samples."""
+    rng = np.random.default_rng(99)
+    types = ["float", "integer", "float"]
+    accepted = rejected = 0
+    c = FM.Codec(FM.PROTOBUF, types)
+    for trial in range(4000):
+        samples = _random_samples(rng, int(rng.integers(1, 4)), types)
+        b = bytearray(FM.encode_samples(FM.PROTOBUF, samples, types))
+        for _ in range(int(rng.integers(1, 4))):
+            kind = rng.integers(0, 4)
+            i = int(rng.integers(0, len(b)))
+            if kind == 0:
+                b[i] ^= 1 << int(rng.integers(0, 8))
+            elif kind == 1:
+                b[i] = int(rng.integers(0, 256))
+            elif kind == 2:
+                del b[i:]
+            else:
+                b[i:i] = rng.bytes(int(rng.integers(1, 4)))
+            if not b:
+                break
+        r, m = c.decode(bytes(b))
+        if r != C.OK:
+            rejected += 1
+            continue
+        accepted += 1
+        theirs = vn_formats.Protobuf().loadb(bytes(b))
+        assert len(theirs) == m, trial
+        for j, smp in enumerate(theirs):
+            assert [float(v) for v in smp.data] == list(c.vals[j]), trial
+            assert (smp.sequence or 0) & 0xFFFFFFFF == c.meta[j, C.M_SEQ], trial
+            ts = smp.ts_origin or vn_sample.Timestamp(0, 0)  # absent: 0 s (docs/link.md)
+            assert (ts.seconds, ts.nanoseconds) == (c.meta[j, C.M_SEC], c.meta[j, C.M_NSEC]), trial
+    assert accepted > 300 and rejected > 2000  # both sides exercised (measured: 524 / 3476)

@@ -168,6 +168,16 @@ def _get_varint(b, o, end, out):
 
 
 @kernel
+def _get_tag(b, o, end, tmp):
+    """A field's tag (field number << 3 | wire type) into tmp[0]; -1 when it does not parse or
+    is not a valid tag (field number 0, or above 2**29 - 1), as the protobuf library rejects."""
+    o = _get_varint(b, o, end, tmp)
+    if o < 0 or tmp[0] < 8 or tmp[0] > 0xFFFFFFFF:
+        return -1
+    return o
+
+
+@kernel
 def _put_f64(b, o, x, scratch):
     d = scratch.view(np.float64)
     d[0] = x
@@ -206,7 +216,7 @@ def _pb_value(b, o, end, typ, tmp, scratch, out, j):
     kind = -1
     v = 0.0
     while o < end:
-        o = _get_varint(b, o, end, tmp)
+        o = _get_tag(b, o, end, tmp)
         if o < 0:
             return C.R_ENCODING
         field = tmp[0] >> 3
@@ -249,7 +259,7 @@ def _pb_timestamp(b, o, end, tmp, meta):
     has_sec = False
     has_nsec = False
     while o < end:
-        o = _get_varint(b, o, end, tmp)
+        o = _get_tag(b, o, end, tmp)
         if o < 0:
             return C.R_ENCODING
         field = tmp[0] >> 3
@@ -287,7 +297,7 @@ def _pb_sample(b, o, end, n_expected, types, out, meta, tmp, scratch):
     count = 0
     first_bad = C.OK
     while o < end:
-        o = _get_varint(b, o, end, tmp)
+        o = _get_tag(b, o, end, tmp)
         if o < 0:
             return C.R_ENCODING
         field = tmp[0] >> 3
@@ -337,7 +347,7 @@ def decode_protobuf(b, nbytes, n_expected, types, vals, meta, scratch, tmp):
     m = 0
     cap = vals.shape[0]
     while o < nbytes:
-        o = _get_varint(b, o, nbytes, tmp)
+        o = _get_tag(b, o, nbytes, tmp)
         if o < 0:
             return C.R_ENCODING, m
         field = tmp[0] >> 3
