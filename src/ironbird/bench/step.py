@@ -275,6 +275,12 @@ def record_trace(params, sc):
     out = model.run(inputs)
     c = model.coefficients
     t_ds = out[:, L.Y_F] * c[L.C_LEADK]
+    if model.flags[L.F_ELASTIC] != 0:  # the elastic rod stop loads the screw too (core.step)
+        th = out[:, L.Y_THETA]
+        pen = np.where(
+            th > c[L.C_THMAX], th - c[L.C_THMAX], np.where(th < c[L.C_THMIN], th - c[L.C_THMIN], 0.0)
+        )
+        t_ds = np.where(pen != 0.0, t_ds + c[L.C_KSTOP_R] * pen, t_ds)
     t_load = inputs[:, L.IN_MOTOR_LOAD]
     eff = 1.0 - inputs[:, L.IN_EFFICIENCY_LOSS]
     brake = (model.flags[L.F_STOPS] != 0) & (inputs[:, L.IN_BRAKE_RELEASE] < 0.5)

@@ -7,7 +7,11 @@ mechanical degree of freedom (rotor, surface) updates its speed from the torques
 step and then its position from the new speed (semi-implicit Euler, the usual real-time choice:
 still explicit, but it keeps the undamped structural mode bounded).  Functional constraints --
 Karnopp sticking, the engaged brake, endstops, a blocked or speed-imposed rotor -- reset the speed
-integrators as the paper does (sections 4.2, 5.2, 5.3).
+integrators as the paper does (sections 4.2, 5.2, 5.3).  From the full level on (``F_ELASTIC``) the
+endstops are elastic instead: a spring-damper past each stop, the spring explicit and the damper
+implicit (``physics.endstops.integrate_elastic``, stable for omega_c dt < 2 at any damping), and the
+rod compliance k_t is in series with the screw's axial compliance (coefficients C_KT, C_BT and the
+stop coefficients from ``sim.coefficients.drivetrain``; docs/model.md).
 
 The fidelity level is a set of runtime flags ``fl`` (``layout.F_*``), constant during a run, so the
 branches they guard are perfectly predicted and a disabled feature costs a compare per step; there
@@ -162,7 +166,8 @@ def guard(x, ks, y, c, theta0, beta0, xs0):
 
 @kernel
 def stored_energy(x, c, fl):
-    """Kinetic + magnetic + elastic + cogging potential energy [J] of state x."""
+    """Kinetic + magnetic + elastic (compliance and, at F_ELASTIC, the stops' k d^2 / 2) + cogging
+    potential energy [J] of state x."""
     w = x[L.S_OMEGA_M]
     ws = x[L.S_OMEGA_S]
     e = 0.5 * c[L.C_JE] * w * w + 0.5 * c[L.C_JS] * ws * ws
