@@ -10,7 +10,7 @@ LOWEST_BIN := $(LOWEST_VENV)/bin
 LOWEST := .ci/constraints-lowest.txt
 PYTEST_ARGS ?=
 
-.PHONY: demo test test-fast test-lowest lint format typecheck check bench clean
+.PHONY: demo test test-fast test-lowest lint docs format typecheck check bench bench-memory clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -45,6 +45,12 @@ lint: $(BIN)/python
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 
+# the user guide and API reference (mkdocs.yml): docs/*.md, the docstrings (mkdocstrings), the
+# tutorials; every warning (a broken link, a missing page, a bad docstring reference) is an error
+docs: $(BIN)/python
+	$(BIN)/python -m pip install -q -e '.[docs]'
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
+
 typecheck: $(BIN)/python
 	$(BIN)/python -m pip install -q -e '.[lint]'
 	$(BIN)/mypy
@@ -55,11 +61,17 @@ format: $(BIN)/python
 	$(BIN)/ruff check --fix .
 	$(BIN)/ruff format .
 
-check: lint test
+check: lint docs test
 
 bench: $(BIN)/python
 	$(BIN)/python -m pip install -q -e .
 	$(BIN)/ironbird bench --plot bench.png
 
 clean:
-	rm -rf $(VENV) $(LOWEST_VENV) build src/*.egg-info
+	rm -rf $(VENV) $(LOWEST_VENV) build site src/*.egg-info
+
+# peak memory of a 1 h run recorded at 1 kHz and of 60 s at the full rate (GNU time: apt-get
+# install time); a benchmark, not a test: docs/files.md has the figures
+bench-memory: $(BIN)/python
+	$(BIN)/python -m pip install -q -e .
+	$(BIN)/python benchmarks/long_run_memory.py

@@ -4,8 +4,9 @@ The controller is digital in reality, so it is the real-time model's own EACU
 (``ironbird.core.physics.eacu``, called here on this model's state arrays, full level): setpoint
 sampling at 200 Hz, position P-I at 500 Hz, speed P-I at 1.5 kHz behind the anti-alias biquad (run
 every current-loop sample) and the smoothing filter, dq current P-I at 12 kHz with
-back-EMF/decoupling feedforward and conditional integration while the inverter limit is active, the
-hexagon limit, the brake inhibit. It reuses the pure kernels of
+back-EMF/decoupling feedforward and field weakening, the hard current limit on the measured speed,
+conditional integration while a limit is active, the voltage limit |v_dq| <= m V_dc/sqrt(3), the
+brake inhibit. It reuses the pure kernels of
 ``ironbird.core.physics.controller``/``sensors``/``motor``/``inverter``. What differs is its input:
 the ADC samples the *sensor outputs* (LVDT demodulator, resolver tracking loop, current sensors),
 not the true states, with the same quantisation and PRBS noise (drawn in the same order, so a hifi
@@ -20,16 +21,33 @@ from ironbird.core.physics.eacu import (
     cascade,
     current_demand,
     current_integrate,
+    limit_current,
     sample_clock,
     speed_feedback,
 )
-from ironbird.core.physics.inverter import limit_hexagon
+from ironbird.core.physics.inverter import limit_circle
 from ironbird.core.physics.motor import inverse_park, park
 from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.hifi import layout as H
 
 # positions of the inputs in the index array ``ii`` (built from layout.INPUT_NAMES by name)
-I_MODE, I_POS, I_SPD, I_CUR, I_BRAKE, I_HINGE, I_TLOAD, I_ROTOR, I_WIMP, I_MAGDEG, I_EFF = range(11)
+(
+    I_MODE,
+    I_POS,
+    I_SPD,
+    I_CUR,
+    I_BRAKE,
+    I_HINGE,
+    I_TLOAD,
+    I_ROTOR,
+    I_WIMP,
+    I_MAGDEG,
+    I_EFF,
+    I_ECC,
+    I_TTS,
+    I_SWITCH,
+    I_BKF,
+) = range(15)
 INPUT_KEYS = (
     "mode",
     "position_cmd_m",
@@ -42,6 +60,10 @@ INPUT_KEYS = (
     "imposed_speed_rad_s",
     "magnet_degradation",
     "efficiency_loss",
+    "eccentricity",
+    "tts_onset",
+    "switch_open",
+    "backlash_fault",
 )
 
 
@@ -72,10 +94,10 @@ def eacu_sample(y, u, ii, c, cs, ks, q, ideal):
     theta_m = y[H.Y_THN] + y[H.Y_PHI]
     if ideal:
         x_s, w_s, th_s = y[H.Y_THN] * lead_k, y[H.Y_W], theta_m
-        ia_s, ib_s = y[H.Y_IA], y[H.Y_IB]
+        ia_s, ib_s, ic_s = y[H.Y_IA], y[H.Y_IB], y[H.Y_IC]
     else:
         x_s, w_s, th_s = y[H.Y_XL], y[H.Y_WR], theta_m - y[H.Y_EPS]
-        ia_s, ib_s = y[H.Y_ISA], y[H.Y_ISB]
+        ia_s, ib_s, ic_s = y[H.Y_ISA], y[H.Y_ISB], y[H.Y_ISC]
     lsb = c[L.C_LVDT_LSB]
     x_meas = quantize(x_s + amp * n_l * lsb, lsb)
     lsb = c[L.C_SPD_LSB]
@@ -86,7 +108,10 @@ def eacu_sample(y, u, ii, c, cs, ks, q, ideal):
     lsb = c[L.C_CUR_LSB]
     ia_m = quantize(ia_s + amp * n_a * lsb, lsb)
     ib_m = quantize(ib_s + amp * n_b * lsb, lsb)
-    id_m, iq_m, _ = park(ia_m, ib_m, -ia_m - ib_m, cos_m, sin_m)
+    # a floating star: two sensors suffice (i_c = -i_a - i_b); with the common node connected
+    # (EMTTS) the third phase sensor is read, so the zero sequence stays out of dq control
+    ic_m = quantize(ic_s, lsb) if y[H.Y_TTS] > 0.0 else -ia_m - ib_m
+    id_m, iq_m, _ = park(ia_m, ib_m, ic_m, cos_m, sin_m)
     cs[H.CS_X_MEAS] = x_meas
     cs[H.CS_W_MEAS] = w_meas
     cs[H.CS_ID_M] = id_m
@@ -103,15 +128,15 @@ def eacu_sample(y, u, ii, c, cs, ks, q, ideal):
         ks[H.KS_ISAT] += 1
         status |= L.ST_ISAT
     vd_c, vq_c, e_d, e_q = current_demand(cs, H.CS_EACU, c, id_m, iq_m, w_fb, True)
-    va_c, vb_c, vc_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
-    kv, vsat = limit_hexagon(va_c, vb_c, vc_c, c[L.C_VMAX] * 1.7320508075688772)
-    q[H.Q_VA] = kv * va_c
-    q[H.Q_VB] = kv * vb_c
-    q[H.Q_VC] = kv * vc_c
+    vd_c, vq_c, ilim = limit_current(c, vd_c, vq_c, id_m, iq_m, w_meas, True)
+    if ilim:
+        status |= L.ST_ISAT
+    vd_c, vq_c, vsat = limit_circle(vd_c, vq_c, c[L.C_VMAX])
+    q[H.Q_VA], q[H.Q_VB], q[H.Q_VC] = inverse_park(vd_c, vq_c, cos_m, sin_m)
     if vsat:
         ks[H.KS_VSAT] += 1
         status |= L.ST_VSAT
-    else:
+    elif not ilim:
         current_integrate(cs, H.CS_EACU, c, e_d, e_q, True)
     ks[H.KS_STEPS] += 1
     return status

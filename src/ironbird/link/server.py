@@ -215,6 +215,14 @@ def gather_outputs(vals, kind, row, col, Y, SY, G):
             vals[i] = G[col[i]]
 
 
+@kernel
+def tx_frame(b, vals, kind, row, col, types, Y, SY, G, scratch, source, seq, sec, nsec):
+    """Gather (``gather_outputs``) and encode one villas.binary message; returns its size (the
+    one-sample binary path in one call, for other programs and ``tests/core/test_jit.py``)."""
+    gather_outputs(vals, kind, row, col, Y, SY, G)
+    return C.encode_frame(b, vals, types, vals.shape[0], scratch, C.TYPE_DATA, source, seq, sec, nsec)
+
+
 # ---- addresses ----------------------------------------------------------------------------------------
 def parse_address(text: str, option: str) -> tuple[str, int]:
     """HOST:PORT or [IPv6]:PORT -> (numeric host, port); InputError naming the option."""
@@ -420,7 +428,7 @@ class LinkServer:
 
     # -- setup ----------------------------------------------------------------------------------------
     def _warm(self) -> None:
-        FM.warm()
+        FM.warm((self.format,))
         m = self.map
         rt = self.runtime
         scatter_inputs(self.pending[:0], m.in_kind[:0], m.in_row[:0], m.in_col[:0], rt.batch.U, rt.servos.U)
@@ -688,15 +696,26 @@ class ServeReport:
         r = s["malformed_reasons"]
         bad = ", ".join(f"{k} {v}" for k, v in r.items() if v) or "none"
         age = s["input_age_us"]
+        if s["format"] == C.FORMAT_NAME and s["vectorize"] == 1:  # sizes exact
+            head = (
+                f"link {s['bind']} <-> peer {s['peer']}: {s['inputs']} inputs ({s['input_bytes']} B), "
+                f"{s['outputs']} outputs ({s['output_bytes']} B) per frame"
+            )
+            sent = "output frames sent"
+        else:
+            head = (
+                f"link {s['bind']} <-> peer {s['peer']}, {s['format']}: {s['inputs']} inputs "
+                f"(<= {s['input_bytes']} B), {s['outputs']} outputs (<= {s['output_bytes']} B) per "
+                f"sample, {s['vectorize']} output sample(s) per datagram"
+            )
+            sent = "output datagrams sent"
         lines = [
-            f"link {s['bind']} <-> peer {s['peer']}, {s['format']}: {s['inputs']} inputs "
-            f"(<= {s['input_bytes']} B), {s['outputs']} outputs (<= {s['output_bytes']} B) per sample, "
-            f"{s['vectorize']} output sample(s) per datagram",
+            head,
             f"  input frames: received {s['received']} (applied {s['applied']}, superseded "
             f"{s['superseded']}), lost {s['lost']}, late {s['late']}; sequence "
             f"{s['first_sequence']}..{s['last_sequence']}",
             f"  dropped: malformed {s['malformed']} ({bad}), foreign {s['foreign']}; resyncs {s['resyncs']}",
-            f"  output datagrams sent {s['sent']} (errors {s['send_errors']})",
+            f"  {sent} {s['sent']} (errors {s['send_errors']})",
             f"  peer timeout {s['timeout_s'] * 1e3:g} ms ({s['timeout_frames']} frames): safe state "
             f"'{s['safe_state_mode']}' entered {s['safe_entries']} time(s), {s['safe_frames']} frames;"
             f" state now {s['state']}",
