@@ -303,6 +303,29 @@ def _supply_voltage_parameter(ps, level, c_base):
     spec = load_schema()["supply.voltage_v"]
     v0 = ps["supply.voltage_v"]
     m = ps["inverter.max_modulation"]
+    # the voltage's other coefficients (sim/coefficients.py), in its operation order:
+    # v_err = V t_dead f_pwm + V_f, dev_share = V_f / v_err, v_fw = share m V / sqrt(3) (or 1e300)
+    inv = {}
+    if hasattr(L, "C_VERR"):
+        inv = {
+            "td": ps["inverter.dead_time_s"],
+            "fpwm": ps["inverter.pwm_frequency_hz"],
+            "vf": ps["inverter.device_drop_v"],
+            "fw": bool(ps["controller.field_weakening"]),
+            "share": ps["controller.field_weakening_voltage_share"],
+        }
+
+    def recompute(expect, v):
+        expect[L.C_VDC] = v
+        expect[L.C_VMAX] = m * v / math.sqrt(3.0)
+        expect[L.C_INV_VDC] = 1.0 / v
+        if inv:
+            v_err = v * inv["td"] * inv["fpwm"] + inv["vf"]
+            expect[L.C_VERR] = v_err
+            expect[L.C_DEVSHARE] = inv["vf"] / v_err if v_err > 0.0 else 0.0
+            if inv["fw"]:
+                expect[L.C_VFW] = inv["share"] * m * v / math.sqrt(3.0)
+
     for v in (0.8 * v0, 1.1 * v0):
         v = float(np.clip(v, spec.min, spec.max))
         try:
@@ -310,19 +333,25 @@ def _supply_voltage_parameter(ps, level, c_base):
         except ValueError:
             continue
         expect = c_base.copy()
-        expect[L.C_VDC] = v
-        expect[L.C_VMAX] = m * v / math.sqrt(3.0)
-        expect[L.C_INV_VDC] = 1.0 / v
+        recompute(expect, v)
         if not np.array_equal(c, expect):
-            changed = [L.COEFFS[i] if i < len(L.COEFFS) else str(i) for i in np.nonzero(c != c_base)[0]]
+            changed = [L.COEFFS[i] if i < len(L.COEFFS) else str(i) for i in np.nonzero(c != expect)[0]]
             return None, (
-                "supply.voltage_v enters other coefficients than v_dc, v_max, inv_vdc: " + ", ".join(changed)
+                "supply.voltage_v enters coefficients the FMU does not recompute: " + ", ".join(changed)
             )
     apply = [
         f"    c[{L.C_VDC}] = p[0];",
         f"    c[{L.C_VMAX}] = {_c_double(m)} * p[0] / sqrt(3.0);",
         f"    c[{L.C_INV_VDC}] = 1.0 / p[0];",
     ]
+    if inv:
+        apply += [
+            f"    c[{L.C_VERR}] = p[0] * {_c_double(inv['td'])} * {_c_double(inv['fpwm'])}"
+            f" + {_c_double(inv['vf'])};",
+            f"    c[{L.C_DEVSHARE}] = c[{L.C_VERR}] > 0.0 ? {_c_double(inv['vf'])} / c[{L.C_VERR}] : 0.0;",
+        ]
+        if inv["fw"]:
+            apply.append(f"    c[{L.C_VFW}] = {_c_double(inv['share'])} * {_c_double(m)} * p[0] / sqrt(3.0);")
     return {
         "name": "supply_voltage_v",
         "key": "supply.voltage_v",
@@ -330,7 +359,10 @@ def _supply_voltage_parameter(ps, level, c_base):
         "start": float(v0),
         "min": float(spec.min),
         "max": float(spec.max),
-        "description": spec.meaning + " (recomputes v_dc, v_max, 1/v_dc at fmi2ExitInitializationMode)",
+        "description": spec.meaning
+        + " (recomputes v_dc, v_max, 1/v_dc"
+        + (", the dead-time error and the field-weakening threshold" if inv else "")
+        + " at fmi2ExitInitializationMode)",
         "apply": apply,
     }, "ok"
 
