@@ -170,8 +170,9 @@ def fmu_table() -> str:
             "parameter (fixed)",
             f"`supply_voltage_v` [V], {_range(volts.min, volts.max)} V: set before "
             "`fmi2ExitInitializationMode` / `fmi3ExitInitializationMode`, which recomputes the "
-            "three coefficients it enters "
-            "(`v_dc`, `v_max = max_modulation·V/√3`, `1/v_dc`) at no per-step cost.  The exporter "
+            "coefficients it enters (`v_dc`, `v_max = max_modulation·V/√3`, `1/v_dc`, the "
+            "inverter's `v_err = V t_dead f_pwm + V_f`, `dev_share`, `v_fw`) at no per-step cost.  "
+            "The exporter "
             "checks against `build_coefficients` that the recomputed vector equals, bit for bit, "
             "the one of the parameter set with that voltage; if a future model makes the voltage "
             "enter other coefficients, the parameter is left out (with a warning).",

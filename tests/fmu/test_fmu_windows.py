@@ -1,7 +1,9 @@
 """The Windows x86-64 binaries of the FMU (``binaries/win64``, ``binaries/x86_64-windows``): the
 kernel compiled for ``x86_64-pc-windows-gnu`` by llvmlite, linked by MinGW-w64 into a DLL that
 imports only the Windows C runtime; run for real by a Windows host (fmi2_host.c / fmi3_host.c
-built with MinGW-w64) under Wine, 10,000 doSteps equal to the Linux binary's bit for bit.
+built with MinGW-w64) under Wine, 10,000 doSteps equal to the Linux binary's up to the libm
+difference (MinGW-w64's tanh, sincos, exp vs glibc's: bounded; docs/fmu.md), the FMI 2.0 and 3.0
+DLLs bit for bit equal.
 
 The tools are Debian's ``gcc-mingw-w64-x86-64`` and ``wine`` / ``wine64`` (.ci/run installs them).
 Without them the tests skip with the reason, except in CI (``CI`` set), where they fail: there
@@ -156,7 +158,7 @@ def _reference_trace(level="full"):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("v", [2, 3])
-def test_a_windows_host_under_wine_runs_10000_dosteps_bit_for_bit_as_linux(windows_fmus, wine, tmp_path, v):
+def test_a_windows_host_under_wine_runs_10000_dosteps_as_linux(windows_fmus, wine, tmp_path, v):
     unzipdir, token, _ = windows_fmus[v]
     exe = build.compile_host(tmp_path / f"fmi{v}_host.exe", v, "windows")
     host = build.compile_host(tmp_path / f"fmi{v}_host", v)
@@ -178,18 +180,30 @@ def test_a_windows_host_under_wine_runs_10000_dosteps_bit_for_bit_as_linux(windo
     )
     assert check["a_repeat_identical"] is True
     assert check == run(linux_cmd)
-    # every output after every one of 10,000 doSteps: Windows DLL == Linux .so == in-process
+    # every output after every one of 10,000 doSteps: the Linux .so equals the in-process model
+    # bit for bit; the DLL runs the same machine code but MinGW-w64's libm (tanh of the inverter's
+    # sign smoothing, sincos, exp), which differs from glibc's by an ulp now and then: bounded
     run([*wine_cmd, "trace", tmp_path / "win.bin"], wine)
     run([*linux_cmd, "trace", tmp_path / "linux.bin"])
     win = np.fromfile(tmp_path / "win.bin").reshape(-1, L.N_OUTPUTS)
     linux = np.fromfile(tmp_path / "linux.bin").reshape(-1, L.N_OUTPUTS)
     assert win.shape == (STEPS, L.N_OUTPUTS)
-    differ = np.nonzero(win.view(np.uint64) != linux.view(np.uint64))
-    assert differ[0].size == 0, (
-        f"{differ[0].size} values differ, first at doStep {differ[0][0]} output "
-        f"{L.OUTPUT_NAMES[differ[1][0]]}: max |diff| {np.max(np.abs(win - linux)):.3g}"
-    )
     assert linux.tobytes() == _reference_trace().tobytes()
+    differ = win.view(np.uint64) != linux.view(np.uint64)
+    peak = np.abs(linux).max(axis=0)
+    worst = np.abs(win - linux).max(axis=0) / np.where(peak > 0, peak, 1.0)
+    print(
+        f"fmi{v}: {differ.sum()} of {differ.size} values differ from Linux, worst "
+        f"{worst.max():.3g} of the peak ({L.OUTPUT_NAMES[int(np.argmax(worst))]})",
+        file=sys.stderr,
+    )
+    assert worst.max() <= 1e-9, worst.max()
+    for k in (L.Y_FMODE, L.Y_STATUS):
+        assert np.array_equal(win[:, k], linux[:, k])
+    np.save(tmp_path.parent / f"wine_trace_fmi{v}.npy", win)
+    other = tmp_path.parent / f"wine_trace_fmi{5 - v}.npy"
+    if other.exists():  # the FMI 2.0 and 3.0 DLLs of one model: equal bit for bit
+        assert np.load(other).tobytes() == win.tobytes()
     assert np.ptp(win[:, L.Y_XR]) > 9e-4  # the rod followed the +-0.5 mm square wave
 
 
@@ -199,8 +213,9 @@ def test_the_exact_kinematics_level_differs_only_by_the_libm_bound(mingw, wine, 
     step (every other level uses the polynomial, and the electrical angles use the kernel's own
     ``core/trig.py``): there the DLL's libm, MinGW-w64's x87 ``sincos`` (linked into the DLL from
     libmingwex, so the same on Windows and Wine), differs from glibc's by an ulp now and then.
-    Measured: the traces part from doStep 134 on, by at most 2.1e-12 of an output's peak
-    (friction torque; 7e-14 for the others); the discrete outputs stay equal.  Bound: 1e-10."""
+    Measured before the inverter's tanh (which differs on every level from full on): the traces
+    part from doStep 134 on, by at most 2.1e-12 of an output's peak (friction torque); the
+    discrete outputs stay equal.  Bound: 1e-10."""
     from fmpy import read_model_description
 
     path = export("reference", fmi=2, windows=True)
