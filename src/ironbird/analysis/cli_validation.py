@@ -175,6 +175,13 @@ def register(subparsers) -> None:
         help="sensor-noise bootstrap replicates (model runs) for the intervals; 0: block bootstrap only",
     )
     s.add_argument(
+        "--passes",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run the stage sequence N times, each from the last result (the stages are coupled)",
+    )
+    s.add_argument(
         "--window",
         action="append",
         metavar="SCENARIO=T0:T1",

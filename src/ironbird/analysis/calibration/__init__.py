@@ -252,36 +252,23 @@ def _unit_of(records, sig):
     return "1"
 
 
-def calibrate(
+def _one_pass(
+    records,
+    stages,
     data,
-    stages=ORDER,
-    params=None,
-    out=None,
-    scenario=None,
-    parameters=None,
-    offsets=(),
-    delays=(),
-    n_boot=400,
-    fit_unidentifiable=False,
-    report_dir=None,
-    validate=(),
-    progress=None,
-    n_noise=100,
-    refine=False,
-    windows=None,
-) -> dict:
-    """Run the requested stages in the paper's order on the records in ``data`` (see
-    :func:`load_data`); write the calibrated parameter file to ``out`` and the report to
-    ``report_dir`` (if given); ``validate``: held-out scenarios to validate the result on
-    against the hifi model (in the report)."""
-    from ironbird.params import load_params
-
-    ps0 = load_params(params) if params is None or isinstance(params, (str, Path)) else params
-    stages = stage_names(stages)
-    records = load_data(data, scenario)
-    chosen = _check_parameters(parameters, ps0, stages) if parameters else {}
-    ps = ps0
-    rep: dict = {"stages": [], "start_params": str(ps0.source)}
+    parameters,
+    chosen,
+    ps,
+    rep,
+    offsets,
+    delays,
+    n_boot,
+    fit_unidentifiable,
+    progress,
+    n_noise,
+    refine,
+    windows,
+):
     for st in stages:
         mine = [(sc, r) for sc, r in records if SCENARIO_STAGE.get(sc) == st]
         if not mine:
@@ -309,6 +296,63 @@ def calibrate(
             windows=windows,
         )
         rep["stages"].append(r)
+    return ps
+
+
+def calibrate(
+    data,
+    stages=ORDER,
+    params=None,
+    out=None,
+    scenario=None,
+    parameters=None,
+    offsets=(),
+    delays=(),
+    n_boot=400,
+    fit_unidentifiable=False,
+    report_dir=None,
+    validate=(),
+    progress=None,
+    n_noise=100,
+    refine=False,
+    windows=None,
+    passes=1,
+) -> dict:
+    """Run the requested stages in the paper's order on the records in ``data`` (see
+    :func:`load_data`); write the calibrated parameter file to ``out`` and the report to
+    ``report_dir`` (if given); ``validate``: held-out scenarios to validate the result on
+    against the hifi model (in the report)."""
+    from ironbird.params import load_params
+
+    ps0 = load_params(params) if params is None or isinstance(params, (str, Path)) else params
+    stages = stage_names(stages)
+    records = load_data(data, scenario)
+    chosen = _check_parameters(parameters, ps0, stages) if parameters else {}
+    ps = ps0
+    rep: dict = {"stages": [], "start_params": str(ps0.source), "passes": passes}
+    # the stages are coupled (the speed loop drives the surface, so it sees the load parameters of
+    # the structural stage): a second pass starts every stage from the first pass's result
+    for k in range(passes):
+        if k:
+            _say(progress, f"[calibrate] pass {k + 1} of {passes}")
+            rep["stages"] = []
+        ps = _one_pass(
+            records,
+            stages,
+            data,
+            parameters,
+            chosen,
+            ps,
+            rep,
+            offsets,
+            delays,
+            n_boot,
+            fit_unidentifiable,
+            progress,
+            n_noise,
+            refine,
+            windows,
+        )
     rep["params"] = ps
     rep["start"] = ps0
     if out is not None:

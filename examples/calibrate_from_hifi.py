@@ -1,0 +1,70 @@
+"""Calibrate the real-time model from high-fidelity records: the worked example of the README.
+
+1. The high-fidelity model (ironbird.hifi: dead time on, the sensor chain's +-2 LSB PRBS noise on)
+   makes the reference records of the first two stages (current_loop, speed_loop) and of a
+   held-out scenario (position_loop, not used in the fit) -- what
+   ``ironbird simulate SCENARIO --model hifi --set sensors.noise_enabled=true --out F.parquet``
+   writes.
+2. A start parameter set: every electrical and mechanical parameter of the stages 30 % off
+   (alternating signs).
+3. ``calibrate``: identifiability, fit, intervals, residuals per stage, the held-out validation
+   and the report with the before/after overlays (DIR/report/calibration.md and .html).
+
+The same from the command line:
+
+    N="--set sensors.noise_enabled=true --set sensors.noise_seed=1234567891 --set hifi.rtol=1e-5"
+    ironbird simulate current_loop --model hifi $N --out ref/current_loop.parquet
+    ironbird simulate speed_loop --model hifi $N --out ref/speed_loop.parquet
+    ironbird simulate position_loop --model hifi $N --out held/position_loop.parquet
+    ironbird calibrate ref --stages electrical,mechanical --params start.toml --validate held \\
+        --out calibrated.toml --report report
+
+Argument: the output folder (default ./calibrate_from_hifi).
+"""
+
+import sys
+from pathlib import Path
+
+from ironbird.analysis.calibration import STAGES, calibrate, format_calibration
+from ironbird.hifi import simulate_hifi
+from ironbird.params import load_params
+
+OUT = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("calibrate_from_hifi")
+OUT.mkdir(parents=True, exist_ok=True)
+
+truth = load_params(None, ["sensors.noise_enabled=true", "sensors.noise_seed=1234567891", "hifi.rtol=1e-5"])
+records = []
+for scenario in ("current_loop", "speed_loop", "position_loop"):
+    print(f"hifi {scenario} ...", flush=True)
+    records.append((scenario, simulate_hifi(scenario, truth)))
+fit_records, held_out = records[:2], records[2:]
+
+names = [n for st in ("electrical", "mechanical") for n in STAGES[st].parameters(truth)]
+start = truth.with_overrides(
+    [f"{n}={min(truth[n] * (1.3 if k % 2 == 0 else 0.7), truth.spec(n).max)!r}" for k, n in enumerate(names)]
+)
+(OUT / "start.toml").write_text(start.to_toml(), encoding="utf-8")
+
+rep = calibrate(
+    fit_records,
+    stages="electrical,mechanical",
+    params=start,
+    out=OUT / "calibrated.toml",
+    n_noise=10,
+    validate=held_out,
+    report_dir=OUT / "report",
+    progress=sys.stderr,
+)
+print(format_calibration(rep))
+print()
+print(f"{'parameter':40s} {'truth':>11s} {'start':>11s} {'calibrated':>11s} {'error':>8s}  verdict")
+for st in rep["stages"]:
+    for p in st["parameters"]:
+        if ":" in p["name"]:
+            continue
+        t = truth[p["name"]]
+        v = p["value"] if p["fitted"] else p["initial"]
+        print(
+            f"{p['name']:40s} {t:11.5g} {p['initial']:11.5g} {v:11.5g} {100 * (v / t - 1):+7.2f} %  "
+            f"{p['verdict']}{'' if p['fitted'] else ' (kept)'}"
+        )

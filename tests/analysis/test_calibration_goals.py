@@ -1,0 +1,60 @@
+"""The issue's goals on hifi records: from every parameter 30 % off, on high-fidelity records with
+the PRBS sensor noise and the inverter dead time on, R, L_d, L_q, psi within 3 %, J_e within 5 %,
+the friction parameters within 10 % where identifiable, and the calibrated real-time model
+meeting the validation goals on a scenario not used in the fit (position_loop).
+
+NOT MET YET (strict xfail, so that this fails once it passes and the marker must go): measured on
+this branch (reference set, seed 1234567891), the hifi and the real-time current loops differ by
+more than any parameter can absorb: after the 1000 rpm step of current_loop the hifi q current
+dips to -4.49 A, the real-time one to -2.88 A with the true parameters, and the real-time model
+has no dead-time voltage yet (issue 14, branch inverter: the electrical stage picks up its
+``inverter.*dead*/*drop*`` parameter as soon as the schema has one).  Fitted: R -49 %, L_q
++22 %, psi +7 % (dead time on); R -93 % with the dead time off.  On speed_loop J_e comes within
+3.1 % but the Table 3 friction parameters do not (T_NLD -97 %, T_NDB -99 %).
+"""
+
+import pytest
+
+from ironbird.analysis.calibration import STAGES, calibrate
+from ironbird.params import load_params
+
+TRUE = load_params(None, ["sensors.noise_enabled=true", "sensors.noise_seed=1234567891", "hifi.rtol=1e-5"])
+TOL = {
+    "motor.resistance_ohm": 0.03,
+    "motor.d_inductance_h": 0.03,
+    "motor.q_inductance_h": 0.03,
+    "motor.flux_linkage_wb": 0.03,
+    "motor.ema_inertia_kg_m2": 0.05,
+}
+FRICTION_TOL = 0.10
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="hifi/real-time current-loop mismatch and no real-time dead time yet",
+)
+def test_goals_on_hifi_records_from_30_percent_off():
+    from ironbird.hifi import simulate_hifi
+
+    records = [(sc, simulate_hifi(sc, TRUE)) for sc in ("current_loop", "speed_loop")]
+    held_out = [("position_loop", simulate_hifi("position_loop", TRUE))]
+    names = [n for st in ("electrical", "mechanical") for n in STAGES[st].parameters(TRUE)]
+    start = TRUE.with_overrides(
+        [
+            f"{n}={min(TRUE[n] * (1.3 if k % 2 == 0 else 0.7), TRUE.spec(n).max)!r}"
+            for k, n in enumerate(names)
+        ]
+    )
+    rep = calibrate(records, stages="electrical,mechanical", params=start, n_noise=0, validate=held_out)
+    got = rep["params"]
+    errors = {n: got[n] / TRUE[n] - 1.0 for n in names}
+    for n, tol in TOL.items():
+        assert abs(errors[n]) <= tol, errors
+    for st in rep["stages"]:
+        for p in st["parameters"]:
+            if p["name"] not in TOL and p["verdict"] == "identifiable":
+                assert abs(errors[p["name"]]) <= FRICTION_TOL, errors
+    for v in rep["validation"]:
+        assert all(s["pass"] for s in v["signals"]), v["signals"]
