@@ -166,6 +166,7 @@ def test_demo_json_and_report(tmp_path):
     assert set(summary) == {
         "format",
         "vectorize",
+        "ironbird_version",
         "frames_sent",
         "frames_received",
         "lost",
