@@ -2,14 +2,15 @@
 
 Each record is the real-time model's current_loop (10 ms, the cheapest stage) with the sensor
 chain's PRBS noise on (+-2 LSB on every ADC, a different well-mixed 31-bit seed per record) and
-12-bit quantisation; the truth is the reference motor.  Each fit starts from the four electrical
-parameters perturbed by a random factor in [0.9, 1.1] and knows nothing of the record's noise
-sequence.  Over the records, the 95 % interval of every identifiable parameter must contain the
-truth in 90-99 % of the cases (100 records: a count of 90 ... 99).
+12-bit quantisation; the truth is the reference motor. Each fit starts from the four electrical
+parameters perturbed by a random factor in [0.9, 1.1] (the inverter's dead time and device drop at
+their true values, not fitted) and knows nothing of the record's noise sequence. Over the records,
+the 95 % interval of every identifiable parameter must contain the truth in 90-99 % of the cases
+(100 records: a count of 90 ... 99).
 
-The figures of a run: ``pytest -s`` prints them (and a failure shows them); the Jacobian
-interval of the former calibrate is counted beside it and must fall short, which is what the
-bootstrap fixes.
+The figures of a run: ``pytest -s`` prints them (and a failure shows them); the Jacobian interval
+of the former calibrate is counted beside it and must fall short, which is what the bootstrap
+fixes.
 """
 
 import numpy as np
@@ -37,7 +38,9 @@ def test_95_percent_intervals_cover_the_truth_in_90_to_99_percent_of_records():
             "current_loop", TRUE.with_overrides(["sensors.noise_enabled=true", f"sensors.noise_seed={seed}"])
         )
         start = TRUE.with_overrides([f"{n}={float(TRUE[n] * rng.uniform(0.9, 1.1))!r}" for n in NAMES])
-        rep, _ = fit_stage("electrical", [("current_loop", rec)], start, n_boot=200, n_noise=50)
+        rep, _ = fit_stage(
+            "electrical", [("current_loop", rec)], start, parameters=NAMES, n_boot=200, n_noise=50
+        )
         for p in rep["parameters"]:
             truth = TRUE[p["name"]]
             verdicts[p["name"]].add(p["verdict"])

@@ -188,8 +188,13 @@ def fit_stage(
         row = {"name": name, "verdict": verdict[name], "fitted": bool(mask[i])}
         if i < prob.n_p:
             row.update(unit=ps.unit(name), initial=float(prob.p0[i]), value=float(values[i]))
+
             # an interval end beyond the schema range is the range's end
-            conv = lambda z, i=i: float(prob.p0[i] * math.exp(min(max(z, blo[i]), bhi[i]) - 1.0))  # noqa: E731
+            def conv(z, i=i):
+                zz = np.zeros(prob.n_p)
+                zz[i] = min(max(z, blo[i]), bhi[i])
+                return float(prob.values(zz)[i])
+
         else:
             nu = prob.nuisance(x)
             kind, sig = name.split(":", 1)

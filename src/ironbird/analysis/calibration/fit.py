@@ -153,6 +153,13 @@ class Problem:
         hi = np.array([float(s.max) if s.max is not None else np.inf for s in specs])
         # keep the start strictly inside (a start on a bound has no room on one side)
         self.lo_p, self.hi_p = lo, hi
+        # a parameter that starts at 0 (a device drop of 0 V) cannot move in log space: it moves
+        # linearly, x = 1 + p / scale with scale = 1 % of its range (or 1 in its unit)
+        raw_lo = np.array([float(s.min) if s.min is not None else -np.inf for s in specs])
+        self.linear = self.p0 <= 0.0
+        span = np.where(np.isfinite(hi) & np.isfinite(raw_lo), hi - raw_lo, 100.0)
+        self.lin_scale = np.where(self.linear, 0.01 * span, 1.0)
+        self.lin_lo = raw_lo
         self.scenarios = [load_scenario(sc) for sc, _ in self.records]
         self.series: list[Series] = []
         for k, (_sc, rec) in enumerate(self.records):
@@ -210,15 +217,18 @@ class Problem:
         return np.concatenate([np.ones(self.n_p), np.zeros(len(self.offsets) + len(self.delays))])
 
     def bounds(self, names_mask=None):
-        lo = 1.0 + np.log(self.lo_p / self.p0)
-        hi = 1.0 + np.log(self.hi_p / self.p0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lo = np.where(self.linear, 1.0 + self.lin_lo / self.lin_scale, 1.0 + np.log(self.lo_p / self.p0))
+            hi = np.where(self.linear, 1.0 + self.hi_p / self.lin_scale, 1.0 + np.log(self.hi_p / self.p0))
         no, nd = len(self.offsets), len(self.delays)
         lo = np.concatenate([lo, np.full(no, -0.5), np.full(nd, -MAX_DELAY_S / DELAY_SCALE_S)])
         hi = np.concatenate([hi, np.full(no, 0.5), np.full(nd, MAX_DELAY_S / DELAY_SCALE_S)])
         return lo, hi
 
     def values(self, x) -> np.ndarray:
-        return self.p0 * np.exp(np.asarray(x[: self.n_p]) - 1.0)
+        z = np.asarray(x[: self.n_p], dtype=np.float64)
+        with np.errstate(over="ignore"):
+            return np.where(self.linear, (z - 1.0) * self.lin_scale, self.p0 * np.exp(z - 1.0))
 
     def nuisance(self, x) -> dict:
         no = len(self.offsets)

@@ -1,0 +1,53 @@
+"""The three stages in the paper's order on the real-time model's own records.
+
+Records: the real-time model (the truth is known exactly) on current_loop, speed_loop and
+position_loop with the sensor chain's PRBS noise on (+-2 LSB, 12-bit ADCs); the fit's model has no
+noise.  Start: every parameter of every stage 30 % off (alternating signs, clipped to the schema
+range).  Each stage fixes what the earlier ones found; a parameter found ``not`` identifiable is
+kept at its start value.  The electrical parameters and J_e must come within 5 % of the truth (and
+within 3 half-widths of their 95 % interval).
+
+Not asserted, because not met (measured on this branch, smooth final pass): the mechanical
+stage's friction parameters from a 30 % start land in another minimum of the poorly conditioned
+friction fit (condition number ~100, correlations up to 0.98): eta_i +15 %, T_NLD -18 %, T_NDB
+-10 %, pivot Coulomb +49 % (with the quantised second pass); a second pass of the whole sequence
+does not change that (eta_i +12.5 % after one and after two passes).
+"""
+
+import pytest
+
+from ironbird.analysis.calibration import ORDER, STAGES, calibrate
+from ironbird.params import load_params
+from ironbird.sim.simulate import simulate
+
+TRUE = load_params(None, ["sensors.noise_enabled=true", "sensors.noise_seed=1234567891"])
+RECOVERED = ("motor.resistance_ohm", "motor.d_inductance_h", "motor.q_inductance_h", "motor.flux_linkage_wb")
+
+
+@pytest.mark.slow
+def test_three_stages_in_order_recover_the_motor_and_the_inertia_from_30_percent_off():
+    records = [(sc, simulate(sc, TRUE)) for sc in ("current_loop", "speed_loop", "position_loop")]
+    names = [n for st in ORDER for n in STAGES[st].parameters(TRUE)]
+    start = TRUE.with_overrides(
+        [
+            f"{n}={min(TRUE[n] * (1.3 if k % 2 == 0 else 0.7), TRUE.spec(n).max)!r}"
+            for k, n in enumerate(names)
+        ]
+    )
+    rep = calibrate(records, params=start, n_noise=20, n_boot=100)
+    assert [st["stage"] for st in rep["stages"]] == list(ORDER)
+    rows = {p["name"]: p for st in rep["stages"] for p in st["parameters"]}
+    errors = {n: rows[n]["value"] / TRUE[n] - 1.0 for n in rows}
+    print("relative error per parameter:", errors)  # pytest -s shows them
+    for n, p in rows.items():
+        if p["verdict"] == "not":
+            assert not p["fitted"] and rep["params"][n] == start[n]
+    for n in RECOVERED:
+        p = rows[n]
+        assert p["verdict"] == "identifiable", (n, p["verdict"])
+        assert abs(errors[n]) <= 0.05, errors
+        assert abs(p["value"] - TRUE[n]) <= 1.5 * (p["ci95_high"] - p["ci95_low"]), (n, p)
+    assert abs(errors["motor.ema_inertia_kg_m2"]) <= 0.05, errors
+    # every stage lowered its cost, and the model after all three fits its records better
+    for st in rep["stages"]:
+        assert st["cost_after"] < st["cost_before"]
