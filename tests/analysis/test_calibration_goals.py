@@ -4,13 +4,13 @@ the friction parameters within 10 % where identifiable, and the calibrated real-
 meeting the validation goals on a scenario not used in the fit (position_loop).
 
 NOT MET YET (strict xfail, so that this fails once it passes and the marker must go): measured on
-this branch (reference set, seed 1234567891), the hifi and the real-time current loops differ by
-more than any parameter can absorb: after the 1000 rpm step of current_loop the hifi q current
-dips to -4.49 A, the real-time one to -2.88 A with the true parameters, and the real-time model
-has no dead-time voltage yet (issue 14, branch inverter: the electrical stage picks up its
-``inverter.*dead*/*drop*`` parameter as soon as the schema has one).  Fitted: R -49 %, L_q
-+22 %, psi +7 % (dead time on); R -93 % with the dead time off.  On speed_loop J_e comes within
-3.1 % but the Table 3 friction parameters do not (T_NLD -97 %, T_NDB -99 %).
+this branch after the inverter merge (the real-time model has the averaged dead time and device
+drop now; reference set, seed 1234567891, hifi rtol 1e-5), the electrical stage alone on the hifi
+current_loop from a 30 % start: R -5.4 %, L_q +4.9 %, psi +0.01 %, dead time -7.6 %, L_d -39 %
+(the d-axis transient after the 1000 rpm step differs: i_d residual 6 x the noise); dead time
+and device drop are correlated (both act as -V*sign(i)) and come out "weakly" identifiable.
+Before the merge: R -49 %, L_q +22 %.  On speed_loop the Table 3 friction parameters do not
+come within 10 % (T_NLD and T_NDB end near 0).
 """
 
 import pytest
@@ -33,7 +33,7 @@ FRICTION_TOL = 0.10
 @pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
-    reason="hifi/real-time current-loop mismatch and no real-time dead time yet",
+    reason="hifi/real-time mismatch: R -5.4 %, L_d -39 %, friction far off (measured, see docstring)",
 )
 def test_goals_on_hifi_records_from_30_percent_off():
     from ironbird.hifi import simulate_hifi
