@@ -64,7 +64,8 @@ for st in rep["stages"]:
             continue
         t = truth[p["name"]]
         v = p["value"] if p["fitted"] else p["initial"]
+        err = f"{100 * (v / t - 1):+7.2f} %" if t else f"{v - t:+.3g} {p['unit']}"
         print(
-            f"{p['name']:40s} {t:11.5g} {p['initial']:11.5g} {v:11.5g} {100 * (v / t - 1):+7.2f} %  "
+            f"{p['name']:40s} {t:11.5g} {p['initial']:11.5g} {v:11.5g} {err}  "
             f"{p['verdict']}{'' if p['fitted'] else ' (kept)'}"
         )

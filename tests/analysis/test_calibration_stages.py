@@ -37,7 +37,7 @@ def test_three_stages_in_order_recover_the_motor_and_the_inertia_from_30_percent
     rep = calibrate(records, params=start, n_noise=20, n_boot=100)
     assert [st["stage"] for st in rep["stages"]] == list(ORDER)
     rows = {p["name"]: p for st in rep["stages"] for p in st["parameters"]}
-    errors = {n: rows[n]["value"] / TRUE[n] - 1.0 for n in rows}
+    errors = {n: rows[n]["value"] / TRUE[n] - 1.0 if TRUE[n] else rows[n]["value"] for n in rows}
     print("relative error per parameter:", errors)  # pytest -s shows them
     for n, p in rows.items():
         if p["verdict"] == "not":
