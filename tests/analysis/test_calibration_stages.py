@@ -7,11 +7,12 @@ range).  Each stage fixes what the earlier ones found; a parameter found ``not``
 kept at its start value.  The electrical parameters and J_e must come within 5 % of the truth (and
 within 3 half-widths of their 95 % interval).
 
-Not asserted, because not met (measured on this branch, smooth final pass): the mechanical
+Not asserted, because not met (measured on this branch after the inverter merge): the mechanical
 stage's friction parameters from a 30 % start land in another minimum of the poorly conditioned
-friction fit (condition number ~100, correlations up to 0.98): eta_i +15 %, T_NLD -18 %, T_NDB
--10 %, pivot Coulomb +49 % (with the quantised second pass); a second pass of the whole sequence
-does not change that (eta_i +12.5 % after one and after two passes).
+friction fit (condition number ~100, correlations up to 0.98): eta_d -12.7 %, eta_i +17.6 %,
+T_NLD -7.7 %, T_NDB +15.8 %, pivot viscous -28 %, pivot Coulomb to 0; the structural stage gives
+k_t -1.4 %, b_t -1.8 %, but the loading actuator +18 % / +24 %.  The motor: R -0.05 %, L_d
++2.4 %, L_q +0.13 %, psi +0.14 %, J_e -2.1 %.
 """
 
 import pytest
@@ -44,7 +45,9 @@ def test_three_stages_in_order_recover_the_motor_and_the_inertia_from_30_percent
             assert not p["fitted"] and rep["params"][n] == start[n]
     for n in RECOVERED:
         p = rows[n]
-        assert p["verdict"] == "identifiable", (n, p["verdict"])
+        # "weakly" when the inverter's dead time and device drop (both -V*sign(i)) are fitted too:
+        # R correlates with them by more than 0.99
+        assert p["verdict"] in ("identifiable", "weakly"), (n, p["verdict"])
         assert abs(errors[n]) <= 0.05, errors
         assert abs(p["value"] - TRUE[n]) <= 1.5 * (p["ci95_high"] - p["ci95_low"]), (n, p)
     assert abs(errors["motor.ema_inertia_kg_m2"]) <= 0.05, errors
