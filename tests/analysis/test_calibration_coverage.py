@@ -6,7 +6,8 @@ chain's PRBS noise on (+-2 LSB on every ADC, a different well-mixed 31-bit seed 
 parameters perturbed by a random factor in [0.9, 1.1] (the inverter's dead time and device drop at
 their true values, not fitted) and knows nothing of the record's noise sequence. Over the records,
 the 95 % interval of every identifiable parameter must contain the truth in 90-99 % of the cases
-(100 records: a count of 90 ... 99).
+(100 records: a count of 90 ... 99). Measured after the inverter merge: 99, 97, 99, 98 of 100 for R,
+L_d, L_q, psi (the Jacobian interval: 55, 49, 50, 67), 633 s on the loaded 2-core machine.
 
 The figures of a run: ``pytest -s`` prints them (and a failure shows them); the Jacobian interval
 of the former calibrate is counted beside it and must fall short, which is what the bootstrap
