@@ -171,7 +171,9 @@ def _plot_bucket(records: int, chunk_records: int) -> int:
     if records <= PLOT_POINTS:
         return 1
     need = -(-2 * records // PLOT_POINTS)
-    return next(b for b in range(max(need, 2), chunk_records + 1) if chunk_records % b == 0)
+    # a record so long that even one bucket per chunk is too many: one bucket per chunk (2 points
+    # per simulated second at most: 172 800 for a day)
+    return next((b for b in range(max(need, 2), chunk_records + 1) if chunk_records % b == 0), chunk_records)
 
 
 def _envelope(t, values: dict, bucket: int):
@@ -206,7 +208,7 @@ def _simulate_stream(args, params, signals):
     summary = {n: _Extent() for n in key}
     kept: dict[str, list] = {n: [] for n in key} if args.plot else {}
     times: list = []
-    bucket = _plot_bucket(stream.records, stream.chunk_steps // stream.n_dec)
+    bucket = _plot_bucket(stream.records, stream.chunk_steps // stream.n_dec) if args.plot else 1
     duration = stream.scenario.duration_s
     wall0 = time.perf_counter()
     last = [wall0, -1.0]  # time and percentage of the last progress line

@@ -115,9 +115,20 @@ def test_initial_rod_position_beyond_the_endstops(tmp_path, capsys):
 
 
 def test_duration_too_long_to_hold_is_refused_before_any_allocation(tmp_path, capsys):
+    """A whole-run input array (``Scenario.inputs``, ``ironbird.simulate``) that would not fit is
+    refused; ``ironbird simulate`` streams such a run in chunks instead (docs/files.md)."""
+    from ironbird.errors import InputError
+    from ironbird.scenarios import load_scenario
+    from ironbird.sim.simulate import simulate, simulate_stream
+
     path = _write(tmp_path, "s.toml", '[scenario]\nname = "day"\nduration_s = 86400.0\n')
-    code, err = run(["simulate", str(path)], capsys)
-    assert code == 2
+    with pytest.raises(InputError) as exc:
+        simulate(path)
+    err = f"ironbird: error: {exc.value}"
     assert_one_screen(err, path)
     assert "scenario.duration_s" in err and "input values" in err and "got 86400.0 s" in err
     assert "allowed: (0, 745.654] s" in err
+    with pytest.raises(InputError, match=r"745\.654"):
+        load_scenario(path).inputs(12000.0)
+    stream = simulate_stream(path, record_rate_hz=1000, signals=["rod_position_m"])
+    assert stream.records == 86_400_000 and stream.steps_done == 0  # nothing allocated or run yet
