@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 from ironbird._version import __version__
 
 if TYPE_CHECKING:  # for type checkers and documentation tools: at run time loaded by __getattr__
-    from ironbird.analysis.calibrate import calibrate
+    from ironbird.analysis.calibration import calibrate
     from ironbird.analysis.validate import run_validation as validate
     from ironbird.campaign.dataset import CampaignData
     from ironbird.campaign.dataset import load as load_campaign
@@ -58,7 +58,7 @@ _LAZY: dict[str, tuple[str, str]] = {
     "Scenario": ("ironbird.scenarios.scenario", "Scenario"),
     "simulate_hifi": ("ironbird.hifi.model", "simulate_hifi"),
     "validate": ("ironbird.analysis.validate", "run_validation"),
-    "calibrate": ("ironbird.analysis.calibrate", "calibrate"),
+    "calibrate": ("ironbird.analysis.calibration", "calibrate"),
     "load_campaign": ("ironbird.campaign.dataset", "load"),
     "CampaignData": ("ironbird.campaign.dataset", "CampaignData"),
     "run_campaign": ("ironbird.campaign.execute", "run_campaign"),

@@ -61,7 +61,7 @@ def test_each_name_is_the_object_of_its_home_module(name):
 
 
 def test_the_names_are_what_they_say():
-    from ironbird.analysis.calibrate import calibrate
+    from ironbird.analysis.calibration import calibrate
     from ironbird.analysis.validate import run_validation
     from ironbird.campaign import load
     from ironbird.hifi import simulate_hifi
