@@ -25,6 +25,14 @@ def _progress(args):
 def cmd_validate(args) -> int:
     from ironbird.analysis.validate import dumps_json, format_text, run_validation
 
+    if args.faults:
+        from ironbird.analysis import fault_validation as fv
+
+        codes = [c.strip() for c in args.fault.split(",") if c.strip()] if args.fault else None
+        rep = fv.run_fault_validation(args.params, codes, report_dir=args.report, progress=sys.stderr)
+        print(fv.dumps_json(rep) if args.json else fv.format_text(rep))
+        return 0
+
     scenario = args.scenario
     if args.measured is not None and scenario == "all":
         scenario = "full_stroke"
@@ -37,6 +45,25 @@ def cmd_validate(args) -> int:
 
 def _names(text):
     return [s.strip() for s in (text or "").split(",") if s.strip()]
+
+
+def _windows(items):
+    """{scenario: (t0, t1)} of ``--window SCENARIO=T0:T1`` options."""
+    from ironbird.errors import InputError
+
+    out = {}
+    for item in items or ():
+        name, _, span = item.partition("=")
+        try:
+            t0, t1 = (float(v) for v in span.split(":"))
+        except ValueError:
+            raise InputError(
+                "--window", item, "not SCENARIO=T0:T1", allowed="e.g. current_loop=0:0.005"
+            ) from None
+        if not (t1 > t0 >= 0.0):
+            raise InputError("--window", item, "needs 0 <= T0 < T1", unit="s")
+        out[name.strip()] = (t0, t1)
+    return out
 
 
 def cmd_calibrate(args) -> int:
@@ -104,7 +131,7 @@ def register(subparsers) -> None:
     s.add_argument(
         "--scenario",
         default="all",
-        help="current_loop|speed_loop|position_loop|flight_profile|full_stroke|all "
+        help="current_loop|speed_loop|position_loop|flight_profile|full_stroke|loaded_chirp|all "
         "(default all; with --measured: full_stroke)",
     )
     s.add_argument("--params", metavar="FILE", help="parameter set (default: reference)")
@@ -115,6 +142,17 @@ def register(subparsers) -> None:
         metavar="FILE",
         help="compare a measured record (CSV with 'name [unit]' headers or ironbird "
         "Parquet) with the real-time model instead of the high-fidelity model",
+    )
+    s.add_argument(
+        "--faults",
+        action="store_true",
+        help="instead of the scenarios: every failure mode at two severities and all at once (V22) "
+        "on both models; signal NRMSE and signature errors (with --report: DIR/fault_validation.md)",
+    )
+    s.add_argument(
+        "--fault",
+        metavar="CODES",
+        help="with --faults: only these comma-separated codes (EMDMD,EMSE,EMTTS,MBDO,MTEL,MTBCKL,REBCKL,V22)",
     )
     s.set_defaults(func=cmd_validate)
 
@@ -147,6 +185,24 @@ def register(subparsers) -> None:
     )
     s.add_argument(
         "--bootstrap", type=int, default=400, metavar="N", help="block-bootstrap resamples for the intervals"
+    )
+    s.add_argument(
+        "--noise-replicates",
+        type=int,
+        default=100,
+        metavar="N",
+        help="sensor-noise bootstrap replicates (model runs) for the intervals; 0: block bootstrap only",
+    )
+    s.add_argument(
+        "--window",
+        action="append",
+        metavar="SCENARIO=T0:T1",
+        help="fit only this time span [s] of the scenario's record (repeatable)",
+    )
+    s.add_argument(
+        "--refine-quantised",
+        action="store_true",
+        help="a second pass on the model with its ADC quantisation (default: the smooth model only)",
     )
     s.add_argument(
         "--fit-unidentifiable",

@@ -1,7 +1,7 @@
 """``ironbird validate``: the real-time model against the high-fidelity model (paper section 6.2).
 
 For each validation scenario (current_loop, speed_loop, position_loop, flight_profile,
-full_stroke) both models run the same scenario file; each key signal gets NRMSE, R^2 and the
+full_stroke, loaded_chirp) both models run the same scenario file; each key signal gets NRMSE, R^2 and the
 largest absolute error with the high-fidelity model as the reference (``analysis.metrics``), and
 an overlay plot like Figs. 18-21.  Also reported:
 
@@ -38,7 +38,14 @@ from ironbird.errors import InputError
 if TYPE_CHECKING:
     from ironbird.params.paramset import ParameterSet
 
-VALIDATION_SCENARIOS = ("current_loop", "speed_loop", "position_loop", "flight_profile", "full_stroke")
+VALIDATION_SCENARIOS = (
+    "current_loop",
+    "speed_loop",
+    "position_loop",
+    "flight_profile",
+    "full_stroke",
+    "loaded_chirp",
+)
 SCENARIO_SIGNALS = {
     "current_loop": ("motor_torque_nm", "i_q_a", "i_a_a", "i_b_a", "i_c_a"),
     "speed_loop": ("rotor_speed_rad_s", "speed_reference_rad_s", "i_q_a", "motor_torque_nm", "i_a_a"),
@@ -52,6 +59,7 @@ SCENARIO_SIGNALS = {
         "i_a_a",
     ),
     "full_stroke": ("surface_angle_rad", "rod_position_m", "rotor_speed_rad_s", "i_q_a"),
+    "loaded_chirp": ("rod_position_m", "surface_angle_rad", "rotor_speed_rad_s", "rod_force_n", "i_q_a"),
 }
 TIGHT = ("rod_position_m", "surface_angle_rad", "rotor_speed_rad_s", "speed_reference_rad_s")
 GOALS = {
@@ -68,8 +76,9 @@ PAPER = {
     "euler_r2": 0.9999,
     "lever_arm_max_relative_error": 0.002,
 }
-# the hifi effects the real-time model neglects, switched off for the attribution runs
-REDUCED_HIFI = ("hifi.dead_time_s=0",)  # plus ideal_sensors=True
+# the hifi effects the real-time model neglects, switched off for the attribution runs: the sensor
+# dynamics (ideal_sensors=True); the dead time and device drops are modelled in both models
+REDUCED_HIFI: tuple[str, ...] = ()
 
 
 def goal_for(signal: str) -> float:
@@ -361,7 +370,7 @@ def run_validation(
                 and any(not r["pass"] for r in entry["signals"])
                 and entry["hifi"].duration_s <= 1.0
             ):
-                _say(progress, f"[validate] {s}: attribution run (hifi without dead time, ideal sensors) ...")
+                _say(progress, f"[validate] {s}: attribution run (hifi with ideal sensors) ...")
                 from ironbird.hifi import simulate_hifi
 
                 red = simulate_hifi(s, ps.with_overrides(REDUCED_HIFI), ideal_sensors=True)
@@ -464,8 +473,17 @@ _NOTES = {
     ),
     "position_loop": (
         "The 160 N*m hinge-moment step excites the structural mode; the high-fidelity model splits the "
-        "real-time compliance into structure and rod-end contact and adds the screw compliance, which "
-        "shifts the mode and its damping slightly (rod force)."
+        "rod compliance into structure and rod-end contact and has the screw compliance between rotor "
+        "and nut.  The real-time model (full) puts the screw's axial compliance in series with the rod's "
+        "(sim.coefficients.drivetrain); the nut inertia it lumps with the rotor shifts the mode by about "
+        "1 % (rod force)."
+    ),
+    "loaded_chirp": (
+        "The +-4 mm, 0.1-20 Hz position sweep under 200 N*m saturates the speed demand above ~6 Hz; "
+        "every speed reversal rings the structural mode (~104 Hz closed loop), which carries almost "
+        "all of the rod-force error.  With the rod compliance alone the real-time mode sat 10 % above "
+        "the hifi one and the rod force missed its goal (6.5 % NRMSE); the screw's axial compliance in "
+        "series (full level) brings it to about 2 %."
     ),
 }
 

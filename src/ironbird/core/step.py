@@ -29,14 +29,16 @@ import math
 
 from ironbird.core import layout as L
 from ironbird.core.jit import kernel
+from ironbird.core.physics.controller import biquad
 from ironbird.core.physics.eacu import (
     cascade,
     current_demand,
     current_integrate,
+    limit_current,
     sample_clock,
     speed_feedback,
 )
-from ironbird.core.physics.endstops import integrate_with_stops
+from ironbird.core.physics.endstops import integrate_elastic, integrate_with_stops, penetration
 from ironbird.core.physics.faults import (
     common_node_current,
     eccentricity_flux,
@@ -45,7 +47,7 @@ from ironbird.core.physics.faults import (
     tts_growth_rate,
 )
 from ironbird.core.physics.friction import karnopp
-from ironbird.core.physics.inverter import dc_power, limit_circle, limit_hexagon
+from ironbird.core.physics.inverter import dc_power, device_errors, limit_circle
 from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, linkage_poly
 from ironbird.core.physics.loading import loader_step
 from ironbird.core.physics.motor import (
@@ -135,6 +137,7 @@ def safe_state(x, base, stride, t_amb, theta0, beta0, xs0):
             or L.S_INT_POS <= i <= L.S_SM1
             or L.S_SPD_CMD <= i <= L.S_IQ_CMD
             or L.S_IA_F <= i <= L.S_IC_F
+            or L.S_RDC1 <= i <= L.S_RDC2
         ):
             x[k] = 0.0
         elif not math.isfinite(v):
@@ -174,6 +177,10 @@ def stored_energy(x, c, fl):
     # leapfrog elastic energy k e_n e_(n-1) / 2: the energy the semi-implicit Euler update of the
     # two inertias conserves exactly, so the balance shows losses rather than integrator ripple
     e += 0.5 * c[L.C_KT] * e_el * x[L.S_EL_PREV]
+    if fl[L.F_ELASTIC] != 0:  # elastic endstops: k d^2 / 2 of the rod stop and the surface stop
+        d_r = penetration(x[L.S_THETA_M], c[L.C_THMIN], c[L.C_THMAX])
+        d_s = penetration(x[L.S_BETA_S], c[L.C_BSMIN], c[L.C_BSMAX])
+        e += 0.5 * (c[L.C_KSTOP_R] * d_r * d_r + c[L.C_KSTOP_S] * d_s * d_s)
     if fl[L.F_DQ] != 0 and c[L.C_TCOG] > 0.0:
         _, u_cog = cogging(x[L.S_THETA_M], c[L.C_TCOG], c[L.C_NCOG])
         e += u_cog
@@ -194,6 +201,7 @@ def step(x, ks, u, c, fl, y):
     sampled = fl[L.F_SAMPLED] != 0
     dq = fl[L.F_DQ] != 0
     abc = fl[L.F_ABC] != 0
+    elastic = fl[L.F_ELASTIC] != 0
 
     # multi-rate sampling as step countdowns (no division in the step)
     pos_tick, spd_tick = sample_clock(x, L.S_EACU, ks, L.K_EACU, c, x[L.S_U0 + L.IN_POSITION_CMD], sampled)
@@ -320,7 +328,19 @@ def step(x, ks, u, c, fl, y):
         lsb = c[L.C_LVDT_LSB]
         x_meas = quantize(x_lvdt + amp * n_lvdt * lsb, lsb)
         lsb = c[L.C_SPD_LSB]
-        w_meas = quantize(w + amp * n_spd * lsb, lsb)
+        w_rdc = w
+        if abc:  # the speed output of the resolver-to-digital converter's tracking loop
+            w_rdc, x[L.S_RDC1], x[L.S_RDC2] = biquad(
+                w,
+                x[L.S_RDC1],
+                x[L.S_RDC2],
+                c[L.C_RDC_B0],
+                c[L.C_RDC_B1],
+                c[L.C_RDC_B2],
+                c[L.C_RDC_A1],
+                c[L.C_RDC_A2],
+            )
+        w_meas = quantize(w_rdc + amp * n_spd * lsb, lsb)
         lsb = c[L.C_CUR_LSB]
         if abc:
             # resolver angle: quantised; its electrical angle differs from the true one by
@@ -375,21 +395,27 @@ def step(x, ks, u, c, fl, y):
     ):
         ks[L.K_ISAT] += 1
         status |= L.ST_ISAT
-    # current loop, every step (d axis regulated to zero: 90 degree torque angle)
+    # current loop, every step (d axis regulated to zero: 90 degree torque angle); the hard current
+    # limit on the measured speed, then the voltage limit |v_dq| <= v_max
     vd_c, vq_c, e_d, e_q = current_demand(x, L.S_EACU, c, id_m, iq_m, w_fb, dq)
+    vd_c, vq_c, ilim = limit_current(c, vd_c, vq_c, id_m, iq_m, w_meas, dq)
+    if ilim:
+        status |= L.ST_ISAT
     v_max = c[L.C_VMAX]
+    if dq:
+        vd_c, vq_c, vsat = limit_circle(vd_c, vq_c, v_max)
+    else:  # the DC-equivalent motor: a clamp of v_q
+        v_q = min(max(vq_c, -v_max), v_max)
+        vsat = v_q != vq_c
+        vq_c = v_q
+    v_dev_d = 0.0
+    v_dev_q = 0.0
     if abc:
-        va_c, vb_c, vc_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
-        kv, vsat = limit_hexagon(va_c, vb_c, vc_c, v_max * 1.7320508075688772)
-        v_a = kv * va_c
-        v_b = kv * vb_c
-        v_c = kv * vc_c
+        v_a, v_b, v_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
         # the motor sees the phase voltages in its true frame, rotated from the controller's
         # (resolver) frame by d = theta_meas - theta_true: v_true = v_cmd * exp(j d)
-        vd_k = kv * vd_c
-        vq_k = kv * vq_c
-        v_d = vd_k * cd - vq_k * sd
-        v_q = vd_k * sd + vq_k * cd
+        v_d = vd_c * cd - vq_c * sd
+        v_q = vd_c * sd + vq_c * cd
         sw = int(x[L.S_U0 + L.IN_SWITCH_OPEN] + 0.5)
         if sw != 0:  # MBDO
             dv_d, dv_q, dv_a, dv_b, dv_c = open_switch_correction(
@@ -400,16 +426,24 @@ def step(x, ks, u, c, fl, y):
             v_a += dv_a
             v_b += dv_b
             v_c += dv_c
-    elif dq:
-        v_d, v_q, vsat = limit_circle(vd_c, vq_c, v_max)
+        # dead time and device drops: a voltage error per leg from the sign of its current
+        if c[L.C_VERR] > 0.0:
+            dv_a, dv_b, dv_c = device_errors(ia, ib, ic, c[L.C_VERR], c[L.C_INV_IBAND])
+            dv_d, dv_q, dv_0 = park(dv_a, dv_b, dv_c, cos_e, sin_e)
+            v_d += dv_d
+            v_q += dv_q
+            v_a += dv_a - dv_0
+            v_b += dv_b - dv_0
+            v_c += dv_c - dv_0
+            v_dev_d = c[L.C_DEVSHARE] * dv_d
+            v_dev_q = c[L.C_DEVSHARE] * dv_q
     else:
-        v_d = 0.0
-        v_q = min(max(vq_c, -v_max), v_max)
-        vsat = v_q != vq_c
+        v_d = vd_c
+        v_q = vq_c
     if vsat:
         ks[L.K_VSAT] += 1
         status |= L.ST_VSAT
-    else:
+    elif not ilim:
         current_integrate(x, L.S_EACU, c, e_d, e_q, dq)
 
     # ---- motor electrical dynamics (forward Euler; trapezoidal past its stability) --------------
@@ -441,13 +475,15 @@ def step(x, ks, u, c, fl, y):
     im_d = 0.5 * (i_d + i_d1)
     im_q = 0.5 * (i_q + i_q1)
     p_dc, p_fe = dc_power(v_d, v_q, im_d, im_q, c[L.C_VDC], c[L.C_KFE])
-    p_dc += dp_fault  # the drive supplies the extra dissipation of a short
+    # the device drops are dissipated in the PDU: the source delivers them on top of v_dq i
+    p_dev = -1.5 * (v_dev_d * im_d + v_dev_q * im_q)
+    p_dc += dp_fault + p_dev  # the drive supplies the extra dissipation of a short
     # resistive losses at the current the rates were evaluated at (start or mean of the step)
     ie_d = im_d if trap else i_d
     ie_q = im_q if trap else i_q
     i2 = 1.5 * (ie_d * im_d + ie_q * im_q)
     p_cu = c[L.C_R] * i2
-    p_cond = c[L.C_RC] * i2
+    p_cond = c[L.C_RC] * i2 + p_dev
     x[L.S_ID] = i_d1
     x[L.S_IQ] = i_q1
 
@@ -460,6 +496,13 @@ def step(x, ks, u, c, fl, y):
 
     # ---- rotor: screw friction, brake, rod endstops ---------------------------------------------
     t_load = x[L.S_U0 + L.IN_MOTOR_LOAD]
+    pen_r = 0.0
+    if elastic:
+        # elastic rod stop at the nut: its force loads the screw like the rod force does
+        # (t_ds = (F_rod - F_stop) * lead / 2 pi, as in the hifi model); spring explicit here,
+        # damper implicit in integrate_elastic
+        pen_r = penetration(th, c[L.C_THMIN], c[L.C_THMAX])
+        t_ds = t_ds + c[L.C_KSTOP_R] * pen_r
     t_a = t_em - t_ds - t_load
     t_brake = c[L.C_BRAKET] if brake else 0.0
     t_f, stick, fmode = karnopp(
@@ -474,9 +517,13 @@ def step(x, ks, u, c, fl, y):
         ks[L.K_STICK] += 1
         status |= L.ST_STICK
     else:
-        th1, w1, at_stop = integrate_with_stops(
-            th, w, (t_a - t_f) * c[L.C_INV_JE], dt, c[L.C_THMIN], c[L.C_THMAX], stops
-        )
+        if elastic:
+            acc = (t_a - t_f) * c[L.C_INV_JE]
+            th1, w1, at_stop = integrate_elastic(th, w, acc, dt, pen_r, c[L.C_DSTOP_R])
+        else:
+            th1, w1, at_stop = integrate_with_stops(
+                th, w, (t_a - t_f) * c[L.C_INV_JE], dt, c[L.C_THMIN], c[L.C_THMAX], stops
+            )
         if at_stop:
             ks[L.K_ENDSTOP] += 1
             status |= L.ST_ROD_STOP
@@ -526,9 +573,14 @@ def step(x, ks, u, c, fl, y):
         m_app = m_sp
     t_piv = pivot_friction(ws, c[L.C_PIVB], c[L.C_PIVC], c[L.C_PIVW0]) if stops else 0.0
     t_net_s = la * f_rod - m_app - t_piv
-    beta1, ws1, at_stop = integrate_with_stops(
-        beta, ws, t_net_s * c[L.C_INV_JS], dt, c[L.C_BSMIN], c[L.C_BSMAX], stops
-    )
+    if elastic:
+        pen_s = penetration(beta, c[L.C_BSMIN], c[L.C_BSMAX])
+        t_net_s -= c[L.C_KSTOP_S] * pen_s
+        beta1, ws1, at_stop = integrate_elastic(beta, ws, t_net_s * c[L.C_INV_JS], dt, pen_s, c[L.C_DSTOP_S])
+    else:
+        beta1, ws1, at_stop = integrate_with_stops(
+            beta, ws, t_net_s * c[L.C_INV_JS], dt, c[L.C_BSMIN], c[L.C_BSMAX], stops
+        )
     if at_stop:
         ks[L.K_ENDSTOP] += 1
         status |= L.ST_SURF_STOP
