@@ -13,7 +13,7 @@ import pytest
 
 from ironbird.core import layout as L
 from ironbird.core.physics.eacu import current_limit
-from ironbird.core.physics.inverter import device_errors
+from ironbird.core.physics.inverter import device_errors, smooth_sign
 from ironbird.core.physics.motor import inverse_park, park
 from ironbird.params import load_params
 from ironbird.scenarios.scenario import parse_scenario
@@ -53,13 +53,22 @@ def _i_mag(out):
 
 
 # ---- kernels --------------------------------------------------------------------------------------------
+def test_smooth_sign_is_tanh_to_1e_4_odd_and_bounded():
+    x = np.linspace(-12.0, 12.0, 24001)
+    s = np.array([smooth_sign(float(v)) for v in x])
+    assert np.max(np.abs(s - np.tanh(x))) < 1e-4
+    assert np.all(np.abs(s) <= 1.0)
+    assert all(smooth_sign(-float(v)) == -smooth_sign(float(v)) for v in x[::97])
+    assert smooth_sign(1e300) == 1.0 and smooth_sign(-1e300) == -1.0
+
+
 def test_device_errors_oppose_the_current_with_the_smoothed_sign():
     band = 0.75
     for i in (-40.0, -3.0, -0.75, 0.0, 0.2, 0.75, 5.0):
         a, b, c = device_errors(i, -i, 2 * i, 1.08, 1.0 / band)
-        assert a == pytest.approx(-1.08 * math.tanh(i / band), abs=1e-15)
-        assert b == -a and c == pytest.approx(-1.08 * math.tanh(2 * i / band), abs=1e-15)
-    assert device_errors(1e3, -1e3, 0.0, 1.08, 1 / band)[:2] == (-1.08, 1.08)  # far outside the band
+        assert a == pytest.approx(-1.08 * math.tanh(i / band), abs=1.08e-4)
+        assert b == -a and c == pytest.approx(-1.08 * math.tanh(2 * i / band), abs=1.08e-4)
+    assert device_errors(1e3, -1e3, 0.0, 1.08, 1 / band) == (-1.08, 1.08, -0.0)  # far outside the band
 
 
 def test_dead_time_of_balanced_currents_is_the_square_wave_fundamental_against_the_current():

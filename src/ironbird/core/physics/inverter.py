@@ -21,6 +21,8 @@ threshold voltage V_f plus R_c i.  Averaged over a PWM period each leg voltage c
 
     dv_k = -(V_dc t_d f_pwm + V_f) s(i_k) - R_c i_k,     s(i) = tanh(i / i_band),          [V]
 
+(tanh evaluated as a rational function to within 1e-4, ``smooth_sign``)
+
 the same expression as the high-fidelity inverter (``ironbird.hifi.inverter``), where s smooths the
 sign over about half the peak-to-peak PWM current ripple (the ripple makes the averaged error change
 sign gradually).  R_c i_k is part of the motor circuit (R_tot = R + R_c).  The star point removes
@@ -59,14 +61,27 @@ def limit_circle(v_d, v_q, v_max):
 
 
 @kernel
+def smooth_sign(x):
+    """tanh(x) to within 1e-4, without a library call: Lambert's continued fraction of tanh cut after
+    its 7th-order term, x (135135 + 17325 x^2 + 378 x^4 + x^6) / (135135 + 62370 x^2 + 3150 x^4
+    + 28 x^6), which reaches 1 at |x| = 4.97 and is clamped to [-1, 1] there (x clamped to
+    [-5, 5] first, so that no power overflows)."""
+    x = min(max(x, -5.0), 5.0)
+    x2 = x * x
+    n = x * (135135.0 + x2 * (17325.0 + x2 * (378.0 + x2)))
+    d = 135135.0 + x2 * (62370.0 + x2 * (3150.0 + 28.0 * x2))
+    return min(max(n / d, -1.0), 1.0)
+
+
+@kernel
 def device_errors(i_a, i_b, i_c, v_err, inv_band):
     """Averaged leg-voltage errors [V] of the dead time and the device drops of the three phases
-    carrying i_a, i_b, i_c [A]: -v_err tanh(i_k / i_band), v_err = V_dc t_d f_pwm + V_f [V],
-    inv_band = 1 / i_band [1/A]."""
+    carrying i_a, i_b, i_c [A]: -v_err s(i_k / i_band), s = ``smooth_sign`` (tanh to 1e-4),
+    v_err = V_dc t_d f_pwm + V_f [V], inv_band = 1 / i_band [1/A]."""
     return (
-        -v_err * math.tanh(i_a * inv_band),
-        -v_err * math.tanh(i_b * inv_band),
-        -v_err * math.tanh(i_c * inv_band),
+        -v_err * smooth_sign(i_a * inv_band),
+        -v_err * smooth_sign(i_b * inv_band),
+        -v_err * smooth_sign(i_c * inv_band),
     )
 
 
