@@ -225,7 +225,7 @@ def test_no_load_speed_is_the_hand_derived_one_from_max_modulation_at_every_leve
     ps = PS.with_overrides([*NO_DEAD_TIME, "controller.field_weakening=false"])
     top, out = _no_load(level, ps)
     expected = no_load_speed(top[L.Y_ID], top[L.Y_IQ])
-    assert expected == pytest.approx(V_MAX / (P * PSI), rel=0.01)  # 320.6 rad/s at zero current
+    assert expected == pytest.approx(V_MAX / (P * PSI), rel=0.01)  # 320.5 rad/s at zero current
     assert top[L.Y_OMEGA_M] == pytest.approx(expected, rel=2e-3)
     assert float(np.hypot(out[:, L.Y_VD], out[:, L.Y_VQ]).max()) <= V_MAX * (1 + 1e-12)
 
