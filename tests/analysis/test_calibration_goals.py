@@ -49,7 +49,7 @@ def test_goals_on_hifi_records_from_30_percent_off():
     )
     rep = calibrate(records, stages="electrical,mechanical", params=start, n_noise=0, validate=held_out)
     got = rep["params"]
-    errors = {n: got[n] / TRUE[n] - 1.0 for n in names}
+    errors = {n: got[n] / TRUE[n] - 1.0 if TRUE[n] else got[n] for n in names}  # 0 V drop: absolute
     for n, tol in TOL.items():
         assert abs(errors[n]) <= tol, errors
     for st in rep["stages"]:
