@@ -81,6 +81,11 @@ def test_protobuf_reads_what_villasnode_may_add_or_reorder():
     assert FM.decode_samples(FM.PROTOBUF, b"\x10\x01" + msg, ["float", "integer"])[0][0] == 9
 
 
+def _len_prefixed(sample_body: bytes) -> bytes:
+    """A Message of one Sample with this body (shorter than 128 bytes)."""
+    return b"\x0a" + bytes([len(sample_body)]) + sample_body
+
+
 def _pb_message(*samples):
     m = pb.Message()
     for s in samples:
@@ -121,6 +126,10 @@ def _pb_sample(values=(("f", 1.0), ("i", 2)), typ=pb.Sample.Type.DATA, sec=1, ns
         (lambda: _pb_message(_pb_sample())[:-1], "encoding"),  # truncated
         (lambda: b"\x0a\x80", "encoding"),  # a length that never ends
         (lambda: b"\x0b\x00", "encoding"),  # a group: not in villas.proto
+        # lengths near 2**63 (a sum with the offset would overflow): sample, value, unknown field
+        (lambda: b"\x0a" + b"\xff" * 8 + b"\x7f" + bytes(16), "encoding"),
+        (lambda: _len_prefixed(b"\x08\x01\xa2\x06" + b"\xfe" * 8 + b"\x7f" + bytes(8)), "encoding"),
+        (lambda: _len_prefixed(b"\x08\x01\x3a" + b"\xfd" * 8 + b"\x7f" + bytes(8)), "encoding"),
         (lambda: b"", "size"),  # no sample
         (lambda: _pb_message(*[_pb_sample()] * (FM.MAX_SAMPLES + 1)), "vectorize"),
     ],
@@ -231,3 +240,42 @@ def test_vectorized_sending_and_the_datagram_limit(fmt):
     assert FM.Codec(fmt, types).decode(d) == (C.OK, limit)
     with pytest.raises(ValueError, match=r"carry 1 \.\."):
         FM.Codec(fmt, types, vectorize=limit + 1)
+
+
+def test_protobuf_differential_fuzz_against_the_protobuf_library():
+    """Random bit flips, byte changes, cuts and insertions in valid protobuf datagrams: ironbird's
+    decoder always returns a verdict, and whenever it accepts a datagram, villas-node's decoder
+    (the protobuf library) parses it to the same samples."""
+    rng = np.random.default_rng(99)
+    types = ["float", "integer", "float"]
+    accepted = rejected = 0
+    c = FM.Codec(FM.PROTOBUF, types)
+    for trial in range(4000):
+        samples = _random_samples(rng, int(rng.integers(1, 4)), types)
+        b = bytearray(FM.encode_samples(FM.PROTOBUF, samples, types))
+        for _ in range(int(rng.integers(1, 4))):
+            kind = rng.integers(0, 4)
+            i = int(rng.integers(0, len(b)))
+            if kind == 0:
+                b[i] ^= 1 << int(rng.integers(0, 8))
+            elif kind == 1:
+                b[i] = int(rng.integers(0, 256))
+            elif kind == 2:
+                del b[i:]
+            else:
+                b[i:i] = rng.bytes(int(rng.integers(1, 4)))
+            if not b:
+                break
+        r, m = c.decode(bytes(b))
+        if r != C.OK:
+            rejected += 1
+            continue
+        accepted += 1
+        theirs = vn_formats.Protobuf().loadb(bytes(b))
+        assert len(theirs) == m, trial
+        for j, smp in enumerate(theirs):
+            assert [float(v) for v in smp.data] == list(c.vals[j]), trial
+            assert (smp.sequence or 0) & 0xFFFFFFFF == c.meta[j, C.M_SEQ], trial
+            ts = smp.ts_origin or vn_sample.Timestamp(0, 0)  # absent: 0 s (docs/link.md)
+            assert (ts.seconds, ts.nanoseconds) == (c.meta[j, C.M_SEC], c.meta[j, C.M_NSEC]), trial
+    assert accepted > 300 and rejected > 2000  # both sides exercised (measured: 524 / 3476)
