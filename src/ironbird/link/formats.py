@@ -168,6 +168,16 @@ def _get_varint(b, o, end, out):
 
 
 @kernel
+def _get_tag(b, o, end, tmp):
+    """A field's tag (field number << 3 | wire type) into tmp[0]; -1 when it does not parse or
+    is not a valid tag (field number 0, or above 2**29 - 1), as the protobuf library rejects."""
+    o = _get_varint(b, o, end, tmp)
+    if o < 0 or tmp[0] < 8 or tmp[0] > 0xFFFFFFFF:
+        return -1
+    return o
+
+
+@kernel
 def _put_f64(b, o, x, scratch):
     d = scratch.view(np.float64)
     d[0] = x
@@ -194,7 +204,7 @@ def _skip(b, o, end, wt, tmp):
         return o + 4 if o + 4 <= end else -1
     if wt == _WT_LEN:
         o = _get_varint(b, o, end, tmp)
-        if o < 0 or tmp[0] < 0 or o + tmp[0] > end:
+        if o < 0 or tmp[0] < 0 or tmp[0] > end - o:  # no overflow of o + length
             return -1
         return o + tmp[0]
     return -1  # groups (3, 4) and 6, 7: not in villas.proto
@@ -206,7 +216,7 @@ def _pb_value(b, o, end, typ, tmp, scratch, out, j):
     kind = -1
     v = 0.0
     while o < end:
-        o = _get_varint(b, o, end, tmp)
+        o = _get_tag(b, o, end, tmp)
         if o < 0:
             return C.R_ENCODING
         field = tmp[0] >> 3
@@ -249,7 +259,7 @@ def _pb_timestamp(b, o, end, tmp, meta):
     has_sec = False
     has_nsec = False
     while o < end:
-        o = _get_varint(b, o, end, tmp)
+        o = _get_tag(b, o, end, tmp)
         if o < 0:
             return C.R_ENCODING
         field = tmp[0] >> 3
@@ -287,7 +297,7 @@ def _pb_sample(b, o, end, n_expected, types, out, meta, tmp, scratch):
     count = 0
     first_bad = C.OK
     while o < end:
-        o = _get_varint(b, o, end, tmp)
+        o = _get_tag(b, o, end, tmp)
         if o < 0:
             return C.R_ENCODING
         field = tmp[0] >> 3
@@ -295,7 +305,7 @@ def _pb_sample(b, o, end, n_expected, types, out, meta, tmp, scratch):
         if wt == _WT_LEN and (field == 3 or field == 100):
             o = _get_varint(b, o, end, tmp)
             ln = tmp[0]
-            if o < 0 or ln < 0 or o + ln > end:
+            if o < 0 or ln < 0 or ln > end - o:
                 return C.R_ENCODING
             if field == 3:
                 r = _pb_timestamp(b, o, o + ln, tmp, meta)
@@ -337,7 +347,7 @@ def decode_protobuf(b, nbytes, n_expected, types, vals, meta, scratch, tmp):
     m = 0
     cap = vals.shape[0]
     while o < nbytes:
-        o = _get_varint(b, o, nbytes, tmp)
+        o = _get_tag(b, o, nbytes, tmp)
         if o < 0:
             return C.R_ENCODING, m
         field = tmp[0] >> 3
@@ -345,7 +355,7 @@ def decode_protobuf(b, nbytes, n_expected, types, vals, meta, scratch, tmp):
         if field == 1 and wt == _WT_LEN:
             o = _get_varint(b, o, nbytes, tmp)
             ln = tmp[0]
-            if o < 0 or ln < 0 or o + ln > nbytes:
+            if o < 0 or ln < 0 or ln > nbytes - o:
                 return C.R_ENCODING, m
             if m >= cap:
                 return C.R_VECTORIZE, m
