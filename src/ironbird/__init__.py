@@ -42,11 +42,12 @@ if TYPE_CHECKING:  # for type checkers and documentation tools: at run time load
     from ironbird.scenarios.scenario import Scenario, load_scenario
     from ironbird.sim.levels import LEVELS, Level, get_level
     from ironbird.sim.model import Model
-    from ironbird.sim.simulate import simulate
+    from ironbird.sim.simulate import simulate, simulate_stream
 
 #: public name -> (module, attribute) it is loaded from on first use
 _LAZY: dict[str, tuple[str, str]] = {
     "simulate": ("ironbird.sim.simulate", "simulate"),
+    "simulate_stream": ("ironbird.sim.simulate", "simulate_stream"),
     "Model": ("ironbird.sim.model", "Model"),
     "LEVELS": ("ironbird.sim.levels", "LEVELS"),
     "Level": ("ironbird.sim.levels", "Level"),
@@ -87,6 +88,7 @@ __all__ = [
     "run_campaign",
     "simulate",
     "simulate_hifi",
+    "simulate_stream",
     "validate",
     "write_results",
 ]

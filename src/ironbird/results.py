@@ -141,10 +141,12 @@ class Results:
     # --- access -------------------------------------------------------------------------------
     @property
     def time_s(self) -> np.ndarray:
+        """Sample times [s] (read-only float64 array, strictly increasing)."""
         return self._time
 
     @property
     def names(self) -> tuple[str, ...]:
+        """Signal names in recording order (each carries its unit: :meth:`unit`)."""
         return tuple(self._signals)
 
     @property
@@ -161,6 +163,7 @@ class Results:
         return self._signals[name]
 
     def unit(self, name: str) -> str:
+        """The SI unit of signal ``name`` (KeyError with a close match for an unknown name)."""
         self._check(name)
         return self._units[name]
 
@@ -188,6 +191,7 @@ class Results:
 
     @property
     def duration_s(self) -> float:
+        """Recorded span [s]: last sample time minus first (0 for empty results)."""
         return float(self._time[-1] - self._time[0]) if self._time.size else 0.0
 
     def at(self, name: str, t_s: ArrayLike) -> float | np.ndarray:
@@ -203,6 +207,7 @@ class Results:
         return float(out) if out.ndim == 0 else out
 
     def final(self, name: str) -> float:
+        """The last recorded value of signal ``name`` in its unit (ValueError if empty)."""
         values = self[name]
         if values.size == 0:
             raise ValueError(f"signal {name!r}: results are empty")
@@ -210,6 +215,8 @@ class Results:
 
     # --- derived results ----------------------------------------------------------------------
     def select(self, names: Iterable[str]) -> Results:
+        """New Results with only the signals ``names`` (a name or an iterable), same times,
+        units and metadata."""
         names = [names] if isinstance(names, str) else list(names)
         return Results(
             self._time, {n: self[n] for n in names}, {n: self._units[n] for n in names}, self.metadata

@@ -28,24 +28,9 @@ REQUIRED = {
     "load_campaign",
 }
 
-#: names of the API that still miss a docstring or a type hint, all in files of other work in
-#: progress this session (results.py, scenarios/, analysis/calibrate.py, hifi/, io/writers.py).
-#: The test fails when one is added to either list, and when one is fixed (delete it here).
-KNOWN_DOC_GAPS = {
-    "ib.Results.time_s",
-    "ib.Results.names",
-    "ib.Results.unit",
-    "ib.Results.duration_s",
-    "ib.Results.final",
-    "ib.Results.select",
-}
-KNOWN_TYPE_GAPS = {
-    "ib.Scenario.check_params",
-    "ib.Scenario.check_initial",
-    "ib.calibrate",
-    "ib.simulate_hifi",
-    "ib.write_results",
-}
+#: names of the API that miss a docstring or a type hint: none (the test fails when one appears)
+KNOWN_DOC_GAPS: set[str] = set()
+KNOWN_TYPE_GAPS: set[str] = set()
 
 
 def test_the_namespace_holds_the_user_api():

@@ -14,7 +14,10 @@ the real-time model is modelled here in continuous-time form (``ironbird.hifi.fa
 from __future__ import annotations
 
 import math
+import os
 import time
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 from scipy.optimize import brentq
@@ -29,6 +32,11 @@ from ironbird.hifi.controller import INPUT_KEYS, eacu_sample
 from ironbird.hifi.faults import eccentric_phase_scales
 from ironbird.hifi.kinematics import lever_arm_rate
 from ironbird.hifi.solver import FreshSolveIvp, ZohRadau
+
+if TYPE_CHECKING:
+    from ironbird.params.paramset import ParameterSet
+    from ironbird.results import Results
+    from ironbird.scenarios.scenario import Scenario
 
 N_DIGITAL_STATES = len(H.CS_NAMES) + 3  # EACU states + the three held phase voltages
 
@@ -278,19 +286,19 @@ def _params(params, overrides=()):
 
 
 def simulate_hifi(
-    scenario,
-    params=None,
+    scenario: str | os.PathLike[str] | Scenario,
+    params: str | os.PathLike[str] | ParameterSet | None = None,
     *,
-    overrides=(),
-    rtol=None,
-    atol=None,
+    overrides: Iterable[str] = (),
+    rtol: float | None = None,
+    atol: float | None = None,
     method: str = "zoh-Radau",
     duration_s: float | None = None,
-    phase_resistance_factors=(1.0, 1.0, 1.0),
-    phase_inductance_factors=(1.0, 1.0, 1.0),
+    phase_resistance_factors: tuple[float, float, float] = (1.0, 1.0, 1.0),
+    phase_inductance_factors: tuple[float, float, float] = (1.0, 1.0, 1.0),
     ideal_sensors: bool = False,
-    progress=None,
-):
+    progress: TextIO | None = None,
+) -> Results:
     """Run a scenario (name, path or Scenario) on the high-fidelity model; returns Results.
 
     rtol/atol default to hifi.rtol/hifi.atol (atol relative to each state's nominal scale);

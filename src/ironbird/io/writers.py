@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import base64
 import json
+import os
 import re
 from pathlib import Path
 
@@ -86,7 +87,7 @@ def check_output(path, option: str = "--out", suffixes=SUFFIXES, create_folder: 
     return p
 
 
-def write_results(results: Results, path) -> Path:
+def write_results(results: Results, path: str | os.PathLike[str]) -> Path:
     """Write ``results`` to ``path``; the format follows the suffix (.parquet, .csv or .mat).
     A missing parent folder is created (the command line refuses one instead: ``check_output``)."""
     suffix = Path(path).suffix.lower()

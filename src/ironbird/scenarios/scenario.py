@@ -16,7 +16,7 @@ import types
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -36,6 +36,9 @@ from ironbird.scenarios.signals import (
     Step,
     Table,
 )
+
+if TYPE_CHECKING:
+    from ironbird.params.paramset import ParameterSet
 
 FORMAT_VERSION = 1
 MAX_DURATION_S = 86400.0
@@ -739,14 +742,14 @@ class Scenario:
             )
         return n
 
-    def check_params(self, params) -> None:
+    def check_params(self, params: ParameterSet) -> None:
         """Raise InputError when the scenario cannot run with ``params`` (a ParameterSet): the
         input array at its step rate must fit :data:`MAX_INPUT_VALUES` (:meth:`n_steps`) and the
         initial rod position must suit it (:meth:`check_initial`)."""
         self.n_steps(params["controller.step_rate_hz"])
         self.check_initial(params)
 
-    def check_initial(self, params) -> None:
+    def check_initial(self, params: ParameterSet) -> None:
         """Raise InputError unless the initial rod position lies inside the rod endstops of
         ``params`` (which the parameter rules keep inside the linkage range)."""
         x0 = self.initial.get("rod_position_m", 0.0)

@@ -12,13 +12,19 @@ and the residual per signal before and after.  :mod:`.report` writes the Markdow
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
 from ironbird.analysis.calibration.fit import Problem, fit, identifiability, sensitivity
 from ironbird.analysis.calibration.stages import ALIASES, ORDER, SCENARIO_STAGE, SMOOTH, STAGES, Stage
 from ironbird.errors import InputError, close_match
+
+if TYPE_CHECKING:
+    from ironbird.params.paramset import ParameterSet
 
 __all__ = [
     "ORDER",
@@ -305,23 +311,23 @@ def _one_pass(
 
 
 def calibrate(
-    data,
-    stages=ORDER,
-    params=None,
-    out=None,
-    scenario=None,
-    parameters=None,
-    offsets=(),
-    delays=(),
-    n_boot=400,
-    fit_unidentifiable=False,
-    report_dir=None,
-    validate=(),
-    progress=None,
-    n_noise=100,
-    refine=False,
-    windows=None,
-    passes=1,
+    data: Any,
+    stages: Iterable[str] = ORDER,
+    params: str | os.PathLike[str] | ParameterSet | None = None,
+    out: str | os.PathLike[str] | None = None,
+    scenario: str | None = None,
+    parameters: Iterable[str] | None = None,
+    offsets: Iterable[str] = (),
+    delays: Iterable[str] = (),
+    n_boot: int = 400,
+    fit_unidentifiable: bool = False,
+    report_dir: str | os.PathLike[str] | None = None,
+    validate: Iterable[Any] = (),
+    progress: TextIO | None = None,
+    n_noise: int = 100,
+    refine: bool = False,
+    windows: Mapping[str, tuple[float, float]] | None = None,
+    passes: int = 1,
 ) -> dict:
     """Run the requested stages in the paper's order on the records in ``data`` (see
     :func:`load_data`); write the calibrated parameter file to ``out`` and the report to
