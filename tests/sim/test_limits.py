@@ -158,7 +158,7 @@ def test_current_limit_holds_at_a_rigid_endstop_impact(level, speed):
     if level == "V22":
         miss = P * PS["controller.speed_limit_rad_s"] * 0.2 * PSI + 2 / 3 * PS["supply.voltage_v"]
         assert peak <= I_LIM + DT / LQ * miss
-        assert peak <= 1.1 * I_LIM  # measured 21.06 A (21.5 A with the start-of-step MBDO clamp)
+        assert peak <= 1.1 * I_LIM  # measured 21.17 A (21.5 A with the start-of-step MBDO clamp)
     else:
         assert peak <= I_LIM + 2 * LSB + DT / LQ * P * PSI * lag
         assert peak <= 1.03 * I_LIM  # measured 20.01 A at lean, 20.50 A at full
