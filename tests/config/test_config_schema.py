@@ -16,7 +16,8 @@ SHIPPED = {
     "params": sorted((PKG / "params" / "sets").glob("*.toml")),
     "scenario": sorted((PKG / "scenarios" / "builtin").glob("*.toml")),
     "rig": sorted((PKG / "rt" / "rigs").glob("*.toml")),
-    "campaign": sorted(ROOT.glob("examples/**/*.toml"))
+    # examples/data holds the measured-data channel maps (io/measured.py: checked by its own tests)
+    "campaign": sorted(ROOT.glob("examples/campaigns/**/*.toml"))
     + sorted((ROOT / "tests" / "campaign" / "data").glob("*.toml")),
 }
 

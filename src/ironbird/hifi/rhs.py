@@ -197,7 +197,7 @@ def evaluate(y, c, h, q, dy, aux):
 
     # ---- losses and thermal network -------------------------------------------------------------------
     i2 = i_a * i_a + i_b * i_b + i_c * i_c
-    p_cu = r_a * i_a * i_a + r_b * i_b * i_b + r_c * i_c * i_c
+    # (p_cu above: with a turn short it includes the shorted section's copper loss)
     # the device-drop share of the leg errors is dissipated in the devices (the dead-time share
     # is a lossless voltage error): a conduction loss that the DC source supplies
     p_dev = -h[H.H_DEVSHARE] * (dv_a * i_a + dv_b * i_b + dv_c * i_c)
