@@ -28,7 +28,8 @@ def test_few_distinct_positions_lower_the_degree():
     # the cause of the demo's warning, shown with the fit it replaced
     with (
         warnings.catch_warnings(),
-        pytest.raises(np.exceptions.RankWarning if hasattr(np, "exceptions") else Warning),
+        # numpy >= 2: numpy.exceptions.RankWarning; numpy 1.x (the lowest pass): numpy.RankWarning
+        pytest.raises(getattr(np.exceptions, "RankWarning", None) or getattr(np, "RankWarning")),  # noqa: B009
     ):
         warnings.simplefilter("error")
         np.polyfit(np.repeat([0.0, 0.001, 0.002], 100), np.repeat([0.0, 0.01, 0.02], 100), 3)
