@@ -135,7 +135,7 @@ def cascade_update(
     return int_pos, int_spd, sm1, spd_cmd, spd_ref, iq_cmd, isat
 
 
-@kernel
+@inline_kernel
 def cascade(e, e0, c, mode, brake, sampled, pos_tick, spd_tick, speed_cmd, current_cmd, x_meas, w_fb):
     """Position and speed loops: update the held q-current demand. Returns True when the speed
     loop ran with its output saturated."""
@@ -181,7 +181,7 @@ def cascade(e, e0, c, mode, brake, sampled, pos_tick, spd_tick, speed_cmd, curre
     return isat
 
 
-@kernel
+@inline_kernel
 def field_weakening(iq_cmd, w_fb, dq, i_max, v_fw, r, l_d, l_q, psi, p):
     """Current references (i_d*, i_q*) [A] of the current loop: i_d* = 0 (90 degree torque angle)
     while the steady-state voltage of (0, iq_cmd) at the speed w_fb [rad/s] fits in v_fw [V]
@@ -212,7 +212,7 @@ def field_weakening(iq_cmd, w_fb, dq, i_max, v_fw, r, l_d, l_q, psi, p):
     return i_d, min(max(iq_cmd, -iq_max), iq_max)
 
 
-@kernel
+@inline_kernel
 def voltage_demand(id_ref, iq_ref, int_iq, int_id, id_m, iq_m, w_fb, dq, kp_i, ff, p, psi, l_d, l_q):
     """dq voltage demand [V] of the current loop on scalar state: (v_d, v_q, error_d, error_q);
     w_fb [rad/s] the anti-aliased speed of the speed loop (back-EMF feedforward)."""
@@ -228,7 +228,7 @@ def voltage_demand(id_ref, iq_ref, int_iq, int_id, id_m, iq_m, w_fb, dq, kp_i, f
     return vd_c, vq_c, e_d, e_q
 
 
-@kernel
+@inline_kernel
 def current_limit(vd_c, vq_c, id_m, iq_m, w_m, dq, i_max, v_max, r, l_d, l_q, inv_ld, inv_lq, psi, p, dt):
     """The drive's hard current limit, aware of the voltage limit.  Returns (v_d, v_q, limited).
 
@@ -287,7 +287,7 @@ def current_limit(vd_c, vq_c, id_m, iq_m, w_m, dq, i_max, v_max, r, l_d, l_q, in
     return v_d, v_q, True
 
 
-@kernel
+@inline_kernel
 def current_demand(e, e0, c, id_m, iq_m, w_fb, dq):
     """dq voltage demand [V] of the current loop: (v_d, v_q, error_d, error_q)."""
     id_ref, iq_ref = field_weakening(
@@ -320,7 +320,7 @@ def current_demand(e, e0, c, id_m, iq_m, w_fb, dq):
     )
 
 
-@kernel
+@inline_kernel
 def limit_current(c, vd_c, vq_c, id_m, iq_m, w_m, dq):
     """``current_limit`` with the drive's limit (controller.current_limit_a) and the nominal
     machine of the coefficient vector c."""

@@ -24,7 +24,7 @@ torque opposing ``t_a``.  The stick/slip test is done once per step, the branche
 if (Fig. 10).
 """
 
-from ironbird.core.jit import kernel
+from ironbird.core.jit import inline_kernel, kernel
 
 MODE_STICK = 0
 MODE_OPPOSING = 1
@@ -48,7 +48,7 @@ def dynamic_friction(s, t_ds, eta_d, eta_i, t_nld, t_ndb):
     return t_f, mode
 
 
-@kernel
+@inline_kernel
 def karnopp(omega, t_a, t_ds, omega0, eta_d, eta_i, t_nld, t_ndb, stiction, extra_coulomb, load_dependent):
     """Friction torque at the screw, Karnopp stick/slip with load-dependent friction.
 

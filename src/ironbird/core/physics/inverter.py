@@ -43,7 +43,7 @@ in the motor circuit), so P_dc covers the conduction and device losses too.
 
 import math
 
-from ironbird.core.jit import kernel
+from ironbird.core.jit import inline_kernel, kernel
 
 INV_SQRT3 = 0.5773502691896258
 
@@ -60,12 +60,17 @@ def limit_circle(v_d, v_q, v_max):
     return v_d, v_q, sat
 
 
-@kernel
+@inline_kernel
 def smooth_sign(x):
     """tanh(x) to within 1e-4, without a library call: Lambert's continued fraction of tanh cut after
     its 7th-order term, x (135135 + 17325 x^2 + 378 x^4 + x^6) / (135135 + 62370 x^2 + 3150 x^4
     + 28 x^6), which reaches 1 at |x| = 4.97 and is clamped to [-1, 1] there (x clamped to
-    [-5, 5] first, so that no power overflows)."""
+    [-5, 5] first, so that no power overflows).  |x| >= 5 returns +-1 at once: the clamped
+    quotient there is 1.0000098 > 1, so the clamp gives exactly the same value."""
+    if x >= 5.0:
+        return 1.0
+    if x <= -5.0:
+        return -1.0
     x = min(max(x, -5.0), 5.0)
     x2 = x * x
     n = x * (135135.0 + x2 * (17325.0 + x2 * (378.0 + x2)))
@@ -73,7 +78,7 @@ def smooth_sign(x):
     return min(max(n / d, -1.0), 1.0)
 
 
-@kernel
+@inline_kernel
 def device_errors(i_a, i_b, i_c, v_err, inv_band):
     """Averaged leg-voltage errors [V] of the dead time and the device drops of the three phases
     carrying i_a, i_b, i_c [A]: -v_err s(i_k / i_band), s = ``smooth_sign`` (tanh to 1e-4),
