@@ -71,7 +71,8 @@ def smooth_sign(x):
         return 1.0
     if x <= -5.0:
         return -1.0
-    x = min(max(x, -5.0), 5.0)
+    if x != x:  # NaN: the clamp's own result
+        x = min(max(x, -5.0), 5.0)
     x2 = x * x
     n = x * (135135.0 + x2 * (17325.0 + x2 * (378.0 + x2)))
     d = 135135.0 + x2 * (62370.0 + x2 * (3150.0 + 28.0 * x2))
