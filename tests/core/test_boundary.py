@@ -8,7 +8,7 @@ import ironbird.core
 CORE = Path(ironbird.core.__file__).parent
 ALLOWED_TOP = {"math", "numba", "numpy", "__future__"}
 # the compile policy digests the sources it binds the kernel cache to
-ALLOWED_EXTRA = {"jit.py": {"hashlib", "pathlib"}}
+ALLOWED_EXTRA = {"jit.py": {"hashlib", "pathlib", "llvmlite"}}
 
 
 def _imports(path):

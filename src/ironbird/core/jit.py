@@ -33,12 +33,25 @@ cache entries; the next call compiles and caches them again.  Only Numba's in-me
 objects are touched, never a file.  A compiled function may therefore call or read (as a frozen
 global) only ``core`` and its own subpackage (``tests/core/test_jit.py`` checks it).
 
-This module imports only numba and the standard library, so that ``core`` can use it.
+LLVM options (:data:`LLVM_OPTIONS`, set once at import, before anything is compiled).  The lane
+kernel (``core.soa``) reads a block array and a coefficient array in one loop over the lanes; LLVM
+vectorises such a loop behind one run-time overlap check of the two arrays, but only when it can
+merge the bounds of every access into one group per array.  Its default budget for that merge
+(``-memory-check-merge-threshold``, 100 comparisons) is smaller than a phase of the step, whose
+loops then stay scalar.  Raising it changes only which loops vectorise, never a value (no fast-math,
+no reassociation: every result is bit for bit the same).  On an AVX-512 machine whose LLVM
+tuning prefers 256-bit vectors (Intel Skylake-X and later: ``prefer-256-bit``), the loops use
+the full 512-bit width (``-prefer-256-bit`` added to the target features) unless
+``NUMBA_CPU_FEATURES`` is set.
+
+This module imports only numba, llvmlite (numba's LLVM binding) and the standard library, so that
+``core`` can use it.
 """
 
 import hashlib
 from pathlib import Path
 
+import llvmlite.binding as llvm
 import numba
 from numba import njit, prange  # noqa: F401  (prange: the loop of parallel_kernel functions)
 from numba.core.dispatcher import Dispatcher
@@ -50,6 +63,25 @@ PACKAGE = CORE.parent
 KERNELS: dict[str, Dispatcher] = {}
 
 _TREE_DIGESTS: dict[Path, str] = {}
+
+#: LLVM command-line options of every compile (see the module docstring)
+LLVM_OPTIONS = ("-memory-check-merge-threshold=4096",)
+for _opt in LLVM_OPTIONS:
+    llvm.set_option("ironbird", _opt)
+
+
+def _full_vector_width() -> None:
+    """Let LLVM use 512-bit vectors where the CPU has AVX-512 but its tuning prefers 256 bits."""
+    if numba.config.CPU_FEATURES is not None:  # NUMBA_CPU_FEATURES: the user's choice
+        return
+    llvm.initialize_native_target()
+    features = llvm.get_host_cpu_features()
+    if features.get("avx512f"):
+        features["prefer-256-bit"] = False
+        numba.config.CPU_FEATURES = features.flatten()
+
+
+_full_vector_width()
 
 
 def tree_digest(root: Path) -> str:

@@ -126,10 +126,10 @@ N_ROWS = R_Y + L.N_OUTPUTS
 def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
     """Inputs, sampling clock, imposed rotor, kinematics, compliance, electrical angle.
     Returns the number of lanes with an electromagnetic fault (EMSE or EMTTS) on."""
-    for l in range(n):
+    for l in range(min(n, W)):
         B[(R_TI + TI_STATUS) * W + l] = 0.0
     for i in range(L.N_INPUTS):  # the held-input update of core.step._sanitize_inputs
-        for l in range(n):
+        for l in range(min(n, W)):
             v = U[(i) * W + l]
             lo = C[(L.C_IN_LO + i) * W + l]
             hi = C[(L.C_IN_HI + i) * W + l]
@@ -141,7 +141,7 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
             B[(R_K + L.K_CLAMPED) * W + l] += 1 if (fin and not ok) else 0
             st = B[(R_TI + TI_STATUS) * W + l]
             B[(R_TI + TI_STATUS) * W + l] = st if ok else float(L.ST_INPUT)
-    for l in range(n):
+    for l in range(min(n, W)):
         # sample_clock
         pos_cmd = B[(L.S_U0 + L.IN_POSITION_CMD) * W + l]
         old = B[(L.S_POS_SP) * W + l]
@@ -163,7 +163,7 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
             B[(R_TI + TI_POS) * W + l] = 1 if pos_tick else 0
             B[(R_TI + TI_SPD) * W + l] = 1 if spd_tick else 0
     if poly:  # kinematics: one loop per form (the exact one calls libm)
-        for l in range(n):
+        for l in range(min(n, W)):
             beta = B[(L.S_BETA_S) * W + l]
             B[(R_T + T_LA) * W + l] = lever_arm_poly(
                 beta, C[(L.C_P1) * W + l], C[(L.C_P2) * W + l], C[(L.C_P3) * W + l], C[(L.C_P4) * W + l]
@@ -172,13 +172,13 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
                 beta, C[(L.C_P1) * W + l], C[(L.C_P2) * W + l], C[(L.C_P3) * W + l], C[(L.C_P4) * W + l]
             )
     else:
-        for l in range(n):
+        for l in range(min(n, W)):
             B[(R_T + T_LA) * W + l] = lever_arm_exact(
                 B[(L.S_BETA_S) * W + l], C[(L.C_ES) * W + l], C[(L.C_RS) * W + l], C[(L.C_BETA0) * W + l]
             )
             B[(R_T + T_XS) * W + l] = B[(L.S_XS) * W + l]
     n_out = 0
-    for l in range(n):  # the surface outside the linkage's working range
+    for l in range(min(n, W)):  # the surface outside the linkage's working range
         beta = B[(L.S_BETA_S) * W + l]
         B[(R_T + T_BETA0) * W + l] = beta  # start-of-step positions for _guard
         B[(R_T + T_TH0) * W + l] = B[(L.S_THETA_M) * W + l]
@@ -189,7 +189,7 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
         st = B[(R_TI + TI_STATUS) * W + l]
         B[(R_TI + TI_STATUS) * W + l] = float(int(st) | L.ST_LINKAGE) if out else st
     if poly and n_out > 0:  # the lever arm held beyond the cubic's range
-        for l in range(n):
+        for l in range(min(n, W)):
             beta = B[(L.S_BETA_S) * W + l]
             if beta < C[(L.C_BETA_LO) * W + l] or beta > C[(L.C_BETA_HI) * W + l]:
                 B[(R_T + T_LA) * W + l], B[(R_T + T_XS) * W + l] = linkage_poly(
@@ -202,7 +202,7 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
                     C[(L.C_BETA_HI) * W + l],
                 )
     n_em = 0
-    for l in range(n):
+    for l in range(min(n, W)):
         # imposed rotor: rotor_condition 0 free, 1 blocked, 2 imposed (int(v + 0.5) as compares)
         rc = B[(L.S_U0 + L.IN_ROTOR_CONDITION) * W + l] + 0.5
         imposed = rc >= 1.0
@@ -250,7 +250,7 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
 @kernel
 def _faults_em(B, C, CA, n, dq):
     """EMSE flux perturbation and the EMTTS common-node current, lane by lane where they are on."""
-    for l in range(n):
+    for l in range(min(n, W)):
         ecc = B[(L.S_U0 + L.IN_ECCENTRICITY) * W + l]
         tts_on = B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
         if not (ecc > 0.0 or tts_on):
@@ -316,7 +316,7 @@ def _control(B, C, n, stops, sampled, dq, abc):
     """Sensors, EACU cascade, current loop and voltage limit.  Returns the number of lanes with
     an open switch (MBDO)."""
     n_sw = 0
-    for l in range(n):
+    for l in range(min(n, W)):
         dt = C[(L.C_DT) * W + l]
         mf = B[(L.S_U0 + L.IN_MODE) * W + l] + 0.5  # int(mode + 0.5) == 0 / == 2 as compares
         position_mode = mf < 1.0
@@ -551,7 +551,7 @@ def _control(B, C, n, stops, sampled, dq, abc):
 @kernel
 def _faults_sw(B, C, n):
     """MBDO: the open-switch correction of the applied voltages, lane by lane where it is on."""
-    for l in range(n):
+    for l in range(min(n, W)):
         sw = int(B[(L.S_U0 + L.IN_SWITCH_OPEN) * W + l] + 0.5)
         if sw == 0:
             continue
@@ -613,7 +613,7 @@ def _faults_sw(B, C, n):
 def _devices(B, C, n):
     """Dead time and device drops of the abc PDU (core.physics.inverter.device_errors), after the
     MBDO correction as in the single step."""
-    for l in range(n):
+    for l in range(min(n, W)):
         on = C[(L.C_VERR) * W + l] > 0.0
         cos_e = B[(R_T + T_COS) * W + l]
         sin_e = B[(R_T + T_SIN) * W + l]
@@ -643,7 +643,7 @@ def _devices(B, C, n):
 @kernel
 def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
     """Motor, torque, friction, rotor and surface motion, loads, energy, thermal, outputs."""
-    for l in range(n):
+    for l in range(min(n, W)):
         dt = C[(L.C_DT) * W + l]
         status = int(B[(R_TI + TI_STATUS) * W + l])
         free = B[(L.S_U0 + L.IN_ROTOR_CONDITION) * W + l] + 0.5 < 1.0
@@ -921,7 +921,7 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
 def _outputs(B, n):
     """The outputs that are copies of state and scratch rows (a separate loop: one loop with all
     of them has more memory dependences than LLVM's loop vectoriser analyses)."""
-    for l in range(n):
+    for l in range(min(n, W)):
         B[(R_Y + L.Y_XR_MEAS) * W + l] = B[(R_T + T_XMEAS) * W + l]
         B[(R_Y + L.Y_POS_CMD) * W + l] = B[(L.S_POS_SP) * W + l]
         B[(R_Y + L.Y_OMEGA_MEAS) * W + l] = B[(R_T + T_WMEAS) * W + l]
@@ -967,17 +967,17 @@ def soa_step(B, U, C, CA, n, fl):
 def _guard(B, C, n):
     """``core.step``'s non-finite guard for each lane (``states_finite``, row by row across the
     lanes): the safe state and clean outputs on the lanes with a non-finite state."""
-    for l in range(n):
+    for l in range(min(n, W)):
         B[(R_T + T_CHK) * W + l] = 0.0
     for i in range(L.S_U0):  # v - v: 0 if finite, NaN otherwise (as the step)
-        for l in range(n):
+        for l in range(min(n, W)):
             v = B[i * W + l]
             B[(R_T + T_CHK) * W + l] += v - v
     bad = 0
-    for l in range(n):
+    for l in range(min(n, W)):
         bad += 0 if B[(R_T + T_CHK) * W + l] == 0.0 else 1
     if bad > 0:
-        for l in range(n):
+        for l in range(min(n, W)):
             if B[(R_T + T_CHK) * W + l] != 0.0:
                 safe_state(
                     B,
@@ -1010,7 +1010,7 @@ def _filter_outputs(B, n, sig, flt, sos, Z):
             a2 = sos[s, 4]
             z1 = ((j * sos.shape[0] + s) * 2) * W
             z2 = z1 + W
-            for l in range(n):
+            for l in range(min(n, W)):
                 v = B[row + l]
                 y = b0 * v + Z[z1 + l]
                 Z[z1 + l] = b1 * v - a1 * y + Z[z2 + l]
@@ -1026,7 +1026,7 @@ def soa_record_block(B, F, C, CA, n, fl, sig, flt, sos, Z, OUT, n_frame, n_dec, 
     ``Z`` holds the filter states (flat n_sig x n_sec x 2 x W)."""
     n_rec = OUT.shape[0]
     n_sig = sig.shape[0]
-    for l in range(n):
+    for l in range(min(n, W)):
         WRITTEN[l] = -1
     r = 0
     left = n_dec
@@ -1034,14 +1034,14 @@ def soa_record_block(B, F, C, CA, n, fl, sig, flt, sos, Z, OUT, n_frame, n_dec, 
         U = F[f]
         for _ in range(n_frame):
             soa_step(B, U, C, CA, n, fl)
-            for l in range(n):
+            for l in range(min(n, W)):
                 ACC[l] += abs(B[(R_Y + L.Y_PDC) * W + l]) * C[L.C_DT * W + l]
             _filter_outputs(B, n, sig, flt, sos, Z)
             left -= 1
             if left == 0:
                 left = n_dec
                 if r < n_rec:
-                    for l in range(n):
+                    for l in range(min(n, W)):
                         if WRITTEN[l] < 0:
                             for i in range(L.N_STATES):
                                 if not math.isfinite(B[i * W + l]):
@@ -1049,10 +1049,10 @@ def soa_record_block(B, F, C, CA, n, fl, sig, flt, sos, Z, OUT, n_frame, n_dec, 
                                     break
                     for j in range(n_sig):
                         row = (R_Y + sig[j]) * W
-                        for l in range(n):
+                        for l in range(min(n, W)):
                             OUT[r, j, l] = B[row + l]
                     r += 1
-    for l in range(n):
+    for l in range(min(n, W)):
         if WRITTEN[l] < 0:
             WRITTEN[l] = r
 
