@@ -16,6 +16,12 @@ the figures side by side, interleaved old/new, on an otherwise equal machine:
         core.soa through sim.lanes.run_soa (the recorded batch run of ``ironbird bench-batch``),
         full level, one Numba thread unless NUMBA_NUM_THREADS says otherwise: simulated seconds
         per wall second, best and median of --reps.
+    python benchmarks/step_vs_lanes.py record {single,lanes} [--instances 64] [--duration 0.1]
+        the recorded run of ``ironbird bench-batch`` once (full level, the default signals through
+        the anti-alias filter), only that call timed; with ``--callgrind-toggle`` under
+        ``valgrind --tool=callgrind --instr-atstart=no`` only that call is instrumented: the JIT
+        code's instructions for two durations, differenced and divided by the extra lane-steps,
+        are the instructions per lane-step of each kernel (``ironbird bench-batch --callgrind``).
     python benchmarks/step_vs_lanes.py compile
         seconds to the first call of the scalar step and of the lane kernel (run it with an empty
         NUMBA_CACHE_DIR for the cold compile time).
@@ -163,6 +169,13 @@ def lanes(instances: int, duration: float, reps: int) -> dict:
     }
 
 
+def record(kind: str, instances: int, duration: float, toggle: bool = False) -> dict:
+    """One recorded bench-batch run of ``kind`` (single or lanes), after a warm-up."""
+    from ironbird.bench.batch import callgrind_toggle, record_once
+
+    return {"mode": "record", **record_once(kind, instances, duration, callgrind_toggle if toggle else None)}
+
+
 def compile_times() -> dict:
     c0, t0 = time.process_time(), time.perf_counter()
     import ironbird.sim.model  # noqa: F401  (imports and binds the kernels' caches)
@@ -190,8 +203,8 @@ def compile_times() -> dict:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("mode", choices=["scalar", "steps", "lanes", "compile"])
-    ap.add_argument("n", nargs="?", type=int, default=12000)
+    ap.add_argument("mode", choices=["scalar", "steps", "lanes", "record", "compile"])
+    ap.add_argument("n", nargs="?", default="12000", help="steps: N; record: single or lanes")
     ap.add_argument("--level", default="full")
     ap.add_argument("--seconds", type=float, default=1.5)
     ap.add_argument("--reps", type=int, default=None)
@@ -206,7 +219,9 @@ def main(argv=None) -> None:
     if a.mode == "scalar":
         r = scalar(a.level, a.seconds, a.reps or 40)
     elif a.mode == "steps":
-        r = steps(a.n, a.level, a.callgrind_toggle)
+        r = steps(int(a.n), a.level, a.callgrind_toggle)
+    elif a.mode == "record":
+        r = record(a.n, a.instances, a.duration, a.callgrind_toggle)
     elif a.mode == "lanes":
         r = lanes(a.instances, a.duration, a.reps or 5)
     else:

@@ -28,6 +28,8 @@ Phases of one step (the line numbers of the single step follow the same order)::
 
 import math
 
+import numpy as np
+
 from ironbird.core import layout as L
 from ironbird.core.jit import kernel, parallel_kernel, prange
 from ironbird.core.physics.controller import biquad
@@ -997,20 +999,24 @@ def _guard(B, C, n):
 
 @kernel
 def _filter_outputs(B, n, sig, flt, sos, Z):
-    """The anti-alias sections (``core.drivers.record.sos_filter``) on the recorded output rows."""
+    """The anti-alias sections (``core.drivers.record.sos_filter``) on the recorded output rows.
+    The row offsets come from ``sig`` at run time, so the indices are unsigned (``np.uint64``):
+    Numba then emits no negative-index wraparound and LLVM sees affine accesses it vectorises."""
+    n_sec = sos.shape[0]
+    m = np.uint64(min(n, W))
     for j in range(sig.shape[0]):
         if flt[j] == 0:
             continue
-        row = (R_Y + sig[j]) * W
-        for s in range(sos.shape[0]):
+        row = np.uint64((R_Y + sig[j]) * W)
+        for s in range(n_sec):
             b0 = sos[s, 0]
             b1 = sos[s, 1]
             b2 = sos[s, 2]
             a1 = sos[s, 3]
             a2 = sos[s, 4]
-            z1 = ((j * sos.shape[0] + s) * 2) * W
-            z2 = z1 + W
-            for l in range(min(n, W)):
+            z1 = np.uint64(((j * n_sec + s) * 2) * W)
+            z2 = z1 + np.uint64(W)
+            for l in range(m):
                 v = B[row + l]
                 y = b0 * v + Z[z1 + l]
                 Z[z1 + l] = b1 * v - a1 * y + Z[z2 + l]
