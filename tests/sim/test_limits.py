@@ -13,7 +13,7 @@ import pytest
 
 from ironbird.core import layout as L
 from ironbird.core.physics.eacu import current_limit
-from ironbird.core.physics.inverter import device_errors, smooth_sign
+from ironbird.core.physics.inverter import device_errors, smooth_sign, stator_hold
 from ironbird.core.physics.motor import inverse_park, park
 from ironbird.params import load_params
 from ironbird.scenarios.scenario import parse_scenario
@@ -96,8 +96,8 @@ def _predict(v_d, v_q, i_d, i_q, w):
     )
 
 
-def _limit(vd, vq, i_d, i_q, w, dq=True):
-    return current_limit(vd, vq, i_d, i_q, w, dq, I_LIM, V_MAX, R, LQ, LQ, 1 / LQ, 1 / LQ, PSI, P, DT)
+def _limit(vd, vq, i_d, i_q, w, dq=True, hold=False):
+    return current_limit(vd, vq, i_d, i_q, w, dq, I_LIM, V_MAX, R, LQ, LQ, 1 / LQ, 1 / LQ, PSI, P, DT, hold)
 
 
 def test_current_limit_keeps_a_demand_inside_and_puts_an_excess_on_the_limit_in_its_direction():
@@ -120,6 +120,14 @@ def test_current_limit_past_the_voltage_limited_speed_applies_the_voltage_of_lea
     assert lim and (vd, vq) == (0.0, V_MAX)
     vd, vq, lim = _limit(0.0, -V_MAX * 2, 30.0, 40.0, -1000.0)
     assert lim and (vd, vq) == (0.0, -V_MAX)
+    # a PDU that holds the phase voltages over the step: the voltage leads by w_e dt / 2 so that its
+    # mean over the step (stator_hold) points along +-j, against the back-EMF
+    for w in (1000.0, -1000.0):
+        vd, vq, lim = _limit(0.0, math.copysign(2 * V_MAX, w), -30.0, -40.0, w, hold=True)
+        a, b = stator_hold(P * w * DT)
+        assert lim and math.hypot(vd, vq) == pytest.approx(V_MAX, rel=1e-12)
+        assert a * vd + b * vq == pytest.approx(0.0, abs=1e-9)  # the mean has no d part
+        assert math.copysign(1.0, a * vq - b * vd) == math.copysign(1.0, w)
 
 
 # ---- the model: the current limit holds -----------------------------------------------------------------
@@ -176,11 +184,14 @@ def _back_driven(level, speed, params=PS):
     return float(_i_mag(out)[-600:].max())  # the last 50 ms at constant speed
 
 
-def least_current(speed):
+def least_current(speed, hold=False):
     """The least steady-state current magnitude any voltage |v| <= v_max gives at a held speed:
-    i = (v - j w_e psi) / Z, Z = R + j w_e L, least for v = j v_max: (w_e psi - v_max) / |Z|."""
+    i = (v - j w_e psi) / Z, Z = R + j w_e L, least for v = j v_max: (w_e psi - v_max) / |Z|.
+    With the phase voltages held over the step (abc levels) the mean voltage reaches
+    v_max sinc(w_e dt / 2) at most (``inverter.stator_hold``)."""
     we = P * speed
-    return max(we * PSI - V_MAX, 0.0) / math.hypot(R, we * LQ)
+    v = V_MAX * (math.sin(0.5 * we * DT) / (0.5 * we * DT) if hold else 1.0)
+    return max(we * PSI - v, 0.0) / math.hypot(R, we * LQ)
 
 
 @pytest.mark.parametrize("level", ("lean", "full", "V17"))
@@ -195,7 +206,7 @@ def test_current_limit_holds_back_driven_up_to_the_field_weakening_speed_and_is_
     for speed in (330.0, 400.0):
         assert _back_driven(level, speed, ps) <= I_LIM + 2 * LSB
     for speed in (600.0, 1000.0, 2000.0):
-        i_min = least_current(speed)
+        i_min = least_current(speed, hold=level != "lean")
         assert i_min > I_LIM
         got = _back_driven(level, speed, ps)
         assert i_min - 2 * LSB <= got <= 1.01 * i_min + 2 * LSB

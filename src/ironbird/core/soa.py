@@ -47,7 +47,7 @@ from ironbird.core.physics.faults import (
     tts_growth_rate,
 )
 from ironbird.core.physics.friction import karnopp
-from ironbird.core.physics.inverter import dc_power, device_errors, limit_circle
+from ironbird.core.physics.inverter import dc_power, device_errors, limit_circle, stator_hold
 from ironbird.core.physics.kinematics import (
     compliance_force,
     lever_arm_exact,
@@ -509,6 +509,7 @@ def _control(B, C, n, stops, sampled, dq, abc):
             C[(L.C_PSI) * W + l],
             p,
             dt,
+            abc,
         )
         status |= L.ST_ISAT if ilim else 0
         v_max = C[(L.C_VMAX) * W + l]
@@ -674,12 +675,22 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         dp_fault = B[(R_T + T_DP) * W + l]
         v_d = B[(R_T + T_VD) * W + l]
         v_q = B[(R_T + T_VQ) * W + l]
+        vdev_d = B[(R_T + T_VDEVD) * W + l]
+        vdev_q = B[(R_T + T_VDEVQ) * W + l]
+        # abc levels: the mean of the stator-frame hold over the step (core.step)
+        vm_d = v_d
+        vm_q = v_q
+        if abc:
+            h_a, h_b = stator_hold(p * w * dt)
+            vm_d = h_a * v_d + h_b * v_q
+            vm_q = h_a * v_q - h_b * v_d
+            vdev_d, vdev_q = h_a * vdev_d + h_b * vdev_q, h_a * vdev_q - h_b * vdev_d
 
         # motor electrical dynamics (forward Euler; trapezoidal past its stability)
         r_tot = C[(L.C_R) * W + l] + C[(L.C_RC) * W + l]
         did, diq = dq_derivatives(
-            v_d,
-            v_q,
+            vm_d,
+            vm_q,
             i_d,
             i_q,
             w,
@@ -712,8 +723,8 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         i_q1 = i_q + dt * diq
         im_d = 0.5 * (i_d + i_d1)
         im_q = 0.5 * (i_q + i_q1)
-        p_dc, p_fe = dc_power(v_d, v_q, im_d, im_q, C[(L.C_VDC) * W + l], C[(L.C_KFE) * W + l])
-        p_dev = -1.5 * (B[(R_T + T_VDEVD) * W + l] * im_d + B[(R_T + T_VDEVQ) * W + l] * im_q)
+        p_dc, p_fe = dc_power(vm_d, vm_q, im_d, im_q, C[(L.C_VDC) * W + l], C[(L.C_KFE) * W + l])
+        p_dev = -1.5 * (vdev_d * im_d + vdev_q * im_q)
         p_dc += dp_fault + p_dev
         ie_d = im_d if trap else i_d
         ie_q = im_q if trap else i_q

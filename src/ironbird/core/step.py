@@ -51,7 +51,7 @@ from ironbird.core.physics.faults import (
     tts_growth_rate,
 )
 from ironbird.core.physics.friction import karnopp
-from ironbird.core.physics.inverter import dc_power, device_errors, limit_circle
+from ironbird.core.physics.inverter import dc_power, device_errors, limit_circle, stator_hold
 from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, linkage_poly
 from ironbird.core.physics.loading import loader_step
 from ironbird.core.physics.motor import (
@@ -403,7 +403,7 @@ def step(x, ks, u, c, fl, y):
     # current loop, every step (d axis regulated to zero: 90 degree torque angle); the hard current
     # limit on the measured speed, then the voltage limit |v_dq| <= v_max
     vd_c, vq_c, e_d, e_q = current_demand(x, L.S_EACU, c, id_m, iq_m, w_fb, dq)
-    vd_c, vq_c, ilim = limit_current(c, vd_c, vq_c, id_m, iq_m, w_meas, dq)
+    vd_c, vq_c, ilim = limit_current(c, vd_c, vq_c, id_m, iq_m, w_meas, dq, abc)
     if ilim:
         status |= L.ST_ISAT
     v_max = c[L.C_VMAX]
@@ -493,10 +493,19 @@ def step(x, ks, u, c, fl, y):
         current_integrate(x, L.S_EACU, c, e_d, e_q, dq)
 
     # ---- motor electrical dynamics (forward Euler; trapezoidal past its stability) --------------
+    # abc levels: the phase voltages are held over the step in the stator frame; the dq step uses
+    # their mean in the rotor frame (the outputs keep the terminal voltage at the step's start)
+    vm_d = v_d
+    vm_q = v_q
+    if abc:
+        h_a, h_b = stator_hold(p * w * dt)
+        vm_d = h_a * v_d + h_b * v_q
+        vm_q = h_a * v_q - h_b * v_d
+        v_dev_d, v_dev_q = h_a * v_dev_d + h_b * v_dev_q, h_a * v_dev_q - h_b * v_dev_d
     r_tot = c[L.C_R] + c[L.C_RC]
     did, diq = dq_derivatives(
-        v_d,
-        v_q,
+        vm_d,
+        vm_q,
         i_d,
         i_q,
         w,
@@ -520,7 +529,7 @@ def step(x, ks, u, c, fl, y):
     i_q1 = i_q + dt * diq
     im_d = 0.5 * (i_d + i_d1)
     im_q = 0.5 * (i_q + i_q1)
-    p_dc, p_fe = dc_power(v_d, v_q, im_d, im_q, c[L.C_VDC], c[L.C_KFE])
+    p_dc, p_fe = dc_power(vm_d, vm_q, im_d, im_q, c[L.C_VDC], c[L.C_KFE])
     # the device drops are dissipated in the PDU: the source delivers them on top of v_dq i
     p_dev = -1.5 * (v_dev_d * im_d + v_dev_q * im_q)
     p_dc += dp_fault + p_dev  # the drive supplies the extra dissipation of a short

@@ -128,7 +128,7 @@ def eacu_sample(y, u, ii, c, cs, ks, q, ideal):
         ks[H.KS_ISAT] += 1
         status |= L.ST_ISAT
     vd_c, vq_c, e_d, e_q = current_demand(cs, H.CS_EACU, c, id_m, iq_m, w_fb, True)
-    vd_c, vq_c, ilim = limit_current(c, vd_c, vq_c, id_m, iq_m, w_meas, True)
+    vd_c, vq_c, ilim = limit_current(c, vd_c, vq_c, id_m, iq_m, w_meas, True, True)
     if ilim:
         status |= L.ST_ISAT
     vd_c, vq_c, vsat = limit_circle(vd_c, vq_c, c[L.C_VMAX])

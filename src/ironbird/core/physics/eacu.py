@@ -28,6 +28,7 @@ import math
 from ironbird.core import layout as L
 from ironbird.core.jit import inline_kernel, kernel
 from ironbird.core.physics.controller import biquad, first_order, pi_step
+from ironbird.core.trig import sincos
 
 (E_INT_POS, E_INT_SPD, E_INT_IQ, E_INT_ID, E_AA1, E_AA2, E_SM1, E_POS_SP, E_SPD_CMD, E_SPD_REF, E_IQ_CMD) = (
     range(11)
@@ -229,7 +230,9 @@ def voltage_demand(id_ref, iq_ref, int_iq, int_id, id_m, iq_m, w_fb, dq, kp_i, f
 
 
 @inline_kernel
-def current_limit(vd_c, vq_c, id_m, iq_m, w_m, dq, i_max, v_max, r, l_d, l_q, inv_ld, inv_lq, psi, p, dt):
+def current_limit(
+    vd_c, vq_c, id_m, iq_m, w_m, dq, i_max, v_max, r, l_d, l_q, inv_ld, inv_lq, psi, p, dt, hold
+):
     """The drive's hard current limit, aware of the voltage limit.  Returns (v_d, v_q, limited).
 
     The voltage demand v* = (vd_c, vq_c) [V] is kept if the currents it predicts for the end of
@@ -245,7 +248,9 @@ def current_limit(vd_c, vq_c, id_m, iq_m, w_m, dq, i_max, v_max, r, l_d, l_q, in
     v_a: with the zero-current voltage v_0 = -G^-1 f inside the circle, the largest k in [0, 1]
     with |G^-1 (k a - f)| = v_max (the current stays in the demanded direction, below the limit);
     with v_0 outside (back-driven above the voltage-limited speed), v_max along v_0, the voltage
-    of least current: the limit holds if any voltage can hold it (docs/model.md).  The
+    of least current: the limit holds if any voltage can hold it (docs/model.md); with ``hold``
+    (a PDU that holds the phase voltages over the step, ``inverter.stator_hold``) that voltage
+    leads by p w_m dt / 2, so that its mean over the step is the one of least current.  The
     DC-equivalent motor (not dq) predicts i_q alone."""
     we = p * w_m
     gd = dt * inv_ld
@@ -273,6 +278,10 @@ def current_limit(vd_c, vq_c, id_m, iq_m, w_m, dq, i_max, v_max, r, l_d, l_q, in
                 # v_max against the back-EMF (|i_ss| = |v - j w_e psi| / |Z| is least there)
                 v_d = 0.0
                 v_q = v_max if we >= 0.0 else -v_max
+                if hold:  # lead the stator-frame hold's lag of p w_m dt / 2
+                    sn, cs = sincos(0.5 * we * dt)
+                    v_d = -sn * v_q
+                    v_q = cs * v_q
             else:
                 # the voltage of least current at the end of the step
                 s = v_max / math.sqrt(f2)
@@ -321,7 +330,7 @@ def current_demand(e, e0, c, id_m, iq_m, w_fb, dq):
 
 
 @inline_kernel
-def limit_current(c, vd_c, vq_c, id_m, iq_m, w_m, dq):
+def limit_current(c, vd_c, vq_c, id_m, iq_m, w_m, dq, hold):
     """``current_limit`` with the drive's limit (controller.current_limit_a) and the nominal
     machine of the coefficient vector c."""
     return current_limit(
@@ -341,6 +350,7 @@ def limit_current(c, vd_c, vq_c, id_m, iq_m, w_m, dq):
         c[L.C_PSI],
         c[L.C_P],
         c[L.C_DT],
+        hold,
     )
 
 

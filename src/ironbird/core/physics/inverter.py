@@ -39,11 +39,26 @@ drawn as a share k_fe of the motor current magnitude from the DC bus, P_fe = V_d
 
 where v_dq is the inverter terminal voltage (dead time and device drops included; the R_c drop is
 in the motor circuit), so P_dc covers the conduction and device losses too.
+
+Zero-order hold in the stator frame (abc levels, ``stator_hold``).  The modulator holds the phase
+voltages (the EACU's inverse Park at the sampling instant, plus the leg errors) over the step h; the
+rotor turns on by w_e t meanwhile, so in the rotor's dq frame the held vector turns back:
+v_dq(t) = v_dq(0) exp(-j w_e t).  The dq step uses its mean over the step,
+
+    v_mean = v_dq(0) (1 - exp(-j psi)) / (j psi) = v_dq(0) (a - j b),   psi = w_e h,
+    a = sin(psi) / psi,   b = (1 - cos(psi)) / psi,                                   [1]
+
+a lag of psi / 2 and a gain sinc(psi / 2): at 1000 rpm (p = 3, 12 kHz) psi = 0.026, so with
+v_q ~ 50 V the d axis sees -0.65 V, which a dq voltage held constant over the step would miss
+(the high-fidelity model holds the phase voltages, ``ironbird.hifi.controller``).
 """
 
 import math
 
 from ironbird.core.jit import inline_kernel, kernel
+from ironbird.core.trig import sincos
+
+HOLD_SERIES_MAX = 0.5  # |psi| below which [1] is evaluated by its Taylor series
 
 INV_SQRT3 = 0.5773502691896258
 
@@ -96,3 +111,18 @@ def dc_power(v_d, v_q, i_d, i_q, v_dc, k_fe):
     """DC power [W] and iron-loss power [W] drawn by the inverter."""
     p_fe = v_dc * k_fe * math.sqrt(i_d * i_d + i_q * i_q)
     return 1.5 * (v_d * i_d + v_q * i_q) + p_fe, p_fe
+
+
+@inline_kernel
+def stator_hold(psi):
+    """(a, b) of the mean rotor-frame voltage of a stator-frame zero-order hold over a step of
+    electrical angle psi = w_e h [rad] (module docstring [1]): v_mean = (a v_d + b v_q,
+    a v_q - b v_d).  Taylor series for |psi| < 0.5 (truncation below 3e-11), exact otherwise."""
+    s2 = psi * psi
+    a = 1.0 - s2 * (1.0 / 6.0 - s2 * (1.0 / 120.0 - s2 * (1.0 / 5040.0 - s2 * (1.0 / 362880.0))))
+    b = psi * (0.5 - s2 * (1.0 / 24.0 - s2 * (1.0 / 720.0 - s2 * (1.0 / 40320.0 - s2 * (1.0 / 3628800.0)))))
+    if abs(psi) >= HOLD_SERIES_MAX:
+        sn, cs = sincos(psi)
+        a = sn / psi
+        b = (1.0 - cs) / psi
+    return a, b
