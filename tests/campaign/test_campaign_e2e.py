@@ -351,39 +351,49 @@ def test_ctrl_c_stops_cleanly_with_a_consistent_manifest(tmp_path):
 def test_kernel_errors_fail_only_their_run_and_resume_retries_the_retryable(
     tiny_reference, tmp_path, monkeypatch
 ):
-    """A batch whose kernel call raises is rerun run by run: only the culprit fails.  A kernel
-    error (not the run's fault) is retryable, a diverged run is not."""
+    """A batch whose kernel call raises is rerun run by run: only the culprit fails, and a kernel
+    error (not the run's fault) is retryable.  A run whose state turns non-finite is not a
+    failure: the kernel's guard resets the actuator, the run is recorded in full with the reset
+    counted in its metadata."""
     import ironbird.sim.batch as B
     from ironbird.campaign import plan
+    from ironbird.core import layout as L
 
     _spec, ref, _s = tiny_reference
     spec = load_spec(TINY, output_dir=tmp_path / "out")
     runs = plan(spec)
     amb = "thermal.ambient_temperature_k"
     explode = runs[2].params[amb]  # MTEL: the kernel raises
-    diverge = runs[5].params[amb]  # MBDO: the run diverges
-    real = B.simulate_batch
+    corrupt = runs[5].params[amb]  # MBDO: a state made non-finite before the run
+    real, real_prepared = B.simulate_batch, B.Prepared.__init__
 
     def fake(instances, *args, **kw):
         if any(i.params[amb] == explode for i in instances):
             raise RuntimeError("kernel exploded")
-        out = real(instances, *args, **kw)
-        for i, r in zip(instances, out):
-            if i.params[amb] == diverge:
-                r.ok, r.reason = False, "non-finite state i_q by t = 0.1000 s (run diverged)"
-        return out
+        return real(instances, *args, **kw)
+
+    def prepared(self, inst):
+        real_prepared(self, inst)
+        if inst.params[amb] == corrupt:
+            self.model.x[L.S_IQ] = np.nan
 
     monkeypatch.setattr(B, "simulate_batch", fake)
+    monkeypatch.setattr(B.Prepared, "__init__", prepared)
     s = run_campaign(spec, workers=0, progress=False)
-    assert (s["done"], s["failed"]) == (6, 2)
-    why = {f["run_id"]: f for f in s["failures"]}
-    assert why["000002"]["retryable"] and "RuntimeError: kernel exploded" in why["000002"]["reason"]
-    assert not why["000005"]["retryable"] and "run diverged" in why["000005"]["reason"]
+    assert (s["done"], s["failed"]) == (7, 1)
+    (why,) = s["failures"]
+    assert why["run_id"] == "000002" and why["retryable"]
+    assert "RuntimeError: kernel exploded" in why["reason"]
+    f = tmp_path / "out" / "fault=MBDO" / "run-000005.parquet"
+    meta = json.loads(pq.read_schema(f).metadata[b"ironbird.campaign.run"])
+    assert meta["status_counts"]["nonfinite_resets"] == 1 and meta["records"] == 300
+    assert all(np.isfinite(c.to_numpy()).all() for c in pq.read_table(f, columns=["i_q_a", "i_a_a"]).columns)
     monkeypatch.setattr(B, "simulate_batch", real)
+    monkeypatch.setattr(B.Prepared, "__init__", real_prepared)
     again = run_campaign(spec, workers=0, progress=False, resume=True)
-    assert again["executed"] == 1 and (again["done"], again["failed"]) == (7, 1)
+    assert again["executed"] == 1 and (again["done"], again["failed"]) == (8, 0)
     d, r = dataset_digest(tmp_path / "out"), dataset_digest(ref)
     assert {k: v for k, v in d.items() if "000005" not in k} == {
         k: v for k, v in r.items() if "000005" not in k
     }
-    assert "failed/run-000005.json" in d
+    assert d["fault=MBDO/run-000005.parquet"] != r["fault=MBDO/run-000005.parquet"]

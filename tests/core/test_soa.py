@@ -67,7 +67,7 @@ def _compare(instances, lanes=None, monkeypatch=None):
     b, fb = _run(instances, "batch")
     bad = []
     for i, (ra, rb) in enumerate(zip(a, b)):
-        if ra.ok != rb.ok or ra.status_counts != rb.status_counts:
+        if ra.status_counts != rb.status_counts:
             bad.append((i, "status"))
         for s in RECORDABLE:
             if ra.signals[s].tobytes() != rb.signals[s].tobytes():
@@ -80,7 +80,7 @@ def _compare(instances, lanes=None, monkeypatch=None):
         if np.float64(ra.energy_balance).tobytes() != np.float64(rb.energy_balance).tobytes():
             bad.append((i, "energy balance"))
         # and they are the states after the run: every step of every frame was counted
-        if ra.ok and not (fa[i][1][L.K_STEP] == fb[i][1][L.K_STEP] == fa[i][3] > 0):
+        if not (fa[i][1][L.K_STEP] == fb[i][1][L.K_STEP] == fa[i][3] > 0):
             bad.append((i, "step counter"))
     return a, b, bad
 
@@ -99,7 +99,7 @@ def test_full_level_with_every_fault_and_dispersed_parameters(monkeypatch):
         insts.append(Instance(ps, "full", f))
     a, _b, bad = _compare(insts, lanes=4, monkeypatch=monkeypatch)  # 3 blocks, last partial
     assert bad == []
-    assert all(r.ok for r in a)
+    assert all(r.status_counts["nonfinite_resets"] == 0 for r in a)
     # the faults did something: the EMTTS run's shorted fraction and the MTBCKL gap grew
     assert a[2].signals["tts_fraction"][-1] > 0.0
     assert a[5].signals["backlash_m"][-1] > a[8 % 11].signals["backlash_m"][0]

@@ -3,14 +3,17 @@
 Wiring: ``ironbird.cli._extensions()`` returns this module's :func:`register`.  Errors are
 ``InputError`` (printed by ``ironbird.cli.main`` as ``ironbird: error: ...``, exit code 2).
 Exit code 0 when every planned run is recorded (done or failed with its reason), 1 when runs are
-left to do (a lost worker; ``--resume`` retries them), 130 when interrupted (Ctrl-C) with runs left
-to do; a Ctrl-C that arrives after every run finished (during the pool's shutdown) changes
-nothing: the dataset is complete and the summary says so.
+left to do (a lost worker; ``--resume`` retries them), 3 when the output folder cannot be written
+(read-only, full disk: the message names the folder; the dataset stays resumable), 130 when
+interrupted (Ctrl-C) with runs left to do; a Ctrl-C that arrives after every run finished (during
+the pool's shutdown) changes nothing: the dataset is complete and the summary says so.
 """
 
 from __future__ import annotations
 
+import errno
 import logging
+from pathlib import Path
 
 from ironbird.results import json_text
 
@@ -82,9 +85,28 @@ def cmd_campaign(args) -> int:
         f"the dataset in {spec.output_dir} keeps every run finished (its manifest says which); "
         f"continue with  {again} --resume"
     )
-    s = run_campaign(
-        spec, workers=args.workers, scheduler=args.scheduler, resume=args.resume, progress=not quiet
-    )
+    from ironbird.campaign.dataset import StorageError
+
+    try:
+        s = run_campaign(
+            spec, workers=args.workers, scheduler=args.scheduler, resume=args.resume, progress=not quiet
+        )
+    except StorageError as e:
+        fix = {
+            errno.ENOSPC: "free space on its file system",
+            errno.EDQUOT: "raise the quota or free space",
+            errno.EROFS: "make it writable (or choose another --out)",
+            errno.EACCES: "make it writable (or choose another --out)",
+            errno.EPERM: "make it writable (or choose another --out)",
+        }.get(e.errno, "fix the folder")
+        new = not (Path(e.folder) / "campaign.json").exists()
+        log.error(
+            "%s; %s, then %s",
+            e,
+            fix,
+            f"run  {again}" if new else f"continue with  {again} --resume",
+        )
+        return 3
     # interrupted only if something is left to do: a Ctrl-C after the last run changes nothing
     s["interrupted"] = bool(s["interrupted"] and s["pending"])
     code = (

@@ -20,6 +20,7 @@ its final name is complete.
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import uuid
@@ -51,25 +52,92 @@ def dumps(obj, indent=None) -> str:
     )
 
 
+# --- storage errors ----------------------------------------------------------------------------------
+_PLAIN = {
+    errno.ENOSPC: "no space left on the file system (full disk)",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EROFS: "the file system is read-only",
+    errno.EACCES: "permission denied (the folder is not writable by this user)",
+    errno.EPERM: "operation not permitted (the folder is not writable by this user)",
+}
+
+
+class StorageError(Exception):
+    """The output folder cannot be written (read-only, full, no permission, gone).  ``str(err)``
+    names the folder, the file and the cause; the dataset on disk stays resumable (every file under
+    its final name is complete).  Picklable, so a worker's error reaches the campaign process."""
+
+    def __init__(self, folder: str, problem: str, errno_code: int | None = None, path: str | None = None):
+        self.folder = str(folder)
+        self.problem = problem
+        self.errno = errno_code
+        self.path = path
+        super().__init__(f"{self.folder}: {problem}")
+
+    def __reduce__(self):
+        return (type(self), (self.folder, self.problem, self.errno, self.path))
+
+    @classmethod
+    def from_os_error(cls, folder, exc: OSError, doing: str, path=None) -> StorageError:
+        code = exc.errno
+        name = errno.errorcode.get(code, str(code)) if code is not None else type(exc).__name__
+        cause = _PLAIN.get(code, exc.strerror or str(exc))
+        return cls(folder, f"cannot {doing}: {cause} ({name})", code, None if path is None else str(path))
+
+
+def _root(path: Path) -> Path:
+    """The dataset folder of a file in it (``fault=X/`` and ``failed/`` are one level down)."""
+    parent = path.parent
+    return parent.parent if parent.name == FAILED_DIR or parent.name.startswith("fault=") else parent
+
+
 # --- atomic files ------------------------------------------------------------------------------------
 def atomic_write_bytes(path: Path, data: bytes) -> int:
-    """Write ``data`` to ``path`` through a temporary file in the same folder, fsync, rename."""
+    """Write ``data`` to ``path`` through a temporary file in the same folder, fsync, rename.
+    Raises :class:`StorageError` (naming the dataset folder and the file) when the folder cannot
+    be written; nothing is left behind under the final name or the temporary one."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}{TMP_SUFFIX}")
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         with open(tmp, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         try:
             tmp.unlink()
-        except FileNotFoundError:
+        except OSError:
             pass
+        if isinstance(e, OSError):
+            root = _root(path)
+            raise StorageError.from_os_error(root, e, f"write {path.relative_to(root)}", path) from None
         raise
     return len(data)
+
+
+def check_writable(out: Path) -> None:
+    """Create and remove a probe file in ``out``: a read-only or inaccessible folder fails here,
+    at the start, with a :class:`StorageError` naming it."""
+    probe = Path(out) / f".probe.{os.getpid()}.{uuid.uuid4().hex[:8]}{TMP_SUFFIX}"
+    try:
+        with open(probe, "wb") as fh:
+            fh.write(b"ironbird")
+        probe.unlink()
+    except OSError as e:
+        try:
+            probe.unlink()
+        except OSError:
+            pass
+        raise StorageError.from_os_error(out, e, "write into the output folder") from None
+
+
+def _unlink(out: Path, p: Path) -> None:
+    try:
+        p.unlink(missing_ok=True)
+    except OSError as e:
+        raise StorageError.from_os_error(out, e, f"remove {p.relative_to(out)}", p) from None
 
 
 def run_path(out: Path, run: Run) -> Path:
@@ -208,6 +276,7 @@ def prepare_output(spec, resume: bool) -> bool:
                 f"{', '.join(changed) or 'format'}",
                 allowed="the same spec for --resume (a different spec needs a new output folder)",
             )
+        check_writable(out)
         return True
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(
@@ -216,7 +285,11 @@ def prepare_output(spec, resume: bool) -> bool:
             "exists and is not an empty folder; a campaign writes into a new or empty folder",
             allowed="a new path, an empty folder, or a campaign dataset with --resume",
         )
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise StorageError.from_os_error(out, e, "create the output folder") from None
+    check_writable(out)
     doc = {
         "format": "ironbird-campaign/1",
         "name": spec.name,
@@ -235,11 +308,9 @@ def clean_temporaries(out: Path) -> list[Path]:
     out = Path(out)
     gone = []
     for p in [*out.glob(f".*{TMP_SUFFIX}"), *out.glob(f"*/.*{TMP_SUFFIX}")]:
-        try:
-            p.unlink()
+        if p.exists():
+            _unlink(out, p)
             gone.append(p)
-        except FileNotFoundError:
-            pass
     return gone
 
 
@@ -253,10 +324,11 @@ def read_run_meta(path: Path) -> dict:
     return json.loads(md[RUN_META_KEY])
 
 
-def scan(out: Path, runs: list[Run], digest: str) -> tuple[dict, list[Path]]:
+def scan(out: Path, runs: list[Run], digest: str, clean: bool = True) -> tuple[dict, list[Path]]:
     """Status of every planned run from the files present: ``{run_id: {"status": "done" |
     "failed" | "pending", ...}}``, and the files removed (unreadable run files, retryable
-    failure records, failure records of runs that have a run file)."""
+    failure records, failure records of runs that have a run file; ``clean=False``: nothing is
+    removed, those runs are pending)."""
     import pyarrow.parquet as pq
 
     status, removed = {}, []
@@ -276,8 +348,9 @@ def scan(out: Path, runs: list[Run], digest: str) -> tuple[dict, list[Path]]:
                     "rows": rows,
                 }
             except Exception:  # unreadable or foreign: run it again
-                p.unlink(missing_ok=True)
-                removed.append(p)
+                if clean:
+                    _unlink(out, p)
+                    removed.append(p)
         if f.exists():
             try:
                 rec = json.loads(f.read_text(encoding="utf-8"))
@@ -285,8 +358,9 @@ def scan(out: Path, runs: list[Run], digest: str) -> tuple[dict, list[Path]]:
             except (OSError, ValueError):
                 rec, bad = {}, True
             if st["status"] == "done" or bad or rec.get("retryable", True):
-                f.unlink(missing_ok=True)
-                removed.append(f)
+                if clean:
+                    _unlink(out, f)
+                    removed.append(f)
             else:
                 st = {"status": "failed", "file": str(f.relative_to(out)), "reason": rec["reason"]}
         status[run.run_id] = st

@@ -163,9 +163,6 @@ def run_batch(payload: dict) -> list[dict]:
             own = isinstance(res, (InputError, InputErrors, ValueError, ArithmeticError))
             failed(run, f"simulation: {type(res).__name__}: {_one_line(res)}", not own)
             continue
-        if not res.ok:
-            failed(run, f"simulation: {res.reason}")
-            continue
         lab = labels(run, res.t_s, frames, res.signals, ps)
         sig = {s: res.signals[s] for s in signals}
         units = {s: res.units[s] for s in signals}
@@ -225,7 +222,7 @@ class InlineExecutor:
         for batch, payload in tasks:
             try:
                 yield batch, run_batch(payload)
-            except (KeyboardInterrupt, SystemExit):
+            except (KeyboardInterrupt, SystemExit, D.StorageError):
                 raise
             except Exception as e:
                 yield batch, _infrastructure_failure(batch, e)
@@ -271,6 +268,8 @@ class LocalExecutor:
                 batch = pending.pop(fut)
                 try:
                     yield batch, fut.result()
+                except D.StorageError:
+                    raise
                 except Exception as e:
                     yield batch, _infrastructure_failure(batch, e)
             fill()
@@ -366,6 +365,8 @@ class DaskExecutor:
             self.futures.remove(fut)
             try:
                 yield batch, fut.result()
+            except D.StorageError:
+                raise
             except Exception as e:
                 yield batch, _infrastructure_failure(batch, e)
             fill()
@@ -549,6 +550,24 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
                 session["wall_s"] = now - t0
                 D.write_manifest(spec, runs, status, sessions)
                 last_manifest = now
+    except D.StorageError as e:
+        # the folder cannot be written (full, read-only): stop, keep what is on disk, say so
+        executor.close()
+        status, _ = D.scan(out, runs, spec.digest, clean=False)
+        session["wall_s"] = time.perf_counter() - t0
+        bar.close()
+        try:
+            D.write_manifest(spec, runs, status, sessions)
+        except D.StorageError:
+            pass  # the manifest may lag behind; the files are the truth
+        done = sum(1 for st in status.values() if st["status"] != "pending")
+        raise D.StorageError(
+            e.folder,
+            f"{e.problem}; the campaign stopped: the dataset keeps the {done} runs finished "
+            f"({len(runs) - done} left to do) and is resumable",
+            e.errno,
+            e.path,
+        ) from None
     except KeyboardInterrupt:
         interrupted = True
         # the batches in flight finish and write their files; the files are the truth

@@ -15,7 +15,6 @@ Two kernels give bit-identical records:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,8 +53,9 @@ class Instance:
 
 @dataclass
 class InstanceResult:
-    ok: bool
-    reason: str | None
+    """The records of one run (every record: a state that turns non-finite is reset by the
+    kernel's guard, counted in ``status_counts["nonfinite_resets"]``, never recorded)."""
+
     t_s: np.ndarray
     signals: dict[str, np.ndarray]
     units: dict[str, str]
@@ -111,23 +111,14 @@ def _result(
     data = {s: np.ascontiguousarray(out[:n_written, j]) for j, s in enumerate(signals)}
     units = {s: UNITS[s] for s in signals}
     counts = m.status_counts()
-    if n_written < n_rec:
-        bad = [n for n, v in zip(L.STATE_NAMES, m.x) if not math.isfinite(v)]
-        t_bad = (n_written + 1) * n_dec * dt
-        return InstanceResult(
-            False,
-            f"non-finite state {', '.join(bad[:4])} by t = {t_bad:.4f} s (run diverged)",
-            t,
-            data,
-            units,
-            counts,
-        )
+    if n_written != n_rec:  # the kernels' guard keeps every state finite: a kernel defect
+        raise RuntimeError(f"recording kernel wrote {n_written} of {n_rec} records")
     breakdown = m.energy_breakdown()
     losses = sum(v for k, v in breakdown.items() if k not in ("e_dc", "e_load"))
     bal = energy_balance(
         breakdown["e_dc"], losses, p.stored0, m.stored_energy(), breakdown["e_load"], throughput_j
     )
-    return InstanceResult(True, None, t, data, units, counts, float(bal))
+    return InstanceResult(t, data, units, counts, float(bal))
 
 
 def simulate_batch(

@@ -1,4 +1,4 @@
-"""Recording for data campaigns: anti-alias filter, decimation and a divergence guard.
+"""Recording for data campaigns: anti-alias filter and decimation.
 
 A campaign run feeds one input row per frame (``n_frame`` steps, the 500 Hz exchange rate of the
 rig), filters the recorded outputs at the step rate with a cascade of second-order sections and
@@ -11,11 +11,10 @@ Filter (direct form II transposed, one section, coefficients normalised to a0 = 
     z2 = b2 u - a2 y
 
 ``sos`` rows are ``(b0, b1, b2, a1, a2)``; the filter state ``z`` is ``(n_sig, n_sec, 2)``.
-A non-finite state (a diverging run) stops the run at the record where it is found; the number of
-records written tells the caller where.
+A state that turns non-finite never reaches a record: ``core.step.guard`` after every step puts
+the actuator in its safe state and counts the reset (``ks[K_RESET]``, the run's
+``nonfinite_resets``), so every run writes all its records.
 """
-
-import math
 
 from ironbird.core import layout as L
 from ironbird.core.jit import kernel
@@ -35,21 +34,12 @@ def sos_filter(u, sos, z, j):
 
 
 @kernel
-def states_finite(x):
-    """True if every float state is finite."""
-    for i in range(x.shape[0]):
-        if not math.isfinite(x[i]):
-            return False
-    return True
-
-
-@kernel
 def record_run(x, ks, frames, c, fl, y, sig, flt, sos, z, out, n_frame, n_dec, acc):
     """Run one actuator: frame f's input row ``frames[f]`` drives steps ``f*n_frame ..``; signal
     ``y[sig[j]]``, filtered through ``sos`` where ``flt[j] != 0`` (continuous signals) and sampled
     otherwise (status words), is written to ``out[r, j]`` at every ``n_dec``-th step.
     ``acc[0]`` accumulates the DC energy throughput sum |p_dc| dt [J].  Returns the number of
-    records written (``out.shape[0]`` unless a state became non-finite)."""
+    records written (``out.shape[0]``: the guard keeps every state finite)."""
     dt = c[L.C_DT]
     n_rec = out.shape[0]
     r = 0
@@ -70,8 +60,6 @@ def record_run(x, ks, frames, c, fl, y, sig, flt, sos, z, out, n_frame, n_dec, a
             if left == 0:
                 left = n_dec
                 if r < n_rec:
-                    if not states_finite(x):
-                        return r
                     for j in range(sig.shape[0]):
                         out[r, j] = y[sig[j]]
                     r += 1
