@@ -119,8 +119,14 @@ def run_batch(payload: dict) -> list[dict]:
     """Simulate one batch of runs and write their files (run file or failure record).  Returns
     one outcome per run: ``{"run_id", "status": "done" | "failed", "reason", "sim_s", "bytes",
     "rows", "file", ...}``.  Pure function of the payload: the same payload writes the same files."""
+    from ironbird._version import __version__
     from ironbird.sim.batch import Instance, simulate_batch
 
+    if payload.get("ironbird_version", __version__) != __version__:
+        raise RuntimeError(
+            f"this worker runs ironbird {__version__}, the campaign ironbird "
+            f"{payload['ironbird_version']}: install the same version on every worker"
+        )
     out = Path(payload["out"])
     source = payload["source"]
     outcomes: list[dict] = []
@@ -215,8 +221,36 @@ def _infrastructure_failure(batch: list[Run], exc: BaseException) -> list[dict]:
     return [_outcome(r, "failed", reason, retryable=True) for r in batch]
 
 
+def worker_probe(out: str, digest: str) -> dict:
+    """Run on each Dask worker before the campaign: its ironbird version, host, and whether it
+    sees the campaign's output folder (``campaign.json`` with this digest) and can write there."""
+    import platform
+    import socket
+
+    from ironbird._version import __version__
+
+    res = {"ironbird": __version__, "python": platform.python_version(), "host": socket.gethostname()}
+    p = Path(out) / D.CAMPAIGN_FILE
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+        if doc.get("digest") != digest:
+            res["problem"] = f"{p} belongs to another campaign (not the same folder as the client's)"
+        else:
+            D.check_writable(Path(out))
+    except FileNotFoundError:
+        res["problem"] = f"cannot see the output folder {out} (no {D.CAMPAIGN_FILE} there)"
+    except (OSError, ValueError) as e:
+        res["problem"] = f"cannot read {p}: {e}"
+    except D.StorageError as e:
+        res["problem"] = str(e)
+    return res
+
+
 class InlineExecutor:
     label = "in this process"
+
+    def check_output(self, out: Path, digest: str) -> None:
+        pass
 
     def run(self, tasks, n_tasks: int):
         for batch, payload in tasks:
@@ -239,6 +273,9 @@ class LocalExecutor:
         self.workers = workers
         self.label = f"{workers} local worker process{'es' if workers != 1 else ''}"
         self.pool = None
+
+    def check_output(self, out: Path, digest: str) -> None:
+        pass  # the workers are this machine's processes of this installation
 
     def run(self, tasks, n_tasks: int):
         import multiprocessing as mp
@@ -336,9 +373,46 @@ class DaskExecutor:
                 value=address,
                 allowed="the address of a running scheduler, e.g. tcp://10.0.0.5:8786",
             ) from None
+        self.address = address
+        try:
+            self.client.wait_for_workers(1, timeout=30)
+        except (TimeoutError, OSError):
+            self.client.close()
+            raise InputError(
+                "--scheduler",
+                "ADDR",
+                "the Dask scheduler has no workers (none joined within 30 s)",
+                value=address,
+                allowed="a scheduler with workers started, e.g. dask worker tcp://HOST:8786 --nthreads 1",
+            ) from None
         n = len(self.client.scheduler_info().get("workers", {}))
         self.label = f"Dask scheduler {address} ({n} worker{'s' if n != 1 else ''})"
         self.futures = []
+
+    def check_output(self, out: Path, digest: str) -> None:
+        """Every worker runs this ironbird version and sees (and can write) the output folder;
+        otherwise an InputError listing the workers that do not."""
+        from ironbird._version import __version__
+
+        probes = self.client.run(worker_probe, str(out), digest)
+        bad = []
+        for addr, res in sorted(probes.items()):
+            if res["ironbird"] != __version__:
+                bad.append(
+                    f"worker {addr} ({res['host']}) runs ironbird {res['ironbird']}, this client "
+                    f"{__version__}"
+                )
+            elif res.get("problem"):
+                bad.append(f"worker {addr} ({res['host']}): {res['problem']}")
+        if bad:
+            raise InputError(
+                "--scheduler",
+                "ADDR",
+                f"{len(bad)} of {len(probes)} workers cannot run this campaign: " + "; ".join(bad),
+                value=self.address,
+                allowed="workers with the client's ironbird version that see the output folder under "
+                "the same path (shared storage; docs/campaign.md)",
+            )
 
     def run(self, tasks, n_tasks: int):
         from dask.distributed import as_completed
@@ -411,6 +485,8 @@ def make_executor(workers: int | None, scheduler: str | None):
 
 # --- the campaign --------------------------------------------------------------------------------------
 def _payload(spec: CampaignSpec, batch: list[Run], scenario_dicts: dict) -> dict:
+    from ironbird._version import __version__
+
     return {
         "out": str(spec.output_dir),
         "source": spec.source,
@@ -422,6 +498,7 @@ def _payload(spec: CampaignSpec, batch: list[Run], scenario_dicts: dict) -> dict
         "signals": list(spec.signals),
         "rate_hz": spec.rate_hz,
         "anti_alias_order": spec.anti_alias_order,
+        "ironbird_version": __version__,
         "runs": [r.to_dict() for r in batch],
     }
 
@@ -463,6 +540,12 @@ def run_campaign(
 def _run(spec, runs, executor, resume, progress, stream) -> dict:
     out = Path(spec.output_dir)
     resumed = D.prepare_output(spec, resume)
+    try:
+        executor.check_output(out, spec.digest)
+    except BaseException:
+        if not resumed:  # no half-made dataset left behind: the same command works once fixed
+            (out / D.CAMPAIGN_FILE).unlink(missing_ok=True)
+        raise
     removed: list[Path] = []
     sessions: list[dict] = []
     if resumed:
@@ -580,6 +663,10 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
             session["executed"] += 1
             session["done" if ok else "failed"] += 1
             session["simulated_s"] += r.duration_s if ok else 0.0
+    if not interrupted and all(st["status"] != "pending" for st in status.values()):
+        # every task has finished: a temporary file now is a lost worker's (killed mid-write)
+        gone = D.clean_temporaries(out)
+        session["removed"] += [str(p.relative_to(out)) for p in gone]
     wall = time.perf_counter() - t0
     session["wall_s"] = wall
     bar.close()
