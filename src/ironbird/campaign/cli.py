@@ -129,6 +129,7 @@ def cmd_campaign(args) -> int:
             "executor",
             "resumed",
             "interrupted",
+            "time_split",
             "by_fault",
             "failures",
         )
@@ -144,6 +145,14 @@ def cmd_campaign(args) -> int:
         f"  this session: {s['executed']} runs, {s['simulated_s']:g} s simulated in "
         f"{s['wall_s']:.2f} s wall: {s['sim_seconds_per_wall_second']:.2f} sim-s per wall-s "
         f"({s['executor']})"
+    )
+    ts = s["time_split"]
+    w = ts["worker_s"]
+    print(
+        f"  time: worker seconds: start-up {w['startup']:.2f}, maps {w['maps']:.2f}, kernel "
+        f"{w['kernel']:.2f}, writing {w['writing']:.2f}, idle {ts['worker_idle_s']:.2f}; campaign process "
+        f"writing {ts['campaign_process_s']['writing']:.2f}; kernel {ts['kernel_sim_s_per_s']:.1f} "
+        f"sim-s/s per worker, end to end {100 * ts['kernel_share']:.0f} % of it"
     )
     print(
         "  by class: "

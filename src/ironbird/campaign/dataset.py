@@ -148,10 +148,8 @@ def failure_path(out: Path, run: Run) -> Path:
     return Path(out) / FAILED_DIR / f"run-{run.run_id}.json"
 
 
-def write_run(
-    out: Path, run: Run, t_s, signals: dict, units: dict, labels: dict, meta: dict
-) -> tuple[Path, int, int]:
-    """Write one finished run; returns (path, bytes, rows)."""
+def encode_run(t_s, signals: dict, units: dict, labels: dict, meta: dict, run_id: str) -> bytes:
+    """One finished run as the bytes of its Parquet file."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -167,7 +165,7 @@ def write_run(
         pa.field("t_s", pa.float64(), nullable=False, metadata={b"unit": b"s"}),
     ]
     arrays = [
-        pa.DictionaryArray.from_arrays(pa.array([0] * n, pa.int32()), [run.run_id]),
+        pa.DictionaryArray.from_arrays(pa.array([0] * n, pa.int32()), [run_id]),
         pa.array(t_s, pa.float64()),
     ]
     for name, v in signals.items():
@@ -193,10 +191,19 @@ def write_run(
     )
     table = pa.Table.from_arrays(arrays, schema=schema)
     sink = pa.BufferOutputStream()
-    pq.write_table(table, sink)
+    # dictionary pages only for the categorical columns (on float signals they cost more than
+    # half the encoding time and make larger files)
+    pq.write_table(table, sink, use_dictionary=["run_id", "label_fault"])
+    return sink.getvalue().to_pybytes()
+
+
+def write_run(
+    out: Path, run: Run, t_s, signals: dict, units: dict, labels: dict, meta: dict
+) -> tuple[Path, int, int]:
+    """Write one finished run; returns (path, bytes, rows)."""
     path = run_path(out, run)
-    nbytes = atomic_write_bytes(path, sink.getvalue().to_pybytes())
-    return path, nbytes, n
+    nbytes = atomic_write_bytes(path, encode_run(t_s, signals, units, labels, meta, run.run_id))
+    return path, nbytes, len(t_s)
 
 
 def write_failure(out: Path, run: Run, reason: str, retryable: bool, meta: dict | None = None) -> Path:

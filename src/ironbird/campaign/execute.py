@@ -1,14 +1,19 @@
 """Running a campaign: batches of runs as tasks, on local processes, in this process or on a Dask
 distributed cluster, with the workers writing their own run files.
 
-* default: a ``concurrent.futures.ProcessPoolExecutor`` of ``workers`` processes (default
-  ``os.cpu_count()``; ``spawn`` start, one Numba thread each when they fill the cores); on Linux
-  each worker is killed with the campaign process (``PR_SET_PDEATHSIG``), so a killed campaign
-  leaves nobody writing into its folder;
+* default: a ``concurrent.futures.ProcessPoolExecutor`` of ``workers`` processes (default: the
+  CPUs this process may use; forked from a fork server that has imported the model once, each
+  worker loads the compiled kernels once and keeps them for the whole campaign; one Numba thread
+  each when they fill the cores).  They send each finished run's Parquet bytes back and the
+  campaign process writes the files on background threads while the workers go on simulating.
+  On Linux each worker is killed with the campaign process (``PR_SET_PDEATHSIG`` on the fork
+  server, which exits with the campaign), so a killed campaign leaves nobody writing into its folder;
 * ``workers=0``: every batch in the calling process (no pool; for debugging and small runs);
 * ``scheduler="tcp://HOST:PORT"``: ``dask.distributed.Client(scheduler)`` runs the same task
-  function on the cluster's workers.  They need ironbird installed and the output folder (and any
-  scenario CSV files) under the same path.
+  function on the cluster's workers, which write the run files themselves.  They need the same
+  ironbird version (checked at the start) and the output folder (and any scenario CSV files)
+  under the same path (checked at the start: each worker must see the campaign's
+  ``campaign.json`` and be able to write there).
 
 A task is one batch (``campaign.batch_size`` runs of one scenario), simulated together by
 :func:`ironbird.sim.batch.simulate_batch`; each finished run is written at once, atomically, so a
@@ -18,6 +23,7 @@ output folder, runs what is missing and returns the summary.
 
 from __future__ import annotations
 
+import collections
 import json
 import os
 import time
@@ -115,19 +121,69 @@ def _outcome(run: Run, status: str, reason: str | None = None, retryable: bool =
     }
 
 
-def run_batch(payload: dict) -> list[dict]:
-    """Simulate one batch of runs and write their files (run file or failure record).  Returns
-    one outcome per run: ``{"run_id", "status": "done" | "failed", "reason", "sim_s", "bytes",
-    "rows", "file", ...}``.  Pure function of the payload: the same payload writes the same files."""
-    from ironbird._version import __version__
+_WARM: dict = {}  # this process: {"startup_s", "startup_cpu_s"} until the first task reports it
+
+
+def warm_up() -> dict:
+    """Load what every task needs, once per worker process: the model, the compiled lane kernel
+    (from Numba's on-disk cache; one 1-frame run), pyarrow's Parquet writer.  Returns (and keeps
+    for the first task's timing) the wall and CPU seconds it took."""
+    if "done" in _WARM:
+        return {}
+    w0, c0 = time.perf_counter(), time.process_time()
+    import numpy as np
+    import pyarrow.parquet  # noqa: F401
+
+    from ironbird.core import layout as L
+    from ironbird.params import load_params
     from ironbird.sim.batch import Instance, simulate_batch
+
+    simulate_batch([Instance(load_params(), LEVEL, np.zeros((1, L.N_INPUTS)))], ["i_q_a"], 1000.0)
+    _WARM.update(done=True, startup_s=time.perf_counter() - w0, startup_cpu_s=time.process_time() - c0)
+    return {"startup_s": _WARM["startup_s"], "startup_cpu_s": _WARM["startup_cpu_s"]}
+
+
+class _Clock:
+    """Wall and CPU seconds of a task's phases: maps (parameter sets, frame inputs, coefficient
+    vectors and fault maps), kernel, writing (labels, Parquet encoding, files)."""
+
+    def __init__(self):
+        self.t = {}
+        self.w, self.c = time.perf_counter(), time.process_time()
+
+    def lap(self, phase: str) -> None:
+        w, c = time.perf_counter(), time.process_time()
+        self.t[f"{phase}_s"] = self.t.get(f"{phase}_s", 0.0) + w - self.w
+        self.t[f"{phase}_cpu_s"] = self.t.get(f"{phase}_cpu_s", 0.0) + c - self.c
+        self.w, self.c = w, c
+
+    def add(self, timings: dict) -> None:
+        for k, v in timings.items():
+            self.t[k] = self.t.get(k, 0.0) + v
+
+
+def run_batch(payload: dict) -> dict:
+    """Simulate one batch of runs.  Returns ``{"outcomes": [...], "timing": {...}}``: one outcome
+    per run, ``{"run_id", "status": "done" | "failed", "reason", "sim_s", "bytes", "rows",
+    "file", ...}``, and the task's wall and CPU seconds by phase.  With ``payload["write"]`` (a
+    Dask worker) the worker writes every run file; otherwise (local processes) a finished run's
+    outcome carries its Parquet file as ``"data"`` and the campaign process writes it in the
+    background.  Failure records are written here.  Pure function of the payload: the same
+    payload gives the same files."""
+    from ironbird._version import __version__
 
     if payload.get("ironbird_version", __version__) != __version__:
         raise RuntimeError(
             f"this worker runs ironbird {__version__}, the campaign ironbird "
             f"{payload['ironbird_version']}: install the same version on every worker"
         )
+    startup = warm_up() or {k: _WARM.pop(k) for k in ("startup_s", "startup_cpu_s") if k in _WARM}
+    from ironbird.sim.batch import Instance, simulate_batch
+
+    clock = _Clock()
+    clock.add(startup)
     out = Path(payload["out"])
+    write = bool(payload.get("write", True))
     source = payload["source"]
     outcomes: list[dict] = []
     ready = []  # (run, instance, frames, params)
@@ -153,15 +209,23 @@ def run_batch(payload: dict) -> list[dict]:
     signals = list(payload["signals"])
     wanted = signals + [s for s in dict.fromkeys(LABEL_SIGNALS.values()) if s not in signals]
     args = (wanted, payload["rate_hz"], payload["anti_alias_order"])
+    split: dict = {}
+    clock.lap("maps")
     try:
-        results = simulate_batch([r[1] for r in ready], *args) if ready else []
+        results = simulate_batch([r[1] for r in ready], *args, timings=split) if ready else []
     except Exception:  # isolate the run that breaks the batch
         results = []
         for r in ready:
             try:
-                results.append(simulate_batch([r[1]], *args)[0])
+                results.append(simulate_batch([r[1]], *args, timings=split)[0])
             except Exception as e:
                 results.append(e)
+    clock.lap("kernel")
+    # simulate_batch's own set-up (coefficient vectors, fault maps) is the maps' share
+    for k in ("", "_cpu"):
+        moved = split.get(f"prepare{k}_s", 0.0)
+        clock.t[f"kernel{k}_s"] -= moved
+        clock.t[f"maps{k}_s"] += moved
     for (run, _inst, frames, ps, sc), res in zip(ready, results):
         if isinstance(res, Exception):
             # a bad value of this run (e.g. an initial position the linkage cannot reach) is the
@@ -173,13 +237,18 @@ def run_batch(payload: dict) -> list[dict]:
         sig = {s: res.signals[s] for s in signals}
         units = {s: res.units[s] for s in signals}
         meta = _run_meta(payload, run, res, units, sc)
-        path, nbytes, rows = D.write_run(out, run, res.t_s, sig, units, lab, meta)
-        outcomes.append(
-            _outcome(
-                run, "done", sim_s=run.duration_s, bytes=nbytes, rows=rows, file=str(path.relative_to(out))
-            )
+        data = D.encode_run(res.t_s, sig, units, lab, meta, run.run_id)
+        path = D.run_path(out, run)
+        o = _outcome(
+            run, "done", sim_s=run.duration_s, rows=int(res.t_s.size), file=str(path.relative_to(out))
         )
-    return outcomes
+        if write:
+            o["bytes"] = D.atomic_write_bytes(path, data)
+        else:
+            o["data"] = data
+        outcomes.append(o)
+    clock.lap("writing")
+    return {"outcomes": outcomes, "timing": clock.t}
 
 
 # --- executors (run in the campaign process) ------------------------------------------------------
@@ -194,6 +263,26 @@ def _batches(runs: list[Run], size: int) -> list[list[Run]]:
     return out
 
 
+def _context(mp):
+    """Worker processes forked from a fork server that has imported ironbird, numba and pyarrow
+    once (a clean single-threaded process, started once per campaign process and kept for later
+    campaigns): a worker starts in a fraction of the time a fresh interpreter takes.  ``spawn``
+    where there is no fork server (not Linux/macOS)."""
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["ironbird.campaign.execute", "ironbird.sim.lanes", "pyarrow.parquet"])
+    return ctx
+
+
+def _cores() -> int:
+    """The CPUs this process may run on (its affinity mask: ``taskset``, a container's cpuset)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 def _worker_init(parent_pid: int, threads: int) -> None:
     """Pool worker start: die with the campaign process (Linux), one share of the cores."""
     try:
@@ -203,7 +292,13 @@ def _worker_init(parent_pid: int, threads: int) -> None:
         ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
-    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+    # the parent is the campaign process (spawn) or its fork server, which exits with it: if
+    # either died before prctl took effect, stop now
+    try:
+        os.kill(parent_pid, 0)
+    except OSError:
+        os._exit(1)
+    if os.getppid() == 1:
         os._exit(1)
     import signal
 
@@ -214,11 +309,12 @@ def _worker_init(parent_pid: int, threads: int) -> None:
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     except Exception:
         pass
+    warm_up()  # the compiled kernels loaded before the first task: kept for the whole campaign
 
 
-def _infrastructure_failure(batch: list[Run], exc: BaseException) -> list[dict]:
+def _infrastructure_failure(batch: list[Run], exc: BaseException) -> dict:
     reason = f"worker: {type(exc).__name__}: {_one_line(exc)}".strip()
-    return [_outcome(r, "failed", reason, retryable=True) for r in batch]
+    return {"outcomes": [_outcome(r, "failed", reason, retryable=True) for r in batch], "timing": {}}
 
 
 def worker_probe(out: str, digest: str) -> dict:
@@ -248,6 +344,8 @@ def worker_probe(out: str, digest: str) -> dict:
 
 class InlineExecutor:
     label = "in this process"
+    workers = 1
+    writes_in_workers = False
 
     def check_output(self, out: Path, digest: str) -> None:
         pass
@@ -269,6 +367,8 @@ class LocalExecutor:
     """A process pool; at most ``3 x workers`` batches submitted at a time (bounded memory for
     campaigns of any size)."""
 
+    writes_in_workers = False
+
     def __init__(self, workers: int):
         self.workers = workers
         self.label = f"{workers} local worker process{'es' if workers != 1 else ''}"
@@ -282,10 +382,10 @@ class LocalExecutor:
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
         n = max(1, min(self.workers, n_tasks))
-        threads = max(1, (os.cpu_count() or 1) // n)
+        threads = max(1, _cores() // n)
         self.pool = ProcessPoolExecutor(
             max_workers=n,
-            mp_context=mp.get_context("spawn"),
+            mp_context=_context(mp),
             initializer=_worker_init,
             initargs=(os.getpid(), threads),
         )
@@ -386,6 +486,8 @@ class DaskExecutor:
                 allowed="a scheduler with workers started, e.g. dask worker tcp://HOST:8786 --nthreads 1",
             ) from None
         n = len(self.client.scheduler_info().get("workers", {}))
+        self.workers = n
+        self.writes_in_workers = True  # the workers write into the shared output folder
         self.label = f"Dask scheduler {address} ({n} worker{'s' if n != 1 else ''})"
         self.futures = []
 
@@ -471,7 +573,7 @@ def make_executor(workers: int | None, scheduler: str | None):
             )
         return DaskExecutor(scheduler)
     if workers is None:
-        workers = os.cpu_count() or 1
+        workers = _cores()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
         raise InputError(
             "--workers",
@@ -484,10 +586,11 @@ def make_executor(workers: int | None, scheduler: str | None):
 
 
 # --- the campaign --------------------------------------------------------------------------------------
-def _payload(spec: CampaignSpec, batch: list[Run], scenario_dicts: dict) -> dict:
+def _payload(spec: CampaignSpec, batch: list[Run], scenario_dicts: dict, write: bool) -> dict:
     from ironbird._version import __version__
 
     return {
+        "write": write,
         "out": str(spec.output_dir),
         "source": spec.source,
         "digest": spec.digest,
@@ -537,6 +640,83 @@ def run_campaign(
         executor.close()
 
 
+class _Writer:
+    """The campaign process writes the run files that local workers send back (their Parquet
+    bytes), on background threads, while the workers go on simulating.  A run counts as done when
+    its file is on disk (fsync'd and renamed); :meth:`completed` / :meth:`drain` give the finished
+    writes in submission order and raise the first :class:`~ironbird.campaign.dataset.StorageError`."""
+
+    def __init__(self, out: Path, threads: int = 2, limit: int = 256):
+        self.out, self.threads, self.limit = out, threads, limit
+        self.pool = None
+        self.pending: collections.deque = collections.deque()
+        self.busy_s = 0.0
+        self.busy_cpu_s = 0.0
+
+    def _write(self, path: Path, data: bytes):
+        w0, c0 = time.perf_counter(), time.thread_time()
+        n = D.atomic_write_bytes(path, data)
+        return n, time.perf_counter() - w0, time.thread_time() - c0
+
+    def submit(self, run: Run, o: dict) -> list:
+        from concurrent.futures import ThreadPoolExecutor
+
+        if self.pool is None:
+            self.pool = ThreadPoolExecutor(self.threads, thread_name_prefix="ironbird-writer")
+        data = o.pop("data")
+        self.pending.append((run, o, self.pool.submit(self._write, self.out / o["file"], data)))
+        return [self._pop() for _ in range(max(0, len(self.pending) - self.limit))]
+
+    def _pop(self):
+        run, o, fut = self.pending.popleft()
+        o["bytes"], w, c = fut.result()
+        self.busy_s += w
+        self.busy_cpu_s += c
+        return run, o
+
+    def completed(self) -> list:
+        done = []
+        while self.pending and self.pending[0][2].done():
+            done.append(self._pop())
+        return done
+
+    def drain(self) -> list:
+        return [self._pop() for _ in range(len(self.pending))]
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=True)
+            self.pool = None
+
+
+def _time_split(split: dict, writer: _Writer, wall: float, cpu: float, first, executor, session) -> dict:
+    """Where the time went (docs/campaign.md): the workers' wall and CPU seconds by phase, the
+    campaign process's, and the end-to-end throughput as a share of the kernel's."""
+    phases = ("startup", "maps", "kernel", "writing")
+    worker_s = {p: split.get(f"{p}_s", 0.0) for p in phases}
+    worker_cpu = {p: split.get(f"{p}_cpu_s", 0.0) for p in phases}
+    kernel = worker_s["kernel"]
+    sim = session["simulated_s"]
+    kernel_rate = sim / kernel if kernel > 0 else 0.0
+    n = max(1, int(getattr(executor, "workers", 1) or 1))
+    rate = sim / wall if wall > 0 else 0.0
+    return {
+        "wall_s": wall,
+        "first_result_s": first,
+        "workers": n,
+        "worker_s": worker_s,
+        "worker_cpu_s": worker_cpu,
+        "worker_idle_s": max(0.0, n * wall - sum(worker_s.values())),
+        "campaign_process_s": {
+            "writing": writer.busy_s,
+            "writing_cpu": writer.busy_cpu_s,
+            "cpu": cpu,
+        },
+        "kernel_sim_s_per_s": kernel_rate,
+        "kernel_share": rate / (n * kernel_rate) if kernel_rate > 0 else 0.0,
+    }
+
+
 def _run(spec, runs, executor, resume, progress, stream) -> dict:
     out = Path(spec.output_dir)
     resumed = D.prepare_output(spec, resume)
@@ -577,7 +757,8 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
     D.write_manifest(spec, runs, status, sessions)
     scenario_dicts = {s.name: s.scenario.to_dict() for s in spec.scenarios}
     batches = _batches(pending, spec.batch_size)
-    tasks = ((b, _payload(spec, b, scenario_dicts)) for b in batches)
+    write = executor.writes_in_workers
+    tasks = ((b, _payload(spec, b, scenario_dicts, write)) for b in batches)
     bar = Progress(
         spec.name,
         len(runs),
@@ -588,54 +769,65 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
         enabled=progress,
     )
     t0 = time.perf_counter()
+    cpu0 = time.process_time()
     last_manifest = t0
     failures: list[dict] = []
     interrupted = False
+    split: dict = {}
+    first_result = None
+    writer = _Writer(out)
+
+    def finish(run: Run, o: dict) -> None:
+        if o["status"] == "done":
+            status[run.run_id] = {"status": "done", "file": o["file"], "bytes": o["bytes"], "rows": o["rows"]}
+            session["done"] += 1
+            session["simulated_s"] += o["sim_s"]
+            bar.update(1, 0, o["sim_s"], 0.0)
+        else:
+            if o["retryable"] and "file" not in o:  # the worker could not record it
+                p = D.write_failure(out, run, o["reason"], True)
+                o["file"] = str(p.relative_to(out))
+            status[run.run_id] = {"status": "failed", "file": o["file"], "reason": o["reason"]}
+            failures.append(
+                {
+                    "run_id": run.run_id,
+                    "fault": run.fault,
+                    "scenario": run.scenario,
+                    "reason": o["reason"],
+                    "retryable": o["retryable"],
+                }
+            )
+            session["failed"] += 1
+            bar.update(0, 1, 0.0, run.duration_s)
+        session["executed"] += 1
+
     try:
-        for batch, outcomes in executor.run(tasks, len(batches)):
-            d = f = 0
-            sim = skipped = 0.0
+        for batch, res in executor.run(tasks, len(batches)):
+            if first_result is None:
+                first_result = time.perf_counter() - t0
+            for k, v in res["timing"].items():
+                split[k] = split.get(k, 0.0) + v
             by_id = {r.run_id: r for r in batch}
-            for o in outcomes:
+            for o in res["outcomes"]:
                 run = by_id[o["run_id"]]
-                if o["status"] == "done":
-                    d += 1
-                    sim += o["sim_s"]
-                    status[run.run_id] = {
-                        "status": "done",
-                        "file": o["file"],
-                        "bytes": o["bytes"],
-                        "rows": o["rows"],
-                    }
+                if "data" in o:  # written here, in the background
+                    for r2, o2 in writer.submit(run, o):
+                        finish(r2, o2)
                 else:
-                    f += 1
-                    skipped += run.duration_s
-                    if o["retryable"] and "file" not in o:  # the worker could not record it
-                        p = D.write_failure(out, run, o["reason"], True)
-                        o["file"] = str(p.relative_to(out))
-                    status[run.run_id] = {"status": "failed", "file": o["file"], "reason": o["reason"]}
-                    failures.append(
-                        {
-                            "run_id": run.run_id,
-                            "fault": run.fault,
-                            "scenario": run.scenario,
-                            "reason": o["reason"],
-                            "retryable": o["retryable"],
-                        }
-                    )
-            session["executed"] += d + f
-            session["done"] += d
-            session["failed"] += f
-            session["simulated_s"] += sim
-            bar.update(d, f, sim, skipped)
+                    finish(run, o)
+            for r2, o2 in writer.completed():
+                finish(r2, o2)
             now = time.perf_counter()
             if now - last_manifest >= MANIFEST_INTERVAL_S:
                 session["wall_s"] = now - t0
                 D.write_manifest(spec, runs, status, sessions)
                 last_manifest = now
+        for r2, o2 in writer.drain():
+            finish(r2, o2)
     except D.StorageError as e:
         # the folder cannot be written (full, read-only): stop, keep what is on disk, say so
         executor.close()
+        writer.close()
         status, _ = D.scan(out, runs, spec.digest, clean=False)
         session["wall_s"] = time.perf_counter() - t0
         bar.close()
@@ -655,6 +847,12 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
         interrupted = True
         # the batches in flight finish and write their files; the files are the truth
         executor.close()
+        try:
+            for r2, o2 in writer.drain():
+                finish(r2, o2)
+        except D.StorageError:
+            pass
+        writer.close()
         before = dict(status)
         status, _ = D.scan(out, runs, spec.digest)
         late = [r for r in runs if status[r.run_id]["status"] != before[r.run_id]["status"]]
@@ -663,6 +861,11 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
             session["executed"] += 1
             session["done" if ok else "failed"] += 1
             session["simulated_s"] += r.duration_s if ok else 0.0
+    finally:
+        writer.close()
+    time_split = _time_split(
+        split, writer, time.perf_counter() - t0, time.process_time() - cpu0, first_result, executor, session
+    )
     if not interrupted and all(st["status"] != "pending" for st in status.values()):
         # every task has finished: a temporary file now is a lost worker's (killed mid-write)
         gone = D.clean_temporaries(out)
@@ -704,6 +907,7 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
         "resumed": resumed,
         "removed": session["removed"],
         "interrupted": interrupted,
+        "time_split": time_split,
         "by_fault": manifest["by_fault"],
         "failures": failures,
         "manifest": str(out / D.MANIFEST_FILE),

@@ -196,14 +196,32 @@ def _make_run(spec, index, sref, code, rep, items, chosen) -> Run:
 def run_params(base_values: dict, run: Run, source: str):
     """The run's ParameterSet: the base values with the run's parameters, validated like a
     parameter file (InputError / InputErrors naming the parameter, value, unit and range)."""
+    from ironbird.config.fields import BAD, Errors
     from ironbird.params import ParameterSet
+    from ironbird.params.checks import check_consistency
+    from ironbird.params.schema import load_schema
 
     if not run.params:
         return ParameterSet._trusted(dict(base_values), source, ())
-    values = dict(base_values)
-    values.update(run.params)
+    where = f"{source} run {run.run_id}"
     overrides = tuple(f"{k}={v!r}" for k, v in sorted(run.params.items()))
-    return ParameterSet(values, f"{source} run {run.run_id}", overrides)
+    raw = dict(base_values)
+    raw.update(run.params)
+    # the base values are a validated set: check the run's own values (type, range) and the
+    # cross-parameter rules on the whole set, which is what validate_flat finds wrong in it (at
+    # a fraction of the cost); any error: the full validation, for its complete message
+    schema = load_schema()
+    errors = Errors(where)
+    values = dict(base_values)
+    for name, value in run.params.items():
+        spec = schema.get(name)
+        value = BAD if spec is None else spec.read(errors, name, value)
+        if value is BAD:
+            return ParameterSet(raw, where, overrides)  # raises
+        values[name] = value
+    if check_consistency(values, schema, where):
+        return ParameterSet(raw, where, overrides)  # raises
+    return ParameterSet._trusted(values, where, overrides)
 
 
 def count_by_fault(runs: list[Run]) -> dict[str, int]:

@@ -122,9 +122,20 @@ def _result(
 
 
 def simulate_batch(
-    instances, signals, record_rate_hz: float, anti_alias_order: int = 4, kernel: str = "batch"
+    instances,
+    signals,
+    record_rate_hz: float,
+    anti_alias_order: int = 4,
+    kernel: str = "batch",
+    timings: dict | None = None,
 ) -> list[InstanceResult]:
-    """Record ``signals`` of every instance at ``record_rate_hz``; results in instance order."""
+    """Record ``signals`` of every instance at ``record_rate_hz``; results in instance order.
+    ``timings``: a dict to which the wall and CPU seconds of the set-up (parameter packing, fault
+    maps: ``prepare_s``, ``prepare_cpu_s``) and of the kernel calls (``kernel_s``,
+    ``kernel_cpu_s``) are added."""
+    from time import perf_counter, process_time
+
+    w0, c0 = perf_counter(), process_time()
     if kernel not in KERNELS:
         raise ValueError(f"kernel: {kernel!r}; allowed: {', '.join(KERNELS)}")
     if not (isinstance(anti_alias_order, int) and 0 <= anti_alias_order <= 8):
@@ -132,6 +143,7 @@ def simulate_batch(
     signals = list(signals)
     sig, flt = _signal_indices(signals)
     prepared = [Prepared(inst) for inst in instances]
+    w1, c1 = perf_counter(), process_time()
     results: list[InstanceResult | None] = [None] * len(prepared)
     # instances that can share one call: same step rate and number of frames
     groups: dict[tuple, list[int]] = {}
@@ -156,6 +168,15 @@ def simulate_batch(
             outs, written, acc = run_soa(group, sig, flt, sos, n_rec, n_frame, n_dec)
         for k, i in enumerate(idx):
             results[i] = _result(prepared[i], int(written[k]), n_rec, n_dec, outs[k], signals, float(acc[k]))
+    if timings is not None:
+        w2, c2 = perf_counter(), process_time()
+        for key, v in (
+            ("prepare_s", w1 - w0),
+            ("prepare_cpu_s", c1 - c0),
+            ("kernel_s", w2 - w1),
+            ("kernel_cpu_s", c2 - c1),
+        ):
+            timings[key] = timings.get(key, 0.0) + v
     return results
 
 

@@ -26,6 +26,66 @@ from ironbird.sim.levels import Level
 
 FAULT_MAPS = ("tts", "ecc")
 
+# ---- per-process memo of the costly, pure design steps ------------------------------------------------
+# A campaign builds one coefficient vector per run, most with the same filters, linkage fit and
+# fault-map parameters: each design step is computed once per (worker) process for each set of the
+# values it reads, and the result shared (read-only).  ~25 ms of scipy (expm, butter) and ~40 ms per
+# fault map saved per run.
+_MEMO_MAX = 64  # entries per function (dispersed parameters: one map per run, oldest dropped)
+_MEMO: dict = {}
+_READS: dict = {}
+
+
+def _frozen(value):
+    if isinstance(value, np.ndarray):
+        value.setflags(write=False)
+    elif isinstance(value, tuple):
+        for v in value:
+            _frozen(v)
+    return value
+
+
+def _store(fn, key, value):
+    table = _MEMO.setdefault(fn, {})
+    if len(table) >= _MEMO_MAX:
+        table.pop(next(iter(table)))
+    table[key] = _frozen(value)
+    return value
+
+
+def _memo(fn, *args):
+    """``fn(*args)`` once per process for each argument tuple (numbers)."""
+    table = _MEMO.get(fn)
+    if table is not None and args in table:
+        return table[args]
+    return _store(fn, args, fn(*args))
+
+
+class _Reads:
+    """A parameter set that records the keys read (``ps[key]``)."""
+
+    def __init__(self, ps):
+        self.ps, self.keys = ps, []
+
+    def __getitem__(self, key):
+        self.keys.append(key)
+        return self.ps[key]
+
+
+def _memo_params(fn, ps):
+    """``fn(ps)`` once per process for each set of the values it reads.  Exact: a pure function
+    that reads the same values from two parameter sets takes the same path and returns the same."""
+    keys = _READS.get(fn)
+    if keys is not None:
+        key = (keys, tuple(ps[k] for k in keys))
+        hit = _MEMO.get(fn, {}).get(key)
+        if hit is not None:
+            return hit
+    reads = _Reads(ps)
+    value = fn(reads)
+    keys = _READS[fn] = tuple(reads.keys)
+    return _store(fn, (keys, tuple(ps[k] for k in keys)), value)
+
 
 def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
     """Pack a parameter set into the kernel's coefficient vector (layout.COEFFS).
@@ -41,21 +101,21 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
     n_pos = round(f_step / g("controller.position_loop_rate_hz"))
     n_spd = round(f_step / g("controller.speed_loop_rate_hz"))
     n_sp = round(f_step / g("controller.setpoint_rate_hz"))
-    aa_b, aa_a = anti_alias_filter(g("controller.speed_filter_cutoff_hz"), f_step)
-    sm_b, sm_a = smoothing_filter(
-        g("controller.command_filter_cutoff_hz"), g("controller.speed_loop_rate_hz")
+    aa_b, aa_a = _memo(anti_alias_filter, g("controller.speed_filter_cutoff_hz"), f_step)
+    sm_b, sm_a = _memo(
+        smoothing_filter, g("controller.command_filter_cutoff_hz"), g("controller.speed_loop_rate_hz")
     )
-    rdc_b, rdc_a = resolver_speed_filter(
-        g("sensors.resolver_bandwidth_hz"), g("sensors.resolver_damping_ratio"), dt
+    rdc_b, rdc_a = _memo(
+        resolver_speed_filter, g("sensors.resolver_bandwidth_hz"), g("sensors.resolver_damping_ratio"), dt
     )
-    fit = lever_arm_fit(ps)
+    fit = _memo_params(lever_arm_fit, ps)
     if "tts" in fault_maps:
-        tts_table, tts_w_max, tts_we_max = tts_map_for(ps)
+        tts_table, tts_w_max, tts_we_max = _memo_params(tts_map_for, ps)
     else:
         tts_table, tts_w_max, tts_we_max = np.zeros(L.C_ECC_MAP - L.C_TTS_MAP), 0.0, 0.0
-    ecc_table = eccentricity_map_for(ps) if "ecc" in fault_maps else None
-    ad, bd = loading_actuator(
-        g("loading_actuator.natural_frequency_hz"), g("loading_actuator.damping_ratio"), dt
+    ecc_table = _memo_params(eccentricity_map_for, ps) if "ecc" in fault_maps else None
+    ad, bd = _memo(
+        loading_actuator, g("loading_actuator.natural_frequency_hz"), g("loading_actuator.damping_ratio"), dt
     )
     lead = g("screw.lead_m")
     dtr = drivetrain(ps, level)
