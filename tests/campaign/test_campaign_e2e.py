@@ -161,6 +161,13 @@ def test_cli_json_summary_and_output_folder_rules(tmp_path, capsys):
     assert (s["planned"], s["done"], s["failed"]) == (2, 2, 0)
     assert isinstance(s["sim_seconds_per_wall_second"], float) and s["sim_seconds_per_wall_second"] > 0
     assert isinstance(s["bytes"], int) and s["bytes"] == manifest(out)["bytes"]
+    # where the time went: every phase ran, the kernel's throughput is that of its seconds
+    ts = s["time_split"]
+    assert set(ts["worker_s"]) == set(ts["worker_cpu_s"]) == {"startup", "maps", "kernel", "writing"}
+    assert all(ts["worker_s"][k] > 0 for k in ("maps", "kernel", "writing")) and ts["workers"] == 1
+    assert ts["kernel_sim_s_per_s"] == pytest.approx(s["simulated_s"] / ts["worker_s"]["kernel"])
+    assert ts["kernel_share"] == pytest.approx(s["sim_seconds_per_wall_second"] / ts["kernel_sim_s_per_s"])
+    assert sum(ts["worker_s"].values()) <= ts["wall_s"] and ts["campaign_process_s"]["writing"] > 0
     # the same folder again: refused without --resume; with it, nothing left to do
     assert main(["campaign", str(spec), "--workers", "0", "--out", str(out)]) == 2
     assert "already holds a campaign dataset; resume it with --resume" in capsys.readouterr().err

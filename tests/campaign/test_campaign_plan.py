@@ -153,3 +153,62 @@ def test_input_modifier_out_of_range_fails_the_run(tmp_path):
         frame_inputs(run, spec.scenario(run.scenario).scenario, spec.source)
     assert info.value.value == pytest.approx(1.9995 + 2 * 0.0005) and info.value.unit == "m"
     assert info.value.allowed == "[-2, 2]"
+
+
+def test_run_parameter_sets_equal_the_full_validation_and_fail_with_its_message(tmp_path):
+    """run_params checks only the run's own values and the cross-parameter rules against the
+    validated base set: the same values as ParameterSet's full validation, and for a bad value
+    the full validation's message."""
+    from ironbird.params import ParameterSet
+
+    spec = load_spec(TINY, output_dir=tmp_path / "out")
+    for run in plan(spec):
+        values = dict(spec.params.values, **run.params)
+        full = ParameterSet(values, "x", ())
+        assert run_params(spec.params.values, run, spec.source).values == full.values
+    text = tiny_text(("healthy",), runs_per_case="8").replace(
+        '"thermal.ambient_temperature_k" = { kind = "uniform", low = 273.15, high = 313.15 }',
+        '"motor.resistance_ohm" = { kind = "normal", mean = 0.0004, std = 0.0004 }',
+    )
+    bad = load_spec(write_spec(tmp_path, text), output_dir=tmp_path / "bad")
+    runs = plan(bad)
+    low = [r for r in runs if r.params["motor.resistance_ohm"] < 1e-4]
+    assert low and len(low) < len(runs)
+    for run in runs:
+        full = dict(bad.params.values, **run.params)
+        if run not in low:
+            assert run_params(bad.params.values, run, bad.source).values == ParameterSet(full).values
+            continue
+        with pytest.raises((InputError, InputErrors)) as fast:
+            run_params(bad.params.values, run, bad.source)
+        with pytest.raises((InputError, InputErrors)) as slow:
+            ParameterSet(full, f"{bad.source} run {run.run_id}", ())
+        assert str(fast.value) == str(slow.value) and "motor.resistance_ohm: out of range" in str(fast.value)
+
+
+def test_memoised_design_steps_give_the_coefficients_of_a_fresh_build():
+    """The per-process memo of sim.coefficients (filters, linkage fit, fault maps) returns what
+    a fresh computation does, for the reference set and for sets that change what a map reads."""
+    import ironbird.sim.coefficients as C
+    from ironbird.params import load_params
+    from ironbird.sim.levels import get_level
+
+    base = load_params()
+    level = get_level("full")
+    sets = [base] + [
+        base.with_overrides([f"motor.resistance_ohm={base['motor.resistance_ohm'] * f}"]) for f in (0.9, 1.1)
+    ]
+    sets.append(base.with_overrides(["motor.flux_linkage_wb=" + repr(base["motor.flux_linkage_wb"] * 0.95)]))
+    memo = [C.build_coefficients(ps, level) for ps in sets + sets]  # the second round from the memo
+    C._MEMO.clear()
+    C._READS.clear()
+    fresh = []
+    for ps in sets:
+        fresh.append(C.build_coefficients(ps, level))
+        C._MEMO.clear()
+    for i, c in enumerate(memo):
+        assert c.tobytes() == fresh[i % len(sets)].tobytes(), i
+    # the maps differ where the values they read differ (the memo is keyed by them)
+    tts = slice(C.L.C_TTS_MAP, C.L.C_ECC_MAP)
+    assert not np.array_equal(fresh[0][tts], fresh[1][tts])
+    assert np.array_equal(fresh[0][tts], fresh[3][tts])  # the TTS map does not read the flux

@@ -271,7 +271,15 @@ def _context(mp):
     if "forkserver" not in mp.get_all_start_methods():
         return mp.get_context("spawn")
     ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["ironbird.campaign.execute", "ironbird.sim.lanes", "pyarrow.parquet"])
+    ctx.set_forkserver_preload(
+        [
+            "ironbird.campaign.execute",
+            "ironbird.sim.batch",
+            "ironbird.sim.lanes",
+            "ironbird.params",
+            "pyarrow.parquet",
+        ]
+    )
     return ctx
 
 
