@@ -42,10 +42,12 @@ def _plan_line(spec, runs) -> str:
 
 
 def cmd_campaign(args) -> int:
-    from ironbird.campaign.execute import run_campaign
+    from ironbird.campaign.execute import run_campaign, start_worker_server
     from ironbird.campaign.plan import plan
     from ironbird.campaign.spec import load_spec
 
+    if not args.dry_run and args.scheduler is None and args.workers != 0:
+        start_worker_server()  # the workers' fork server imports the model while the spec loads
     spec = load_spec(args.spec, args.out)
     if args.dry_run:
         runs = plan(spec)

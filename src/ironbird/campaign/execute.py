@@ -138,7 +138,14 @@ def warm_up() -> dict:
     from ironbird.params import load_params
     from ironbird.sim.batch import Instance, simulate_batch
 
-    simulate_batch([Instance(load_params(), LEVEL, np.zeros((1, L.N_INPUTS)))], ["i_q_a"], 1000.0)
+    (res,) = simulate_batch([Instance(load_params(), LEVEL, np.zeros((1, L.N_INPUTS)))], ["i_q_a"], 1000.0)
+    n = res.t_s.size
+    lab = {
+        "label_fault": np.full(n, "healthy"),
+        "label_fault_active": np.zeros(n, bool),
+        "label_severity": res.t_s,
+    }
+    D.encode_run(res.t_s, res.signals, res.units, lab, {"fault": {"label_severity_unit": "1"}}, "warm-up")
     _WARM.update(done=True, startup_s=time.perf_counter() - w0, startup_cpu_s=time.process_time() - c0)
     return {"startup_s": _WARM["startup_s"], "startup_cpu_s": _WARM["startup_cpu_s"]}
 
@@ -264,10 +271,9 @@ def _batches(runs: list[Run], size: int) -> list[list[Run]]:
 
 
 def _context(mp):
-    """Worker processes forked from a fork server that has imported ironbird, numba and pyarrow
-    once (a clean single-threaded process, started once per campaign process and kept for later
-    campaigns): a worker starts in a fraction of the time a fresh interpreter takes.  ``spawn``
-    where there is no fork server (not Linux/macOS)."""
+    """Worker processes forked from a fork server that imports the model once (a clean,
+    single-threaded process, started once per campaign process and kept for later campaigns):
+    a worker only loads the compiled kernels.  ``spawn`` where there is no fork server."""
     if "forkserver" not in mp.get_all_start_methods():
         return mp.get_context("spawn")
     ctx = mp.get_context("forkserver")
@@ -281,6 +287,16 @@ def _context(mp):
         ]
     )
     return ctx
+
+
+def start_worker_server() -> None:
+    """Start the fork server now (it imports the model while the caller goes on planning)."""
+    import multiprocessing as mp
+
+    if _context(mp).get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        forkserver.ensure_running()
 
 
 def _cores() -> int:
@@ -381,16 +397,18 @@ class LocalExecutor:
         self.workers = workers
         self.label = f"{workers} local worker process{'es' if workers != 1 else ''}"
         self.pool = None
+        start_worker_server()
 
     def check_output(self, out: Path, digest: str) -> None:
         pass  # the workers are this machine's processes of this installation
 
     def run(self, tasks, n_tasks: int):
-        import multiprocessing as mp
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
         n = max(1, min(self.workers, n_tasks))
         threads = max(1, _cores() // n)
+        import multiprocessing as mp
+
         self.pool = ProcessPoolExecutor(
             max_workers=n,
             mp_context=_context(mp),
@@ -640,8 +658,12 @@ def run_campaign(
             "give the output folder to load_spec (it is part of a loaded spec)",
             value=str(output_dir),
         )
-    runs = plan(spec)
-    executor = make_executor(workers, scheduler)
+    executor = make_executor(workers, scheduler)  # first: a fork server imports while we plan
+    try:
+        runs = plan(spec)
+    except BaseException:
+        executor.close()
+        raise
     try:
         return _run(spec, runs, executor, resume, progress, stream)
     finally:

@@ -65,11 +65,15 @@ class _Reads:
     """A parameter set that records the keys read (``ps[key]``)."""
 
     def __init__(self, ps):
-        self.ps, self.keys = ps, []
+        self.ps, self.keys, self.opaque = ps, [], False
 
     def __getitem__(self, key):
         self.keys.append(key)
         return self.ps[key]
+
+    def __getattr__(self, name):  # any other access: the result is not memoised
+        self.opaque = True
+        return getattr(self.ps, name)
 
 
 def _memo_params(fn, ps):
@@ -83,6 +87,8 @@ def _memo_params(fn, ps):
             return hit
     reads = _Reads(ps)
     value = fn(reads)
+    if reads.opaque:
+        return value
     keys = _READS[fn] = tuple(reads.keys)
     return _store(fn, (keys, tuple(ps[k] for k in keys)), value)
 
