@@ -893,15 +893,13 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
             session["simulated_s"] += r.duration_s if ok else 0.0
     finally:
         writer.close()
-    time_split = _time_split(
-        split, writer, time.perf_counter() - t0, time.process_time() - cpu0, first_result, executor, session
-    )
     if not interrupted and all(st["status"] != "pending" for st in status.values()):
         # every task has finished: a temporary file now is a lost worker's (killed mid-write)
         gone = D.clean_temporaries(out)
         session["removed"] += [str(p.relative_to(out)) for p in gone]
     wall = time.perf_counter() - t0
     session["wall_s"] = wall
+    time_split = _time_split(split, writer, wall, time.process_time() - cpu0, first_result, executor, session)
     bar.close()
     manifest = D.write_manifest(spec, runs, status, sessions)
     seen = {x["run_id"] for x in failures}
