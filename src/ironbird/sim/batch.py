@@ -15,7 +15,6 @@ Two kernels give bit-identical records:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,8 +53,9 @@ class Instance:
 
 @dataclass
 class InstanceResult:
-    ok: bool
-    reason: str | None
+    """The records of one run (every record: a state that turns non-finite is reset by the
+    kernel's guard, counted in ``status_counts["nonfinite_resets"]``, never recorded)."""
+
     t_s: np.ndarray
     signals: dict[str, np.ndarray]
     units: dict[str, str]
@@ -111,29 +111,31 @@ def _result(
     data = {s: np.ascontiguousarray(out[:n_written, j]) for j, s in enumerate(signals)}
     units = {s: UNITS[s] for s in signals}
     counts = m.status_counts()
-    if n_written < n_rec:
-        bad = [n for n, v in zip(L.STATE_NAMES, m.x) if not math.isfinite(v)]
-        t_bad = (n_written + 1) * n_dec * dt
-        return InstanceResult(
-            False,
-            f"non-finite state {', '.join(bad[:4])} by t = {t_bad:.4f} s (run diverged)",
-            t,
-            data,
-            units,
-            counts,
-        )
+    if n_written != n_rec:  # the kernels' guard keeps every state finite: a kernel defect
+        raise RuntimeError(f"recording kernel wrote {n_written} of {n_rec} records")
     breakdown = m.energy_breakdown()
     losses = sum(v for k, v in breakdown.items() if k not in ("e_dc", "e_load"))
     bal = energy_balance(
         breakdown["e_dc"], losses, p.stored0, m.stored_energy(), breakdown["e_load"], throughput_j
     )
-    return InstanceResult(True, None, t, data, units, counts, float(bal))
+    return InstanceResult(t, data, units, counts, float(bal))
 
 
 def simulate_batch(
-    instances, signals, record_rate_hz: float, anti_alias_order: int = 4, kernel: str = "batch"
+    instances,
+    signals,
+    record_rate_hz: float,
+    anti_alias_order: int = 4,
+    kernel: str = "batch",
+    timings: dict | None = None,
 ) -> list[InstanceResult]:
-    """Record ``signals`` of every instance at ``record_rate_hz``; results in instance order."""
+    """Record ``signals`` of every instance at ``record_rate_hz``; results in instance order.
+    ``timings``: a dict to which the wall and CPU seconds of the set-up (parameter packing, fault
+    maps: ``prepare_s``, ``prepare_cpu_s``) and of the kernel calls (``kernel_s``,
+    ``kernel_cpu_s``) are added."""
+    from time import perf_counter, process_time
+
+    w0, c0 = perf_counter(), process_time()
     if kernel not in KERNELS:
         raise ValueError(f"kernel: {kernel!r}; allowed: {', '.join(KERNELS)}")
     if not (isinstance(anti_alias_order, int) and 0 <= anti_alias_order <= 8):
@@ -141,6 +143,7 @@ def simulate_batch(
     signals = list(signals)
     sig, flt = _signal_indices(signals)
     prepared = [Prepared(inst) for inst in instances]
+    w1, c1 = perf_counter(), process_time()
     results: list[InstanceResult | None] = [None] * len(prepared)
     # instances that can share one call: same step rate and number of frames
     groups: dict[tuple, list[int]] = {}
@@ -165,6 +168,15 @@ def simulate_batch(
             outs, written, acc = run_soa(group, sig, flt, sos, n_rec, n_frame, n_dec)
         for k, i in enumerate(idx):
             results[i] = _result(prepared[i], int(written[k]), n_rec, n_dec, outs[k], signals, float(acc[k]))
+    if timings is not None:
+        w2, c2 = perf_counter(), process_time()
+        for key, v in (
+            ("prepare_s", w1 - w0),
+            ("prepare_cpu_s", c1 - c0),
+            ("kernel_s", w2 - w1),
+            ("kernel_cpu_s", c2 - c1),
+        ):
+            timings[key] = timings.get(key, 0.0) + v
     return results
 
 
