@@ -12,7 +12,8 @@ above it, except that ``ironbird`` (the public namespace, ``__init__.py``) conta
 
   0  python -m ironbird   ironbird.__main__
   1  command line         ironbird.cli: parse, call the library, print
-  2  subcommands          analysis.cli_validation | campaign.cli | fmu.cli | link.cli | rt.cli
+  2  subcommands          analysis.cli_validation | analysis.cli_frequency_response | campaign.cli |
+                          fmu.cli | link.cli | rt.cli
   3  benchmarks           bench (times the step, the rt frames and the link demo)
   4  the public namespace ironbird (``import ironbird as ib``: simulate, Model, simulate_hifi,
                           validate, calibrate, load_campaign, ...; every name loaded lazily)
@@ -44,6 +45,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("ironbird.__main__",),
     ("ironbird.cli",),
     (
+        "ironbird.analysis.cli_frequency_response",
         "ironbird.analysis.cli_validation",
         "ironbird.campaign.cli",
         "ironbird.fmu.cli",

@@ -483,6 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live beside their library code (each module has ``register(sub)``)."""
+    from ironbird.analysis.cli_frequency_response import register as frequency_response
     from ironbird.analysis.cli_validation import register as validation
     from ironbird.bench.batch import register as bench_batch
     from ironbird.campaign.cli import register as campaign
@@ -490,7 +491,7 @@ def _extensions():
     from ironbird.link.cli import register as link
     from ironbird.rt.cli import register as rt
 
-    return (rt, validation, fmu, link, campaign, bench_batch)
+    return (rt, validation, frequency_response, fmu, link, campaign, bench_batch)
 
 
 class _StderrHandler(logging.StreamHandler):
