@@ -174,8 +174,11 @@ def test_backlash_lowers_the_dynamic_stiffness_most_at_small_amplitude():
 
 # ---- bad input ---------------------------------------------------------------------------------------------
 def test_bad_frequencies_amplitudes_and_units_are_refused(params):
-    with pytest.raises(InputError, match=r"frequency out of range.*Nyquist.*150.*Hz.*\[0.001, 100\]"):
+    with pytest.raises(InputError, match=r"frequency out of range.*Nyquist.*150.*Hz.*\[0.001, 100\)"):
         fr.check_frequencies([1.0, 150.0], "command", params)
+    with pytest.raises(InputError, match="Nyquist"):  # a 100 Hz sine sampled at 200 Hz: zero at every sample
+        fr.check_frequencies([100.0], "command", params)
+    assert fr.command_grid([10.0, 50.0, 100.0], params).tolist() == [10.0, 50.0, 90.0]
     with pytest.raises(InputError, match="frequency out of range"):
         fr.check_frequencies([-1.0], "stiffness", params)
     with pytest.raises(InputError, match=r"not a unit of length.*allowed: m, mm, um"):

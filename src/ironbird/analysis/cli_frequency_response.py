@@ -90,7 +90,7 @@ def cmd_frequency_response(args) -> int:
         )
     cmd_f = stiff_f = ()
     if "command" in tests:
-        cmd_f = tuple(fr.check_frequencies(explicit or grid, "command", params))
+        cmd_f = tuple(fr.check_frequencies(explicit or fr.command_grid(grid, params), "command", params))
     if "stiffness" in tests:
         stiff_f = tuple(fr.check_frequencies(explicit or grid, "stiffness", params))
     amps = fr.check_amplitudes(
@@ -183,7 +183,8 @@ def register(subparsers) -> None:
         "--range",
         default="0.1:100",
         metavar="LO:HI",
-        help="frequency range [Hz] of the log grid (default 0.1:100; 1, 2 and 5 Hz always in it)",
+        help="frequency range [Hz] of the log grid (default 0.1:100; 1, 2 and 5 Hz always in it; the "
+        "command test's grid stops below the FCC setpoint's Nyquist frequency, at 0.9 x 100 Hz)",
     )
     s.add_argument(
         "--points-per-decade", type=int, default=4, metavar="N", help="grid points per decade (default 4)"

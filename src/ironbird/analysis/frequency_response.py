@@ -132,22 +132,34 @@ def check_frequencies(freqs, test: str, params) -> np.ndarray:
         if test == "command"
         else min(MAX_STIFFNESS_FREQUENCY_HZ, 0.5 * params["controller.step_rate_hz"])
     )
-    why = "the FCC setpoint's Nyquist frequency" if test == "command" else "the stiffness limit"
+    command = test == "command"
+    why = (
+        "below the FCC setpoint's Nyquist frequency: the sampled command carries no sine at or above it"
+        if command
+        else "at most the stiffness limit"
+    )
+    allowed = f"[{MIN_FREQUENCY_HZ:g}, {hi:g})" if command else f"[{MIN_FREQUENCY_HZ:g}, {hi:g}]"
     if f.size == 0:
-        raise InputError(
-            "--frequencies", test, "no frequency given", allowed=f"[{MIN_FREQUENCY_HZ:g}, {hi:g}] Hz"
-        )
+        raise InputError("--frequencies", test, "no frequency given", allowed=allowed, unit="Hz")
     for x in f:
-        if not (math.isfinite(x) and MIN_FREQUENCY_HZ <= x <= hi):
+        if not (math.isfinite(x) and MIN_FREQUENCY_HZ <= x and (x < hi if command else x <= hi)):
             raise InputError(
                 "--frequencies",
                 test,
-                f"frequency out of range (at most {why})",
-                value=x,
+                f"frequency out of range ({why})",
+                value=float(x),
                 unit="Hz",
-                allowed=f"[{MIN_FREQUENCY_HZ:g}, {hi:g}]",
+                allowed=allowed,
             )
     return np.unique(f)
+
+
+def command_grid(grid, params) -> np.ndarray:
+    """A frequency grid for the command test: the points below the FCC setpoint's Nyquist
+    frequency f_N, and 0.9 f_N in place of those at or above it."""
+    f_n = 0.5 * params["controller.setpoint_rate_hz"]
+    g = np.asarray(grid, dtype=float)
+    return np.unique(np.concatenate([g[g < f_n], [0.9 * f_n] if np.any(g >= f_n) else []]))
 
 
 def check_amplitudes(values, test: str, params, rod_position_m: float) -> list[float]:
@@ -355,10 +367,23 @@ class _RtRunner:
         return np.arange(n) / rate, u_exc, data, {key: counts1[key] - counts0[key] for key in counts1}
 
 
+class _LogLines:
+    """A text stream whose lines go to the log (the hifi model's progress lines)."""
+
+    def write(self, text: str) -> int:
+        for line in text.splitlines():
+            if line.strip():
+                log.info("frequency-response: %s", line.strip())
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
 def _run_hifi(setup: Setup, scenario, t_split: float):
     from ironbird.hifi.model import simulate_hifi
 
-    res = simulate_hifi(scenario, setup.params)
+    res = simulate_hifi(scenario, setup.params, progress=_LogLines())
     t = res.time_s
     exc = res["input_position_cmd_m"] if "command" in scenario.name else res["input_hinge_moment_nm"]
     data = {n: np.asarray(res[n]) for n in _RECORDED if n in res}
@@ -635,6 +660,7 @@ def frequency_response(setup: Setup, plan: Plan) -> dict:
         report["stiffness"]["skipped"] = skipped
     report["wall_s"] = time.perf_counter() - t0
     report["_points"] = points + hifi_points
+    report["_params"] = p
     report["_linear"] = lm
     return report
 
@@ -891,8 +917,17 @@ def plot_bode(report: dict, path) -> None:
                 ax[0, col].semilogx(f[sat], mag[sat], "x", ms=8, color=line.get_color())
                 ax[1, col].semilogx(f[sat], ph[sat], "x", ms=8, color=line.get_color())
         h = lm.response("closed", "x_cmd", sig, dense) * (l_a if sig == "beta" else 1.0)
-        ax[0, col].semilogx(dense, _db(h), "k--", lw=1, label="linear model")
+        ax[0, col].semilogx(dense, _db(h), "k--", lw=1, label="linear model (small signal)")
         ax[1, col].semilogx(dense, _phase_deg(h), "k--", lw=1)
+        if col == 0:
+            from ironbird.analysis.linearise import quasi_linear_command
+
+            a_min = min(c["amplitudes_m"])
+            fq = np.geomspace(dense[0], min(dense[-1], 2.0 * AGREE_BELOW_HZ), 40)
+            op = report["operating_point"]
+            hq = quasi_linear_command(report["_params"], report["level"], op["rod_position_m"], a_min, fq)
+            ax[0, col].semilogx(fq, _db(hq), "k:", lw=1.2, label=f"quasi-linear at {a_min * 1e3:g} mm")
+            ax[1, col].semilogx(fq, _phase_deg(hq), "k:", lw=1.2)
         if col == 0 and "hifi" in c:
             fh = [r["frequency_hz"] for r in c["hifi"]["points"]]
             ax[0, col].semilogx(
@@ -948,7 +983,7 @@ def plot_stiffness(report: dict, path) -> None:
         fs = s["frequencies_hz"]
         dense = np.geomspace(min(fs), max(fs), 400)
         k = -1.0 / lm.response(cond, "m_h", "beta", dense)
-        ax[0, col].loglog(dense, np.abs(k), "k--", lw=1, label="linear model")
+        ax[0, col].loglog(dense, np.abs(k), "k--", lw=1, label="linear model (healthy, no friction)")
         ax[1, col].semilogx(dense, np.degrees(np.angle(k)), "k--", lw=1)
         if cond == "closed" and "hifi" in s:
             fh = [r["frequency_hz"] for r in s["hifi"]["points"]]
@@ -1080,7 +1115,7 @@ def format_text(report: dict) -> str:
             lags = ", ".join(f"{k} Hz {v:.2f}" for k, v in fig["phase_lag_deg"].items())
             va = e["vs_linear"]
             agree = (
-                f"; vs linear below {AGREE_BELOW_HZ:g} Hz: {va['max_mag_db']:.2f} dB, "
+                f"; vs linear up to {AGREE_BELOW_HZ:g} Hz: {va['max_mag_db']:.2f} dB, "
                 f"{va['max_phase_deg']:.2f} deg"
                 if va["max_mag_db"] is not None
                 else ""
