@@ -21,6 +21,7 @@ nav:
       - The real-time model: model.md
       - The reference actuator: reference-actuator.md
       - Failure modes: faults.md
+      - Frequency response and stiffness: frequency-response.md
       - Result files and long runs: files.md
       - Real-time executive: realtime.md
       - The iron-bird link: link.md

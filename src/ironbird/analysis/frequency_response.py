@@ -802,12 +802,16 @@ def _stiffness_report(plan, points, hifi_points, lm, l_a) -> dict:
                         "current_saturated_samples": q.current_saturated_samples,
                     }
                 )
-            mags = [r["magnitude_nm_per_rad"] for r in rows]
+            # the least stiffness of the servo and structure, below the loading actuator's and the
+            # structural mode's frequencies (above them the surface inertia decides)
+            low = [r for r in rows if r["frequency_hz"] <= AGREE_BELOW_HZ]
+            least = min(low, key=lambda r: r["magnitude_nm_per_rad"]) if low else None
             entry["rt"].append(
                 {
                     "moment_nm": m,
-                    "min_magnitude_nm_per_rad": min(mags) if mags else None,
-                    "min_at_hz": rows[int(np.argmin(mags))]["frequency_hz"] if mags else None,
+                    "min_magnitude_nm_per_rad": least["magnitude_nm_per_rad"] if least else None,
+                    "min_at_hz": least["frequency_hz"] if least else None,
+                    "min_up_to_hz": AGREE_BELOW_HZ,
                     "points": rows,
                 }
             )
@@ -1160,9 +1164,10 @@ def format_text(report: dict) -> str:
                         f"{r['moment_nm']:g} N*m: {r['min_magnitude_nm_per_rad']:.3g} "
                         f"at {r['min_at_hz']:g} Hz"
                     )
-            lin = min(e["linear"], key=lambda r: r["magnitude_nm_per_rad"])
+            low = [r for r in e["linear"] if r["frequency_hz"] <= AGREE_BELOW_HZ] or e["linear"]
+            lin = min(low, key=lambda r: r["magnitude_nm_per_rad"])
             w.append(
-                f"  stiffness {cond}, least |K| N*m/rad: "
+                f"  stiffness {cond}, least |K| up to {AGREE_BELOW_HZ:g} Hz, N*m/rad: "
                 + "; ".join(parts)
                 + f"; linear {lin['magnitude_nm_per_rad']:.3g} at {lin['frequency_hz']:g} Hz"
             )
