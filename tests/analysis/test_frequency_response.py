@@ -138,6 +138,21 @@ def test_real_time_model_agrees_with_the_linear_model_at_small_amplitude(params)
     assert 6.0 < m["gain_margin_db"] < 30.0 and 45.0 < m["phase_margin_deg"] < 90.0
 
 
+@pytest.mark.parametrize("level", ["reference", "V8", "V9", "lean", "full", "V20"])
+def test_every_level_agrees_with_its_own_linear_model(params, level):
+    """1 mm at 2 and 10 Hz: continuous loops (V1-V8, no delays) and sampled ones (V9+, the
+    half-sample delays and filters), each against the linear model of its level (measured:
+    within 0.02 dB, 0.2 deg continuous; 0.15 dB, 2.8 deg sampled)."""
+    s = fr.Setup(params, level, dwell=SHORT)
+    la = fr.lever_arm_at(s)
+    for f in (2.0, 10.0):
+        h = fr.command_ratio(fr.measure(s, "command", "closed", f, 1e-3), la)
+        hl = quasi_linear_command(params, level, 0.0, 1e-3, [f])[0]
+        assert abs(_db(h) - _db(hl)) <= fr.TOL_MAG_DB
+        assert abs(_deg(h / hl)) <= fr.TOL_PHASE_DEG
+    assert linearise(params, level).margins()["closed_loop_max_real_pole_per_s"] < 0
+
+
 @pytest.mark.slow
 def test_hifi_agrees_with_real_time_and_linear_models_at_small_amplitude(params):
     """One 10 Hz dwell of the high-fidelity model (0.3 s simulated), 0.1 mm."""
