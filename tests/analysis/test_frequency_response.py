@@ -251,3 +251,20 @@ def test_cli_json_plots_and_raw_data(tmp_path, capsys):
     assert sorted(df["test_code [1]"].unique()) == [0, 1]
     meta = json.loads((tmp_path / "raw.csv.json").read_text())
     assert "frequency_response" in meta["metadata"]
+
+
+def test_cli_fault_is_held_during_the_dwells(capsys):
+    """MTEL (screw efficiency loss) through --fault as export-fmu takes it: the unpowered actuator
+    back-drives through more friction, so it is stiffer (measured at 5 Hz, 100 N*m: 1.56e4 healthy,
+    2.59e4 N*m/rad at severity 0.5)."""
+    base = [
+        "frequency-response", "--test", "stiffness", "--conditions", "unpowered", "--frequencies", "5",
+        "--moments", "100", "--saturation", "none", "--settle", "0.2", "--measure", "0", "--json",
+    ]  # fmt: skip
+    k = {}
+    for name, extra in (("healthy", []), ("mtel", ["--fault", "MTEL=0.5"])):
+        assert main(base + extra) == 0
+        rep = json.loads(capsys.readouterr().out)
+        k[name] = rep["stiffness"]["conditions"]["unpowered"]["rt"][0]["points"][0]["magnitude_nm_per_rad"]
+        assert rep["faults"] == ({"efficiency_loss": 0.5} if extra else {})
+    assert k["mtel"] > 1.4 * k["healthy"]
