@@ -268,3 +268,18 @@ def test_cli_fault_is_held_during_the_dwells(capsys):
         k[name] = rep["stiffness"]["conditions"]["unpowered"]["rt"][0]["points"][0]["magnitude_nm_per_rad"]
         assert rep["faults"] == ({"efficiency_loss": 0.5} if extra else {})
     assert k["mtel"] > 1.4 * k["healthy"]
+
+
+def test_unpowered_dwells_that_would_run_into_a_stop_are_skipped_with_the_reason(params):
+    """A preload above what the back-driving friction holds at the hinge (0.12 N*m / lead_k * l_a
+    = 8.65 N*m) back-drives the unpowered actuator into its stop; a large moment at a low
+    frequency swings the free surface past a quarter of its travel."""
+    plan = fr.Plan(("stiffness",), (), (0.2, 5.0), (), (100.0,), ("unpowered",), (), ())
+    rep = fr.frequency_response(fr.Setup(params, preload_nm=20.0, dwell=SHORT), plan)
+    assert not rep["_points"]
+    assert {x["reason"] for x in rep["stiffness"]["skipped"]} == {
+        "the preload exceeds the 8.65 N*m the back-driving friction holds"
+    }
+    rep = fr.frequency_response(fr.Setup(params, dwell=SHORT), plan)
+    assert [x["frequency_hz"] for x in rep["stiffness"]["skipped"]] == [0.2]
+    assert [p.frequency_hz for p in rep["_points"]] == [5.0]

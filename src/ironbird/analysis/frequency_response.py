@@ -610,12 +610,20 @@ def frequency_response(setup: Setup, plan: Plan) -> dict:
     if "command" in plan.tests:
         jobs += [("command", "closed", f, a) for a in plan.amplitudes_m for f in plan.command_frequencies_hz]
     skipped = []
+    # the moment the unpowered screw's back-driving friction holds at the hinge: a larger preload
+    # back-drives the unpowered actuator into its stop
+    hold_nm = p["screw.no_drive_backdriving_torque_nm"] / lm.params_used["lead_k_m_per_rad"] * l_a
     if "stiffness" in plan.tests:
         for cond in plan.conditions:
             for m in plan.moments_nm:
                 for f in plan.stiffness_frequencies_hz:
-                    if cond == "unpowered" and _unpowered_excursion(lm, f, m) > 0.25 * surf_travel:
-                        skipped.append({"condition": cond, "frequency_hz": f, "moment_nm": m})
+                    why = None
+                    if cond == "unpowered" and abs(setup.preload_nm) > hold_nm:
+                        why = f"the preload exceeds the {hold_nm:.3g} N*m the back-driving friction holds"
+                    elif cond == "unpowered" and _unpowered_excursion(lm, f, m) > 0.25 * surf_travel:
+                        why = "the free surface would swing past a quarter of its travel"
+                    if why:
+                        skipped.append({"condition": cond, "frequency_hz": f, "moment_nm": m, "reason": why})
                         continue
                     jobs.append(("stiffness", cond, f, m))
     n_hifi = 0
@@ -1168,7 +1176,7 @@ def format_text(report: dict) -> str:
             lin = min(low, key=lambda r: r["magnitude_nm_per_rad"])
             w.append(
                 f"  stiffness {cond}, least |K| up to {AGREE_BELOW_HZ:g} Hz, N*m/rad: "
-                + "; ".join(parts)
+                + ("; ".join(parts) or "no dwell")
                 + f"; linear {lin['magnitude_nm_per_rad']:.3g} at {lin['frequency_hz']:g} Hz"
             )
         if "hifi" in s:
@@ -1176,11 +1184,11 @@ def format_text(report: dict) -> str:
                 f"{r['frequency_hz']:g} Hz {r['magnitude_nm_per_rad']:.3g}" for r in s["hifi"]["points"]
             )
             w.append(f"  stiffness hifi closed {s['hifi']['moment_nm']:g} N*m, |K| N*m/rad: {pts}")
-        if s.get("skipped"):
-            w.append(
-                f"  skipped {len(s['skipped'])} unpowered dwells whose free surface would swing "
-                "past a quarter of its travel"
-            )
+        reasons: dict[str, int] = {}
+        for x in s.get("skipped", []):
+            reasons[x["reason"]] = reasons.get(x["reason"], 0) + 1
+        for why, n in reasons.items():
+            w.append(f"  skipped {n} unpowered dwells: {why}")
     w.append(f"  {len(report['_points'])} dwells in {report['wall_s']:.1f} s")
     return "\n".join(w)
 
