@@ -486,11 +486,12 @@ def _extensions():
     from ironbird.analysis.cli_validation import register as validation
     from ironbird.bench.batch import register as bench_batch
     from ironbird.campaign.cli import register as campaign
+    from ironbird.console.cli import register as console
     from ironbird.fmu.cli import register as fmu
     from ironbird.link.cli import register as link
     from ironbird.rt.cli import register as rt
 
-    return (rt, validation, fmu, link, campaign, bench_batch)
+    return (rt, validation, fmu, link, campaign, bench_batch, console)
 
 
 class _StderrHandler(logging.StreamHandler):

@@ -113,6 +113,11 @@ def cmd_serve(args) -> int:
     status = None if (args.quiet or args.json or getattr(args, "log_quiet", 0)) else sys.stderr
     # SIGTERM and SIGINT (even when started with SIGINT ignored, e.g. in the background) stop the
     # loop cleanly: the executive catches KeyboardInterrupt and the statistics are printed
+    console = None
+    if args.console is not None:  # the operator console (ironbird.console), checked before the loop
+        from ironbird.console.launch import ConsoleSession
+
+        console = ConsoleSession(args.console, args.console_token, args.console_record_dir)
     prev = signal.signal(signal.SIGTERM, _raise_interrupt)
     prev_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
@@ -130,8 +135,11 @@ def cmd_serve(args) -> int:
             spin_us=args.spin_us,
             lock_memory=not args.no_mlock,
             on_ready=None if args.json else _announce,
+            telemetry=None if console is None else console.publisher,
         )
     finally:
+        if console is not None:
+            console.close()
         signal.signal(signal.SIGTERM, prev)
         signal.signal(signal.SIGINT, prev_int)
     if args.json:
@@ -219,6 +227,7 @@ def cmd_peer(args) -> int:
 # ---- ironbird demo --------------------------------------------------------------------------------------
 @_interruptible
 def cmd_demo(args) -> int:
+    from ironbird.console.launch import demo_console
     from ironbird.link.demo import run_demo
 
     out = run_demo(
@@ -229,6 +238,9 @@ def cmd_demo(args) -> int:
         realtime=not args.no_realtime,
         fmt=args.format,
         vectorize=args.vectorize,
+        console=None
+        if args.console is None
+        else demo_console(args.console, args.console_token, args.console_record_dir),
     )
     if args.json:
         from ironbird.results import json_text
@@ -242,6 +254,7 @@ def cmd_demo(args) -> int:
 # ---- parser ------------------------------------------------------------------------------------------------
 def register(subparsers) -> None:
     """Add ``icd``, ``serve``, ``peer`` and ``demo`` to an ``argparse`` subparsers object."""
+    from ironbird.console.launch import add_console_options
     from ironbird.link.formats import FORMATS, MAX_SAMPLES
     from ironbird.link.icd import DEFAULT_PATTERN, SAFE_STATES
 
@@ -381,6 +394,7 @@ def register(subparsers) -> None:
     s.add_argument("--quiet", action="store_true", help="no live status line")
     wire(s)
     s.add_argument("--json", action="store_true", help="print the statistics as JSON")
+    add_console_options(s, "the server")
     s.set_defaults(func=cmd_serve)
 
     s = subparsers.add_parser(
@@ -465,4 +479,5 @@ def register(subparsers) -> None:
     s.add_argument("--quiet", action="store_true", help="no live status line")
     wire(s, icd=False)
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_console_options(s, "the demo's server")
     s.set_defaults(func=cmd_demo)

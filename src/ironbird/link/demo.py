@@ -64,11 +64,15 @@ def subprocess_env() -> dict:
 
 
 def start_server(
-    rig, icd_path, server_port: int, peer_port: int, realtime: bool = True, extra=()
+    rig, icd_path, server_port: int, peer_port: int, realtime: bool = True, extra=(), env=None
 ) -> subprocess.Popen:
     cmd = server_command(rig, icd_path, f"127.0.0.1:{server_port}", f"127.0.0.1:{peer_port}", realtime, extra)
     return subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=subprocess_env()
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**subprocess_env(), **(env or {})},
     )
 
 
@@ -96,6 +100,7 @@ def run_demo(
     rig: str = "half_wing",
     fmt: str | None = None,
     vectorize: int | None = None,
+    console: tuple | None = None,
 ) -> dict:
     from ironbird.link.icd import generate_icd, with_link, write_icd
     from ironbird.link.manoeuvres import get_manoeuvre
@@ -104,6 +109,8 @@ def run_demo(
     from ironbird.rt.rig import load_rig
 
     man = get_manoeuvre(manoeuvre)
+    # the operator console beside the server: (server options, environment, URL), from link.cli
+    console_extra, console_env, console_url = console if console is not None else ((), {}, None)
     rig_obj = load_rig(rig)
     icd = with_link(generate_icd(rig_obj), format=fmt, vectorize=vectorize)
     out_dir = Path(report_dir) if report_dir else None
@@ -127,7 +134,9 @@ def run_demo(
             f"127.0.0.1:{peer_port}\n"
         )
         status.flush()
-    proc = start_server(rig, icd_path, server_port, peer_port, realtime)
+    proc = start_server(rig, icd_path, server_port, peer_port, realtime, console_extra, console_env)
+    if console_url is not None:
+        print(f"demo: operator console: {console_url}", file=status or sys.stderr, flush=True)
     extra = _status_extra(icd, player)
     try:
         try:

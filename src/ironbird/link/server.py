@@ -462,6 +462,25 @@ class LinkServer:
     def close(self) -> None:
         self.sock.close()
 
+    def telemetry_link(self):
+        """The link's counters as ``rt.telemetry.TelemetryPublisher(link=...)`` reads them: the
+        counter and sequence-state arrays (updated in place), the picks in the ``link_*`` order of
+        ``rt.telemetry.FRAME_FIELDS`` (received, lost, late, malformed, foreign, sent, safe
+        entries, safe frames; then the safe flag in the sequence state) and the input-age
+        accumulators."""
+        picks = [
+            K_RECEIVED,
+            K_LOST,
+            K_LATE,
+            K_MALFORMED,
+            K_FOREIGN,
+            K_SENT,
+            K_SAFE_ENTRIES,
+            K_SAFE_FRAMES,
+            Q_SAFE,
+        ]
+        return self.cnt, self.q, np.array(picks, np.int64), self.age.acc
+
     # -- per frame -------------------------------------------------------------------------------------
     def rx(self, k: int, rt=None) -> None:
         """Drain the socket, apply the newest valid input frame or handle the peer timeout."""
@@ -743,11 +762,14 @@ def serve(
     on_ready=None,
     frame_hook=None,
     clock=None,
+    telemetry=None,
 ) -> ServeReport:
     """Run ``rig`` on the executive with the link; until ``duration_s`` or Ctrl-C.
 
     ``clock``: the executive's and the link's (default the real one); ``frame_hook(k, server)``
     runs at the start of each frame, before the link's ``rx`` (a peer in the same process, tests).
+    ``telemetry(runtime, server)``: returns an ``rt.telemetry.TelemetryPublisher`` (the operator
+    console's ring and mailbox) whose hooks then wrap the linked runtime; closed at the end.
     """
     from ironbird.rt.executive import Executive
     from ironbird.rt.rig import Rig, load_rig
@@ -767,9 +789,20 @@ def serve(
             frame_hook(k, server)
             server.rx(k, rt)
 
+    pub = None  # console: the telemetry ring and the command mailbox (ironbird.rt.telemetry)
+    stepped = server.linked
+    if telemetry is not None:
+        pub = telemetry(runtime, server)
+        stepped = pub.wrap(server.linked)
+
+    def start(rep):
+        server.attach_grid(None, ex.period_num, ex.period_den, report=rep)
+        if pub is not None:
+            pub.attach(rep, ex.period_num, ex.period_den)
+
     try:
         ex = Executive(
-            server.linked,
+            stepped,
             pacing="frame",
             policy=policy,
             realtime=realtime,
@@ -780,7 +813,7 @@ def serve(
             status=None,
             frame_hook=rx,
             clock=server.clock,
-            start_hook=lambda rep: server.attach_grid(None, ex.period_num, ex.period_den, report=rep),
+            start_hook=start,
         )
         if on_ready is not None:
             on_ready(server)
@@ -790,7 +823,12 @@ def serve(
             status.flush()
     finally:
         server.close()
-    return ServeReport(server.stats(), rep, _tet_histogram(rep))
+        if pub is not None:
+            pub.close()
+    out = ServeReport(server.stats(), rep, _tet_histogram(rep))
+    if pub is not None:
+        out.link["console"] = pub.stats()
+    return out
 
 
 def _tet_histogram(rep) -> dict:

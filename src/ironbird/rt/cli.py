@@ -46,8 +46,16 @@ def cmd_rt(args) -> int:
     runtime = rig.build()
     policy = OverrunPolicy(args.policy, args.stop_after)
     status = None if (args.quiet or getattr(args, "log_quiet", 0)) else sys.stderr
+    console = pub = None
+    stepped = runtime
+    if args.console is not None:  # the operator console: telemetry ring + mailbox (rt.telemetry)
+        from ironbird.console.launch import ConsoleSession
+
+        console = ConsoleSession(args.console, args.console_token, args.console_record_dir)
+        pub = console.publisher(runtime)
+        stepped = pub.wrap(runtime)
     ex = Executive(
-        runtime,
+        stepped,
         pacing=args.pacing,
         policy=policy,
         realtime=not args.no_realtime,
@@ -56,8 +64,14 @@ def cmd_rt(args) -> int:
         lock_memory=not args.no_mlock,
         spin_us=args.spin_us,
         status=status,
+        start_hook=None if pub is None else (lambda rep: pub.attach(rep, ex.period_num, ex.period_den)),
     )
-    rep = ex.run(args.duration)
+    try:
+        rep = ex.run(args.duration)
+    finally:
+        if console is not None:
+            console.close()
+            pub.close()
     if args.json:
         print(json_text(rep.to_json_dict()))
     else:
@@ -150,6 +164,9 @@ def register(subparsers) -> None:
     s.add_argument("--no-mlock", action="store_true", help="do not lock memory")
     s.add_argument("--quiet", action="store_true", help="no live status line")
     s.add_argument("--json", action="store_true", help="print the statistics as JSON")
+    from ironbird.console.launch import add_console_options
+
+    add_console_options(s, "the loop")
     s.set_defaults(func=cmd_rt)
 
     s = subparsers.add_parser(

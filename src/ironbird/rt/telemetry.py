@@ -1,0 +1,817 @@
+"""The real-time side of the operator console: a telemetry ring and a command mailbox in shared
+memory (``ironbird serve/rt/demo --console``; the console itself is ``ironbird.console``, another
+process).
+
+Per frame the loop does exactly two things for the console, both bounded and lock-free:
+
+* **publish**: one compiled call copies the frame's decimated telemetry block (the frame-end
+  outputs of every EMA and servo, their commands and fault inputs, the previous frame's timing
+  record, the step TETs of this frame, the link counters) into slot ``w % slots`` of a ring in
+  shared memory.  Each slot has a sequence word (seqlock): ``2w+1`` while it is written, ``2w+2``
+  when done; the header's ``written`` counter is set to ``w+1`` last.  A reader copies the slots
+  it wants and keeps only those whose word reads ``2w+2`` before and after the copy.  The writer
+  never waits: a reader that falls more than ``slots`` frames behind loses frames (it counts
+  them); nothing in the loop depends on it.  (The words are written by numpy from Python, between
+  the compiled copy's calls: stores in program order, which x86-64 keeps for other cores (TSO).)
+* **poll**: one integer read of the mailbox's head.  The console writes a command record, then
+  advances ``head``; when ``head != tail`` the loop takes at most :data:`MAX_COMMANDS_PER_FRAME`
+  records, validates each again (:func:`check_command`, the same rules the console applies
+  before sending; a refused one is counted and never reaches the model), answers in the result
+  ring and advances ``tail``.  Accepted fault commands become *overrides* of the fault inputs,
+  re-applied every frame after the link's inputs (onset at a time, step or linear ramp).
+
+The step-TET histogram of the runtime lives in the shared segment too (the compiled frame adds
+to it there at no extra cost), so the console reads it without a copy.
+
+The loop never blocks on the console: a console that hangs, crashes or disconnects leaves the
+ring's writer and the models exactly as they were (tests/console).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import secrets
+from multiprocessing import shared_memory
+
+import numpy as np
+
+from ironbird.core import catalog
+from ironbird.core import layout as L
+from ironbird.core.drivers import timed as T
+from ironbird.core.jit import kernel
+from ironbird.core.physics import servo as SV
+from ironbird.rt.stats import Histogram
+
+MAGIC = 0x1B1D_C0DE
+VERSION = 1
+DEFAULT_SLOTS = 8192  # 16.4 s of 500 Hz frames
+MAILBOX_SLOTS = 64
+MAX_COMMANDS_PER_FRAME = 4
+META_BYTES = 1 << 16
+
+# ---- header (int64) ------------------------------------------------------------------------------
+(
+    H_MAGIC,
+    H_VERSION,
+    H_SLOTS,
+    H_SLOT_LEN,
+    H_WRITTEN,
+    H_STATE,
+    H_META_LEN,
+    H_PID,
+    H_MB_SLOTS,
+    H_MB_HEAD,
+    H_MB_TAIL,
+    H_REFUSED,
+    H_ACCEPTED,
+    H_N_EMA,
+    H_N_SERVO,
+    H_PERIOD_NUM,
+    H_PERIOD_DEN,
+) = range(17)
+N_HEADER = 32
+STATE_READY, STATE_RUNNING, STATE_ENDED = 0, 1, 2
+
+# ---- frame block (float64 per slot): frame fields, link fields, then the units -------------------
+FRAME_FIELDS = (
+    ("sequence", "1", "telemetry sequence number (frames published, from 0)"),
+    ("frame", "1", "executive frame index k"),
+    ("time_s", "s", "rig time at the end of the frame, (k + 1) * period"),
+    ("prev_frame", "1", "frame index of the timing record below (the previous executed frame)"),
+    ("prev_lateness_ns", "ns", "wake-up lateness of the previous frame"),
+    ("prev_tet_ns", "ns", "TET of the previous frame"),
+    ("prev_idle_ns", "ns", "idle time of the previous frame"),
+    ("prev_work_ns", "ns", "compiled work of the previous frame"),
+    ("prev_sleep_ns", "ns", "sleep overshoot of the previous frame (-1: did not sleep)"),
+    ("overruns", "1", "overruns so far (up to the previous frame)"),
+    ("skipped", "1", "frames skipped so far"),
+    ("step_tet_max_ns", "ns", "largest step TET of this frame (any EMA)"),
+    ("step_tet_mean_ns", "ns", "mean step TET of this frame"),
+    ("commands_accepted", "1", "console commands accepted by the loop"),
+    ("commands_refused", "1", "console commands refused by the loop"),
+    ("link", "1", "1 when a link server runs (the link fields below are its counters)"),
+    ("link_received", "1", "input frames received"),
+    ("link_lost", "1", "input frames lost"),
+    ("link_late", "1", "input frames late"),
+    ("link_malformed", "1", "datagrams malformed"),
+    ("link_foreign", "1", "datagrams from a foreign address"),
+    ("link_sent", "1", "output datagrams sent"),
+    ("link_safe_entries", "1", "safe-state entries"),
+    ("link_safe_frames", "1", "frames spent in the safe state"),
+    ("link_safe", "1", "1 while the link holds the safe state"),
+    ("link_age_mean_ns", "ns", "input age (peer stamp to applied), mean so far"),
+    ("link_age_max_ns", "ns", "input age, max so far"),
+)
+FRAME_NAMES = tuple(n for n, _, _ in FRAME_FIELDS)
+_FI = {n: i for i, n in enumerate(FRAME_NAMES)}
+F_SEQ, F_K, F_T, F_KPREV = _FI["sequence"], _FI["frame"], _FI["time_s"], _FI["prev_frame"]
+F_REC0 = _FI["prev_lateness_ns"]  # 5 values in rt.frame's R_* order
+F_OVERRUNS, F_SKIPPED = _FI["overruns"], _FI["skipped"]
+F_STEP_MAX, F_STEP_MEAN = _FI["step_tet_max_ns"], _FI["step_tet_mean_ns"]
+F_ACCEPTED, F_REFUSED = _FI["commands_accepted"], _FI["commands_refused"]
+F_LINK = _FI["link"]
+F_LINK0 = _FI["link_received"]  # 8 counters, then safe flag, age mean, age max
+N_LINK_COUNTERS = 8
+F_LINK_SAFE, F_AGE_MEAN, F_AGE_MAX = _FI["link_safe"], _FI["link_age_mean_ns"], _FI["link_age_max_ns"]
+N_FRAME = len(FRAME_FIELDS)
+
+#: the fault inputs, in catalogue order (MTBCKL and REBCKL share backlash_fault)
+FAULT_INPUTS = tuple(dict.fromkeys(f.input for f in catalog.FAULTS))
+FAULTS = catalog.FAULTS
+FAULT_CODES = tuple(f.code for f in FAULTS)
+#: per EMA: outputs (frame-end values), then inputs (the commands and faults in force)
+EMA_OUTPUTS = (
+    "rod_position_m",
+    "rod_position_measured_m",
+    "surface_angle_rad",
+    "lever_arm_m",
+    "rotor_speed_rad_s",
+    "i_d_a",
+    "i_q_a",
+    "motor_torque_nm",
+    "rod_force_n",
+    "hinge_moment_applied_nm",
+    "dc_current_a",
+    "dc_power_w",
+    "winding_temperature_k",
+    "housing_temperature_k",
+    "pdu_temperature_k",
+    "status",
+    "common_node_current_a",
+    "tts_fraction",
+    "backlash_m",
+)
+EMA_INPUTS = ("position_cmd_m", "hinge_moment_nm", "brake_release", *FAULT_INPUTS)
+EMA_SIGNALS = EMA_OUTPUTS + EMA_INPUTS
+_OUT_UNITS = dict(zip(L.OUTPUT_NAMES, L.OUTPUT_UNITS))
+_IN_UNITS = dict(zip(L.INPUT_NAMES, L.INPUT_UNITS))
+EMA_UNITS = tuple(_OUT_UNITS[n] for n in EMA_OUTPUTS) + tuple(_IN_UNITS[n] for n in EMA_INPUTS)
+SERVO_SIGNALS = ("position_m", "velocity_m_s", "power_w", "load_n", "position_cmd_m")
+SERVO_UNITS = ("m", "m/s", "W", "N", "m")
+_SERVO_Y = (SV.SY_POS, SV.SY_VEL, SV.SY_POWER, SV.SY_LOAD)
+
+# ---- command mailbox (float64 records) -----------------------------------------------------------
+MB_ID, MB_KIND, MB_ACT, MB_FAULT, MB_VALUE, MB_ONSET, MB_RAMP = range(7)
+MB_LEN = 8
+KIND_SET, KIND_CLEAR = 1.0, 2.0
+RES_ID, RES_CODE, RES_FRAME, RES_TIME = range(4)
+RES_LEN = 4
+MAX_ONSET_S = 1e7
+MAX_RAMP_S = 3600.0
+
+# verdicts of a command (the result ring's code; 0 = accepted)
+(
+    OK,
+    R_KIND,
+    R_ACTUATOR,
+    R_FAULT,
+    R_NONFINITE,
+    R_RANGE,
+    R_WHOLE,
+    R_LEVEL,
+    R_ONSET,
+    R_RAMP,
+    R_RAMP_KIND,
+    R_CONFLICT,
+    R_FULL,
+) = range(13)
+REASONS = (
+    "accepted",
+    "unknown command kind",
+    "unknown actuator",
+    "unknown fault",
+    "non-finite value",
+    "severity out of range",
+    "severity must be a whole number",
+    "the actuator's level does not model this fault",
+    "onset time out of range",
+    "ramp time out of range",
+    "this fault steps on or off: no ramp",
+    "the other backlash fault holds backlash_fault",
+    "mailbox full",
+)
+
+# override table: per EMA and fault input: active, from, to, onset time, ramp time
+O_ACTIVE, O_FROM, O_TO, O_ONSET, O_RAMP = range(5)
+N_OVR = 5
+
+
+def fault_range(code_index: int) -> tuple[float, float, bool, bool]:
+    """(low, high, whole, ramp allowed) of a fault's severity as the console sets it."""
+    f = FAULTS[code_index]
+    lo, hi = L.INPUT_RANGES[f.input]
+    shared = sum(g.input == f.input for g in FAULTS) > 1
+    if f.injection == "scale":
+        return lo, hi, False, True
+    if f.injection == "switch":
+        return lo, hi, True, False
+    if shared or f.injection == "step":  # on/off: 0 or 1 (x on_value into the input)
+        return 0.0, 1.0, True, False
+    return lo, hi, False, False
+
+
+def severity_to_input(code_index: int, severity: float) -> float:
+    f = FAULTS[code_index]
+    if f.injection == "scale" or f.injection == "switch":
+        return float(severity)
+    return float(severity) * float(f.on_value)
+
+
+def fault_table() -> list[dict]:
+    """The seven faults as the console offers them (code, name, input, unit, range, ramp)."""
+    out = []
+    for i, f in enumerate(FAULTS):
+        lo, hi, whole, ramp = fault_range(i)
+        out.append(
+            {
+                "index": i,
+                "code": f.code,
+                "name": f.name,
+                "input": f.input,
+                "unit": f.severity_unit,
+                "min": lo,
+                "max": hi,
+                "whole": whole,
+                "ramp": ramp,
+                "injection": f.injection,
+                "on_value": f.on_value,
+                "text": f.text,
+            }
+        )
+    return out
+
+
+def level_support(levels) -> list[list[bool]]:
+    """supported[a][f]: the level of EMA a models fault f (its kernel flags include the fault's
+    ``min_level``'s)."""
+    from ironbird.sim.levels import get_level
+
+    need = [get_level(f.min_level).flags for f in FAULTS]
+    out = []
+    for name in levels:
+        have = get_level(name).flags
+        out.append([all(a >= b for a, b in zip(have, nf)) for nf in need])
+    return out
+
+
+def check_command(rec, n_ema: int, supported, current_inputs=None) -> int:
+    """The verdict (``OK`` or an ``R_*`` code) of one command record (``MB_*`` layout).
+
+    ``supported[a][f]``: :func:`level_support`; ``current_inputs[a][j]``: the fault inputs in force
+    (``FAULT_INPUTS`` order) for the backlash-variant check, or None.  Used by the console before it
+    sends and by the loop when it takes the command (the mailbox is shared memory: its content is
+    not trusted)."""
+    vals = [float(rec[i]) for i in range(MB_LEN)]
+    kind = vals[MB_KIND]
+    if kind == KIND_CLEAR:
+        return OK
+    if kind != KIND_SET:
+        return R_KIND
+    for i in (MB_ACT, MB_FAULT, MB_VALUE, MB_RAMP):
+        if not math.isfinite(vals[i]):
+            return R_NONFINITE
+    a, f = vals[MB_ACT], vals[MB_FAULT]
+    if a != int(a) or not 0 <= a < n_ema:
+        return R_ACTUATOR
+    if f != int(f) or not 0 <= f < len(FAULTS):
+        return R_FAULT
+    a, f = int(a), int(f)
+    lo, hi, whole, ramp_ok = fault_range(f)
+    v = vals[MB_VALUE]
+    if not lo <= v <= hi:
+        return R_RANGE
+    if whole and v != int(v):
+        return R_WHOLE
+    if v != 0.0 and not supported[a][f]:
+        return R_LEVEL
+    onset = vals[MB_ONSET]
+    if not math.isnan(onset) and not (math.isfinite(onset) and 0.0 <= onset <= MAX_ONSET_S):
+        return R_ONSET
+    ramp = vals[MB_RAMP]
+    if not 0.0 <= ramp <= MAX_RAMP_S:
+        return R_RAMP
+    if ramp > 0.0 and not ramp_ok:
+        return R_RAMP_KIND
+    fault = FAULTS[f]
+    if current_inputs is not None and sum(g.input == fault.input for g in FAULTS) > 1:
+        held = float(current_inputs[a][FAULT_INPUTS.index(fault.input)])
+        if held != 0.0 and held != float(fault.on_value):
+            return R_CONFLICT
+    return OK
+
+
+# ---- compiled per-frame work ------------------------------------------------------------------------
+@kernel
+def apply_overrides(U, ovr, cols, t):
+    """Every active override into the fault inputs for time t (step at the onset, or a linear
+    ramp from the onset over the ramp time)."""
+    for a in range(ovr.shape[0]):
+        for j in range(ovr.shape[1]):
+            if ovr[a, j, O_ACTIVE] != 0.0:
+                t_on = ovr[a, j, O_ONSET]
+                v0 = ovr[a, j, O_FROM]
+                v1 = ovr[a, j, O_TO]
+                r = ovr[a, j, O_RAMP]
+                if t < t_on:
+                    v = v0
+                elif r > 0.0 and t < t_on + r:
+                    v = v0 + (v1 - v0) * (t - t_on) / r
+                else:
+                    v = v1
+                U[a, cols[j]] = v
+
+
+@kernel
+def publish_frame(
+    row,
+    w,
+    t,
+    inv_period,
+    Y,
+    U,
+    SY,
+    SU,
+    ycols,
+    ucols,
+    cyc,
+    n,
+    ns_tick,
+    rec_k,
+    rec,
+    num,
+    den,
+    st,
+    lcnt,
+    lq,
+    lpick,
+    lage,
+):
+    """Frame block w into ``row`` (``FRAME_FIELDS``, then per EMA ``EMA_SIGNALS``, then per servo
+    ``SERVO_SIGNALS``).  ``st`` (int64): overruns, skipped, k of the previous publish, accepted,
+    refused -- updated here from the executive's frame records.  ``lpick``: the link's 8 counters
+    (indices into ``lcnt``) and its safe flag (index into ``lq``), empty without a link; ``lage``:
+    its input-age histogram accumulators."""
+    k = int(math.floor(t * inv_period + 0.5))
+    row[F_SEQ] = w
+    row[F_K] = k
+    if w > 0:
+        st[1] += k - st[2] - 1
+    if w > 0 and rec_k.shape[0] > 0:
+        i = (w - 1) % rec_k.shape[0]
+        kp = rec_k[i]
+        row[F_KPREV] = kp
+        for c in range(5):
+            row[F_REC0 + c] = rec[i, c]
+        span = ((kp + 1) * num) // den - (kp * num) // den
+        if rec[i, 0] + rec[i, 1] > span:
+            st[0] += 1
+    else:
+        row[F_KPREV] = -1
+        for c in range(5):
+            row[F_REC0 + c] = 0.0
+    st[2] = k
+    row[F_T] = (k + 1) / inv_period
+    row[F_OVERRUNS] = st[0]
+    row[F_SKIPPED] = st[1]
+    row[F_ACCEPTED] = st[3]
+    row[F_REFUSED] = st[4]
+    mx = 0.0
+    tot = 0.0
+    cnt = 0
+    for a in range(cyc.shape[0] if Y.shape[0] > 0 else 0):
+        for s in range(n):
+            v = cyc[a, s] * ns_tick
+            tot += v
+            cnt += 1
+            if v > mx:
+                mx = v
+    row[F_STEP_MAX] = mx
+    row[F_STEP_MEAN] = tot / cnt if cnt > 0 else 0.0
+    if lpick.shape[0] > 0:
+        row[F_LINK] = 1.0
+        for c in range(N_LINK_COUNTERS):
+            row[F_LINK0 + c] = lcnt[lpick[c]]
+        row[F_LINK_SAFE] = lq[lpick[N_LINK_COUNTERS]]
+        row[F_AGE_MEAN] = lage[T.A_SUM] / lage[T.A_COUNT] if lage[T.A_COUNT] > 0 else 0.0
+        row[F_AGE_MAX] = lage[T.A_MAX] if lage[T.A_COUNT] > 0 else 0.0
+    else:
+        row[F_LINK] = 0.0
+        for c in range(N_LINK_COUNTERS + 3):
+            row[F_LINK0 + c] = 0.0
+    p = N_FRAME
+    for a in range(Y.shape[0]):
+        for c in range(ycols.shape[0]):
+            row[p] = Y[a, ycols[c]]
+            p += 1
+        for c in range(ucols.shape[0]):
+            row[p] = U[a, ucols[c]]
+            p += 1
+    for s in range(SY.shape[0]):
+        row[p] = SY[s, 0]
+        row[p + 1] = SY[s, 1]
+        row[p + 2] = SY[s, 2]
+        row[p + 3] = SY[s, 3]
+        row[p + 4] = SU[s, 0]
+        p += 5
+
+
+# ---- the shared segment ------------------------------------------------------------------------------
+def slot_length(n_ema: int, n_servo: int) -> int:
+    return N_FRAME + n_ema * len(EMA_SIGNALS) + n_servo * len(SERVO_SIGNALS)
+
+
+class Segment:
+    """Numpy views of one shared-memory segment (creator or attached reader)."""
+
+    def __init__(self, shm: shared_memory.SharedMemory, owner: bool):
+        self.shm = shm
+        self.owner = owner
+        buf = shm.buf
+        self.header = np.ndarray((N_HEADER,), np.int64, buf, 0)
+        if owner:
+            return
+        if self.header[H_MAGIC] != MAGIC or self.header[H_VERSION] != VERSION:
+            raise ValueError(f"shared memory {shm.name!r} is not an ironbird telemetry segment")
+        self._views()
+
+    def _views(self) -> None:
+        h = self.header
+        slots, slot_len, mbn = int(h[H_SLOTS]), int(h[H_SLOT_LEN]), int(h[H_MB_SLOTS])
+        buf = self.shm.buf
+        off = N_HEADER * 8
+        self.seq = np.ndarray((slots,), np.int64, buf, off)
+        off += slots * 8
+        self.data = np.ndarray((slots, slot_len), np.float64, buf, off)
+        off += slots * slot_len * 8
+        self.mailbox = np.ndarray((mbn, MB_LEN), np.float64, buf, off)
+        off += mbn * MB_LEN * 8
+        self.results = np.ndarray((mbn, RES_LEN), np.float64, buf, off)
+        off += mbn * RES_LEN * 8
+        self.hist_bins = np.ndarray((T.N_HIST_BINS,), np.int64, buf, off)
+        off += T.N_HIST_BINS * 8
+        self.hist_acc = np.ndarray((T.N_ACC,), np.float64, buf, off)
+        off += T.N_ACC * 8
+        self.meta_off = off
+        self.slots = slots
+        self.slot_len = slot_len
+
+    @staticmethod
+    def nbytes(slots: int, slot_len: int, mbn: int) -> int:
+        return (
+            N_HEADER * 8
+            + slots * 8
+            + slots * slot_len * 8
+            + mbn * (MB_LEN + RES_LEN) * 8
+            + T.N_HIST_BINS * 8
+            + T.N_ACC * 8
+            + META_BYTES
+        )
+
+    @classmethod
+    def create(cls, n_ema: int, n_servo: int, meta: dict, slots: int = DEFAULT_SLOTS, name=None):
+        slot_len = slot_length(n_ema, n_servo)
+        size = cls.nbytes(slots, slot_len, MAILBOX_SLOTS)
+        name = name or f"ironbird-{os.getpid()}-{secrets.token_hex(3)}"
+        shm = shared_memory.SharedMemory(name=name, create=True, size=size)
+        seg = cls(shm, owner=True)
+        h = seg.header
+        h[:] = 0
+        h[H_VERSION] = VERSION
+        h[H_SLOTS] = slots
+        h[H_SLOT_LEN] = slot_len
+        h[H_MB_SLOTS] = MAILBOX_SLOTS
+        h[H_N_EMA] = n_ema
+        h[H_N_SERVO] = n_servo
+        h[H_PID] = os.getpid()
+        seg._views()
+        seg.seq[:] = 0
+        blob = json.dumps(meta).encode()
+        if len(blob) > META_BYTES:
+            shm.close()
+            shm.unlink()
+            raise ValueError(f"telemetry layout description too long ({len(blob)} > {META_BYTES} B)")
+        seg.shm.buf[seg.meta_off : seg.meta_off + len(blob)] = blob
+        h[H_META_LEN] = len(blob)
+        h[H_MAGIC] = MAGIC  # last: a reader attaching now sees a complete segment
+        return seg
+
+    @classmethod
+    def attach(cls, name: str):
+        shm = shared_memory.SharedMemory(name=name, create=False)
+        seg = cls(shm, owner=False)
+        if int(seg.header[H_PID]) != os.getpid():
+            try:  # a reader must not unlink the writer's segment when it exits (Python < 3.13)
+                from multiprocessing import resource_tracker
+
+                resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]
+            except Exception:
+                pass
+        return seg
+
+    @property
+    def name(self) -> str:
+        return self.shm.name
+
+    def meta(self) -> dict:
+        n = int(self.header[H_META_LEN])
+        return json.loads(bytes(self.shm.buf[self.meta_off : self.meta_off + n]).decode())
+
+    def close(self) -> None:
+        for a in ("seq", "data", "mailbox", "results", "hist_bins", "hist_acc", "header"):
+            if hasattr(self, a):
+                delattr(self, a)
+        try:
+            self.shm.close()
+        except BufferError:
+            pass
+        if self.owner:
+            try:
+                self.shm.unlink()
+            except FileNotFoundError:
+                pass
+
+
+# ---- the loop's side -------------------------------------------------------------------------------
+class TelemetryPublisher:
+    """The console's hooks in the loop around a :class:`~ironbird.rt.runtime.RigRuntime`.
+
+    ``wrap(runtime_like)`` returns the object the executive steps (``frame`` polls the mailbox,
+    applies the fault overrides, runs the wrapped frame, publishes); ``attach(report, num, den)``
+    (the executive's ``start_hook``) gives it the executive's frame records; ``close()`` marks
+    the segment ended and removes it.  ``link``: ``(counters, seq_state, picks, age_acc)`` of a
+    link server (its int64 arrays, updated in place by the server; ``picks``: 8 indices into the
+    counters, in the ``link_*`` order of ``FRAME_FIELDS``, then the safe flag's index into
+    ``seq_state``) or None.
+    """
+
+    def __init__(self, runtime, link=None, slots: int = DEFAULT_SLOTS, name=None, extra_meta=None):
+        self.runtime = runtime
+        b, s = runtime.batch, runtime.servos
+        self.n_ema, self.n_servo = len(b), len(s)
+        self.supported = level_support(b.levels)
+        self.period_s = runtime.steps_per_frame / runtime.step_rate_hz
+        meta = {
+            "rig": runtime.name,
+            "source": str(runtime.source),
+            "period_s": self.period_s,
+            "steps_per_frame": runtime.steps_per_frame,
+            "step_rate_hz": runtime.step_rate_hz,
+            "frame_fields": [list(f) for f in FRAME_FIELDS],
+            "actuators": [{"name": n, "level": lv} for n, lv in zip(b.names, b.levels)],
+            "servos": list(s.names),
+            "ema_signals": list(EMA_SIGNALS),
+            "ema_units": list(EMA_UNITS),
+            "servo_signals": list(SERVO_SIGNALS),
+            "servo_units": list(SERVO_UNITS),
+            "faults": fault_table(),
+            "fault_inputs": list(FAULT_INPUTS),
+            "supported": self.supported,
+            "status_bits": [[n, v, t] for n, v, t in catalog.STATUS_BITS],
+            "reasons": list(REASONS),
+            "hist": {"bins": T.N_HIST_BINS},
+            **(extra_meta or {}),
+        }
+        self.seg = Segment.create(self.n_ema, self.n_servo, meta, slots=slots, name=name)
+        seg = self.seg
+        self.name = seg.name
+        # the runtime's step-TET histogram lives in the segment from now on
+        runtime.step_hist = Histogram(seg.hist_bins, seg.hist_acc)
+        runtime.step_hist.reset()
+        self._hdr = seg.header
+        self._seq = seg.seq
+        self._data = seg.data
+        self._slots = seg.slots
+        self._ycols = np.array([L.OUTPUT_NAMES.index(n) for n in EMA_OUTPUTS], np.int64)
+        self._ucols = np.array([L.INPUT_NAMES.index(n) for n in EMA_INPUTS], np.int64)
+        self._fcols = np.array([L.INPUT_NAMES.index(n) for n in FAULT_INPUTS], np.int64)
+        self._ovr = np.zeros((self.n_ema, len(FAULT_INPUTS), N_OVR))
+        self._active = False
+        self._st = np.zeros(5, np.int64)
+        self._st[2] = -1
+        self._written = 0
+        self._tail = 0
+        self._inv_period = 1.0 / self.period_s
+        self._rec_k = np.zeros(0, np.int64)
+        self._rec = np.zeros((0, 5))
+        self._num, self._den = 1, 1
+        if link is None:
+            self._lcnt = self._lq = self._lpick = np.zeros(0, np.int64)
+            self._lage = np.zeros(T.N_ACC)
+        else:
+            self._lcnt, self._lq, self._lpick, self._lage = link
+            self._lpick = np.asarray(self._lpick, np.int64)
+        self._inner = None
+        self.refused = {}
+        self._warm()
+        self._hdr[H_STATE] = STATE_RUNNING
+
+    def _warm(self) -> None:
+        rt = self.runtime
+        row = np.zeros(self._data.shape[1])
+        st = np.zeros(5, np.int64)
+        publish_frame(
+            row, 0, 0.0, self._inv_period, rt.batch.Y, rt.batch.U, rt.servos.Y, rt.servos.U,
+            self._ycols, self._ucols, rt.cyc, 0, 0.0, self._rec_k, self._rec, 1, 1, st,
+            self._lcnt, self._lq, self._lpick, self._lage,
+        )  # fmt: skip
+        apply_overrides(rt.batch.U[:0], self._ovr[:0], self._fcols, 0.0)
+
+    # -- wiring -----------------------------------------------------------------------------------------
+    def wrap(self, inner):
+        self._inner = inner
+        return _Published(inner, self)
+
+    def attach(self, report, period_num: int, period_den: int) -> None:
+        """The executive's frame records (``report.record_k``/``record``) and its grid."""
+        if getattr(report, "record_k", None) is not None:
+            self._rec_k = report.record_k
+            self._rec = report.record
+        self._num, self._den = int(period_num), int(period_den)
+        self._hdr[H_PERIOD_NUM] = self._num
+        self._hdr[H_PERIOD_DEN] = self._den
+
+    def close(self) -> None:
+        if getattr(self, "seg", None) is None:
+            return
+        self._hdr[H_STATE] = STATE_ENDED
+        self._hdr = self._seq = self._data = None
+        self.runtime.step_hist = Histogram(
+            self.runtime.step_hist.bins.copy(), self.runtime.step_hist.acc.copy()
+        )
+        self.seg.close()
+        self.seg = None
+
+    # -- per frame --------------------------------------------------------------------------------------
+    def frame(self, t_s: float, n: int | None = None) -> int:
+        if self._hdr[H_MB_HEAD] != self._tail:
+            self._commands(t_s)
+        rt = self.runtime
+        if self._active:
+            apply_overrides(rt.batch.U, self._ovr, self._fcols, t_s)
+        ticks = self._inner.frame(t_s, n)
+        w = self._written
+        i = w % self._slots
+        self._seq[i] = 2 * w + 1
+        publish_frame(
+            self._data[i], w, t_s, self._inv_period, rt.batch.Y, rt.batch.U, rt.servos.Y, rt.servos.U,
+            self._ycols, self._ucols, rt.cyc, rt.steps_per_frame if n is None else n, rt.ns_per_tick,
+            self._rec_k, self._rec, self._num, self._den, self._st, self._lcnt, self._lq, self._lpick,
+            self._lage,
+        )  # fmt: skip
+        self._seq[i] = 2 * w + 2
+        self._hdr[H_WRITTEN] = w + 1
+        self._written = w + 1
+        return ticks
+
+    def _commands(self, t_s: float) -> None:
+        """Take at most MAX_COMMANDS_PER_FRAME commands from the mailbox (bounded work)."""
+        seg = self.seg
+        head = int(self._hdr[H_MB_HEAD])
+        m = seg.mailbox.shape[0]
+        k = int(math.floor(t_s * self._inv_period + 0.5))
+        done = 0
+        U = self.runtime.batch.U
+        while self._tail < head and done < MAX_COMMANDS_PER_FRAME:
+            i = self._tail % m
+            rec = seg.mailbox[i].copy()
+            cur = U[:, self._fcols] if self.n_ema else None
+            code = check_command(rec, self.n_ema, self.supported, cur)
+            if code == OK:
+                self._apply(rec, t_s)
+                self._st[3] += 1
+            else:
+                self._st[4] += 1
+                self.refused[REASONS[code]] = self.refused.get(REASONS[code], 0) + 1
+            res = seg.results[i]
+            res[RES_FRAME] = k
+            res[RES_TIME] = t_s
+            res[RES_CODE] = code
+            res[RES_ID] = rec[MB_ID]  # last: the console waits for its id
+            self._tail += 1
+            self._hdr[H_MB_TAIL] = self._tail
+            self._hdr[H_ACCEPTED] = self._st[3]
+            self._hdr[H_REFUSED] = self._st[4]
+            done += 1
+
+    def _apply(self, rec, t_s: float) -> None:
+        U = self.runtime.batch.U
+        onset = float(rec[MB_ONSET])
+        t_on = t_s if math.isnan(onset) else max(onset, 0.0)
+        if rec[MB_KIND] == KIND_CLEAR:
+            for a in range(self.n_ema):
+                for j, col in enumerate(self._fcols):
+                    self._ovr[a, j] = (1.0, U[a, col], 0.0, t_on, 0.0)
+        else:
+            a, f = int(rec[MB_ACT]), int(rec[MB_FAULT])
+            j = FAULT_INPUTS.index(FAULTS[f].input)
+            target = severity_to_input(f, float(rec[MB_VALUE]))
+            self._ovr[a, j] = (1.0, U[a, self._fcols[j]], target, t_on, float(rec[MB_RAMP]))
+        self._active = self.n_ema > 0
+
+    # -- after the run ----------------------------------------------------------------------------------
+    def stats(self) -> dict:
+        return {
+            "name": self.name,
+            "published": self._written,
+            "commands_accepted": int(self._st[3]),
+            "commands_refused": int(self._st[4]),
+            "refused_reasons": dict(self.refused),
+        }
+
+
+class _Published:
+    """The runtime as the executive sees it with the console's hooks: ``frame`` is the
+    publisher's, every other attribute the wrapped runtime's."""
+
+    def __init__(self, inner, pub: TelemetryPublisher):
+        self._inner = inner
+        self._pub = pub
+        self.frame = pub.frame
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+
+# ---- a reader (the console process) ---------------------------------------------------------------
+class RingReader:
+    """Reads the frames published since the last call, every one once, in order."""
+
+    def __init__(self, seg: Segment):
+        self.seg = seg
+        self.next = 0
+        self.lost = 0
+
+    def written(self) -> int:
+        return int(self.seg.header[H_WRITTEN])
+
+    def state(self) -> int:
+        return int(self.seg.header[H_STATE])
+
+    def read(self, limit: int | None = None) -> np.ndarray:
+        """The new frame blocks (rows, ``sequence`` contiguous); frames overwritten before they
+        were read are counted in ``lost`` (and skipped)."""
+        seg = self.seg
+        w = self.written()
+        start = max(self.next, w - seg.slots + 64)  # keep clear of the slot being written
+        if start > self.next:
+            self.lost += start - self.next
+        if limit is not None:
+            w = min(w, start + limit)
+        if w <= start:
+            self.next = max(self.next, start)
+            return np.zeros((0, seg.slot_len))
+        seqs = np.arange(start, w, dtype=np.int64)
+        idx = seqs % seg.slots
+        s1 = seg.seq[idx].copy()
+        rows = seg.data[idx].copy()
+        s2 = seg.seq[idx].copy()
+        ok = (s1 == 2 * seqs + 2) & (s2 == s1)
+        if not ok.all():
+            bad = int(np.argmin(ok))  # keep the rows before the first torn one, in order
+            self.lost += int((~ok[bad:]).sum())
+            rows = rows[:bad]
+            w = start + bad
+        self.next = w
+        return rows
+
+
+class MailboxWriter:
+    """The console's end of the mailbox (one writer at a time: an exclusive lock file beside the
+    segment's name serialises consoles attached to the same loop)."""
+
+    def __init__(self, seg: Segment):
+        self.seg = seg
+        self._lock_path = os.path.join("/tmp", f"{seg.name}.mailbox.lock")
+        self._next_id = int(secrets.randbits(20)) * 1000 + 1
+
+    def send(self, kind: float, actuator=0.0, fault=0.0, value=0.0, onset=math.nan, ramp=0.0):
+        """Enqueue one command; returns its id, or None when the mailbox is full."""
+        import fcntl
+
+        h = self.seg.header
+        with open(self._lock_path, "a") as fh:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+            head, tail = int(h[H_MB_HEAD]), int(h[H_MB_TAIL])
+            m = self.seg.mailbox.shape[0]
+            if head - tail >= m:
+                return None
+            cid = float(self._next_id)
+            self._next_id += 1
+            i = head % m
+            self.seg.results[i, RES_ID] = -1.0
+            self.seg.mailbox[i] = (cid, kind, actuator, fault, value, onset, ramp, 0.0)
+            h[H_MB_HEAD] = head + 1  # last: the loop reads the record after it sees the head move
+        return cid
+
+    def result(self, cid: float):
+        """(code, frame, time) of command ``cid`` once the loop has taken it, else None."""
+        r = self.seg.results
+        hit = np.nonzero(r[:, RES_ID] == cid)[0]
+        if hit.size == 0:
+            return None
+        row = r[hit[0]].copy()
+        if row[RES_ID] != cid:
+            return None
+        return int(row[RES_CODE]), int(row[RES_FRAME]), float(row[RES_TIME])
