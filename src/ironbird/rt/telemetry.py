@@ -768,11 +768,9 @@ class RingReader:
         rows = seg.data[idx].copy()
         s2 = seg.seq[idx].copy()
         ok = (s1 == 2 * seqs + 2) & (s2 == s1)
-        if not ok.all():
-            bad = int(np.argmin(ok))  # keep the rows before the first torn one, in order
-            self.lost += int((~ok[bad:]).sum())
-            rows = rows[:bad]
-            w = start + bad
+        if not ok.all():  # overwritten while copied (the reader is a ring behind): lost
+            self.lost += int((~ok).sum())
+            rows = rows[ok]
         self.next = w
         return rows
 
