@@ -112,7 +112,7 @@ def test_overruns_and_skipped_frames_in_the_ring_match_the_executive(closing):
         if k in (20, 60, 100):
             clock.advance(5_000_000)  # 5 ms of work in a 2 ms frame: overrun, frames skipped
 
-    rep, rt, pub, seg = _run(0.3, hook=hook)
+    rep, _rt, pub, seg = _run(0.3, hook=hook)
     closing.append((pub, seg))
     rows = TM.RingReader(seg).read()
     assert rep.overruns == 3 and rep.skipped > 0
@@ -140,7 +140,7 @@ def test_a_ramped_fault_reaches_the_model_as_scheduled(closing):
         sent["b"] = mb.send(TM.KIND_SET, 1, TM.FAULT_CODES.index("MTEL"), 0.2, math.nan, 0.0)
         sent["mb"] = mb
 
-    rep, rt, pub, seg = _run(0.4, before=before)
+    _rep, rt, pub, seg = _run(0.4, before=before)
     closing.append((pub, seg))
     rows = TM.RingReader(seg).read()
     mb = sent["mb"]
@@ -184,7 +184,7 @@ def test_bad_commands_written_straight_into_the_mailbox_are_refused_and_counted_
         ids["mb"] = mb
         ids["bad"] = [(mb.send(*rec), code) for rec, code in BAD]
 
-    rep, rt, pub, seg = _run(0.2, before=before)
+    _rep, rt, pub, seg = _run(0.2, before=before)
     closing.append((pub, seg))
     rows = TM.RingReader(seg).read()
     mb = ids["mb"]
@@ -214,7 +214,7 @@ def test_backlash_variants_share_their_input_and_clear_all_resets_every_fault(cl
         if k == 5:
             ids["clear"] = mb.send(TM.KIND_CLEAR)
 
-    rep, rt, pub, seg = _run(0.03, hook=hook)
+    _rep, _rt, pub, seg = _run(0.03, hook=hook)
     closing.append((pub, seg))
     closing.append((None, ids["mb"].seg))
     rows = TM.RingReader(seg).read()
