@@ -177,6 +177,7 @@ def build_app(state: ConsoleState, token: str | None = None):
             _dumps(
                 {
                     "running": state.running(),
+                    "telemetry": state.seg.name,
                     "tiles": state.tiles(),
                     "health": state.health(),
                     "recording": None if state.recorder is None else str(state.recorder.path),

@@ -21,6 +21,7 @@ from ironbird.rt.stats import Histogram
 CHART_DECIMATION = 10  # 500 Hz frames -> 50 Hz chart samples
 TET_EDGES_US = np.linspace(0.0, 2000.0, 101)  # the frame TET histogram on the page (20 us bins)
 WINDOW_FRAMES = 2500  # the p99 / CPU-share window: 5 s of 500 Hz frames
+ALARM_HOLD_S = 5.0  # at most one alarm event per counter in this time
 ALARM_COUNTERS = (
     ("overruns", "overruns"),
     ("skipped", "skipped frames"),
@@ -73,6 +74,7 @@ class ConsoleState:
         self.tet_max_us = 0.0
         self.late_max_us = 0.0
         self._prev_counters: dict[str, float] | None = None
+        self._alarm_t: dict[str, float] = {}
         self._resets_seen: set[int] = set()
         self._lost_seen = 0
         self._chart_phase = 0
@@ -159,15 +161,21 @@ class ConsoleState:
         if self.latest is None:
             return
         now = self._counters()
-        if self._prev_counters is not None:
-            for key, label in ALARM_COUNTERS:
-                if now[key] > self._prev_counters[key]:
-                    self.log(
-                        "alarm",
-                        counter=key,
-                        message=f"{label}: {int(self._prev_counters[key])} -> {int(now[key])}",
-                    )
-        self._prev_counters = now
+        if self._prev_counters is None:
+            self._prev_counters = now  # what happened before the console attached is no alarm
+            return
+        t = time.monotonic()
+        for key, label in ALARM_COUNTERS:
+            # one event per counter and ALARM_HOLD_S at most (a counter that moves every frame
+            # would flood the log), carrying the whole change since the last one
+            if now[key] > self._prev_counters[key] and t - self._alarm_t.get(key, -1e9) >= ALARM_HOLD_S:
+                self.log(
+                    "alarm",
+                    counter=key,
+                    message=f"{label}: {int(self._prev_counters[key])} -> {int(now[key])}",
+                )
+                self._prev_counters[key] = now[key]
+                self._alarm_t[key] = t
 
     def health(self) -> dict:
         r = self.latest

@@ -4,7 +4,7 @@ const TOKEN = new URLSearchParams(location.search).get("token");
 const q = (p) => (TOKEN ? p + (p.includes("?") ? "&" : "?") + "token=" + encodeURIComponent(TOKEN) : p);
 const $ = (id) => document.getElementById(id);
 const HISTORY_S = 10;
-let META = null, WS = null, paused = false, lastEvents = 0, alarmTimer = null;
+let META = null, WS = null, paused = false, lastEvents = 0, lastEventsLoad = 0, alarmTimer = null;
 const plots = [];  // {keys, u, data, el}
 const healthPrev = {};
 
@@ -238,7 +238,7 @@ function connect() {
     const rs = $("run-state"); rs.textContent = msg.running ? "running" : "loop ended"; rs.className = "pill " + (msg.running ? "running" : "ended");
     updateTiles(msg.tiles); updateHealth(msg.health); updatePlots(msg.chart);
     if (msg.hist) updateHists(msg.hist);
-    if (msg.events !== lastEvents) loadEvents();
+    if (msg.events !== lastEvents && performance.now() - lastEventsLoad > 1000) { lastEventsLoad = performance.now(); loadEvents(); }
   };
   WS.onclose = () => { const rs = $("run-state"); rs.textContent = "disconnected"; rs.className = "pill ended"; setTimeout(connect, 2000); };
 }
