@@ -15,30 +15,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from console_helpers import get_json as _get
+from console_helpers import wait as _wait
 
 from ironbird.console.launch import TOKEN_ENV, free_tcp_port, subprocess_env
 from ironbird.rt import telemetry as TM
 
 pytestmark = [pytest.mark.slow, pytest.mark.realtime]
-
-
-def _get(url, timeout=5.0):
-    with urllib.request.urlopen(url, timeout=timeout) as r:
-        return json.loads(r.read())
-
-
-def _wait(cond, timeout_s=60.0, every_s=0.2, what="condition"):
-    t_end = time.monotonic() + timeout_s
-    last = None
-    while time.monotonic() < t_end:
-        try:
-            last = cond()
-            if last:
-                return last
-        except Exception as exc:
-            last = exc
-        time.sleep(every_s)
-    raise AssertionError(f"timed out waiting for {what} (last: {last!r})")
 
 
 @pytest.fixture(scope="module")

@@ -8,26 +8,15 @@ import math
 
 import numpy as np
 import pytest
+from console_helpers import small_rig as _rig
 
 from ironbird.core import layout as L
 from ironbird.core.drivers import timed as T
-from ironbird.rt import Executive, parse_rig
+from ironbird.rt import Executive
 from ironbird.rt import telemetry as TM
 from ironbird.rt.timebase import VirtualClock
 
 PERIOD_S = 0.002
-
-
-def _rig():
-    doc = {
-        "rig": {"name": "console3"},
-        "actuator": [
-            {"name": f"ema_{i}", "level": lvl, "rod_position_m": 0.001 * i, "command_amplitude_m": 0.003}
-            for i, lvl in enumerate(["full", "lean", "reference"])
-        ],
-        "servo": [{"name": f"servo_{j}"} for j in range(2)],
-    }
-    return parse_rig(doc, "<test>")
 
 
 def _run(duration_s, publisher=True, hook=None, slots=TM.DEFAULT_SLOTS, before=None):
