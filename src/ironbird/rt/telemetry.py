@@ -42,6 +42,7 @@ from ironbird.core import layout as L
 from ironbird.core.drivers import timed as T
 from ironbird.core.jit import kernel
 from ironbird.core.physics import servo as SV
+from ironbird.rt import frame as RF
 from ironbird.rt.stats import Histogram
 
 MAGIC = 0x1B1D_C0DE
@@ -323,63 +324,57 @@ def apply_overrides(U, ovr, cols, t):
                 U[a, cols[j]] = v
 
 
+# the publisher's control words (int64): its counters, then the constants of the copy
+CT_OVERRUNS, CT_SKIPPED, CT_LAST_K, CT_ACCEPTED, CT_REFUSED, CT_W, CT_STEPS, CT_NUM, CT_DEN, CT_LINK = range(
+    10
+)
+CT_COLS = 10  # then the EMA output columns, the EMA input columns, the link's 9 picks
+N_YCOLS, N_UCOLS = len(EMA_OUTPUTS), len(EMA_INPUTS)
+FC_INV_PERIOD, FC_NS_TICK = 0, 1
+
+
 @kernel
-def publish_frame(
-    row,
-    w,
-    t,
-    inv_period,
-    Y,
-    U,
-    SY,
-    SU,
-    ycols,
-    ucols,
-    cyc,
-    n,
-    ns_tick,
-    rec_k,
-    rec,
-    num,
-    den,
-    st,
-    lcnt,
-    lq,
-    lpick,
-    lage,
-):
-    """Frame block w into ``row`` (``FRAME_FIELDS``, then per EMA ``EMA_SIGNALS``, then per servo
-    ``SERVO_SIGNALS``).  ``st`` (int64): overruns, skipped, k of the previous publish, accepted,
-    refused -- updated here from the executive's frame records.  ``lpick``: the link's 8 counters
-    (indices into ``lcnt``) and its safe flag (index into ``lq``), empty without a link; ``lage``:
-    its input-age histogram accumulators."""
+def publish_frame(data, t, Y, U, SY, SU, cyc, rec_k, rec, ctl, fctl, lcnt, lq, lage):
+    """Frame block ``ctl[CT_W]`` into its slot of ``data`` (``FRAME_FIELDS``, then per EMA
+    ``EMA_SIGNALS``, then per servo ``SERVO_SIGNALS``), at the end of the frame that started at t.
+    The counters in ``ctl`` (overruns, skipped, k of the previous block) are updated here from the
+    executive's frame records ``rec_k``/``rec``; the link's counters are ``lcnt``/``lq`` at the
+    picks in ``ctl`` (when ``ctl[CT_LINK]``), its input-age accumulators ``lage``.  Few
+    arguments: the call's cost is mostly the dispatch of each one."""
+    w = ctl[CT_W]
+    row = data[w % data.shape[0]]
+    inv_period = fctl[FC_INV_PERIOD]
     k = int(math.floor(t * inv_period + 0.5))
     row[F_SEQ] = w
     row[F_K] = k
     if w > 0:
-        st[1] += k - st[2] - 1
+        ctl[CT_SKIPPED] += k - ctl[CT_LAST_K] - 1
     if w > 0 and rec_k.shape[0] > 0:
         i = (w - 1) % rec_k.shape[0]
         kp = rec_k[i]
         row[F_KPREV] = kp
         for c in range(5):
             row[F_REC0 + c] = rec[i, c]
+        num = ctl[CT_NUM]
+        den = ctl[CT_DEN]
         span = ((kp + 1) * num) // den - (kp * num) // den
         if rec[i, 0] + rec[i, 1] > span:
-            st[0] += 1
+            ctl[CT_OVERRUNS] += 1
     else:
         row[F_KPREV] = -1
         for c in range(5):
             row[F_REC0 + c] = 0.0
-    st[2] = k
+    ctl[CT_LAST_K] = k
     row[F_T] = (k + 1) / inv_period
-    row[F_OVERRUNS] = st[0]
-    row[F_SKIPPED] = st[1]
-    row[F_ACCEPTED] = st[3]
-    row[F_REFUSED] = st[4]
+    row[F_OVERRUNS] = ctl[CT_OVERRUNS]
+    row[F_SKIPPED] = ctl[CT_SKIPPED]
+    row[F_ACCEPTED] = ctl[CT_ACCEPTED]
+    row[F_REFUSED] = ctl[CT_REFUSED]
     mx = 0.0
     tot = 0.0
     cnt = 0
+    n = ctl[CT_STEPS]
+    ns_tick = fctl[FC_NS_TICK]
     for a in range(cyc.shape[0] if Y.shape[0] > 0 else 0):
         for s in range(n):
             v = cyc[a, s] * ns_tick
@@ -389,11 +384,12 @@ def publish_frame(
                 mx = v
     row[F_STEP_MAX] = mx
     row[F_STEP_MEAN] = tot / cnt if cnt > 0 else 0.0
-    if lpick.shape[0] > 0:
+    pk = CT_COLS + N_YCOLS + N_UCOLS
+    if ctl[CT_LINK] != 0:
         row[F_LINK] = 1.0
         for c in range(N_LINK_COUNTERS):
-            row[F_LINK0 + c] = lcnt[lpick[c]]
-        row[F_LINK_SAFE] = lq[lpick[N_LINK_COUNTERS]]
+            row[F_LINK0 + c] = lcnt[ctl[pk + c]]
+        row[F_LINK_SAFE] = lq[ctl[pk + N_LINK_COUNTERS]]
         row[F_AGE_MEAN] = lage[T.A_SUM] / lage[T.A_COUNT] if lage[T.A_COUNT] > 0 else 0.0
         row[F_AGE_MAX] = lage[T.A_MAX] if lage[T.A_COUNT] > 0 else 0.0
     else:
@@ -402,11 +398,11 @@ def publish_frame(
             row[F_LINK0 + c] = 0.0
     p = N_FRAME
     for a in range(Y.shape[0]):
-        for c in range(ycols.shape[0]):
-            row[p] = Y[a, ycols[c]]
+        for c in range(N_YCOLS):
+            row[p] = Y[a, ctl[CT_COLS + c]]
             p += 1
-        for c in range(ucols.shape[0]):
-            row[p] = U[a, ucols[c]]
+        for c in range(N_UCOLS):
+            row[p] = U[a, ctl[CT_COLS + N_YCOLS + c]]
             p += 1
     for s in range(SY.shape[0]):
         row[p] = SY[s, 0]
@@ -415,6 +411,22 @@ def publish_frame(
         row[p + 3] = SY[s, 3]
         row[p + 4] = SU[s, 0]
         p += 5
+
+
+@kernel
+def frame_and_publish(
+    X, KS, U, C, FL, Y, SS, SK, SP, SU, SY, man, sman, t, ramp, col_pos, col_hinge, drive, n, cyc,
+    h_step, a_step, ns_per_tick, data, rec_k, rec, ctl, fctl, lcnt, lq, lage,
+):  # fmt: skip
+    """``rt.frame.rig_frame`` and then :func:`publish_frame`, in one compiled call (one dispatch
+    per frame instead of two: the publisher's whole cost in the loop is this call's extra
+    arguments, the copy and two stores of the sequence word)."""
+    ticks = RF.rig_frame(
+        X, KS, U, C, FL, Y, SS, SK, SP, SU, SY, man, sman, t, ramp, col_pos, col_hinge, drive, n, cyc,
+        h_step, a_step, ns_per_tick,
+    )  # fmt: skip
+    publish_frame(data, t, Y, U, SY, SU, cyc, rec_k, rec, ctl, fctl, lcnt, lq, lage)
+    return ticks
 
 
 # ---- the shared segment ------------------------------------------------------------------------------
@@ -487,6 +499,7 @@ class Segment:
         h[H_PID] = os.getpid()
         seg._views()
         seg.seq[:] = 0
+        seg.data[:] = 0.0  # touch every page now: no page fault in the loop's first lap
         blob = json.dumps(meta).encode()
         if len(blob) > META_BYTES:
             shm.close()
@@ -583,44 +596,64 @@ class TelemetryPublisher:
         self._seq = seg.seq
         self._data = seg.data
         self._slots = seg.slots
-        self._ycols = np.array([L.OUTPUT_NAMES.index(n) for n in EMA_OUTPUTS], np.int64)
-        self._ucols = np.array([L.INPUT_NAMES.index(n) for n in EMA_INPUTS], np.int64)
+        ycols = [L.OUTPUT_NAMES.index(n) for n in EMA_OUTPUTS]
+        ucols = [L.INPUT_NAMES.index(n) for n in EMA_INPUTS]
         self._fcols = np.array([L.INPUT_NAMES.index(n) for n in FAULT_INPUTS], np.int64)
         self._ovr = np.zeros((self.n_ema, len(FAULT_INPUTS), N_OVR))
         self._active = False
-        self._st = np.zeros(5, np.int64)
-        self._st[2] = -1
+        if link is None:
+            self._lcnt = self._lq = np.zeros(0, np.int64)
+            self._lage = np.zeros(T.N_ACC)
+            picks = [0] * (N_LINK_COUNTERS + 1)
+        else:
+            self._lcnt, self._lq, picks, self._lage = link
+            picks = [int(p) for p in picks]
+        self._ctl = np.array([0] * CT_COLS + ycols + ucols + picks, np.int64)
+        self._ctl[CT_LAST_K] = -1
+        self._ctl[CT_STEPS] = self._steps = runtime.steps_per_frame
+        self._ctl[CT_NUM] = self._ctl[CT_DEN] = 1
+        self._ctl[CT_LINK] = 0 if link is None else 1
+        self._fctl = np.array([1.0 / self.period_s, runtime.ns_per_tick])
         self._written = 0
         self._tail = 0
         self._inv_period = 1.0 / self.period_s
         self._rec_k = np.zeros(0, np.int64)
         self._rec = np.zeros((0, 5))
-        self._num, self._den = 1, 1
-        if link is None:
-            self._lcnt = self._lq = self._lpick = np.zeros(0, np.int64)
-            self._lage = np.zeros(T.N_ACC)
-        else:
-            self._lcnt, self._lq, self._lpick, self._lage = link
-            self._lpick = np.asarray(self._lpick, np.int64)
+        # int64 views of the header and the sequence words as memoryviews: the cheapest stores
+        self._hmv = seg.shm.buf[: N_HEADER * 8].cast("q")
+        self._smv = seg.shm.buf[N_HEADER * 8 : N_HEADER * 8 + self._slots * 8].cast("q")
         self._inner = None
+        self._fused = False
+        self._after = None
         self.refused = {}
         self._warm()
         self._hdr[H_STATE] = STATE_RUNNING
 
     def _warm(self) -> None:
         rt = self.runtime
-        row = np.zeros(self._data.shape[1])
-        st = np.zeros(5, np.int64)
-        publish_frame(
-            row, 0, 0.0, self._inv_period, rt.batch.Y, rt.batch.U, rt.servos.Y, rt.servos.U,
-            self._ycols, self._ucols, rt.cyc, 0, 0.0, self._rec_k, self._rec, 1, 1, st,
-            self._lcnt, self._lq, self._lpick, self._lage,
-        )  # fmt: skip
+        ctl = self._ctl.copy()
+        ctl[CT_STEPS] = 0
+        data = np.zeros((1, self._data.shape[1]))
+        publish_frame(data, 0.0, rt.batch.Y, rt.batch.U, rt.servos.Y, rt.servos.U, rt.cyc, self._rec_k,
+                      self._rec, ctl, self._fctl, self._lcnt, self._lq, self._lage)  # fmt: skip
         apply_overrides(rt.batch.U[:0], self._ovr[:0], self._fcols, 0.0)
+        b, s, hs = rt.batch, rt.servos, Histogram()
+        frame_and_publish(
+            b.X[:0], b.KS[:0], b.U[:0], b.C[:0], b.FL[:0], b.Y[:0], s.S[:0], s.KS[:0], s.P[:0], s.U[:0],
+            s.Y[:0], rt.man[:0], rt.sman[:0], 0.0, rt.ramp_s, rt.col_pos, rt.col_hinge, rt.drive, 0, rt.cyc,
+            hs.bins, hs.acc, rt.ns_per_tick, data, self._rec_k, self._rec, ctl, self._fctl, self._lcnt,
+            self._lq, self._lage,
+        )  # fmt: skip
 
     # -- wiring -----------------------------------------------------------------------------------------
-    def wrap(self, inner):
+    def wrap(self, inner, after=None):
+        """The object the executive steps.  ``inner``: the runtime (or a wrapper of it, e.g. the
+        link's); with ``after`` (what ``inner.frame`` does after stepping, e.g. the link's
+        ``tx``) or when ``inner`` is the runtime itself, the models' frame and the publication
+        are one compiled call."""
         self._inner = inner
+        self._fused = inner is self.runtime or after is not None
+        self._after = after
         return _Published(inner, self)
 
     def attach(self, report, period_num: int, period_den: int) -> None:
@@ -628,15 +661,17 @@ class TelemetryPublisher:
         if getattr(report, "record_k", None) is not None:
             self._rec_k = report.record_k
             self._rec = report.record
-        self._num, self._den = int(period_num), int(period_den)
-        self._hdr[H_PERIOD_NUM] = self._num
-        self._hdr[H_PERIOD_DEN] = self._den
+        self._ctl[CT_NUM], self._ctl[CT_DEN] = int(period_num), int(period_den)
+        self._hdr[H_PERIOD_NUM] = int(period_num)
+        self._hdr[H_PERIOD_DEN] = int(period_den)
 
     def close(self) -> None:
         if getattr(self, "seg", None) is None:
             return
         self._hdr[H_STATE] = STATE_ENDED
-        self._hdr = self._seq = self._data = None
+        self._hmv.release()
+        self._smv.release()
+        self._hdr = self._seq = self._data = self._hmv = self._smv = None
         self.runtime.step_hist = Histogram(
             self.runtime.step_hist.bins.copy(), self.runtime.step_hist.acc.copy()
         )
@@ -645,24 +680,41 @@ class TelemetryPublisher:
 
     # -- per frame --------------------------------------------------------------------------------------
     def frame(self, t_s: float, n: int | None = None) -> int:
-        if self._hdr[H_MB_HEAD] != self._tail:
+        hmv = self._hmv
+        if hmv[H_MB_HEAD] != self._tail:
             self._commands(t_s)
         rt = self.runtime
+        b = rt.batch
         if self._active:
-            apply_overrides(rt.batch.U, self._ovr, self._fcols, t_s)
-        ticks = self._inner.frame(t_s, n)
+            apply_overrides(b.U, self._ovr, self._fcols, t_s)
         w = self._written
+        ctl = self._ctl
+        ctl[CT_W] = w
+        steps = rt.steps_per_frame if n is None else n
+        if steps != self._steps:
+            self._steps = ctl[CT_STEPS] = steps
+        smv = self._smv
         i = w % self._slots
-        self._seq[i] = 2 * w + 1
-        publish_frame(
-            self._data[i], w, t_s, self._inv_period, rt.batch.Y, rt.batch.U, rt.servos.Y, rt.servos.U,
-            self._ycols, self._ucols, rt.cyc, rt.steps_per_frame if n is None else n, rt.ns_per_tick,
-            self._rec_k, self._rec, self._num, self._den, self._st, self._lcnt, self._lq, self._lpick,
-            self._lage,
-        )  # fmt: skip
-        self._seq[i] = 2 * w + 2
-        self._hdr[H_WRITTEN] = w + 1
-        self._written = w + 1
+        smv[i] = 2 * w + 1  # seqlock: odd while the slot is written
+        if self._fused:
+            s = rt.servos
+            hs = rt.step_hist
+            ticks = frame_and_publish(
+                b.X, b.KS, b.U, b.C, b.FL, b.Y, s.S, s.KS, s.P, s.U, s.Y, rt.man, rt.sman, t_s,
+                rt.ramp_s, rt.col_pos, rt.col_hinge, rt.drive, steps, rt.cyc, hs.bins, hs.acc,
+                rt.ns_per_tick, self._data, self._rec_k, self._rec, ctl, self._fctl, self._lcnt,
+                self._lq, self._lage,
+            )  # fmt: skip
+            if self._after is not None:
+                self._after()
+        else:
+            ticks = self._inner.frame(t_s, n)
+            publish_frame(self._data, t_s, b.Y, b.U, rt.servos.Y, rt.servos.U, rt.cyc, self._rec_k,
+                          self._rec, ctl, self._fctl, self._lcnt, self._lq, self._lage)  # fmt: skip
+        smv[i] = 2 * w + 2
+        w += 1
+        hmv[H_WRITTEN] = w
+        self._written = w
         return ticks
 
     def _commands(self, t_s: float) -> None:
@@ -680,9 +732,9 @@ class TelemetryPublisher:
             code = check_command(rec, self.n_ema, self.supported, cur)
             if code == OK:
                 self._apply(rec, t_s)
-                self._st[3] += 1
+                self._ctl[CT_ACCEPTED] += 1
             else:
-                self._st[4] += 1
+                self._ctl[CT_REFUSED] += 1
                 self.refused[REASONS[code]] = self.refused.get(REASONS[code], 0) + 1
             res = seg.results[i]
             res[RES_FRAME] = k
@@ -691,8 +743,8 @@ class TelemetryPublisher:
             res[RES_ID] = rec[MB_ID]  # last: the console waits for its id
             self._tail += 1
             self._hdr[H_MB_TAIL] = self._tail
-            self._hdr[H_ACCEPTED] = self._st[3]
-            self._hdr[H_REFUSED] = self._st[4]
+            self._hdr[H_ACCEPTED] = self._ctl[CT_ACCEPTED]
+            self._hdr[H_REFUSED] = self._ctl[CT_REFUSED]
             done += 1
 
     def _apply(self, rec, t_s: float) -> None:
@@ -715,8 +767,8 @@ class TelemetryPublisher:
         return {
             "name": self.name,
             "published": self._written,
-            "commands_accepted": int(self._st[3]),
-            "commands_refused": int(self._st[4]),
+            "commands_accepted": int(self._ctl[CT_ACCEPTED]),
+            "commands_refused": int(self._ctl[CT_REFUSED]),
             "refused_reasons": dict(self.refused),
         }
 
