@@ -24,6 +24,7 @@ nav:
       - Result files and long runs: files.md
       - Real-time executive: realtime.md
       - The iron-bird link: link.md
+      - The operator console: console.md
       - FMI export: fmu.md
       - Data campaigns: campaign.md
       - Lanes (SoA step): step-lanes.md

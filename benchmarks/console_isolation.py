@@ -7,9 +7,10 @@ The loop runs in this process on the real clock (SCHED_FIFO and pinned when perm
 ``ironbird rt``), in blocks of ``--block`` seconds, alternating:
 
 * **without**: the plain runtime; the console process and the browsers are stopped (SIGSTOP),
-* **with**: the runtime wrapped by the telemetry publisher (ring + mailbox, ``rt.telemetry``),
-  the console process (``ironbird console --attach``) and two headless chromium pages showing the
-  console running (SIGCONT),
+* **publisher**: the runtime wrapped by the telemetry publisher (ring + mailbox,
+  ``rt.telemetry``), the console and the browsers still stopped: the loop's own cost,
+* **with**: the publisher, the console process (``ironbird console --attach``) and two headless
+  chromium pages showing the console running (SIGCONT),
 
 until each condition has ``--seconds`` of frames.  Interleaving puts both conditions under the
 same machine load (other jobs come and go).  Prints TET per frame (mean, p50, p99, max) and the
@@ -114,23 +115,23 @@ def main(argv=None) -> int:
         file=sys.stderr,
     )
 
-    tet = {"without": [], "with": []}
-    over = {"without": 0, "with": 0}
-    frames = {"without": 0, "with": 0}
+    conds = ("without", "publisher", "with")
+    tet = {c: [] for c in conds}
+    over = dict.fromkeys(conds, 0)
+    frames = dict.fromkeys(conds, 0)
     sched = ""
     n_blocks = max(1, int(round(args.seconds / args.block)))
     try:
-        for i in range(2 * n_blocks):
-            cond = "with" if i % 2 else "without"
+        for i in range(3 * n_blocks):
+            cond = conds[i % 3]
             if cond == "with":
                 _signal_all(procs, signal.SIGCONT)
                 time.sleep(1.0)  # the pages reconnect / catch up before the block is timed
-                stepped = wrapped
             else:
                 _signal_all(procs, signal.SIGSTOP)
-                stepped = rt
+            stepped = rt if cond == "without" else wrapped
             ex = Executive(stepped, realtime=not args.no_realtime)
-            if cond == "with":
+            if cond != "without":
                 grid = (ex.period_num, ex.period_den)
                 ex.start_hook = lambda rep, grid=grid: pub.attach(rep, *grid)
             rep = ex.run(args.block)
@@ -140,7 +141,7 @@ def main(argv=None) -> int:
             frames[cond] += rep.frames
             sched = rep.scheduler
             print(
-                f"block {i + 1}/{2 * n_blocks} {cond:7s}: {rep.frames} frames, TET mean "
+                f"block {i + 1}/{3 * n_blocks} {cond:9s}: {rep.frames} frames, TET mean "
                 f"{rec[:, F.R_TET].mean() * 1e-3:7.1f} us "
                 f"p99 {np.percentile(rec[:, F.R_TET], 99) * 1e-3:7.1f} us, "
                 f"overruns {rep.overruns}",
@@ -161,7 +162,7 @@ def main(argv=None) -> int:
         console.wait(timeout=30)
         pub.close()
     out = {"rig": args.rig, "scheduler": sched, "block_s": args.block, "seconds_per_condition": args.seconds}
-    for cond in ("without", "with"):
+    for cond in conds:
         v = np.concatenate(tet[cond])
         out[cond] = {
             "frames": frames[cond],
@@ -173,26 +174,31 @@ def main(argv=None) -> int:
                 "max": float(v.max()),
             },
         }
-    a, b = out["without"]["tet_frame_us"], out["with"]["tet_frame_us"]
-    out["mean_change"] = b["mean"] / a["mean"] - 1.0
-    out["p99_change"] = b["p99"] / a["p99"] - 1.0
+    a = out["without"]["tet_frame_us"]
+    for cond in ("publisher", "with"):
+        b = out[cond]["tet_frame_us"]
+        out[cond]["mean_change"] = b["mean"] / a["mean"] - 1.0
+        out[cond]["p99_change"] = b["p99"] / a["p99"] - 1.0
+        out[cond]["added_overruns"] = out[cond]["overruns"] - out["without"]["overruns"]
     out["console_frames_read"] = seen.get("frames_read")
     out["console_frames_lost"] = seen.get("telemetry_lost")
     print(
         f"console isolation, rig {args.rig}, {sched}, {n_blocks} x {args.block:g} s per condition, "
         "interleaved"
     )
-    for cond in ("without", "with"):
+    for cond in conds:
         t = out[cond]["tet_frame_us"]
         print(
-            f"  {cond:7s} console: {out[cond]['frames']} frames, TET per frame us mean {t['mean']:.1f}  "
+            f"  {cond:9s}: {out[cond]['frames']} frames, TET per frame us mean {t['mean']:.1f}  "
             f"p50 {t['p50']:.1f}  p99 {t['p99']:.1f}  max {t['max']:.1f}; overruns {out[cond]['overruns']}"
         )
-    print(
-        f"  change with the console and 2 browsers: mean {out['mean_change'] * 100:+.1f} %, "
-        f"p99 {out['p99_change'] * 100:+.1f} %, "
-        f"overruns {out['with']['overruns'] - out['without']['overruns']:+d}"
-    )
+    for cond in ("publisher", "with"):
+        o = out[cond]
+        print(
+            f"  {cond} vs without: mean {o['mean_change'] * 100:+.1f} %, "
+            f"p99 {o['p99_change'] * 100:+.1f} %, "
+            f"overruns {o['added_overruns']:+d}"
+        )
     print(f"  the console read {out['console_frames_read']} frames, lost {out['console_frames_lost']}")
     if args.json:
         with open(args.json, "w") as fh:
