@@ -20,8 +20,8 @@ produced by the step that starts at ``t_s``, inside frame ``floor(t_s * 500)``):
 * ``label_fault``: the run's fault type while active, ``"healthy"`` otherwise;
 * ``label_severity``: 0 while inactive; while active, the recorded ``label`` output of the fault
   minus its ``label_baseline`` parameter (EMTTS: ``tts_fraction``; MTBCKL, REBCKL: ``backlash_m``
-  minus the healthy gap ``kinematics.rod_end_backlash_m``, the wear in m; records are anti-alias
-  filtered, negative filter ripple is cut at 0), else the severity input of that frame
+  minus the healthy gap ``kinematics.rod_end_backlash_m``, the wear in m; these truths are
+  sampled, not anti-alias filtered: ``sim.batch.TRUTHS``), else the severity input of that frame
   (``scale``) or 1.0 (MBDO: the switch is open).
 """
 

@@ -996,8 +996,10 @@ def _guard(B, C, n):
 
 
 @kernel
-def _filter_outputs(B, n, sig, flt, sos, Z):
-    """The anti-alias sections (``core.drivers.record.sos_filter``) on the recorded output rows."""
+def _filter_outputs(B, n, sig, flt, sos, Z, first):
+    """The anti-alias sections (``core.drivers.record.sos_filter``) on the recorded output rows;
+    ``first``: the run's first step, which sets each section to the steady state of its input
+    (``core.drivers.record.sos_steady``)."""
     for j in range(sig.shape[0]):
         if flt[j] == 0:
             continue
@@ -1012,6 +1014,10 @@ def _filter_outputs(B, n, sig, flt, sos, Z):
             z2 = z1 + W
             for l in range(n):
                 v = B[row + l]
+                if first:
+                    yv = (b0 + b1 + b2) / (1.0 + a1 + a2) * v
+                    Z[z2 + l] = b2 * v - a2 * yv
+                    Z[z1 + l] = yv - b0 * v
                 y = b0 * v + Z[z1 + l]
                 Z[z1 + l] = b1 * v - a1 * y + Z[z2 + l]
                 Z[z2 + l] = b2 * v - a2 * y
@@ -1030,13 +1036,15 @@ def soa_record_block(B, F, C, CA, n, fl, sig, flt, sos, Z, OUT, n_frame, n_dec, 
         WRITTEN[l] = -1
     r = 0
     left = n_dec
+    first = True
     for f in range(F.shape[0]):
         U = F[f]
         for _ in range(n_frame):
             soa_step(B, U, C, CA, n, fl)
             for l in range(n):
                 ACC[l] += abs(B[(R_Y + L.Y_PDC) * W + l]) * C[L.C_DT * W + l]
-            _filter_outputs(B, n, sig, flt, sos, Z)
+            _filter_outputs(B, n, sig, flt, sos, Z, first)
+            first = False
             left -= 1
             if left == 0:
                 left = n_dec

@@ -32,6 +32,10 @@ FRAME_RATE_HZ = C.FRAME_RATE_HZ
 RECORDABLE = tuple(s.name for s in C.OUTPUTS if s.recordable)
 #: whole-valued outputs: sampled at the record instant, never filtered
 DISCRETE = tuple(s.name for s in C.OUTPUTS if s.kind != "continuous")
+#: fault-state truths (the ``label`` outputs of core.catalog.FAULTS: tts_fraction, backlash_m):
+#: sampled like DISCRETE, never filtered, so that a label reads the model's true state at the
+#: record instant (a step at the onset is not smeared over the filter's rise time)
+TRUTHS = tuple(sorted({f.label for f in C.FAULTS if f.label is not None}))
 UNITS = dict(zip(L.OUTPUT_NAMES, L.OUTPUT_UNITS))
 #: (fault map, input column, graded) of the faults whose kernel code reads an offline map
 _MAPS = tuple(
@@ -76,7 +80,7 @@ def _signal_indices(signals) -> tuple[np.ndarray, np.ndarray]:
             f"signals: listed twice: {sorted(s for s in set(signals) if list(signals).count(s) > 1)}"
         )
     sig = np.array([L.OUTPUT_NAMES.index(s) for s in signals], dtype=np.int64)
-    flt = np.array([0 if s in DISCRETE else 1 for s in signals], dtype=np.int64)
+    flt = np.array([0 if s in DISCRETE or s in TRUTHS else 1 for s in signals], dtype=np.int64)
     return sig, flt
 
 

@@ -11,6 +11,9 @@ Filter (direct form II transposed, one section, coefficients normalised to a0 = 
     z2 = b2 u - a2 y
 
 ``sos`` rows are ``(b0, b1, b2, a1, a2)``; the filter state ``z`` is ``(n_sig, n_sec, 2)``.
+The filter starts in steady state at each signal's first step value (:func:`sos_steady`, the
+``scipy.signal.sosfilt_zi`` start scaled by that value), so a signal that does not start at zero
+(a temperature, the healthy backlash, a fault label) records no start-up transient of the filter.
 A non-finite state (a diverging run) stops the run at the record where it is found; the number of
 records written tells the caller where.
 """
@@ -35,6 +38,18 @@ def sos_filter(u, sos, z, j):
 
 
 @kernel
+def sos_steady(v, sos, z, j):
+    """Set signal j's section states to the steady state of a constant input ``v`` (each section
+    at its DC gain (b0 + b1 + b2) / (1 + a1 + a2), the next section fed with its output)."""
+    for s in range(sos.shape[0]):
+        g = (sos[s, 0] + sos[s, 1] + sos[s, 2]) / (1.0 + sos[s, 3] + sos[s, 4])
+        yv = g * v
+        z[j, s, 1] = sos[s, 2] * v - sos[s, 4] * yv
+        z[j, s, 0] = yv - sos[s, 0] * v
+        v = yv
+
+
+@kernel
 def states_finite(x):
     """True if every float state is finite."""
     for i in range(x.shape[0]):
@@ -49,11 +64,13 @@ def record_run(x, ks, frames, c, fl, y, sig, flt, sos, z, out, n_frame, n_dec, a
     ``y[sig[j]]``, filtered through ``sos`` where ``flt[j] != 0`` (continuous signals) and sampled
     otherwise (status words), is written to ``out[r, j]`` at every ``n_dec``-th step.
     ``acc[0]`` accumulates the DC energy throughput sum |p_dc| dt [J].  Returns the number of
-    records written (``out.shape[0]`` unless a state became non-finite)."""
+    records written (``out.shape[0]`` unless a state became non-finite).  The filter state ``z``
+    is set to the steady state of each signal's value at the first step (:func:`sos_steady`)."""
     dt = c[L.C_DT]
     n_rec = out.shape[0]
     r = 0
     left = n_dec
+    first = True
     for f in range(frames.shape[0]):
         u = frames[f]
         for _ in range(n_frame):
@@ -65,7 +82,10 @@ def record_run(x, ks, frames, c, fl, y, sig, flt, sos, z, out, n_frame, n_dec, a
             acc[0] += abs(y[L.Y_PDC]) * dt
             for j in range(sig.shape[0]):
                 if flt[j] != 0:
+                    if first:
+                        sos_steady(y[sig[j]], sos, z, j)
                     y[sig[j]] = sos_filter(y[sig[j]], sos, z, j)
+            first = False
             left -= 1
             if left == 0:
                 left = n_dec

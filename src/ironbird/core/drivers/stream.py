@@ -18,21 +18,9 @@ recorded: record ``r`` is at ``t = r n_dec dt``.
 """
 
 from ironbird.core import layout as L
-from ironbird.core.drivers.record import sos_filter
+from ironbird.core.drivers.record import sos_filter, sos_steady
 from ironbird.core.jit import kernel
 from ironbird.core.step import energy_outputs, guard, step
-
-
-@kernel
-def sos_steady(v, sos, z, j):
-    """Set signal j's section states to the steady state of a constant input ``v`` (each section
-    at its DC gain (b0 + b1 + b2) / (1 + a1 + a2), the next section fed with its output)."""
-    for s in range(sos.shape[0]):
-        g = (sos[s, 0] + sos[s, 1] + sos[s, 2]) / (1.0 + sos[s, 3] + sos[s, 4])
-        yv = g * v
-        z[j, s, 1] = sos[s, 2] * v - sos[s, 4] * yv
-        z[j, s, 0] = yv - sos[s, 0] * v
-        v = yv
 
 
 @kernel
