@@ -12,10 +12,12 @@ above it, except that ``ironbird`` (the public namespace, ``__init__.py``) conta
 
   0  python -m ironbird   ironbird.__main__
   1  command line         ironbird.cli: parse, call the library, print
-  2  subcommands          analysis.cli_validation | campaign.cli | fmu.cli | link.cli | rt.cli
+  2  subcommands          analysis.cli_validation | campaign.cli | fmu.cli | link.cli | phm.cli |
+                          rt.cli
   3  benchmarks           bench (times the step, the rt frames and the link demo)
   4  the public namespace ironbird (``import ironbird as ib``: simulate, Model, simulate_hifi,
                           validate, calibrate, load_campaign, ...; every name loaded lazily)
+  4b health monitoring    phm (the PHM benchmark: runs campaigns, scores, baselines)
   5  applications         analysis | campaign | fmu | link
                           (link serves a rig through the rt executive)
   6  consumers of a model rt | hifi | io | plots
@@ -48,10 +50,12 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "ironbird.campaign.cli",
         "ironbird.fmu.cli",
         "ironbird.link.cli",
+        "ironbird.phm.cli",
         "ironbird.rt.cli",
     ),
     ("ironbird.bench",),
     (ROOT,),
+    ("ironbird.phm",),
     ("ironbird.analysis", "ironbird.campaign", "ironbird.fmu", "ironbird.link"),
     ("ironbird.rt", "ironbird.hifi", "ironbird.io", "ironbird.plots"),
     ("ironbird.sim",),

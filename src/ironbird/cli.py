@@ -488,9 +488,10 @@ def _extensions():
     from ironbird.campaign.cli import register as campaign
     from ironbird.fmu.cli import register as fmu
     from ironbird.link.cli import register as link
+    from ironbird.phm.cli import register as phm
     from ironbird.rt.cli import register as rt
 
-    return (rt, validation, fmu, link, campaign, bench_batch)
+    return (rt, validation, fmu, link, campaign, phm, bench_batch)
 
 
 class _StderrHandler(logging.StreamHandler):

@@ -1,0 +1,304 @@
+"""``ironbird phm baseline --benchmark DIR``: physics features + scikit-learn, scored.
+
+1. Features (:mod:`ironbird.phm.features`) on windows of every unit's inputs (plus the manoeuvre,
+   which the operator knows: one-hot of the scenario).
+2. A random forest classifies windows into the 8 classes; training windows are those of the
+   train units that lie wholly before the onset (healthy) or wholly after it (the fault class).
+3. Unit decisions: a unit is *detected* at the end of the second consecutive window whose
+   fault probability ``1 - P(healthy)`` exceeds ``tau``; ``tau`` is the smallest value that keeps
+   the validation split's healthy units free of alarms (and at least 0.5).  The class is the
+   argmax of the summed fault-class probabilities of the windows from the detection on; an
+   undetected unit is ``healthy``.
+4. Severity: one gradient-boosting regressor per fault class on the post-onset windows of the
+   train units (target: the true severity at the window end); a unit's severity is the mean
+   prediction of its last two windows, with the regressor of its predicted class.
+5. Prognosis (EMDMD, EMTTS, MTBCKL, REBCKL): from the detection on, a causal least-squares line
+   through the window severity estimates gives at each window end ``t`` the RUL to the
+   benchmark's threshold (``(thr - s(t)) / slope``) with a +-2 sigma slope interval.
+
+Needs scikit-learn (``pip install 'ironbird[phm]'``).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ironbird.errors import InputError
+from ironbird.phm.features import FEATURES, unit_features
+from ironbird.phm.make import load_manifest
+from ironbird.phm.score import CLASSES, load_units, score
+
+WINDOW_S = 0.25
+HOP_S = 0.125
+
+
+def _need_sklearn():
+    try:
+        import sklearn  # noqa: F401
+    except ImportError:
+        raise InputError(
+            "ironbird phm baseline", "scikit-learn", "not installed", allowed="pip install 'ironbird[phm]'"
+        ) from None
+
+
+def _read(path: Path):
+    import pyarrow.parquet as pq
+
+    return pq.read_table(path).to_pandas()
+
+
+def extract(bench: Path, units: list[dict], scenarios: list[str], stream=None, progress=True) -> dict:
+    """unit id -> (window start times, window end times, feature matrix with scenario one-hot)."""
+    manifest = load_manifest(bench)
+    rate = manifest["record_rate_hz"]
+    out = {}
+    t0 = time.perf_counter()
+    for k, u in enumerate(units):
+        df = _read(bench / "inputs" / u["split"] / f"unit-{u['unit']}.parquet")
+        ends, feats, starts = unit_features(df, rate, WINDOW_S, HOP_S)
+        onehot = np.zeros((feats.shape[0], len(scenarios)))
+        onehot[:, scenarios.index(u["scenario"])] = 1.0
+        out[u["unit"]] = (starts, ends, np.hstack([feats, onehot]))
+        if progress and (k + 1) % max(1, len(units) // 5) == 0:
+            print(
+                f"phm baseline: features of {k + 1}/{len(units)} units ({time.perf_counter() - t0:.0f} s)",
+                file=stream or sys.stderr,
+                flush=True,
+            )
+    return out
+
+
+def _severity_at(bench: Path, u: dict, t: np.ndarray) -> np.ndarray:
+    lab = _read(bench / "labels" / u["split"] / f"unit-{u['unit']}.parquet")
+    return np.interp(t, lab["t_s"].to_numpy(), lab["severity"].to_numpy())
+
+
+def training_set(bench: Path, units: list[dict], feats: dict):
+    X, y, sev, _cls = [], [], [], []
+    for u in units:
+        starts, ends, F = feats[u["unit"]]
+        if u["fault"] == "healthy":
+            X.append(F)
+            y += ["healthy"] * len(ends)
+            sev.append(np.zeros(len(ends)))
+            continue
+        on = u["onset_s"]
+        pre = ends < on
+        post = starts >= on
+        s = _severity_at(bench, u, ends)
+        X.append(F[pre])
+        y += ["healthy"] * int(pre.sum())
+        sev.append(np.zeros(int(pre.sum())))
+        X.append(F[post])
+        y += [u["fault"]] * int(post.sum())
+        sev.append(s[post])
+    return np.vstack(X), np.array(y), np.concatenate(sev)
+
+
+def decide(proba: np.ndarray, classes: list[str], ends: np.ndarray, tau: float, consecutive: int = 2):
+    """(detected, detection time, class) of one unit from its window probabilities."""
+    h = classes.index("healthy")
+    pf = 1.0 - proba[:, h]
+    run = 0
+    for k in range(len(pf)):
+        run = run + 1 if pf[k] > tau else 0
+        if run >= consecutive:
+            tot = proba[k - consecutive + 1 :].sum(axis=0)
+            tot[h] = -1.0
+            return True, float(ends[k]), classes[int(np.argmax(tot))], k - consecutive + 1
+    return False, None, "healthy", None
+
+
+def rul_predictions(ts: np.ndarray, s: np.ndarray, thr: float, min_points: int = 3) -> list[list[float]]:
+    """Causal RUL predictions: at each ``ts[k]`` a least-squares line through ``s[:k+1]``."""
+    out = []
+    for k in range(min_points - 1, len(ts)):
+        t, y = ts[: k + 1], s[: k + 1]
+        a = np.column_stack([t - t[-1], np.ones_like(t)])
+        coef, _res, *_ = np.linalg.lstsq(a, y, rcond=None)
+        slope, now = float(coef[0]), float(coef[1])
+        n = len(t)
+        resid = y - a @ coef
+        sig = float(np.sqrt(np.sum(resid**2) / max(1, n - 2)))
+        sxx = float(np.sum((t - t.mean()) ** 2)) or 1e-12
+        s_slope = sig / np.sqrt(sxx)
+        if slope <= 0:
+            continue
+        rul = max(0.0, (thr - now) / slope)
+        hi_s, lo_s = slope + 2 * s_slope, max(slope - 2 * s_slope, 1e-12)
+        out.append([float(ts[k]), rul, max(0.0, (thr - now) / hi_s), max(0.0, (thr - now) / lo_s)])
+    return out
+
+
+#: why a class can escape the measured channels, and the sensor that would reveal it
+PHYSICS = {
+    "REBCKL": (
+        "the rod-end gap lies downstream of every sensor: the LVDT reads the rod upstream of the "
+        "rod end, the resolver and the phase currents see the motor and screw, and the position "
+        "loop holds the rod on the command whatever the surface does; under a one-sided hinge "
+        "moment the gap stays closed on one face, so the force path -- and the motor current -- "
+        "is that of a healthy actuator",
+        "a surface-angle sensor (an RVDT on the hinge): the surface angle minus the LVDT-derived "
+        "angle opens a dead zone of the gap's width at every load reversal",
+    ),
+}
+
+
+def _hysteresis(x: np.ndarray, y: np.ndarray, v: np.ndarray) -> float:
+    """Median of y - fit(x) while moving out minus while moving in (a dead zone's width in y)."""
+    a = np.column_stack([x, np.ones_like(x)])
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    r = y - a @ coef
+    up, dn = v > 0, v < 0
+    if up.sum() < 5 or dn.sum() < 5:
+        return 0.0
+    return float(np.median(r[dn]) - np.median(r[up]))
+
+
+def observability(bench: Path, units, feats, X, y, res, thr) -> dict:
+    """For each class the baseline misses (test recall < 0.5): the largest standardised mean
+    difference of any measured feature between its post-onset training windows and the healthy
+    ones, and the check with the sensor that would reveal it (the truth channel standing in
+    for it): the dead zone of the surface angle against the LVDT, healthy vs faulty test units."""
+    out = {}
+    rec = res["diagnosis"]["above_incipient"]["per_class_recall"]
+    h = X[y == "healthy"]
+    mu, sd = h.mean(axis=0), h.std(axis=0) + 1e-12
+    for c, r in rec.items():
+        if c == "healthy" or r is None or r >= 0.5:
+            continue
+        f = X[y == c]
+        d = np.abs(f.mean(axis=0) - mu) / sd
+        k = int(np.argmax(d[: len(FEATURES)]))
+        entry = {
+            "test_recall": r,
+            "max_standardised_difference": float(d[k]),
+            "most_different_feature": FEATURES[k],
+        }
+        if c in PHYSICS:
+            entry["physics"], entry["revealing_sensor"] = PHYSICS[c]
+        if c == "REBCKL":
+            vals = {"healthy": [], c: []}
+            for u in units:
+                if u["split"] != "test" or u["fault"] not in vals:
+                    continue
+                lab = _read(bench / "labels" / u["split"] / f"unit-{u['unit']}.parquet")
+                inp = _read(bench / "inputs" / u["split"] / f"unit-{u['unit']}.parquet")
+                t = lab["t_s"].to_numpy()
+                sel = t >= (u["onset_s"] or 0.0) + 0.5 if u["fault"] != "healthy" else t >= 0.5
+                x = inp["lvdt_rod_position_m"].to_numpy()[sel]
+                v = np.gradient(x)
+                vals[u["fault"]].append(_hysteresis(x, lab["surface_angle_rad"].to_numpy()[sel], v))
+            hv, fv = np.abs(vals["healthy"]), np.abs(vals[c])
+            entry["surface_sensor_dead_zone_rad"] = {
+                "healthy_max": float(hv.max()) if hv.size else None,
+                "fault_min": float(fv.min()) if fv.size else None,
+                "fault_median": float(np.median(fv)) if fv.size else None,
+                "fault_units_above_healthy_max": int(np.sum(fv > hv.max())) if hv.size else None,
+                "fault_units": int(fv.size),
+            }
+        entry["verdict"] = (
+            f"unobservable from the measured channels (no feature differs from healthy by more than "
+            f"{d[k]:.2f} sigma: {FEATURES[k]})"
+            if d[k] < 1.0
+            else f"weakly observable (largest feature difference {d[k]:.2f} sigma: {FEATURES[k]})"
+        )
+        out[c] = entry
+    return out
+
+
+def run_baseline(
+    bench: str | Path, *, seed: int = 0, out: str | Path | None = None, progress=True, stream=None
+):
+    """Train on train, tune on validation, predict test; returns (predictions, scores)."""
+    _need_sklearn()
+    from sklearn.ensemble import GradientBoostingRegressor, RandomForestClassifier
+
+    bench = Path(bench)
+    manifest = load_manifest(bench)
+    units = load_units(bench)
+    scen = sorted({u["scenario"] for u in units})
+    t0 = time.perf_counter()
+    feats = extract(bench, units, scen, stream, progress)
+    t_feat = time.perf_counter() - t0
+    train = [u for u in units if u["split"] == "train"]
+    val = [u for u in units if u["split"] == "validation"]
+    test = [u for u in units if u["split"] == "test"]
+    X, y, sev = training_set(bench, train, feats)
+    clf = RandomForestClassifier(
+        n_estimators=300, min_samples_leaf=1, class_weight="balanced", random_state=seed, n_jobs=2
+    )
+    clf.fit(X, y)
+    classes = list(clf.classes_)
+    # the detection threshold from the validation split's healthy units
+    tau = 0.5
+    for u in val:
+        if u["fault"] != "healthy":
+            continue
+        p = clf.predict_proba(feats[u["unit"]][2])
+        pf = 1.0 - p[:, classes.index("healthy")]
+        # the largest fault probability held over 2 consecutive windows
+        m = float(np.max(np.minimum(pf[:-1], pf[1:]))) if len(pf) > 1 else float(pf.max())
+        tau = max(tau, m + 1e-6)
+    regs = {}
+    for c in CLASSES[1:]:
+        sel = y == c
+        if sel.sum() >= 5:
+            r = GradientBoostingRegressor(random_state=seed, n_estimators=200, max_depth=3)
+            r.fit(X[sel], sev[sel])
+            regs[c] = r
+    thresholds = json.loads((bench / "labels" / "units.json").read_text())
+    thr = {}
+    for u in thresholds:
+        if "prognosis" in u:
+            thr[u["fault"]] = u["prognosis"]["threshold"]
+    preds = {}
+    for u in test:
+        _starts, ends, F = feats[u["unit"]]
+        p = clf.predict_proba(F)
+        detected, td, c, k0 = decide(p, classes, ends, tau)
+        entry = {"detected": detected, "detection_time_s": td, "fault": c}
+        if c in regs:
+            s_hat = regs[c].predict(F)
+            entry["severity"] = float(np.mean(s_hat[-2:]))
+            if c in thr and k0 is not None:
+                entry["rul"] = rul_predictions(ends[k0:], s_hat[k0:], thr[c])
+        elif c == "MBDO":
+            entry["severity"] = 1.0
+        else:
+            entry["severity"] = 0.0
+        preds[u["unit"]] = entry
+    pred = {
+        "benchmark": manifest["name"],
+        "version": manifest["version"],
+        "benchmark_digest": manifest["benchmark_digest"],
+        "split": "test",
+        "method": "ironbird physics-feature baseline (random forest + gradient boosting)",
+        "units": preds,
+    }
+    res = score(pred, bench)
+    res["baseline"] = {
+        "tau": tau,
+        "train_windows": int(len(y)),
+        "features": list(FEATURES) + [f"scenario={s}" for s in scen],
+        "feature_importance": dict(
+            sorted(
+                zip(list(FEATURES) + [f"scenario={s}" for s in scen], clf.feature_importances_.tolist()),
+                key=lambda kv: -kv[1],
+            )[:15]
+        ),
+        "feature_wall_s": round(t_feat, 2),
+        "wall_s": round(time.perf_counter() - t0, 2),
+    }
+    res["observability"] = observability(bench, units, feats, X, y, res, thr)
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "predictions.json").write_text(json.dumps(pred, indent=1) + "\n")
+        (out / "scores.json").write_text(json.dumps(res, indent=1, default=float) + "\n")
+    return pred, res
