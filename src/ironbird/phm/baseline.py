@@ -2,12 +2,13 @@
 
 1. Features (:mod:`ironbird.phm.features`) on windows of every unit's inputs (plus the manoeuvre,
    which the operator knows: one-hot of the scenario).
-2. A random forest classifies windows into the 8 classes; training windows are those of the
-   train units that lie wholly before the onset (healthy) or wholly after it (the fault class).
-3. Unit decisions: a unit is *detected* at the end of the second consecutive window whose
-   fault probability ``1 - P(healthy)`` exceeds ``tau``; ``tau`` is the smallest value that keeps
+2. Two random forests on the windows: a detector (healthy or not) and a diagnoser (the 8
+   classes); training windows are those of the train units that lie wholly before the onset
+   (healthy) or wholly after it (the fault class).
+3. Unit decisions: a unit is *detected* at the end of the third consecutive window whose
+   detector's fault probability exceeds ``tau``; ``tau`` is the smallest value that keeps
    the validation split's healthy units free of alarms (and at least 0.5).  The class is the
-   argmax of the summed fault-class probabilities of the windows from the detection on; an
+   argmax of the diagnoser's summed fault-class probabilities of the windows from the detection on; an
    undetected unit is ``healthy``.
 4. Severity: one gradient-boosting regressor per fault class on the post-onset windows of the
    train units (target: the true severity at the window end); a unit's severity is the mean
@@ -33,8 +34,9 @@ from ironbird.phm.features import FEATURES, unit_features
 from ironbird.phm.make import load_manifest
 from ironbird.phm.score import CLASSES, load_units, score
 
-WINDOW_S = 0.25
+WINDOW_S = 0.5
 HOP_S = 0.125
+CONSECUTIVE = 2  # windows over the threshold that make a detection
 
 
 def _need_sklearn():
@@ -100,17 +102,26 @@ def training_set(bench: Path, units: list[dict], feats: dict):
     return np.vstack(X), np.array(y), np.concatenate(sev)
 
 
-def decide(proba: np.ndarray, classes: list[str], ends: np.ndarray, tau: float, consecutive: int = 2):
-    """(detected, detection time, class) of one unit from its window probabilities."""
+def decide(
+    p_fault: np.ndarray,
+    proba: np.ndarray,
+    classes: list[str],
+    ends: np.ndarray,
+    tau: float,
+    consecutive: int = CONSECUTIVE,
+):
+    """(detected, detection time, class, first window of the detection) of one unit: the
+    detector's fault probability ``p_fault`` over ``tau`` in ``consecutive`` windows in a row;
+    the class is the argmax of the diagnoser's summed fault-class probabilities from there on."""
     h = classes.index("healthy")
-    pf = 1.0 - proba[:, h]
     run = 0
-    for k in range(len(pf)):
-        run = run + 1 if pf[k] > tau else 0
+    for k in range(len(p_fault)):
+        run = run + 1 if p_fault[k] > tau else 0
         if run >= consecutive:
-            tot = proba[k - consecutive + 1 :].sum(axis=0)
+            k0 = k - consecutive + 1
+            tot = proba[k0:].sum(axis=0)
             tot[h] = -1.0
-            return True, float(ends[k]), classes[int(np.argmax(tot))], k - consecutive + 1
+            return True, float(ends[k]), classes[int(np.argmax(tot))], k0
     return False, None, "healthy", None
 
 
@@ -235,15 +246,22 @@ def run_baseline(
     )
     clf.fit(X, y)
     classes = list(clf.classes_)
+    det = RandomForestClassifier(
+        n_estimators=300, min_samples_leaf=2, class_weight="balanced", random_state=seed, n_jobs=2
+    )
+    det.fit(X, y != "healthy")
     # the detection threshold from the validation split's healthy units
     tau = 0.5
     for u in val:
         if u["fault"] != "healthy":
             continue
-        p = clf.predict_proba(feats[u["unit"]][2])
-        pf = 1.0 - p[:, classes.index("healthy")]
-        # the largest fault probability held over 2 consecutive windows
-        m = float(np.max(np.minimum(pf[:-1], pf[1:]))) if len(pf) > 1 else float(pf.max())
+        pf = det.predict_proba(feats[u["unit"]][2])[:, 1]
+        # the largest fault probability held over CONSECUTIVE windows
+        n = CONSECUTIVE
+        if len(pf) >= n:
+            m = float(np.max(np.min(np.lib.stride_tricks.sliding_window_view(pf, n), axis=1)))
+        else:
+            m = float(pf.max())
         tau = max(tau, m + 1e-6)
     regs = {}
     for c in CLASSES[1:]:
@@ -261,7 +279,7 @@ def run_baseline(
     for u in test:
         _starts, ends, F = feats[u["unit"]]
         p = clf.predict_proba(F)
-        detected, td, c, k0 = decide(p, classes, ends, tau)
+        detected, td, c, k0 = decide(det.predict_proba(F)[:, 1], p, classes, ends, tau)
         entry = {"detected": detected, "detection_time_s": td, "fault": c}
         if c in regs:
             s_hat = regs[c].predict(F)
