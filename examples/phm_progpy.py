@@ -23,6 +23,8 @@ from ironbird.phm.progpy_model import FEATURE_OF, STATE_OF, EMAWear, calibrate, 
 from ironbird.phm.score import load_units, prognosis_metrics
 
 ROOT = Path(__file__).resolve().parent
+#: the growing faults the measured features observe (REBCKL is not: docs/phm.md, "Unobservable")
+TRACKED = ("MTBCKL", "EMTTS", "EMDMD")
 
 
 def main():
@@ -45,7 +47,7 @@ def main():
     # calibration on the train split: each health feature against its true wear state
     samples = {f: ([], []) for f in FEATURE_OF.values()}
     for u in units:
-        if u["split"] != "train" or u["fault"] not in ("healthy", *STATE_OF):
+        if u["split"] != "train" or u["fault"] not in ("healthy", *TRACKED):
             continue
         ends, feats, _ = windows_of(u)
         sev = np.interp(ends, *read("labels", u)[["t_s", "severity"]].to_numpy().T)

@@ -154,28 +154,32 @@ PHYSICS = {
         "loop holds the rod on the command whatever the surface does; under a one-sided hinge "
         "moment the gap stays closed on one face, so the force path -- and the motor current -- "
         "is that of a healthy actuator",
-        "a surface-angle sensor (an RVDT on the hinge): the surface angle minus the LVDT-derived "
-        "angle opens a dead zone of the gap's width at every load reversal",
+        "a surface-angle sensor (an RVDT on the hinge) with the load direction (a rod-end load "
+        "cell, or the loading actuator's command on a rig): the surface angle against the rod "
+        "position jumps by the gap's angular width when the rod force changes sign",
     ),
 }
 
 
-def _hysteresis(x: np.ndarray, y: np.ndarray, v: np.ndarray) -> float:
-    """Median of y - fit(x) while moving out minus while moving in (a dead zone's width in y)."""
+def _load_split_dead_zone(x: np.ndarray, ang: np.ndarray, force: np.ndarray) -> float | None:
+    """Median of ``ang - fit(x)`` under a positive rod force minus under a negative one: the
+    rod-end gap as seen by a surface-angle sensor that knows the load direction (None when the
+    load never changes sign: the gap then stays closed on one face)."""
     a = np.column_stack([x, np.ones_like(x)])
-    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
-    r = y - a @ coef
-    up, dn = v > 0, v < 0
-    if up.sum() < 5 or dn.sum() < 5:
-        return 0.0
-    return float(np.median(r[dn]) - np.median(r[up]))
+    coef, *_ = np.linalg.lstsq(a, ang, rcond=None)
+    r = ang - a @ coef
+    pos, neg = force > 0, force < 0
+    if pos.sum() < 20 or neg.sum() < 20:
+        return None
+    return float(np.median(r[pos]) - np.median(r[neg]))
 
 
 def observability(bench: Path, units, feats, X, y, res, thr) -> dict:
     """For each class the baseline misses (test recall < 0.5): the largest standardised mean
     difference of any measured feature between its post-onset training windows and the healthy
-    ones, and the check with the sensor that would reveal it (the truth channel standing in
-    for it): the dead zone of the surface angle against the LVDT, healthy vs faulty test units."""
+    ones; for REBCKL also what the measured LVDT sees of the gap (LVDT minus the true rod
+    position) and the check with the sensor that would reveal it, the truth channels standing in
+    for it: the surface angle against the rod position, split by the sign of the rod force."""
     out = {}
     rec = res["diagnosis"]["above_incipient"]["per_class_recall"]
     h = X[y == "healthy"]
@@ -194,24 +198,35 @@ def observability(bench: Path, units, feats, X, y, res, thr) -> dict:
         if c in PHYSICS:
             entry["physics"], entry["revealing_sensor"] = PHYSICS[c]
         if c == "REBCKL":
-            vals = {"healthy": [], c: []}
+            per: dict = {}
+            lvdt_err = []
             for u in units:
-                if u["split"] != "test" or u["fault"] not in vals:
+                if u["split"] != "test" or u["fault"] not in ("healthy", c):
                     continue
                 lab = _read(bench / "labels" / u["split"] / f"unit-{u['unit']}.parquet")
                 inp = _read(bench / "inputs" / u["split"] / f"unit-{u['unit']}.parquet")
                 t = lab["t_s"].to_numpy()
-                sel = t >= (u["onset_s"] or 0.0) + 0.5 if u["fault"] != "healthy" else t >= 0.5
-                x = inp["lvdt_rod_position_m"].to_numpy()[sel]
-                v = np.gradient(x)
-                vals[u["fault"]].append(_hysteresis(x, lab["surface_angle_rad"].to_numpy()[sel], v))
-            hv, fv = np.abs(vals["healthy"]), np.abs(vals[c])
+                sel = t >= (u["onset_s"] or 0.0) + 0.3
+                x = lab["rod_position_m"].to_numpy()[sel]
+                if u["fault"] == c:
+                    lvdt_err.append(float(np.max(np.abs(inp["lvdt_rod_position_m"].to_numpy()[sel] - x))))
+                force = lab["rod_force_n"].to_numpy()[sel]
+                dz = _load_split_dead_zone(x, lab["surface_angle_rad"].to_numpy()[sel], force)
+                g = per.setdefault(u["scenario"], {"healthy": [], c: [], "one_sided_load_units": 0})
+                if dz is None:
+                    g["one_sided_load_units"] += 1
+                else:
+                    g[u["fault"]].append(dz)
+            entry["lvdt_minus_true_rod_position_max_m"] = float(max(lvdt_err)) if lvdt_err else None
             entry["surface_sensor_dead_zone_rad"] = {
-                "healthy_max": float(hv.max()) if hv.size else None,
-                "fault_min": float(fv.min()) if fv.size else None,
-                "fault_median": float(np.median(fv)) if fv.size else None,
-                "fault_units_above_healthy_max": int(np.sum(fv > hv.max())) if hv.size else None,
-                "fault_units": int(fv.size),
+                sc: {
+                    "healthy_range": [float(min(g["healthy"])), float(max(g["healthy"]))]
+                    if g["healthy"]
+                    else None,
+                    "fault_range": [float(min(g[c])), float(max(g[c]))] if g[c] else None,
+                    "units_with_a_one_sided_load": g["one_sided_load_units"],
+                }
+                for sc, g in sorted(per.items())
             }
         entry["verdict"] = (
             f"unobservable from the measured channels (no feature differs from healthy by more than "
@@ -313,7 +328,21 @@ def run_baseline(
         "feature_wall_s": round(t_feat, 2),
         "wall_s": round(time.perf_counter() - t0, 2),
     }
-    res["observability"] = observability(bench, units, feats, X, y, res, thr)
+    res["observability"] = obs = observability(bench, units, feats, X, y, res, thr)
+    # the diagnosis without the classes shown unobservable (their units removed)
+    hidden = [c for c, o in obs.items() if o["verdict"].startswith("unobservable")]
+    if hidden:
+        from ironbird.phm.score import confusion, macro_f1
+
+        sel = [u for u in test if not u.get("incipient") and u["fault"] not in hidden]
+        m = confusion([u["fault"] for u in sel], [preds[u["unit"]]["fault"] for u in sel])
+        res["diagnosis"]["above_incipient_observable"] = {
+            "without": hidden,
+            "units": len(sel),
+            "accuracy": float(np.trace(m) / max(1, m.sum())),
+            "macro_f1": macro_f1(m),
+            "confusion": m.tolist(),
+        }
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
