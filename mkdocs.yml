@@ -26,6 +26,7 @@ nav:
       - The iron-bird link: link.md
       - FMI export: fmu.md
       - Data campaigns: campaign.md
+      - Health-monitoring benchmark: phm.md
       - Lanes (SoA step): step-lanes.md
   - Tutorials:
       - tutorials/index.md

@@ -221,3 +221,44 @@ def test_bad_benchmark_specs_name_the_key(tmp_path):
         p.write_text(text.replace(old, new, 1))
         with pytest.raises(InputError, match=msg):
             load_benchmark_spec(p, tmp_path / "out")
+
+
+def test_the_score_command_refuses_another_version_clearly(bench, tmp_path, capsys):
+    from ironbird.cli import main
+
+    p = tmp_path / "pred.json"
+    p.write_text(json.dumps(_perfect(bench, version="0")))
+    assert main(["phm", "score", str(p), "--benchmark", str(bench)]) == 2
+    err = capsys.readouterr().err
+    assert "predictions are for another benchmark; got 'tiny version 0'; allowed: tiny version 1" in err
+    p.write_text(json.dumps(_perfect(bench)))
+    assert main(["phm", "score", str(p), "--benchmark", str(bench)]) == 0
+    assert "macro-F1 1.000" in capsys.readouterr().out
+    assert main(["phm", "verify", "--benchmark", str(bench)]) == 0
+
+
+def test_the_progpy_model_grows_by_ironbirds_laws():
+    pytest.importorskip("progpy")
+    from ironbird.core.physics.faults import tts_growth_rate
+    from ironbird.phm.progpy_model import EMAWear
+
+    m = EMAWear(T_ref_k=298.15, Ea_ev=0.9)
+    x = m.StateContainer(
+        {
+            "backlash_m": 1e-4,
+            "backlash_rate_m_s": 2e-5,
+            "shorted_fraction": 0.05,
+            "tts_k_ref_per_s": 0.03,
+            "magnet": 0.1,
+            "magnet_rate_per_s": 0.05,
+        }
+    )
+    for tw in (280.0, 298.15, 330.0):
+        d = m.dx(x, m.InputContainer({"winding_temperature_k": tw}))
+        assert d["shorted_fraction"] == pytest.approx(tts_growth_rate(tw, 0.03, 0.9, 298.15), rel=1e-12)
+        assert d["backlash_m"] == 2e-5 and d["magnet"] == 0.05 and d["backlash_rate_m_s"] == 0.0
+    full = m.StateContainer({**dict(x), "shorted_fraction": 0.3, "backlash_m": 0.002})
+    d = m.dx(full, m.InputContainer({"winding_temperature_k": 300.0}))
+    assert d["shorted_fraction"] == 0.0 and d["backlash_m"] == 0.0  # W_max, b_max: growth stops
+    assert m.threshold_met(m.StateContainer({**dict(x), "backlash_m": 3e-4}))["backlash_eol"]
+    assert m.event_state(x)["backlash_eol"] == pytest.approx(0.5)

@@ -105,10 +105,7 @@ def cmd_verify(args) -> int:
     if bad:
         print(f"{len(bad)} of {len(m['files'])} files differ from the manifest: {', '.join(bad[:10])}")
         return 1
-    print(
-        f"benchmark {m['name']} v{m['version']} ({m['benchmark_digest'][:16]}): "
-        f"all {len(m['files'])} files match"
-    )
+    print(f"benchmark {m['name']} v{m['version']}: all {len(m['files'])} files match the manifest")
     return 0
 
 
