@@ -71,11 +71,7 @@ def main():
     # track and predict every test unit of a growing fault (from its onset: diagnosis is given)
     preds, test = {}, []
     for u in units:
-        if (
-            u["split"] != "test"
-            or u["fault"] not in STATE_OF
-            or u.get("prognosis", {}).get("t_eol_s") is None
-        ):
+        if u["split"] != "test" or u["fault"] not in TRACKED or u.get("prognosis", {}).get("t_eol_s") is None:
             continue
         state = STATE_OF[u["fault"]]
         ends, feats, temp = windows_of(u)

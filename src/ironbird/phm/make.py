@@ -61,7 +61,7 @@ def assign_splits(units, shares: dict, seed: int) -> dict[str, str]:
         counts = [int(math.floor(x)) for x in raw]
         for k in sorted(range(3), key=lambda k: (raw[k] - counts[k], -k), reverse=True)[: n - sum(counts)]:
             counts[k] += 1
-        # the test split first: a stratum of one unit goes to test, of two to train and test
+        # (a stratum too small for every split fills the largest shares first)
         order = [2, 0, 1]
         j = 0
         for k in order:
