@@ -31,6 +31,8 @@ from ironbird.phm.channels import CHANNELS, TRUTHS, channel_seed, measure
 from ironbird.phm.spec import GROWING, SPLITS, BenchmarkSpec, load_benchmark_spec
 
 MANIFEST_FORMAT = "ironbird-phm-manifest/1"
+#: files of a benchmark folder that the manifest does not hash (itself; the machine's timings)
+UNHASHED = ("manifest.json", "generation.json")
 K_BOLTZMANN_EV = 8.617333262e-5  # eV/K, as core.physics.faults
 
 
@@ -341,7 +343,7 @@ def make_benchmark(
     files = {}
     for p in sorted(out.rglob("*")):
         rel = p.relative_to(out)
-        if p.is_file() and p.name != "manifest.json" and not rel.parts[0].startswith("campaign"):
+        if p.is_file() and p.name not in UNHASHED and not rel.parts[0].startswith("campaign"):
             files[str(rel)] = sha256_file(p)
     wall = time.perf_counter() - t0
     manifest = {
