@@ -28,6 +28,7 @@ nav:
       - The operator console: console.md
       - FMI export: fmu.md
       - Data campaigns: campaign.md
+      - Health-monitoring benchmark: phm.md
       - Lanes (SoA step): step-lanes.md
   - Tutorials:
       - tutorials/index.md

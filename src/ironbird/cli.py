@@ -490,9 +490,10 @@ def _extensions():
     from ironbird.console.cli import register as console
     from ironbird.fmu.cli import register as fmu
     from ironbird.link.cli import register as link
+    from ironbird.phm.cli import register as phm
     from ironbird.rt.cli import register as rt
 
-    return (rt, validation, frequency_response, fmu, link, campaign, bench_batch, console)
+    return (rt, validation, frequency_response, fmu, link, campaign, phm, bench_batch, console)
 
 
 class _StderrHandler(logging.StreamHandler):
