@@ -92,6 +92,7 @@ PAPER_STATES.update({f"V{i}": 23 for i in range(15, 23)})
 GOALS = {
     "full_tet_mean_us": 0.15,
     "capacity_actuators_per_core": 200,
+    "capacity_lanes_actuators_per_core": 1000,
     "interpreted_ratio": 300.0,
     "warm_start_s": 3.0,
 }
@@ -362,10 +363,31 @@ def ablation_integration(model, trace, repeats, cal) -> dict:
 
 
 # ---- capacity -----------------------------------------------------------------------------------------
-def capacity(params, sc, cal, progress=None, frames: int = 500) -> dict:
+def lane_blocks(b):
+    """The lane blocks of the rt executive (``core.drivers.rig``) for a ModelBatch of one level:
+    (A0, NL, BB, UB, CB), loaded from the batch's rows."""
+    from ironbird.core import soa as SOA
+    from ironbird.core.drivers import rig as DR
+
+    n = len(b)
+    a0 = np.arange(0, n, SOA.W, dtype=np.int64)
+    nl = np.minimum(SOA.W, n - a0).astype(np.int64)
+    bb = np.zeros((a0.size, SOA.N_ROWS * SOA.W))
+    ub = np.zeros((a0.size, L.N_INPUTS * SOA.W))
+    cb = np.zeros((a0.size, SOA.N_SCALAR_COEFFS * SOA.W))
+    DR.lanes_pack(b.X, b.KS, b.Y, b.U, b.C, a0, nl, bb, ub, cb)
+    return a0, nl, bb, ub, cb
+
+
+def capacity(params, sc, cal, progress=None, frames: int = 500, kernel: str = "rows") -> dict:
     """Largest N with the median compiled frame work of N full-level actuators (24 steps each)
     within 50 % of the frame; the p99 and the share of frames over budget are reported beside it
-    (on a shared or virtualised machine the tail is the platform's, see ``platform``)."""
+    (on a shared or virtualised machine the tail is the platform's, see ``platform``).
+    ``kernel``: "rows" (one actuator after the other, ``core.step.step`` and the per-step guard)
+    or "lanes" (the rt executive's lane kernel, ``core.soa`` in blocks of ``core.soa.W``); both
+    hold each actuator's input row of ``tet_sequence`` (phase-shifted per actuator) for the frame,
+    as the rig does, and write the states and outputs back to the rows every frame (lanes)."""
+    from ironbird.core.drivers import rig as DR
     from ironbird.rt.batch import ModelBatch
 
     rod0 = float(sc.initial.get("rod_position_m", 0.0))
@@ -378,7 +400,13 @@ def capacity(params, sc, cal, progress=None, frames: int = 500) -> dict:
         b = ModelBatch.replicate(proto, n)
         offsets = (np.arange(n, dtype=np.int64) * trace.shape[0]) // max(n, 1)
         cyc = np.empty(nframes, dtype=np.int64)
-        T.timed_batch_frames(b.X, b.KS, trace, offsets, b.C, b.FL, b.Y, FRAME_STEPS, cyc)
+        if kernel == "lanes":
+            a0, nl, bb, ub, cb = lane_blocks(b)
+            DR.capacity_lanes_frames(
+                b.X, b.KS, b.U, b.C, b.FL, b.Y, a0, nl, bb, ub, cb, trace, offsets, FRAME_STEPS, cyc
+            )
+        else:
+            DR.capacity_rows_frames(b.X, b.KS, b.U, b.C, b.FL, b.Y, trace, offsets, FRAME_STEPS, cyc)
         time.sleep(0.05)  # stay below the SCHED_FIFO throttling budget
         return cyc.astype(np.float64) * cal.ns_per_tick
 
@@ -405,7 +433,7 @@ def capacity(params, sc, cal, progress=None, frames: int = 500) -> dict:
         )
         _say(
             progress,
-            f"capacity: {n} actuators -> frame work median {med / 1e3:.1f} us, "
+            f"capacity ({kernel}): {n} actuators -> frame work median {med / 1e3:.1f} us, "
             f"p99 {p99 / 1e3:.1f} us, {history[-1]['frames_over_budget']} of {frames} "
             f"frames over the {budget / 1e3:.0f} us budget",
         )
@@ -432,10 +460,11 @@ def capacity(params, sc, cal, progress=None, frames: int = 500) -> dict:
         "frame_us": frame_ns * 1e-3,
         "budget_us": budget * 1e-3,
         "frames": frames,
+        "kernel": kernel,
         "criterion": "median of the compiled frame work (24 steps x N full-level actuators, "
         "each with its own coefficient row, tet_sequence inputs phase-shifted per "
-        "actuator, frames back to back; best of two measurements) <= 50 % of "
-        "the 2 ms frame",
+        "actuator and held for the frame, frames back to back; best of two measurements) "
+        "<= 50 % of the 2 ms frame",
         "history": history,
     }
 
@@ -619,6 +648,7 @@ def run_bench(
                     f" variant {a['variant_us'] * 1e3:.2f} ns",
                 )
         cap = capacity(params, sc, cal, progress) if capacity_check else None
+        cap_lanes = capacity(params, sc, cal, progress, kernel="lanes") if capacity_check else None
         platform = probe_interruptions(0.5)
         scheduler = rtrep.summary()
     rep = {
@@ -638,6 +668,8 @@ def run_bench(
     }
     rep["capacity"] = cap
     rep["capacity_actuators_per_core"] = cap["actuators_per_core"] if cap else None
+    rep["capacity_lanes"] = cap_lanes
+    rep["capacity_lanes_actuators_per_core"] = cap_lanes["actuators_per_core"] if cap_lanes else None
     if subprocesses:
         _say(progress, "interpreted run (NUMBA_DISABLE_JIT=1, subprocess) ...")
         rep["interpreted"] = interpreted_vs_compiled(params, sc)
@@ -682,6 +714,15 @@ def evaluate_goals(rep: dict) -> list[dict]:
                 "goal": ">= 200 full-level actuators per core at 12 kHz (median frame work < 50 % of 2 ms)",
                 "value": rep["capacity_actuators_per_core"],
                 "met": rep["capacity_actuators_per_core"] >= GOALS["capacity_actuators_per_core"],
+            }
+        )
+    if rep.get("capacity_lanes_actuators_per_core") is not None:
+        out.append(
+            {
+                "goal": ">= 1000 full-level actuators per core at 12 kHz through the lane kernel "
+                "(median frame work < 50 % of 2 ms)",
+                "value": rep["capacity_lanes_actuators_per_core"],
+                "met": rep["capacity_lanes_actuators_per_core"] >= GOALS["capacity_lanes_actuators_per_core"],
             }
         )
     if rep.get("interpreted_ratio") is not None:
@@ -751,12 +792,14 @@ def format_bench(rep: dict) -> str:
                 f"{a['variant_us'] * 1e3:8.2f} ns  variant/baseline {ratio:5.2f}  "
                 f"[{a['scope']}]"
             )
-    cap = rep.get("capacity")
-    if cap:
+    for key, label in (("capacity", "one by one"), ("capacity_lanes", "lane kernel")):
+        cap = rep.get(key)
+        if not cap:
+            continue
         best = next((h for h in cap["history"] if h["actuators"] == cap["actuators_per_core"]), None)
         tried = ", ".join(f"{h['actuators']}: {h['frame_work_median_us']:.0f} us" for h in cap["history"])
         lines.append(
-            f"capacity: {cap['actuators_per_core']} full-level actuators per core"
+            f"capacity ({label}): {cap['actuators_per_core']} full-level actuators per core"
             + (
                 f" ({cap['per_actuator_frame_us']:.2f} us per actuator-frame, "
                 f"{cap['per_actuator_step_us'] * 1e3:.1f} ns per step in the batch; "

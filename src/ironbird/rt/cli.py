@@ -43,7 +43,7 @@ def cmd_rt(args) -> int:
 
     rig_name = args.rig or ("single" if args.pacing == "step" else "half_wing")
     rig = load_rig(rig_name)
-    runtime = rig.build()
+    runtime = rig.build(kernel=args.kernel)
     policy = OverrunPolicy(args.policy, args.stop_after)
     status = None if (args.quiet or getattr(args, "log_quiet", 0)) else sys.stderr
     ex = Executive(
@@ -118,6 +118,13 @@ def register(subparsers) -> None:
         default="frame",
         help="frame: 24 steps per 2 ms frame (default); step: every 83.3 us step on "
         "its own deadline (one model)",
+    )
+    s.add_argument(
+        "--kernel",
+        choices=("lanes", "rows"),
+        default="lanes",
+        help="lanes: the EMAs of one level through the lane kernel (core.soa, default); rows: one "
+        "actuator after the other (same bits)",
     )
     s.add_argument(
         "--policy",

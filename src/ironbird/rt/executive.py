@@ -348,33 +348,7 @@ class Executive:
         return rep
 
     def _warm(self, H, A) -> None:
-        rt = self.runtime
-        b, s = rt.batch, rt.servos
-        F.rig_frame(
-            b.X[:0],
-            b.KS[:0],
-            b.U[:0],
-            b.C[:0],
-            b.FL[:0],
-            b.Y[:0],
-            s.S[:0],
-            s.KS[:0],
-            s.P[:0],
-            s.U[:0],
-            s.Y[:0],
-            rt.man[:0],
-            rt.sman[:0],
-            0.0,
-            rt.ramp_s,
-            rt.col_pos,
-            rt.col_hinge,
-            rt.drive,
-            self.steps,
-            rt.cyc,
-            rt.step_hist.bins,
-            rt.step_hist.acc,
-            rt.ns_per_tick,
-        )
+        self.runtime.warm()
         k0 = np.zeros(1, dtype=np.int64)
         r0 = np.zeros((1, F.N_REC))
         h0, a0, _ = Histogram.stacked(F.N_REC)

@@ -14,7 +14,8 @@ little (mostly opposing, aiding near the reversals).  Inputs are set once per fr
 
 import math
 
-from ironbird.core.drivers.timed import hist_add, hist_add_cycles, timed_batch_step_n
+from ironbird.core.drivers.rig import lanes_frame, rows_frame
+from ironbird.core.drivers.timed import hist_add, hist_add_cycles
 from ironbird.core.jit import kernel
 from ironbird.core.physics.servo import SU_CMD, SU_LOAD, servo_batch_step_n
 
@@ -51,6 +52,15 @@ def manoeuvre(U, man, SU, sman, t, ramp, col_pos, col_hinge):
 
 
 @kernel
+def hist_add_block_cycles(h, acc, cyc, NL, n, ns_per_tick):
+    """Per-EMA step TETs of the lane kernel: block b's step k took ``cyc[b, k]`` ticks for its
+    ``NL[b]`` lanes; each block step adds its time per lane, ``cyc[b, k] / NL[b]``."""
+    for b in range(NL.shape[0]):
+        for k in range(n):
+            hist_add(h, acc, cyc[b, k] * ns_per_tick / NL[b])
+
+
+@kernel
 def rig_frame(
     X,
     KS,
@@ -75,14 +85,36 @@ def rig_frame(
     h_step,
     a_step,
     ns_per_tick,
+    lanes,
+    A0,
+    NL,
+    BB,
+    UB,
+    CB,
+    net,
+    NP,
+    NS,
+    NY,
+    RF,
+    KV,
+    VT,
+    IA,
+    PA,
 ):
-    """One frame: inputs (when ``drive``), n timed steps of every EMA, n steps of every servo,
-    step TETs into the histogram.  Returns the ticks of the EMA stepping."""
+    """One frame: inputs (when ``drive``), n steps of every EMA (``core.drivers.rig``: through the
+    lane kernel when ``lanes``, else one by one; with the DC network when ``net``), n steps of
+    every servo, step TETs into the histogram.  Returns the ticks of the EMA stepping."""
     if drive:
         manoeuvre(U, man, SU, sman, t, ramp, col_pos, col_hinge)
-    ticks = timed_batch_step_n(X, KS, U, C, FL, Y, n, cyc)
+    if lanes:
+        ticks = lanes_frame(
+            X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, PA
+        )
+        hist_add_block_cycles(h_step, a_step, cyc, NL, n, ns_per_tick)
+    else:
+        ticks = rows_frame(X, KS, U, C, FL, Y, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, PA)
+        hist_add_cycles(h_step, a_step, cyc, X.shape[0], n, ns_per_tick)
     servo_batch_step_n(SS, SK, SP, SU, SY, n)
-    hist_add_cycles(h_step, a_step, cyc, X.shape[0], n, ns_per_tick)
     return ticks
 
 

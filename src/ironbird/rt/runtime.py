@@ -4,6 +4,16 @@
 (:class:`ServoBank`), the manoeuvre coefficients, the per-step cycle buffer and the step-TET
 histogram.  ``frame(t_s, n)`` runs one frame of n steps for everything; the executive calls it
 on its time grid.
+
+Kernels (``kernel=``): ``"lanes"`` (default) steps the EMAs through the lane kernel
+(``core.soa``, blocks of up to ``core.soa.W`` actuators of one level, ``core.drivers.rig``),
+``"rows"`` one actuator after the other (``core.step.step``); both give the same bits.  The rows
+of ``batch`` (``X, KS, U, C, FL, Y``) stay the interface either way: inputs are read from ``U`` at
+the start of every frame, states, counters and outputs written back at its end.
+
+DC network (``network=``, a :class:`ironbird.rt.rig.DCNetworkSpec` or None): the rig's HVDC
+network of ``core.physics.dc_network`` stepped with every EMA step; ``net_y`` holds its outputs
+(bus voltage, source current, chopper power, ...), ``net_s`` its state and energies.
 """
 
 from __future__ import annotations
@@ -14,6 +24,9 @@ import math
 import numpy as np
 
 from ironbird.core import layout as L
+from ironbird.core import soa as SOA
+from ironbird.core.drivers import rig as DR
+from ironbird.core.physics import dc_network as DC
 from ironbird.errors import InputError, InputErrors
 from ironbird.rt import frame as F
 from ironbird.rt.batch import ModelBatch, ServoBank, servo_params_row
@@ -33,7 +46,22 @@ class RigRuntime:
         ramp_s: float = 1.0,
         name: str = "rig",
         source: str = "<memory>",
+        kernel: str = "lanes",
+        network=None,
+        supply_rows: np.ndarray | None = None,
+        feeder_ohm: np.ndarray | None = None,
     ):
+        if kernel not in KERNELS:
+            from ironbird.errors import close_match
+
+            raise InputError(
+                "--kernel",
+                "kernel",
+                "unknown kernel",
+                value=kernel,
+                allowed=", ".join(KERNELS),
+                suggestion=close_match(kernel, KERNELS),
+            )
         self.batch = batch
         self.servos = servos
         self.man = np.ascontiguousarray(man, dtype=np.float64).reshape(len(batch), F.N_MAN)
@@ -47,15 +75,82 @@ class RigRuntime:
         self.drive = True  # False: inputs come from elsewhere (U, servos.U)
         self.col_pos = L.INPUT_NAMES.index("position_cmd_m")
         self.col_hinge = L.INPUT_NAMES.index("hinge_moment_nm")
-        self.cyc = np.zeros((max(len(batch), 1), self.steps_per_frame), dtype=np.int64)
+        self.kernel = kernel
+        self.lanes = kernel == "lanes"
+        self._setup_network(network, supply_rows, feeder_ohm)
+        self._setup_lanes()
+        rows = self.A0.shape[0] if self.lanes else len(batch)
+        self.cyc = np.zeros((max(rows, 1), self.steps_per_frame), dtype=np.int64)
         self.step_hist = Histogram()
         cal = calibrate()
         self.calibration = cal
         self.ns_per_tick = cal.ns_per_tick if cal.ok else 0.0
 
     # ---- construction ---------------------------------------------------------------------------
+    def _setup_network(self, network, supply_rows, feeder_ohm) -> None:
+        n = len(self.batch)
+        self.network = network
+        self.net = 0 if network is None else 1
+        self.net_p = np.zeros(DC.N_NP)
+        self.net_s = np.zeros(DC.N_NS)
+        self.net_y = np.zeros(DC.N_NY)
+        self.net_rf = np.zeros(n)
+        self.net_kv = np.zeros((n, DC.N_KV))
+        self.net_vt = np.zeros(n)
+        self.net_ia = np.zeros(n)
+        self.net_pa = np.zeros(n)
+        if network is None:
+            return
+        self.net_p[:] = network.parameter_row(self.dt)
+        if supply_rows is not None:
+            self.net_kv[:] = supply_rows
+        if feeder_ohm is not None:
+            self.net_rf[:] = feeder_ohm
+        self.reset_network()
+
+    def reset_network(self) -> None:
+        """The network at its no-load steady state (bus and terminals at the source EMF, energies
+        0) and every EMA's supply coefficients at that voltage."""
+        if not self.net:
+            return
+        DC.network_reset(self.net_p, self.net_s, self.net_y, self.net_rf, self.net_vt, self.net_ia)
+        DR.set_supply_rows(self.batch.C, self.net_vt, self.net_kv)
+        if getattr(self, "BB", None) is not None:
+            self.load_lanes()
+
+    def _setup_lanes(self) -> None:
+        """Blocks of the lane kernel: runs of consecutive rows with the same level flags, cut into
+        blocks of at most ``core.soa.W`` lanes."""
+        b = self.batch
+        a0s, nls = [], []
+        a, n = 0, len(b)
+        while a < n:
+            e = a + 1
+            while e < n and e - a < SOA.W and np.array_equal(b.FL[e], b.FL[a]):
+                e += 1
+            a0s.append(a)
+            nls.append(e - a)
+            a = e
+        self.A0 = np.array(a0s, dtype=np.int64)
+        self.NL = np.array(nls, dtype=np.int64)
+        nb = len(a0s) if self.lanes else 0
+        self.BB = np.zeros((nb, SOA.N_ROWS * SOA.W))
+        self.UB = np.zeros((nb, L.N_INPUTS * SOA.W))
+        self.CB = np.zeros((nb, SOA.N_SCALAR_COEFFS * SOA.W))
+        if not self.lanes:
+            self.A0 = self.A0[:0]
+            self.NL = self.NL[:0]
+        self.load_lanes()
+
+    def load_lanes(self) -> None:
+        """Reload the lane blocks from the rows (after ``batch.X``, ``KS``, ``Y`` or ``C`` were
+        changed from outside the frame calls)."""
+        if self.lanes:
+            b = self.batch
+            DR.lanes_pack(b.X, b.KS, b.Y, b.U, b.C, self.A0, self.NL, self.BB, self.UB, self.CB)
+
     @classmethod
-    def from_rig(cls, rig) -> RigRuntime:
+    def from_rig(cls, rig, kernel: str = "lanes") -> RigRuntime:
         from ironbird.sim.model import Model
 
         units = len(rig.actuators) + len(rig.servos)
@@ -108,6 +203,19 @@ class RigRuntime:
             sman.append((s.position_m, s.command_amplitude_m, s.load_amplitude_n, w, phase))
         batch = ModelBatch.from_models(models, names) if models else _empty_batch()
         servos = ServoBank(rows, x0s, [s.name for s in rig.servos])
+        net = getattr(rig, "dc_network", None)
+        supply = feeders = None
+        if net is not None:
+            supply = np.array([supply_row(rig.param_sets[a.name]) for a in rig.actuators]).reshape(
+                -1, DC.N_KV
+            )
+            feeders = np.array(
+                [
+                    net.feeder_resistance_ohm if a.feeder_resistance_ohm is None else a.feeder_resistance_ohm
+                    for a in rig.actuators
+                ],
+                dtype=np.float64,
+            )
         return cls(
             batch,
             servos,
@@ -118,39 +226,66 @@ class RigRuntime:
             rig.ramp_s,
             rig.name,
             rig.source,
+            kernel=kernel,
+            network=net,
+            supply_rows=supply,
+            feeder_ohm=feeders,
         )
 
     # ---- the frame ---------------------------------------------------------------------------------
     def frame(self, t_s: float, n: int | None = None) -> int:
         """One frame of n steps (default steps_per_frame) at scenario time t_s; returns the
         cycle-counter ticks of the EMA stepping."""
+        return self._frame(t_s, self.steps_per_frame if n is None else n, len(self.batch), len(self.servos))
+
+    def _frame(self, t_s: float, n: int, rows: int, srows: int) -> int:
         b = self.batch
         s = self.servos
+        nb = self.A0.shape[0] if rows else 0
         return F.rig_frame(
-            b.X,
-            b.KS,
-            b.U,
-            b.C,
-            b.FL,
-            b.Y,
-            s.S,
-            s.KS,
-            s.P,
-            s.U,
-            s.Y,
-            self.man,
-            self.sman,
+            b.X[:rows],
+            b.KS[:rows],
+            b.U[:rows],
+            b.C[:rows],
+            b.FL[:rows],
+            b.Y[:rows],
+            s.S[:srows],
+            s.KS[:srows],
+            s.P[:srows],
+            s.U[:srows],
+            s.Y[:srows],
+            self.man[:rows],
+            self.sman[:srows],
             t_s,
             self.ramp_s,
             self.col_pos,
             self.col_hinge,
             self.drive,
-            self.steps_per_frame if n is None else n,
+            n,
             self.cyc,
             self.step_hist.bins,
             self.step_hist.acc,
             self.ns_per_tick,
+            1 if self.lanes else 0,
+            self.A0[:nb],
+            self.NL[:nb],
+            self.BB[:nb],
+            self.UB[:nb],
+            self.CB[:nb],
+            self.net if rows else 0,
+            self.net_p,
+            self.net_s,
+            self.net_y,
+            self.net_rf[:rows],
+            self.net_kv[:rows],
+            self.net_vt[:rows],
+            self.net_ia[:rows],
+            self.net_pa[:rows],
         )
+
+    def warm(self) -> None:
+        """Compile and touch the frame kernel without changing any model (a zero-row call)."""
+        self._frame(0.0, self.steps_per_frame, 0, 0)
 
     # ---- reporting -----------------------------------------------------------------------------------
     @property
@@ -197,6 +332,22 @@ class RigRuntime:
                 "power_w": float(self.servos.Y[j, SV.SY_POWER]),
             }
         return out
+
+
+KERNELS = ("lanes", "rows")
+
+
+def supply_row(ps) -> np.ndarray:
+    """``core.physics.dc_network`` supply constants (KV row) of a parameter set."""
+    g = ps.__getitem__
+    row = np.zeros(DC.N_KV)
+    row[DC.KV_MOD] = g("inverter.max_modulation")
+    row[DC.KV_TDEAD] = g("inverter.dead_time_s")
+    row[DC.KV_FPWM] = g("inverter.pwm_frequency_hz")
+    row[DC.KV_VF] = g("inverter.device_drop_v")
+    row[DC.KV_FWSHARE] = g("controller.field_weakening_voltage_share")
+    row[DC.KV_FW] = 1.0 if g("controller.field_weakening") else 0.0
+    return row
 
 
 def _empty_batch() -> ModelBatch:
