@@ -22,7 +22,7 @@ def test_generated_icd_covers_every_unit_of_the_half_wing(half_wing, tmp_path):
     assert len(icd.inputs) == n_ema * len(I.DEFAULT_EMA_INPUTS) + n_srv * len(I.DEFAULT_SERVO_INPUTS)
     assert len(icd.outputs) == (
         len(I.LINK_OUTPUTS)
-        + len(I.BUS_OUTPUTS)
+        + len(I.DEFAULT_BUS_OUTPUTS)  # no [dc_network]: no network outputs
         + n_ema * len(I.DEFAULT_EMA_OUTPUTS)
         + n_srv * len(I.DEFAULT_SERVO_OUTPUTS)
     )

@@ -82,8 +82,12 @@ KIND_EMA, KIND_SERVO, KIND_GLOBAL = 0, 1, 2
     G_FOREIGN,
     G_BUS_POWER,
     G_BUS_CURRENT,
-) = range(16)
-N_GLOBALS = 16
+    G_BUS_VOLTAGE,
+    G_SOURCE_CURRENT,
+    G_SOURCE_POWER,
+    G_CHOPPER_POWER,
+) = range(20)
+N_GLOBALS = 20
 
 # link state (link.state) and flag bits (link.flags and every unit's "flags")
 STATE_OK, STATE_SAFE, STATE_WAITING = 0, 1, 2
@@ -220,6 +224,43 @@ def _catalogs():
             "dc_current", "A", ("float",), KIND_GLOBAL, G_BUS_CURRENT, "total DC current of the EMAs"
         ),
     }
+    # the rig's DC network ([dc_network] of the rig file, core.physics.dc_network)
+    bus_out.update(
+        {
+            "bus_voltage": SignalDef(
+                "bus_voltage",
+                "V",
+                ("float",),
+                KIND_GLOBAL,
+                G_BUS_VOLTAGE,
+                "DC bus voltage (needs [dc_network])",
+            ),
+            "source_current": SignalDef(
+                "source_current",
+                "A",
+                ("float",),
+                KIND_GLOBAL,
+                G_SOURCE_CURRENT,
+                "current of the DC source (needs [dc_network])",
+            ),
+            "source_power": SignalDef(
+                "source_power",
+                "W",
+                ("float",),
+                KIND_GLOBAL,
+                G_SOURCE_POWER,
+                "power delivered at the DC source terminals (needs [dc_network])",
+            ),
+            "chopper_power": SignalDef(
+                "chopper_power",
+                "W",
+                ("float",),
+                KIND_GLOBAL,
+                G_CHOPPER_POWER,
+                "power dissipated by the brake chopper (needs [dc_network])",
+            ),
+        }
+    )
     return ema_in, ema_out, servo_in, servo_out, link_out, bus_out
 
 
@@ -238,7 +279,9 @@ DEFAULT_EMA_OUTPUTS = _generated(C.OUTPUTS) + ("flags",)
 DEFAULT_SERVO_INPUTS = ("position_cmd", "load")
 DEFAULT_SERVO_OUTPUTS = ("position", "velocity", "power", "load_applied", "flags")
 DEFAULT_LINK_OUTPUTS = tuple(LINK_OUTPUTS)
-DEFAULT_BUS_OUTPUTS = tuple(BUS_OUTPUTS)
+NETWORK_OUTPUTS = ("bus_voltage", "source_current", "source_power", "chopper_power")
+DEFAULT_BUS_OUTPUTS = tuple(k for k in BUS_OUTPUTS if k not in NETWORK_OUTPUTS)  # + NETWORK_OUTPUTS
+# for a rig with a DC network
 
 
 # ---- the document --------------------------------------------------------------------------------
@@ -312,6 +355,17 @@ class Icd:
         """Row/column arrays of the signals in a RigRuntime (its batch and servo names)."""
         ema = {n: i for i, n in enumerate(runtime.batch.names)}
         srv = {n: i for i, n in enumerate(runtime.servos.names)}
+
+        if not getattr(runtime, "net", 0):
+            for s in self.outputs:
+                if s.actuator == BUS and s.signal in NETWORK_OUTPUTS:
+                    raise InputError(
+                        self.source,
+                        f"output {s.name}",
+                        f"rig {runtime.name!r} has no DC network",
+                        value=s.signal,
+                        allowed="add a [dc_network] section to the rig file, or drop the signal",
+                    )
 
         def arrays(signals, direction):
             n = len(signals)
@@ -433,6 +487,8 @@ def generate_icd(rig, pattern: str = DEFAULT_PATTERN, link: LinkSettings | None 
         add(inputs, s.name, SERVO_INPUTS, DEFAULT_SERVO_INPUTS)
     add(outputs, LINK, LINK_OUTPUTS, DEFAULT_LINK_OUTPUTS)
     add(outputs, BUS, BUS_OUTPUTS, DEFAULT_BUS_OUTPUTS)
+    if getattr(rig, "dc_network", None) is not None:
+        add(outputs, BUS, BUS_OUTPUTS, NETWORK_OUTPUTS)
     for a in rig.actuators:
         add(outputs, a.name, EMA_OUTPUTS, DEFAULT_EMA_OUTPUTS)
     for s in rig.servos:

@@ -39,6 +39,7 @@ from ironbird.core import layout as L
 from ironbird.core.drivers import timed as T
 from ironbird.core.jit import kernel
 from ironbird.core.physics import servo as SV
+from ironbird.core.physics.dc_network import NY_IS, NY_PCH, NY_PS, NY_V
 from ironbird.errors import InputError
 from ironbird.link import codec as C
 from ironbird.link import formats as FM
@@ -577,6 +578,12 @@ class LinkServer:
         m = self.map
         rt = self.runtime
         txc = self.txc
+        if rt.net:  # the rig's DC network (core.physics.dc_network)
+            ny = rt.net_y
+            G[I.G_BUS_VOLTAGE] = ny[NY_V]
+            G[I.G_SOURCE_CURRENT] = ny[NY_IS]
+            G[I.G_SOURCE_POWER] = ny[NY_PS]
+            G[I.G_CHOPPER_POWER] = ny[NY_PCH]
         gather_outputs(txc.row(), m.out_kind, m.out_row, m.out_col, rt.batch.Y, rt.servos.Y, G)
         now = self.clock.wall_ns()
         dgram = txc.queue(self.out_seq, now // 1_000_000_000, now % 1_000_000_000)

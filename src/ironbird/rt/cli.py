@@ -65,6 +65,20 @@ def cmd_rt(args) -> int:
     return 0
 
 
+# ---- ironbird dc-reversal -----------------------------------------------------------------------------
+def cmd_dc_reversal(args) -> int:
+    from ironbird.results import json_text
+    from ironbird.rt.dcbus import format_reversal, plot_reversal, reversal, reversal_json
+
+    quiet = args.quiet or getattr(args, "log_quiet", 0)
+    r = reversal(args.rig, args.hold, args.end, kernel=args.kernel, progress=None if quiet else sys.stderr)
+    if args.plot:
+        plot_reversal(r, args.plot)
+        log.info("wrote %s", args.plot)
+    print(json_text(reversal_json(r)) if args.json else format_reversal(r))
+    return 0
+
+
 # ---- ironbird bench -----------------------------------------------------------------------------------
 def cmd_bench(args) -> int:
     from ironbird.bench.step import format_bench, plot_bench, run_bench, to_json
@@ -158,6 +172,27 @@ def register(subparsers) -> None:
     s.add_argument("--quiet", action="store_true", help="no live status line")
     s.add_argument("--json", action="store_true", help="print the statistics as JSON")
     s.set_defaults(func=cmd_rt)
+
+    s = subparsers.add_parser(
+        "dc-reversal",
+        help="every EMA of a rig with a DC network reverses at once: bus sag, peak and regenerated power",
+        description="Run a rig with a [dc_network] offline at 12 kHz: every EMA holds "
+        "rod_position_m + command_amplitude_m, then at --hold all reverse to rod_position_m - "
+        "command_amplitude_m at once; reports the peak power, the bus sag and rise, the regenerated "
+        "energy and the rig energy balance.",
+    )
+    s.add_argument(
+        "--rig", default="half_wing_dc", metavar="F", help="rig name or file (default half_wing_dc)"
+    )
+    s.add_argument(
+        "--hold", type=_positive, default=0.6, metavar="S", help="time of the reversal (default 0.6 s)"
+    )
+    s.add_argument("--end", type=_positive, default=1.2, metavar="S", help="end of the run (default 1.2 s)")
+    s.add_argument("--kernel", choices=("lanes", "rows"), default="lanes", help="EMA kernel (same bits)")
+    s.add_argument("--plot", metavar="F.png", help="plot bus voltage, source current, chopper and EMA power")
+    s.add_argument("--quiet", action="store_true", help="no progress lines")
+    s.add_argument("--json", action="store_true", help="print the figures as JSON")
+    s.set_defaults(func=cmd_dc_reversal)
 
     s = subparsers.add_parser(
         "bench", help="TET per fidelity level (Table 5, Figure 16), ablations, capacity, start-up"

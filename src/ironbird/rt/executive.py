@@ -124,6 +124,8 @@ class RunReport:
     tick_hz: float = float("nan")
     input_counts: dict = field(default_factory=dict)
     health_counts: dict = field(default_factory=dict)
+    dc_network: dict = field(default_factory=dict)  # RigRuntime.network_summary() (rigs with one)
+    kernel: str = ""
     t0_ns: int = 0
     first_frame_end_ns: int | None = None
     record_k: np.ndarray | None = field(default=None, repr=False)  # frame index per slot
@@ -173,6 +175,8 @@ class RunReport:
             "realtime": self.realtime,
             "input_counts": self.input_counts,
             "health_counts": self.health_counts,
+            "kernel": self.kernel,
+            "dc_network": self.dc_network,
         }
 
     def format(self) -> str:
@@ -205,6 +209,17 @@ class RunReport:
             f"  inputs rejected: {self.input_counts}",
             f"  model events: {self.health_counts}",
         ]
+        if self.kernel:
+            lines.insert(1, f"  kernel: {self.kernel}")
+        d = self.dc_network
+        if d:
+            lines.append(
+                f"  DC network: bus {d['min_bus_voltage_v']:.2f} .. {d['max_bus_voltage_v']:.2f} V, "
+                f"peak source {d['peak_source_power_w'] / 1e3:.2f} kW, peak regenerated "
+                f"{d['peak_regenerated_power_w'] / 1e3:.2f} kW, chopper {d['chopper_energy_j']:.1f} J "
+                f"(peak {d['peak_chopper_power_w'] / 1e3:.2f} kW), source {d['source_energy_j']:.1f} J, "
+                f"feeders {d['feeder_loss_j']:.2f} J, {d['source_limited_steps']} steps current-limited"
+            )
         return "\n".join(lines)
 
 
@@ -345,6 +360,8 @@ class Executive:
         rep.cpu_utilisation = busy / max(rep.elapsed_s * 1e9, 1.0)
         rep.input_counts = rt.input_counts()
         rep.health_counts = rt.health_counts()
+        rep.kernel = getattr(rt, "kernel", "")
+        rep.dc_network = rt.network_summary() if hasattr(rt, "network_summary") else {}
         return rep
 
     def _warm(self, H, A) -> None:

@@ -100,6 +100,7 @@ def rig_frame(
     VT,
     IA,
     PA,
+    NREC,
 ):
     """One frame: inputs (when ``drive``), n steps of every EMA (``core.drivers.rig``: through the
     lane kernel when ``lanes``, else one by one; with the DC network when ``net``), n steps of
@@ -108,11 +109,11 @@ def rig_frame(
         manoeuvre(U, man, SU, sman, t, ramp, col_pos, col_hinge)
     if lanes:
         ticks = lanes_frame(
-            X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, PA
+            X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, PA, NREC
         )
         hist_add_block_cycles(h_step, a_step, cyc, NL, n, ns_per_tick)
     else:
-        ticks = rows_frame(X, KS, U, C, FL, Y, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, PA)
+        ticks = rows_frame(X, KS, U, C, FL, Y, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, PA, NREC)
         hist_add_cycles(h_step, a_step, cyc, X.shape[0], n, ns_per_tick)
     servo_batch_step_n(SS, SK, SP, SU, SY, n)
     return ticks

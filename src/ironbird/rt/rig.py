@@ -21,6 +21,21 @@ A rig file::
     hinge_moment_amplitude_nm = 100.0  # manoeuvre: hinge-moment amplitude
     phase_deg = 0.0                    # manoeuvre phase (default: spread evenly over the units)
 
+    feeder_resistance_ohm = 0.08       # its feeder from the DC bus (default: [dc_network]'s)
+
+    [dc_network]                       # optional: the rig's HVDC network (core.physics.dc_network);
+    source_voltage_v = 270.0           # without it every EMA sees its ideal supply.voltage_v
+    source_resistance_ohm = 0.05       # output impedance of the source
+    source_current_limit_a = 200.0     # the source delivers at most this current
+    source_can_sink = false            # false: a rectifier that cannot take regenerated energy
+    bus_capacitance_f = 0.002          # the bus capacitor
+    feeder_resistance_ohm = 0.1        # default feeder resistance per actuator
+    chopper = true                     # brake chopper across the bus
+    chopper_on_v = 310.0               # switches its resistor on at this bus voltage ...
+    chopper_off_v = 300.0              # ... and off again at this one
+    chopper_resistance_ohm = 4.0
+    min_terminal_voltage_v = 20.0      # lowest V_dc handed to an inverter (a collapsed bus)
+
     [[servo]]                          # a simplified rate-limited position servo (core.physics.servo)
     name = "elevator_left"
     order = 2                          # 1 or 2
@@ -71,6 +86,7 @@ class ActuatorSpec:
     command_amplitude_m: float = 0.004
     hinge_moment_amplitude_nm: float = 100.0
     phase_deg: float | None = None
+    feeder_resistance_ohm: float | None = None
     label: str = field(default="", repr=False)  # "actuator[2] (spoiler_1)", for messages
 
 
@@ -94,6 +110,44 @@ class ServoSpec:
 
 
 @dataclass
+class DCNetworkSpec:
+    """The ``[dc_network]`` section (units in the names; ``core.physics.dc_network``)."""
+
+    source_voltage_v: float = 270.0
+    source_resistance_ohm: float = 0.05
+    source_current_limit_a: float = 200.0
+    source_can_sink: bool = False
+    bus_capacitance_f: float = 0.002
+    feeder_resistance_ohm: float = 0.1
+    chopper: bool = True
+    chopper_on_v: float = 310.0
+    chopper_off_v: float = 300.0
+    chopper_resistance_ohm: float = 4.0
+    min_terminal_voltage_v: float = 20.0
+
+    def parameter_row(self, dt: float):
+        """The ``core.physics.dc_network`` parameter vector at step dt [s]."""
+        import numpy as np
+
+        from ironbird.core.physics import dc_network as DC
+
+        p = np.zeros(DC.N_NP)
+        p[DC.NP_VS] = self.source_voltage_v
+        p[DC.NP_RS] = self.source_resistance_ohm
+        p[DC.NP_GS] = 1.0 / self.source_resistance_ohm
+        p[DC.NP_IMAX] = self.source_current_limit_a
+        p[DC.NP_IMIN] = -self.source_current_limit_a if self.source_can_sink else 0.0
+        p[DC.NP_C] = self.bus_capacitance_f
+        p[DC.NP_CDT] = self.bus_capacitance_f / dt
+        p[DC.NP_VON] = self.chopper_on_v
+        p[DC.NP_VOFF] = self.chopper_off_v
+        p[DC.NP_GCH] = 1.0 / self.chopper_resistance_ohm if self.chopper else 0.0
+        p[DC.NP_DT] = dt
+        p[DC.NP_VFLOOR] = self.min_terminal_voltage_v
+        return p
+
+
+@dataclass
 class Rig:
     name: str
     source: str
@@ -103,6 +157,7 @@ class Rig:
     ramp_s: float = 1.0
     actuators: list[ActuatorSpec] = field(default_factory=list)
     servos: list[ServoSpec] = field(default_factory=list)
+    dc_network: DCNetworkSpec | None = None
     # resolved at load time
     param_sets: dict = field(default_factory=dict, repr=False)  # actuator name -> ParameterSet
     step_rate_hz: float = 12000.0
@@ -175,6 +230,70 @@ ACTUATOR_FIELDS = {
         _f(
             "phase_deg", -360.0, 360.0, None, "deg", "manoeuvre phase (default: spread evenly over the units)"
         ),
+        _f(
+            "feeder_resistance_ohm",
+            0.0,
+            100.0,
+            None,
+            "ohm",
+            "resistance of its feeder from the DC bus ([dc_network] only; default: "
+            "dc_network.feeder_resistance_ohm)",
+        ),
+    )
+}
+DC_NETWORK_FIELDS = {
+    f.name: f
+    for f in (
+        _f("source_voltage_v", 10.0, 2000.0, 270.0, "V", "EMF of the DC source"),
+        Field(
+            "source_resistance_ohm",
+            "float",
+            "ohm",
+            0.0,
+            100.0,
+            "output resistance of the source",
+            0.05,
+            lo_open=True,
+        ),
+        Field(
+            "source_current_limit_a",
+            "float",
+            "A",
+            0.0,
+            1e5,
+            "the source delivers at most this current (and sinks at most this much when it can)",
+            200.0,
+            lo_open=True,
+        ),
+        Field(
+            "source_can_sink",
+            "bool",
+            meaning="false: the source cannot take current back (regenerated energy goes to the "
+            "bus capacitor and the chopper)",
+            default=False,
+        ),
+        Field("bus_capacitance_f", "float", "F", 1e-6, 100.0, "DC bus capacitance", 0.002),
+        _f("feeder_resistance_ohm", 0.0, 100.0, 0.1, "ohm", "default feeder resistance per actuator"),
+        Field("chopper", "bool", meaning="a brake chopper (switched resistor) across the bus", default=True),
+        _f("chopper_on_v", 1.0, 5000.0, 310.0, "V", "bus voltage at which the chopper switches on"),
+        _f("chopper_off_v", 1.0, 5000.0, 300.0, "V", "bus voltage at which it switches off again"),
+        Field(
+            "chopper_resistance_ohm",
+            "float",
+            "ohm",
+            0.01,
+            1e4,
+            "resistance of the brake chopper",
+            4.0,
+        ),
+        _f(
+            "min_terminal_voltage_v",
+            0.1,
+            1000.0,
+            20.0,
+            "V",
+            "lowest DC voltage handed to an inverter (a collapsed bus is held there and counted)",
+        ),
     )
 }
 SERVO_FIELDS = {
@@ -205,7 +324,7 @@ SERVO_FIELDS = {
         ),
     )
 }
-_TOP = {"rig": "table", "manoeuvre": "table", "actuator": "array", "servo": "array"}
+_TOP = {"rig": "table", "manoeuvre": "table", "dc_network": "table", "actuator": "array", "servo": "array"}
 
 
 def _fmt(x) -> str:
@@ -230,11 +349,41 @@ def json_schema() -> dict:
         "properties": {
             "rig": table_schema(RIG_FIELDS),
             "manoeuvre": table_schema(MANOEUVRE_FIELDS, "the built-in scripted manoeuvre"),
+            "dc_network": table_schema(DC_NETWORK_FIELDS, "the rig's HVDC network (optional)"),
             "actuator": units(ACTUATOR_FIELDS, "full EMA models"),
             "servo": units(SERVO_FIELDS, "simplified rate-limited position servos"),
         },
         "anyOf": [{"required": ["actuator"]}, {"required": ["servo"]}],
     }
+
+
+def _check_network(ctx: Errors, net: DCNetworkSpec) -> None:
+    """Relations between the [dc_network] keys (each key's own range is checked by its Field)."""
+    if net.chopper:
+        if net.chopper_off_v >= net.chopper_on_v:
+            ctx.err(
+                "dc_network.chopper_off_v",
+                "must be below chopper_on_v (the hysteresis band)",
+                value=net.chopper_off_v,
+                unit="V",
+                allowed=f"< {net.chopper_on_v:g}",
+            )
+        if net.chopper_off_v <= net.source_voltage_v:
+            ctx.err(
+                "dc_network.chopper_off_v",
+                "must be above source_voltage_v (else the chopper would burn the source's power at no load)",
+                value=net.chopper_off_v,
+                unit="V",
+                allowed=f"> {net.source_voltage_v:g}",
+            )
+    if net.min_terminal_voltage_v >= net.source_voltage_v:
+        ctx.err(
+            "dc_network.min_terminal_voltage_v",
+            "must be below source_voltage_v",
+            value=net.min_terminal_voltage_v,
+            unit="V",
+            allowed=f"< {net.source_voltage_v:g}",
+        )
 
 
 # ---- generated rigs ---------------------------------------------------------------------------------
@@ -316,7 +465,7 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None, default_name
                 key,
                 "unknown top-level key or table",
                 value=val if not isinstance(val, (dict, list)) else None,
-                allowed="[rig], [manoeuvre], [[actuator]], [[servo]]",
+                allowed="[rig], [manoeuvre], [dc_network], [[actuator]], [[servo]]",
                 suggestion=close_match(key, _TOP),
             )
     rig_t = doc.get("rig", {})
@@ -329,6 +478,14 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None, default_name
         ctx.err("manoeuvre", "must be a table [manoeuvre]", value=man_t)
         man_t = {}
     man_v = read_table(ctx, "manoeuvre", man_t, MANOEUVRE_FIELDS)
+    net = None
+    if "dc_network" in doc:
+        net_t = doc["dc_network"]
+        if not isinstance(net_t, dict):
+            ctx.err("dc_network", "must be a table [dc_network]", value=net_t)
+        else:
+            net = DCNetworkSpec(**read_table(ctx, "dc_network", net_t, DC_NETWORK_FIELDS))
+            _check_network(ctx, net)
 
     def array_of_tables(kind):
         raw = doc.get(kind, [])
@@ -374,7 +531,17 @@ def parse_rig(doc: dict, source: str, base_dir: Path | None = None, default_name
         ramp_s=man_v.get("ramp_s", 1.0),
         actuators=actuators,
         servos=servos,
+        dc_network=net,
     )
+    if net is None:
+        for a in actuators:
+            if a.feeder_resistance_ohm is not None:
+                ctx.err(
+                    f"{a.label}.feeder_resistance_ohm",
+                    "a feeder needs a DC network: add a [dc_network] section or remove the key",
+                    value=a.feeder_resistance_ohm,
+                    unit="ohm",
+                )
 
     # parameter sets (loaded once per distinct file + overrides) and physical consistency
     cache: dict = {}

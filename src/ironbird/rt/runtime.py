@@ -99,6 +99,8 @@ class RigRuntime:
         self.net_vt = np.zeros(n)
         self.net_ia = np.zeros(n)
         self.net_pa = np.zeros(n)
+        # the network outputs after every step of the last frame (row k: step k; core.physics.dc_network NY)
+        self.net_rec = np.zeros((self.steps_per_frame if network is not None else 0, DC.N_NY))
         if network is None:
             return
         self.net_p[:] = network.parameter_row(self.dt)
@@ -281,6 +283,7 @@ class RigRuntime:
             self.net_vt[:rows],
             self.net_ia[:rows],
             self.net_pa[:rows],
+            self.net_rec,
         )
 
     def warm(self) -> None:
@@ -303,6 +306,35 @@ class RigRuntime:
         return {
             "nonfinite_inputs": m.get("nonfinite_inputs", 0) + s["nonfinite_inputs"],
             "clamped_inputs": m.get("clamped_inputs", 0) + s["clamped_inputs"],
+        }
+
+    def network_summary(self) -> dict:
+        """The DC network since its last reset: bus voltage range, peaks, energies (empty without
+        a network)."""
+        if not self.net:
+            return {}
+        s, y = self.net_s, self.net_y
+        e_cap = 0.5 * self.net_p[DC.NP_C] * s[DC.NS_V] ** 2 - s[DC.NS_E_CAP0]
+        return {
+            "bus_voltage_v": float(y[DC.NY_V]),
+            "source_current_a": float(y[DC.NY_IS]),
+            "chopper_power_w": float(y[DC.NY_PCH]),
+            "min_bus_voltage_v": float(s[DC.NS_V_MIN]),
+            "max_bus_voltage_v": float(s[DC.NS_V_MAX]),
+            "peak_source_power_w": float(s[DC.NS_P_SRC_MAX]),
+            "peak_load_power_w": float(s[DC.NS_P_LOAD_MAX]),
+            "peak_regenerated_power_w": float(-s[DC.NS_P_LOAD_MIN]),
+            "peak_chopper_power_w": float(s[DC.NS_P_CH_MAX]),
+            "source_energy_j": float(s[DC.NS_E_SRC]),
+            "load_energy_j": float(s[DC.NS_E_LOAD]),
+            "regenerated_energy_j": float(s[DC.NS_E_REGEN]),
+            "feeder_loss_j": float(s[DC.NS_E_FEED]),
+            "chopper_energy_j": float(s[DC.NS_E_CH]),
+            "capacitor_energy_change_j": float(e_cap),
+            "source_limited_steps": int(s[DC.NS_LIMIT_STEPS]),
+            "chopper_on_steps": int(s[DC.NS_CH_STEPS]),
+            "undervoltage_steps": int(s[DC.NS_FLOOR_STEPS]),
+            "steps": int(s[DC.NS_STEPS]),
         }
 
     def health_counts(self) -> dict[str, int]:

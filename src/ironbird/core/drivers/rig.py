@@ -57,6 +57,14 @@ def _set_supply_row(c, v, kv):
 
 
 @kernel
+def _record(NREC, k, NY):
+    """The network outputs of step k into row k of NREC (when it has that row)."""
+    if k < NREC.shape[0]:
+        for i in range(NY.shape[0]):
+            NREC[k, i] = NY[i]
+
+
+@kernel
 def set_supply_rows(C, VT, KV):
     """Every row's supply coefficients for its terminal voltage ``VT[a]`` [V]."""
     for a in range(C.shape[0]):
@@ -64,9 +72,9 @@ def set_supply_rows(C, VT, KV):
 
 
 @kernel
-def rows_frame(X, KS, U, C, FL, Y, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, P):
-    """n steps of every actuator (one by one), with the DC network when ``net != 0``.  Returns the
-    ticks of the call."""
+def rows_frame(X, KS, U, C, FL, Y, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, P, NREC):
+    """n steps of every actuator (one by one), with the DC network when ``net != 0`` (its outputs
+    after step k into ``NREC[k]`` when ``NREC`` has n rows).  Returns the ticks of the call."""
     t_start = read_cycles()
     na = X.shape[0]
     if net == 0:
@@ -103,6 +111,7 @@ def rows_frame(X, KS, U, C, FL, Y, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, P):
             guard(x, ks, y, c, th0, b0, xs0)
             P[a] = y[L.Y_PDC]
         network_step(NP, NS, NY, RF, P, VT, IA, na)
+        _record(NREC, k, NY)
         for a in range(na):
             _set_supply_row(C[a], VT[a], KV[a])
     return read_cycles() - t_start
@@ -145,7 +154,7 @@ def lanes_unpack(BB, A0, NL, X, KS, Y):
 
 
 @kernel
-def lanes_frame(X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, P):
+def lanes_frame(X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, P, NREC):
     """n steps of every actuator through the lane kernel (``core.soa.soa_step`` per block), with the
     DC network when ``net != 0``; rows in, rows out (see the module text).  Returns the ticks."""
     t_start = read_cycles()
@@ -171,6 +180,7 @@ def lanes_frame(X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY,
                 for l in range(NL[b]):
                     P[A0[b] + l] = B[(S.R_Y + L.Y_PDC) * W + l]
             network_step(NP, NS, NY, RF, P, VT, IA, na)
+            _record(NREC, k, NY)
             for b in range(nb):
                 Cb = CB[b]
                 for l in range(NL[b]):

@@ -95,11 +95,12 @@ N_NP = 12
     NS_P_LOAD_MIN,  # most negative total actuator power (peak regeneration) [W]
     NS_P_CH_MAX,  # peak chopper power [W]
     NS_STEPS,  # network steps
-    NS_LIMIT_STEPS,  # steps with the source at its current limit
+    NS_LIMIT_STEPS,  # steps with the source at its current limit i_max
     NS_CH_STEPS,  # steps with the chopper on
     NS_FLOOR_STEPS,  # steps with a terminal voltage held at V_floor
-) = range(20)
-N_NS = 20
+    NS_SINK_STEPS,  # steps with the source at i_min (for a source that cannot sink: blocking)
+) = range(21)
+N_NS = 21
 
 # outputs of the last step (NY)
 (
@@ -220,8 +221,10 @@ def network_step(NP, NS, NY, RF, P, VT, IA, n):
     if p_ch > NS[NS_P_CH_MAX]:
         NS[NS_P_CH_MAX] = p_ch
     NS[NS_STEPS] += 1.0
-    if lim != 0.0:
+    if lim > 0.0:
         NS[NS_LIMIT_STEPS] += 1.0
+    elif lim < 0.0:
+        NS[NS_SINK_STEPS] += 1.0
     if g > 0.0:
         NS[NS_CH_STEPS] += 1.0
     NS[NS_FLOOR_STEPS] += floored
