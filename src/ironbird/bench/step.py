@@ -368,13 +368,14 @@ def lane_blocks(b):
     (A0, NL, BB, UB, CB), loaded from the batch's rows."""
     from ironbird.core import soa as SOA
     from ironbird.core.drivers import rig as DR
+    from ironbird.rt.runtime import aligned_zeros
 
     n = len(b)
     a0 = np.arange(0, n, SOA.W, dtype=np.int64)
     nl = np.minimum(SOA.W, n - a0).astype(np.int64)
-    bb = np.zeros((a0.size, SOA.N_ROWS * SOA.W))
-    ub = np.zeros((a0.size, L.N_INPUTS * SOA.W))
-    cb = np.zeros((a0.size, SOA.N_SCALAR_COEFFS * SOA.W))
+    bb = aligned_zeros((a0.size, SOA.N_ROWS * SOA.W))
+    ub = aligned_zeros((a0.size, L.N_INPUTS * SOA.W))
+    cb = aligned_zeros((a0.size, SOA.N_SCALAR_COEFFS * SOA.W))
     DR.lanes_pack(b.X, b.KS, b.Y, b.U, b.C, a0, nl, bb, ub, cb)
     return a0, nl, bb, ub, cb
 
@@ -467,6 +468,45 @@ def capacity(params, sc, cal, progress=None, frames: int = 500, kernel: str = "r
         "<= 50 % of the 2 ms frame",
         "history": history,
     }
+
+
+# ---- the rig's DC network -----------------------------------------------------------------------------
+def network_cost(cal, progress=None, frames: int = 250, rounds: int = 8, rig: str = "half_wing_dc") -> dict:
+    """The rig frame (14 full-level EMAs of ``half_wing_dc`` on its manoeuvre, 24 steps) with its
+    DC network against the same rig without it (``dc_network`` removed), on both kernels:
+    ``rounds`` alternating measurements of ``frames`` frames each, median compiled EMA work per
+    frame (the ticks ``RigRuntime.frame`` returns: EMA steps, network steps, coefficient
+    updates, packing), best round of each."""
+    from ironbird.rt.rig import load_rig
+
+    out = {"rig": rig, "frames": frames, "rounds": rounds}
+    for kernel in ("lanes", "rows"):
+        r = load_rig(rig)
+        with_net = r.build(kernel)
+        r.dc_network = None
+        without = r.build(kernel)
+        best = {"with": math.inf, "without": math.inf}
+        for rt in (with_net, without):
+            rt.frame(0.0)
+        for i in range(rounds):
+            for label, rt in (("with", with_net), ("without", without)):
+                ticks = np.empty(frames)
+                for f in range(frames):
+                    ticks[f] = rt.frame((i * frames + f) * 0.002)
+                best[label] = min(best[label], float(np.median(ticks)) * cal.ns_per_tick)
+            time.sleep(0.02)
+        ratio = best["with"] / best["without"]
+        out[kernel] = {
+            "frame_work_with_network_us": best["with"] * 1e-3,
+            "frame_work_without_us": best["without"] * 1e-3,
+            "ratio": ratio,
+        }
+        _say(
+            progress,
+            f"DC network ({kernel}): rig frame {best['with'] / 1e3:.2f} us with the network, "
+            f"{best['without'] / 1e3:.2f} us without: x{ratio:.3f}",
+        )
+    return out
 
 
 # ---- subprocesses -------------------------------------------------------------------------------------
@@ -649,6 +689,7 @@ def run_bench(
                 )
         cap = capacity(params, sc, cal, progress) if capacity_check else None
         cap_lanes = capacity(params, sc, cal, progress, kernel="lanes") if capacity_check else None
+        net_cost = network_cost(cal, progress) if capacity_check else None
         platform = probe_interruptions(0.5)
         scheduler = rtrep.summary()
     rep = {
@@ -669,6 +710,7 @@ def run_bench(
     rep["capacity"] = cap
     rep["capacity_actuators_per_core"] = cap["actuators_per_core"] if cap else None
     rep["capacity_lanes"] = cap_lanes
+    rep["dc_network_cost"] = net_cost
     rep["capacity_lanes_actuators_per_core"] = cap_lanes["actuators_per_core"] if cap_lanes else None
     if subprocesses:
         _say(progress, "interpreted run (NUMBA_DISABLE_JIT=1, subprocess) ...")
@@ -723,6 +765,16 @@ def evaluate_goals(rep: dict) -> list[dict]:
                 "(median frame work < 50 % of 2 ms)",
                 "value": rep["capacity_lanes_actuators_per_core"],
                 "met": rep["capacity_lanes_actuators_per_core"] >= GOALS["capacity_lanes_actuators_per_core"],
+            }
+        )
+    nc = rep.get("dc_network_cost")
+    if nc:
+        out.append(
+            {
+                "goal": "the rig step with its DC network within 10 % of the rig step without it "
+                "(half_wing_dc, lane kernel)",
+                "value": nc["lanes"]["ratio"],
+                "met": nc["lanes"]["ratio"] <= 1.10,
             }
         )
     if rep.get("interpreted_ratio") is not None:
@@ -811,6 +863,14 @@ def format_bench(rep: dict) -> str:
             )
             + f"; medians tried: {tried}"
         )
+    nc = rep.get("dc_network_cost")
+    if nc:
+        for kernel in ("lanes", "rows"):
+            d = nc[kernel]
+            lines.append(
+                f"DC network ({kernel}, {nc['rig']}): rig frame {d['frame_work_with_network_us']:.2f} us "
+                f"with, {d['frame_work_without_us']:.2f} us without (x{d['ratio']:.3f})"
+            )
     it = rep.get("interpreted")
     if it:
         lines.append(

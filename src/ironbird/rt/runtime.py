@@ -136,9 +136,9 @@ class RigRuntime:
         self.A0 = np.array(a0s, dtype=np.int64)
         self.NL = np.array(nls, dtype=np.int64)
         nb = len(a0s) if self.lanes else 0
-        self.BB = np.zeros((nb, SOA.N_ROWS * SOA.W))
-        self.UB = np.zeros((nb, L.N_INPUTS * SOA.W))
-        self.CB = np.zeros((nb, SOA.N_SCALAR_COEFFS * SOA.W))
+        self.BB = aligned_zeros((nb, SOA.N_ROWS * SOA.W))
+        self.UB = aligned_zeros((nb, L.N_INPUTS * SOA.W))
+        self.CB = aligned_zeros((nb, SOA.N_SCALAR_COEFFS * SOA.W))
         if not self.lanes:
             self.A0 = self.A0[:0]
             self.NL = self.NL[:0]
@@ -367,6 +367,17 @@ class RigRuntime:
 
 
 KERNELS = ("lanes", "rows")
+ALIGN_BYTES = 64  # a cache line, the width of an AVX-512 register
+
+
+def aligned_zeros(shape) -> np.ndarray:
+    """A C-ordered float64 array of zeros starting on a 64-byte boundary (each row of a lane block
+    is a multiple of 64 bytes long, so every row starts on one too): the lane kernel's vector
+    loads and stores then never split a cache line (numpy alone aligns to 16 bytes)."""
+    n = int(np.prod(shape))
+    raw = np.zeros(n + ALIGN_BYTES // 8)
+    off = (-raw.ctypes.data % ALIGN_BYTES) // 8
+    return raw[off : off + n].reshape(shape)
 
 
 def supply_row(ps) -> np.ndarray:
