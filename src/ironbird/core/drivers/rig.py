@@ -166,7 +166,18 @@ def lanes_frame(X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY,
             a = A0[b] + l
             for i in range(L.N_INPUTS):
                 Ub[i * W + l] = U[a, i]
-    for k in range(n):
+    if net == 0:  # block after block: a block's ~150 KB stay in L2 over its n steps
+        for b in range(nb):
+            a0 = A0[b]
+            m = NL[b]
+            for k in range(n):
+                t0 = read_cycles()
+                S.soa_step(BB[b], UB[b], CB[b], C[a0 : a0 + m], m, FL[a0])
+                t1 = read_cycles()
+                cyc[b, k] = t1 - t0
+        lanes_unpack(BB, A0, NL, X, KS, Y)
+        return read_cycles() - t_start
+    for k in range(n):  # coupled by the network: step after step
         for b in range(nb):
             a0 = A0[b]
             m = NL[b]
@@ -216,10 +227,10 @@ def capacity_lanes_frames(X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, trace, offsets
                 r = trace[(offsets[a] + g0) % n_trace]
                 for i in range(L.N_INPUTS):
                     Ub[i * W + l] = r[i]
-        for _ in range(n):
-            for b in range(A0.shape[0]):
-                a0 = A0[b]
-                m = NL[b]
+        for b in range(A0.shape[0]):  # as lanes_frame without a network: block after block
+            a0 = A0[b]
+            m = NL[b]
+            for _ in range(n):
                 S.soa_step(BB[b], UB[b], CB[b], C[a0 : a0 + m], m, FL[a0])
         lanes_unpack(BB, A0, NL, X, KS, Y)
         cyc_frames[f] = read_cycles() - t0
