@@ -471,12 +471,14 @@ def capacity(params, sc, cal, progress=None, frames: int = 500, kernel: str = "r
 
 
 # ---- the rig's DC network -----------------------------------------------------------------------------
-def network_cost(cal, progress=None, frames: int = 250, rounds: int = 8, rig: str = "half_wing_dc") -> dict:
+def network_cost(cal, progress=None, frames: int = 100, rounds: int = 16, rig: str = "half_wing_dc") -> dict:
     """The rig frame (14 full-level EMAs of ``half_wing_dc`` on its manoeuvre, 24 steps) with its
     DC network against the same rig without it (``dc_network`` removed), on both kernels:
     ``rounds`` alternating measurements of ``frames`` frames each, median compiled EMA work per
     frame (the ticks ``RigRuntime.frame`` returns: EMA steps, network steps, coefficient
-    updates, packing), best round of each."""
+    updates, packing).  ``ratio``: best round with over best round without; ``ratio_paired``:
+    the median over the rounds of (with / without) of the same round (robust to a load that
+    changes between rounds)."""
     from ironbird.rt.rig import load_rig
 
     out = {"rig": rig, "frames": frames, "rounds": rounds}
@@ -485,7 +487,7 @@ def network_cost(cal, progress=None, frames: int = 250, rounds: int = 8, rig: st
         with_net = r.build(kernel)
         r.dc_network = None
         without = r.build(kernel)
-        best = {"with": math.inf, "without": math.inf}
+        meds: dict = {"with": [], "without": []}
         for rt in (with_net, without):
             rt.frame(0.0)
         for i in range(rounds):
@@ -493,18 +495,21 @@ def network_cost(cal, progress=None, frames: int = 250, rounds: int = 8, rig: st
                 ticks = np.empty(frames)
                 for f in range(frames):
                     ticks[f] = rt.frame((i * frames + f) * 0.002)
-                best[label] = min(best[label], float(np.median(ticks)) * cal.ns_per_tick)
+                meds[label].append(float(np.median(ticks)) * cal.ns_per_tick)
             time.sleep(0.02)
-        ratio = best["with"] / best["without"]
+        w, wo = np.array(meds["with"]), np.array(meds["without"])
         out[kernel] = {
-            "frame_work_with_network_us": best["with"] * 1e-3,
-            "frame_work_without_us": best["without"] * 1e-3,
-            "ratio": ratio,
+            "frame_work_with_network_us": float(w.min()) * 1e-3,
+            "frame_work_without_us": float(wo.min()) * 1e-3,
+            "ratio": float(w.min() / wo.min()),
+            "ratio_paired": float(np.median(w / wo)),
         }
+        d = out[kernel]
         _say(
             progress,
-            f"DC network ({kernel}): rig frame {best['with'] / 1e3:.2f} us with the network, "
-            f"{best['without'] / 1e3:.2f} us without: x{ratio:.3f}",
+            f"DC network ({kernel}): rig frame {d['frame_work_with_network_us']:.2f} us with the network, "
+            f"{d['frame_work_without_us']:.2f} us without: x{d['ratio']:.3f} "
+            f"(paired x{d['ratio_paired']:.3f})",
         )
     return out
 
@@ -869,7 +874,8 @@ def format_bench(rep: dict) -> str:
             d = nc[kernel]
             lines.append(
                 f"DC network ({kernel}, {nc['rig']}): rig frame {d['frame_work_with_network_us']:.2f} us "
-                f"with, {d['frame_work_without_us']:.2f} us without (x{d['ratio']:.3f})"
+                f"with, {d['frame_work_without_us']:.2f} us without (x{d['ratio']:.3f}, paired "
+                f"x{d['ratio_paired']:.3f})"
             )
     it = rep.get("interpreted")
     if it:

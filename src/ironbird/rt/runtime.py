@@ -323,7 +323,7 @@ class RigRuntime:
             "max_bus_voltage_v": float(s[DC.NS_V_MAX]),
             "peak_source_power_w": float(s[DC.NS_P_SRC_MAX]),
             "peak_load_power_w": float(s[DC.NS_P_LOAD_MAX]),
-            "peak_regenerated_power_w": float(-s[DC.NS_P_LOAD_MIN]),
+            "peak_regenerated_power_w": float(max(0.0, -s[DC.NS_P_LOAD_MIN])),
             "peak_chopper_power_w": float(s[DC.NS_P_CH_MAX]),
             "source_energy_j": float(s[DC.NS_E_SRC]),
             "load_energy_j": float(s[DC.NS_E_LOAD]),
