@@ -43,7 +43,8 @@ def cmd_rt(args) -> int:
 
     rig_name = args.rig or ("single" if args.pacing == "step" else "half_wing")
     rig = load_rig(rig_name)
-    runtime = rig.build(kernel=args.kernel)
+    kernel = args.kernel or ("rows" if args.pacing == "step" else "lanes")
+    runtime = rig.build(kernel=kernel)
     policy = OverrunPolicy(args.policy, args.stop_after)
     status = None if (args.quiet or getattr(args, "log_quiet", 0)) else sys.stderr
     ex = Executive(
@@ -136,9 +137,10 @@ def register(subparsers) -> None:
     s.add_argument(
         "--kernel",
         choices=("lanes", "rows"),
-        default="lanes",
-        help="lanes: the EMAs of one level through the lane kernel (core.soa, default); rows: one "
-        "actuator after the other (same bits)",
+        default=None,
+        help="lanes: the EMAs of one level through the lane kernel (core.soa; default with frame "
+        "pacing); rows: one actuator after the other (same bits; default with step pacing, where "
+        "one EMA would pay the lane packing every step)",
     )
     s.add_argument(
         "--policy",

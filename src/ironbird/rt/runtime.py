@@ -77,6 +77,7 @@ class RigRuntime:
         self.col_hinge = L.INPUT_NAMES.index("hinge_moment_nm")
         self.kernel = kernel
         self.lanes = kernel == "lanes"
+        self._args = None
         self._setup_network(network, supply_rows, feeder_ohm)
         self._setup_lanes()
         rows = self.A0.shape[0] if self.lanes else len(batch)
@@ -238,13 +239,32 @@ class RigRuntime:
     def frame(self, t_s: float, n: int | None = None) -> int:
         """One frame of n steps (default steps_per_frame) at scenario time t_s; returns the
         cycle-counter ticks of the EMA stepping."""
-        return self._frame(t_s, self.steps_per_frame if n is None else n, len(self.batch), len(self.servos))
+        a = self._args
+        if a is None:
+            a = self._args = self._frame_args()
+        return F.rig_frame(
+            *a[0],
+            t_s,
+            self.ramp_s,
+            self.col_pos,
+            self.col_hinge,
+            self.drive,
+            self.steps_per_frame if n is None else n,
+            *a[1],
+            self.net,
+            *a[2],
+        )
 
-    def _frame(self, t_s: float, n: int, rows: int, srows: int) -> int:
+    def _frame_args(self, rows: int | None = None, srows: int | None = None):
+        """The array arguments of ``frame.rig_frame`` (the first rows/srows units), built once:
+        the Python side of a frame is one call (the arrays are changed in place, never
+        replaced)."""
         b = self.batch
         s = self.servos
+        rows = len(b) if rows is None else rows
+        srows = len(s) if srows is None else srows
         nb = self.A0.shape[0] if rows else 0
-        return F.rig_frame(
+        head = (
             b.X[:rows],
             b.KS[:rows],
             b.U[:rows],
@@ -258,12 +278,8 @@ class RigRuntime:
             s.Y[:srows],
             self.man[:rows],
             self.sman[:srows],
-            t_s,
-            self.ramp_s,
-            self.col_pos,
-            self.col_hinge,
-            self.drive,
-            n,
+        )
+        mid = (
             self.cyc,
             self.step_hist.bins,
             self.step_hist.acc,
@@ -274,7 +290,8 @@ class RigRuntime:
             self.BB[:nb],
             self.UB[:nb],
             self.CB[:nb],
-            self.net if rows else 0,
+        )
+        tail = (
             self.net_p,
             self.net_s,
             self.net_y,
@@ -285,10 +302,23 @@ class RigRuntime:
             self.net_pa[:rows],
             self.net_rec,
         )
+        return head, mid, tail
 
     def warm(self) -> None:
         """Compile and touch the frame kernel without changing any model (a zero-row call)."""
-        self._frame(0.0, self.steps_per_frame, 0, 0)
+        head, mid, tail = self._frame_args(0, 0)
+        F.rig_frame(
+            *head,
+            0.0,
+            self.ramp_s,
+            self.col_pos,
+            self.col_hinge,
+            self.drive,
+            self.steps_per_frame,
+            *mid,
+            0,
+            *tail,
+        )
 
     # ---- reporting -----------------------------------------------------------------------------------
     @property
