@@ -3,14 +3,17 @@
 Wiring: ``ironbird.cli._extensions()`` returns this module's :func:`register`.  Errors are
 ``InputError`` (printed by ``ironbird.cli.main`` as ``ironbird: error: ...``, exit code 2).
 Exit code 0 when every planned run is recorded (done or failed with its reason), 1 when runs are
-left to do (a lost worker; ``--resume`` retries them), 130 when interrupted (Ctrl-C) with runs left
-to do; a Ctrl-C that arrives after every run finished (during the pool's shutdown) changes
-nothing: the dataset is complete and the summary says so.
+left to do (a lost worker; ``--resume`` retries them), 3 when the output folder cannot be written
+(read-only, full disk: the message names the folder; the dataset stays resumable), 130 when
+interrupted (Ctrl-C) with runs left to do; a Ctrl-C that arrives after every run finished (during
+the pool's shutdown) changes nothing: the dataset is complete and the summary says so.
 """
 
 from __future__ import annotations
 
+import errno
 import logging
+from pathlib import Path
 
 from ironbird.results import json_text
 
@@ -39,10 +42,12 @@ def _plan_line(spec, runs) -> str:
 
 
 def cmd_campaign(args) -> int:
-    from ironbird.campaign.execute import run_campaign
+    from ironbird.campaign.execute import run_campaign, start_worker_server
     from ironbird.campaign.plan import plan
     from ironbird.campaign.spec import load_spec
 
+    if not args.dry_run and args.scheduler is None and args.workers != 0:
+        start_worker_server()  # the workers' fork server imports the model while the spec loads
     spec = load_spec(args.spec, args.out)
     if args.dry_run:
         runs = plan(spec)
@@ -82,9 +87,28 @@ def cmd_campaign(args) -> int:
         f"the dataset in {spec.output_dir} keeps every run finished (its manifest says which); "
         f"continue with  {again} --resume"
     )
-    s = run_campaign(
-        spec, workers=args.workers, scheduler=args.scheduler, resume=args.resume, progress=not quiet
-    )
+    from ironbird.campaign.dataset import StorageError
+
+    try:
+        s = run_campaign(
+            spec, workers=args.workers, scheduler=args.scheduler, resume=args.resume, progress=not quiet
+        )
+    except StorageError as e:
+        fix = {
+            errno.ENOSPC: "free space on its file system",
+            errno.EDQUOT: "raise the quota or free space",
+            errno.EROFS: "make it writable (or choose another --out)",
+            errno.EACCES: "make it writable (or choose another --out)",
+            errno.EPERM: "make it writable (or choose another --out)",
+        }.get(e.errno, "fix the folder")
+        new = not (Path(e.folder) / "campaign.json").exists()
+        log.error(
+            "%s; %s, then %s",
+            e,
+            fix,
+            f"run  {again}" if new else f"continue with  {again} --resume",
+        )
+        return 3
     # interrupted only if something is left to do: a Ctrl-C after the last run changes nothing
     s["interrupted"] = bool(s["interrupted"] and s["pending"])
     code = (
@@ -107,6 +131,7 @@ def cmd_campaign(args) -> int:
             "executor",
             "resumed",
             "interrupted",
+            "time_split",
             "by_fault",
             "failures",
         )
@@ -122,6 +147,14 @@ def cmd_campaign(args) -> int:
         f"  this session: {s['executed']} runs, {s['simulated_s']:g} s simulated in "
         f"{s['wall_s']:.2f} s wall: {s['sim_seconds_per_wall_second']:.2f} sim-s per wall-s "
         f"({s['executor']})"
+    )
+    ts = s["time_split"]
+    w = ts["worker_s"]
+    print(
+        f"  time: worker seconds: start-up {w['startup']:.2f}, maps {w['maps']:.2f}, kernel "
+        f"{w['kernel']:.2f}, writing {w['writing']:.2f}, idle {ts['worker_idle_s']:.2f}; campaign process "
+        f"writing {ts['campaign_process_s']['writing']:.2f}; kernel {ts['kernel_sim_s_per_s']:.1f} "
+        f"sim-s/s per worker, end to end {100 * ts['kernel_share']:.0f} % of it"
     )
     print(
         "  by class: "
