@@ -980,15 +980,14 @@ def soa_step(B, U, C, CA, n, fl):
 def _guard(B, C, n):
     """``core.step``'s non-finite guard for each lane (``states_finite``, row by row across the
     lanes): the safe state and clean outputs on the lanes with a non-finite state."""
-    for l in range(min(n, W)):
-        B[(R_T + T_CHK) * W + l] = 0.0
-    for i in range(L.S_U0):  # v - v: 0 if finite, NaN otherwise (as the step)
-        for l in range(min(n, W)):
-            v = B[i * W + l]
-            B[(R_T + T_CHK) * W + l] += v - v
     bad = 0
-    for l in range(min(n, W)):
-        bad += 0 if B[(R_T + T_CHK) * W + l] == 0.0 else 1
+    for l in range(min(n, W)):  # the sum in a register, the state rows unrolled
+        chk = 0.0
+        for i in range(L.S_U0):  # v - v: 0 if finite, NaN otherwise (as the step)
+            v = B[i * W + l]
+            chk += v - v
+        B[(R_T + T_CHK) * W + l] = chk
+        bad += 0 if chk == 0.0 else 1
     if bad > 0:
         for l in range(min(n, W)):
             if B[(R_T + T_CHK) * W + l] != 0.0:
