@@ -115,8 +115,11 @@ N_TI = 5
 # One block of up to W lanes is one flat float64 array: row r of lane l at B[r * W + l].  The row
 # stride W is a compile-time constant, so LLVM knows that rows never overlap and vectorises the
 # lane loops without run-time alias checks.  Rows: states, counters (as exact float integers),
-# float scratch, int scratch (as floats), outputs.
-W = 64
+# float scratch, int scratch (as floats), outputs.  Every lane loop runs over range(min(n, W)):
+# with the trip count bounded, LLVM folds Numba's negative-index wraparound away and the accesses
+# are affine (docs/step-lanes.md).  32 lanes (4 AVX-512 vectors of float64): a block's rows take
+# half the cache of 64 lanes; measured 1.68x against 1.44x CPU-time gain for 64 (docs/step-lanes.md).
+W = 32
 R_K = L.N_STATES
 R_T = R_K + L.N_KSTATES
 R_TI = R_T + N_T
