@@ -224,23 +224,29 @@ def callgrind_toggle(state: str) -> None:
         sum(range(1000))
 
 
+def jit_instructions(annotate_text: str, where: str = "profile") -> int:
+    """Instructions of the JIT code in ``callgrind_annotate --inclusive=no`` output: the sum of
+    its functions without a file (``N (p%)  ???:0x... [???]``: Numba's compiled code)."""
+    total, found = 0, False
+    for line in annotate_text.splitlines():
+        m = re.match(r"\s*([\d,]+)\s+\([^)]*\)\s+\?\?\?:", line)
+        if m:
+            total += int(m.group(1).replace(",", ""))
+            found = True
+    if not found:
+        raise RuntimeError(f"{where}: no JIT code (???) in the callgrind profile")
+    return total
+
+
 def _jit_instructions(out_file: Path) -> int:
-    """Instructions of the JIT code (callgrind's ``???`` object: code without a file) in a profile."""
+    """:func:`jit_instructions` of a callgrind output file."""
     txt = subprocess.run(
         ["callgrind_annotate", "--inclusive=no", "--threshold=100", str(out_file)],
         capture_output=True,
         text=True,
         check=True,
     ).stdout
-    total, found = 0, False
-    for line in txt.splitlines():
-        m = re.match(r"\s*([\d,]+)\s+\([^)]*\)\s+\?\?\?:", line)  # "N (p%)  ???:0x... [???]"
-        if m:
-            total += int(m.group(1).replace(",", ""))
-            found = True
-    if found:
-        return total
-    raise RuntimeError(f"{out_file}: no JIT code (???) in the callgrind profile")
+    return jit_instructions(txt, str(out_file))
 
 
 def measure_instructions(instances: int = 64, durations=(0.05, 0.15), progress=None) -> dict:
