@@ -189,14 +189,17 @@ def test_holding_steady_state_matches_the_hand_calculation():
     rt.batch.U[:, L.IN_POSITION_CMD] = 0.003
     rt.batch.U[:, L.IN_HINGE_MOMENT] = 400.0
     rt.load_lanes()
-    for f in range(300):  # 0.6 s: moved, settled
+    vs, il = [], []
+    for f in range(350):  # 0.6 s to move and settle, then 0.1 s of averaging
         rt.frame(f * rt.dt * 24)
+        if f >= 300:
+            vs.append(rt.net_rec[:, DC.NY_V].mean())
+            il.append(rt.net_rec[:, DC.NY_ILOAD].mean())
     i_a = rt.batch.Y[:, L.Y_IDC]
     assert np.all(i_a > 0.05)  # holding a load costs current
-    # frame means (the holding currents ripple by ~2 mA from step to step and drift slowly):
-    # the sag is R_s times the total current, to 0.1 mV of a 0.3 V sag
-    rec = rt.net_rec
-    v_mean, i_mean = rec[:, DC.NY_V].mean(), rec[:, DC.NY_ILOAD].mean()
+    # means over 0.1 s (the holding currents ripple from step to step and drift slowly): the sag
+    # is R_s times the total current, to 0.1 mV of a 0.3 V sag
+    v_mean, i_mean = np.mean(vs), np.mean(il)
     assert 270.0 - v_mean > 0.2
     assert v_mean == pytest.approx(270.0 - 0.2 * i_mean, abs=1e-4)
     # each terminal: the bus minus its feeder's drop, with the current the EMA itself reports
