@@ -52,15 +52,6 @@ def manoeuvre(U, man, SU, sman, t, ramp, col_pos, col_hinge):
 
 
 @kernel
-def hist_add_block_cycles(h, acc, cyc, NL, n, ns_per_tick):
-    """Per-EMA step TETs of the lane kernel: block b's step k took ``cyc[b, k]`` ticks for its
-    ``NL[b]`` lanes; each block step adds its time per lane, ``cyc[b, k] / NL[b]``."""
-    for b in range(NL.shape[0]):
-        for k in range(n):
-            hist_add(h, acc, cyc[b, k] * ns_per_tick / NL[b])
-
-
-@kernel
 def rig_frame(
     X,
     KS,
@@ -111,7 +102,7 @@ def rig_frame(
         ticks = lanes_frame(
             X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, PA, NREC
         )
-        hist_add_block_cycles(h_step, a_step, cyc, NL, n, ns_per_tick)
+        hist_add_cycles(h_step, a_step, cyc, A0.shape[0], n, ns_per_tick)  # per lane
     else:
         ticks = rows_frame(X, KS, U, C, FL, Y, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, PA, NREC)
         hist_add_cycles(h_step, a_step, cyc, X.shape[0], n, ns_per_tick)

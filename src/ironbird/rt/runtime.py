@@ -240,7 +240,7 @@ class RigRuntime:
         """One frame of n steps (default steps_per_frame) at scenario time t_s; returns the
         cycle-counter ticks of the EMA stepping."""
         a = self._args
-        if a is None:
+        if a is None or a[1][1] is not self.step_hist.bins:  # (the console moves the histogram)
             a = self._args = self._frame_args()
         return F.rig_frame(
             *a[0],

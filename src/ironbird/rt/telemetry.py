@@ -416,14 +416,16 @@ def publish_frame(data, t, Y, U, SY, SU, cyc, rec_k, rec, ctl, fctl, lcnt, lq, l
 @kernel
 def frame_and_publish(
     X, KS, U, C, FL, Y, SS, SK, SP, SU, SY, man, sman, t, ramp, col_pos, col_hinge, drive, n, cyc,
-    h_step, a_step, ns_per_tick, data, rec_k, rec, ctl, fctl, lcnt, lq, lage,
+    h_step, a_step, ns_per_tick, lanes, A0, NL, BB, UB, CB, net, NP, NS, NY, RF_, KV, VT, IA, PA, NREC,
+    data, rec_k, rec, ctl, fctl, lcnt, lq, lage,
 ):  # fmt: skip
     """``rt.frame.rig_frame`` and then :func:`publish_frame`, in one compiled call (one dispatch
     per frame instead of two: the publisher's whole cost in the loop is this call's extra
-    arguments, the copy and two stores of the sequence word)."""
+    arguments, the copy and two stores of the sequence word).  ``lanes`` .. ``NREC``: the lane
+    blocks and the DC network of the runtime (``RigRuntime._frame_args``)."""
     ticks = RF.rig_frame(
         X, KS, U, C, FL, Y, SS, SK, SP, SU, SY, man, sman, t, ramp, col_pos, col_hinge, drive, n, cyc,
-        h_step, a_step, ns_per_tick,
+        h_step, a_step, ns_per_tick, lanes, A0, NL, BB, UB, CB, net, NP, NS, NY, RF_, KV, VT, IA, PA, NREC,
     )  # fmt: skip
     publish_frame(data, t, Y, U, SY, SU, cyc, rec_k, rec, ctl, fctl, lcnt, lq, lage)
     return ticks
@@ -637,12 +639,12 @@ class TelemetryPublisher:
         publish_frame(data, 0.0, rt.batch.Y, rt.batch.U, rt.servos.Y, rt.servos.U, rt.cyc, self._rec_k,
                       self._rec, ctl, self._fctl, self._lcnt, self._lq, self._lage)  # fmt: skip
         apply_overrides(rt.batch.U[:0], self._ovr[:0], self._fcols, 0.0)
-        b, s, hs = rt.batch, rt.servos, Histogram()
+        hs = Histogram()
+        head, mid, tail = rt._frame_args(0, 0)
         frame_and_publish(
-            b.X[:0], b.KS[:0], b.U[:0], b.C[:0], b.FL[:0], b.Y[:0], s.S[:0], s.KS[:0], s.P[:0], s.U[:0],
-            s.Y[:0], rt.man[:0], rt.sman[:0], 0.0, rt.ramp_s, rt.col_pos, rt.col_hinge, rt.drive, 0, rt.cyc,
-            hs.bins, hs.acc, rt.ns_per_tick, data, self._rec_k, self._rec, ctl, self._fctl, self._lcnt,
-            self._lq, self._lage,
+            *head, 0.0, rt.ramp_s, rt.col_pos, rt.col_hinge, rt.drive, 0, rt.cyc, hs.bins, hs.acc,
+            *mid[3:], 0, *tail, data, self._rec_k, self._rec, ctl, self._fctl, self._lcnt, self._lq,
+            self._lage,
         )  # fmt: skip
 
     # -- wiring -----------------------------------------------------------------------------------------
@@ -697,12 +699,11 @@ class TelemetryPublisher:
         i = w % self._slots
         smv[i] = 2 * w + 1  # seqlock: odd while the slot is written
         if self._fused:
-            s = rt.servos
             hs = rt.step_hist
+            head, mid, tail = rt._frame_args()
             ticks = frame_and_publish(
-                b.X, b.KS, b.U, b.C, b.FL, b.Y, s.S, s.KS, s.P, s.U, s.Y, rt.man, rt.sman, t_s,
-                rt.ramp_s, rt.col_pos, rt.col_hinge, rt.drive, steps, rt.cyc, hs.bins, hs.acc,
-                rt.ns_per_tick, self._data, self._rec_k, self._rec, ctl, self._fctl, self._lcnt,
+                *head, t_s, rt.ramp_s, rt.col_pos, rt.col_hinge, rt.drive, steps, rt.cyc, hs.bins, hs.acc,
+                *mid[3:], rt.net, *tail, self._data, self._rec_k, self._rec, ctl, self._fctl, self._lcnt,
                 self._lq, self._lage,
             )  # fmt: skip
             if self._after is not None:

@@ -29,7 +29,8 @@ DC network (``core.physics.dc_network``)
     copied to the rows at the end of the frame).
 
 Timing: ``cyc[a, k]`` (rows) are the ticks of step k of actuator a; ``cyc[b, k]`` (lanes) the
-ticks of step k of block b (all its lanes).  The guard, the network and the packing are outside
+ticks of step k of block b divided by its lanes (the block's time per actuator-step, so that
+both kernels' ``cyc`` mean the time of one EMA step).  The guard, the network and the packing are outside
 the timed brackets; the functions return the ticks of the whole call.  Nothing is allocated.
 """
 
@@ -174,7 +175,7 @@ def lanes_frame(X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY,
                 t0 = read_cycles()
                 S.soa_step(BB[b], UB[b], CB[b], C[a0 : a0 + m], m, FL[a0])
                 t1 = read_cycles()
-                cyc[b, k] = t1 - t0
+                cyc[b, k] = (t1 - t0) // m
         lanes_unpack(BB, A0, NL, X, KS, Y)
         return read_cycles() - t_start
     for k in range(n):  # coupled by the network: step after step
@@ -184,7 +185,7 @@ def lanes_frame(X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY,
             t0 = read_cycles()
             S.soa_step(BB[b], UB[b], CB[b], C[a0 : a0 + m], m, FL[a0])
             t1 = read_cycles()
-            cyc[b, k] = t1 - t0
+            cyc[b, k] = (t1 - t0) // m
         if net != 0:
             for b in range(nb):
                 B = BB[b]
