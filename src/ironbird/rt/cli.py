@@ -43,11 +43,20 @@ def cmd_rt(args) -> int:
 
     rig_name = args.rig or ("single" if args.pacing == "step" else "half_wing")
     rig = load_rig(rig_name)
-    runtime = rig.build()
+    kernel = args.kernel or ("rows" if args.pacing == "step" else "lanes")
+    runtime = rig.build(kernel=kernel)
     policy = OverrunPolicy(args.policy, args.stop_after)
     status = None if (args.quiet or getattr(args, "log_quiet", 0)) else sys.stderr
+    console = pub = None
+    stepped = runtime
+    if args.console is not None:  # the operator console: telemetry ring + mailbox (rt.telemetry)
+        from ironbird.console.launch import ConsoleSession
+
+        console = ConsoleSession(args.console, args.console_token, args.console_record_dir)
+        pub = console.publisher(runtime)
+        stepped = pub.wrap(runtime)
     ex = Executive(
-        runtime,
+        stepped,
         pacing=args.pacing,
         policy=policy,
         realtime=not args.no_realtime,
@@ -56,12 +65,32 @@ def cmd_rt(args) -> int:
         lock_memory=not args.no_mlock,
         spin_us=args.spin_us,
         status=status,
+        start_hook=None if pub is None else (lambda rep: pub.attach(rep, ex.period_num, ex.period_den)),
     )
-    rep = ex.run(args.duration)
+    try:
+        rep = ex.run(args.duration)
+    finally:
+        if console is not None:
+            console.close()
+            pub.close()
     if args.json:
         print(json_text(rep.to_json_dict()))
     else:
         print(rep.format())
+    return 0
+
+
+# ---- ironbird dc-reversal -----------------------------------------------------------------------------
+def cmd_dc_reversal(args) -> int:
+    from ironbird.results import json_text
+    from ironbird.rt.dcbus import format_reversal, plot_reversal, reversal, reversal_json
+
+    quiet = args.quiet or getattr(args, "log_quiet", 0)
+    r = reversal(args.rig, args.hold, args.end, kernel=args.kernel, progress=None if quiet else sys.stderr)
+    if args.plot:
+        plot_reversal(r, args.plot)
+        log.info("wrote %s", args.plot)
+    print(json_text(reversal_json(r)) if args.json else format_reversal(r))
     return 0
 
 
@@ -120,6 +149,14 @@ def register(subparsers) -> None:
         "its own deadline (one model)",
     )
     s.add_argument(
+        "--kernel",
+        choices=("lanes", "rows"),
+        default=None,
+        help="lanes: the EMAs of one level through the lane kernel (core.soa; default with frame "
+        "pacing); rows: one actuator after the other (same bits; default with step pacing, where "
+        "one EMA would pay the lane packing every step)",
+    )
+    s.add_argument(
         "--policy",
         choices=("skip", "catchup"),
         default="skip",
@@ -150,7 +187,31 @@ def register(subparsers) -> None:
     s.add_argument("--no-mlock", action="store_true", help="do not lock memory")
     s.add_argument("--quiet", action="store_true", help="no live status line")
     s.add_argument("--json", action="store_true", help="print the statistics as JSON")
+    from ironbird.console.launch import add_console_options
+
+    add_console_options(s, "the loop")
     s.set_defaults(func=cmd_rt)
+
+    s = subparsers.add_parser(
+        "dc-reversal",
+        help="every EMA of a rig with a DC network reverses at once: bus sag, peak and regenerated power",
+        description="Run a rig with a [dc_network] offline at 12 kHz: every EMA holds "
+        "rod_position_m + command_amplitude_m, then at --hold all reverse to rod_position_m - "
+        "command_amplitude_m at once; reports the peak power, the bus sag and rise, the regenerated "
+        "energy and the rig energy balance.",
+    )
+    s.add_argument(
+        "--rig", default="half_wing_dc", metavar="F", help="rig name or file (default half_wing_dc)"
+    )
+    s.add_argument(
+        "--hold", type=_positive, default=0.6, metavar="S", help="time of the reversal (default 0.6 s)"
+    )
+    s.add_argument("--end", type=_positive, default=1.2, metavar="S", help="end of the run (default 1.2 s)")
+    s.add_argument("--kernel", choices=("lanes", "rows"), default="lanes", help="EMA kernel (same bits)")
+    s.add_argument("--plot", metavar="F.png", help="plot bus voltage, source current, chopper and EMA power")
+    s.add_argument("--quiet", action="store_true", help="no progress lines")
+    s.add_argument("--json", action="store_true", help="print the figures as JSON")
+    s.set_defaults(func=cmd_dc_reversal)
 
     s = subparsers.add_parser(
         "bench", help="TET per fidelity level (Table 5, Figure 16), ablations, capacity, start-up"
