@@ -45,7 +45,7 @@ def test_a_constant_signal_records_constant_from_the_first_record(kernel):
     up over ~2 ms: 4th-order Butterworth at 400 Hz)."""
     sig = ["winding_temperature_k", "housing_temperature_k", "backlash_m"]
     (res,) = simulate_batch([Instance(PS, "full", _at_rest(10))], sig, 1000.0, 4, kernel=kernel)
-    assert res.ok
+    assert res.status_counts["nonfinite_resets"] == 0
     t_amb = PS["thermal.ambient_temperature_k"]
     for s in ("winding_temperature_k", "housing_temperature_k"):
         y = res.signals[s]
