@@ -78,6 +78,32 @@ def _signal_all(pids, sig):
             pass
 
 
+def frame_call(rig: str, n: int) -> int:
+    """The publisher's own cost back to back: N calls of ``RigRuntime.frame`` and of the
+    publisher's frame, alternating in rounds of N/10, medians of each call."""
+    from ironbird.rt.rig import load_rig
+    from ironbird.rt.telemetry import TelemetryPublisher
+
+    rt = load_rig(rig).build()
+    pub = TelemetryPublisher(rt)
+    wrapped = pub.wrap(rt)
+    pub.attach(type("NoRecords", (), {"record_k": None})(), 2_000_000, 1)
+    times = {"runtime": [], "publisher": []}
+    k = 0
+    for _ in range(10):
+        for name, f in (("runtime", rt.frame), ("publisher", wrapped.frame)):
+            for _ in range(max(1, n // 10)):
+                t = time.perf_counter_ns()
+                f(k * 0.002)
+                times[name].append(time.perf_counter_ns() - t)
+                k += 1
+    pub.close()
+    a, b = (float(np.median(times[c])) * 1e-3 for c in ("runtime", "publisher"))
+    print(f"frame call, rig {rig}, {n} calls each, median: RigRuntime.frame {a:.1f} us, "
+          f"with the publisher {b:.1f} us ({b - a:+.2f} us, {(b / a - 1) * 100:+.1f} %)")  # fmt: skip
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="seconds of frames per condition")
@@ -85,7 +111,16 @@ def main(argv=None) -> int:
     ap.add_argument("--rig", default="half_wing")
     ap.add_argument("--no-realtime", action="store_true", help="no SCHED_FIFO / pinning")
     ap.add_argument("--json", metavar="F", help="write the figures as JSON")
+    ap.add_argument("--slots", type=int, default=None, help="ring slots (default: the publisher's, 8192)")
+    ap.add_argument(
+        "--frame-call",
+        type=int,
+        metavar="N",
+        help="instead: time N back-to-back frame calls with and without the publisher (median)",
+    )
     args = ap.parse_args(argv)
+    if args.frame_call:
+        return frame_call(args.rig, args.frame_call)
 
     from ironbird.console.launch import free_tcp_port, subprocess_env
     from ironbird.rt import frame as F
@@ -94,7 +129,7 @@ def main(argv=None) -> int:
     from ironbird.rt.telemetry import TelemetryPublisher
 
     rt = load_rig(args.rig).build()
-    pub = TelemetryPublisher(rt)
+    pub = TelemetryPublisher(rt, **({"slots": args.slots} if args.slots else {}))
     wrapped = pub.wrap(rt)
     port = free_tcp_port()
     url = f"http://127.0.0.1:{port}/"
