@@ -190,7 +190,7 @@ def test_a_recording_started_and_stopped_on_the_page_has_every_frame(demo, page)
     acts = [a["name"] for a in meta["actuators"]]
     chosen = ["rod_position_m", "position_cmd_m", "surface_angle_rad", "rod_force_n", "i_q_a"]
     assert set(res.names) == {"sequence", "frame"} | {f"{a}.{s}" for a in acts for s in chosen}
-    assert res.units["aileron_inboard.rod_force_n"] == "N" and res.units["time_s"] == "s"
+    assert res.units["aileron_inboard.rod_force_n"] == "N" and res.units["aileron_inboard.i_q_a"] == "A"
     seq, frame = res["sequence"], res["frame"]
     assert len(res) >= 500  # 2 s at 500 Hz, on a loaded machine at least one
     assert np.all(np.diff(seq) == 1)  # no gap in the telemetry sequence
