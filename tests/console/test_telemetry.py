@@ -273,8 +273,8 @@ def test_serve_publishes_the_link_counters_and_its_safe_state(tmp_path):
         last = rows[-1]
         assert last[TM.F_LINK0 + 6] == link["safe_entries"] == 1  # link_safe_entries
         assert last[TM.F_LINK0 + 7] == link["safe_frames"]
-        # one output datagram per frame, sent after the frame's block was published
-        assert link["sent"] == 150 and np.array_equal(rows[:, TM.F_LINK0 + 5], np.arange(150))
+        # one output datagram per frame, sent before the frame's block is published
+        assert link["sent"] == 150 and np.array_equal(rows[:, TM.F_LINK0 + 5], np.arange(1, 151))
         assert last[TM.F_LINK0 + 0] == link["received"] == 0
         safe = rows[:, TM.F_LINK_SAFE]
         first = int(np.argmax(safe))

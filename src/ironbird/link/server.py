@@ -800,7 +800,7 @@ def serve(
     stepped = server.linked
     if telemetry is not None:
         pub = telemetry(runtime, server)
-        stepped = pub.wrap(server.linked, after=server.tx)  # runtime frame + publish, then tx
+        stepped = pub.wrap(server.linked)
 
     def start(rep):
         server.attach_grid(None, ex.period_num, ex.period_den, report=rep)

@@ -42,7 +42,6 @@ from ironbird.core import layout as L
 from ironbird.core.drivers import timed as T
 from ironbird.core.jit import kernel
 from ironbird.core.physics import servo as SV
-from ironbird.rt import frame as RF
 from ironbird.rt.stats import Histogram
 
 MAGIC = 0x1B1D_C0DE
@@ -413,22 +412,6 @@ def publish_frame(data, t, Y, U, SY, SU, cyc, rec_k, rec, ctl, fctl, lcnt, lq, l
         p += 5
 
 
-@kernel
-def frame_and_publish(
-    X, KS, U, C, FL, Y, SS, SK, SP, SU, SY, man, sman, t, ramp, col_pos, col_hinge, drive, n, cyc,
-    h_step, a_step, ns_per_tick, data, rec_k, rec, ctl, fctl, lcnt, lq, lage,
-):  # fmt: skip
-    """``rt.frame.rig_frame`` and then :func:`publish_frame`, in one compiled call (one dispatch
-    per frame instead of two: the publisher's whole cost in the loop is this call's extra
-    arguments, the copy and two stores of the sequence word)."""
-    ticks = RF.rig_frame(
-        X, KS, U, C, FL, Y, SS, SK, SP, SU, SY, man, sman, t, ramp, col_pos, col_hinge, drive, n, cyc,
-        h_step, a_step, ns_per_tick,
-    )  # fmt: skip
-    publish_frame(data, t, Y, U, SY, SU, cyc, rec_k, rec, ctl, fctl, lcnt, lq, lage)
-    return ticks
-
-
 # ---- the shared segment ------------------------------------------------------------------------------
 def slot_length(n_ema: int, n_servo: int) -> int:
     return N_FRAME + n_ema * len(EMA_SIGNALS) + n_servo * len(SERVO_SIGNALS)
@@ -623,8 +606,6 @@ class TelemetryPublisher:
         self._hmv = seg.shm.buf[: N_HEADER * 8].cast("q")
         self._smv = seg.shm.buf[N_HEADER * 8 : N_HEADER * 8 + self._slots * 8].cast("q")
         self._inner = None
-        self._fused = False
-        self._after = None
         self.refused = {}
         self._warm()
         self._hdr[H_STATE] = STATE_RUNNING
@@ -637,23 +618,12 @@ class TelemetryPublisher:
         publish_frame(data, 0.0, rt.batch.Y, rt.batch.U, rt.servos.Y, rt.servos.U, rt.cyc, self._rec_k,
                       self._rec, ctl, self._fctl, self._lcnt, self._lq, self._lage)  # fmt: skip
         apply_overrides(rt.batch.U[:0], self._ovr[:0], self._fcols, 0.0)
-        b, s, hs = rt.batch, rt.servos, Histogram()
-        frame_and_publish(
-            b.X[:0], b.KS[:0], b.U[:0], b.C[:0], b.FL[:0], b.Y[:0], s.S[:0], s.KS[:0], s.P[:0], s.U[:0],
-            s.Y[:0], rt.man[:0], rt.sman[:0], 0.0, rt.ramp_s, rt.col_pos, rt.col_hinge, rt.drive, 0, rt.cyc,
-            hs.bins, hs.acc, rt.ns_per_tick, data, self._rec_k, self._rec, ctl, self._fctl, self._lcnt,
-            self._lq, self._lage,
-        )  # fmt: skip
 
     # -- wiring -----------------------------------------------------------------------------------------
-    def wrap(self, inner, after=None):
-        """The object the executive steps.  ``inner``: the runtime (or a wrapper of it, e.g. the
-        link's); with ``after`` (what ``inner.frame`` does after stepping, e.g. the link's
-        ``tx``) or when ``inner`` is the runtime itself, the models' frame and the publication
-        are one compiled call."""
+    def wrap(self, inner):
+        """The object the executive steps: ``inner`` (the runtime, or a wrapper of it such as the
+        link's) with the publisher's frame."""
         self._inner = inner
-        self._fused = inner is self.runtime or after is not None
-        self._after = after
         return _Published(inner, self)
 
     def attach(self, report, period_num: int, period_den: int) -> None:
@@ -696,21 +666,9 @@ class TelemetryPublisher:
         smv = self._smv
         i = w % self._slots
         smv[i] = 2 * w + 1  # seqlock: odd while the slot is written
-        if self._fused:
-            s = rt.servos
-            hs = rt.step_hist
-            ticks = frame_and_publish(
-                b.X, b.KS, b.U, b.C, b.FL, b.Y, s.S, s.KS, s.P, s.U, s.Y, rt.man, rt.sman, t_s,
-                rt.ramp_s, rt.col_pos, rt.col_hinge, rt.drive, steps, rt.cyc, hs.bins, hs.acc,
-                rt.ns_per_tick, self._data, self._rec_k, self._rec, ctl, self._fctl, self._lcnt,
-                self._lq, self._lage,
-            )  # fmt: skip
-            if self._after is not None:
-                self._after()
-        else:
-            ticks = self._inner.frame(t_s, n)
-            publish_frame(self._data, t_s, b.Y, b.U, rt.servos.Y, rt.servos.U, rt.cyc, self._rec_k,
-                          self._rec, ctl, self._fctl, self._lcnt, self._lq, self._lage)  # fmt: skip
+        ticks = self._inner.frame(t_s, n)  # the models' frame (and the link's send), unchanged
+        publish_frame(self._data, t_s, b.Y, b.U, rt.servos.Y, rt.servos.U, rt.cyc, self._rec_k, self._rec,
+                      ctl, self._fctl, self._lcnt, self._lq, self._lage)  # fmt: skip
         smv[i] = 2 * w + 2
         w += 1
         hmv[H_WRITTEN] = w
