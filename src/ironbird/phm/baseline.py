@@ -5,7 +5,7 @@
 2. Two random forests on the windows: a detector (healthy or not) and a diagnoser (the 8
    classes); training windows are those of the train units that lie wholly before the onset
    (healthy) or wholly after it (the fault class).
-3. Unit decisions: a unit is *detected* at the end of the third consecutive window whose
+3. Unit decisions: a unit is *detected* at the end of the second consecutive window whose
    detector's fault probability exceeds ``tau``; ``tau`` is the smallest value that keeps
    the validation split's healthy units free of alarms (and at least 0.5).  The class is the
    argmax of the diagnoser's summed fault-class probabilities of the windows from the detection on; an
@@ -16,6 +16,12 @@
 5. Prognosis (EMDMD, EMTTS, MTBCKL, REBCKL): from the detection on, a causal least-squares line
    through the window severity estimates gives at each window end ``t`` the RUL to the
    benchmark's threshold (``(thr - s(t)) / slope``) with a +-2 sigma slope interval.
+
+6. Observability: for every fault class, the largest standardised difference of any feature
+   between its post-onset training windows and the healthy ones of the same manoeuvre; below
+   1 sigma the class is
+   reported unobservable (with the physics, and for REBCKL the check of the sensor that would
+   reveal it) and the diagnosis is also scored without it.
 
 Needs scikit-learn (``pip install 'ironbird[phm]'``).
 """
@@ -175,23 +181,30 @@ def _load_split_dead_zone(x: np.ndarray, ang: np.ndarray, force: np.ndarray) -> 
 
 
 def observability(bench: Path, units, feats, X, y, res, thr) -> dict:
-    """For each class the baseline misses (test recall < 0.5): the largest standardised mean
-    difference of any measured feature between its post-onset training windows and the healthy
-    ones; for REBCKL also what the measured LVDT sees of the gap (LVDT minus the true rod
-    position) and the check with the sensor that would reveal it, the truth channels standing in
-    for it: the surface angle against the rod position, split by the sign of the rod force."""
+    """For every fault class: the largest standardised mean difference of any measured feature
+    between its post-onset training windows and the healthy ones of the same manoeuvre (the
+    largest over the manoeuvres; below 1 sigma: the class is
+    unobservable from the measured channels); for REBCKL also what the measured LVDT sees of
+    the gap (LVDT minus the true rod position) and the check with the sensor that would reveal
+    it, the truth channels standing in for it: the surface angle against the rod position, split
+    by the sign of the rod force."""
     out = {}
     rec = res["diagnosis"]["above_incipient"]["per_class_recall"]
-    h = X[y == "healthy"]
-    mu, sd = h.mean(axis=0), h.std(axis=0) + 1e-12
+    nf = len(FEATURES)
+    scen = X[:, nf:]  # the manoeuvre one-hot: the features are compared within a manoeuvre
     for c, r in rec.items():
-        if c == "healthy" or r is None or r >= 0.5:
+        if c == "healthy" or not np.any(y == c):
             continue
-        f = X[y == c]
-        d = np.abs(f.mean(axis=0) - mu) / sd
-        k = int(np.argmax(d[: len(FEATURES)]))
+        d = np.zeros(nf)
+        for j in range(scen.shape[1]):
+            inj = scen[:, j] > 0.5
+            h, f = X[inj & (y == "healthy"), :nf], X[inj & (y == c), :nf]
+            if len(h) < 2 or len(f) < 1:
+                continue
+            d = np.maximum(d, np.abs(f.mean(axis=0) - h.mean(axis=0)) / (h.std(axis=0) + 1e-12))
+        k = int(np.argmax(d))
         entry = {
-            "test_recall": r,
+            "test_recall_above_incipient": r,
             "max_standardised_difference": float(d[k]),
             "most_different_feature": FEATURES[k],
         }
@@ -232,7 +245,7 @@ def observability(bench: Path, units, feats, X, y, res, thr) -> dict:
             f"unobservable from the measured channels (no feature differs from healthy by more than "
             f"{d[k]:.2f} sigma: {FEATURES[k]})"
             if d[k] < 1.0
-            else f"weakly observable (largest feature difference {d[k]:.2f} sigma: {FEATURES[k]})"
+            else f"observable (largest feature difference from healthy {d[k]:.2f} sigma: {FEATURES[k]})"
         )
         out[c] = entry
     return out

@@ -90,10 +90,8 @@ def cmd_baseline(args) -> int:
                 f"diagnosis (above_incipient, without the unobservable {', '.join(g['without'])}, "
                 f"{g['units']} units): accuracy {g['accuracy']:.3f}, macro-F1 {g['macro_f1']:.3f}"
             )
-        obs = r.get("observability")
-        if obs:
-            for c, o in obs.items():
-                print(f"observability {c}: {o['verdict']}")
+        for c, o in r.get("observability", {}).items():
+            print(f"observability {c}: {o['verdict']}")
     return 0
 
 
