@@ -35,7 +35,11 @@ def test_locked_rotor_current_step_matches_the_sampled_pi_around_the_exact_rl_ci
     # dead time off, ideal and fine sensors: the EACU P-I at 12 kHz with zero-order hold around the
     # continuous R-L winding, whose exact discretisation is i+ = a i + (1 - a) v / R
     ps = PS.with_overrides(
-        ["inverter.dead_time_s=0", "sensors.current_bits=32", "hifi.copper_temperature_coefficient_per_k=0"]
+        [
+            "inverter.dead_time_s=0",
+            "sensors.current_bits=32",
+            "thermal.copper_temperature_coefficient_per_k=0",  # R at T_ref (the reference set's 0)
+        ]
     )
     res = simulate_hifi("current_loop", ps, duration_s=0.0045, ideal_sensors=True)
     dt = 1.0 / ps["controller.step_rate_hz"]

@@ -436,6 +436,8 @@ OUTPUTS = (
     ),
     Signal("tts_fraction", "1", _C, None, "EMTTS shorted-turn fraction of phase a", icd="tts_fraction"),
     Signal("backlash_m", "m", _C, None, "equivalent rod-end/ball-screw backlash", icd="backlash"),
+    Signal("magnet_temperature_k", "K", _C, None, "rotor magnet temperature", icd="magnet_temperature"),
+    Signal("screw_temperature_k", "K", _C, None, "ball screw / nut temperature", icd="screw_temperature"),
 )
 
 _WEAR = (("wear_rate_m_per_j", "faults.backlash_wear_rate_m_per_j"),)

@@ -95,6 +95,10 @@ STATES = (
     ("tts_g7", "W/(A*V)", ""),
     ("rdc_z1", "rad/s", "resolver-to-digital speed output filter state 1 (abc levels)"),
     ("rdc_z2", "rad/s", "resolver-to-digital speed output filter state 2 (abc levels)"),
+    # thermal feedback (core.physics.thermal): rotor/magnet node, screw node, lubricant viscosity
+    ("t_magnet", "K", "rotor magnet temperature"),
+    ("t_screw", "K", "ball screw / nut temperature"),
+    ("visc_ratio", "1", "lubricant viscosity ratio nu(T_screw)/nu(T_ref), scales the screw drag torques"),
     # energy integrators, J
     ("e_dc", "J", "energy drawn from the DC source"),
     ("e_copper", "J", "winding copper losses"),
@@ -123,6 +127,7 @@ S_EL_PREV = 27
 S_TTS = 28
 S_TTS_G = 29  # 8 held map gains
 S_RDC1, S_RDC2 = 37, 38
+S_TM, S_TS, S_VISC = 39, 40, 41  # thermal feedback: magnet, screw temperatures, viscosity ratio
 (
     S_E_DC,
     S_E_CU,
@@ -135,8 +140,8 @@ S_RDC1, S_RDC2 = 37, 38
     S_E_STOP,
     S_E_FAULT,
     S_E_LOAD,
-) = range(39, 50)
-S_U0 = 50  # last valid value of each input (N_INPUTS entries)
+) = range(42, 53)
+S_U0 = 53  # last valid value of each input (N_INPUTS entries)
 N_STATES = S_U0 + N_INPUTS
 N_ENERGY_FIRST, N_ENERGY_LAST = S_E_DC, S_E_LOAD
 
@@ -303,6 +308,17 @@ COEFFS = (
     "tts_we_max",
     "bk_rate",
     "bk_max",
+    # thermal feedback (core.physics.thermal; 0 coefficients: the isothermal model, bit for bit)
+    "t_ref",  # temperature [K] at which motor.resistance_ohm, flux_linkage_wb, the screw drags hold
+    "alpha_cu",  # copper resistance temperature coefficient [1/K]
+    "alpha_br",  # magnet remanence (flux linkage) temperature coefficient [1/K]
+    "visc_b",  # lubricant viscosity-temperature coefficient [1/K]: nu = nu_ref exp(-b (T - T_ref))
+    "inv_cm",  # 1 / rotor (magnet) heat capacity [K/J]
+    "g_mw",  # magnet -> winding conductance across the air gap [W/K]
+    "g_mh",  # magnet -> housing conductance through shaft and bearings [W/K]
+    "rotor_share",  # share of the iron losses dissipated in the rotor (magnet eddy currents)
+    "inv_cs",  # 1 / screw heat capacity [K/J]
+    "g_sa",  # screw -> ambient conductance [W/K]
 )
 (
     C_DT,
@@ -418,6 +434,16 @@ COEFFS = (
     C_TTS_WEMAX,
     C_BK_RATE,
     C_BK_MAX,
+    C_TREF,
+    C_ALPHA_CU,
+    C_ALPHA_BR,
+    C_VISC_B,
+    C_INV_CM,
+    C_G_MW,
+    C_G_MH,
+    C_ROTOR_SHARE,
+    C_INV_CS,
+    C_G_SA,
 ) = range(len(COEFFS))
 C_IN_LO = len(COEFFS)  # N_INPUTS lower input bounds
 C_IN_HI = C_IN_LO + N_INPUTS  # N_INPUTS upper input bounds
@@ -470,6 +496,8 @@ N_OUTPUTS = len(OUTPUTS)
     Y_I0,
     Y_TTS,
     Y_BACKLASH,
+    Y_TMAG,
+    Y_TSCR,
 ) = (
     OUTPUT_NAMES.index(n)
     for n in (
@@ -512,6 +540,8 @@ N_OUTPUTS = len(OUTPUTS)
         "common_node_current_a",
         "tts_fraction",
         "backlash_m",
+        "magnet_temperature_k",
+        "screw_temperature_k",
     )
 )
 

@@ -66,7 +66,7 @@ from ironbird.core.physics.motor import (
 )
 from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.core.physics.surface import pivot_friction
-from ironbird.core.physics.thermal import thermal_derivatives
+from ironbird.core.physics.thermal import temperature_factor, thermal_derivatives, viscosity_step
 from ironbird.core.step import safe_state
 from ironbird.core.trig import sincos
 
@@ -235,8 +235,9 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
         B[(R_T + T_I0) * W + l] = 0.0
         B[(R_T + T_DP) * W + l] = 0.0
         B[(R_T + T_PSID) * W + l] = C[(L.C_PSI) * W + l] * (
-            1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l]
-        )
+            (1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l])
+            * temperature_factor(C[(L.C_ALPHA_BR) * W + l], B[(L.S_TM) * W + l], C[(L.C_TREF) * W + l])
+        )  # thermal feedback: psi(T_magnet)
         B[(R_T + T_PSIQ) * W + l] = 0.0
         B[(R_T + T_DPSID) * W + l] = 0.0
         B[(R_T + T_DPSIQ) * W + l] = 0.0
@@ -256,7 +257,9 @@ def _faults_em(B, C, CA, n, dq):
         if not (ecc > 0.0 or tts_on):
             continue
         c = CA[l]
-        flux_scale = 1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l]
+        flux_scale = (1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l]) * temperature_factor(
+            c[L.C_ALPHA_BR], B[(L.S_TM) * W + l], c[L.C_TREF]
+        )  # thermal feedback: psi(T_magnet)
         psi = c[L.C_PSI] * flux_scale
         cos_e = B[(R_T + T_COS) * W + l]
         sin_e = B[(R_T + T_SIN) * W + l]
@@ -560,7 +563,11 @@ def _faults_sw(B, C, n):
         w = B[(L.S_OMEGA_M) * W + l]
         i_d = B[(L.S_ID) * W + l]
         i_q = B[(L.S_IQ) * W + l]
-        r_sw = C[(L.C_R) * W + l] + C[(L.C_RC) * W + l]
+        r_sw = (
+            C[(L.C_R) * W + l]
+            * temperature_factor(C[(L.C_ALPHA_CU) * W + l], B[(L.S_TW) * W + l], C[(L.C_TREF) * W + l])
+            + C[(L.C_RC) * W + l]
+        )  # thermal feedback: R(T_winding)
         did0, diq0 = dq_derivatives(
             B[(R_T + T_VD) * W + l],
             B[(R_T + T_VQ) * W + l],
@@ -676,7 +683,11 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         v_q = B[(R_T + T_VQ) * W + l]
 
         # motor electrical dynamics (forward Euler; trapezoidal past its stability)
-        r_tot = C[(L.C_R) * W + l] + C[(L.C_RC) * W + l]
+        # thermal feedback: copper resistance at the winding temperature
+        r_cu = C[(L.C_R) * W + l] * temperature_factor(
+            C[(L.C_ALPHA_CU) * W + l], B[(L.S_TW) * W + l], C[(L.C_TREF) * W + l]
+        )
+        r_tot = r_cu + C[(L.C_RC) * W + l]
         did, diq = dq_derivatives(
             v_d,
             v_q,
@@ -718,7 +729,7 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         ie_d = im_d if trap else i_d
         ie_q = im_q if trap else i_q
         i2 = 1.5 * (ie_d * im_d + ie_q * im_q)
-        p_cu = C[(L.C_R) * W + l] * i2
+        p_cu = r_cu * i2
         p_cond = C[(L.C_RC) * W + l] * i2 + p_dev
         B[(L.S_ID) * W + l] = i_d1
         B[(L.S_IQ) * W + l] = i_q1
@@ -739,8 +750,8 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
             C[(L.C_W0) * W + l],
             eta_d,
             eta_i,
-            C[(L.C_TNLD) * W + l],
-            C[(L.C_TNDB) * W + l],
+            C[(L.C_TNLD) * W + l] * B[(L.S_VISC) * W + l],  # thermal feedback: lubricant drags
+            C[(L.C_TNDB) * W + l] * B[(L.S_VISC) * W + l],
             C[(L.C_STICTION) * W + l],
             t_brake,
             loaddep,
@@ -877,13 +888,19 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         tw = B[(L.S_TW) * W + l]
         th_h = B[(L.S_TH) * W + l]
         tp = B[(L.S_TP) * W + l]
-        dtw, dth, dtp = thermal_derivatives(
+        tm = B[(L.S_TM) * W + l]  # thermal feedback: magnet and screw nodes, viscosity ratio
+        ts = B[(L.S_TS) * W + l]
+        nu = B[(L.S_VISC) * W + l]
+        dtw, dth, dtp, dtm, dts = thermal_derivatives(
             tw,
             th_h,
             tp,
+            tm,
+            ts,
             p_cu + dp_fault,
             p_fe,
             p_cond,
+            t_f * wm - t_brake * abs(wm),
             C[(L.C_TAMB) * W + l],
             C[(L.C_INV_CW) * W + l],
             C[(L.C_G_WH) * W + l],
@@ -891,10 +908,19 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
             C[(L.C_G_HA) * W + l],
             C[(L.C_INV_CP) * W + l],
             C[(L.C_G_PA) * W + l],
+            C[(L.C_INV_CM) * W + l],
+            C[(L.C_G_MW) * W + l],
+            C[(L.C_G_MH) * W + l],
+            C[(L.C_ROTOR_SHARE) * W + l],
+            C[(L.C_INV_CS) * W + l],
+            C[(L.C_G_SA) * W + l],
         )
         B[(L.S_TW) * W + l] = tw + dt * dtw if abc else tw
         B[(L.S_TH) * W + l] = th_h + dt * dth if abc else th_h
         B[(L.S_TP) * W + l] = tp + dt * dtp if abc else tp
+        B[(L.S_TM) * W + l] = tm + dt * dtm if abc else tm
+        B[(L.S_TS) * W + l] = ts + dt * dts if abc else ts
+        B[(L.S_VISC) * W + l] = viscosity_step(nu, C[(L.C_VISC_B) * W + l], dt * dts) if abc else nu
         B[(R_K + L.K_STEP) * W + l] += 1
 
         B[(R_Y + L.Y_XR) * W + l] = x_r
@@ -939,6 +965,8 @@ def _outputs(B, n):
         B[(R_Y + L.Y_I0) * W + l] = B[(R_T + T_I0) * W + l]
         B[(R_Y + L.Y_TTS) * W + l] = B[(L.S_TTS) * W + l]
         B[(R_Y + L.Y_BACKLASH) * W + l] = B[(L.S_BACKLASH) * W + l]
+        B[(R_Y + L.Y_TMAG) * W + l] = B[(L.S_TM) * W + l]
+        B[(R_Y + L.Y_TSCR) * W + l] = B[(L.S_TS) * W + l]
 
 
 @kernel

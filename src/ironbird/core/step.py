@@ -64,7 +64,7 @@ from ironbird.core.physics.motor import (
 )
 from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.core.physics.surface import pivot_friction
-from ironbird.core.physics.thermal import thermal_derivatives
+from ironbird.core.physics.thermal import temperature_factor, thermal_derivatives, viscosity_step
 from ironbird.core.trig import sincos
 
 
@@ -145,7 +145,10 @@ def safe_state(x, base, stride, t_amb, theta0, beta0, xs0):
         ):
             x[k] = 0.0
         elif not math.isfinite(v):
-            x[k] = t_amb if L.S_TW <= i <= L.S_TP else 0.0
+            if L.S_TW <= i <= L.S_TP or i == L.S_TM or i == L.S_TS:
+                x[k] = t_amb
+            else:  # the lubricant viscosity ratio restarts at its reference value
+                x[k] = 1.0 if i == L.S_VISC else 0.0
 
 
 @kernel
@@ -214,7 +217,10 @@ def step(x, ks, u, c, fl, y):
     mode = int(x[L.S_U0 + L.IN_MODE] + 0.5)
     rotor = int(x[L.S_U0 + L.IN_ROTOR_CONDITION] + 0.5)
     brake = stops and x[L.S_U0 + L.IN_BRAKE_RELEASE] < 0.5
-    flux_scale = 1.0 - x[L.S_U0 + L.IN_MAGNET_DEGRADATION]  # EMDMD
+    # EMDMD, and the magnet temperature (thermal feedback: exactly 1.0 with alpha_Br = 0)
+    flux_scale = (1.0 - x[L.S_U0 + L.IN_MAGNET_DEGRADATION]) * temperature_factor(
+        c[L.C_ALPHA_BR], x[L.S_TM], c[L.C_TREF]
+    )
     psi = c[L.C_PSI] * flux_scale
     eff = 1.0 - x[L.S_U0 + L.IN_EFFICIENCY_LOSS]  # MTEL
     bk_fault = int(x[L.S_U0 + L.IN_BACKLASH_FAULT] + 0.5) if stops else 0
@@ -222,6 +228,8 @@ def step(x, ks, u, c, fl, y):
     eta_i = c[L.C_ETAI] * eff
     lead_k = c[L.C_LEADK]
     p = c[L.C_P]
+    # thermal feedback: copper resistance at the winding temperature (exactly C_R with alpha_Cu = 0)
+    r_cu = c[L.C_R] * temperature_factor(c[L.C_ALPHA_CU], x[L.S_TW], c[L.C_TREF])
 
     # ---- imposed rotor conditions act on the state before the step (current-loop test rig) ----
     j_e = c[L.C_JE]
@@ -425,7 +433,7 @@ def step(x, ks, u, c, fl, y):
         if sw != 0:  # MBDO
             # the clamp on the current predicted at the end of the step, from the step's own
             # dq integration (the rates at the uncorrected voltages)
-            r_sw = c[L.C_R] + c[L.C_RC]
+            r_sw = r_cu + c[L.C_RC]
             did0, diq0 = dq_derivatives(
                 v_d,
                 v_q,
@@ -493,7 +501,7 @@ def step(x, ks, u, c, fl, y):
         current_integrate(x, L.S_EACU, c, e_d, e_q, dq)
 
     # ---- motor electrical dynamics (forward Euler; trapezoidal past its stability) --------------
-    r_tot = c[L.C_R] + c[L.C_RC]
+    r_tot = r_cu + c[L.C_RC]
     did, diq = dq_derivatives(
         v_d,
         v_q,
@@ -528,7 +536,7 @@ def step(x, ks, u, c, fl, y):
     ie_d = im_d if trap else i_d
     ie_q = im_q if trap else i_q
     i2 = 1.5 * (ie_d * im_d + ie_q * im_q)
-    p_cu = c[L.C_R] * i2
+    p_cu = r_cu * i2
     p_cond = c[L.C_RC] * i2 + p_dev
     x[L.S_ID] = i_d1
     x[L.S_IQ] = i_q1
@@ -551,8 +559,19 @@ def step(x, ks, u, c, fl, y):
         t_ds = t_ds + c[L.C_KSTOP_R] * pen_r
     t_a = t_em - t_ds - t_load
     t_brake = c[L.C_BRAKET] if brake else 0.0
+    nu = x[L.S_VISC]  # thermal feedback: the lubricant drags at the screw temperature
     t_f, stick, fmode = karnopp(
-        w, t_a, t_ds, c[L.C_W0], eta_d, eta_i, c[L.C_TNLD], c[L.C_TNDB], c[L.C_STICTION], t_brake, loaddep
+        w,
+        t_a,
+        t_ds,
+        c[L.C_W0],
+        eta_d,
+        eta_i,
+        c[L.C_TNLD] * nu,
+        c[L.C_TNDB] * nu,
+        c[L.C_STICTION],
+        t_brake,
+        loaddep,
     )
     if rotor != L.ROTOR_FREE:
         w1 = w
@@ -657,13 +676,16 @@ def step(x, ks, u, c, fl, y):
         x[L.S_IA_F] += a * (ia - x[L.S_IA_F])
         x[L.S_IB_F] += a * (ib - x[L.S_IB_F])
         x[L.S_IC_F] += a * (ic - x[L.S_IC_F])
-        dtw, dth, dtp = thermal_derivatives(
+        dtw, dth, dtp, dtm, dts = thermal_derivatives(
             x[L.S_TW],
             x[L.S_TH],
             x[L.S_TP],
+            x[L.S_TM],
+            x[L.S_TS],
             p_cu + dp_fault,
             p_fe,
             p_cond,
+            t_f * wm - t_brake * abs(wm),  # the screw's share of the friction power
             c[L.C_TAMB],
             c[L.C_INV_CW],
             c[L.C_G_WH],
@@ -671,10 +693,19 @@ def step(x, ks, u, c, fl, y):
             c[L.C_G_HA],
             c[L.C_INV_CP],
             c[L.C_G_PA],
+            c[L.C_INV_CM],
+            c[L.C_G_MW],
+            c[L.C_G_MH],
+            c[L.C_ROTOR_SHARE],
+            c[L.C_INV_CS],
+            c[L.C_G_SA],
         )
         x[L.S_TW] += dt * dtw
         x[L.S_TH] += dt * dth
         x[L.S_TP] += dt * dtp
+        x[L.S_TM] += dt * dtm
+        x[L.S_TS] += dt * dts
+        x[L.S_VISC] = viscosity_step(x[L.S_VISC], c[L.C_VISC_B], dt * dts)
     else:
         v_a = 0.0
         v_b = 0.0
@@ -718,6 +749,8 @@ def step(x, ks, u, c, fl, y):
     y[L.Y_I0] = i0
     y[L.Y_TTS] = x[L.S_TTS]
     y[L.Y_BACKLASH] = x[L.S_BACKLASH]
+    y[L.Y_TMAG] = x[L.S_TM]
+    y[L.Y_TSCR] = x[L.S_TS]
 
 
 @kernel

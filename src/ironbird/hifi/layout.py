@@ -25,7 +25,8 @@ Continuous state ``y`` (integrated by the variable-step solver), in this order:
 25    i_short         A        EMTTS: current in the shorted section of phase a (0 when healthy)
 26    tts_fraction    1        EMTTS: shorted-turn fraction W of phase a (0 when healthy)
 27    backlash        m        equivalent rod-end / ball-screw backlash b (the contact dead band)
-28-39 energy integrators, J: DC source, copper, conduction, iron, screw friction, screw damping,
+28-29 t_magnet, t_screw  K     thermal feedback: rotor magnet and ball screw nodes
+30-41 energy integrators, J: DC source, copper, conduction, iron, screw friction, screw damping,
       brake, pivot friction, structural damping, endstops, work on the loads, fault dissipation
       (the EMTTS breakdown path R_f i_f^2 and the elastic energy removed by backlash wear)
 ====  ==============  =======  ==========================================================
@@ -66,6 +67,8 @@ Y_STATES = (
     ("i_short", "A", 1.0),
     ("tts_fraction", "1", 1e-3),
     ("backlash", "m", 1e-6),
+    ("t_magnet", "K", 1.0),
+    ("t_screw", "K", 1.0),
     ("e_dc", "J", 1.0),
     ("e_copper", "J", 1.0),
     ("e_conduction", "J", 1.0),
@@ -112,6 +115,8 @@ N_Y = len(Y_STATES)
     Y_ISH,
     Y_TTS,
     Y_BKL,
+    Y_TMAG,
+    Y_TSCR,
     Y_EDC,
     Y_ECU,
     Y_ECOND,
@@ -158,8 +163,6 @@ H_COEFFS = (
     "z_res",
     "w_cur",
     "w_of",
-    "alpha_cu",
-    "t_ref",
     "x_s0",
     "r_fa",
     "r_fb",
@@ -211,8 +214,6 @@ H_COEFFS = (
     H_ZRES,
     H_WCUR,
     H_WOF,
-    H_ALPHA,
-    H_TREF,
     H_XS0,
     H_RFA,
     H_RFB,

@@ -107,8 +107,6 @@ def build_hifi_coefficients(
         "z_res": g("sensors.resolver_damping_ratio"),
         "w_cur": 2 * math.pi * g("hifi.current_sensor_bandwidth_hz"),
         "w_of": 2 * math.pi * g("sensors.phase_output_filter_cutoff_hz"),
-        "alpha_cu": g("hifi.copper_temperature_coefficient_per_k"),
-        "t_ref": g("hifi.resistance_reference_temperature_k"),
         "x_s0": rod_length(0.0, es, rs, b0),
         "r_fa": phase_resistance_factors[0],
         "r_fb": phase_resistance_factors[1],
@@ -158,7 +156,7 @@ def initial_state(ps, c, x_r0: float, brake_engaged: bool) -> np.ndarray:
     y[H.Y_THN] = x_r0 / c[L.C_LEADK]
     y[H.Y_BETA] = surface_angle_for(ps, x_r0)
     y[H.Y_XL] = x_r0
-    for s in (H.Y_TW, H.Y_THH, H.Y_TP):
+    for s in (H.Y_TW, H.Y_THH, H.Y_TP, H.Y_TMAG, H.Y_TSCR):
         y[s] = ps["thermal.ambient_temperature_k"]
     y[H.Y_BRK] = 1.0 if brake_engaged else 0.0
     y[H.Y_BKL] = ps["kinematics.rod_end_backlash_m"]
@@ -253,6 +251,8 @@ def _record(y, c, h, q, cs, status, n_steps, out, extra):
     out[L.Y_I0] = (ia + ib + ic) / 3.0
     out[L.Y_TTS] = y[H.Y_TTS]
     out[L.Y_BACKLASH] = y[H.Y_BKL]
+    out[L.Y_TMAG] = y[H.Y_TMAG]
+    out[L.Y_TSCR] = y[H.Y_TSCR]
 
 
 def _fault_onset(integ, y, q, c, h):

@@ -32,7 +32,7 @@ from ironbird.hifi.loading import loader_derivatives
 from ironbird.hifi.motor import electromagnetic_torque, emf_shapes, star_derivatives, winding_resistance
 from ironbird.hifi.screw import brake_torque, compliance_torque, screw_friction
 from ironbird.hifi.sensors import resolver_rates
-from ironbird.hifi.thermal import thermal_derivatives
+from ironbird.hifi.thermal import lubricant_viscosity_ratio, thermal_derivatives
 
 (
     A_TEM,
@@ -78,7 +78,8 @@ def evaluate(y, c, h, q, dy, aux):
     beta = y[H.Y_BETA]
     ws = y[H.Y_WS]
     p = c[L.C_P]
-    psi = c[L.C_PSI] * (1.0 - q[H.Q_MAGDEG])
+    # thermal feedback (core.physics.thermal): flux linkage at the magnet temperature
+    psi = c[L.C_PSI] * (1.0 - q[H.Q_MAGDEG]) * (1.0 + c[L.C_ALPHA_BR] * (y[H.Y_TMAG] - c[L.C_TREF]))
     eff = 1.0 - q[H.Q_EFFLOSS]
     lead_k = c[L.C_LEADK]
 
@@ -88,7 +89,7 @@ def evaluate(y, c, h, q, dy, aux):
     e_a = k_e * q[H.Q_SA] * s_a
     e_b = k_e * q[H.Q_SB] * s_b
     e_c = k_e * q[H.Q_SC] * s_c
-    r0 = winding_resistance(c[L.C_R], h[H.H_ALPHA], y[H.Y_TW], h[H.H_TREF])
+    r0 = winding_resistance(c[L.C_R], c[L.C_ALPHA_CU], y[H.Y_TW], c[L.C_TREF])
     r_a = r0 * h[H.H_RFA]
     r_b = r0 * h[H.H_RFB]
     r_c = r0 * h[H.H_RFC]
@@ -153,13 +154,15 @@ def evaluate(y, c, h, q, dy, aux):
         x_r, v_r, c[L.C_XRMIN], c[L.C_XRMAX], h[H.H_KSTOP], h[H.H_BSTOP], h[H.H_WC]
     )
     t_ds = (f_rod - f_stop) * lead_k
+    # thermal feedback: the lubricant drags at the screw temperature (Reynolds' viscosity law)
+    nu = lubricant_viscosity_ratio(c[L.C_VISC_B], y[H.Y_TSCR], c[L.C_TREF])
     t_f, fmode = screw_friction(
         w_n,
         t_ds,
         c[L.C_ETAD] * eff,
         c[L.C_ETAI] * eff,
-        c[L.C_TNLD],
-        c[L.C_TNDB],
+        c[L.C_TNLD] * nu,
+        c[L.C_TNDB] * nu,
         c[L.C_STICTION],
         h[H.H_WFRIC],
         h[H.H_WSTRIB],
@@ -203,13 +206,16 @@ def evaluate(y, c, h, q, dy, aux):
     p_dev = -h[H.H_DEVSHARE] * (dv_a * i_a + dv_b * i_b + dv_c * i_c)
     p_cond = r_sw * i2 + p_dev
     p_fe = c[L.C_VDC] * c[L.C_KFE] * current_magnitude(i_a, i_b, i_c)
-    dy[H.Y_TW], dy[H.Y_THH], dy[H.Y_TP] = thermal_derivatives(
+    dy[H.Y_TW], dy[H.Y_THH], dy[H.Y_TP], dy[H.Y_TMAG], dy[H.Y_TSCR] = thermal_derivatives(
         y[H.Y_TW],
         y[H.Y_THH],
         y[H.Y_TP],
+        y[H.Y_TMAG],
+        y[H.Y_TSCR],
         p_cu + p_f,
         p_fe,
         p_cond,
+        t_f * w_n,  # the screw friction power heats the screw node
         c[L.C_TAMB],
         c[L.C_INV_CW],
         c[L.C_G_WH],
@@ -217,6 +223,12 @@ def evaluate(y, c, h, q, dy, aux):
         c[L.C_G_HA],
         c[L.C_INV_CP],
         c[L.C_G_PA],
+        c[L.C_INV_CM],
+        c[L.C_G_MW],
+        c[L.C_G_MH],
+        c[L.C_ROTOR_SHARE],
+        c[L.C_INV_CS],
+        c[L.C_G_SA],
     )
 
     # ---- sensors, output filter, brake engagement --------------------------------------------------------

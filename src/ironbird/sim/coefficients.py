@@ -196,6 +196,17 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
         "tts_we_max": tts_we_max,
         "bk_rate": g("faults.backlash_wear_rate_m_per_j"),
         "bk_max": g("faults.backlash_max_m"),
+        # thermal feedback (core.physics.thermal)
+        "t_ref": g("thermal.reference_temperature_k"),
+        "alpha_cu": g("thermal.copper_temperature_coefficient_per_k"),
+        "alpha_br": g("thermal.magnet_temperature_coefficient_per_k"),
+        "visc_b": g("thermal.lubricant_viscosity_coefficient_per_k"),
+        "inv_cm": 1.0 / g("thermal.magnet_capacitance_j_per_k"),
+        "g_mw": g("thermal.magnet_to_winding_conductance_w_per_k"),
+        "g_mh": g("thermal.magnet_to_housing_conductance_w_per_k"),
+        "rotor_share": g("thermal.rotor_loss_share"),
+        "inv_cs": 1.0 / g("thermal.screw_capacitance_j_per_k"),
+        "g_sa": 1.0 / g("thermal.screw_to_ambient_k_per_w"),
     }
     for i, name in enumerate(L.COEFFS):
         c[i] = values[name]

@@ -4,6 +4,7 @@ advanced by the compiled step (``step_n``, ``run``) for real-time use.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
@@ -103,8 +104,14 @@ class Model:
         self.x[L.S_POS_SP] = rod_position_m
         self.x[L.S_BACKLASH] = self.params["kinematics.rod_end_backlash_m"]
         self.x[L.S_EL_PREV] = 0.0  # at rest: the attachment is unloaded
-        for s in (L.S_TW, L.S_TH, L.S_TP):
-            self.x[s] = self.params["thermal.ambient_temperature_k"]
+        t_amb = self.params["thermal.ambient_temperature_k"]
+        for s in (L.S_TW, L.S_TH, L.S_TP, L.S_TM, L.S_TS):
+            self.x[s] = t_amb
+        # the lubricant viscosity ratio at the screw temperature (core.physics.thermal)
+        self.x[L.S_VISC] = math.exp(
+            -self.params["thermal.lubricant_viscosity_coefficient_per_k"]
+            * (t_amb - self.params["thermal.reference_temperature_k"])
+        )
         self.u[:] = 0.0
         self.u[L.IN_POSITION_CMD] = rod_position_m
         for name, value in L.INPUT_DEFAULTS.items():
