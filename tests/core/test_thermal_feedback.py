@@ -173,3 +173,49 @@ def test_energy_balance_closes_with_the_feedback_on_and_hot():
     # hot: R +27.5 %, psi -8.4 %: more current for the same hinge moment, more copper loss
     e_hot, e_cold = res.metadata["energy_j"], cold.metadata["energy_j"]
     assert e_hot["e_copper"] > 1.3 * e_cold["e_copper"]
+
+
+CAMPAIGN = """
+[campaign]
+name = "thermal_ambient"
+seed = 3
+output_dir = "out"
+scenarios = ["position_loop"]
+duration_s = 0.3
+runs_per_case = 1
+batch_size = 4
+
+[record]
+signals = ["i_q_a", "v_q_v", "winding_temperature_k", "magnet_temperature_k", "screw_temperature_k"]
+rate_hz = 500.0
+
+[faults]
+types = ["healthy"]
+
+[dispersion]
+"thermal.ambient_temperature_k" = [253.15, 293.15, 353.15]
+{feedback}
+"""
+
+
+def test_a_campaign_disperses_the_ambient_temperature_through_the_feedback(tmp_path):
+    from ironbird.campaign import load, load_spec, run_campaign
+
+    lines = "\n".join(f'"{o.split("=")[0]}" = {o.split("=")[1]}' for o in FEEDBACK_ON)
+    path = tmp_path / "spec.toml"
+    path.write_text(CAMPAIGN.format(feedback=lines))
+    run_campaign(load_spec(path, output_dir=tmp_path / "out"), workers=0, progress=False)
+    records, runs = load(tmp_path / "out")
+    assert list(runs["status"]) == ["done"] * 3
+    by_t = {}
+    for rid, t_amb in zip(runs["run_id"], runs["param.thermal.ambient_temperature_k"]):
+        r = records[records["run_id"] == rid]
+        # every node starts at the run's ambient temperature and barely moves in 0.3 s (the
+        # first records are the anti-alias filter's start)
+        assert r["magnet_temperature_k"].iloc[-1] == pytest.approx(t_amb, abs=0.05)
+        assert r["screw_temperature_k"].iloc[-1] == pytest.approx(t_amb, abs=0.05)
+        # the step's back-EMF and resistance at that temperature: v_q at the end of the move
+        by_t[t_amb] = float(np.mean(np.abs(r["v_q_v"].to_numpy()[20:80])))
+    cold, ref, hot = (by_t[k] for k in sorted(by_t))
+    # R(T), psi(T) and nu(T) of each run act: the mean |v_q| of the move differs by 8-10 %
+    assert abs(hot - ref) > 0.01 * ref and abs(cold - ref) > 0.01 * ref

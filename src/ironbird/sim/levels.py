@@ -30,6 +30,7 @@ _V8 = _V7 + ("backlash",)
 _V9 = _V8 + ("aa_z1", "aa_z2", "sm_z1", "pos_sp", "spd_cmd", "spd_ref", "iq_cmd")
 _V11 = _V9 + ("i_d", "int_id")
 _V14 = _V11 + ("ia_f", "ib_f", "ic_f", "t_winding", "t_housing", "t_pdu", "rdc_z1", "rdc_z2")
+_V14 += ("t_magnet", "t_screw", "visc_ratio")  # the thermal feedback nodes (core.physics.thermal)
 
 
 def _flags(*on: int) -> tuple[int, ...]:
