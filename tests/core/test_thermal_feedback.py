@@ -219,3 +219,13 @@ def test_a_campaign_disperses_the_ambient_temperature_through_the_feedback(tmp_p
     cold, ref, hot = (by_t[k] for k in sorted(by_t))
     # R(T), psi(T) and nu(T) of each run act: the mean |v_q| of the move differs by 8-10 %
     assert abs(hot - ref) > 0.01 * ref and abs(cold - ref) > 0.01 * ref
+
+
+def test_rotor_losses_without_a_path_out_are_rejected_with_the_keys():
+    from ironbird.errors import InputError
+
+    with pytest.raises(InputError) as e:
+        load_params(overrides=["thermal.rotor_loss_share=0.2"])
+    text = str(e.value)
+    assert "thermal.rotor_loss_share" in text and "magnet_to_winding_conductance_w_per_k" in text
+    assert "no path out" in text

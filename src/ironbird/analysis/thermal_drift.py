@@ -44,22 +44,28 @@ SIGNALS = (
     "friction_torque_nm",
 )
 CYCLE_S = 10.0  # the flight_profile scenario
+SETTLE_S = 0.5  # left out of the figures: the recording's anti-alias filters settle (the profile holds)
 
 
-def cycled_frames(duration_s: float) -> np.ndarray:
-    """Frame inputs (500 Hz) of flight_profile repeated for duration_s."""
+def cycled_frames(duration_s: float, hinge_scale: float = 1.0) -> np.ndarray:
+    """Frame inputs (500 Hz) of flight_profile repeated for duration_s, the hinge moment scaled."""
     from ironbird.core.catalog import FRAME_RATE_HZ
     from ironbird.scenarios import load_scenario
 
     sc = load_scenario("flight_profile")
     n = int(round(duration_s * FRAME_RATE_HZ))
     t = np.arange(n) / FRAME_RATE_HZ
-    return sc.inputs_at(np.mod(t, CYCLE_S))
+    from ironbird.core import layout as L
+
+    f = sc.inputs_at(np.mod(t, CYCLE_S))
+    f[:, L.IN_HINGE_MOMENT] *= hinge_scale
+    return f
 
 
 def _cycle_figures(t, sig) -> dict:
     """Per 10 s cycle: rms q current, peak rotor speed, rms tracking error, end temperatures."""
     k = np.floor(t / CYCLE_S + 1e-9).astype(int)
+    k[t < SETTLE_S] = -1  # the recording's anti-alias filters start from zero
     out: dict = {k_: [] for k_ in ("t_s", "iq_rms_a", "speed_peak_rad_s", "err_rms_m", "err_peak_m")}
     for name in ("winding_temperature_k", "magnet_temperature_k", "screw_temperature_k"):
         out[name] = []
@@ -78,14 +84,16 @@ def _cycle_figures(t, sig) -> dict:
     return out
 
 
-def long_run(duration_s: float = 600.0, record_rate_hz: float = 100.0, params=None) -> dict:
+def long_run(
+    duration_s: float = 600.0, record_rate_hz: float = 100.0, params=None, hinge_scale: float = 1.0
+) -> dict:
     """The cycled flight profile with the feedback on and off (two lanes of one lane-kernel call):
     the recorded signals and the per-cycle figures of each."""
     from ironbird.params import load_params
     from ironbird.sim.batch import Instance, simulate_batch
 
     base = params if params is not None else load_params()
-    frames = cycled_frames(duration_s)
+    frames = cycled_frames(duration_s, hinge_scale)
     insts = [Instance(base.with_overrides(list(FEEDBACK_ON)), "full", frames), Instance(base, "full", frames)]
     on, off = simulate_batch(insts, SIGNALS, record_rate_hz, kernel="batch")
     for r in (on, off):
@@ -99,6 +107,7 @@ def long_run(duration_s: float = 600.0, record_rate_hz: float = 100.0, params=No
         "cycles_off": _cycle_figures(off.t_s, off.signals),
         "energy_balance_on": on.energy_balance,
         "energy_balance_off": off.energy_balance,
+        "hinge_scale": hinge_scale,
     }
 
 
@@ -146,15 +155,22 @@ def hot_vs_cold(
     return out
 
 
-def plot(study: dict, path: Path) -> None:
-    """Temperatures, per-cycle rms current, peak speed and rms tracking error, on vs off."""
+def plot(study: dict, path: Path, params=None) -> None:
+    """Temperatures; the feedback factors R/R_ref, psi/psi_ref, nu/nu_ref; the per-cycle rms current
+    on and off; the per-cycle change on vs off of current, peak speed and tracking error."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    t = study["t_s"] / 60.0
-    fig, ax = plt.subplots(2, 2, figsize=(11, 7), constrained_layout=True)
+    from ironbird.params import load_params
+
+    ps = (params if params is not None else load_params()).with_overrides(list(FEEDBACK_ON))
+    t_ref = ps["thermal.reference_temperature_k"]
+    keep = study["t_s"] >= SETTLE_S
+    t = study["t_s"][keep] / 60.0
+    on = {k: np.asarray(v)[keep] for k, v in study["on"].items()}
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7.5), constrained_layout=True)
     a = ax[0, 0]
     for name, lab in (
         ("winding_temperature_k", "winding"),
@@ -162,25 +178,47 @@ def plot(study: dict, path: Path) -> None:
         ("magnet_temperature_k", "magnet"),
         ("screw_temperature_k", "screw"),
     ):
-        a.plot(t, study["on"][name] - 273.15, label=lab)
+        a.plot(t, on[name] - 273.15, label=lab)
     a.set_xlabel("time [min]")
     a.set_ylabel("temperature [degC]")
-    a.set_title("thermal network, feedback on")
+    a.set_title("thermal network (feedback on)")
+    a.legend()
+    a = ax[0, 1]
+    fr = 1 + ps["thermal.copper_temperature_coefficient_per_k"] * (on["winding_temperature_k"] - t_ref)
+    fp = 1 + ps["thermal.magnet_temperature_coefficient_per_k"] * (on["magnet_temperature_k"] - t_ref)
+    fn = np.exp(-ps["thermal.lubricant_viscosity_coefficient_per_k"] * (on["screw_temperature_k"] - t_ref))
+    a.plot(t, 100 * (fr - 1), label="R(T_w)/R_ref - 1")
+    a.plot(t, 100 * (fp - 1), label="psi(T_m)/psi_ref - 1")
+    a.plot(t, 100 * (fn - 1), label="nu(T_s)/nu_ref - 1 (screw drags)")
+    a.set_xlabel("time [min]")
+    a.set_ylabel("[%]")
+    a.set_title("feedback factors")
     a.legend()
     con, coff = study["cycles_on"], study["cycles_off"]
     tc = np.asarray(con["t_s"]) / 60.0
-    for a, key, scale, unit, title in (
-        (ax[0, 1], "iq_rms_a", 1.0, "A", "rms q current per 10 s cycle"),
-        (ax[1, 0], "speed_peak_rad_s", 1.0, "rad/s", "peak rotor speed per cycle"),
-        (ax[1, 1], "err_rms_m", 1e6, "um", "rms tracking error per cycle"),
+    a = ax[1, 0]
+    a.plot(tc, con["iq_rms_a"], "o-", ms=3, label="feedback on")
+    a.plot(tc, coff["iq_rms_a"], "s-", ms=3, label="feedback off (isothermal)")
+    a.set_xlabel("time [min]")
+    a.set_ylabel("[A]")
+    a.set_title("rms q current per 10 s cycle")
+    a.legend()
+    a = ax[1, 1]
+    for key, lab in (
+        ("iq_rms_a", "rms q current"),
+        ("speed_peak_rad_s", "peak rotor speed"),
+        ("err_rms_m", "rms tracking error"),
     ):
-        a.plot(tc, np.asarray(con[key]) * scale, "o-", ms=3, label="feedback on")
-        a.plot(tc, np.asarray(coff[key]) * scale, "s-", ms=3, label="feedback off (isothermal)")
-        a.set_xlabel("time [min]")
-        a.set_ylabel(f"[{unit}]")
-        a.set_title(title)
-        a.legend()
-    fig.suptitle("flight_profile cycled, full level: thermal feedback on vs off")
+        a.plot(tc, 100 * (np.asarray(con[key]) / np.asarray(coff[key]) - 1), "o-", ms=3, label=lab)
+    a.axhline(0.0, color="0.6", lw=0.8)
+    a.set_xlabel("time [min]")
+    a.set_ylabel("on / off - 1 [%]")
+    a.set_title("per-cycle drift: feedback on vs off")
+    a.legend()
+    fig.suptitle(
+        f"flight_profile cycled, hinge moment x{study.get('hinge_scale', 1.0):g}, full level: "
+        "thermal feedback on vs off"
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -205,12 +243,17 @@ def summary(study: dict) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0, help="length of the cycled run (default 10)")
+    ap.add_argument("--hinge-scale", type=float, default=1.0, help="hinge moment multiplier (default 1)")
     ap.add_argument("--out", type=Path, default=None, help="directory for thermal_drift.png")
     ap.add_argument("--no-hifi", action="store_true", help="skip the RT vs hifi hot/cold cross-check")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     a = ap.parse_args(argv)
-    print(f"cycled flight_profile, {a.minutes:g} min, feedback on and off ...", file=sys.stderr, flush=True)
-    study = long_run(60.0 * a.minutes)
+    print(
+        f"cycled flight_profile, {a.minutes:g} min, hinge moment x{a.hinge_scale:g}, feedback on and off ...",
+        file=sys.stderr,
+        flush=True,
+    )
+    study = long_run(60.0 * a.minutes, hinge_scale=a.hinge_scale)
     rep = {"long_run": summary(study)}
     if a.out is not None:
         a.out.mkdir(parents=True, exist_ok=True)

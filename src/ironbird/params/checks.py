@@ -269,7 +269,23 @@ def _elastic_stops(c: _Ctx) -> None:
         )
 
 
+def _thermal(c: _Ctx) -> None:
+    """A heated rotor node needs a path out: rotor losses with both rotor conductances at 0 would
+    heat the magnets without bound."""
+    share = "thermal.rotor_loss_share"
+    g = ("thermal.magnet_to_winding_conductance_w_per_k", "thermal.magnet_to_housing_conductance_w_per_k")
+    if c.has(share, *g) and c.v[share] > 0.0 and c.v[g[0]] + c.v[g[1]] <= 0.0:
+        c.fail(
+            share,
+            f"heats a rotor node with no path out ({c.kv(g[0])}, {c.kv(g[1])}): "
+            "the magnets would heat without bound",
+            "0 while both rotor conductances are 0",
+            *g,
+        )
+
+
 RULES: tuple[Callable[[_Ctx], None], ...] = (
+    _thermal,
     _endstops,
     _linkage,
     _rates,
