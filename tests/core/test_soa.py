@@ -170,3 +170,23 @@ def test_elastic_endstop_impacts_at_the_full_level():
         assert r.status_counts["endstop_steps"] > 0
         st = r.signals["status"].astype(int)
         assert (st & L.ST_ROD_STOP).any() and (st & L.ST_SURF_STOP).any()
+
+
+def test_thermal_feedback_on_and_hot_with_the_electrical_faults(monkeypatch):
+    # R(T_w), psi(T_m), nu(T_s) on (ironbird.analysis.thermal_drift.FEEDBACK_ON) at a 80 degC
+    # start; EMSE, EMTTS and MBDO read the temperature-scaled flux and resistance
+    from ironbird.analysis.thermal_drift import FEEDBACK_ON
+
+    ps = load_params(overrides=[*FEEDBACK_ON, "thermal.ambient_temperature_k=353.15"])
+    frames = _frames("flight_profile", 0.4)
+    insts = []
+    faults = (("eccentricity", 0.4), ("tts_onset", 1.0), ("switch_open", 1.0), ("", 0))
+    for i, (name, sev) in enumerate(faults):
+        f = frames.copy()
+        if name:
+            f[len(f) // 3 :, L.INPUT_NAMES.index(name)] = sev
+        f[:, L.IN_HINGE_MOMENT] += 40.0 * i
+        insts.append(Instance(ps, "full", f))
+    a, _b, bad = _compare(insts, lanes=3, monkeypatch=monkeypatch)
+    assert bad == []
+    assert all(r.ok for r in a)
