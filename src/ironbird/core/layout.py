@@ -319,6 +319,7 @@ COEFFS = (
     "rotor_share",  # share of the iron losses dissipated in the rotor (magnet eddy currents)
     "inv_cs",  # 1 / screw heat capacity [K/J]
     "g_sa",  # screw -> ambient conductance [W/K]
+    "tfb",  # 1.0: some feedback coefficient or rotor coupling is not 0 (the magnet/screw nodes run)
 )
 (
     C_DT,
@@ -444,6 +445,7 @@ COEFFS = (
     C_ROTOR_SHARE,
     C_INV_CS,
     C_G_SA,
+    C_TFB,
 ) = range(len(COEFFS))
 C_IN_LO = len(COEFFS)  # N_INPUTS lower input bounds
 C_IN_HI = C_IN_LO + N_INPUTS  # N_INPUTS upper input bounds

@@ -918,9 +918,10 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         B[(L.S_TW) * W + l] = tw + dt * dtw if abc else tw
         B[(L.S_TH) * W + l] = th_h + dt * dth if abc else th_h
         B[(L.S_TP) * W + l] = tp + dt * dtp if abc else tp
-        B[(L.S_TM) * W + l] = tm + dt * dtm if abc else tm
-        B[(L.S_TS) * W + l] = ts + dt * dts if abc else ts
-        B[(L.S_VISC) * W + l] = viscosity_step(nu, C[(L.C_VISC_B) * W + l], dt * dts) if abc else nu
+        tfb = abc and C[(L.C_TFB) * W + l] != 0.0  # the feedback's nodes run (core.step)
+        B[(L.S_TM) * W + l] = tm + dt * dtm if tfb else tm
+        B[(L.S_TS) * W + l] = ts + dt * dts if tfb else ts
+        B[(L.S_VISC) * W + l] = viscosity_step(nu, C[(L.C_VISC_B) * W + l], dt * dts) if tfb else nu
         B[(R_K + L.K_STEP) * W + l] += 1
 
         B[(R_Y + L.Y_XR) * W + l] = x_r

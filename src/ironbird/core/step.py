@@ -64,7 +64,12 @@ from ironbird.core.physics.motor import (
 )
 from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.core.physics.surface import pivot_friction
-from ironbird.core.physics.thermal import temperature_factor, thermal_derivatives, viscosity_step
+from ironbird.core.physics.thermal import (
+    stator_derivatives,
+    temperature_factor,
+    thermal_derivatives,
+    viscosity_step,
+)
 from ironbird.core.trig import sincos
 
 
@@ -217,10 +222,12 @@ def step(x, ks, u, c, fl, y):
     mode = int(x[L.S_U0 + L.IN_MODE] + 0.5)
     rotor = int(x[L.S_U0 + L.IN_ROTOR_CONDITION] + 0.5)
     brake = stops and x[L.S_U0 + L.IN_BRAKE_RELEASE] < 0.5
-    # EMDMD, and the magnet temperature (thermal feedback: exactly 1.0 with alpha_Br = 0)
-    flux_scale = (1.0 - x[L.S_U0 + L.IN_MAGNET_DEGRADATION]) * temperature_factor(
-        c[L.C_ALPHA_BR], x[L.S_TM], c[L.C_TREF]
-    )
+    # thermal feedback (core.physics.thermal): skipped, at one compare, while all its
+    # coefficients are 0 (then every factor below would be exactly 1.0 anyway)
+    tfb = c[L.C_TFB] != 0.0
+    flux_scale = 1.0 - x[L.S_U0 + L.IN_MAGNET_DEGRADATION]  # EMDMD
+    if tfb:  # and the magnet temperature
+        flux_scale = flux_scale * temperature_factor(c[L.C_ALPHA_BR], x[L.S_TM], c[L.C_TREF])
     psi = c[L.C_PSI] * flux_scale
     eff = 1.0 - x[L.S_U0 + L.IN_EFFICIENCY_LOSS]  # MTEL
     bk_fault = int(x[L.S_U0 + L.IN_BACKLASH_FAULT] + 0.5) if stops else 0
@@ -228,8 +235,8 @@ def step(x, ks, u, c, fl, y):
     eta_i = c[L.C_ETAI] * eff
     lead_k = c[L.C_LEADK]
     p = c[L.C_P]
-    # thermal feedback: copper resistance at the winding temperature (exactly C_R with alpha_Cu = 0)
-    r_cu = c[L.C_R] * temperature_factor(c[L.C_ALPHA_CU], x[L.S_TW], c[L.C_TREF])
+    # thermal feedback: copper resistance at the winding temperature
+    r_cu = c[L.C_R] * temperature_factor(c[L.C_ALPHA_CU], x[L.S_TW], c[L.C_TREF]) if tfb else c[L.C_R]
 
     # ---- imposed rotor conditions act on the state before the step (current-loop test rig) ----
     j_e = c[L.C_JE]
@@ -559,7 +566,11 @@ def step(x, ks, u, c, fl, y):
         t_ds = t_ds + c[L.C_KSTOP_R] * pen_r
     t_a = t_em - t_ds - t_load
     t_brake = c[L.C_BRAKET] if brake else 0.0
-    nu = x[L.S_VISC]  # thermal feedback: the lubricant drags at the screw temperature
+    t_nld = c[L.C_TNLD]
+    t_ndb = c[L.C_TNDB]
+    if tfb:  # thermal feedback: the lubricant drags at the screw temperature
+        t_nld = t_nld * x[L.S_VISC]
+        t_ndb = t_ndb * x[L.S_VISC]
     t_f, stick, fmode = karnopp(
         w,
         t_a,
@@ -567,8 +578,8 @@ def step(x, ks, u, c, fl, y):
         c[L.C_W0],
         eta_d,
         eta_i,
-        c[L.C_TNLD] * nu,
-        c[L.C_TNDB] * nu,
+        t_nld,
+        t_ndb,
         c[L.C_STICTION],
         t_brake,
         loaddep,
@@ -676,36 +687,56 @@ def step(x, ks, u, c, fl, y):
         x[L.S_IA_F] += a * (ia - x[L.S_IA_F])
         x[L.S_IB_F] += a * (ib - x[L.S_IB_F])
         x[L.S_IC_F] += a * (ic - x[L.S_IC_F])
-        dtw, dth, dtp, dtm, dts = thermal_derivatives(
-            x[L.S_TW],
-            x[L.S_TH],
-            x[L.S_TP],
-            x[L.S_TM],
-            x[L.S_TS],
-            p_cu + dp_fault,
-            p_fe,
-            p_cond,
-            t_f * wm - t_brake * abs(wm),  # the screw's share of the friction power
-            c[L.C_TAMB],
-            c[L.C_INV_CW],
-            c[L.C_G_WH],
-            c[L.C_INV_CH],
-            c[L.C_G_HA],
-            c[L.C_INV_CP],
-            c[L.C_G_PA],
-            c[L.C_INV_CM],
-            c[L.C_G_MW],
-            c[L.C_G_MH],
-            c[L.C_ROTOR_SHARE],
-            c[L.C_INV_CS],
-            c[L.C_G_SA],
-        )
-        x[L.S_TW] += dt * dtw
-        x[L.S_TH] += dt * dth
-        x[L.S_TP] += dt * dtp
-        x[L.S_TM] += dt * dtm
-        x[L.S_TS] += dt * dts
-        x[L.S_VISC] = viscosity_step(x[L.S_VISC], c[L.C_VISC_B], dt * dts)
+        if tfb:  # the five-node network with the rotor and screw nodes
+            dtw, dth, dtp, dtm, dts = thermal_derivatives(
+                x[L.S_TW],
+                x[L.S_TH],
+                x[L.S_TP],
+                x[L.S_TM],
+                x[L.S_TS],
+                p_cu + dp_fault,
+                p_fe,
+                p_cond,
+                t_f * wm - t_brake * abs(wm),  # the screw's share of the friction power
+                c[L.C_TAMB],
+                c[L.C_INV_CW],
+                c[L.C_G_WH],
+                c[L.C_INV_CH],
+                c[L.C_G_HA],
+                c[L.C_INV_CP],
+                c[L.C_G_PA],
+                c[L.C_INV_CM],
+                c[L.C_G_MW],
+                c[L.C_G_MH],
+                c[L.C_ROTOR_SHARE],
+                c[L.C_INV_CS],
+                c[L.C_G_SA],
+            )
+            x[L.S_TW] += dt * dtw
+            x[L.S_TH] += dt * dth
+            x[L.S_TP] += dt * dtp
+            x[L.S_TM] += dt * dtm
+            x[L.S_TS] += dt * dts
+            x[L.S_VISC] = viscosity_step(x[L.S_VISC], c[L.C_VISC_B], dt * dts)
+        else:  # the paper's network
+            dtw, dth, dtp = stator_derivatives(
+                x[L.S_TW],
+                x[L.S_TH],
+                x[L.S_TP],
+                p_cu + dp_fault,
+                p_fe,
+                p_cond,
+                c[L.C_TAMB],
+                c[L.C_INV_CW],
+                c[L.C_G_WH],
+                c[L.C_INV_CH],
+                c[L.C_G_HA],
+                c[L.C_INV_CP],
+                c[L.C_G_PA],
+            )
+            x[L.S_TW] += dt * dtw
+            x[L.S_TH] += dt * dth
+            x[L.S_TP] += dt * dtp
     else:
         v_a = 0.0
         v_b = 0.0

@@ -26,6 +26,17 @@ from ironbird.sim.levels import Level
 
 FAULT_MAPS = ("tts", "ecc")
 
+#: the thermal feedback coefficients and rotor couplings; all 0: the isothermal model, and the
+#: real-time step skips the feedback (core.physics.thermal) at the cost of one compare
+THERMAL_FEEDBACK_KEYS = (
+    "copper_temperature_coefficient_per_k",
+    "magnet_temperature_coefficient_per_k",
+    "lubricant_viscosity_coefficient_per_k",
+    "magnet_to_winding_conductance_w_per_k",
+    "magnet_to_housing_conductance_w_per_k",
+    "rotor_loss_share",
+)
+
 
 def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
     """Pack a parameter set into the kernel's coefficient vector (layout.COEFFS).
@@ -207,6 +218,7 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
         "rotor_share": g("thermal.rotor_loss_share"),
         "inv_cs": 1.0 / g("thermal.screw_capacitance_j_per_k"),
         "g_sa": 1.0 / g("thermal.screw_to_ambient_k_per_w"),
+        "tfb": 1.0 if any(g(f"thermal.{k}") != 0.0 for k in THERMAL_FEEDBACK_KEYS) else 0.0,
     }
     for i, name in enumerate(L.COEFFS):
         c[i] = values[name]

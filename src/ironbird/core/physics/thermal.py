@@ -16,7 +16,10 @@ first three rows are the paper's network bit for bit (every added term is an exa
 node is heated by the nut/screw friction losses.
 
 Feedback, each with its coefficient (0: the isothermal model, bit for bit, since ``1 + 0 * d`` is
-exactly 1 and ``x * 1.0`` is exactly x):
+exactly 1 and ``x * 1.0`` is exactly x; with every coefficient and rotor coupling 0, coefficient
+``C_TFB`` = 0, the single step skips the factors and integrates ``stator_derivatives`` instead, and
+the lane kernel, which computes them anyway, holds the magnet and screw nodes at their start
+value as the single step does):
 
 * copper resistance      R(T_w)   = R_ref (1 + alpha_Cu (T_w - T_ref))
 * magnet flux linkage    psi(T_m) = psi_ref (1 + alpha_Br (T_m - T_ref))
@@ -31,6 +34,17 @@ exactly 1 and ``x * 1.0`` is exactly x):
 """
 
 from ironbird.core.jit import inline_kernel, kernel
+
+
+@kernel
+def stator_derivatives(t_w, t_h, t_p, p_cu, p_fe, p_cond, t_ext, inv_cw, g_wh, inv_ch, g_ha, inv_cp, g_pa):
+    """The paper's three-node network (winding, housing, PDU) [K/s]: ``thermal_derivatives`` with
+    the rotor node disconnected, bit for bit; the real-time step's path while the feedback is off."""
+    q_wh = (t_w - t_h) * g_wh
+    dtw = (p_cu - q_wh) * inv_cw
+    dth = (q_wh + p_fe - (t_h - t_ext) * g_ha) * inv_ch
+    dtp = (p_cond - (t_p - t_ext) * g_pa) * inv_cp
+    return dtw, dth, dtp
 
 
 @kernel
