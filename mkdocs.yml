@@ -21,11 +21,14 @@ nav:
       - The real-time model: model.md
       - The reference actuator: reference-actuator.md
       - Failure modes: faults.md
+      - Frequency response and stiffness: frequency-response.md
       - Result files and long runs: files.md
       - Real-time executive: realtime.md
       - The iron-bird link: link.md
+      - The operator console: console.md
       - FMI export: fmu.md
       - Data campaigns: campaign.md
+      - Health-monitoring benchmark: phm.md
       - Lanes (SoA step): step-lanes.md
   - Tutorials:
       - tutorials/index.md

@@ -483,14 +483,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live beside their library code (each module has ``register(sub)``)."""
+    from ironbird.analysis.cli_frequency_response import register as frequency_response
     from ironbird.analysis.cli_validation import register as validation
     from ironbird.bench.batch import register as bench_batch
     from ironbird.campaign.cli import register as campaign
+    from ironbird.console.cli import register as console
     from ironbird.fmu.cli import register as fmu
     from ironbird.link.cli import register as link
+    from ironbird.phm.cli import register as phm
     from ironbird.rt.cli import register as rt
 
-    return (rt, validation, fmu, link, campaign, bench_batch)
+    return (rt, validation, frequency_response, fmu, link, campaign, phm, bench_batch, console)
 
 
 class _StderrHandler(logging.StreamHandler):
