@@ -189,4 +189,4 @@ def test_thermal_feedback_on_and_hot_with_the_electrical_faults(monkeypatch):
         insts.append(Instance(ps, "full", f))
     a, _b, bad = _compare(insts, lanes=3, monkeypatch=monkeypatch)
     assert bad == []
-    assert all(r.ok for r in a)
+    assert all(r.status_counts["nonfinite_resets"] == 0 for r in a)

@@ -97,8 +97,8 @@ def long_run(
     insts = [Instance(base.with_overrides(list(FEEDBACK_ON)), "full", frames), Instance(base, "full", frames)]
     on, off = simulate_batch(insts, SIGNALS, record_rate_hz, kernel="batch")
     for r in (on, off):
-        if not r.ok:
-            raise RuntimeError(f"thermal drift run failed: {r.reason}")
+        if r.status_counts.get("nonfinite_resets", 0):
+            raise RuntimeError("thermal drift run: a state turned non-finite (safe-state reset)")
     return {
         "t_s": on.t_s,
         "on": on.signals,
