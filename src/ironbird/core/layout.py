@@ -285,7 +285,18 @@ COEFFS = (
     # averaged dead time and device drops of the abc PDU (core.physics.inverter.device_errors)
     "v_err",  # per-phase voltage error at full current sign: V_dc t_dead f_pwm + V_f [V]
     "dev_share",  # share V_f / v_err of that error that the devices dissipate (0..1)
-    "inv_iband",  # 1 / smoothing current [1/A] of the sign of a phase current
+    # the smoothed sign of a phase current, tanh(i / i_band) as core.physics.inverter's fraction
+    # in i itself (leg_error_third): numerator and denominator coefficients, saturation currents
+    "dt_n0",  # -135135 / i_band [1/A]
+    "dt_n1",  # -17325 / i_band^3 [1/A^3]
+    "dt_n2",  # -378 / i_band^5 [1/A^5]
+    "dt_n3",  # -1 / i_band^7 [1/A^7]
+    "dt_d0",  # 135135 [1]
+    "dt_d1",  # 62370 / i_band^2 [1/A^2]
+    "dt_d2",  # 3150 / i_band^4 [1/A^4]
+    "dt_d3",  # 28 / i_band^6 [1/A^6]
+    "dt_ihi",  # +TANH_SAT_X i_band [A]: the sign is +1 from here
+    "dt_ilo",  # -TANH_SAT_X i_band [A]: the sign is -1 from here
     "v_fw",  # steady-state voltage [V] above which the current loop weakens the field
     "rdc_b0",  # resolver-to-digital speed output (sim.design.resolver_speed_filter), abc levels
     "rdc_b1",
@@ -401,7 +412,16 @@ COEFFS = (
     C_WE_FE,
     C_VERR,
     C_DEVSHARE,
-    C_INV_IBAND,
+    C_DT_N0,
+    C_DT_N1,
+    C_DT_N2,
+    C_DT_N3,
+    C_DT_D0,
+    C_DT_D1,
+    C_DT_D2,
+    C_DT_D3,
+    C_DT_IHI,
+    C_DT_ILO,
     C_VFW,
     C_RDC_B0,
     C_RDC_B1,

@@ -47,7 +47,7 @@ from ironbird.core.physics.faults import (
     tts_growth_rate,
 )
 from ironbird.core.physics.friction import karnopp
-from ironbird.core.physics.inverter import dc_power, device_errors, limit_circle
+from ironbird.core.physics.inverter import ONE_THIRD, dc_power, dead_time_dq, leg_error_third, limit_circle
 from ironbird.core.physics.kinematics import (
     compliance_force,
     lever_arm_exact,
@@ -617,14 +617,21 @@ def _devices(B, C, n):
         on = C[(L.C_VERR) * W + l] > 0.0
         cos_e = B[(R_T + T_COS) * W + l]
         sin_e = B[(R_T + T_SIN) * W + l]
-        dv_a, dv_b, dv_c = device_errors(
-            B[(R_T + T_IA) * W + l],
-            B[(R_T + T_IB) * W + l],
-            B[(R_T + T_IC) * W + l],
-            C[(L.C_VERR) * W + l],
-            C[(L.C_INV_IBAND) * W + l],
-        )
-        dv_d, dv_q, dv_0 = park(dv_a, dv_b, dv_c, cos_e, sin_e)
+        v3 = C[(L.C_VERR) * W + l] * ONE_THIRD
+        n0 = C[(L.C_DT_N0) * W + l]
+        n1 = C[(L.C_DT_N1) * W + l]
+        n2 = C[(L.C_DT_N2) * W + l]
+        n3 = C[(L.C_DT_N3) * W + l]
+        d0 = C[(L.C_DT_D0) * W + l]
+        d1 = C[(L.C_DT_D1) * W + l]
+        d2 = C[(L.C_DT_D2) * W + l]
+        d3 = C[(L.C_DT_D3) * W + l]
+        i_hi = C[(L.C_DT_IHI) * W + l]
+        i_lo = C[(L.C_DT_ILO) * W + l]
+        e_a = leg_error_third(B[(R_T + T_IA) * W + l], n0, n1, n2, n3, d0, d1, d2, d3, i_hi, i_lo, v3)
+        e_b = leg_error_third(B[(R_T + T_IB) * W + l], n0, n1, n2, n3, d0, d1, d2, d3, i_hi, i_lo, v3)
+        e_c = leg_error_third(B[(R_T + T_IC) * W + l], n0, n1, n2, n3, d0, d1, d2, d3, i_hi, i_lo, v3)
+        dv_d, dv_q, da, db, dc = dead_time_dq(e_a, e_b, e_c, cos_e, sin_e)
         v_d = B[(R_T + T_VD) * W + l]
         v_q = B[(R_T + T_VQ) * W + l]
         v_a = B[(R_T + T_VA) * W + l]
@@ -632,9 +639,9 @@ def _devices(B, C, n):
         v_c = B[(R_T + T_VC) * W + l]
         B[(R_T + T_VD) * W + l] = v_d + dv_d if on else v_d
         B[(R_T + T_VQ) * W + l] = v_q + dv_q if on else v_q
-        B[(R_T + T_VA) * W + l] = v_a + (dv_a - dv_0) if on else v_a
-        B[(R_T + T_VB) * W + l] = v_b + (dv_b - dv_0) if on else v_b
-        B[(R_T + T_VC) * W + l] = v_c + (dv_c - dv_0) if on else v_c
+        B[(R_T + T_VA) * W + l] = v_a + da if on else v_a
+        B[(R_T + T_VB) * W + l] = v_b + db if on else v_b
+        B[(R_T + T_VC) * W + l] = v_c + dc if on else v_c
         share = C[(L.C_DEVSHARE) * W + l]
         B[(R_T + T_VDEVD) * W + l] = share * dv_d if on else 0.0
         B[(R_T + T_VDEVQ) * W + l] = share * dv_q if on else 0.0

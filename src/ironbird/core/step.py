@@ -51,7 +51,7 @@ from ironbird.core.physics.faults import (
     tts_growth_rate,
 )
 from ironbird.core.physics.friction import karnopp
-from ironbird.core.physics.inverter import dc_power, device_errors, limit_circle
+from ironbird.core.physics.inverter import ONE_THIRD, dc_power, dead_time_dq, leg_error_third, limit_circle
 from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, linkage_poly
 from ironbird.core.physics.loading import loader_step
 from ironbird.core.physics.motor import (
@@ -474,13 +474,55 @@ def step(x, ks, u, c, fl, y):
             v_c += dv_c
         # dead time and device drops: a voltage error per leg from the sign of its current
         if c[L.C_VERR] > 0.0:
-            dv_a, dv_b, dv_c = device_errors(ia, ib, ic, c[L.C_VERR], c[L.C_INV_IBAND])
-            dv_d, dv_q, dv_0 = park(dv_a, dv_b, dv_c, cos_e, sin_e)
+            v3 = c[L.C_VERR] * ONE_THIRD
+            e_a = leg_error_third(
+                ia,
+                c[L.C_DT_N0],
+                c[L.C_DT_N1],
+                c[L.C_DT_N2],
+                c[L.C_DT_N3],
+                c[L.C_DT_D0],
+                c[L.C_DT_D1],
+                c[L.C_DT_D2],
+                c[L.C_DT_D3],
+                c[L.C_DT_IHI],
+                c[L.C_DT_ILO],
+                v3,
+            )
+            e_b = leg_error_third(
+                ib,
+                c[L.C_DT_N0],
+                c[L.C_DT_N1],
+                c[L.C_DT_N2],
+                c[L.C_DT_N3],
+                c[L.C_DT_D0],
+                c[L.C_DT_D1],
+                c[L.C_DT_D2],
+                c[L.C_DT_D3],
+                c[L.C_DT_IHI],
+                c[L.C_DT_ILO],
+                v3,
+            )
+            e_c = leg_error_third(
+                ic,
+                c[L.C_DT_N0],
+                c[L.C_DT_N1],
+                c[L.C_DT_N2],
+                c[L.C_DT_N3],
+                c[L.C_DT_D0],
+                c[L.C_DT_D1],
+                c[L.C_DT_D2],
+                c[L.C_DT_D3],
+                c[L.C_DT_IHI],
+                c[L.C_DT_ILO],
+                v3,
+            )
+            dv_d, dv_q, da, db, dc = dead_time_dq(e_a, e_b, e_c, cos_e, sin_e)
             v_d += dv_d
             v_q += dv_q
-            v_a += dv_a - dv_0
-            v_b += dv_b - dv_0
-            v_c += dv_c - dv_0
+            v_a += da
+            v_b += db
+            v_c += dc
             v_dev_d = c[L.C_DEVSHARE] * dv_d
             v_dev_q = c[L.C_DEVSHARE] * dv_q
     else:

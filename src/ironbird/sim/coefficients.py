@@ -27,6 +27,18 @@ from ironbird.sim.levels import Level
 FAULT_MAPS = ("tts", "ecc")
 
 
+def _sign_fraction(i_band: float) -> dict:
+    """The coefficients of core.physics.inverter.leg_error_third: the tanh fraction of smooth_sign
+    with i_band and the error's sign folded in (x = i / i_band)."""
+    from ironbird.core.physics.inverter import TANH_DEN, TANH_NUM, TANH_SAT_X
+
+    out = {f"dt_n{k}": -TANH_NUM[k] / i_band ** (2 * k + 1) for k in range(4)}
+    out.update({f"dt_d{k}": TANH_DEN[k] / i_band ** (2 * k) for k in range(4)})
+    out["dt_ihi"] = TANH_SAT_X * i_band
+    out["dt_ilo"] = -TANH_SAT_X * i_band
+    return out
+
+
 def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
     """Pack a parameter set into the kernel's coefficient vector (layout.COEFFS).
 
@@ -173,7 +185,7 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
         # dead time and device drops (abc levels): the leg error at full sign, its dissipated share
         "v_err": v_err,
         "dev_share": g("inverter.device_drop_v") / v_err if v_err > 0.0 else 0.0,
-        "inv_iband": 1.0 / g("inverter.sign_smoothing_current_a"),
+        **_sign_fraction(g("inverter.sign_smoothing_current_a")),
         # field weakening off: a threshold no steady-state voltage reaches
         "v_fw": (
             g("controller.field_weakening_voltage_share")

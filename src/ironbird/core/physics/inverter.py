@@ -46,6 +46,15 @@ import math
 from ironbird.core.jit import inline_kernel, kernel
 
 INV_SQRT3 = 0.5773502691896258
+SQRT3 = 1.7320508075688772
+ONE_THIRD = 0.3333333333333333
+#: Lambert's continued fraction of tanh cut after its 7th-order term (``smooth_sign``): numerator
+#: x (135135 + 17325 x^2 + 378 x^4 + x^6), denominator 135135 + 62370 x^2 + 3150 x^4 + 28 x^6
+TANH_NUM = (135135.0, 17325.0, 378.0, 1.0)
+TANH_DEN = (135135.0, 62370.0, 3150.0, 28.0)
+#: where that fraction reaches 1 (its one positive root of numerator = denominator); past it
+#: the clamped fraction is +-1
+TANH_SAT_X = 4.971786858527772
 
 
 @kernel
@@ -89,6 +98,34 @@ def device_errors(i_a, i_b, i_c, v_err, inv_band):
         -v_err * smooth_sign(i_b * inv_band),
         -v_err * smooth_sign(i_c * inv_band),
     )
+
+
+@inline_kernel
+def leg_error_third(i, n0, n1, n2, n3, d0, d1, d2, d3, i_hi, i_lo, v3):
+    """A third of the averaged leg-voltage error [V] of a phase carrying i [A], the step's form of
+    -v_err smooth_sign(i / i_band) / 3 (``device_errors``): the same fraction with i_band and the
+    sign folded into its coefficients (``sim.coefficients``: n_k = -TANH_NUM[k] / i_band^(2k+1),
+    d_k = TANH_DEN[k] / i_band^(2k), i_hi = -i_lo = TANH_SAT_X i_band) and the clamp replaced
+    by the saturation branch past the point where the fraction reaches 1, so that no constant,
+    scaling or clamp is evaluated per phase.  v3 = v_err / 3 [V]."""
+    if i >= i_hi:
+        return -v3
+    if i <= i_lo:
+        return v3
+    t = i * i
+    return v3 * (i * (n0 + t * (n1 + t * (n2 + t * n3))) / (d0 + t * (d1 + t * (d2 + t * d3))))
+
+
+@inline_kernel
+def dead_time_dq(e_a, e_b, e_c, cos_e, sin_e):
+    """Park transform of leg errors given as thirds e_k = dv_k / 3 [V]: (dv_d, dv_q) and the
+    zero-sequence-free phase errors dv_k - dv_0 (what a floating star point leaves across each
+    phase), without a division: dv_a - dv_0 = 2 e_a - e_b - e_c (the Clarke alpha),
+    beta = (dv_b - dv_c) / sqrt(3) = sqrt(3) (e_b - e_c).  Returns (dv_d, dv_q, da, db, dc)."""
+    al = 2.0 * e_a - e_b - e_c
+    bb = 2.0 * e_b - e_a - e_c
+    beta = SQRT3 * (e_b - e_c)
+    return al * cos_e + beta * sin_e, beta * cos_e - al * sin_e, al, bb, 2.0 * e_c - e_a - e_b
 
 
 @kernel
