@@ -95,6 +95,7 @@ STATES = (
     ("tts_g7", "W/(A*V)", ""),
     ("rdc_z1", "rad/s", "resolver-to-digital speed output filter state 1 (abc levels)"),
     ("rdc_z2", "rad/s", "resolver-to-digital speed output filter state 2 (abc levels)"),
+    ("i_zero", "A", "zero-sequence current through the connected common node (EMTTS): its own circuit"),
     # energy integrators, J
     ("e_dc", "J", "energy drawn from the DC source"),
     ("e_copper", "J", "winding copper losses"),
@@ -123,6 +124,7 @@ S_EL_PREV = 27
 S_TTS = 28
 S_TTS_G = 29  # 8 held map gains
 S_RDC1, S_RDC2 = 37, 38
+S_I0Z = 39
 (
     S_E_DC,
     S_E_CU,
@@ -135,8 +137,8 @@ S_RDC1, S_RDC2 = 37, 38
     S_E_STOP,
     S_E_FAULT,
     S_E_LOAD,
-) = range(39, 50)
-S_U0 = 50  # last valid value of each input (N_INPUTS entries)
+) = range(40, 51)
+S_U0 = 51  # last valid value of each input (N_INPUTS entries)
 N_STATES = S_U0 + N_INPUTS
 N_ENERGY_FIRST, N_ENERGY_LAST = S_E_DC, S_E_LOAD
 

@@ -104,8 +104,10 @@ N_SCALAR_COEFFS = L.C_TTS_MAP  # rows of C: coefficients and input bounds, no fa
     T_XS0,
     T_VDEVD,
     T_VDEVQ,
-) = range(30)
-N_T = 30
+    T_V0,
+    T_VDEV0,
+) = range(32)
+N_T = 32
 # int scratch rows (TI)
 TI_STATUS, TI_POS, TI_SPD, TI_VSAT, TI_FINITE = range(5)
 N_TI = 5
@@ -243,6 +245,11 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
         tts_on = B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
         old = B[(L.S_TTS) * W + l]
         B[(L.S_TTS) * W + l] = 0.0 if (abc and not tts_on) else old
+        # the node opens: the zero-sequence current stops, its field energy goes to the fault
+        iz = B[(L.S_I0Z) * W + l]
+        e_open = B[(L.S_E_FAULT) * W + l] + 1.5 * C[(L.C_LQ) * W + l] * iz * iz
+        B[(L.S_E_FAULT) * W + l] = e_open if (abc and not tts_on) else B[(L.S_E_FAULT) * W + l]
+        B[(L.S_I0Z) * W + l] = 0.0 if (abc and not tts_on) else iz
         n_em += 1 if (abc and (tts_on or B[(L.S_U0 + L.IN_ECCENTRICITY) * W + l] > 0.0)) else 0
     return n_em
 
@@ -287,7 +294,7 @@ def _faults_em(B, C, CA, n, dq):
                     B[(g + 6) * W + l],
                     B[(g + 7) * W + l],
                 ) = tts_gains(c, L.C_TTS_MAP, wf, c[L.C_TTS_WMAX], p * w, c[L.C_TTS_WEMAX])
-            B[(R_T + T_I0) * W + l], B[(R_T + T_DP) * W + l] = common_node_current(
+            i0m, B[(R_T + T_DP) * W + l] = common_node_current(
                 B[(g) * W + l],
                 B[(g + 1) * W + l],
                 B[(g + 2) * W + l],
@@ -302,6 +309,7 @@ def _faults_em(B, C, CA, n, dq):
                 cos_e,
                 sin_e,
             )
+            B[(R_T + T_I0) * W + l] = i0m + B[(L.S_I0Z) * W + l]  # + the zero-sequence state
             if B[(R_TI + TI_POS) * W + l] != 0:
                 wf += (
                     c[L.C_DT]
@@ -543,6 +551,8 @@ def _control(B, C, n, stops, sampled, dq, abc):
         B[(R_T + T_VQ) * W + l] = v_q
         B[(R_T + T_VDEVD) * W + l] = 0.0
         B[(R_T + T_VDEVQ) * W + l] = 0.0
+        B[(R_T + T_V0) * W + l] = 0.0
+        B[(R_T + T_VDEV0) * W + l] = 0.0
         B[(R_T + T_XMEAS) * W + l] = x_meas
         B[(R_T + T_WMEAS) * W + l] = w_meas
     return n_sw
@@ -578,7 +588,10 @@ def _faults_sw(B, C, n):
             C[(L.C_INV_LD) * W + l],
             C[(L.C_INV_LQ) * W + l],
         )
-        dv_d, dv_q, dv_a, dv_b, dv_c = open_switch_correction(
+        node = B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
+        dt = C[(L.C_DT) * W + l]
+        inv_lq = C[(L.C_INV_LQ) * W + l]
+        dv_d, dv_q, dv_a, dv_b, dv_c, dv_0 = open_switch_correction(
             B[(R_T + T_VA) * W + l],
             B[(R_T + T_VB) * W + l],
             B[(R_T + T_VC) * W + l],
@@ -599,9 +612,13 @@ def _faults_sw(B, C, n):
             C[(L.C_LD) * W + l],
             C[(L.C_LQ) * W + l],
             C[(L.C_INV_LD) * W + l],
-            C[(L.C_INV_LQ) * W + l],
-            C[(L.C_DT) * W + l],
+            inv_lq,
+            dt,
+            node,
+            -dt * r_sw * B[(L.S_I0Z) * W + l] * inv_lq,
+            dt * ONE_THIRD * inv_lq if node else 0.0,
         )
+        B[(R_T + T_V0) * W + l] += dv_0
         B[(R_T + T_VD) * W + l] += dv_d
         B[(R_T + T_VQ) * W + l] += dv_q
         B[(R_T + T_VA) * W + l] += dv_a
@@ -639,12 +656,21 @@ def _devices(B, C, n):
         v_c = B[(R_T + T_VC) * W + l]
         B[(R_T + T_VD) * W + l] = v_d + dv_d if on else v_d
         B[(R_T + T_VQ) * W + l] = v_q + dv_q if on else v_q
-        B[(R_T + T_VA) * W + l] = v_a + da if on else v_a
-        B[(R_T + T_VB) * W + l] = v_b + db if on else v_b
-        B[(R_T + T_VC) * W + l] = v_c + dc if on else v_c
+        # the common node connected (EMTTS): the zero sequence of the errors across the phases
+        zn = on and B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
+        z = e_a + e_b + e_c
+        v_a = v_a + da if on else v_a
+        v_b = v_b + db if on else v_b
+        v_c = v_c + dc if on else v_c
+        B[(R_T + T_VA) * W + l] = v_a + z if zn else v_a
+        B[(R_T + T_VB) * W + l] = v_b + z if zn else v_b
+        B[(R_T + T_VC) * W + l] = v_c + z if zn else v_c
+        v0 = B[(R_T + T_V0) * W + l]
+        B[(R_T + T_V0) * W + l] = v0 + z if zn else v0
         share = C[(L.C_DEVSHARE) * W + l]
         B[(R_T + T_VDEVD) * W + l] = share * dv_d if on else 0.0
         B[(R_T + T_VDEVQ) * W + l] = share * dv_q if on else 0.0
+        B[(R_T + T_VDEV0) * W + l] = share * z if zn else 0.0
 
 
 @kernel
@@ -727,6 +753,18 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         i2 = 1.5 * (ie_d * im_d + ie_q * im_q)
         p_cu = C[(L.C_R) * W + l] * i2
         p_cond = C[(L.C_RC) * W + l] * i2 + p_dev
+        # the zero-sequence circuit with the common node connected (core.step)
+        node = abc and B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
+        i_z = B[(L.S_I0Z) * W + l]
+        v_0 = B[(R_T + T_V0) * W + l]
+        i_z1 = i_z + dt * (v_0 - r_tot * i_z) * C[(L.C_INV_LQ) * W + l]
+        p_z = 3.0 * (0.5 * (i_z + i_z1))
+        p_dev_z = -B[(R_T + T_VDEV0) * W + l] * p_z
+        p_dc = p_dc + (v_0 * p_z + p_dev_z) if node else p_dc
+        iz2 = i_z * p_z
+        p_cu = p_cu + C[(L.C_R) * W + l] * iz2 if node else p_cu
+        p_cond = p_cond + (C[(L.C_RC) * W + l] * iz2 + p_dev_z) if node else p_cond
+        B[(L.S_I0Z) * W + l] = i_z1 if node else i_z
         B[(L.S_ID) * W + l] = i_d1
         B[(L.S_IQ) * W + l] = i_q1
         t_em = torque(im_d, im_q, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l], psi_d, psi_q, dpsi_d, dpsi_q, p)

@@ -141,7 +141,7 @@ def safe_state(x, base, stride, t_amb, theta0, beta0, xs0):
             or L.S_INT_POS <= i <= L.S_SM1
             or L.S_SPD_CMD <= i <= L.S_IQ_CMD
             or L.S_IA_F <= i <= L.S_IC_F
-            or L.S_RDC1 <= i <= L.S_RDC2
+            or L.S_RDC1 <= i <= L.S_I0Z
         ):
             x[k] = 0.0
         elif not math.isfinite(v):
@@ -175,6 +175,7 @@ def stored_energy(x, c, fl):
     ws = x[L.S_OMEGA_S]
     e = 0.5 * c[L.C_JE] * w * w + 0.5 * c[L.C_JS] * ws * ws
     e += 0.75 * (c[L.C_LD] * x[L.S_ID] * x[L.S_ID] + c[L.C_LQ] * x[L.S_IQ] * x[L.S_IQ])
+    e += 1.5 * c[L.C_LQ] * x[L.S_I0Z] * x[L.S_I0Z]  # zero sequence: L_0 = L_q (no mutual coupling)
     _la, x_s = _kinematics(x, c, fl[L.F_POLY] != 0)
     half_gap = 0.5 * x[L.S_BACKLASH] if fl[L.F_STOPS] != 0 else 0.0
     x_r = x[L.S_THETA_M] * c[L.C_LEADK]
@@ -259,6 +260,8 @@ def step(x, ks, u, c, fl, y):
     # ---- failure modes on the electrical side (full level; nothing is evaluated when off) -----
     i0 = 0.0
     dp_fault = 0.0
+    node = False  # EMTTS: the common node connected, a path for the zero-sequence current
+    i_z = 0.0
     psi_d = psi
     psi_q = 0.0
     dpsi_d = 0.0
@@ -298,6 +301,9 @@ def step(x, ks, u, c, fl, y):
                 cos_e,
                 sin_e,
             )
+            node = True
+            i_z = x[L.S_I0Z]
+            i0 += i_z
             if pos_tick:
                 wf += (
                     dt
@@ -307,6 +313,9 @@ def step(x, ks, u, c, fl, y):
             x[L.S_TTS] = min(wf, c[L.C_TTS_WMAX])
         else:
             x[L.S_TTS] = 0.0
+            # the node opens: the zero-sequence current stops, its field energy goes to the fault
+            x[L.S_E_FAULT] += 1.5 * c[L.C_LQ] * x[L.S_I0Z] * x[L.S_I0Z]
+            x[L.S_I0Z] = 0.0
     # the LVDT reads the rod upstream of the backlash, or downstream with a ball-screw backlash
     x_lvdt = x_s if bk_fault == 1 else x_r
 
@@ -415,6 +424,8 @@ def step(x, ks, u, c, fl, y):
         vq_c = v_q
     v_dev_d = 0.0
     v_dev_q = 0.0
+    v_0 = 0.0  # zero-sequence voltage across the phases (only with the common node connected)
+    v_dev_0 = 0.0
     if abc:
         v_a, v_b, v_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
         # the motor sees the phase voltages in its true frame, rotated from the controller's
@@ -443,7 +454,7 @@ def step(x, ks, u, c, fl, y):
                 c[L.C_INV_LD],
                 c[L.C_INV_LQ],
             )
-            dv_d, dv_q, dv_a, dv_b, dv_c = open_switch_correction(
+            dv_d, dv_q, dv_a, dv_b, dv_c, dv_0 = open_switch_correction(
                 v_a,
                 v_b,
                 v_c,
@@ -466,12 +477,16 @@ def step(x, ks, u, c, fl, y):
                 c[L.C_INV_LD],
                 c[L.C_INV_LQ],
                 dt,
+                node,
+                -dt * r_sw * i_z * c[L.C_INV_LQ],
+                dt * ONE_THIRD * c[L.C_INV_LQ] if node else 0.0,
             )
             v_d += dv_d
             v_q += dv_q
             v_a += dv_a
             v_b += dv_b
             v_c += dv_c
+            v_0 += dv_0
         # dead time and device drops: a voltage error per leg from the sign of its current
         if c[L.C_VERR] > 0.0:
             v3 = c[L.C_VERR] * ONE_THIRD
@@ -525,6 +540,13 @@ def step(x, ks, u, c, fl, y):
             v_c += dc
             v_dev_d = c[L.C_DEVSHARE] * dv_d
             v_dev_q = c[L.C_DEVSHARE] * dv_q
+            if node:  # the node takes the zero sequence of the leg errors across the phases
+                dv_0 = e_a + e_b + e_c
+                v_0 += dv_0
+                v_a += dv_0
+                v_b += dv_0
+                v_c += dv_0
+                v_dev_0 = c[L.C_DEVSHARE] * dv_0
     else:
         v_d = vd_c
         v_q = vq_c
@@ -572,6 +594,18 @@ def step(x, ks, u, c, fl, y):
     i2 = 1.5 * (ie_d * im_d + ie_q * im_q)
     p_cu = c[L.C_R] * i2
     p_cond = c[L.C_RC] * i2 + p_dev
+    if node:
+        # the zero-sequence circuit L_0 di_0/dt = v_0 - R_tot i_0 (L_0 = L_q, the phases carry no
+        # mutual coupling; sinusoidal EMFs have no zero sequence), forward Euler as the dq currents;
+        # its power 3 v_0 i_0 from the source, 3 R i_0^2 in each resistance
+        i_z1 = i_z + dt * (v_0 - r_tot * i_z) * c[L.C_INV_LQ]
+        p_z = 3.0 * (0.5 * (i_z + i_z1))
+        p_dev_z = -v_dev_0 * p_z
+        p_dc += v_0 * p_z + p_dev_z
+        iz2 = i_z * p_z
+        p_cu += c[L.C_R] * iz2
+        p_cond += c[L.C_RC] * iz2 + p_dev_z
+        x[L.S_I0Z] = i_z1
     x[L.S_ID] = i_d1
     x[L.S_IQ] = i_q1
 

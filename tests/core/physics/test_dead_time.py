@@ -1,10 +1,11 @@
 """The step's form of the averaged dead-time and device-drop errors (core.physics.inverter).
 
 ``leg_error_third`` is ``-v_err smooth_sign(i / i_band) / 3`` with the band and the sign folded
-into the fraction's coefficients (sim.coefficients) and the clamp replaced by a saturation branch
-where the fraction reaches 1; ``dead_time_dq`` is the Park transform of the three errors and the
-zero-sequence-free phase errors, without a division.  Both must equal the reference forms
-(``device_errors`` and ``park``) to rounding, for every band the schema allows."""
+into the fraction's coefficients (sim.coefficients) and the current clamped at the point where
+the fraction reaches 1 instead of clamping the result; ``dead_time_dq`` is the Park transform of
+the three errors and the zero-sequence-free phase errors, without a division.  Both must equal
+the reference forms (``device_errors`` and ``park``) to rounding, for every band the schema
+allows."""
 
 import math
 
@@ -55,8 +56,8 @@ def test_leg_error_third_is_the_smoothed_sign_error_over_three(band):
         assert e == pytest.approx(ref, rel=1e-13, abs=1e-15)
         assert abs(e) <= v3 * (1.0 + 1e-15)
         assert leg_error_third(-i, *k, v3) == pytest.approx(-e, rel=1e-15, abs=0.0)
-    assert leg_error_third(1e9 * band, *k, v3) == -v3
-    assert leg_error_third(-1e9 * band, *k, v3) == v3
+    assert leg_error_third(1e9 * band, *k, v3) == pytest.approx(-v3, rel=1e-15)
+    assert leg_error_third(-1e9 * band, *k, v3) == pytest.approx(v3, rel=1e-15)
 
 
 def test_dead_time_dq_is_the_park_transform_of_the_errors():

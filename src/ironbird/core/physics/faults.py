@@ -154,6 +154,9 @@ def open_switch_correction(
     inv_ld,
     inv_lq,
     dt,
+    node,
+    diz,
+    g0,
 ):
     """dq voltage correction [V] of an open switch: 1/2 phase a upper/lower, 3/4 b, 5/6 c.
 
@@ -176,8 +179,14 @@ def open_switch_correction(
     current the switch cannot carry (diode conduction).  One linear solve, no iteration.  A
     change dl of one leg k moves the star-point-referred phase voltages by dl (e_k - 1/3), i.e.
     in dq by (2/3) dl (cos(theta_e - 2 pi k/3), -sin(theta_e - 2 pi k/3)).  Any zero-sequence
-    part of i_k (EMTTS common-node current) is held over the step.
-    Returns (dv_d, dv_q, dv_a, dv_b, dv_c)."""
+    part of i_k (EMTTS common-node current) is held over the step, plus diz [A], the change of
+    the zero-sequence current state over the step at the uncorrected voltages.
+
+    With the common node connected (``node``, EMTTS) the star point no longer takes a third of the
+    leg change: phase k sees all of dl, its dq part as above and the zero sequence dl/3, which
+    drives the zero-sequence current (d i_k1 / d l grows by g0 = dt / (3 L_0) [A/V]).
+    Returns (dv_d, dv_q, dv_a, dv_b, dv_c, dv_0), dv_0 the zero-sequence voltage (0 when the
+    node floats)."""
     k = (switch - 1) // 2
     upper = (switch & 1) == 1
     if k == 0:
@@ -201,24 +210,25 @@ def open_switch_correction(
     ck1 = ck * c_d - sk * s_d
     sk1 = sk * c_d + ck * s_d
     i_zero = i_k - (i_d * ck - i_q * sk)
-    i_k1 = (i_d + dt * did) * ck1 - (i_q + dt * diq) * sk1 + i_zero
-    g = dt * (gd * ck1 - gq * sk1)  # d i_k1 / d l  [A/V], (2/3) dt/L cos(w_e dt) for L_d = L_q
+    i_k1 = (i_d + dt * did) * ck1 - (i_q + dt * diq) * sk1 + i_zero + diz
+    g = dt * (gd * ck1 - gq * sk1) + g0  # d i_k1 / d l  [A/V], (2/3) dt/L cos(w_e dt) for L_d = L_q
     v_0 = 0.5 * v_dc - 0.5 * (max(v_a, max(v_b, v_c)) + min(v_a, min(v_b, v_c)))
     leg = v_k + v_0
     if upper:
         if i_k1 <= 0.0:
-            return 0.0, 0.0, 0.0, 0.0, 0.0
+            return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         dl = -leg  # the lower diode: leg at 0
         if g > 0.0:
             dl = max(dl, -i_k1 / g)
     else:
         if i_k1 >= 0.0:
-            return 0.0, 0.0, 0.0, 0.0, 0.0
+            return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         dl = v_dc - leg  # the upper diode: leg at V_dc
         if g > 0.0:
             dl = min(dl, -i_k1 / g)
     third = dl / 3.0
-    dva = (dl if k == 0 else 0.0) - third
-    dvb = (dl if k == 1 else 0.0) - third
-    dvc = (dl if k == 2 else 0.0) - third
-    return 2.0 / 3.0 * dl * ck, -2.0 / 3.0 * dl * sk, dva, dvb, dvc
+    star = 0.0 if node else third  # what the floating star point takes from each phase
+    dva = (dl if k == 0 else 0.0) - star
+    dvb = (dl if k == 1 else 0.0) - star
+    dvc = (dl if k == 2 else 0.0) - star
+    return 2.0 / 3.0 * dl * ck, -2.0 / 3.0 * dl * sk, dva, dvb, dvc, third - star

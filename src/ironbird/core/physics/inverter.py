@@ -105,15 +105,13 @@ def leg_error_third(i, n0, n1, n2, n3, d0, d1, d2, d3, i_hi, i_lo, v3):
     """A third of the averaged leg-voltage error [V] of a phase carrying i [A], the step's form of
     -v_err smooth_sign(i / i_band) / 3 (``device_errors``): the same fraction with i_band and the
     sign folded into its coefficients (``sim.coefficients``: n_k = -TANH_NUM[k] / i_band^(2k+1),
-    d_k = TANH_DEN[k] / i_band^(2k), i_hi = -i_lo = TANH_SAT_X i_band) and the clamp replaced
-    by the saturation branch past the point where the fraction reaches 1, so that no constant,
-    scaling or clamp is evaluated per phase.  v3 = v_err / 3 [V]."""
-    if i >= i_hi:
-        return -v3
-    if i <= i_lo:
-        return v3
-    t = i * i
-    return v3 * (i * (n0 + t * (n1 + t * (n2 + t * n3))) / (d0 + t * (d1 + t * (d2 + t * d3))))
+    d_k = TANH_DEN[k] / i_band^(2k), i_hi = -i_lo = TANH_SAT_X i_band), the current clamped to
+    [i_lo, i_hi] first: the fraction is -1 at i_hi, so no output clamp is needed, and the
+    function has no branch (the three phases' fractions are the same arithmetic, which the
+    compiler may evaluate side by side).  v3 = v_err / 3 [V]."""
+    x = min(max(i, i_lo), i_hi)
+    t = x * x
+    return v3 * (x * (n0 + t * (n1 + t * (n2 + t * n3))) / (d0 + t * (d1 + t * (d2 + t * d3))))
 
 
 @inline_kernel
