@@ -15,7 +15,6 @@ Two kernels give bit-identical records:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +31,10 @@ FRAME_RATE_HZ = C.FRAME_RATE_HZ
 RECORDABLE = tuple(s.name for s in C.OUTPUTS if s.recordable)
 #: whole-valued outputs: sampled at the record instant, never filtered
 DISCRETE = tuple(s.name for s in C.OUTPUTS if s.kind != "continuous")
+#: fault-state truths (the ``label`` outputs of core.catalog.FAULTS: tts_fraction, backlash_m):
+#: sampled like DISCRETE, never filtered, so that a label reads the model's true state at the
+#: record instant (a step at the onset is not smeared over the filter's rise time)
+TRUTHS = tuple(sorted({f.label for f in C.FAULTS if f.label is not None}))
 UNITS = dict(zip(L.OUTPUT_NAMES, L.OUTPUT_UNITS))
 #: (fault map, input column, graded) of the faults whose kernel code reads an offline map
 _MAPS = tuple(
@@ -54,8 +57,9 @@ class Instance:
 
 @dataclass
 class InstanceResult:
-    ok: bool
-    reason: str | None
+    """The records of one run (every record: a state that turns non-finite is reset by the
+    kernel's guard, counted in ``status_counts["nonfinite_resets"]``, never recorded)."""
+
     t_s: np.ndarray
     signals: dict[str, np.ndarray]
     units: dict[str, str]
@@ -76,7 +80,7 @@ def _signal_indices(signals) -> tuple[np.ndarray, np.ndarray]:
             f"signals: listed twice: {sorted(s for s in set(signals) if list(signals).count(s) > 1)}"
         )
     sig = np.array([L.OUTPUT_NAMES.index(s) for s in signals], dtype=np.int64)
-    flt = np.array([0 if s in DISCRETE else 1 for s in signals], dtype=np.int64)
+    flt = np.array([0 if s in DISCRETE or s in TRUTHS else 1 for s in signals], dtype=np.int64)
     return sig, flt
 
 
@@ -111,29 +115,31 @@ def _result(
     data = {s: np.ascontiguousarray(out[:n_written, j]) for j, s in enumerate(signals)}
     units = {s: UNITS[s] for s in signals}
     counts = m.status_counts()
-    if n_written < n_rec:
-        bad = [n for n, v in zip(L.STATE_NAMES, m.x) if not math.isfinite(v)]
-        t_bad = (n_written + 1) * n_dec * dt
-        return InstanceResult(
-            False,
-            f"non-finite state {', '.join(bad[:4])} by t = {t_bad:.4f} s (run diverged)",
-            t,
-            data,
-            units,
-            counts,
-        )
+    if n_written != n_rec:  # the kernels' guard keeps every state finite: a kernel defect
+        raise RuntimeError(f"recording kernel wrote {n_written} of {n_rec} records")
     breakdown = m.energy_breakdown()
     losses = sum(v for k, v in breakdown.items() if k not in ("e_dc", "e_load"))
     bal = energy_balance(
         breakdown["e_dc"], losses, p.stored0, m.stored_energy(), breakdown["e_load"], throughput_j
     )
-    return InstanceResult(True, None, t, data, units, counts, float(bal))
+    return InstanceResult(t, data, units, counts, float(bal))
 
 
 def simulate_batch(
-    instances, signals, record_rate_hz: float, anti_alias_order: int = 4, kernel: str = "batch"
+    instances,
+    signals,
+    record_rate_hz: float,
+    anti_alias_order: int = 4,
+    kernel: str = "batch",
+    timings: dict | None = None,
 ) -> list[InstanceResult]:
-    """Record ``signals`` of every instance at ``record_rate_hz``; results in instance order."""
+    """Record ``signals`` of every instance at ``record_rate_hz``; results in instance order.
+    ``timings``: a dict to which the wall and CPU seconds of the set-up (parameter packing, fault
+    maps: ``prepare_s``, ``prepare_cpu_s``) and of the kernel calls (``kernel_s``,
+    ``kernel_cpu_s``) are added."""
+    from time import perf_counter, process_time
+
+    w0, c0 = perf_counter(), process_time()
     if kernel not in KERNELS:
         raise ValueError(f"kernel: {kernel!r}; allowed: {', '.join(KERNELS)}")
     if not (isinstance(anti_alias_order, int) and 0 <= anti_alias_order <= 8):
@@ -141,6 +147,7 @@ def simulate_batch(
     signals = list(signals)
     sig, flt = _signal_indices(signals)
     prepared = [Prepared(inst) for inst in instances]
+    w1, c1 = perf_counter(), process_time()
     results: list[InstanceResult | None] = [None] * len(prepared)
     # instances that can share one call: same step rate and number of frames
     groups: dict[tuple, list[int]] = {}
@@ -165,6 +172,15 @@ def simulate_batch(
             outs, written, acc = run_soa(group, sig, flt, sos, n_rec, n_frame, n_dec)
         for k, i in enumerate(idx):
             results[i] = _result(prepared[i], int(written[k]), n_rec, n_dec, outs[k], signals, float(acc[k]))
+    if timings is not None:
+        w2, c2 = perf_counter(), process_time()
+        for key, v in (
+            ("prepare_s", w1 - w0),
+            ("prepare_cpu_s", c1 - c0),
+            ("kernel_s", w2 - w1),
+            ("kernel_cpu_s", c2 - c1),
+        ):
+            timings[key] = timings.get(key, 0.0) + v
     return results
 
 
