@@ -656,25 +656,26 @@ def _devices(B, C, n):
         e_a = leg_error_third(B[(R_T + T_IA) * W + l], n0, n1, n2, n3, d0, d1, d2, d3, i_hi, i_lo, v3)
         e_b = leg_error_third(B[(R_T + T_IB) * W + l], n0, n1, n2, n3, d0, d1, d2, d3, i_hi, i_lo, v3)
         e_c = leg_error_third(B[(R_T + T_IC) * W + l], n0, n1, n2, n3, d0, d1, d2, d3, i_hi, i_lo, v3)
-        dv_d, dv_q, da, db, dc = dead_time_dq(e_a, e_b, e_c, cos_e, sin_e)
+        dv_d, dv_q, _, _, _ = dead_time_dq(e_a, e_b, e_c, cos_e, sin_e)
         v_d = B[(R_T + T_VD) * W + l]
         v_q = B[(R_T + T_VQ) * W + l]
-        v_a = B[(R_T + T_VA) * W + l]
-        v_b = B[(R_T + T_VB) * W + l]
-        v_c = B[(R_T + T_VC) * W + l]
-        B[(R_T + T_VD) * W + l] = v_d + dv_d if on else v_d
-        B[(R_T + T_VQ) * W + l] = v_q + dv_q if on else v_q
+        v_d = v_d + dv_d if on else v_d
+        v_q = v_q + dv_q if on else v_q
+        B[(R_T + T_VD) * W + l] = v_d
+        B[(R_T + T_VQ) * W + l] = v_q
         # the common node connected (EMTTS): the zero sequence of the errors across the phases
-        zn = on and B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
+        node = B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
+        zn = on and node
         z = e_a + e_b + e_c
-        v_a = v_a + da if on else v_a
-        v_b = v_b + db if on else v_b
-        v_c = v_c + dc if on else v_c
-        B[(R_T + T_VA) * W + l] = v_a + z if zn else v_a
-        B[(R_T + T_VB) * W + l] = v_b + z if zn else v_b
-        B[(R_T + T_VC) * W + l] = v_c + z if zn else v_c
         v0 = B[(R_T + T_V0) * W + l]
-        B[(R_T + T_V0) * W + l] = v0 + z if zn else v0
+        v0 = v0 + z if zn else v0
+        B[(R_T + T_V0) * W + l] = v0
+        # the phase-voltage outputs (core.step): the terminal voltage in the true frame, plus the
+        # zero sequence a connected node lets through
+        v_a, v_b, v_c = inverse_park(v_d, v_q, cos_e, sin_e)
+        B[(R_T + T_VA) * W + l] = v_a + v0 if node else v_a
+        B[(R_T + T_VB) * W + l] = v_b + v0 if node else v_b
+        B[(R_T + T_VC) * W + l] = v_c + v0 if node else v_c
         share = C[(L.C_DEVSHARE) * W + l]
         B[(R_T + T_VDEVD) * W + l] = share * dv_d if on else 0.0
         B[(R_T + T_VDEVQ) * W + l] = share * dv_q if on else 0.0

@@ -434,7 +434,6 @@ def step(x, ks, u, c, fl, y):
     v_0 = 0.0  # zero-sequence voltage across the phases (only with the common node connected)
     v_dev_0 = 0.0
     if abc:
-        v_a, v_b, v_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
         # the motor sees the phase voltages in its true frame, rotated from the controller's
         # (resolver) frame by d = theta_meas - theta_true: v_true = v_cmd * exp(j d)
         v_d = vd_c * cd - vq_c * sd
@@ -461,7 +460,8 @@ def step(x, ks, u, c, fl, y):
                 c[L.C_INV_LD],
                 c[L.C_INV_LQ],
             )
-            dv_d, dv_q, dv_a, dv_b, dv_c, dv_0 = open_switch_correction(
+            v_a, v_b, v_c = inverse_park(vd_c, vq_c, cos_m, sin_m)  # the commanded legs
+            dv_d, dv_q, _, _, _, dv_0 = open_switch_correction(
                 v_a,
                 v_b,
                 v_c,
@@ -490,9 +490,6 @@ def step(x, ks, u, c, fl, y):
             )
             v_d += dv_d
             v_q += dv_q
-            v_a += dv_a
-            v_b += dv_b
-            v_c += dv_c
             v_0 += dv_0
         # dead time and device drops: a voltage error per leg from the sign of its current
         if c[L.C_VERR] > 0.0:
@@ -539,20 +536,14 @@ def step(x, ks, u, c, fl, y):
                 c[L.C_DT_ILO],
                 v3,
             )
-            dv_d, dv_q, da, db, dc = dead_time_dq(e_a, e_b, e_c, cos_e, sin_e)
+            dv_d, dv_q, _, _, _ = dead_time_dq(e_a, e_b, e_c, cos_e, sin_e)
             v_d += dv_d
             v_q += dv_q
-            v_a += da
-            v_b += db
-            v_c += dc
             v_dev_d = c[L.C_DEVSHARE] * dv_d
             v_dev_q = c[L.C_DEVSHARE] * dv_q
             if node:  # the node takes the zero sequence of the leg errors across the phases
                 dv_0 = e_a + e_b + e_c
                 v_0 += dv_0
-                v_a += dv_0
-                v_b += dv_0
-                v_c += dv_0
                 v_dev_0 = c[L.C_DEVSHARE] * dv_0
     else:
         v_d = vd_c
@@ -767,6 +758,14 @@ def step(x, ks, u, c, fl, y):
         x[L.S_TW] += dt * dtw
         x[L.S_TH] += dt * dth
         x[L.S_TP] += dt * dtp
+        # the phase-voltage outputs: the terminal voltage at the step's start (with its dead-time
+        # and open-switch parts, in the true frame), plus the zero sequence across the phases
+        # that a connected common node lets through
+        v_a, v_b, v_c = inverse_park(v_d, v_q, cos_e, sin_e)
+        if node:
+            v_a += v_0
+            v_b += v_0
+            v_c += v_0
     else:
         v_a = 0.0
         v_b = 0.0

@@ -58,7 +58,9 @@ import math
 from ironbird.core.jit import inline_kernel, kernel
 from ironbird.core.trig import sincos
 
-HOLD_SERIES_MAX = 0.5  # |psi| below which [1] is evaluated by its Taylor series
+#: |psi| below which [1] is evaluated by its Taylor series (to psi^8 / 9!: truncation below 3e-14
+#: there; |w_e h| reaches 0.1 only above 1200 rad/s electrical, past the no-load speed)
+HOLD_SERIES_MAX = 0.1
 
 INV_SQRT3 = 0.5773502691896258
 SQRT3 = 1.7320508075688772
@@ -152,10 +154,11 @@ def dc_power(v_d, v_q, i_d, i_q, v_dc, k_fe):
 def stator_hold(psi):
     """(a, b) of the mean rotor-frame voltage of a stator-frame zero-order hold over a step of
     electrical angle psi = w_e h [rad] (module docstring [1]): v_mean = (a v_d + b v_q,
-    a v_q - b v_d).  Taylor series for |psi| < 0.5 (truncation below 3e-11), exact otherwise."""
+    a v_q - b v_d).  Taylor series for |psi| < HOLD_SERIES_MAX = 0.1 (truncation below 3e-14; a term
+    fewer each than to 0.5, which every step pays for), exact otherwise."""
     s2 = psi * psi
-    a = 1.0 - s2 * (1.0 / 6.0 - s2 * (1.0 / 120.0 - s2 * (1.0 / 5040.0 - s2 * (1.0 / 362880.0))))
-    b = psi * (0.5 - s2 * (1.0 / 24.0 - s2 * (1.0 / 720.0 - s2 * (1.0 / 40320.0 - s2 * (1.0 / 3628800.0)))))
+    a = 1.0 - s2 * (1.0 / 6.0 - s2 * (1.0 / 120.0 - s2 * (1.0 / 5040.0)))
+    b = psi * (0.5 - s2 * (1.0 / 24.0 - s2 * (1.0 / 720.0 - s2 * (1.0 / 40320.0))))
     if abs(psi) >= HOLD_SERIES_MAX:
         sn, cs = sincos(psi)
         a = sn / psi
