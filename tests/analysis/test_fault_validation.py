@@ -46,11 +46,10 @@ def test_rt_and_hifi_signatures_agree_at_one_severity_per_fault():
     # the higher severity of each fault; MBDO both: the phase-a upper and the phase-b lower switch
     rep = fv.run_fault_validation(PS, ["EMDMD", "EMSE", "MTEL", "MTBCKL", "REBCKL"], severities=(1,))
     rep_mbdo = fv.run_fault_validation(PS, ["MBDO"], severities=(0, 1))
-    # EMTTS at W = 0.02 without the inverter dead time (both models): the real-time model has no
-    # dead-time zero sequence through the common node (with it: 10.3 %, docs/faults.md)
-    rep_tts = fv.run_fault_validation(
-        PS.with_overrides(["inverter.dead_time_s=0"]), ["EMTTS"], severities=(0,)
-    )
+    # EMTTS at W = 0.02 with the inverter dead time (both models): the real-time model's
+    # zero-sequence state carries the dead time's zero sequence through the connected common node
+    # (before it: 10.3 %, docs/faults.md)
+    rep_tts = fv.run_fault_validation(PS, ["EMTTS"], severities=(0,))
     runs = rep["runs"] + rep_mbdo["runs"] + rep_tts["runs"]
     assert [r["severity"] for r in rep_mbdo["runs"]] == ["a upper (1)", "b lower (4)"]
     assert {r["fault"] for r in runs} == {"EMDMD", "EMSE", "EMTTS", "MBDO", "MTEL", "MTBCKL", "REBCKL"}
