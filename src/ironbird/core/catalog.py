@@ -349,7 +349,14 @@ OUTPUTS = (
     Signal("v_a_v", "V", _C, None, "phase a voltage (zero-sequence free)", icd="v_a"),
     Signal("v_b_v", "V", _C, None, "phase b voltage", icd="v_b"),
     Signal("v_c_v", "V", _C, None, "phase c voltage", icd="v_c"),
-    Signal("motor_torque_nm", "N*m", _C, None, "electromagnetic plus cogging torque", icd="motor_torque"),
+    Signal(
+        "motor_torque_nm",
+        "N*m",
+        _C,
+        None,
+        "electromagnetic plus cogging torque at the sampling instant",
+        icd="motor_torque",
+    ),
     Signal("friction_torque_nm", "N*m", _C, None, "nut/screw friction torque", icd="friction_torque"),
     Signal(
         "rod_force_n",
@@ -436,6 +443,8 @@ OUTPUTS = (
     ),
     Signal("tts_fraction", "1", _C, None, "EMTTS shorted-turn fraction of phase a", icd="tts_fraction"),
     Signal("backlash_m", "m", _C, None, "equivalent rod-end/ball-screw backlash", icd="backlash"),
+    Signal("magnet_temperature_k", "K", _C, None, "rotor magnet temperature", icd="magnet_temperature"),
+    Signal("screw_temperature_k", "K", _C, None, "ball screw / nut temperature", icd="screw_temperature"),
 )
 
 _WEAR = (("wear_rate_m_per_j", "faults.backlash_wear_rate_m_per_j"),)

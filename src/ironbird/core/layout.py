@@ -95,6 +95,11 @@ STATES = (
     ("tts_g7", "W/(A*V)", ""),
     ("rdc_z1", "rad/s", "resolver-to-digital speed output filter state 1 (abc levels)"),
     ("rdc_z2", "rad/s", "resolver-to-digital speed output filter state 2 (abc levels)"),
+    # thermal feedback (core.physics.thermal): rotor/magnet node, screw node, lubricant viscosity
+    ("t_magnet", "K", "rotor magnet temperature"),
+    ("t_screw", "K", "ball screw / nut temperature"),
+    ("visc_ratio", "1", "lubricant viscosity ratio nu(T_screw)/nu(T_ref), scales the screw drag torques"),
+    ("i_zero", "A", "zero-sequence current through the connected common node (EMTTS): its own circuit"),
     # energy integrators, J
     ("e_dc", "J", "energy drawn from the DC source"),
     ("e_copper", "J", "winding copper losses"),
@@ -123,6 +128,8 @@ S_EL_PREV = 27
 S_TTS = 28
 S_TTS_G = 29  # 8 held map gains
 S_RDC1, S_RDC2 = 37, 38
+S_TM, S_TS, S_VISC = 39, 40, 41  # thermal feedback: magnet, screw temperatures, viscosity ratio
+S_I0Z = 42
 (
     S_E_DC,
     S_E_CU,
@@ -135,8 +142,8 @@ S_RDC1, S_RDC2 = 37, 38
     S_E_STOP,
     S_E_FAULT,
     S_E_LOAD,
-) = range(39, 50)
-S_U0 = 50  # last valid value of each input (N_INPUTS entries)
+) = range(43, 54)
+S_U0 = 54  # last valid value of each input (N_INPUTS entries)
 N_STATES = S_U0 + N_INPUTS
 N_ENERGY_FIRST, N_ENERGY_LAST = S_E_DC, S_E_LOAD
 
@@ -285,7 +292,18 @@ COEFFS = (
     # averaged dead time and device drops of the abc PDU (core.physics.inverter.device_errors)
     "v_err",  # per-phase voltage error at full current sign: V_dc t_dead f_pwm + V_f [V]
     "dev_share",  # share V_f / v_err of that error that the devices dissipate (0..1)
-    "inv_iband",  # 1 / smoothing current [1/A] of the sign of a phase current
+    # the smoothed sign of a phase current, tanh(i / i_band) as core.physics.inverter's fraction
+    # in i itself (leg_error_third): numerator and denominator coefficients, saturation currents
+    "dt_n0",  # -135135 / i_band [1/A]
+    "dt_n1",  # -17325 / i_band^3 [1/A^3]
+    "dt_n2",  # -378 / i_band^5 [1/A^5]
+    "dt_n3",  # -1 / i_band^7 [1/A^7]
+    "dt_d0",  # 135135 [1]
+    "dt_d1",  # 62370 / i_band^2 [1/A^2]
+    "dt_d2",  # 3150 / i_band^4 [1/A^4]
+    "dt_d3",  # 28 / i_band^6 [1/A^6]
+    "dt_ihi",  # +TANH_SAT_X i_band [A]: the sign is +1 from here
+    "dt_ilo",  # -TANH_SAT_X i_band [A]: the sign is -1 from here
     "v_fw",  # steady-state voltage [V] above which the current loop weakens the field
     "rdc_b0",  # resolver-to-digital speed output (sim.design.resolver_speed_filter), abc levels
     "rdc_b1",
@@ -303,6 +321,18 @@ COEFFS = (
     "tts_we_max",
     "bk_rate",
     "bk_max",
+    # thermal feedback (core.physics.thermal; 0 coefficients: the isothermal model, bit for bit)
+    "t_ref",  # temperature [K] at which motor.resistance_ohm, flux_linkage_wb, the screw drags hold
+    "alpha_cu",  # copper resistance temperature coefficient [1/K]
+    "alpha_br",  # magnet remanence (flux linkage) temperature coefficient [1/K]
+    "visc_b",  # lubricant viscosity-temperature coefficient [1/K]: nu = nu_ref exp(-b (T - T_ref))
+    "inv_cm",  # 1 / rotor (magnet) heat capacity [K/J]
+    "g_mw",  # magnet -> winding conductance across the air gap [W/K]
+    "g_mh",  # magnet -> housing conductance through shaft and bearings [W/K]
+    "rotor_share",  # share of the iron losses dissipated in the rotor (magnet eddy currents)
+    "inv_cs",  # 1 / screw heat capacity [K/J]
+    "g_sa",  # screw -> ambient conductance [W/K]
+    "tfb",  # 1.0: some feedback coefficient or rotor coupling is not 0 (the magnet/screw nodes run)
 )
 (
     C_DT,
@@ -401,7 +431,16 @@ COEFFS = (
     C_WE_FE,
     C_VERR,
     C_DEVSHARE,
-    C_INV_IBAND,
+    C_DT_N0,
+    C_DT_N1,
+    C_DT_N2,
+    C_DT_N3,
+    C_DT_D0,
+    C_DT_D1,
+    C_DT_D2,
+    C_DT_D3,
+    C_DT_IHI,
+    C_DT_ILO,
     C_VFW,
     C_RDC_B0,
     C_RDC_B1,
@@ -418,6 +457,17 @@ COEFFS = (
     C_TTS_WEMAX,
     C_BK_RATE,
     C_BK_MAX,
+    C_TREF,
+    C_ALPHA_CU,
+    C_ALPHA_BR,
+    C_VISC_B,
+    C_INV_CM,
+    C_G_MW,
+    C_G_MH,
+    C_ROTOR_SHARE,
+    C_INV_CS,
+    C_G_SA,
+    C_TFB,
 ) = range(len(COEFFS))
 C_IN_LO = len(COEFFS)  # N_INPUTS lower input bounds
 C_IN_HI = C_IN_LO + N_INPUTS  # N_INPUTS upper input bounds
@@ -470,6 +520,8 @@ N_OUTPUTS = len(OUTPUTS)
     Y_I0,
     Y_TTS,
     Y_BACKLASH,
+    Y_TMAG,
+    Y_TSCR,
 ) = (
     OUTPUT_NAMES.index(n)
     for n in (
@@ -512,6 +564,8 @@ N_OUTPUTS = len(OUTPUTS)
         "common_node_current_a",
         "tts_fraction",
         "backlash_m",
+        "magnet_temperature_k",
+        "screw_temperature_k",
     )
 )
 

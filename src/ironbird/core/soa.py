@@ -49,7 +49,14 @@ from ironbird.core.physics.faults import (
     tts_growth_rate,
 )
 from ironbird.core.physics.friction import karnopp
-from ironbird.core.physics.inverter import dc_power, device_errors, limit_circle, stator_hold
+from ironbird.core.physics.inverter import (
+    ONE_THIRD,
+    dc_power,
+    dead_time_dq,
+    leg_error_third,
+    limit_circle,
+    stator_hold,
+)
 from ironbird.core.physics.kinematics import (
     compliance_force,
     lever_arm_exact,
@@ -68,7 +75,7 @@ from ironbird.core.physics.motor import (
 )
 from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.core.physics.surface import pivot_friction
-from ironbird.core.physics.thermal import thermal_derivatives
+from ironbird.core.physics.thermal import temperature_factor, thermal_derivatives, viscosity_step
 from ironbird.core.step import safe_state
 from ironbird.core.trig import sincos
 
@@ -106,8 +113,10 @@ N_SCALAR_COEFFS = L.C_TTS_MAP  # rows of C: coefficients and input bounds, no fa
     T_XS0,
     T_VDEVD,
     T_VDEVQ,
-) = range(30)
-N_T = 30
+    T_V0,
+    T_VDEV0,
+) = range(32)
+N_T = 32
 # int scratch rows (TI)
 TI_STATUS, TI_POS, TI_SPD, TI_VSAT, TI_FINITE = range(5)
 N_TI = 5
@@ -240,14 +249,20 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
         B[(R_T + T_I0) * W + l] = 0.0
         B[(R_T + T_DP) * W + l] = 0.0
         B[(R_T + T_PSID) * W + l] = C[(L.C_PSI) * W + l] * (
-            1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l]
-        )
+            (1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l])
+            * temperature_factor(C[(L.C_ALPHA_BR) * W + l], B[(L.S_TM) * W + l], C[(L.C_TREF) * W + l])
+        )  # thermal feedback: psi(T_magnet)
         B[(R_T + T_PSIQ) * W + l] = 0.0
         B[(R_T + T_DPSID) * W + l] = 0.0
         B[(R_T + T_DPSIQ) * W + l] = 0.0
         tts_on = B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
         old = B[(L.S_TTS) * W + l]
         B[(L.S_TTS) * W + l] = 0.0 if (abc and not tts_on) else old
+        # the node opens: the zero-sequence current stops, its field energy goes to the fault
+        iz = B[(L.S_I0Z) * W + l]
+        e_open = B[(L.S_E_FAULT) * W + l] + 1.5 * C[(L.C_LQ) * W + l] * iz * iz
+        B[(L.S_E_FAULT) * W + l] = e_open if (abc and not tts_on) else B[(L.S_E_FAULT) * W + l]
+        B[(L.S_I0Z) * W + l] = 0.0 if (abc and not tts_on) else iz
         n_em += 1 if (abc and (tts_on or B[(L.S_U0 + L.IN_ECCENTRICITY) * W + l] > 0.0)) else 0
     return n_em
 
@@ -261,7 +276,9 @@ def _faults_em(B, C, CA, n, dq):
         if not (ecc > 0.0 or tts_on):
             continue
         c = CA[l]
-        flux_scale = 1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l]
+        flux_scale = (1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l]) * temperature_factor(
+            c[L.C_ALPHA_BR], B[(L.S_TM) * W + l], c[L.C_TREF]
+        )  # thermal feedback: psi(T_magnet)
         psi = c[L.C_PSI] * flux_scale
         cos_e = B[(R_T + T_COS) * W + l]
         sin_e = B[(R_T + T_SIN) * W + l]
@@ -292,7 +309,7 @@ def _faults_em(B, C, CA, n, dq):
                     B[(g + 6) * W + l],
                     B[(g + 7) * W + l],
                 ) = tts_gains(c, L.C_TTS_MAP, wf, c[L.C_TTS_WMAX], p * w, c[L.C_TTS_WEMAX])
-            B[(R_T + T_I0) * W + l], B[(R_T + T_DP) * W + l] = common_node_current(
+            i0m, B[(R_T + T_DP) * W + l] = common_node_current(
                 B[(g) * W + l],
                 B[(g + 1) * W + l],
                 B[(g + 2) * W + l],
@@ -307,6 +324,7 @@ def _faults_em(B, C, CA, n, dq):
                 cos_e,
                 sin_e,
             )
+            B[(R_T + T_I0) * W + l] = i0m + B[(L.S_I0Z) * W + l]  # + the zero-sequence state
             if B[(R_TI + TI_POS) * W + l] != 0:
                 wf += (
                     c[L.C_DT]
@@ -549,6 +567,8 @@ def _control(B, C, n, stops, sampled, dq, abc):
         B[(R_T + T_VQ) * W + l] = v_q
         B[(R_T + T_VDEVD) * W + l] = 0.0
         B[(R_T + T_VDEVQ) * W + l] = 0.0
+        B[(R_T + T_V0) * W + l] = 0.0
+        B[(R_T + T_VDEV0) * W + l] = 0.0
         B[(R_T + T_XMEAS) * W + l] = x_meas
         B[(R_T + T_WMEAS) * W + l] = w_meas
     return n_sw
@@ -566,7 +586,11 @@ def _faults_sw(B, C, n):
         w = B[(L.S_OMEGA_M) * W + l]
         i_d = B[(L.S_ID) * W + l]
         i_q = B[(L.S_IQ) * W + l]
-        r_sw = C[(L.C_R) * W + l] + C[(L.C_RC) * W + l]
+        r_sw = (
+            C[(L.C_R) * W + l]
+            * temperature_factor(C[(L.C_ALPHA_CU) * W + l], B[(L.S_TW) * W + l], C[(L.C_TREF) * W + l])
+            + C[(L.C_RC) * W + l]
+        )  # thermal feedback: R(T_winding)
         did0, diq0 = dq_derivatives(
             B[(R_T + T_VD) * W + l],
             B[(R_T + T_VQ) * W + l],
@@ -584,7 +608,10 @@ def _faults_sw(B, C, n):
             C[(L.C_INV_LD) * W + l],
             C[(L.C_INV_LQ) * W + l],
         )
-        dv_d, dv_q, dv_a, dv_b, dv_c = open_switch_correction(
+        node = B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
+        dt = C[(L.C_DT) * W + l]
+        inv_lq = C[(L.C_INV_LQ) * W + l]
+        dv_d, dv_q, dv_a, dv_b, dv_c, dv_0 = open_switch_correction(
             B[(R_T + T_VA) * W + l],
             B[(R_T + T_VB) * W + l],
             B[(R_T + T_VC) * W + l],
@@ -605,9 +632,13 @@ def _faults_sw(B, C, n):
             C[(L.C_LD) * W + l],
             C[(L.C_LQ) * W + l],
             C[(L.C_INV_LD) * W + l],
-            C[(L.C_INV_LQ) * W + l],
-            C[(L.C_DT) * W + l],
+            inv_lq,
+            dt,
+            node,
+            -dt * r_sw * B[(L.S_I0Z) * W + l] * inv_lq,
+            dt * ONE_THIRD * inv_lq if node else 0.0,
         )
+        B[(R_T + T_V0) * W + l] += dv_0
         B[(R_T + T_VD) * W + l] += dv_d
         B[(R_T + T_VQ) * W + l] += dv_q
         B[(R_T + T_VA) * W + l] += dv_a
@@ -623,27 +654,44 @@ def _devices(B, C, n):
         on = C[(L.C_VERR) * W + l] > 0.0
         cos_e = B[(R_T + T_COS) * W + l]
         sin_e = B[(R_T + T_SIN) * W + l]
-        dv_a, dv_b, dv_c = device_errors(
-            B[(R_T + T_IA) * W + l],
-            B[(R_T + T_IB) * W + l],
-            B[(R_T + T_IC) * W + l],
-            C[(L.C_VERR) * W + l],
-            C[(L.C_INV_IBAND) * W + l],
-        )
-        dv_d, dv_q, dv_0 = park(dv_a, dv_b, dv_c, cos_e, sin_e)
+        v3 = C[(L.C_VERR) * W + l] * ONE_THIRD
+        n0 = C[(L.C_DT_N0) * W + l]
+        n1 = C[(L.C_DT_N1) * W + l]
+        n2 = C[(L.C_DT_N2) * W + l]
+        n3 = C[(L.C_DT_N3) * W + l]
+        d0 = C[(L.C_DT_D0) * W + l]
+        d1 = C[(L.C_DT_D1) * W + l]
+        d2 = C[(L.C_DT_D2) * W + l]
+        d3 = C[(L.C_DT_D3) * W + l]
+        i_hi = C[(L.C_DT_IHI) * W + l]
+        i_lo = C[(L.C_DT_ILO) * W + l]
+        e_a = leg_error_third(B[(R_T + T_IA) * W + l], n0, n1, n2, n3, d0, d1, d2, d3, i_hi, i_lo, v3)
+        e_b = leg_error_third(B[(R_T + T_IB) * W + l], n0, n1, n2, n3, d0, d1, d2, d3, i_hi, i_lo, v3)
+        e_c = leg_error_third(B[(R_T + T_IC) * W + l], n0, n1, n2, n3, d0, d1, d2, d3, i_hi, i_lo, v3)
+        dv_d, dv_q, _, _, _ = dead_time_dq(e_a, e_b, e_c, cos_e, sin_e)
         v_d = B[(R_T + T_VD) * W + l]
         v_q = B[(R_T + T_VQ) * W + l]
-        v_a = B[(R_T + T_VA) * W + l]
-        v_b = B[(R_T + T_VB) * W + l]
-        v_c = B[(R_T + T_VC) * W + l]
-        B[(R_T + T_VD) * W + l] = v_d + dv_d if on else v_d
-        B[(R_T + T_VQ) * W + l] = v_q + dv_q if on else v_q
-        B[(R_T + T_VA) * W + l] = v_a + (dv_a - dv_0) if on else v_a
-        B[(R_T + T_VB) * W + l] = v_b + (dv_b - dv_0) if on else v_b
-        B[(R_T + T_VC) * W + l] = v_c + (dv_c - dv_0) if on else v_c
+        v_d = v_d + dv_d if on else v_d
+        v_q = v_q + dv_q if on else v_q
+        B[(R_T + T_VD) * W + l] = v_d
+        B[(R_T + T_VQ) * W + l] = v_q
+        # the common node connected (EMTTS): the zero sequence of the errors across the phases
+        node = B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
+        zn = on and node
+        z = e_a + e_b + e_c
+        v0 = B[(R_T + T_V0) * W + l]
+        v0 = v0 + z if zn else v0
+        B[(R_T + T_V0) * W + l] = v0
+        # the phase-voltage outputs (core.step): the terminal voltage in the true frame, plus the
+        # zero sequence a connected node lets through
+        v_a, v_b, v_c = inverse_park(v_d, v_q, cos_e, sin_e)
+        B[(R_T + T_VA) * W + l] = v_a + v0 if node else v_a
+        B[(R_T + T_VB) * W + l] = v_b + v0 if node else v_b
+        B[(R_T + T_VC) * W + l] = v_c + v0 if node else v_c
         share = C[(L.C_DEVSHARE) * W + l]
         B[(R_T + T_VDEVD) * W + l] = share * dv_d if on else 0.0
         B[(R_T + T_VDEVQ) * W + l] = share * dv_q if on else 0.0
+        B[(R_T + T_VDEV0) * W + l] = share * z if zn else 0.0
 
 
 @kernel
@@ -692,7 +740,11 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
             vdev_d, vdev_q = h_a * vdev_d + h_b * vdev_q, h_a * vdev_q - h_b * vdev_d
 
         # motor electrical dynamics (forward Euler; trapezoidal past its stability)
-        r_tot = C[(L.C_R) * W + l] + C[(L.C_RC) * W + l]
+        # thermal feedback: copper resistance at the winding temperature
+        r_cu = C[(L.C_R) * W + l] * temperature_factor(
+            C[(L.C_ALPHA_CU) * W + l], B[(L.S_TW) * W + l], C[(L.C_TREF) * W + l]
+        )
+        r_tot = r_cu + C[(L.C_RC) * W + l]
         did, diq = dq_derivatives(
             vm_d,
             vm_q,
@@ -734,13 +786,29 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         ie_d = im_d if trap else i_d
         ie_q = im_q if trap else i_q
         i2 = 1.5 * (ie_d * im_d + ie_q * im_q)
-        p_cu = C[(L.C_R) * W + l] * i2
+        p_cu = r_cu * i2
         p_cond = C[(L.C_RC) * W + l] * i2 + p_dev
+        # the zero-sequence circuit with the common node connected (core.step)
+        node = abc and B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
+        i_z = B[(L.S_I0Z) * W + l]
+        v_0 = B[(R_T + T_V0) * W + l]
+        i_z1 = i_z + dt * (v_0 - r_tot * i_z) * C[(L.C_INV_LQ) * W + l]
+        p_z = 3.0 * (0.5 * (i_z + i_z1))
+        p_dev_z = -B[(R_T + T_VDEV0) * W + l] * p_z
+        p_dc = p_dc + (v_0 * p_z + p_dev_z) if node else p_dc
+        iz2 = i_z * p_z
+        p_cu = p_cu + C[(L.C_R) * W + l] * iz2 if node else p_cu
+        p_cond = p_cond + (C[(L.C_RC) * W + l] * iz2 + p_dev_z) if node else p_cond
+        B[(L.S_I0Z) * W + l] = i_z1 if node else i_z
         B[(L.S_ID) * W + l] = i_d1
         B[(L.S_IQ) * W + l] = i_q1
         t_em = torque(im_d, im_q, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l], psi_d, psi_q, dpsi_d, dpsi_q, p)
+        # the output at the sampling instant (core.step)
+        t_out = torque(i_d, i_q, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l], psi_d, psi_q, dpsi_d, dpsi_q, p)
         t_cog, _ = cogging(th, C[(L.C_TCOG) * W + l], C[(L.C_NCOG) * W + l])
-        t_em = t_em + t_cog if (dq and C[(L.C_TCOG) * W + l] > 0.0) else t_em
+        cog = dq and C[(L.C_TCOG) * W + l] > 0.0
+        t_em = t_em + t_cog if cog else t_em
+        t_out = t_out + t_cog if cog else t_out
 
         # rotor: screw friction, brake, rod endstops (elastic: the stop force loads the screw)
         t_load = B[(L.S_U0 + L.IN_MOTOR_LOAD) * W + l]
@@ -755,8 +823,8 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
             C[(L.C_W0) * W + l],
             eta_d,
             eta_i,
-            C[(L.C_TNLD) * W + l],
-            C[(L.C_TNDB) * W + l],
+            C[(L.C_TNLD) * W + l] * B[(L.S_VISC) * W + l],  # thermal feedback: lubricant drags
+            C[(L.C_TNDB) * W + l] * B[(L.S_VISC) * W + l],
             C[(L.C_STICTION) * W + l],
             t_brake,
             loaddep,
@@ -893,13 +961,19 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         tw = B[(L.S_TW) * W + l]
         th_h = B[(L.S_TH) * W + l]
         tp = B[(L.S_TP) * W + l]
-        dtw, dth, dtp = thermal_derivatives(
+        tm = B[(L.S_TM) * W + l]  # thermal feedback: magnet and screw nodes, viscosity ratio
+        ts = B[(L.S_TS) * W + l]
+        nu = B[(L.S_VISC) * W + l]
+        dtw, dth, dtp, dtm, dts = thermal_derivatives(
             tw,
             th_h,
             tp,
+            tm,
+            ts,
             p_cu + dp_fault,
             p_fe,
             p_cond,
+            t_f * wm - t_brake * abs(wm),
             C[(L.C_TAMB) * W + l],
             C[(L.C_INV_CW) * W + l],
             C[(L.C_G_WH) * W + l],
@@ -907,10 +981,20 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
             C[(L.C_G_HA) * W + l],
             C[(L.C_INV_CP) * W + l],
             C[(L.C_G_PA) * W + l],
+            C[(L.C_INV_CM) * W + l],
+            C[(L.C_G_MW) * W + l],
+            C[(L.C_G_MH) * W + l],
+            C[(L.C_ROTOR_SHARE) * W + l],
+            C[(L.C_INV_CS) * W + l],
+            C[(L.C_G_SA) * W + l],
         )
         B[(L.S_TW) * W + l] = tw + dt * dtw if abc else tw
         B[(L.S_TH) * W + l] = th_h + dt * dth if abc else th_h
         B[(L.S_TP) * W + l] = tp + dt * dtp if abc else tp
+        tfb = abc and C[(L.C_TFB) * W + l] != 0.0  # the feedback's nodes run (core.step)
+        B[(L.S_TM) * W + l] = tm + dt * dtm if tfb else tm
+        B[(L.S_TS) * W + l] = ts + dt * dts if tfb else ts
+        B[(L.S_VISC) * W + l] = viscosity_step(nu, C[(L.C_VISC_B) * W + l], dt * dts) if tfb else nu
         B[(R_K + L.K_STEP) * W + l] += 1
 
         B[(R_Y + L.Y_XR) * W + l] = x_r
@@ -922,7 +1006,7 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         B[(R_Y + L.Y_IQ) * W + l] = i_q
         B[(R_Y + L.Y_VD) * W + l] = v_d
         B[(R_Y + L.Y_VQ) * W + l] = v_q
-        B[(R_Y + L.Y_TM) * W + l] = t_em
+        B[(R_Y + L.Y_TM) * W + l] = t_out
         B[(R_Y + L.Y_TF) * W + l] = t_f
         B[(R_Y + L.Y_F) * W + l] = f_rod
         B[(R_Y + L.Y_MLOAD) * W + l] = m_app
@@ -955,6 +1039,8 @@ def _outputs(B, n):
         B[(R_Y + L.Y_I0) * W + l] = B[(R_T + T_I0) * W + l]
         B[(R_Y + L.Y_TTS) * W + l] = B[(L.S_TTS) * W + l]
         B[(R_Y + L.Y_BACKLASH) * W + l] = B[(L.S_BACKLASH) * W + l]
+        B[(R_Y + L.Y_TMAG) * W + l] = B[(L.S_TM) * W + l]
+        B[(R_Y + L.Y_TSCR) * W + l] = B[(L.S_TS) * W + l]
 
 
 @kernel

@@ -51,7 +51,14 @@ from ironbird.core.physics.faults import (
     tts_growth_rate,
 )
 from ironbird.core.physics.friction import karnopp
-from ironbird.core.physics.inverter import dc_power, device_errors, limit_circle, stator_hold
+from ironbird.core.physics.inverter import (
+    ONE_THIRD,
+    dc_power,
+    dead_time_dq,
+    leg_error_third,
+    limit_circle,
+    stator_hold,
+)
 from ironbird.core.physics.kinematics import compliance_force, lever_arm_exact, linkage_poly
 from ironbird.core.physics.loading import loader_step
 from ironbird.core.physics.motor import (
@@ -64,7 +71,12 @@ from ironbird.core.physics.motor import (
 )
 from ironbird.core.physics.sensors import prbs_next, quantize
 from ironbird.core.physics.surface import pivot_friction
-from ironbird.core.physics.thermal import thermal_derivatives
+from ironbird.core.physics.thermal import (
+    stator_derivatives,
+    temperature_factor,
+    thermal_derivatives,
+    viscosity_step,
+)
 from ironbird.core.trig import sincos
 
 
@@ -141,11 +153,14 @@ def safe_state(x, base, stride, t_amb, theta0, beta0, xs0):
             or L.S_INT_POS <= i <= L.S_SM1
             or L.S_SPD_CMD <= i <= L.S_IQ_CMD
             or L.S_IA_F <= i <= L.S_IC_F
-            or L.S_RDC1 <= i <= L.S_RDC2
+            or L.S_RDC1 <= i <= L.S_I0Z
         ):
             x[k] = 0.0
         elif not math.isfinite(v):
-            x[k] = t_amb if L.S_TW <= i <= L.S_TP else 0.0
+            if L.S_TW <= i <= L.S_TP or i == L.S_TM or i == L.S_TS:
+                x[k] = t_amb
+            else:  # the lubricant viscosity ratio restarts at its reference value
+                x[k] = 1.0 if i == L.S_VISC else 0.0
 
 
 @kernel
@@ -175,6 +190,7 @@ def stored_energy(x, c, fl):
     ws = x[L.S_OMEGA_S]
     e = 0.5 * c[L.C_JE] * w * w + 0.5 * c[L.C_JS] * ws * ws
     e += 0.75 * (c[L.C_LD] * x[L.S_ID] * x[L.S_ID] + c[L.C_LQ] * x[L.S_IQ] * x[L.S_IQ])
+    e += 1.5 * c[L.C_LQ] * x[L.S_I0Z] * x[L.S_I0Z]  # zero sequence: L_0 = L_q (no mutual coupling)
     _la, x_s = _kinematics(x, c, fl[L.F_POLY] != 0)
     half_gap = 0.5 * x[L.S_BACKLASH] if fl[L.F_STOPS] != 0 else 0.0
     x_r = x[L.S_THETA_M] * c[L.C_LEADK]
@@ -214,7 +230,12 @@ def step(x, ks, u, c, fl, y):
     mode = int(x[L.S_U0 + L.IN_MODE] + 0.5)
     rotor = int(x[L.S_U0 + L.IN_ROTOR_CONDITION] + 0.5)
     brake = stops and x[L.S_U0 + L.IN_BRAKE_RELEASE] < 0.5
+    # thermal feedback (core.physics.thermal): skipped, at one compare, while all its
+    # coefficients are 0 (then every factor below would be exactly 1.0 anyway)
+    tfb = c[L.C_TFB] != 0.0
     flux_scale = 1.0 - x[L.S_U0 + L.IN_MAGNET_DEGRADATION]  # EMDMD
+    if tfb:  # and the magnet temperature
+        flux_scale = flux_scale * temperature_factor(c[L.C_ALPHA_BR], x[L.S_TM], c[L.C_TREF])
     psi = c[L.C_PSI] * flux_scale
     eff = 1.0 - x[L.S_U0 + L.IN_EFFICIENCY_LOSS]  # MTEL
     bk_fault = int(x[L.S_U0 + L.IN_BACKLASH_FAULT] + 0.5) if stops else 0
@@ -222,6 +243,8 @@ def step(x, ks, u, c, fl, y):
     eta_i = c[L.C_ETAI] * eff
     lead_k = c[L.C_LEADK]
     p = c[L.C_P]
+    # thermal feedback: copper resistance at the winding temperature
+    r_cu = c[L.C_R] * temperature_factor(c[L.C_ALPHA_CU], x[L.S_TW], c[L.C_TREF]) if tfb else c[L.C_R]
 
     # ---- imposed rotor conditions act on the state before the step (current-loop test rig) ----
     j_e = c[L.C_JE]
@@ -259,6 +282,8 @@ def step(x, ks, u, c, fl, y):
     # ---- failure modes on the electrical side (full level; nothing is evaluated when off) -----
     i0 = 0.0
     dp_fault = 0.0
+    node = False  # EMTTS: the common node connected, a path for the zero-sequence current
+    i_z = 0.0
     psi_d = psi
     psi_q = 0.0
     dpsi_d = 0.0
@@ -298,6 +323,9 @@ def step(x, ks, u, c, fl, y):
                 cos_e,
                 sin_e,
             )
+            node = True
+            i_z = x[L.S_I0Z]
+            i0 += i_z
             if pos_tick:
                 wf += (
                     dt
@@ -307,6 +335,9 @@ def step(x, ks, u, c, fl, y):
             x[L.S_TTS] = min(wf, c[L.C_TTS_WMAX])
         else:
             x[L.S_TTS] = 0.0
+            # the node opens: the zero-sequence current stops, its field energy goes to the fault
+            x[L.S_E_FAULT] += 1.5 * c[L.C_LQ] * x[L.S_I0Z] * x[L.S_I0Z]
+            x[L.S_I0Z] = 0.0
     # the LVDT reads the rod upstream of the backlash, or downstream with a ball-screw backlash
     x_lvdt = x_s if bk_fault == 1 else x_r
 
@@ -415,8 +446,9 @@ def step(x, ks, u, c, fl, y):
         vq_c = v_q
     v_dev_d = 0.0
     v_dev_q = 0.0
+    v_0 = 0.0  # zero-sequence voltage across the phases (only with the common node connected)
+    v_dev_0 = 0.0
     if abc:
-        v_a, v_b, v_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
         # the motor sees the phase voltages in its true frame, rotated from the controller's
         # (resolver) frame by d = theta_meas - theta_true: v_true = v_cmd * exp(j d)
         v_d = vd_c * cd - vq_c * sd
@@ -425,7 +457,7 @@ def step(x, ks, u, c, fl, y):
         if sw != 0:  # MBDO
             # the clamp on the current predicted at the end of the step, from the step's own
             # dq integration (the rates at the uncorrected voltages)
-            r_sw = c[L.C_R] + c[L.C_RC]
+            r_sw = r_cu + c[L.C_RC]
             did0, diq0 = dq_derivatives(
                 v_d,
                 v_q,
@@ -443,7 +475,8 @@ def step(x, ks, u, c, fl, y):
                 c[L.C_INV_LD],
                 c[L.C_INV_LQ],
             )
-            dv_d, dv_q, dv_a, dv_b, dv_c = open_switch_correction(
+            v_a, v_b, v_c = inverse_park(vd_c, vq_c, cos_m, sin_m)  # the commanded legs
+            dv_d, dv_q, _, _, _, dv_0 = open_switch_correction(
                 v_a,
                 v_b,
                 v_c,
@@ -466,23 +499,67 @@ def step(x, ks, u, c, fl, y):
                 c[L.C_INV_LD],
                 c[L.C_INV_LQ],
                 dt,
+                node,
+                -dt * r_sw * i_z * c[L.C_INV_LQ],
+                dt * ONE_THIRD * c[L.C_INV_LQ] if node else 0.0,
             )
             v_d += dv_d
             v_q += dv_q
-            v_a += dv_a
-            v_b += dv_b
-            v_c += dv_c
+            v_0 += dv_0
         # dead time and device drops: a voltage error per leg from the sign of its current
         if c[L.C_VERR] > 0.0:
-            dv_a, dv_b, dv_c = device_errors(ia, ib, ic, c[L.C_VERR], c[L.C_INV_IBAND])
-            dv_d, dv_q, dv_0 = park(dv_a, dv_b, dv_c, cos_e, sin_e)
+            v3 = c[L.C_VERR] * ONE_THIRD
+            e_a = leg_error_third(
+                ia,
+                c[L.C_DT_N0],
+                c[L.C_DT_N1],
+                c[L.C_DT_N2],
+                c[L.C_DT_N3],
+                c[L.C_DT_D0],
+                c[L.C_DT_D1],
+                c[L.C_DT_D2],
+                c[L.C_DT_D3],
+                c[L.C_DT_IHI],
+                c[L.C_DT_ILO],
+                v3,
+            )
+            e_b = leg_error_third(
+                ib,
+                c[L.C_DT_N0],
+                c[L.C_DT_N1],
+                c[L.C_DT_N2],
+                c[L.C_DT_N3],
+                c[L.C_DT_D0],
+                c[L.C_DT_D1],
+                c[L.C_DT_D2],
+                c[L.C_DT_D3],
+                c[L.C_DT_IHI],
+                c[L.C_DT_ILO],
+                v3,
+            )
+            e_c = leg_error_third(
+                ic,
+                c[L.C_DT_N0],
+                c[L.C_DT_N1],
+                c[L.C_DT_N2],
+                c[L.C_DT_N3],
+                c[L.C_DT_D0],
+                c[L.C_DT_D1],
+                c[L.C_DT_D2],
+                c[L.C_DT_D3],
+                c[L.C_DT_IHI],
+                c[L.C_DT_ILO],
+                v3,
+            )
+            dv_d, dv_q, _, _, _ = dead_time_dq(e_a, e_b, e_c, cos_e, sin_e)
             v_d += dv_d
             v_q += dv_q
-            v_a += dv_a - dv_0
-            v_b += dv_b - dv_0
-            v_c += dv_c - dv_0
             v_dev_d = c[L.C_DEVSHARE] * dv_d
             v_dev_q = c[L.C_DEVSHARE] * dv_q
+            if node:  # the node takes the zero sequence of the leg errors across the phases
+                dv_0 = e_a + e_b + e_c
+                v_0 += dv_0
+                v_dev_0 = c[L.C_DEVSHARE] * dv_0
     else:
         v_d = vd_c
         v_q = vq_c
@@ -502,7 +579,7 @@ def step(x, ks, u, c, fl, y):
         vm_d = h_a * v_d + h_b * v_q
         vm_q = h_a * v_q - h_b * v_d
         v_dev_d, v_dev_q = h_a * v_dev_d + h_b * v_dev_q, h_a * v_dev_q - h_b * v_dev_d
-    r_tot = c[L.C_R] + c[L.C_RC]
+    r_tot = r_cu + c[L.C_RC]  # thermal feedback: R(T_winding)
     did, diq = dq_derivatives(
         vm_d,
         vm_q,
@@ -537,17 +614,33 @@ def step(x, ks, u, c, fl, y):
     ie_d = im_d if trap else i_d
     ie_q = im_q if trap else i_q
     i2 = 1.5 * (ie_d * im_d + ie_q * im_q)
-    p_cu = c[L.C_R] * i2
+    p_cu = r_cu * i2
     p_cond = c[L.C_RC] * i2 + p_dev
+    if node:
+        # the zero-sequence circuit L_0 di_0/dt = v_0 - R_tot i_0 (L_0 = L_q, the phases carry no
+        # mutual coupling; sinusoidal EMFs have no zero sequence), forward Euler as the dq currents;
+        # its power 3 v_0 i_0 from the source, 3 R i_0^2 in each resistance
+        i_z1 = i_z + dt * (v_0 - r_tot * i_z) * c[L.C_INV_LQ]
+        p_z = 3.0 * (0.5 * (i_z + i_z1))
+        p_dev_z = -v_dev_0 * p_z
+        p_dc += v_0 * p_z + p_dev_z
+        iz2 = i_z * p_z
+        p_cu += c[L.C_R] * iz2
+        p_cond += c[L.C_RC] * iz2 + p_dev_z
+        x[L.S_I0Z] = i_z1
     x[L.S_ID] = i_d1
     x[L.S_IQ] = i_q1
 
     # torque from the mean current of the step: the electrical energy converted (back-EMF times
     # mean current) then equals the mechanical work up to the speed change within the step
     t_em = torque(im_d, im_q, c[L.C_LD], c[L.C_LQ], psi_d, psi_q, dpsi_d, dpsi_q, p)
+    # the output: the torque at the sampling instant (the step's initial currents), like the other
+    # sampled outputs and the hifi model's samples; the rotor is driven by the step's mean t_em
+    t_out = torque(i_d, i_q, c[L.C_LD], c[L.C_LQ], psi_d, psi_q, dpsi_d, dpsi_q, p)
     if dq and c[L.C_TCOG] > 0.0:
         t_cog, _ = cogging(th, c[L.C_TCOG], c[L.C_NCOG])
         t_em += t_cog
+        t_out += t_cog
 
     # ---- rotor: screw friction, brake, rod endstops ---------------------------------------------
     t_load = x[L.S_U0 + L.IN_MOTOR_LOAD]
@@ -560,8 +653,23 @@ def step(x, ks, u, c, fl, y):
         t_ds = t_ds + c[L.C_KSTOP_R] * pen_r
     t_a = t_em - t_ds - t_load
     t_brake = c[L.C_BRAKET] if brake else 0.0
+    t_nld = c[L.C_TNLD]
+    t_ndb = c[L.C_TNDB]
+    if tfb:  # thermal feedback: the lubricant drags at the screw temperature
+        t_nld = t_nld * x[L.S_VISC]
+        t_ndb = t_ndb * x[L.S_VISC]
     t_f, stick, fmode = karnopp(
-        w, t_a, t_ds, c[L.C_W0], eta_d, eta_i, c[L.C_TNLD], c[L.C_TNDB], c[L.C_STICTION], t_brake, loaddep
+        w,
+        t_a,
+        t_ds,
+        c[L.C_W0],
+        eta_d,
+        eta_i,
+        t_nld,
+        t_ndb,
+        c[L.C_STICTION],
+        t_brake,
+        loaddep,
     )
     if rotor != L.ROTOR_FREE:
         w1 = w
@@ -666,24 +774,64 @@ def step(x, ks, u, c, fl, y):
         x[L.S_IA_F] += a * (ia - x[L.S_IA_F])
         x[L.S_IB_F] += a * (ib - x[L.S_IB_F])
         x[L.S_IC_F] += a * (ic - x[L.S_IC_F])
-        dtw, dth, dtp = thermal_derivatives(
-            x[L.S_TW],
-            x[L.S_TH],
-            x[L.S_TP],
-            p_cu + dp_fault,
-            p_fe,
-            p_cond,
-            c[L.C_TAMB],
-            c[L.C_INV_CW],
-            c[L.C_G_WH],
-            c[L.C_INV_CH],
-            c[L.C_G_HA],
-            c[L.C_INV_CP],
-            c[L.C_G_PA],
-        )
-        x[L.S_TW] += dt * dtw
-        x[L.S_TH] += dt * dth
-        x[L.S_TP] += dt * dtp
+        if tfb:  # the five-node network with the rotor and screw nodes
+            dtw, dth, dtp, dtm, dts = thermal_derivatives(
+                x[L.S_TW],
+                x[L.S_TH],
+                x[L.S_TP],
+                x[L.S_TM],
+                x[L.S_TS],
+                p_cu + dp_fault,
+                p_fe,
+                p_cond,
+                t_f * wm - t_brake * abs(wm),  # the screw's share of the friction power
+                c[L.C_TAMB],
+                c[L.C_INV_CW],
+                c[L.C_G_WH],
+                c[L.C_INV_CH],
+                c[L.C_G_HA],
+                c[L.C_INV_CP],
+                c[L.C_G_PA],
+                c[L.C_INV_CM],
+                c[L.C_G_MW],
+                c[L.C_G_MH],
+                c[L.C_ROTOR_SHARE],
+                c[L.C_INV_CS],
+                c[L.C_G_SA],
+            )
+            x[L.S_TW] += dt * dtw
+            x[L.S_TH] += dt * dth
+            x[L.S_TP] += dt * dtp
+            x[L.S_TM] += dt * dtm
+            x[L.S_TS] += dt * dts
+            x[L.S_VISC] = viscosity_step(x[L.S_VISC], c[L.C_VISC_B], dt * dts)
+        else:  # the paper's network
+            dtw, dth, dtp = stator_derivatives(
+                x[L.S_TW],
+                x[L.S_TH],
+                x[L.S_TP],
+                p_cu + dp_fault,
+                p_fe,
+                p_cond,
+                c[L.C_TAMB],
+                c[L.C_INV_CW],
+                c[L.C_G_WH],
+                c[L.C_INV_CH],
+                c[L.C_G_HA],
+                c[L.C_INV_CP],
+                c[L.C_G_PA],
+            )
+            x[L.S_TW] += dt * dtw
+            x[L.S_TH] += dt * dth
+            x[L.S_TP] += dt * dtp
+        # the phase-voltage outputs: the terminal voltage at the step's start (with its dead-time
+        # and open-switch parts, in the true frame), plus the zero sequence across the phases
+        # that a connected common node lets through
+        v_a, v_b, v_c = inverse_park(v_d, v_q, cos_e, sin_e)
+        if node:
+            v_a += v_0
+            v_b += v_0
+            v_c += v_0
     else:
         v_a = 0.0
         v_b = 0.0
@@ -712,7 +860,7 @@ def step(x, ks, u, c, fl, y):
     y[L.Y_VA] = v_a
     y[L.Y_VB] = v_b
     y[L.Y_VC] = v_c
-    y[L.Y_TM] = t_em
+    y[L.Y_TM] = t_out
     y[L.Y_TF] = t_f
     y[L.Y_F] = f_rod
     y[L.Y_MLOAD] = m_app
@@ -727,6 +875,8 @@ def step(x, ks, u, c, fl, y):
     y[L.Y_I0] = i0
     y[L.Y_TTS] = x[L.S_TTS]
     y[L.Y_BACKLASH] = x[L.S_BACKLASH]
+    y[L.Y_TMAG] = x[L.S_TM]
+    y[L.Y_TSCR] = x[L.S_TS]
 
 
 @kernel

@@ -26,6 +26,17 @@ from ironbird.sim.levels import Level
 
 FAULT_MAPS = ("tts", "ecc")
 
+#: the thermal feedback coefficients and rotor couplings; all 0: the isothermal model, and the
+#: real-time step skips the feedback (core.physics.thermal) at the cost of one compare
+THERMAL_FEEDBACK_KEYS = (
+    "copper_temperature_coefficient_per_k",
+    "magnet_temperature_coefficient_per_k",
+    "lubricant_viscosity_coefficient_per_k",
+    "magnet_to_winding_conductance_w_per_k",
+    "magnet_to_housing_conductance_w_per_k",
+    "rotor_loss_share",
+)
+
 # ---- per-process memo of the costly, pure design steps ------------------------------------------------
 # A campaign builds one coefficient vector per run, most with the same filters, linkage fit and
 # fault-map parameters: each design step is computed once per (worker) process for each set of the
@@ -91,6 +102,18 @@ def _memo_params(fn, ps):
         return value
     keys = _READS[fn] = tuple(reads.keys)
     return _store(fn, (keys, tuple(ps[k] for k in keys)), value)
+
+
+def _sign_fraction(i_band: float) -> dict:
+    """The coefficients of core.physics.inverter.leg_error_third: the tanh fraction of smooth_sign
+    with i_band and the error's sign folded in (x = i / i_band)."""
+    from ironbird.core.physics.inverter import TANH_DEN, TANH_NUM, TANH_SAT_X
+
+    out = {f"dt_n{k}": -TANH_NUM[k] / i_band ** (2 * k + 1) for k in range(4)}
+    out.update({f"dt_d{k}": TANH_DEN[k] / i_band ** (2 * k) for k in range(4)})
+    out["dt_ihi"] = TANH_SAT_X * i_band
+    out["dt_ilo"] = -TANH_SAT_X * i_band
+    return out
 
 
 def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
@@ -239,7 +262,7 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
         # dead time and device drops (abc levels): the leg error at full sign, its dissipated share
         "v_err": v_err,
         "dev_share": g("inverter.device_drop_v") / v_err if v_err > 0.0 else 0.0,
-        "inv_iband": 1.0 / g("inverter.sign_smoothing_current_a"),
+        **_sign_fraction(g("inverter.sign_smoothing_current_a")),
         # field weakening off: a threshold no steady-state voltage reaches
         "v_fw": (
             g("controller.field_weakening_voltage_share")
@@ -262,6 +285,18 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
         "tts_we_max": tts_we_max,
         "bk_rate": g("faults.backlash_wear_rate_m_per_j"),
         "bk_max": g("faults.backlash_max_m"),
+        # thermal feedback (core.physics.thermal)
+        "t_ref": g("thermal.reference_temperature_k"),
+        "alpha_cu": g("thermal.copper_temperature_coefficient_per_k"),
+        "alpha_br": g("thermal.magnet_temperature_coefficient_per_k"),
+        "visc_b": g("thermal.lubricant_viscosity_coefficient_per_k"),
+        "inv_cm": 1.0 / g("thermal.magnet_capacitance_j_per_k"),
+        "g_mw": g("thermal.magnet_to_winding_conductance_w_per_k"),
+        "g_mh": g("thermal.magnet_to_housing_conductance_w_per_k"),
+        "rotor_share": g("thermal.rotor_loss_share"),
+        "inv_cs": 1.0 / g("thermal.screw_capacitance_j_per_k"),
+        "g_sa": 1.0 / g("thermal.screw_to_ambient_k_per_w"),
+        "tfb": 1.0 if any(g(f"thermal.{k}") != 0.0 for k in THERMAL_FEEDBACK_KEYS) else 0.0,
     }
     for i, name in enumerate(L.COEFFS):
         c[i] = values[name]
