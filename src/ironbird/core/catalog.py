@@ -349,14 +349,7 @@ OUTPUTS = (
     Signal("v_a_v", "V", _C, None, "phase a voltage (zero-sequence free)", icd="v_a"),
     Signal("v_b_v", "V", _C, None, "phase b voltage", icd="v_b"),
     Signal("v_c_v", "V", _C, None, "phase c voltage", icd="v_c"),
-    Signal(
-        "motor_torque_nm",
-        "N*m",
-        _C,
-        None,
-        "electromagnetic plus cogging torque at the sampling instant",
-        icd="motor_torque",
-    ),
+    Signal("motor_torque_nm", "N*m", _C, None, "electromagnetic plus cogging torque", icd="motor_torque"),
     Signal("friction_torque_nm", "N*m", _C, None, "nut/screw friction torque", icd="friction_torque"),
     Signal(
         "rod_force_n",

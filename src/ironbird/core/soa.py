@@ -803,12 +803,8 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         B[(L.S_ID) * W + l] = i_d1
         B[(L.S_IQ) * W + l] = i_q1
         t_em = torque(im_d, im_q, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l], psi_d, psi_q, dpsi_d, dpsi_q, p)
-        # the output at the sampling instant (core.step)
-        t_out = torque(i_d, i_q, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l], psi_d, psi_q, dpsi_d, dpsi_q, p)
         t_cog, _ = cogging(th, C[(L.C_TCOG) * W + l], C[(L.C_NCOG) * W + l])
-        cog = dq and C[(L.C_TCOG) * W + l] > 0.0
-        t_em = t_em + t_cog if cog else t_em
-        t_out = t_out + t_cog if cog else t_out
+        t_em = t_em + t_cog if (dq and C[(L.C_TCOG) * W + l] > 0.0) else t_em
 
         # rotor: screw friction, brake, rod endstops (elastic: the stop force loads the screw)
         t_load = B[(L.S_U0 + L.IN_MOTOR_LOAD) * W + l]
@@ -1006,7 +1002,7 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         B[(R_Y + L.Y_IQ) * W + l] = i_q
         B[(R_Y + L.Y_VD) * W + l] = v_d
         B[(R_Y + L.Y_VQ) * W + l] = v_q
-        B[(R_Y + L.Y_TM) * W + l] = t_out
+        B[(R_Y + L.Y_TM) * W + l] = t_em
         B[(R_Y + L.Y_TF) * W + l] = t_f
         B[(R_Y + L.Y_F) * W + l] = f_rod
         B[(R_Y + L.Y_MLOAD) * W + l] = m_app

@@ -634,13 +634,9 @@ def step(x, ks, u, c, fl, y):
     # torque from the mean current of the step: the electrical energy converted (back-EMF times
     # mean current) then equals the mechanical work up to the speed change within the step
     t_em = torque(im_d, im_q, c[L.C_LD], c[L.C_LQ], psi_d, psi_q, dpsi_d, dpsi_q, p)
-    # the output: the torque at the sampling instant (the step's initial currents), like the other
-    # sampled outputs and the hifi model's samples; the rotor is driven by the step's mean t_em
-    t_out = torque(i_d, i_q, c[L.C_LD], c[L.C_LQ], psi_d, psi_q, dpsi_d, dpsi_q, p)
     if dq and c[L.C_TCOG] > 0.0:
         t_cog, _ = cogging(th, c[L.C_TCOG], c[L.C_NCOG])
         t_em += t_cog
-        t_out += t_cog
 
     # ---- rotor: screw friction, brake, rod endstops ---------------------------------------------
     t_load = x[L.S_U0 + L.IN_MOTOR_LOAD]
@@ -860,7 +856,7 @@ def step(x, ks, u, c, fl, y):
     y[L.Y_VA] = v_a
     y[L.Y_VB] = v_b
     y[L.Y_VC] = v_c
-    y[L.Y_TM] = t_out
+    y[L.Y_TM] = t_em
     y[L.Y_TF] = t_f
     y[L.Y_F] = f_rod
     y[L.Y_MLOAD] = m_app

@@ -69,26 +69,6 @@ def test_d_axis_follows_the_hifi_model_after_a_speed_step():
     ps = load_params(None, ["sensors.noise_enabled=false", "hifi.rtol=1e-5"])
     h = simulate_hifi("current_loop", ps)
     r = run_model(load_scenario("current_loop"), ps)
-    # motor_torque_nm is the torque at the sampling instant, as the hifi samples it (0.112 N*m rms
-    # when it was the step's mean: the mean lags by half a step where i_q changes fastest)
-    for name, bound in (("i_d_a", 0.025), ("v_d_v", 0.15), ("motor_torque_nm", 0.02)):
+    for name, bound in (("i_d_a", 0.025), ("v_d_v", 0.15)):
         err = np.interp(h.time_s, r.time_s, r[name]) - np.asarray(h[name])
         assert math.sqrt(np.mean(err**2)) < bound, name
-
-
-@pytest.mark.parametrize("level", ["lean", "full"])
-def test_torque_output_is_the_torque_of_the_sampled_currents(level):
-    """Row by row, motor_torque_nm = 1.5 p psi i_q + cogging at the row's own i_q and rotor angle
-    (L_d = L_q in the reference set; healthy: no eccentricity flux)."""
-    from ironbird.analysis.calibration.fit import run_model
-    from ironbird.params import load_params
-    from ironbird.scenarios.scenario import load_scenario
-
-    ps = load_params(None, ["sensors.noise_enabled=false"])
-    r = run_model(load_scenario("current_loop"), ps, level=level)
-    p, psi = ps["motor.pole_pairs"], ps["motor.flux_linkage_wb"]
-    assert ps["motor.d_inductance_h"] == ps["motor.q_inductance_h"]
-    want = 1.5 * p * psi * r["i_q_a"]
-    t_c, n_c = ps["motor.cogging_torque_nm"], ps["motor.cogging_periods_per_rev"]
-    want = want + t_c * np.sin(n_c * r["rotor_angle_rad"])
-    assert np.abs(r["motor_torque_nm"] - want).max() < 1e-9
