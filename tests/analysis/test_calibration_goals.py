@@ -4,16 +4,17 @@ the friction parameters within 10 % where identifiable, and the calibrated real-
 meeting the validation goals on a scenario not used in the fit (position_loop).
 
 NOT MET YET (strict xfail, so that this fails once it passes and the marker must go): measured on
-main after the stator-frame hold of the phase voltages and the torque output at the sampling
-instant (reference set, seed 1234567891, hifi rtol 1e-5), the electrical stage alone on the hifi
-current_loop from a 30 % start (`calibrate([("current_loop",
-simulate_hifi("current_loop", TRUE))], stages="electrical", params=start, n_noise=0, n_boot=50)`):
-R -0.47 %, L_q -0.21 %, psi +0.008 %, L_d -18.9 % (the d-axis transient after the 1000 rpm step:
-forward Euler's cross-coupling w L_q i_q from the start-of-step i_q lags the hifi's continuous
-one while i_q falls 1.8 A per step; i_d 0.025 A rms off, trapezoidal steps halve that but double
-the i_q error), dead time -21 % with the device drop at 0.18 V for a true 0 (both act as
--V sign(i): only their sum is identifiable from currents and voltages; with the drop left out the
-dead time comes within -5 %).  Before the hold: R -5.4 %, L_q +4.9 %, L_d -39 %; before the
+main after the stator-frame hold of the phase voltages (reference set, seed 1234567891, hifi rtol
+1e-5), the electrical stage alone on the hifi current_loop from a 30 % start (`calibrate([
+("current_loop", simulate_hifi("current_loop", TRUE))], stages="electrical", params=start,
+n_noise=0, n_boot=50)`): R -7.3 %, L_d -24 %, L_q +5.0 %, psi +0.08 %, dead time -20 % with the
+device drop at 0.21 V for a true 0 (both act as -V sign(i): only their sum is identifiable from
+currents and voltages).  Two model differences remain: the real-time motor_torque_nm is the
+torque of the step's mean current (energy-consistent) where the hifi samples it at the instant
+(0.11 N*m rms on current_loop, half a step of a 22 kA/s current slope; as a sampled output the fit
+then gets R -0.5 %, L_q -0.2 %, L_d -19 %, but the energy accounting of an imposed rotor needs the
+mean), and forward Euler's cross-coupling w L_q i_q from the start-of-step i_q on the d axis
+(i_d 0.025 A rms off the hifi).  Before the hold: R -5.4 %, L_q +4.9 %, L_d -39 %; before the
 inverter merge: R -49 %, L_q +22 %.  On speed_loop the Table 3 friction parameters do not come
 within 10 % (T_NLD and T_NDB end near 0).
 """
@@ -38,7 +39,7 @@ FRICTION_TOL = 0.10
 @pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
-    reason="hifi/real-time mismatch: L_d -19 %, friction far off (measured, see docstring)",
+    reason="hifi/real-time mismatch: R -7 %, L_d -24 %, friction far off (measured, see docstring)",
 )
 def test_goals_on_hifi_records_from_30_percent_off():
     from ironbird.hifi import simulate_hifi
