@@ -86,6 +86,9 @@ def test_sensor_offset_and_channel_delay_are_recovered_as_nuisance():
         delays=["v_q_v"],
         n_boot=50,
         n_noise=0,
+        refine=True,  # the second pass on the model as configured (12-bit current sensors):
+        # measured offset 0.04962 A, delay 2.4999 samples, R 1.0007 ohm; the smooth pass alone
+        # leaves the offset at 0.04899 A (the quantised loop's trajectory is not the smooth one's)
     )
     rows = {p["name"]: p for p in rep["parameters"]}
     assert rows["offset:i_q_a"]["value"] == pytest.approx(offset, rel=0.02)

@@ -64,8 +64,8 @@ def electrical_port(level: str, speed: float, mode: str):
         inputs[:, L.INPUT_NAMES.index(name)] = value
     l_d, l_q = PS["motor.d_inductance_h"], PS["motor.q_inductance_h"]
 
-    def e_mag():
-        return 0.75 * (l_d * m.x[L.S_ID] ** 2 + l_q * m.x[L.S_IQ] ** 2)
+    def e_mag():  # dq field energy, and the zero-sequence circuit's (L_0 = L_q) with an EMTTS node
+        return 0.75 * (l_d * m.x[L.S_ID] ** 2 + l_q * m.x[L.S_IQ] ** 2) + 1.5 * l_q * m.x[L.S_I0Z] ** 2
 
     e0 = e_mag()
     out = m.run(inputs)

@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from ironbird.core import layout as L
-from ironbird.core.jit import kernel, parallel_kernel, prange
+from ironbird.core.jit import inline_kernel, kernel, parallel_kernel, prange
 from ironbird.core.physics.controller import biquad
 from ironbird.core.physics.eacu import (
     cascade_update,
@@ -250,7 +250,7 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
         B[(R_T + T_DP) * W + l] = 0.0
         B[(R_T + T_PSID) * W + l] = C[(L.C_PSI) * W + l] * (
             (1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l])
-            * temperature_factor(C[(L.C_ALPHA_BR) * W + l], B[(L.S_TM) * W + l], C[(L.C_TREF) * W + l])
+            * _tfactor(C, l, L.C_ALPHA_BR, B[(L.S_TM) * W + l])
         )  # thermal feedback: psi(T_magnet)
         B[(R_T + T_PSIQ) * W + l] = 0.0
         B[(R_T + T_DPSID) * W + l] = 0.0
@@ -267,6 +267,15 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
     return n_em
 
 
+@inline_kernel
+def _tfactor(C, l, k_alpha, t):
+    """The thermal-feedback factor 1 + alpha (T - T_ref) of lane l (coefficient row k_alpha), or
+    exactly 1.0 while the lane's feedback is off (as ``core.step`` skips it: a non-finite
+    temperature then leaves the factor finite, as there)."""
+    f = temperature_factor(C[k_alpha * W + l], t, C[(L.C_TREF) * W + l])
+    return f if C[(L.C_TFB) * W + l] != 0.0 else 1.0
+
+
 @kernel
 def _faults_em(B, C, CA, n, dq):
     """EMSE flux perturbation and the EMTTS common-node current, lane by lane where they are on."""
@@ -276,8 +285,9 @@ def _faults_em(B, C, CA, n, dq):
         if not (ecc > 0.0 or tts_on):
             continue
         c = CA[l]
-        flux_scale = (1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l]) * temperature_factor(
-            c[L.C_ALPHA_BR], B[(L.S_TM) * W + l], c[L.C_TREF]
+        t_br = temperature_factor(c[L.C_ALPHA_BR], B[(L.S_TM) * W + l], c[L.C_TREF])
+        flux_scale = (1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l]) * (
+            t_br if c[L.C_TFB] != 0.0 else 1.0
         )  # thermal feedback: psi(T_magnet)
         psi = c[L.C_PSI] * flux_scale
         cos_e = B[(R_T + T_COS) * W + l]
@@ -587,13 +597,15 @@ def _faults_sw(B, C, n):
         i_d = B[(L.S_ID) * W + l]
         i_q = B[(L.S_IQ) * W + l]
         r_sw = (
-            C[(L.C_R) * W + l]
-            * temperature_factor(C[(L.C_ALPHA_CU) * W + l], B[(L.S_TW) * W + l], C[(L.C_TREF) * W + l])
-            + C[(L.C_RC) * W + l]
+            C[(L.C_R) * W + l] * _tfactor(C, l, L.C_ALPHA_CU, B[(L.S_TW) * W + l]) + C[(L.C_RC) * W + l]
         )  # thermal feedback: R(T_winding)
+        # the rates at the mean of the step's stator-frame hold (core.step)
+        h_a, h_b = stator_hold(p * w * C[(L.C_DT) * W + l])
+        v_d = B[(R_T + T_VD) * W + l]
+        v_q = B[(R_T + T_VQ) * W + l]
         did0, diq0 = dq_derivatives(
-            B[(R_T + T_VD) * W + l],
-            B[(R_T + T_VQ) * W + l],
+            h_a * v_d + h_b * v_q,
+            h_a * v_q - h_b * v_d,
             i_d,
             i_q,
             w,
@@ -637,6 +649,8 @@ def _faults_sw(B, C, n):
             node,
             -dt * r_sw * B[(L.S_I0Z) * W + l] * inv_lq,
             dt * ONE_THIRD * inv_lq if node else 0.0,
+            h_a,
+            h_b,
         )
         B[(R_T + T_V0) * W + l] += dv_0
         B[(R_T + T_VD) * W + l] += dv_d
@@ -741,9 +755,7 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
 
         # motor electrical dynamics (forward Euler; trapezoidal past its stability)
         # thermal feedback: copper resistance at the winding temperature
-        r_cu = C[(L.C_R) * W + l] * temperature_factor(
-            C[(L.C_ALPHA_CU) * W + l], B[(L.S_TW) * W + l], C[(L.C_TREF) * W + l]
-        )
+        r_cu = C[(L.C_R) * W + l] * _tfactor(C, l, L.C_ALPHA_CU, B[(L.S_TW) * W + l])
         r_tot = r_cu + C[(L.C_RC) * W + l]
         did, diq = dq_derivatives(
             vm_d,

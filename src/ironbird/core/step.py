@@ -153,7 +153,8 @@ def safe_state(x, base, stride, t_amb, theta0, beta0, xs0):
             or L.S_INT_POS <= i <= L.S_SM1
             or L.S_SPD_CMD <= i <= L.S_IQ_CMD
             or L.S_IA_F <= i <= L.S_IC_F
-            or L.S_RDC1 <= i <= L.S_I0Z
+            or L.S_RDC1 <= i <= L.S_RDC2
+            or i == L.S_I0Z
         ):
             x[k] = 0.0
         elif not math.isfinite(v):
@@ -448,7 +449,10 @@ def step(x, ks, u, c, fl, y):
     v_dev_q = 0.0
     v_0 = 0.0  # zero-sequence voltage across the phases (only with the common node connected)
     v_dev_0 = 0.0
+    h_a = 1.0  # the stator-frame hold of the step's phase voltages (abc levels)
+    h_b = 0.0
     if abc:
+        h_a, h_b = stator_hold(p * w * dt)
         # the motor sees the phase voltages in its true frame, rotated from the controller's
         # (resolver) frame by d = theta_meas - theta_true: v_true = v_cmd * exp(j d)
         v_d = vd_c * cd - vq_c * sd
@@ -456,11 +460,11 @@ def step(x, ks, u, c, fl, y):
         sw = int(x[L.S_U0 + L.IN_SWITCH_OPEN] + 0.5)
         if sw != 0:  # MBDO
             # the clamp on the current predicted at the end of the step, from the step's own
-            # dq integration (the rates at the uncorrected voltages)
+            # dq integration (the rates at the mean of the uncorrected voltages over the step)
             r_sw = r_cu + c[L.C_RC]
             did0, diq0 = dq_derivatives(
-                v_d,
-                v_q,
+                h_a * v_d + h_b * v_q,
+                h_a * v_q - h_b * v_d,
                 i_d,
                 i_q,
                 w,
@@ -502,6 +506,8 @@ def step(x, ks, u, c, fl, y):
                 node,
                 -dt * r_sw * i_z * c[L.C_INV_LQ],
                 dt * ONE_THIRD * c[L.C_INV_LQ] if node else 0.0,
+                h_a,
+                h_b,
             )
             v_d += dv_d
             v_q += dv_q
@@ -575,7 +581,6 @@ def step(x, ks, u, c, fl, y):
     vm_d = v_d
     vm_q = v_q
     if abc:
-        h_a, h_b = stator_hold(p * w * dt)
         vm_d = h_a * v_d + h_b * v_q
         vm_q = h_a * v_q - h_b * v_d
         v_dev_d, v_dev_q = h_a * v_dev_d + h_b * v_dev_q, h_a * v_dev_q - h_b * v_dev_d

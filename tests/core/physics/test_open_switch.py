@@ -70,6 +70,8 @@ def test_the_open_phase_current_never_crosses_zero_unless_its_leg_is_at_the_rail
             False,
             0.0,
             0.0,
+            1.0,  # no stator-frame hold: the end current below integrates the dq voltage as held
+            0.0,
         )
         assert dv0 == 0.0  # the star point floats: no zero sequence
         before = _end_current(v_d, v_q, i_d, i_q, w, th_e, k, i_zero)
@@ -115,7 +117,7 @@ def test_with_the_common_node_connected_the_open_phase_takes_the_whole_leg_chang
         g0 = DT / (3.0 * LQ)
         dv_d, dv_q, dva, dvb, dvc, dv0 = open_switch_correction(
             *v_abc, *i_abc, switch, VDC, c, s, i_d, i_q, did, diq, abs(P * w) > WE_FE, P * w,
-            R, LD, LQ, 1 / LD, 1 / LQ, DT, True, diz, g0,
+            R, LD, LQ, 1 / LD, 1 / LQ, DT, True, diz, g0, 1.0, 0.0,
         )  # fmt: skip
         dl = (dva, dvb, dvc)[k]
         assert [x for j, x in enumerate((dva, dvb, dvc)) if j != k] == [0.0, 0.0]

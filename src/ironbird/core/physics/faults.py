@@ -157,6 +157,8 @@ def open_switch_correction(
     node,
     diz,
     g0,
+    h_a,
+    h_b,
 ):
     """dq voltage correction [V] of an open switch: 1/2 phase a upper/lower, 3/4 b, 5/6 c.
 
@@ -185,6 +187,9 @@ def open_switch_correction(
     With the common node connected (``node``, EMTTS) the star point no longer takes a third of the
     leg change: phase k sees all of dl, its dq part as above and the zero sequence dl/3, which
     drives the zero-sequence current (d i_k1 / d l grows by g0 = dt / (3 L_0) [A/V]).
+    (h_a, h_b): the stator-frame hold of the step (``inverter.stator_hold``; 1, 0 without): the
+    step integrates the mean (h_a v_d + h_b v_q, h_a v_q - h_b v_d) of the dq voltage, so the
+    rates (did, diq) are those of that mean and a leg change acts through it too.
     Returns (dv_d, dv_q, dv_a, dv_b, dv_c, dv_0), dv_0 the zero-sequence voltage (0 when the
     node floats)."""
     k = (switch - 1) // 2
@@ -200,8 +205,8 @@ def open_switch_correction(
         ck = -0.5 * cos_e - SQRT3_2 * sin_e
         sk = -0.5 * sin_e + SQRT3_2 * cos_e
     # rates per volt of leg k, (2/3)(ck, -sk) / L
-    gd = 2.0 / 3.0 * ck * inv_ld
-    gq = -2.0 / 3.0 * sk * inv_lq
+    gd = 2.0 / 3.0 * (h_a * ck - h_b * sk) * inv_ld
+    gq = -2.0 / 3.0 * (h_a * sk + h_b * ck) * inv_lq
     if trap:
         did, diq = dq_trapezoid_rates(did, diq, w_e, r, l_d, l_q, inv_ld, inv_lq, dt)
         gd, gq = dq_trapezoid_rates(gd, gq, w_e, r, l_d, l_q, inv_ld, inv_lq, dt)
