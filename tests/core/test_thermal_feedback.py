@@ -43,7 +43,8 @@ def test_copper_resistance_at_the_winding_temperature_is_the_hand_calculation():
 
 def test_flux_linkage_at_the_magnet_temperature_is_the_hand_calculation():
     # psi(120 degC) = 0.154 Wb * (1 - 1.2e-3 * 100 K) = 0.13552 Wb, times (1 - 0.1) magnet
-    # degradation; the torque output of the step is 1.5 p psi i_q0 (L_d = L_q, no cogging)
+    # degradation; the torque output of the step is 1.5 p psi (i_q0 + i_q1) / 2, the torque of the
+    # step's mean current (L_d = L_q, no cogging, blocked rotor)
     ps = ON.with_overrides(["motor.cogging_torque_nm=0"])
     m = Model(ps, level="full")
     m.inputs["mode"] = 2.0
@@ -53,7 +54,7 @@ def test_flux_linkage_at_the_magnet_temperature_is_the_hand_calculation():
     m.x[L.S_TM] = 393.15
     m.x[L.S_IQ] = 10.0
     m.step_n(1)
-    psi = m.y[L.Y_TM] / (1.5 * 3 * 10.0)  # the torque output is at the sampling instant (i_q0)
+    psi = m.y[L.Y_TM] / (1.5 * 3 * 0.5 * (10.0 + m.x[L.S_IQ]))
     assert psi == pytest.approx(0.154 * 0.9 * (1.0 - 1.2e-3 * 100.0), rel=1e-12)
 
 
