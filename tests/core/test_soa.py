@@ -190,3 +190,27 @@ def test_thermal_feedback_on_and_hot_with_the_electrical_faults(monkeypatch):
     a, _b, bad = _compare(insts, lanes=3, monkeypatch=monkeypatch)
     assert bad == []
     assert all(r.status_counts["nonfinite_resets"] == 0 for r in a)
+
+
+def test_one_noisy_or_hot_lane_in_a_quiet_block(monkeypatch):
+    """``soa_step`` takes its fast path (no noise draws, thermal factors 1) only when no lane of
+    the block has sensor noise or thermal feedback on; one such lane among quiet ones sends the
+    whole block down the general path, and every lane still gives the single step's bits: the
+    quiet lanes draw no noise, the noisy lane's PRBS advances, the hot lane's resistance moves."""
+    from ironbird.analysis.thermal_drift import FEEDBACK_ON
+
+    quiet = load_params()
+    noisy = load_params(overrides=["sensors.noise_enabled=true"])
+    hot = load_params(overrides=[*FEEDBACK_ON, "thermal.ambient_temperature_k=353.15"])
+    frames = _frames("flight_profile", 0.2)
+    # blocks of 3 lanes: (quiet, noisy, quiet), (quiet, hot, quiet), (quiet, quiet): fast path
+    sets = (quiet, noisy, quiet, quiet, hot, quiet, quiet, quiet)
+    insts = [Instance(ps, "full", frames.copy()) for ps in sets]
+    _a, b, bad = _compare(insts, lanes=3, monkeypatch=monkeypatch)
+    assert bad == []
+    sig = {s: [r.signals[s].tobytes() for r in b] for s in ("rotor_speed_measured_rad_s", "i_q_a")}
+    # the noise shows in the noisy lane only; the quiet lanes of its block equal the fast block's
+    w = sig["rotor_speed_measured_rad_s"]
+    assert w[0] == w[2] == w[3] == w[5] == w[6] == w[7] != w[1]
+    # the hot lane's feedback acted (R and psi at temperature): its current differs
+    assert sig["i_q_a"][4] != sig["i_q_a"][3] == sig["i_q_a"][6]

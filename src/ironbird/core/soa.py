@@ -16,6 +16,14 @@ per instruction.  The parts that do not pay as selects -- the fault maps of EMSE
 open-switch correction of MBDO -- run lane by lane, and only on the lanes where that fault is on
 (the count comes out of the vector phase).
 
+Per-block specialisation: ``soa_step`` checks whether the block is at the full level with no lane
+having sensor noise or thermal feedback on (the reference parameter set) and then runs the phases
+with constant flags (``_phases`` is inlined at Numba level, the phases at LLVM level), so LLVM
+removes the loop-invariant branches, the PRBS draws and the thermal-factor selects that the
+general path computes and discards.  Both paths do the same operations on the selected values:
+the bits are the same (``tests/core/test_soa.py``).  It is one compiled signature with two copies
+of the phases in it, not a variant per level.
+
 Phases of one step (the line numbers of the single step follow the same order)::
 
     _inputs      sanitise inputs, sample clock, imposed rotor, kinematics, compliance, sin/cos
@@ -137,13 +145,14 @@ N_ROWS = R_Y + L.N_OUTPUTS
 
 
 @kernel
-def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
+def _inputs(B, U, C, n, poly, stops, sampled, dq, abc, tfb):
     """Inputs, sampling clock, imposed rotor, kinematics, compliance, electrical angle.
     Returns the number of lanes with an electromagnetic fault (EMSE or EMTTS) on."""
-    for l in range(min(n, W)):
-        B[(R_TI + TI_STATUS) * W + l] = 0.0
-    for i in range(L.N_INPUTS):  # the held-input update of core.step._sanitize_inputs
-        for l in range(min(n, W)):
+    for l in range(min(n, W)):  # the held-input update of core.step._sanitize_inputs
+        n_nonfinite = 0.0  # the counts and the status in registers, the input rows unrolled
+        n_clamped = 0.0
+        rejected = False
+        for i in range(L.N_INPUTS):
             v = U[(i) * W + l]
             lo = C[(L.C_IN_LO + i) * W + l]
             hi = C[(L.C_IN_HI + i) * W + l]
@@ -151,10 +160,12 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
             fin = math.isfinite(v)
             old = B[(L.S_U0 + i) * W + l]
             B[(L.S_U0 + i) * W + l] = v if ok else (old if not fin else (lo if v < lo else hi))
-            B[(R_K + L.K_NONFINITE) * W + l] += 0 if (ok or fin) else 1
-            B[(R_K + L.K_CLAMPED) * W + l] += 1 if (fin and not ok) else 0
-            st = B[(R_TI + TI_STATUS) * W + l]
-            B[(R_TI + TI_STATUS) * W + l] = st if ok else float(L.ST_INPUT)
+            n_nonfinite += 0.0 if (ok or fin) else 1.0
+            n_clamped += 1.0 if (fin and not ok) else 0.0
+            rejected |= not ok
+        B[(R_K + L.K_NONFINITE) * W + l] += n_nonfinite
+        B[(R_K + L.K_CLAMPED) * W + l] += n_clamped
+        B[(R_TI + TI_STATUS) * W + l] = float(L.ST_INPUT) if rejected else 0.0
     for l in range(min(n, W)):
         # sample_clock
         pos_cmd = B[(L.S_U0 + L.IN_POSITION_CMD) * W + l]
@@ -250,7 +261,7 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
         B[(R_T + T_DP) * W + l] = 0.0
         B[(R_T + T_PSID) * W + l] = C[(L.C_PSI) * W + l] * (
             (1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l])
-            * _tfactor(C, l, L.C_ALPHA_BR, B[(L.S_TM) * W + l])
+            * _tfactor(C, l, L.C_ALPHA_BR, B[(L.S_TM) * W + l], tfb)
         )  # thermal feedback: psi(T_magnet)
         B[(R_T + T_PSIQ) * W + l] = 0.0
         B[(R_T + T_DPSID) * W + l] = 0.0
@@ -268,10 +279,13 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
 
 
 @inline_kernel
-def _tfactor(C, l, k_alpha, t):
+def _tfactor(C, l, k_alpha, t, tfb):
     """The thermal-feedback factor 1 + alpha (T - T_ref) of lane l (coefficient row k_alpha), or
     exactly 1.0 while the lane's feedback is off (as ``core.step`` skips it: a non-finite
-    temperature then leaves the factor finite, as there)."""
+    temperature then leaves the factor finite, as there).  ``tfb`` False: no lane of the block has
+    the feedback on (the factor is 1.0 without the select)."""
+    if not tfb:
+        return 1.0
     f = temperature_factor(C[k_alpha * W + l], t, C[(L.C_TREF) * W + l])
     return f if C[(L.C_TFB) * W + l] != 0.0 else 1.0
 
@@ -345,7 +359,7 @@ def _faults_em(B, C, CA, n, dq):
 
 
 @kernel
-def _control(B, C, n, stops, sampled, dq, abc):
+def _control(B, C, n, stops, sampled, dq, abc, noise):
     """Sensors, EACU cascade, current loop and voltage limit.  Returns the number of lanes with
     an open switch (MBDO)."""
     n_sw = 0
@@ -373,21 +387,28 @@ def _control(B, C, n, stops, sampled, dq, abc):
         ic = 0.0
         if sampled:
             amp = C[(L.C_NOISE) * W + l]
-            noisy = amp > 0.0
-            reg0 = int(B[(R_K + L.K_PRBS) * W + l])
-            reg, n_lvdt = prbs_next(reg0)
-            reg, n_spd = prbs_next(reg)
-            reg, n_res = prbs_next(reg)
-            reg, n_a = prbs_next(reg)
-            reg, n_b = prbs_next(reg)
-            reg, n_c = prbs_next(reg)
-            B[(R_K + L.K_PRBS) * W + l] = reg if noisy else reg0
-            n_lvdt = n_lvdt if noisy else 0.0
-            n_spd = n_spd if noisy else 0.0
-            n_res = n_res if noisy else 0.0
-            n_a = n_a if noisy else 0.0
-            n_b = n_b if noisy else 0.0
-            n_c = n_c if noisy else 0.0
+            n_lvdt = 0.0
+            n_spd = 0.0
+            n_res = 0.0
+            n_a = 0.0
+            n_b = 0.0
+            n_c = 0.0
+            if noise:  # else no lane of the block is noisy: no draws, the register kept
+                noisy = amp > 0.0
+                reg0 = int(B[(R_K + L.K_PRBS) * W + l])
+                reg, n_lvdt = prbs_next(reg0)
+                reg, n_spd = prbs_next(reg)
+                reg, n_res = prbs_next(reg)
+                reg, n_a = prbs_next(reg)
+                reg, n_b = prbs_next(reg)
+                reg, n_c = prbs_next(reg)
+                B[(R_K + L.K_PRBS) * W + l] = reg if noisy else reg0
+                n_lvdt = n_lvdt if noisy else 0.0
+                n_spd = n_spd if noisy else 0.0
+                n_res = n_res if noisy else 0.0
+                n_a = n_a if noisy else 0.0
+                n_b = n_b if noisy else 0.0
+                n_c = n_c if noisy else 0.0
             lsb = C[(L.C_LVDT_LSB) * W + l]
             x_meas = quantize(x_lvdt + amp * n_lvdt * lsb, lsb)
             lsb = C[(L.C_SPD_LSB) * W + l]
@@ -597,7 +618,7 @@ def _faults_sw(B, C, n):
         i_d = B[(L.S_ID) * W + l]
         i_q = B[(L.S_IQ) * W + l]
         r_sw = (
-            C[(L.C_R) * W + l] * _tfactor(C, l, L.C_ALPHA_CU, B[(L.S_TW) * W + l]) + C[(L.C_RC) * W + l]
+            C[(L.C_R) * W + l] * _tfactor(C, l, L.C_ALPHA_CU, B[(L.S_TW) * W + l], True) + C[(L.C_RC) * W + l]
         )  # thermal feedback: R(T_winding)
         # the rates at the mean of the step's stator-frame hold (core.step)
         h_a, h_b = stator_hold(p * w * C[(L.C_DT) * W + l])
@@ -709,7 +730,7 @@ def _devices(B, C, n):
 
 
 @kernel
-def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
+def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic, tfb):
     """Motor, torque, friction, rotor and surface motion, loads, energy, thermal, outputs."""
     for l in range(min(n, W)):
         dt = C[(L.C_DT) * W + l]
@@ -755,7 +776,7 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
 
         # motor electrical dynamics (forward Euler; trapezoidal past its stability)
         # thermal feedback: copper resistance at the winding temperature
-        r_cu = C[(L.C_R) * W + l] * _tfactor(C, l, L.C_ALPHA_CU, B[(L.S_TW) * W + l])
+        r_cu = C[(L.C_R) * W + l] * _tfactor(C, l, L.C_ALPHA_CU, B[(L.S_TW) * W + l], tfb)
         r_tot = r_cu + C[(L.C_RC) * W + l]
         did, diq = dq_derivatives(
             vm_d,
@@ -999,10 +1020,10 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         B[(L.S_TW) * W + l] = tw + dt * dtw if abc else tw
         B[(L.S_TH) * W + l] = th_h + dt * dth if abc else th_h
         B[(L.S_TP) * W + l] = tp + dt * dtp if abc else tp
-        tfb = abc and C[(L.C_TFB) * W + l] != 0.0  # the feedback's nodes run (core.step)
-        B[(L.S_TM) * W + l] = tm + dt * dtm if tfb else tm
-        B[(L.S_TS) * W + l] = ts + dt * dts if tfb else ts
-        B[(L.S_VISC) * W + l] = viscosity_step(nu, C[(L.C_VISC_B) * W + l], dt * dts) if tfb else nu
+        on = tfb and abc and C[(L.C_TFB) * W + l] != 0.0  # the feedback's nodes run (core.step)
+        B[(L.S_TM) * W + l] = tm + dt * dtm if on else tm
+        B[(L.S_TS) * W + l] = ts + dt * dts if on else ts
+        B[(L.S_VISC) * W + l] = viscosity_step(nu, C[(L.C_VISC_B) * W + l], dt * dts) if on else nu
         B[(R_K + L.K_STEP) * W + l] += 1
 
         B[(R_Y + L.Y_XR) * W + l] = x_r
@@ -1062,15 +1083,30 @@ def soa_step(B, U, C, CA, n, fl):
     dq = fl[L.F_DQ] != 0
     abc = fl[L.F_ABC] != 0
     elastic = fl[L.F_ELASTIC] != 0
-    if _inputs(B, U, C, n, poly, stops, sampled, dq, abc) > 0:
+    quiet = True  # no lane with sensor noise or thermal feedback
+    for l in range(min(n, W)):
+        quiet &= not (C[(L.C_NOISE) * W + l] > 0.0 or C[(L.C_TFB) * W + l] != 0.0)
+    if quiet and poly and loaddep and loader and stops and sampled and dq and abc and elastic:
+        # the full level without noise and thermal feedback: the flags are constants here, so
+        # LLVM drops the branches and selects of the disabled features (the same operations)
+        _phases(B, U, C, CA, n, True, True, True, True, True, True, True, True, False, False)
+    else:
+        _phases(B, U, C, CA, n, poly, loaddep, loader, stops, sampled, dq, abc, elastic, True, True)
+    _outputs(B, n)
+    _guard(B, C, n)
+
+
+@inline_kernel
+def _phases(B, U, C, CA, n, poly, loaddep, loader, stops, sampled, dq, abc, elastic, noise, tfb):
+    """The phases up to the plant, for ``soa_step``'s two paths (inlined there, so that the
+    constant flags of its fast path reach LLVM as constants)."""
+    if _inputs(B, U, C, n, poly, stops, sampled, dq, abc, tfb) > 0:
         _faults_em(B, C, CA, n, dq)
-    if _control(B, C, n, stops, sampled, dq, abc) > 0:
+    if _control(B, C, n, stops, sampled, dq, abc, noise) > 0:
         _faults_sw(B, C, n)
     if abc:
         _devices(B, C, n)
-    _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic)
-    _outputs(B, n)
-    _guard(B, C, n)
+    _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic, tfb)
 
 
 @kernel
