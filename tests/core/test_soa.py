@@ -214,3 +214,23 @@ def test_one_noisy_or_hot_lane_in_a_quiet_block(monkeypatch):
     assert w[0] == w[2] == w[3] == w[5] == w[6] == w[7] != w[1]
     # the hot lane's feedback acted (R and psi at temperature): its current differs
     assert sig["i_q_a"][4] != sig["i_q_a"][3] == sig["i_q_a"][6]
+
+
+def test_field_weakening_and_the_current_limit_lane_by_lane(monkeypatch):
+    """``_control`` tests field weakening and the hard current limit in its vector loops and
+    computes their roots lane by lane only where they act: lanes that weaken the field and lanes
+    over the limit, in one block with lanes that do neither, give the single step's bits.  At
+    half the voltage share the speed_loop run weakens the field (i_d < 0) for about a third of
+    its steps and hits the current limit in about a quarter (measured with core.soa's T_FW and
+    T_LIM rows: 1522 and 1154 of 4800 steps)."""
+    weak = load_params(overrides=["controller.field_weakening_voltage_share=0.5"])
+    base = load_params()
+    f = _frames("speed_loop", 0.3)
+    g = _frames("flight_profile", 0.3)
+    insts = [Instance(weak, "full", f), Instance(base, "full", g), Instance(base, "full", f.copy())]
+    insts += [Instance(weak, "full", f.copy()), Instance(base, "full", g.copy())]
+    a, _b, bad = _compare(insts, lanes=5, monkeypatch=monkeypatch)
+    assert bad == []
+    assert a[0].signals["i_d_a"].min() < -1.0  # the field weakened
+    assert a[1].signals["i_d_a"].min() > -1.0  # not in the flight profile at full voltage
+    assert any(int(s) & L.ST_ISAT for s in a[2].signals["status"])  # the current limited

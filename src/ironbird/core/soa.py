@@ -123,8 +123,21 @@ N_SCALAR_COEFFS = L.C_TTS_MAP  # rows of C: coefficients and input bounds, no fa
     T_VDEVQ,
     T_V0,
     T_VDEV0,
-) = range(32)
-N_T = 32
+    T_FW,
+    T_IDREF,
+    T_IQREF,
+    T_WFB,
+    T_IDM,
+    T_IQM,
+    T_CD,
+    T_SD,
+    T_COSM,
+    T_SINM,
+    T_LIM,
+    T_VDC,
+    T_VQC,
+) = range(45)
+N_T = 45
 # int scratch rows (TI)
 TI_STATUS, TI_POS, TI_SPD, TI_VSAT, TI_FINITE = range(5)
 N_TI = 5
@@ -361,8 +374,11 @@ def _faults_em(B, C, CA, n, dq):
 @kernel
 def _control(B, C, n, stops, sampled, dq, abc, noise):
     """Sensors, EACU cascade, current loop and voltage limit.  Returns the number of lanes with
-    an open switch (MBDO)."""
-    n_sw = 0
+    an open switch (MBDO).  Three lane loops: sensors and the cascade; the current loop's demand
+    and the current limit's test; the voltage limit and the integrators.  Between them, lane by
+    lane on the lanes that need it, the roots of field weakening and the limited voltage (in a
+    vector loop every lane would pay their divisions, square roots and sine)."""
+    n_fw = 0
     for l in range(min(n, W)):
         dt = C[(L.C_DT) * W + l]
         mf = B[(L.S_U0 + L.IN_MODE) * W + l] + 0.5  # int(mode + 0.5) == 0 / == 2 as compares
@@ -517,26 +533,63 @@ def _control(B, C, n, stops, sampled, dq, abc, noise):
         )
         B[(R_K + L.K_ISAT) * W + l] += 1 if isat else 0
         status = int(B[(R_TI + TI_STATUS) * W + l]) | (L.ST_ISAT if isat else 0)
-        id_ref, iq_ref = field_weakening(
-            B[(L.S_IQ_CMD) * W + l],
+        # field weakening (core.physics.eacu.field_weakening): here its test of the voltage at
+        # i_d = 0; its roots lane by lane below, on the lanes where it acts (rare: high speed)
+        iq_cmd = B[(L.S_IQ_CMD) * W + l]
+        fw = dq and _weakening(
+            iq_cmd,
             w_fb,
-            dq,
-            C[(L.C_ILIM) * W + l],
             C[(L.C_VFW) * W + l],
             C[(L.C_R) * W + l] + C[(L.C_RC) * W + l],
-            C[(L.C_LD) * W + l],
             C[(L.C_LQ) * W + l],
             C[(L.C_PSI) * W + l],
             p,
         )
+        n_fw += 1 if fw else 0
+        B[(R_T + T_FW) * W + l] = 1.0 if fw else 0.0
+        B[(R_T + T_IDREF) * W + l] = 0.0
+        B[(R_T + T_IQREF) * W + l] = iq_cmd
+        B[(R_T + T_WFB) * W + l] = w_fb
+        B[(R_T + T_IDM) * W + l] = id_m
+        B[(R_T + T_IQM) * W + l] = iq_m
+        B[(R_T + T_CD) * W + l] = cd
+        B[(R_T + T_SD) * W + l] = sd
+        B[(R_T + T_COSM) * W + l] = cos_m
+        B[(R_T + T_SINM) * W + l] = sin_m
+        B[(R_TI + TI_STATUS) * W + l] = status
+        B[(R_T + T_IA) * W + l] = ia
+        B[(R_T + T_IB) * W + l] = ib
+        B[(R_T + T_IC) * W + l] = ic
+        B[(R_T + T_XMEAS) * W + l] = x_meas
+        B[(R_T + T_WMEAS) * W + l] = w_meas
+    if n_fw > 0:
+        for l in range(min(n, W)):
+            if B[(R_T + T_FW) * W + l] != 0.0:
+                B[(R_T + T_IDREF) * W + l], B[(R_T + T_IQREF) * W + l] = field_weakening(
+                    B[(L.S_IQ_CMD) * W + l],
+                    B[(R_T + T_WFB) * W + l],
+                    dq,
+                    C[(L.C_ILIM) * W + l],
+                    C[(L.C_VFW) * W + l],
+                    C[(L.C_R) * W + l] + C[(L.C_RC) * W + l],
+                    C[(L.C_LD) * W + l],
+                    C[(L.C_LQ) * W + l],
+                    C[(L.C_PSI) * W + l],
+                    C[(L.C_P) * W + l],
+                )
+    n_lim = 0
+    for l in range(min(n, W)):
+        p = C[(L.C_P) * W + l]
+        id_m = B[(R_T + T_IDM) * W + l]
+        iq_m = B[(R_T + T_IQM) * W + l]
         vd_c, vq_c, e_d, e_q = voltage_demand(
-            id_ref,
-            iq_ref,
+            B[(R_T + T_IDREF) * W + l],
+            B[(R_T + T_IQREF) * W + l],
             B[(L.S_INT_IQ) * W + l],
             B[(L.S_INT_ID) * W + l],
             id_m,
             iq_m,
-            w_fb,
+            B[(R_T + T_WFB) * W + l],
             dq,
             C[(L.C_KPI) * W + l],
             C[(L.C_FF) * W + l],
@@ -545,16 +598,16 @@ def _control(B, C, n, stops, sampled, dq, abc, noise):
             C[(L.C_LD) * W + l],
             C[(L.C_LQ) * W + l],
         )
-        # the hard current limit (core.physics.eacu.limit_current)
-        vd_c, vq_c, ilim = current_limit(
+        # the hard current limit (core.physics.eacu.current_limit): here its prediction test;
+        # the limited voltage lane by lane below, on the lanes over the limit
+        lim = _over_limit(
             vd_c,
             vq_c,
             id_m,
             iq_m,
-            w_meas,
+            B[(R_T + T_WMEAS) * W + l],
             dq,
             C[(L.C_ILIM) * W + l],
-            C[(L.C_VMAX) * W + l],
             C[(L.C_R) * W + l] + C[(L.C_RC) * W + l],
             C[(L.C_LD) * W + l],
             C[(L.C_LQ) * W + l],
@@ -562,9 +615,47 @@ def _control(B, C, n, stops, sampled, dq, abc, noise):
             C[(L.C_INV_LQ) * W + l],
             C[(L.C_PSI) * W + l],
             p,
-            dt,
-            abc,
+            C[(L.C_DT) * W + l],
         )
+        n_lim += 1 if lim else 0
+        B[(R_T + T_LIM) * W + l] = 1.0 if lim else 0.0
+        B[(R_T + T_VDC) * W + l] = vd_c
+        B[(R_T + T_VQC) * W + l] = vq_c
+        B[(R_T + T_ED) * W + l] = e_d
+        B[(R_T + T_EQ) * W + l] = e_q
+    if n_lim > 0:
+        for l in range(min(n, W)):
+            if B[(R_T + T_LIM) * W + l] != 0.0:
+                B[(R_T + T_VDC) * W + l], B[(R_T + T_VQC) * W + l], _ = current_limit(
+                    B[(R_T + T_VDC) * W + l],
+                    B[(R_T + T_VQC) * W + l],
+                    B[(R_T + T_IDM) * W + l],
+                    B[(R_T + T_IQM) * W + l],
+                    B[(R_T + T_WMEAS) * W + l],
+                    dq,
+                    C[(L.C_ILIM) * W + l],
+                    C[(L.C_VMAX) * W + l],
+                    C[(L.C_R) * W + l] + C[(L.C_RC) * W + l],
+                    C[(L.C_LD) * W + l],
+                    C[(L.C_LQ) * W + l],
+                    C[(L.C_INV_LD) * W + l],
+                    C[(L.C_INV_LQ) * W + l],
+                    C[(L.C_PSI) * W + l],
+                    C[(L.C_P) * W + l],
+                    C[(L.C_DT) * W + l],
+                    abc,
+                )
+    n_sw = 0
+    for l in range(min(n, W)):
+        dt = C[(L.C_DT) * W + l]
+        ilim = B[(R_T + T_LIM) * W + l] != 0.0  # current_limit returns limited on that path
+        vd_c = B[(R_T + T_VDC) * W + l]
+        vq_c = B[(R_T + T_VQC) * W + l]
+        e_d = B[(R_T + T_ED) * W + l]
+        e_q = B[(R_T + T_EQ) * W + l]
+        cd = B[(R_T + T_CD) * W + l]
+        sd = B[(R_T + T_SD) * W + l]
+        status = int(B[(R_TI + TI_STATUS) * W + l])
         status |= L.ST_ISAT if ilim else 0
         v_max = C[(L.C_VMAX) * W + l]
         vd_l, vq_l, vsat_c = limit_circle(vd_c, vq_c, v_max)
@@ -572,7 +663,7 @@ def _control(B, C, n, stops, sampled, dq, abc, noise):
         vsat = vsat_c if dq else vq_k != vq_c
         vd_c = vd_l if dq else vd_c
         vq_c = vq_l if dq else vq_k
-        va_c, vb_c, vc_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
+        va_c, vb_c, vc_c = inverse_park(vd_c, vq_c, B[(R_T + T_COSM) * W + l], B[(R_T + T_SINM) * W + l])
         v_a = va_c if abc else 0.0
         v_b = vb_c if abc else 0.0
         v_c = vc_c if abc else 0.0
@@ -588,9 +679,6 @@ def _control(B, C, n, stops, sampled, dq, abc, noise):
         B[(R_K + L.K_VSAT) * W + l] += 1 if vsat else 0
         n_sw += 1 if (abc and B[(L.S_U0 + L.IN_SWITCH_OPEN) * W + l] + 0.5 >= 1.0) else 0
         B[(R_TI + TI_STATUS) * W + l] = status | (L.ST_VSAT if vsat else 0)
-        B[(R_T + T_IA) * W + l] = ia
-        B[(R_T + T_IB) * W + l] = ib
-        B[(R_T + T_IC) * W + l] = ic
         B[(R_T + T_VA) * W + l] = v_a
         B[(R_T + T_VB) * W + l] = v_b
         B[(R_T + T_VC) * W + l] = v_c
@@ -600,9 +688,34 @@ def _control(B, C, n, stops, sampled, dq, abc, noise):
         B[(R_T + T_VDEVQ) * W + l] = 0.0
         B[(R_T + T_V0) * W + l] = 0.0
         B[(R_T + T_VDEV0) * W + l] = 0.0
-        B[(R_T + T_XMEAS) * W + l] = x_meas
-        B[(R_T + T_WMEAS) * W + l] = w_meas
     return n_sw
+
+
+@inline_kernel
+def _weakening(iq_cmd, w_fb, v_fw, r, l_q, psi, p):
+    """True where ``core.physics.eacu.field_weakening`` (dq) leaves its first return: the voltage
+    of (0, iq_cmd) at w_fb does not fit in v_fw (c <= 0 false, NaN included).  The same operations
+    as its first lines, so the test is its own."""
+    we = p * w_fb
+    xq = we * l_q
+    e_q = r * iq_cmd + we * psi
+    c = xq * xq * iq_cmd * iq_cmd + e_q * e_q - v_fw * v_fw
+    return not (c <= 0.0)
+
+
+@inline_kernel
+def _over_limit(vd_c, vq_c, id_m, iq_m, w_m, dq, i_max, r, l_d, l_q, inv_ld, inv_lq, psi, p, dt):
+    """True where ``core.physics.eacu.current_limit`` limits: its predicted end-of-step current
+    is not within i_max (m2 <= i_max^2 false, NaN included); the same operations as its lines."""
+    we = p * w_m
+    gd = dt * inv_ld
+    gq = dt * inv_lq
+    fd = id_m + gd * (we * l_q * iq_m - r * id_m) if dq else 0.0
+    fq = iq_m - gq * (r * iq_m + we * (l_d * id_m + psi))
+    pd = fd + gd * vd_c if dq else 0.0
+    pq = fq + gq * vq_c
+    m2 = pd * pd + pq * pq
+    return not (m2 <= i_max * i_max)
 
 
 @kernel
@@ -1161,12 +1274,15 @@ def _filter_outputs(B, n, sig, flt, sos, Z, first):
             a2 = sos[s, 4]
             z1 = np.uint64(((j * n_sec + s) * 2) * W)
             z2 = z1 + np.uint64(W)
-            for l in range(m):
-                v = B[row + l]
-                if first:
-                    yv = (b0 + b1 + b2) / (1.0 + a1 + a2) * v
+            if first:  # outside the lane loop: the loop of every other step has no select
+                g = (b0 + b1 + b2) / (1.0 + a1 + a2)
+                for l in range(m):
+                    v = B[row + l]
+                    yv = g * v
                     Z[z2 + l] = b2 * v - a2 * yv
                     Z[z1 + l] = yv - b0 * v
+            for l in range(m):
+                v = B[row + l]
                 y = b0 * v + Z[z1 + l]
                 Z[z1 + l] = b1 * v - a1 * y + Z[z2 + l]
                 Z[z2 + l] = b2 * v - a2 * y
@@ -1198,12 +1314,12 @@ def soa_record_block(B, F, C, CA, n, fl, sig, flt, sos, Z, OUT, n_frame, n_dec, 
             if left == 0:
                 left = n_dec
                 if r < n_rec:
-                    for l in range(min(n, W)):
-                        if WRITTEN[l] < 0:
-                            for i in range(L.N_STATES):
-                                if not math.isfinite(B[i * W + l]):
-                                    WRITTEN[l] = r
-                                    break
+                    for l in range(min(n, W)):  # the states' finite check, vectorised as _guard's
+                        chk = 0.0
+                        for i in range(L.N_STATES):
+                            v = B[i * W + l]
+                            chk += v - v
+                        WRITTEN[l] = r if (WRITTEN[l] < 0 and chk != 0.0) else WRITTEN[l]
                     for j in range(n_sig):
                         row = (R_Y + sig[j]) * W
                         for l in range(min(n, W)):
