@@ -234,3 +234,22 @@ def test_field_weakening_and_the_current_limit_lane_by_lane(monkeypatch):
     assert a[0].signals["i_d_a"].min() < -1.0  # the field weakened
     assert a[1].signals["i_d_a"].min() > -1.0  # not in the flight profile at full voltage
     assert any(int(s) & L.ST_ISAT for s in a[2].signals["status"])  # the current limited
+
+
+def test_fast_rotor_past_the_hold_series(monkeypatch):
+    """``_plant`` takes the stator-frame hold's series in its vector loop and the exact form
+    (sine and divisions) lane by lane where |p w dt| >= 0.1: a rig imposing 600 rad/s (p w dt =
+    0.15 at 12 kHz, p = 3) and one ramping through 0.1 share a block with a lane at rest."""
+    ps = load_params()
+    f = _frames("position_loop", 0.2)
+    fast = f.copy()
+    fast[20:, L.IN_ROTOR_CONDITION] = 2.0  # speed-imposing rig
+    fast[20:, L.IN_IMPOSED_SPEED] = 600.0
+    ramp = f.copy()
+    ramp[:, L.IN_ROTOR_CONDITION] = 2.0
+    ramp[:, L.IN_IMPOSED_SPEED] = np.linspace(0.0, -800.0, len(f))  # |p w dt| 0 .. 0.2
+    a, _b, bad = _compare([Instance(ps, "full", f), Instance(ps, "full", fast), Instance(ps, "full", ramp)])
+    assert bad == []
+    assert abs(a[1].signals["rotor_speed_rad_s"][-1] - 600.0) < 1e-9
+    # the hold's lag at that speed shows: the phase voltages differ from a lane at rest
+    assert np.abs(a[1].signals["v_a_v"]).max() > np.abs(a[0].signals["v_a_v"]).max()

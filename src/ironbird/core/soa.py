@@ -58,6 +58,7 @@ from ironbird.core.physics.faults import (
 )
 from ironbird.core.physics.friction import karnopp
 from ironbird.core.physics.inverter import (
+    HOLD_SERIES_MAX,
     ONE_THIRD,
     dc_power,
     dead_time_dq,
@@ -136,8 +137,10 @@ N_SCALAR_COEFFS = L.C_TTS_MAP  # rows of C: coefficients and input bounds, no fa
     T_LIM,
     T_VDC,
     T_VQC,
-) = range(45)
-N_T = 45
+    T_HA,
+    T_HB,
+) = range(47)
+N_T = 47
 # int scratch rows (TI)
 TI_STATUS, TI_POS, TI_SPD, TI_VSAT, TI_FINITE = range(5)
 N_TI = 5
@@ -692,6 +695,16 @@ def _control(B, C, n, stops, sampled, dq, abc, noise):
 
 
 @inline_kernel
+def _hold_series(psi):
+    """``core.physics.inverter.stator_hold``'s Taylor series (its result for |psi| < 0.1), the
+    same operations."""
+    s2 = psi * psi
+    a = 1.0 - s2 * (1.0 / 6.0 - s2 * (1.0 / 120.0 - s2 * (1.0 / 5040.0)))
+    b = psi * (0.5 - s2 * (1.0 / 24.0 - s2 * (1.0 / 720.0 - s2 * (1.0 / 40320.0))))
+    return a, b
+
+
+@inline_kernel
 def _weakening(iq_cmd, w_fb, v_fw, r, l_q, psi, p):
     """True where ``core.physics.eacu.field_weakening`` (dq) leaves its first return: the voltage
     of (0, iq_cmd) at w_fb does not fit in v_fw (c <= 0 false, NaN included).  The same operations
@@ -844,7 +857,20 @@ def _devices(B, C, n):
 
 @kernel
 def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic, tfb):
-    """Motor, torque, friction, rotor and surface motion, loads, energy, thermal, outputs."""
+    """Motor, torque, friction, rotor and surface motion, loads, energy, thermal, outputs.  The
+    stator-frame hold first: its series in a vector loop, its exact form (a sine and two
+    divisions) lane by lane on the lanes past the series' range (|p w dt| >= 0.1, fast rotors)."""
+    if abc:
+        n_big = 0
+        for l in range(min(n, W)):
+            psi = C[(L.C_P) * W + l] * B[(L.S_OMEGA_M) * W + l] * C[(L.C_DT) * W + l]
+            B[(R_T + T_HA) * W + l], B[(R_T + T_HB) * W + l] = _hold_series(psi)
+            n_big += 1 if abs(psi) >= HOLD_SERIES_MAX else 0
+        if n_big > 0:
+            for l in range(min(n, W)):
+                psi = C[(L.C_P) * W + l] * B[(L.S_OMEGA_M) * W + l] * C[(L.C_DT) * W + l]
+                if abs(psi) >= HOLD_SERIES_MAX:
+                    B[(R_T + T_HA) * W + l], B[(R_T + T_HB) * W + l] = stator_hold(psi)
     for l in range(min(n, W)):
         dt = C[(L.C_DT) * W + l]
         status = int(B[(R_TI + TI_STATUS) * W + l])
@@ -882,7 +908,8 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic, tfb):
         vm_d = v_d
         vm_q = v_q
         if abc:
-            h_a, h_b = stator_hold(p * w * dt)
+            h_a = B[(R_T + T_HA) * W + l]
+            h_b = B[(R_T + T_HB) * W + l]
             vm_d = h_a * v_d + h_b * v_q
             vm_q = h_a * v_q - h_b * v_d
             vdev_d, vdev_q = h_a * vdev_d + h_b * vdev_q, h_a * vdev_q - h_b * vdev_d
