@@ -262,3 +262,64 @@ def test_the_progpy_model_grows_by_ironbirds_laws():
     assert d["shorted_fraction"] == 0.0 and d["backlash_m"] == 0.0  # W_max, b_max: growth stops
     assert m.threshold_met(m.StateContainer({**dict(x), "backlash_m": 3e-4}))["backlash_eol"]
     assert m.event_state(x)["backlash_eol"] == pytest.approx(0.5)
+
+
+def test_the_detection_threshold_is_the_middle_of_the_validation_gap():
+    from ironbird.phm.baseline import detection_threshold, unit_score
+
+    # healthy up to 0.6, the faults from 0.8 (0.55 lies below the healthy maximum): the middle
+    assert detection_threshold([0.2, 0.6, 0.4], [0.55, 0.9, 0.8]) == pytest.approx(0.7)
+    assert detection_threshold([0.2, 0.7], [0.3]) == pytest.approx(0.75)  # no fault above: +0.05
+    assert detection_threshold([0.1], [0.2]) == 0.5  # never below 0.5
+    # the score is the largest probability held over 2 windows in a row: one spike does not count
+    assert unit_score(np.array([0.1, 0.9, 0.2, 0.6, 0.7, 0.3])) == pytest.approx(0.6)
+    assert unit_score(np.array([0.4])) == pytest.approx(0.4)
+
+
+def test_the_diagnosis_is_also_scored_without_the_unobservable_classes_named_so():
+    from ironbird.phm.channels import UNOBSERVABLE
+    from ironbird.phm.score import diagnosis, report_text
+
+    assert set(UNOBSERVABLE) == {"REBCKL"} and all(len(t) > 80 for t in UNOBSERVABLE["REBCKL"])
+    units = [
+        {"unit": "h1", "fault": "healthy", "incipient": False},
+        {"unit": "h2", "fault": "healthy", "incipient": False},
+        {"unit": "e1", "fault": "EMDMD", "incipient": False},
+        {"unit": "e2", "fault": "EMDMD", "incipient": True},
+        {"unit": "r1", "fault": "REBCKL", "incipient": False},
+    ]
+    pred = {"h1": "healthy", "h2": "REBCKL", "e1": "EMDMD", "e2": "healthy", "r1": "healthy"}
+    d = diagnosis(units, {k: {"fault": v} for k, v in pred.items()})
+    g = d["above_incipient_observable"]
+    assert g["without"] == ["REBCKL"] and g["units"] == 3
+    # healthy: 1 of 2 right, nothing else called healthy -> F1 2/3; EMDMD 1; the healthy unit
+    # called REBCKL still counts as an error, the REBCKL unit is not scored
+    assert g["f1"] == {"healthy": pytest.approx(2 / 3), "EMDMD": 1.0}
+    assert g["macro_f1"] == pytest.approx((2 / 3 + 1) / 2)
+    # over all classes above incipient, REBCKL (missed) counts: healthy p 1/2 r 1/2, REBCKL 0
+    assert d["above_incipient"]["f1"] == {"healthy": 0.5, "EMDMD": 1.0, "REBCKL": 0.0}
+    res = {
+        "benchmark": "b",
+        "version": "1",
+        "split": "test",
+        "units": 5,
+        "detection": {
+            "false_alarms": 0,
+            "healthy_units": 2,
+            "false_alarm_rate": 0.0,
+            "false_alarm_rate_upper95": 0.78,
+            "detection_rate": 1.0,
+            "early_detections": 0,
+            "delay_s": {"mean": 0.1, "median": 0.1},
+            "by_severity": {},
+        },
+        "diagnosis": d,
+        "severity": {},
+        "prognosis": {},
+    }
+    text = report_text(res)
+    assert "diagnosis (above_incipient, 4 units): accuracy 0.500, macro-F1 0.500" in text
+    assert (
+        "diagnosis (above_incipient, the 2 observable classes: without REBCKL, unobservable from the "
+        "inputs, 3 units): accuracy 0.667, macro-F1 0.833"
+    ) in text

@@ -4,12 +4,16 @@
    which the operator knows: one-hot of the scenario).
 2. Two random forests on the windows: a detector (healthy or not) and a diagnoser (the 8
    classes); training windows are those of the train units that lie wholly before the onset
-   (healthy) or wholly after it (the fault class).
+   (healthy) or wholly after it (the fault class).  The detector leaves out the units of the
+   classes no feature separates from healthy on the train split (step 6: REBCKL; labelled
+   faulty, their healthy-looking windows only teach it to alarm on healthy units) and the
+   incipient units (inside the unit-to-unit spread of healthy ones).
 3. Unit decisions: a unit is *detected* at the end of the second consecutive window whose
-   detector's fault probability exceeds ``tau``; ``tau`` is the smallest value that keeps
-   the validation split's healthy units free of alarms (and at least 0.5).  The class is the
-   argmax of the diagnoser's summed fault-class probabilities of the windows from the detection on; an
-   undetected unit is ``healthy``.
+   detector's fault probability exceeds ``tau``; ``tau`` comes from the validation split
+   (:func:`detection_threshold`: the middle of the gap between its largest healthy unit score
+   and the next above-incipient faulty one).  The class is the argmax of the diagnoser's summed
+   fault-class probabilities of the windows from the detection on; an undetected unit is
+   ``healthy``.
 4. Severity: one gradient-boosting regressor per fault class on the post-onset windows of the
    train units (target: the true severity at the window end); a unit's severity is the mean
    prediction of its last two windows, with the regressor of its predicted class.
@@ -21,7 +25,8 @@
    between its post-onset training windows and the healthy ones of the same manoeuvre; below
    1 sigma the class is
    reported unobservable (with the physics, and for REBCKL the check of the sensor that would
-   reveal it) and the diagnosis is also scored without it.
+   reveal it); the scorer reports the diagnosis with and without the classes of
+   ``channels.UNOBSERVABLE`` and the baseline flags a contradiction between the two.
 
 Needs scikit-learn (``pip install 'ironbird[phm]'``).
 """
@@ -36,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ironbird.errors import InputError
+from ironbird.phm.channels import UNOBSERVABLE
 from ironbird.phm.features import FEATURES, unit_features
 from ironbird.phm.make import load_manifest
 from ironbird.phm.score import CLASSES, load_units, score
@@ -131,6 +137,27 @@ def decide(
     return False, None, "healthy", None
 
 
+def unit_score(p_fault: np.ndarray, consecutive: int = CONSECUTIVE) -> float:
+    """The largest fault probability a unit holds over ``consecutive`` windows in a row: it is
+    detected by :func:`decide` exactly when this exceeds ``tau``."""
+    if len(p_fault) < consecutive:
+        return float(np.max(p_fault)) if len(p_fault) else 0.0
+    return float(np.max(np.min(np.lib.stride_tricks.sliding_window_view(p_fault, consecutive), axis=1)))
+
+
+def detection_threshold(healthy: list[float], faulty: list[float]) -> float:
+    """The detection threshold from the validation split's unit scores (:func:`unit_score`): the
+    midpoint of the gap above the largest healthy score, up to the next score of an
+    above-incipient faulty unit of an observable class (the maximum-margin cut: the largest
+    healthy score of 18 validation units is a poor bound on the next healthy unit's, so the cut
+    keeps as much room above it as the faults leave); the largest healthy score plus 0.05 when
+    no faulty score lies above it, and at least 0.5."""
+    h = max(healthy) if healthy else 0.5
+    above = [f for f in faulty if f > h]
+    tau = 0.5 * (h + min(above)) if above else h + 0.05
+    return float(max(0.5, min(tau, 0.999)))
+
+
 def rul_predictions(ts: np.ndarray, s: np.ndarray, thr: float, min_points: int = 3) -> list[list[float]]:
     """Causal RUL predictions: at each ``ts[k]`` a least-squares line through ``s[:k+1]``."""
     out = []
@@ -152,21 +179,6 @@ def rul_predictions(ts: np.ndarray, s: np.ndarray, thr: float, min_points: int =
     return out
 
 
-#: why a class can escape the measured channels, and the sensor that would reveal it
-PHYSICS = {
-    "REBCKL": (
-        "the rod-end gap lies downstream of every sensor: the LVDT reads the rod upstream of the "
-        "rod end, the resolver and the phase currents see the motor and screw, and the position "
-        "loop holds the rod on the command whatever the surface does; under a one-sided hinge "
-        "moment the gap stays closed on one face, so the force path -- and the motor current -- "
-        "is that of a healthy actuator",
-        "a surface-angle sensor (an RVDT on the hinge) with the load direction (a rod-end load "
-        "cell, or the loading actuator's command on a rig): the surface angle against the rod "
-        "position jumps by the gap's angular width when the rod force changes sign",
-    ),
-}
-
-
 def _load_split_dead_zone(x: np.ndarray, ang: np.ndarray, force: np.ndarray) -> float | None:
     """Median of ``ang - fit(x)`` under a positive rod force minus under a negative one: the
     rod-end gap as seen by a surface-angle sensor that knows the load direction (None when the
@@ -180,20 +192,16 @@ def _load_split_dead_zone(x: np.ndarray, ang: np.ndarray, force: np.ndarray) -> 
     return float(np.median(r[pos]) - np.median(r[neg]))
 
 
-def observability(bench: Path, units, feats, X, y, res, thr) -> dict:
-    """For every fault class: the largest standardised mean difference of any measured feature
-    between its post-onset training windows and the healthy ones of the same manoeuvre (the
-    largest over the manoeuvres; below 1 sigma: the class is
-    unobservable from the measured channels); for REBCKL also what the measured LVDT sees of
-    the gap (LVDT minus the true rod position) and the check with the sensor that would reveal
-    it, the truth channels standing in for it: the surface angle against the rod position, split
-    by the sign of the rod force."""
-    out = {}
-    rec = res["diagnosis"]["above_incipient"]["per_class_recall"]
+def separation(X: np.ndarray, y: np.ndarray) -> dict:
+    """Fault class -> (the largest standardised mean difference of any measured feature between
+    its post-onset training windows and the healthy ones of the same manoeuvre, the largest over
+    the manoeuvres; that feature).  Below 1 sigma the class is unobservable from the measured
+    channels."""
     nf = len(FEATURES)
     scen = X[:, nf:]  # the manoeuvre one-hot: the features are compared within a manoeuvre
-    for c, r in rec.items():
-        if c == "healthy" or not np.any(y == c):
+    out = {}
+    for c in CLASSES[1:]:
+        if not np.any(y == c):
             continue
         d = np.zeros(nf)
         for j in range(scen.shape[1]):
@@ -203,13 +211,27 @@ def observability(bench: Path, units, feats, X, y, res, thr) -> dict:
                 continue
             d = np.maximum(d, np.abs(f.mean(axis=0) - h.mean(axis=0)) / (h.std(axis=0) + 1e-12))
         k = int(np.argmax(d))
+        out[c] = (float(d[k]), FEATURES[k])
+    return out
+
+
+def observability(bench: Path, units, sep: dict, res) -> dict:
+    """For every fault class: its :func:`separation` from healthy on the train windows and its
+    test recall; for a class of :data:`ironbird.phm.channels.UNOBSERVABLE` the physics and the
+    revealing sensor, and for REBCKL also what the measured LVDT sees of the gap (LVDT minus the
+    true rod position) and the check with the sensor that would reveal it, the truth channels
+    standing in for it: the surface angle against the rod position, split by the sign of the
+    rod force."""
+    out = {}
+    rec = res["diagnosis"]["above_incipient"]["per_class_recall"]
+    for c, (dk, fk) in sep.items():
         entry = {
-            "test_recall_above_incipient": r,
-            "max_standardised_difference": float(d[k]),
-            "most_different_feature": FEATURES[k],
+            "test_recall_above_incipient": rec.get(c),
+            "max_standardised_difference": dk,
+            "most_different_feature": fk,
         }
-        if c in PHYSICS:
-            entry["physics"], entry["revealing_sensor"] = PHYSICS[c]
+        if c in UNOBSERVABLE:
+            entry["physics"], entry["revealing_sensor"] = UNOBSERVABLE[c]
         if c == "REBCKL":
             per: dict = {}
             lvdt_err = []
@@ -243,10 +265,15 @@ def observability(bench: Path, units, feats, X, y, res, thr) -> dict:
             }
         entry["verdict"] = (
             f"unobservable from the measured channels (no feature differs from healthy by more than "
-            f"{d[k]:.2f} sigma: {FEATURES[k]})"
-            if d[k] < 1.0
-            else f"observable (largest feature difference from healthy {d[k]:.2f} sigma: {FEATURES[k]})"
+            f"{dk:.2f} sigma: {fk})"
+            if dk < 1.0
+            else f"observable (largest feature difference from healthy {dk:.2f} sigma: {fk})"
         )
+        if (dk < 1.0) != (c in UNOBSERVABLE):
+            entry["verdict"] += (
+                "; CONTRADICTS ironbird.phm.channels.UNOBSERVABLE, which the scorer's observable-class "
+                "figures use"
+            )
         out[c] = entry
     return out
 
@@ -274,23 +301,24 @@ def run_baseline(
     )
     clf.fit(X, y)
     classes = list(clf.classes_)
+    # the detector learns the faults it must find: not the windows of a class that no feature
+    # separates from healthy on the train split (they only teach it to alarm on healthy-looking
+    # windows), nor those of incipient units (inside the unit-to-unit spread of healthy ones)
+    sep = separation(X, y)
+    unseen = sorted(c for c, (dk, _f) in sep.items() if dk < 1.0)
+    det_units = [
+        u for u in train if u["fault"] not in unseen and not (u["fault"] != "healthy" and u["incipient"])
+    ]
+    Xd, yd, _ = training_set(bench, det_units, feats)
     det = RandomForestClassifier(
         n_estimators=300, min_samples_leaf=2, class_weight="balanced", random_state=seed, n_jobs=2
     )
-    det.fit(X, y != "healthy")
-    # the detection threshold from the validation split's healthy units
-    tau = 0.5
-    for u in val:
-        if u["fault"] != "healthy":
-            continue
-        pf = det.predict_proba(feats[u["unit"]][2])[:, 1]
-        # the largest fault probability held over CONSECUTIVE windows
-        n = CONSECUTIVE
-        if len(pf) >= n:
-            m = float(np.max(np.min(np.lib.stride_tricks.sliding_window_view(pf, n), axis=1)))
-        else:
-            m = float(pf.max())
-        tau = max(tau, m + 1e-6)
+    det.fit(Xd, yd != "healthy")
+    val_scores = {u["unit"]: unit_score(det.predict_proba(feats[u["unit"]][2])[:, 1]) for u in val}
+    tau = detection_threshold(
+        [val_scores[u["unit"]] for u in val if u["fault"] == "healthy"],
+        [val_scores[u["unit"]] for u in val if u["fault"] not in ["healthy", *unseen] and not u["incipient"]],
+    )
     regs = {}
     for c in CLASSES[1:]:
         sel = y == c
@@ -330,6 +358,15 @@ def run_baseline(
     res = score(pred, bench)
     res["baseline"] = {
         "tau": tau,
+        "detector_without": unseen,
+        "validation_scores": {
+            "healthy_max": max(val_scores[u["unit"]] for u in val if u["fault"] == "healthy"),
+            "faulty_above_incipient_observable": sorted(
+                val_scores[u["unit"]]
+                for u in val
+                if u["fault"] not in ["healthy", *unseen] and not u["incipient"]
+            ),
+        },
         "train_windows": int(len(y)),
         "features": list(FEATURES) + [f"scenario={s}" for s in scen],
         "feature_importance": dict(
@@ -341,21 +378,7 @@ def run_baseline(
         "feature_wall_s": round(t_feat, 2),
         "wall_s": round(time.perf_counter() - t0, 2),
     }
-    res["observability"] = obs = observability(bench, units, feats, X, y, res, thr)
-    # the diagnosis without the classes shown unobservable (their units removed)
-    hidden = [c for c, o in obs.items() if o["verdict"].startswith("unobservable")]
-    if hidden:
-        from ironbird.phm.score import confusion, macro_f1
-
-        sel = [u for u in test if not u.get("incipient") and u["fault"] not in hidden]
-        m = confusion([u["fault"] for u in sel], [preds[u["unit"]]["fault"] for u in sel])
-        res["diagnosis"]["above_incipient_observable"] = {
-            "without": hidden,
-            "units": len(sel),
-            "accuracy": float(np.trace(m) / max(1, m.sum())),
-            "macro_f1": macro_f1(m),
-            "confusion": m.tolist(),
-        }
+    res["observability"] = observability(bench, units, sep, res)
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)

@@ -74,6 +74,23 @@ TRUTHS = (
 )
 LABEL_COLUMNS = ("t_s", "fault", "fault_active", "severity") + TRUTHS
 
+#: classes these input channels cannot observe: class -> (the physics of why, the sensor that
+#: would reveal it).  The scorer reports the diagnosis over all classes and, stated as such, over
+#: the observable ones; ``ironbird phm baseline`` checks the claim on the train split
+#: (``observability``: no feature differs from healthy by 1 sigma).  docs/phm.md, "Unobservable".
+UNOBSERVABLE = {
+    "REBCKL": (
+        "the rod-end gap lies downstream of every sensor: the LVDT reads the rod upstream of the "
+        "rod end, the resolver and the phase currents see the motor and screw, and the position "
+        "loop holds the rod on the command whatever the surface does; under a one-sided hinge "
+        "moment the gap stays closed on one face, so the force path -- and the motor current -- "
+        "is that of a healthy actuator",
+        "a surface-angle sensor (an RVDT on the hinge) with the load direction (a rod-end load "
+        "cell, or the loading actuator's command on a rig): the surface angle against the rod "
+        "position jumps by the gap's angular width when the rod force changes sign",
+    ),
+}
+
 
 def record_signals() -> tuple[str, ...]:
     """The campaign signals a benchmark records: every channel's source and every truth."""

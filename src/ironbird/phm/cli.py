@@ -84,12 +84,12 @@ def cmd_baseline(args) -> int:
             print(f"wrote {p}", file=sys.stderr)
     print(json.dumps(r, indent=1, default=float) if args.json else report_text(r))
     if not args.json:
-        g = r["diagnosis"].get("above_incipient_observable")
-        if g:
-            print(
-                f"diagnosis (above_incipient, without the unobservable {', '.join(g['without'])}, "
-                f"{g['units']} units): accuracy {g['accuracy']:.3f}, macro-F1 {g['macro_f1']:.3f}"
-            )
+        b = r["baseline"]
+        print(
+            f"baseline: detection threshold {b['tau']:.3f} (validation: largest healthy unit score "
+            f"{b['validation_scores']['healthy_max']:.3f}), detector trained without "
+            f"{', '.join(b['detector_without']) or 'no class'} and the incipient units"
+        )
         for c, o in r.get("observability", {}).items():
             print(f"observability {c}: {o['verdict']}")
     return 0

@@ -17,8 +17,9 @@ optional uncertainty interval.  Metrics (``docs/phm.md``):
 * detection: false-alarm rate (healthy units with ``detected``; with the Clopper-Pearson 95 %
   upper bound), detection rate per fault and grid severity, time to detection after the onset
   (a detection before the onset of a faulty unit counts as ``early``, not as a detection);
-* diagnosis: accuracy, macro-F1 and the 8 x 8 confusion matrix (rows: truth), on all units and
-  on the units above the incipient level (healthy units always count);
+* diagnosis: accuracy, macro-F1, per-class F1 and the 8 x 8 confusion matrix (rows: truth), on
+  all units, on the units above the incipient level (healthy units always count), and on those
+  without the classes the inputs cannot observe (``channels.UNOBSERVABLE``: REBCKL), named so;
 * severity: MAE per fault between ``severity`` and the true severity at the end of the record;
 * prognosis (units with a finite end of life ``t_eol_s``, predictions at ``onset <= t < t_eol``):
   RUL RMSE, alpha-lambda accuracy (alpha = 0.2, lambda = 0.5: the prediction nearest
@@ -38,6 +39,7 @@ import numpy as np
 
 from ironbird.campaign.spec import FAULT_TYPES
 from ironbird.errors import InputError
+from ironbird.phm.channels import UNOBSERVABLE
 from ironbird.phm.make import load_manifest
 
 CLASSES = FAULT_TYPES
@@ -81,6 +83,50 @@ def macro_f1(m: np.ndarray) -> float:
         r = tp / n_true
         f1.append(0.0 if p + r == 0 else 2 * p * r / (p + r))
     return float(np.mean(f1)) if f1 else float("nan")
+
+
+def f1_per_class(m: np.ndarray) -> dict:
+    """Class -> F1 of the classes present in the truth of confusion matrix ``m``."""
+    out = {}
+    for i, c in enumerate(CLASSES):
+        tp, n_true, n_pred = m[i, i], m[i].sum(), m[:, i].sum()
+        if n_true == 0:
+            continue
+        p, r = (tp / n_pred if n_pred else 0.0), tp / n_true
+        out[c] = float(0.0 if p + r == 0 else 2 * p * r / (p + r))
+    return out
+
+
+def diagnosis(us: list[dict], got: dict) -> dict:
+    """Accuracy, macro-F1, per-class F1 and recall and the confusion matrix of the predicted
+    classes ``got`` (unit id -> prediction) of the units ``us``: on ``all`` units, on those
+    ``above_incipient`` (healthy units always count) and on those above incipient of the classes
+    the inputs can observe (``above_incipient_observable``: the units of the classes of
+    :data:`ironbird.phm.channels.UNOBSERVABLE` are removed, their predictions elsewhere still
+    count -- a healthy unit called REBCKL is an error -- and ``without`` names them)."""
+    diag: dict = {}
+    for name, sel in (
+        ("all", us),
+        ("above_incipient", [u for u in us if not u.get("incipient")]),
+        (
+            "above_incipient_observable",
+            [u for u in us if not u.get("incipient") and u["fault"] not in UNOBSERVABLE],
+        ),
+    ):
+        m = confusion([u["fault"] for u in sel], [got[u["unit"]]["fault"] for u in sel])
+        diag[name] = {
+            "units": len(sel),
+            "accuracy": float(np.trace(m) / max(1, m.sum())),
+            "macro_f1": macro_f1(m),
+            "confusion": m.tolist(),
+            "f1": f1_per_class(m),
+            "per_class_recall": {
+                c: (float(m[i, i] / m[i].sum()) if m[i].sum() else None) for i, c in enumerate(CLASSES)
+            },
+        }
+    diag["above_incipient_observable"]["without"] = sorted(UNOBSERVABLE)
+    diag["classes"] = list(CLASSES)
+    return diag
 
 
 def check_predictions(pred: dict, manifest: dict, units: list[dict], source: str) -> tuple[str, dict]:
@@ -200,26 +246,7 @@ def score(pred: dict, bench: str | Path, source: str = "predictions") -> dict:
         "p90": float(np.percentile(delays, 90)) if delays else float("nan"),
     }
     res["detection"] = det
-    # ---- diagnosis
-    diag = {}
-    for name, sel in (
-        ("all", us),
-        ("above_incipient", [u for u in us if not u.get("incipient")]),
-    ):
-        truth = [u["fault"] for u in sel]
-        pr = [got[u["unit"]]["fault"] for u in sel]
-        m = confusion(truth, pr)
-        diag[name] = {
-            "units": len(sel),
-            "accuracy": float(np.trace(m) / max(1, m.sum())),
-            "macro_f1": macro_f1(m),
-            "confusion": m.tolist(),
-            "per_class_recall": {
-                c: (float(m[i, i] / m[i].sum()) if m[i].sum() else None) for i, c in enumerate(CLASSES)
-            },
-        }
-    diag["classes"] = list(CLASSES)
-    res["diagnosis"] = diag
+    res["diagnosis"] = diagnosis(us, got)
     # ---- severity
     sev = {}
     for c in CLASSES[1:]:
@@ -311,12 +338,22 @@ def report_text(r: dict) -> str:
     ]
     for k, c in d["by_severity"].items():
         lines.append(f"  {k:40s} detected {c['detected']}/{c['units']}")
-    for name in ("all", "above_incipient"):
-        g = r["diagnosis"][name]
+    for name in ("all", "above_incipient", "above_incipient_observable"):
+        g = r["diagnosis"].get(name)
+        if g is None:
+            continue
+        what = name
+        if name == "above_incipient_observable":
+            n = len(g["f1"])
+            what = (
+                f"above_incipient, the {n} observable classes: without {', '.join(g['without'])}, "
+                "unobservable from the inputs"
+            )
         lines.append(
-            f"diagnosis ({name}, {g['units']} units): accuracy {g['accuracy']:.3f}, "
+            f"diagnosis ({what}, {g['units']} units): accuracy {g['accuracy']:.3f}, "
             f"macro-F1 {g['macro_f1']:.3f}"
         )
+        lines.append("  F1 " + ", ".join(f"{c} {v:.2f}" for c, v in g["f1"].items()))
     g = r["diagnosis"]["all"]
     lines.append("  confusion (rows truth, columns predicted): " + " ".join(f"{c:>7s}" for c in CLASSES))
     for c, row in zip(CLASSES, g["confusion"]):
