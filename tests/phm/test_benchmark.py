@@ -271,6 +271,14 @@ def test_the_detection_threshold_is_the_middle_of_the_validation_gap():
     assert detection_threshold([0.2, 0.6, 0.4], [0.55, 0.9, 0.8]) == pytest.approx(0.7)
     assert detection_threshold([0.2, 0.7], [0.3]) == pytest.approx(0.75)  # no fault above: +0.05
     assert detection_threshold([0.1], [0.2]) == 0.5  # never below 0.5
+    # a dedicated detector is kept only when it catches >= 2 validation units above the threshold
+    from ironbird.phm.baseline import separates
+
+    assert separates([0.2, 0.46], [0.64, 0.66, 0.79]) == (True, pytest.approx(0.55))
+    assert separates([0.41], [0.48])[0] is False  # one unit, and below the 0.5 floor
+    assert separates([0.2, 0.3], [0.45, 0.9])[0] is False  # 0.45 < 0.5
+    assert separates([0.2, 0.7], [0.6, 0.9])[0] is False  # a healthy unit above a faulty one
+    assert separates([], [0.9, 0.9]) == (False, None)
     # the score is the largest probability held over 2 windows in a row: one spike does not count
     assert unit_score(np.array([0.1, 0.9, 0.2, 0.6, 0.7, 0.3])) == pytest.approx(0.6)
     assert unit_score(np.array([0.4])) == pytest.approx(0.4)
@@ -280,29 +288,33 @@ def test_the_diagnosis_is_also_scored_without_the_unobservable_classes_named_so(
     from ironbird.phm.channels import UNOBSERVABLE
     from ironbird.phm.score import diagnosis, report_text
 
-    assert set(UNOBSERVABLE) == {"REBCKL"} and all(len(t) > 80 for t in UNOBSERVABLE["REBCKL"])
+    assert set(UNOBSERVABLE) == {"REBCKL"} and UNOBSERVABLE["REBCKL"][0] == ("flight_profile",)
+    assert all(len(t) > 80 for t in UNOBSERVABLE["REBCKL"][1:])  # the physics and the sensor
+    fp, bit = "flight_profile", "tet_sequence"
     units = [
-        {"unit": "h1", "fault": "healthy", "incipient": False},
-        {"unit": "h2", "fault": "healthy", "incipient": False},
-        {"unit": "e1", "fault": "EMDMD", "incipient": False},
-        {"unit": "e2", "fault": "EMDMD", "incipient": True},
-        {"unit": "r1", "fault": "REBCKL", "incipient": False},
+        {"unit": "h1", "fault": "healthy", "incipient": False, "scenario": fp},
+        {"unit": "h2", "fault": "healthy", "incipient": False, "scenario": bit},
+        {"unit": "e1", "fault": "EMDMD", "incipient": False, "scenario": fp},
+        {"unit": "e2", "fault": "EMDMD", "incipient": True, "scenario": fp},
+        {"unit": "r1", "fault": "REBCKL", "incipient": False, "scenario": fp},
+        {"unit": "r2", "fault": "REBCKL", "incipient": False, "scenario": bit},
     ]
-    pred = {"h1": "healthy", "h2": "REBCKL", "e1": "EMDMD", "e2": "healthy", "r1": "healthy"}
+    pred = {"h1": "healthy", "h2": "REBCKL", "e1": "EMDMD", "e2": "healthy", "r1": "healthy", "r2": "REBCKL"}
     d = diagnosis(units, {k: {"fault": v} for k, v in pred.items()})
     g = d["above_incipient_observable"]
-    assert g["without"] == ["REBCKL"] and g["units"] == 3
-    # healthy: 1 of 2 right, nothing else called healthy -> F1 2/3; EMDMD 1; the healthy unit
-    # called REBCKL still counts as an error, the REBCKL unit is not scored
-    assert g["f1"] == {"healthy": pytest.approx(2 / 3), "EMDMD": 1.0}
-    assert g["macro_f1"] == pytest.approx((2 / 3 + 1) / 2)
-    # over all classes above incipient, REBCKL (missed) counts: healthy p 1/2 r 1/2, REBCKL 0
-    assert d["above_incipient"]["f1"] == {"healthy": 0.5, "EMDMD": 1.0, "REBCKL": 0.0}
+    assert g["without"] == ["REBCKL on flight_profile"] and g["units"] == 4
+    # without the flight-profile REBCKL unit: healthy 1 of 2 right, nothing else called healthy
+    # -> F1 2/3; EMDMD 1; REBCKL p 1/2 r 1 -> 2/3 (the healthy unit called REBCKL still counts)
+    assert g["f1"] == {"healthy": pytest.approx(2 / 3), "EMDMD": 1.0, "REBCKL": pytest.approx(2 / 3)}
+    assert g["macro_f1"] == pytest.approx((2 / 3 + 1 + 2 / 3) / 3)
+    # over every unit above incipient the flight-profile REBCKL unit (called healthy) counts:
+    # healthy p 1/2 r 1/2, REBCKL p 1/2 r 1/2
+    assert d["above_incipient"]["f1"] == {"healthy": 0.5, "EMDMD": 1.0, "REBCKL": 0.5}
     res = {
         "benchmark": "b",
         "version": "1",
         "split": "test",
-        "units": 5,
+        "units": 6,
         "detection": {
             "false_alarms": 0,
             "healthy_units": 2,
@@ -318,8 +330,8 @@ def test_the_diagnosis_is_also_scored_without_the_unobservable_classes_named_so(
         "prognosis": {},
     }
     text = report_text(res)
-    assert "diagnosis (above_incipient, 4 units): accuracy 0.500, macro-F1 0.500" in text
+    assert "diagnosis (above_incipient, 5 units): accuracy 0.600, macro-F1 0.667" in text
     assert (
-        "diagnosis (above_incipient, the 2 observable classes: without REBCKL, unobservable from the "
-        "inputs, 3 units): accuracy 0.667, macro-F1 0.833"
+        "diagnosis (above_incipient, without REBCKL on flight_profile: unobservable from the inputs, "
+        "4 units): accuracy 0.750, macro-F1 0.778"
     ) in text

@@ -49,6 +49,7 @@ from ironbird.phm.score import CLASSES, load_units, score
 WINDOW_S = 0.5
 HOP_S = 0.125
 CONSECUTIVE = 2  # windows over the threshold that make a detection
+MIN_EVIDENCE = 2  # validation units of a class a dedicated detector must catch to be kept
 
 
 def _need_sklearn():
@@ -158,6 +159,62 @@ def detection_threshold(healthy: list[float], faulty: list[float]) -> float:
     return float(max(0.5, min(tau, 0.999)))
 
 
+def separates(healthy: list[float], faulty: list[float]) -> tuple[bool, float | None]:
+    """(whether a detector with these validation unit scores is kept, its threshold): at least
+    :data:`MIN_EVIDENCE` faulty units, every one above every healthy one and above the
+    :func:`detection_threshold` (which is at least 0.5)."""
+    if not healthy or not faulty:
+        return False, None
+    tau = detection_threshold(healthy, faulty)
+    return len(faulty) >= MIN_EVIDENCE and min(faulty) > max(max(healthy), tau), tau
+
+
+def dedicated_detectors(bench, train, val, feats, unseen, scen, seed) -> dict:
+    """(class, manoeuvre) -> a detector of that class alone for each class the general detector
+    leaves out: a random forest of the class's post-onset windows against the healthy windows of
+    the train units of that manoeuvre.  It is kept when it separates the validation units of the
+    manoeuvre -- at least :data:`MIN_EVIDENCE` above-incipient units of the class, each scoring
+    (:func:`unit_score`) above every healthy one and above its threshold, the middle of that gap
+    (:func:`detection_threshold`); otherwise ``model`` is None and the class is unobservable on
+    that manoeuvre."""
+    from sklearn.ensemble import RandomForestClassifier
+
+    out: dict = {}
+    for c in unseen:
+        for sc in scen:
+            tr = [
+                u
+                for u in train
+                if u["scenario"] == sc
+                and (u["fault"] == "healthy" or (u["fault"] == c and not u["incipient"]))
+            ]
+            if not any(u["fault"] == c for u in tr):
+                continue
+            X, y, _ = training_set(bench, tr, feats)
+            m = RandomForestClassifier(
+                n_estimators=300, min_samples_leaf=2, class_weight="balanced", random_state=seed, n_jobs=2
+            )
+            m.fit(X, y == c)
+            vs = [u for u in val if u["scenario"] == sc]
+            sh = [
+                unit_score(m.predict_proba(feats[u["unit"]][2])[:, 1]) for u in vs if u["fault"] == "healthy"
+            ]
+            sf = [
+                unit_score(m.predict_proba(feats[u["unit"]][2])[:, 1])
+                for u in vs
+                if u["fault"] == c and not u["incipient"]
+            ]
+            ok, tau = separates(sh, sf)
+            out[(c, sc)] = {
+                "model": m if ok else None,
+                "tau": tau if ok else None,
+                "validation_healthy_max": max(sh) if sh else None,
+                "validation_fault_scores": sorted(sf),
+                "separates_validation": ok,
+            }
+    return out
+
+
 def rul_predictions(ts: np.ndarray, s: np.ndarray, thr: float, min_points: int = 3) -> list[list[float]]:
     """Causal RUL predictions: at each ``ts[k]`` a least-squares line through ``s[:k+1]``."""
     out = []
@@ -215,7 +272,7 @@ def separation(X: np.ndarray, y: np.ndarray) -> dict:
     return out
 
 
-def observability(bench: Path, units, sep: dict, res) -> dict:
+def observability(bench: Path, units, sep: dict, res, dedicated: dict | None = None) -> dict:
     """For every fault class: its :func:`separation` from healthy on the train windows and its
     test recall; for a class of :data:`ironbird.phm.channels.UNOBSERVABLE` the physics and the
     revealing sensor, and for REBCKL also what the measured LVDT sees of the gap (LVDT minus the
@@ -231,10 +288,11 @@ def observability(bench: Path, units, sep: dict, res) -> dict:
             "most_different_feature": fk,
         }
         if c in UNOBSERVABLE:
-            entry["physics"], entry["revealing_sensor"] = UNOBSERVABLE[c]
+            entry["unobservable_on"], entry["physics"], entry["revealing_sensor"] = UNOBSERVABLE[c]
         if c == "REBCKL":
             per: dict = {}
             lvdt_err = []
+            wear_at_rev: dict = {}
             for u in units:
                 if u["split"] != "test" or u["fault"] not in ("healthy", c):
                     continue
@@ -246,6 +304,13 @@ def observability(bench: Path, units, sep: dict, res) -> dict:
                 if u["fault"] == c:
                     lvdt_err.append(float(np.max(np.abs(inp["lvdt_rod_position_m"].to_numpy()[sel] - x))))
                 force = lab["rod_force_n"].to_numpy()[sel]
+                if u["fault"] == c:
+                    # the wear at every change of sign of the rod force after the onset: the gap
+                    # a load reversal could show
+                    f_all, b_all = lab["rod_force_n"].to_numpy(), lab["backlash_m"].to_numpy()
+                    flip = np.nonzero((np.diff(np.sign(f_all)) != 0) & (t[1:] >= u["onset_s"]))[0]
+                    w = wear_at_rev.setdefault(u["scenario"], [])
+                    w.append(float(b_all[flip + 1].max()) if flip.size else 0.0)
                 dz = _load_split_dead_zone(x, lab["surface_angle_rad"].to_numpy()[sel], force)
                 g = per.setdefault(u["scenario"], {"healthy": [], c: [], "one_sided_load_units": 0})
                 if dz is None:
@@ -253,6 +318,13 @@ def observability(bench: Path, units, sep: dict, res) -> dict:
                 else:
                     g[u["fault"]].append(dz)
             entry["lvdt_minus_true_rod_position_max_m"] = float(max(lvdt_err)) if lvdt_err else None
+            entry["wear_at_load_reversals_after_onset_m"] = {
+                sc: {"max": max(w), "final_wear_min": None} for sc, w in sorted(wear_at_rev.items())
+            }
+            for u in units:
+                if u["split"] == "test" and u["fault"] == c:
+                    g = entry["wear_at_load_reversals_after_onset_m"][u["scenario"]]
+                    g["final_wear_min"] = min(g["final_wear_min"] or 1.0, u["severity_final"])
             entry["surface_sensor_dead_zone_rad"] = {
                 sc: {
                     "healthy_range": [float(min(g["healthy"])), float(max(g["healthy"]))]
@@ -263,16 +335,42 @@ def observability(bench: Path, units, sep: dict, res) -> dict:
                 }
                 for sc, g in sorted(per.items())
             }
-        entry["verdict"] = (
-            f"unobservable from the measured channels (no feature differs from healthy by more than "
-            f"{dk:.2f} sigma: {fk})"
-            if dk < 1.0
-            else f"observable (largest feature difference from healthy {dk:.2f} sigma: {fk})"
-        )
-        if (dk < 1.0) != (c in UNOBSERVABLE):
+        scen = sorted({u["scenario"] for u in units})
+        blind = []
+        if dk >= 1.0:
+            entry["verdict"] = f"observable (largest feature difference from healthy {dk:.2f} sigma: {fk})"
+        else:
+            parts = []
+            for sc in scen:
+                d = (dedicated or {}).get((c, sc))
+                if d is None:
+                    continue
+                entry.setdefault("dedicated_detector", {})[sc] = {k: v for k, v in d.items() if k != "model"}
+                if d["separates_validation"]:
+                    parts.append(
+                        f"observable on {sc} by a dedicated detector (validation: every unit above "
+                        f"{d['validation_healthy_max']:.2f}, the largest healthy score; "
+                        f"threshold {d['tau']:.3f})"
+                    )
+                else:
+                    blind.append(sc)
+                    hm = d["validation_healthy_max"]
+                    sf = d["validation_fault_scores"]
+                    parts.append(
+                        f"unobservable on {sc} (a dedicated detector does not catch its validation units: "
+                        f"{len(sf)} unit(s), lowest score {min(sf or [0]):.2f}, largest healthy "
+                        f"{hm if hm is not None else float('nan'):.2f}; it must catch at least "
+                        f"{MIN_EVIDENCE} above the largest healthy score and above the threshold)"
+                    )
+            entry["verdict"] = (
+                f"no single feature differs from healthy by 1 sigma ({dk:.2f}: {fk}); " + "; ".join(parts)
+            )
+        claimed = sorted(UNOBSERVABLE[c][0]) if c in UNOBSERVABLE else []
+        entry["unobservable_on_by_the_data"] = blind
+        if sorted(blind) != claimed:
             entry["verdict"] += (
-                "; CONTRADICTS ironbird.phm.channels.UNOBSERVABLE, which the scorer's observable-class "
-                "figures use"
+                f"; CONTRADICTS ironbird.phm.channels.UNOBSERVABLE ({c} unobservable on "
+                f"{', '.join(claimed) or 'no manoeuvre'}), which the scorer's observable-unit figures use"
             )
         out[c] = entry
     return out
@@ -319,6 +417,7 @@ def run_baseline(
         [val_scores[u["unit"]] for u in val if u["fault"] == "healthy"],
         [val_scores[u["unit"]] for u in val if u["fault"] not in ["healthy", *unseen] and not u["incipient"]],
     )
+    dedicated = dedicated_detectors(bench, train, val, feats, unseen, scen, seed)
     regs = {}
     for c in CLASSES[1:]:
         sel = y == c
@@ -336,6 +435,13 @@ def run_baseline(
         _starts, ends, F = feats[u["unit"]]
         p = clf.predict_proba(F)
         detected, td, c, k0 = decide(det.predict_proba(F)[:, 1], p, classes, ends, tau)
+        for (cls, sc), d in dedicated.items():
+            if detected or sc != u["scenario"] or d["model"] is None:
+                continue
+            # the general detector left the unit alone: the dedicated one of this manoeuvre
+            got, td_c, _c, k0_c = decide(d["model"].predict_proba(F)[:, 1], p, classes, ends, d["tau"])
+            if got:
+                detected, td, c, k0 = True, td_c, cls, k0_c
         entry = {"detected": detected, "detection_time_s": td, "fault": c}
         if c in regs:
             s_hat = regs[c].predict(F)
@@ -359,6 +465,9 @@ def run_baseline(
     res["baseline"] = {
         "tau": tau,
         "detector_without": unseen,
+        "dedicated_detectors": {
+            f"{c} on {sc}": {k: v for k, v in d.items() if k != "model"} for (c, sc), d in dedicated.items()
+        },
         "validation_scores": {
             "healthy_max": max(val_scores[u["unit"]] for u in val if u["fault"] == "healthy"),
             "faulty_above_incipient_observable": sorted(
@@ -378,7 +487,7 @@ def run_baseline(
         "feature_wall_s": round(t_feat, 2),
         "wall_s": round(time.perf_counter() - t0, 2),
     }
-    res["observability"] = observability(bench, units, sep, res)
+    res["observability"] = observability(bench, units, sep, res, dedicated)
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)

@@ -74,22 +74,32 @@ TRUTHS = (
 )
 LABEL_COLUMNS = ("t_s", "fault", "fault_active", "severity") + TRUTHS
 
-#: classes these input channels cannot observe: class -> (the physics of why, the sensor that
-#: would reveal it).  The scorer reports the diagnosis over all classes and, stated as such, over
-#: the observable ones; ``ironbird phm baseline`` checks the claim on the train split
-#: (``observability``: no feature differs from healthy by 1 sigma).  docs/phm.md, "Unobservable".
+#: what these input channels cannot observe: class -> (the manoeuvres on which it is unobservable,
+#: the physics of why, the sensor that would reveal it).  The scorer reports the diagnosis over all
+#: units and, stated as such, without these (class, manoeuvre) units; ``ironbird phm baseline``
+#: checks the claim on the validation split (docs/phm.md, "Unobservable").
 UNOBSERVABLE = {
     "REBCKL": (
+        ("flight_profile",),
         "the rod-end gap lies downstream of every sensor: the LVDT reads the rod upstream of the "
         "rod end, the resolver and the phase currents see the motor and screw, and the position "
-        "loop holds the rod on the command whatever the surface does; under a one-sided hinge "
-        "moment the gap stays closed on one face, so the force path -- and the motor current -- "
-        "is that of a healthy actuator",
+        "loop holds the rod on the command whatever the surface does; under the flight profile's "
+        "one-sided hinge moment the gap stays closed on one face (the rod force passes through zero "
+        "only in brief passages soon after the onset, before the gap has worn open: at most 0.3 um "
+        "of wear at a sign change of the rod force on the small benchmark's REBCKL test units), so "
+        "the force path -- and the motor current -- is that of a healthy actuator.  The maintenance "
+        "test reverses the load with the gap worn open (up to 0.4 mm): there the surface's travel "
+        "across the gap shows in the current loop's error",
         "a surface-angle sensor (an RVDT on the hinge) with the load direction (a rod-end load "
         "cell, or the loading actuator's command on a rig): the surface angle against the rod "
         "position jumps by the gap's angular width when the rod force changes sign",
     ),
 }
+
+
+def unobservable(fault: str, scenario: str) -> bool:
+    """True when the input channels cannot observe ``fault`` on the manoeuvre ``scenario``."""
+    return fault in UNOBSERVABLE and scenario in UNOBSERVABLE[fault][0]
 
 
 def record_signals() -> tuple[str, ...]:

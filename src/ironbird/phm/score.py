@@ -19,7 +19,8 @@ optional uncertainty interval.  Metrics (``docs/phm.md``):
   (a detection before the onset of a faulty unit counts as ``early``, not as a detection);
 * diagnosis: accuracy, macro-F1, per-class F1 and the 8 x 8 confusion matrix (rows: truth), on
   all units, on the units above the incipient level (healthy units always count), and on those
-  without the classes the inputs cannot observe (``channels.UNOBSERVABLE``: REBCKL), named so;
+  without the units the inputs cannot observe (``channels.UNOBSERVABLE``: REBCKL on the flight
+  profile), named so;
 * severity: MAE per fault between ``severity`` and the true severity at the end of the record;
 * prognosis (units with a finite end of life ``t_eol_s``, predictions at ``onset <= t < t_eol``):
   RUL RMSE, alpha-lambda accuracy (alpha = 0.2, lambda = 0.5: the prediction nearest
@@ -39,7 +40,7 @@ import numpy as np
 
 from ironbird.campaign.spec import FAULT_TYPES
 from ironbird.errors import InputError
-from ironbird.phm.channels import UNOBSERVABLE
+from ironbird.phm.channels import UNOBSERVABLE, unobservable
 from ironbird.phm.make import load_manifest
 
 CLASSES = FAULT_TYPES
@@ -101,16 +102,16 @@ def diagnosis(us: list[dict], got: dict) -> dict:
     """Accuracy, macro-F1, per-class F1 and recall and the confusion matrix of the predicted
     classes ``got`` (unit id -> prediction) of the units ``us``: on ``all`` units, on those
     ``above_incipient`` (healthy units always count) and on those above incipient of the classes
-    the inputs can observe (``above_incipient_observable``: the units of the classes of
-    :data:`ironbird.phm.channels.UNOBSERVABLE` are removed, their predictions elsewhere still
-    count -- a healthy unit called REBCKL is an error -- and ``without`` names them)."""
+    the inputs can observe (``above_incipient_observable``: the units of a class on a manoeuvre of
+    :data:`ironbird.phm.channels.UNOBSERVABLE` are removed, predictions of that class elsewhere
+    still count -- a healthy unit called REBCKL is an error -- and ``without`` names them)."""
     diag: dict = {}
     for name, sel in (
         ("all", us),
         ("above_incipient", [u for u in us if not u.get("incipient")]),
         (
             "above_incipient_observable",
-            [u for u in us if not u.get("incipient") and u["fault"] not in UNOBSERVABLE],
+            [u for u in us if not u.get("incipient") and not unobservable(u["fault"], u.get("scenario", ""))],
         ),
     ):
         m = confusion([u["fault"] for u in sel], [got[u["unit"]]["fault"] for u in sel])
@@ -124,7 +125,9 @@ def diagnosis(us: list[dict], got: dict) -> dict:
                 c: (float(m[i, i] / m[i].sum()) if m[i].sum() else None) for i, c in enumerate(CLASSES)
             },
         }
-    diag["above_incipient_observable"]["without"] = sorted(UNOBSERVABLE)
+    diag["above_incipient_observable"]["without"] = [
+        f"{c} on {', '.join(v[0])}" for c, v in sorted(UNOBSERVABLE.items())
+    ]
     diag["classes"] = list(CLASSES)
     return diag
 
@@ -344,11 +347,7 @@ def report_text(r: dict) -> str:
             continue
         what = name
         if name == "above_incipient_observable":
-            n = len(g["f1"])
-            what = (
-                f"above_incipient, the {n} observable classes: without {', '.join(g['without'])}, "
-                "unobservable from the inputs"
-            )
+            what = f"above_incipient, without {', '.join(g['without'])}: unobservable from the inputs"
         lines.append(
             f"diagnosis ({what}, {g['units']} units): accuracy {g['accuracy']:.3f}, "
             f"macro-F1 {g['macro_f1']:.3f}"
