@@ -23,10 +23,12 @@
 
 6. Observability: for every fault class, the largest standardised difference of any feature
    between its post-onset training windows and the healthy ones of the same manoeuvre; below
-   1 sigma the class is
-   reported unobservable (with the physics, and for REBCKL the check of the sensor that would
-   reveal it); the scorer reports the diagnosis with and without the classes of
-   ``channels.UNOBSERVABLE`` and the baseline flags a contradiction between the two.
+   1 sigma the general detector leaves the class out and a dedicated detector per manoeuvre
+   (:func:`dedicated_detectors`) takes it, kept only where it catches the validation units
+   (:func:`separates`); where it does not, the class is reported unobservable on that manoeuvre
+   (with the physics, and for REBCKL the check of the sensor that would reveal it).  The scorer
+   reports the diagnosis with and without the units of ``channels.UNOBSERVABLE``; the baseline
+   flags a contradiction between the two.
 
 Needs scikit-learn (``pip install 'ironbird[phm]'``).
 """

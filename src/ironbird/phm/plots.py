@@ -31,8 +31,15 @@ def plot_scores(res: dict, out_dir: str | Path) -> list[Path]:
     ax.set_ylabel("true")
     g = res["diagnosis"]
     ax.set_title(
-        f"{res['benchmark']} v{res['version']} {res['split']}: accuracy {g['all']['accuracy']:.3f}, "
-        f"macro-F1 {g['all']['macro_f1']:.3f}",
+        f"{res['benchmark']} v{res['version']} {res['split']}, all units: "
+        f"accuracy {g['all']['accuracy']:.3f}, macro-F1 {g['all']['macro_f1']:.3f}\n"
+        f"above incipient: macro-F1 {g['above_incipient']['macro_f1']:.3f}"
+        + (
+            f"; without {', '.join(g['above_incipient_observable']['without'])}: "
+            f"{g['above_incipient_observable']['macro_f1']:.3f}"
+            if "above_incipient_observable" in g
+            else ""
+        ),
         fontsize=9,
     )
     fig.tight_layout()
