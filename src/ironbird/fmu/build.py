@@ -42,6 +42,8 @@ WRAPPER_C = Path(__file__).with_name("fmi2_wrapper.c")
 HOST_C = Path(__file__).with_name("fmi2_host.c")
 WRAPPERS_C = {2: WRAPPER_C, 3: Path(__file__).with_name("fmi3_wrapper.c")}
 HOSTS_C = {2: HOST_C, 3: Path(__file__).with_name("fmi3_host.c")}
+#: the version-neutral part both wrappers include (the kernel arrays, checks and kernel call)
+COMMON_H = Path(__file__).with_name("ib_fmu_common.h")
 ENTRY = "ironbird_kernel_step_n"
 TRIPLE = "x86_64-unknown-linux-gnu"
 DEFAULT_CPU = "x86-64"  # the x86-64 baseline (SSE2): runs on any x86_64 CPU

@@ -814,6 +814,7 @@ def export_fmu(
         data_c.encode(),
         obj,
         build.WRAPPERS_C[fmi_version].read_bytes(),
+        build.COMMON_H.read_bytes(),
         model_name.encode(),
         description.encode(),
         repr(step_s).encode(),

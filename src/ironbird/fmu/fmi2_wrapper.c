@@ -22,25 +22,11 @@
 #include "fmi2Functions.h"
 #include "ironbird_fmu_config.h"
 
-typedef enum {
-    IB_INSTANTIATED = 1,
-    IB_INITIALIZATION = 2,
-    IB_STEPPING = 4,
-    IB_TERMINATED = 8,
-    IB_ERROR = 16
-} ib_state;
+#define IB_FMI "fmi2"
+#include "ib_fmu_common.h"
 
 typedef struct {
-    /* the kernel's arrays: contiguous, each 8-byte aligned (allocated with the instance) */
-    double x[IB_N_STATES];
-    int64_t ks[IB_N_KSTATES];
-    double u[IB_N_INPUTS];
-    double c[IB_N_COEFFS];
-    int64_t fl[IB_N_FLAGS];
-    double y[IB_N_OUTPUTS];
-    double p[IB_N_PARAMS_ALLOC];
-    double time;
-    ib_state state;
+    ib_model m; /* the kernel arrays, time and life-cycle state (ib_fmu_common.h) */
     int logging_on;
     char instance_name[128];
     fmi2CallbackFunctions cb;
@@ -61,25 +47,10 @@ static int ib_allowed(ib_instance *inst, const char *fn, int states)
     char msg[160];
     if (inst == NULL)
         return 0;
-    if (inst->state & states)
+    if (ib_model_allowed(&inst->m, fn, states, msg, sizeof msg))
         return 1;
-    snprintf(msg, sizeof msg, "%s: not allowed in the current state (%d)", fn, (int)inst->state);
     ib_log(inst, fmi2Error, "logStatusError", msg);
     return 0;
-}
-
-/* the state after fmi2Instantiate: baked initial state, start values, coefficients */
-static void ib_reset(ib_instance *inst)
-{
-    memcpy(inst->x, ib_x0, sizeof inst->x);
-    memcpy(inst->ks, ib_ks0, sizeof inst->ks);
-    memcpy(inst->u, ib_u0, sizeof inst->u);
-    memcpy(inst->c, ib_coefficients, sizeof inst->c);
-    memcpy(inst->fl, ib_flags, sizeof inst->fl);
-    memset(inst->y, 0, sizeof inst->y);
-    memcpy(inst->p, ib_p0, sizeof inst->p);
-    inst->time = 0.0;
-    inst->state = IB_INSTANTIATED;
 }
 
 /* ---- inquiry ----------------------------------------------------------------------------- */
@@ -132,7 +103,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         inst->instance_name[sizeof inst->instance_name - 1] = '\0';
     }
     inst->logging_on = loggingOn ? 1 : 0;
-    ib_reset(inst);
+    ib_model_reset(&inst->m);
     ib_log(inst, fmi2OK, "logAll", "fmi2Instantiate: " IB_MODEL_NAME);
     return (fmi2Component)inst;
 }
@@ -159,7 +130,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     (void)stopTime;
     if (!ib_allowed(inst, "fmi2SetupExperiment", IB_INSTANTIATED))
         return fmi2Error;
-    inst->time = startTime;
+    inst->m.time = startTime;
     return fmi2OK;
 }
 
@@ -168,7 +139,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
     ib_instance *inst = (ib_instance *)c;
     if (!ib_allowed(inst, "fmi2EnterInitializationMode", IB_INSTANTIATED))
         return fmi2Error;
-    inst->state = IB_INITIALIZATION;
+    inst->m.state = IB_INITIALIZATION;
     return fmi2OK;
 }
 
@@ -177,8 +148,8 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     ib_instance *inst = (ib_instance *)c;
     if (!ib_allowed(inst, "fmi2ExitInitializationMode", IB_INITIALIZATION))
         return fmi2Error;
-    ib_apply_parameters(inst->c, inst->p);
-    inst->state = IB_STEPPING;
+    ib_apply_parameters(inst->m.c, inst->m.p);
+    inst->m.state = IB_STEPPING;
     return fmi2OK;
 }
 
@@ -187,7 +158,7 @@ fmi2Status fmi2Terminate(fmi2Component c)
     ib_instance *inst = (ib_instance *)c;
     if (!ib_allowed(inst, "fmi2Terminate", IB_STEPPING | IB_ERROR))
         return fmi2Error;
-    inst->state = IB_TERMINATED;
+    inst->m.state = IB_TERMINATED;
     return fmi2OK;
 }
 
@@ -196,7 +167,7 @@ fmi2Status fmi2Reset(fmi2Component c)
     ib_instance *inst = (ib_instance *)c;
     if (inst == NULL)
         return fmi2Error;
-    ib_reset(inst);
+    ib_model_reset(&inst->m);
     return fmi2OK;
 }
 
@@ -214,11 +185,11 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         fmi2ValueReference r = vr[i];
         /* unsigned differences: one compare per range (below the range wraps around) */
         if (r - IB_VR_OUTPUT0 < IB_N_OUTPUTS)
-            value[i] = inst->y[r - IB_VR_OUTPUT0];
+            value[i] = inst->m.y[r - IB_VR_OUTPUT0];
         else if (r - IB_VR_INPUT0 < IB_N_INPUTS)
-            value[i] = inst->u[r - IB_VR_INPUT0];
+            value[i] = inst->m.u[r - IB_VR_INPUT0];
         else if (r - IB_VR_PARAM0 < IB_N_PARAMS)
-            value[i] = inst->p[r - IB_VR_PARAM0];
+            value[i] = inst->m.p[r - IB_VR_PARAM0];
         else {
             char msg[96];
             snprintf(msg, sizeof msg, "fmi2GetReal: unknown value reference %u", (unsigned)r);
@@ -243,23 +214,13 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         char msg[200];
         if (r - IB_VR_INPUT0 < IB_N_INPUTS) {
             /* out-of-range and non-finite inputs are clamped / held by the kernel and counted */
-            inst->u[r - IB_VR_INPUT0] = value[i];
+            inst->m.u[r - IB_VR_INPUT0] = value[i];
         } else if (r - IB_VR_PARAM0 < IB_N_PARAMS) {
-            size_t k = r - IB_VR_PARAM0;
-            if (inst->state == IB_STEPPING) {
-                snprintf(msg, sizeof msg, "fmi2SetReal: parameter %s is fixed: set it before "
-                         "fmi2ExitInitializationMode", ib_param_names[k]);
+            if (!ib_model_set_parameter(&inst->m, r - IB_VR_PARAM0, value[i], "fmi2SetReal", msg,
+                                        sizeof msg)) {
                 ib_log(inst, fmi2Error, "logStatusError", msg);
                 return fmi2Error;
             }
-            if (!(value[i] >= ib_param_min[k] && value[i] <= ib_param_max[k])) {
-                snprintf(msg, sizeof msg, "fmi2SetReal: %s: out of range; got %g; allowed: "
-                         "[%g, %g]", ib_param_names[k], value[i], ib_param_min[k],
-                         ib_param_max[k]);
-                ib_log(inst, fmi2Error, "logStatusError", msg);
-                return fmi2Error;
-            }
-            inst->p[k] = value[i];
         } else {
             snprintf(msg, sizeof msg, "fmi2SetReal: value reference %u is not an input or a "
                      "parameter", (unsigned)r);
@@ -392,36 +353,17 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Boolean noSetFMUStatePriorToCurrentCommunicationPoint)
 {
     ib_instance *inst = (ib_instance *)c;
-    double steps;
     int64_t n;
-    int32_t rc;
-    void *retptr = NULL;
-    void *excinfo = NULL;
+    char msg[240];
     (void)noSetFMUStatePriorToCurrentCommunicationPoint;
     if (!ib_allowed(inst, "fmi2DoStep", IB_STEPPING))
         return fmi2Error;
-    steps = communicationStepSize * IB_STEP_RATE_HZ;
-    n = (steps >= 0.5 && steps < IB_MAX_STEPS_PER_CALL + 0.5) ? (int64_t)llround(steps) : 0;
-    if (!(n >= 1 && fabs(steps - (double)n) <= 1e-6 * (double)n)) {
-        char msg[240];
-        snprintf(msg, sizeof msg, "fmi2DoStep: communication step %.17g s is not a whole "
-                 "multiple of the model step 1/%.0f s; allowed: k/%.0f s, k = 1 ... %d "
-                 "(exported for %.17g s = %d steps)", communicationStepSize, IB_STEP_RATE_HZ,
-                 IB_STEP_RATE_HZ, IB_MAX_STEPS_PER_CALL, IB_COMMUNICATION_STEP_S, IB_N_SUB);
+    if (!ib_model_steps(communicationStepSize, "fmi2DoStep", &n, msg, sizeof msg)
+        || !ib_model_run(&inst->m, n, "fmi2DoStep", msg, sizeof msg)) {
         ib_log(inst, fmi2Error, "logStatusError", msg);
         return fmi2Error;
     }
-    rc = ironbird_kernel_step_n(&retptr, &excinfo, inst->x, inst->ks, inst->u, inst->c, inst->fl,
-                                inst->y, n);
-    if (rc != IB_STATUS_OK && rc != IB_STATUS_NONE) {
-        /* the kernel raises nothing by construction; a status means a kernel defect */
-        char msg[120];
-        snprintf(msg, sizeof msg, "fmi2DoStep: the kernel returned status %d", (int)rc);
-        inst->state = IB_ERROR;
-        ib_log(inst, fmi2Error, "logStatusError", msg);
-        return fmi2Error;
-    }
-    inst->time = currentCommunicationPoint + communicationStepSize;
+    inst->m.time = currentCommunicationPoint + communicationStepSize;
     return fmi2OK;
 }
 
@@ -434,7 +376,7 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
 {
     ib_instance *inst = (ib_instance *)c;
     if (inst != NULL && s == fmi2LastSuccessfulTime && value != NULL) {
-        *value = inst->time;
+        *value = inst->m.time;
         return fmi2OK;
     }
     return ib_unsupported(c, "fmi2GetRealStatus");

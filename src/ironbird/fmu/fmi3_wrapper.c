@@ -29,6 +29,9 @@
 #include "fmi3Functions.h"
 #include "ironbird_fmu_config.h"
 
+#define IB_FMI "fmi3"
+#include "ib_fmu_common.h"
+
 #define IB_T_FLOAT64 0
 #define IB_T_INT32 1
 #define IB_T_BOOLEAN 2
@@ -37,24 +40,8 @@ static const unsigned char ib_input_type[IB_N_INPUTS] = IB_INPUT_TYPES;
 static const unsigned char ib_output_type[IB_N_OUTPUTS] = IB_OUTPUT_TYPES;
 static const char *const ib_type_name[3] = {"Float64", "Int32", "Boolean"};
 
-typedef enum {
-    IB_INSTANTIATED = 1,
-    IB_INITIALIZATION = 2,
-    IB_STEPPING = 4,
-    IB_TERMINATED = 8,
-    IB_ERROR = 16
-} ib_state;
-
 typedef struct {
-    double x[IB_N_STATES];
-    int64_t ks[IB_N_KSTATES];
-    double u[IB_N_INPUTS];
-    double c[IB_N_COEFFS];
-    int64_t fl[IB_N_FLAGS];
-    double y[IB_N_OUTPUTS];
-    double p[IB_N_PARAMS_ALLOC];
-    double time;
-    ib_state state;
+    ib_model m; /* the kernel arrays, time and life-cycle state (ib_fmu_common.h) */
     int logging_on;
     int scheduled; /* instantiated for Scheduled Execution (fmi3ActivateModelPartition) */
     char instance_name[128];
@@ -76,24 +63,10 @@ static int ib_allowed(ib_instance *inst, const char *fn, int states)
     char msg[160];
     if (inst == NULL)
         return 0;
-    if (inst->state & states)
+    if (ib_model_allowed(&inst->m, fn, states, msg, sizeof msg))
         return 1;
-    snprintf(msg, sizeof msg, "%s: not allowed in the current state (%d)", fn, (int)inst->state);
     ib_log(inst, fmi3Error, "logStatusError", msg);
     return 0;
-}
-
-static void ib_reset(ib_instance *inst)
-{
-    memcpy(inst->x, ib_x0, sizeof inst->x);
-    memcpy(inst->ks, ib_ks0, sizeof inst->ks);
-    memcpy(inst->u, ib_u0, sizeof inst->u);
-    memcpy(inst->c, ib_coefficients, sizeof inst->c);
-    memcpy(inst->fl, ib_flags, sizeof inst->fl);
-    memset(inst->y, 0, sizeof inst->y);
-    memcpy(inst->p, ib_p0, sizeof inst->p);
-    inst->time = 0.0;
-    inst->state = IB_INSTANTIATED;
 }
 
 /* the type of value reference r, -1 if there is no such variable; *slot its value's address */
@@ -101,20 +74,20 @@ static int ib_lookup(ib_instance *inst, fmi3ValueReference r, double **slot, int
 {
     *is_input = 0;
     if (r - IB_VR_OUTPUT0 < IB_N_OUTPUTS) {
-        *slot = &inst->y[r - IB_VR_OUTPUT0];
+        *slot = &inst->m.y[r - IB_VR_OUTPUT0];
         return ib_output_type[r - IB_VR_OUTPUT0];
     }
     if (r - IB_VR_INPUT0 < IB_N_INPUTS) {
-        *slot = &inst->u[r - IB_VR_INPUT0];
+        *slot = &inst->m.u[r - IB_VR_INPUT0];
         *is_input = 1;
         return ib_input_type[r - IB_VR_INPUT0];
     }
     if (r - IB_VR_PARAM0 < IB_N_PARAMS) {
-        *slot = &inst->p[r - IB_VR_PARAM0];
+        *slot = &inst->m.p[r - IB_VR_PARAM0];
         return IB_T_FLOAT64;
     }
     if (r == IB_VR_TIME) { /* the independent variable: read-only (ib_set_slot refuses it) */
-        *slot = &inst->time;
+        *slot = &inst->m.time;
         return IB_T_FLOAT64;
     }
     return -1;
@@ -178,7 +151,7 @@ static ib_instance *ib_new(fmi3String instanceName, fmi3Boolean loggingOn,
         inst->instance_name[sizeof inst->instance_name - 1] = '\0';
     }
     inst->logging_on = loggingOn ? 1 : 0;
-    ib_reset(inst);
+    ib_model_reset(&inst->m);
     ib_log(inst, fmi3OK, "logAll", scheduled ? "fmi3InstantiateScheduledExecution: " IB_MODEL_NAME
                                               : "fmi3InstantiateCoSimulation: " IB_MODEL_NAME);
     return inst;
@@ -249,8 +222,8 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
     if (!ib_allowed(inst, "fmi3EnterInitializationMode", IB_INSTANTIATED))
         return fmi3Error;
-    inst->time = startTime;
-    inst->state = IB_INITIALIZATION;
+    inst->m.time = startTime;
+    inst->m.state = IB_INITIALIZATION;
     return fmi3OK;
 }
 
@@ -259,8 +232,8 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
     ib_instance *inst = (ib_instance *)instance;
     if (!ib_allowed(inst, "fmi3ExitInitializationMode", IB_INITIALIZATION))
         return fmi3Error;
-    ib_apply_parameters(inst->c, inst->p);
-    inst->state = IB_STEPPING;
+    ib_apply_parameters(inst->m.c, inst->m.p);
+    inst->m.state = IB_STEPPING;
     return fmi3OK;
 }
 
@@ -269,7 +242,7 @@ fmi3Status fmi3Terminate(fmi3Instance instance)
     ib_instance *inst = (ib_instance *)instance;
     if (!ib_allowed(inst, "fmi3Terminate", IB_STEPPING | IB_ERROR))
         return fmi3Error;
-    inst->state = IB_TERMINATED;
+    inst->m.state = IB_TERMINATED;
     return fmi3OK;
 }
 
@@ -278,7 +251,7 @@ fmi3Status fmi3Reset(fmi3Instance instance)
     ib_instance *inst = (ib_instance *)instance;
     if (inst == NULL)
         return fmi3Error;
-    ib_reset(inst);
+    ib_model_reset(&inst->m);
     return fmi3OK;
 }
 
@@ -306,7 +279,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
         fmi3ValueReference r = valueReferences[i];
         /* unsigned differences: one compare per range, as in fmi2GetReal */
         if (r - IB_VR_OUTPUT0 < IB_N_OUTPUTS && ib_output_type[r - IB_VR_OUTPUT0] == IB_T_FLOAT64)
-            values[i] = inst->y[r - IB_VR_OUTPUT0];
+            values[i] = inst->m.y[r - IB_VR_OUTPUT0];
         else {
             double *slot;
             int in, t = ib_lookup(inst, r, &slot, &in);
@@ -372,21 +345,10 @@ static fmi3Status ib_set_slot(ib_instance *inst, const char *fn, fmi3ValueRefere
         return fmi3OK;
     }
     if (r - IB_VR_PARAM0 < IB_N_PARAMS) {
-        size_t k = r - IB_VR_PARAM0;
-        if (inst->state == IB_STEPPING) {
-            snprintf(msg, sizeof msg, "%s: parameter %s is fixed: set it before "
-                     "fmi3ExitInitializationMode", fn, ib_param_names[k]);
-            ib_log(inst, fmi3Error, "logStatusError", msg);
-            return fmi3Error;
-        }
-        if (!(value >= ib_param_min[k] && value <= ib_param_max[k])) {
-            snprintf(msg, sizeof msg, "%s: %s: out of range; got %g; allowed: [%g, %g]", fn,
-                     ib_param_names[k], value, ib_param_min[k], ib_param_max[k]);
-            ib_log(inst, fmi3Error, "logStatusError", msg);
-            return fmi3Error;
-        }
-        *slot = value;
-        return fmi3OK;
+        if (ib_model_set_parameter(&inst->m, r - IB_VR_PARAM0, value, fn, msg, sizeof msg))
+            return fmi3OK;
+        ib_log(inst, fmi3Error, "logStatusError", msg);
+        return fmi3Error;
     }
     snprintf(msg, sizeof msg, "%s: value reference %u is not an input or a parameter", fn,
              (unsigned)r);
@@ -407,7 +369,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     for (i = 0; i < nValues; i++) {
         fmi3ValueReference r = valueReferences[i];
         if (r - IB_VR_INPUT0 < IB_N_INPUTS && ib_input_type[r - IB_VR_INPUT0] == IB_T_FLOAT64)
-            inst->u[r - IB_VR_INPUT0] = values[i];
+            inst->m.u[r - IB_VR_INPUT0] = values[i];
         else if (ib_set_slot(inst, "fmi3SetFloat64", r, IB_T_FLOAT64, values[i]) != fmi3OK)
             return fmi3Error;
     }
@@ -666,11 +628,8 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
                       fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime)
 {
     ib_instance *inst = (ib_instance *)instance;
-    double steps;
     int64_t n;
-    int32_t rc;
-    void *retptr = NULL;
-    void *excinfo = NULL;
+    char msg[240];
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!ib_allowed(inst, "fmi3DoStep", IB_STEPPING))
         return fmi3Error;
@@ -686,30 +645,15 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     if (earlyReturn != NULL)
         *earlyReturn = fmi3False;
     if (lastSuccessfulTime != NULL)
-        *lastSuccessfulTime = inst->time;
-    steps = communicationStepSize * IB_STEP_RATE_HZ;
-    n = (steps >= 0.5 && steps < IB_MAX_STEPS_PER_CALL + 0.5) ? (int64_t)llround(steps) : 0;
-    if (!(n >= 1 && fabs(steps - (double)n) <= 1e-6 * (double)n)) {
-        char msg[240];
-        snprintf(msg, sizeof msg, "fmi3DoStep: communication step %.17g s is not a whole "
-                 "multiple of the model step 1/%.0f s; allowed: k/%.0f s, k = 1 ... %d "
-                 "(exported for %.17g s = %d steps)", communicationStepSize, IB_STEP_RATE_HZ,
-                 IB_STEP_RATE_HZ, IB_MAX_STEPS_PER_CALL, IB_COMMUNICATION_STEP_S, IB_N_SUB);
+        *lastSuccessfulTime = inst->m.time;
+    if (!ib_model_steps(communicationStepSize, "fmi3DoStep", &n, msg, sizeof msg)
+        || !ib_model_run(&inst->m, n, "fmi3DoStep", msg, sizeof msg)) {
         ib_log(inst, fmi3Error, "logStatusError", msg);
         return fmi3Error;
     }
-    rc = ironbird_kernel_step_n(&retptr, &excinfo, inst->x, inst->ks, inst->u, inst->c, inst->fl,
-                                inst->y, n);
-    if (rc != IB_STATUS_OK && rc != IB_STATUS_NONE) {
-        char msg[120];
-        snprintf(msg, sizeof msg, "fmi3DoStep: the kernel returned status %d", (int)rc);
-        inst->state = IB_ERROR;
-        ib_log(inst, fmi3Error, "logStatusError", msg);
-        return fmi3Error;
-    }
-    inst->time = currentCommunicationPoint + communicationStepSize;
+    inst->m.time = currentCommunicationPoint + communicationStepSize;
     if (lastSuccessfulTime != NULL)
-        *lastSuccessfulTime = inst->time;
+        *lastSuccessfulTime = inst->m.time;
     return fmi3OK;
 }
 
@@ -718,9 +662,6 @@ fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference 
                                       fmi3Float64 activationTime)
 {
     ib_instance *inst = (ib_instance *)instance;
-    int32_t rc;
-    void *retptr = NULL;
-    void *excinfo = NULL;
     char msg[200];
     if (!ib_allowed(inst, "fmi3ActivateModelPartition", IB_STEPPING))
         return fmi3Error;
@@ -733,15 +674,10 @@ fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference 
         return fmi3Error;
     }
     /* one frame: the communication step's kernel steps with the inputs held, as fmi3DoStep */
-    rc = ironbird_kernel_step_n(&retptr, &excinfo, inst->x, inst->ks, inst->u, inst->c, inst->fl,
-                                inst->y, (int64_t)IB_N_SUB);
-    if (rc != IB_STATUS_OK && rc != IB_STATUS_NONE) {
-        snprintf(msg, sizeof msg, "fmi3ActivateModelPartition: the kernel returned status %d",
-                 (int)rc);
-        inst->state = IB_ERROR;
+    if (!ib_model_run(&inst->m, (int64_t)IB_N_SUB, "fmi3ActivateModelPartition", msg, sizeof msg)) {
         ib_log(inst, fmi3Error, "logStatusError", msg);
         return fmi3Error;
     }
-    inst->time = activationTime + IB_COMMUNICATION_STEP_S;
+    inst->m.time = activationTime + IB_COMMUNICATION_STEP_S;
     return fmi3OK;
 }
