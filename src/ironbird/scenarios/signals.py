@@ -213,14 +213,13 @@ class Chirp:
         }
 
 
-@dataclass(frozen=True)
-class Table:
-    """Points ``(times_s[i], values[i])`` joined by ``interpolation``; end values held."""
+class _Tabulated:
+    """Points ``(times_s[i], values[i])`` joined by ``interpolation`` (the evaluation that
+    :class:`Table` and :class:`Csv` share); end values held."""
 
-    kind: ClassVar[str] = "table"
     times_s: tuple[float, ...]
     values: tuple[float, ...]
-    interpolation: str = "linear"
+    interpolation: str
 
     def evaluate(self, t: np.ndarray) -> np.ndarray:
         return interpolate(
@@ -236,6 +235,16 @@ class Table:
     def max_frequency_hz(self) -> float:
         return 0.0
 
+
+@dataclass(frozen=True)
+class Table(_Tabulated):
+    """Points ``(times_s[i], values[i])`` joined by ``interpolation``; end values held."""
+
+    kind: ClassVar[str] = "table"
+    times_s: tuple[float, ...]
+    values: tuple[float, ...]
+    interpolation: str = "linear"
+
     def to_dict(self) -> dict:
         return {
             "kind": self.kind,
@@ -246,7 +255,7 @@ class Table:
 
 
 @dataclass(frozen=True)
-class Csv:
+class Csv(_Tabulated):
     """A column of a CSV file against its time column, evaluated like a :class:`Table`.
 
     ``file`` is as written in the scenario; ``path`` is where it was read (resolved against the
@@ -262,20 +271,6 @@ class Csv:
     sha256: str
     times_s: tuple[float, ...]
     values: tuple[float, ...]
-
-    def evaluate(self, t: np.ndarray) -> np.ndarray:
-        return interpolate(
-            t,
-            np.asarray(self.times_s, dtype=np.float64),
-            np.asarray(self.values, dtype=np.float64),
-            self.interpolation,
-        )
-
-    def breakpoints(self) -> tuple[float, ...]:
-        return self.times_s
-
-    def max_frequency_hz(self) -> float:
-        return 0.0
 
     def to_dict(self) -> dict:
         # the resolved path, so that the stored dict can be loaded again from anywhere
