@@ -75,7 +75,10 @@ def test_sensor_offset_and_channel_delay_are_recovered_as_nuisance():
         "v_q_v": np.interp(rec.time_s - delay, rec.time_s, rec["v_q_v"]),
         "motor_torque_nm": rec["motor_torque_nm"],
     }
-    meas = Results(rec.time_s, sig, {k: rec.units[k] for k in sig}, {"scenario_name": "current_loop"})
+    # a record of the real-time model (its level in the metadata): its torque, the step's mean, is
+    # compared as it is (a bench's or the hifi's would be averaged over the model's step)
+    md = {"scenario_name": "current_loop", "level": rec.metadata["level"]}
+    meas = Results(rec.time_s, sig, {k: rec.units[k] for k in sig}, md)
     start = TRUE.with_overrides(["motor.resistance_ohm=1.25"])
     rep, fitted = fit_stage(
         "electrical",

@@ -398,6 +398,12 @@ def format_calibration(rep: dict) -> str:
         for p in st["parameters"]:
             i = ident[p["name"]]
             head = f"  {p['name']:38s} {p['verdict']:12s}"
+            if not p["fitted"] and i.get("aliased_with"):
+                lines.append(
+                    f"{head} {_g(p['initial'])} {p['unit']} kept (acts on the data only together with "
+                    f"{i['aliased_with']}, which stands for both: only their combination is identifiable)"
+                )
+                continue
             if not p["fitted"]:
                 lines.append(
                     f"{head} {_g(p['initial'])} {p['unit']} kept (predicted sigma "

@@ -55,6 +55,7 @@ from ironbird.errors import InputError, InputErrors
 SIGMA_NOT = 0.3
 SIGMA_WEAK = 0.03
 CORR_WEAK = 0.99
+CORR_ALIAS = 0.999
 DELAY_SCALE_S = 1e-3  # x units of a delay
 MAX_DELAY_S = 5e-3
 
@@ -67,6 +68,52 @@ def noise_sigma(y: np.ndarray) -> float:
         return 0.0
     d2 = np.diff(y, 2)
     return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0))
+
+
+#: outputs of the real-time step that are means over the step, not samples at its start:
+#: ``motor_torque_nm`` is the torque of the step's mean current (core/step.py: the electrical
+#: energy converted equals the mechanical work).  A record the real-time model did not make (a
+#: hifi run, a bench log) samples the torque at an instant; it is compared through its mean over
+#: the model's step after each sample (``step_mean``), not at the instant: on the hifi
+#: current_loop the instant comparison leaves 0.115 N*m rms (half a step of the current's slope),
+#: the mean 0.012 N*m.
+STEP_MEAN_OUTPUTS = frozenset({"motor_torque_nm"})
+
+
+def made_by_realtime(rec) -> bool:
+    """Whether a record is a run of the real-time model (its metadata name a real-time level):
+    its step-mean outputs are then compared as they are."""
+    from ironbird.sim.levels import LEVELS
+
+    md = getattr(rec, "metadata", None) or {}
+    level = md.get("level")
+    return "model" not in md and isinstance(level, str) and (level in LEVELS or level.startswith("V"))
+
+
+def step_mean(t: np.ndarray, y: np.ndarray, h: float, n: int = 8) -> tuple[np.ndarray, np.ndarray, float]:
+    """The mean of the piecewise-linear interpolant of the samples (t, y) over [t_k, t_k + h], at
+    every sample whose interval lies inside the record (midpoint rule on n points: exact on each
+    linear piece when the samples are h apart).  Returns (times, means, noise gain): the gain is
+    the standard deviation of the mean of unit white noise on the samples (1/sqrt 2 at one sample
+    per step)."""
+    keep = t + h <= t[-1] + 1e-9 * h
+    tk = t[keep]
+    offs = (np.arange(n) + 0.5) / n * h
+    pts = (tk[:, None] + offs[None, :]).ravel()
+    m = np.interp(pts, t, y).reshape(tk.size, n).mean(axis=1)
+    # the weights of each mean on the samples (two per point), summed per sample of its row
+    idx = np.clip(np.searchsorted(t, pts, side="right") - 1, 0, t.size - 2)
+    f = np.clip((pts - t[idx]) / (t[idx + 1] - t[idx]), 0.0, 1.0)
+    idx = idx.reshape(tk.size, n)
+    f = f.reshape(tk.size, n)
+    rel = idx - idx[:, :1]
+    width = int(rel.max()) + 2
+    wts = np.zeros((tk.size, width))
+    rows = np.repeat(np.arange(tk.size), n)
+    np.add.at(wts, (rows, rel.ravel()), (1.0 - f).ravel() / n)
+    np.add.at(wts, (rows, rel.ravel() + 1), f.ravel() / n)
+    gain = float(np.sqrt(np.mean(np.sum(wts * wts, axis=1))))
+    return tk, m, gain
 
 
 class ModelRun:
@@ -161,6 +208,8 @@ class Problem:
         self.lin_scale = np.where(self.linear, 0.01 * span, 1.0)
         self.lin_lo = raw_lo
         self.scenarios = [load_scenario(sc) for sc, _ in self.records]
+        self.step_s = 1.0 / float(base_ps["controller.step_rate_hz"])
+        self.step_mean_series: set[tuple[int, str]] = set()
         self.series: list[Series] = []
         for k, (_sc, rec) in enumerate(self.records):
             for s in signals:
@@ -178,7 +227,15 @@ class Problem:
                 sig = sigmas.get(s) if sigmas else None
                 if sig is None:
                     sig = max(noise_sigma(y), rel_floor * span)
-                self.series.append(Series(k, s, np.asarray(rec.time_s)[ok], y[ok], float(sig), span))
+                tt, yy = np.asarray(rec.time_s, dtype=np.float64)[ok], y[ok]
+                if s in STEP_MEAN_OUTPUTS and not made_by_realtime(rec):
+                    # the model's value is the mean over its step: compare the reference's mean
+                    # over the same interval (the instant of the model's sample plus one step)
+                    tt, yy, gain = step_mean(tt, yy, self.step_s)
+                    if sigmas is None or s not in sigmas:
+                        sig = max(sig * gain, rel_floor * span)
+                    self.step_mean_series.add((k, s))
+                self.series.append(Series(k, s, tt, yy, float(sig), span))
         if not self.series:
             raise InputError(
                 "calibration records",
@@ -313,12 +370,26 @@ class Problem:
 
 # ---- identifiability -------------------------------------------------------------------------------
 def sensitivity(problem: Problem, x, step=1e-3, smooth=True) -> np.ndarray:
-    """d residual / d x by central differences (x = 1 + log p: relative sensitivities)."""
+    """d residual / d x by central differences (x = 1 + log p: relative sensitivities); one-sided
+    at a bound of the schema's range (a device drop that starts at its 0 V minimum: the
+    parameter checks refuse the other side, and a central difference through that refusal would
+    make the column, and with it the whole table, meaningless)."""
+    lo, hi = problem.bounds()
     cols = []
+    r0 = None
     for i in range(x.size):
         h = np.zeros_like(x)
         h[i] = step
-        cols.append((problem.residual(x + h, smooth) - problem.residual(x - h, smooth)) / (2 * step))
+        up, down = x[i] + step <= hi[i], x[i] - step >= lo[i]
+        if up and down:
+            cols.append((problem.residual(x + h, smooth) - problem.residual(x - h, smooth)) / (2 * step))
+            continue
+        if r0 is None:
+            r0 = problem.residual(x, smooth)
+        if up:
+            cols.append((problem.residual(x + h, smooth) - r0) / step)
+        else:
+            cols.append((r0 - problem.residual(x - h, smooth)) / step)
     return np.column_stack(cols)
 
 
@@ -331,8 +402,50 @@ def classify(sigma_rel: float, max_corr: float, col_norm: float) -> str:
 
 
 def identifiability(problem: Problem, J: np.ndarray) -> dict:
-    """The table of the module docstring from the sensitivity matrix ``J``."""
+    """The table of the module docstring from the sensitivity matrix ``J``, with aliased
+    parameters taken out first.
+
+    Two parameters whose sensitivity columns are collinear (|correlation| > ``CORR_ALIAS``) act on
+    the data as one: only a combination of them is identifiable (the inverter's dead time and
+    device drop both enter as the leg voltage error V_dc t_dead f_pwm + V_f, so currents and
+    voltages see their sum alone).  The later one of such a pair is ``not`` identifiable ("only
+    with" the earlier, which stands for the combination and is fitted), and the table of the
+    others is computed without its column: a pseudo-inverse over collinear columns would give
+    every parameter a meaningless sigma."""
     labels = problem.labels
+    keep = list(range(len(labels)))
+    aliased: dict[int, int] = {}
+    while True:
+        tab = _table(problem, J, keep)
+        corr = np.asarray(tab["correlation"])
+        pairs = [
+            (a, b)
+            for a in range(len(keep))
+            for b in range(a + 1, len(keep))
+            if keep[a] < problem.n_p and keep[b] < problem.n_p and abs(corr[a, b]) > CORR_ALIAS
+        ]
+        if not pairs:
+            break
+        a, b = pairs[0]
+        aliased[keep[b]] = keep[a]
+        keep.pop(b)
+    rows = {keep[k]: r for k, r in enumerate(tab["parameters"])}
+    full = _table(problem, J, list(range(len(labels))))
+    for i, j in aliased.items():
+        r = dict(full["parameters"][i])
+        r.update(verdict="not", aliased_with=labels[j], most_correlated_with=labels[j])
+        rows[i] = r
+    tab["parameters"] = [rows[i] for i in range(len(labels))]
+    tab["aliased"] = {labels[i]: labels[j] for i, j in aliased.items()}
+    tab["n"] = len(labels)
+    tab["labels"] = labels
+    tab["correlation"] = full["correlation"]
+    return tab
+
+
+def _table(problem: Problem, J: np.ndarray, keep: list[int]) -> dict:
+    labels = [problem.labels[i] for i in keep]
+    J = J[:, keep]
     norms = np.linalg.norm(J, axis=0)
     safe = np.where(norms > 0, norms, 1.0)
     Jn = J / safe
@@ -357,10 +470,11 @@ def identifiability(problem: Problem, J: np.ndarray) -> dict:
             if others
             else ""
         )
-        is_param = i < problem.n_p
+        is_param = keep[i] < problem.n_p
         s_rel = float(sig[i]) if norms[i] > 0 else math.inf
         if not is_param:  # nuisance: report sigma in its own unit
-            scale = problem.offset_scale[i - problem.n_p] if name.startswith("offset:") else DELAY_SCALE_S
+            k = keep[i] - problem.n_p
+            scale = problem.offset_scale[k] if name.startswith("offset:") else DELAY_SCALE_S
             s_rel = float(sig[i] * scale)
         rows.append(
             {

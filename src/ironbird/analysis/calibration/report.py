@@ -116,7 +116,9 @@ def write_report(rep: dict, records, report_dir, progress=None) -> Path:
             sig = _pct(r["sigma_rel"]) if r["verdict"] != "nuisance" else _g(r["sigma_rel"])
             md.append(
                 f"| {r['name']} | {_g(r['sensitivity'])} | {sig} | {r['max_corr']:.3f} "
-                f"({r['most_correlated_with']}) | {r['verdict']} |"
+                f"({r['most_correlated_with']}) | {r['verdict']}"
+                + (f" (only with {r['aliased_with']})" if r.get("aliased_with") else "")
+                + " |"
             )
         md += [
             "",
