@@ -4,19 +4,20 @@ Each record is the real-time model's current_loop (10 ms, the cheapest stage) wi
 chain's PRBS noise on (+-2 LSB on every ADC, a different well-mixed 31-bit seed per record) and
 12-bit quantisation; the truth is the reference motor. Each fit starts from the four electrical
 parameters perturbed by a random factor in [0.9, 1.1] (the inverter's dead time and device drop at
-their true values, not fitted) and knows nothing of the record's noise sequence. Over the records,
-the 95 % interval of every identifiable parameter must contain the truth in 90-99 % of the cases
-(100 records: a count of 90 ... 99). Measured after the inverter merge: 99, 97, 99, 98 of 100 for R,
-L_d, L_q, psi (the Jacobian interval: 55, 49, 50, 67), 633 s on the loaded 2-core machine.
+their true values, not fitted) and knows nothing of the record's noise sequence; each record's
+bootstrap draws its own replicates (``seed=k``: records sharing one set of 50 replicate seeds are
+not independent trials, and one unlucky set made every interval of the old test too wide alike).
+Over the records, the 95 % interval of every identifiable parameter must contain the truth in
+90-99 % of the cases (100 records: a count of 90 ... 99).
 
-NOT MET NOW (strict xfail, so that it fails once it passes and the marker must go): measured in CI
-after the stator-frame hold and the zero-sequence path joined the model: 100, 93, 99, 96 of 100
-for R, L_d, L_q, psi (Jacobian 54, 47, 48, 65; error sd 0.92, 3.41, 0.23, 0.082 %): the R
-interval over-covers (too wide: 100 > 99); not yet investigated.
-
-The figures of a run: ``pytest -s`` prints them (and a failure shows them); the Jacobian interval
-of the former calibrate is counted beside it and must fall short, which is what the bootstrap
-fixes.
+Measured (``pytest -s`` prints the figures): 98, 91, 97, 97 of 100 for R, L_d, L_q, psi (the
+Jacobian interval: 54, 47, 48, 65), error sd 0.92, 3.41, 0.23, 0.082 % against the interval's
+half-width / 1.96 of 1.04, 3.20, 0.24, 0.084 %; on another set of 100 records (``noise_seeds(100,
+seed=78)``) 91, 94, 92, 93.  The old interval (+-1.96 standard deviations of the noise bootstrap,
+one shared replicate set) covered R in 100 of 100: the PRBS noise has heavy tails (a register
+that runs long acts as an offset), which inflate a standard deviation; the interval is now the
+basic bootstrap's percentiles.  The Jacobian interval of the former calibrate is counted beside
+it and must fall short, which is what the bootstrap fixes.
 """
 
 import numpy as np
@@ -33,24 +34,19 @@ N_RECORDS = 100
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="R's bootstrap interval over-covers: 100/100 (measured, see the docstring)",
-)
 def test_95_percent_intervals_cover_the_truth_in_90_to_99_percent_of_records():
     rng = np.random.default_rng(1)
     hits = dict.fromkeys(NAMES, 0)
     hits_jac = dict.fromkeys(NAMES, 0)
     verdicts = {n: set() for n in NAMES}
     errors = {n: [] for n in NAMES}
-    for seed in noise_seeds(N_RECORDS, seed=77):
+    for k, seed in enumerate(noise_seeds(N_RECORDS, seed=77)):
         rec = simulate(
             "current_loop", TRUE.with_overrides(["sensors.noise_enabled=true", f"sensors.noise_seed={seed}"])
         )
         start = TRUE.with_overrides([f"{n}={float(TRUE[n] * rng.uniform(0.9, 1.1))!r}" for n in NAMES])
         rep, _ = fit_stage(
-            "electrical", [("current_loop", rec)], start, parameters=NAMES, n_boot=200, n_noise=50
+            "electrical", [("current_loop", rec)], start, parameters=NAMES, n_boot=200, n_noise=100, seed=k
         )
         for p in rep["parameters"]:
             truth = TRUE[p["name"]]

@@ -215,10 +215,14 @@ def fit_stage(
             row["ci95_jacobian"] = [conv(x[i] - 1.96 * sj), conv(x[i] + 1.96 * sj)]
             lows, highs = [], []
             if out.get("noise_boot") is not None:
-                sn = float(np.std(out["noise_boot"][:, j], ddof=1))
-                row["ci95_noise"] = [conv(x[i] - 1.96 * sn), conv(x[i] + 1.96 * sn)]
-                lows.append(x[i] - 1.96 * sn)
-                highs.append(x[i] + 1.96 * sn)
+                # the basic (pivotal) bootstrap interval: the replicate estimates deviate from the
+                # estimate as the estimate deviates from the truth, quantisation bias included;
+                # percentiles, not +-1.96 sd: the PRBS noise has heavy tails (a seed whose
+                # register runs long acts as an offset), which inflate a standard deviation
+                d_lo, d_hi = np.percentile(out["noise_boot"][:, j], [2.5, 97.5])
+                row["ci95_noise"] = [conv(x[i] - d_hi), conv(x[i] - d_lo)]
+                lows.append(x[i] - d_hi)
+                highs.append(x[i] - d_lo)
             if out.get("boot") is not None:
                 lo, hi = np.percentile(x[i] + out["boot"][:, j], [2.5, 97.5])
                 row["ci95_block"] = [conv(lo), conv(hi)]

@@ -200,12 +200,15 @@ class Problem:
         hi = np.array([float(s.max) if s.max is not None else np.inf for s in specs])
         # keep the start strictly inside (a start on a bound has no room on one side)
         self.lo_p, self.hi_p = lo, hi
-        # a parameter that starts at 0 (a device drop of 0 V) cannot move in log space: it moves
-        # linearly, x = 1 + p / scale with scale = 1 % of its range (or 1 in its unit)
+        # a parameter that may be 0 (the schema's minimum is 0: a dead time, a device drop, a
+        # Coulomb friction) moves linearly, p = p_start + (x - 1) scale with scale = p_start (the
+        # same relative units as log space at the start) or, starting at 0, 1 % of its range: in
+        # log space such a parameter can run off towards 0 (1e-51 s) where its gradient vanishes
+        # and the fit cannot bring it back
         raw_lo = np.array([float(s.min) if s.min is not None else -np.inf for s in specs])
-        self.linear = self.p0 <= 0.0
+        self.linear = (self.p0 <= 0.0) | (raw_lo == 0.0)
         span = np.where(np.isfinite(hi) & np.isfinite(raw_lo), hi - raw_lo, 100.0)
-        self.lin_scale = np.where(self.linear, 0.01 * span, 1.0)
+        self.lin_scale = np.where(self.linear, np.where(self.p0 > 0.0, self.p0, 0.01 * span), 1.0)
         self.lin_lo = raw_lo
         self.scenarios = [load_scenario(sc) for sc, _ in self.records]
         self.step_s = 1.0 / float(base_ps["controller.step_rate_hz"])
@@ -275,8 +278,13 @@ class Problem:
 
     def bounds(self, names_mask=None):
         with np.errstate(divide="ignore", invalid="ignore"):
-            lo = np.where(self.linear, 1.0 + self.lin_lo / self.lin_scale, 1.0 + np.log(self.lo_p / self.p0))
-            hi = np.where(self.linear, 1.0 + self.hi_p / self.lin_scale, 1.0 + np.log(self.hi_p / self.p0))
+            lin0 = np.where(self.linear, self.p0, 0.0)
+            lo = np.where(
+                self.linear, 1.0 + (self.lin_lo - lin0) / self.lin_scale, 1.0 + np.log(self.lo_p / self.p0)
+            )
+            hi = np.where(
+                self.linear, 1.0 + (self.hi_p - lin0) / self.lin_scale, 1.0 + np.log(self.hi_p / self.p0)
+            )
         no, nd = len(self.offsets), len(self.delays)
         lo = np.concatenate([lo, np.full(no, -0.5), np.full(nd, -MAX_DELAY_S / DELAY_SCALE_S)])
         hi = np.concatenate([hi, np.full(no, 0.5), np.full(nd, MAX_DELAY_S / DELAY_SCALE_S)])
@@ -285,7 +293,8 @@ class Problem:
     def values(self, x) -> np.ndarray:
         z = np.asarray(x[: self.n_p], dtype=np.float64)
         with np.errstate(over="ignore"):
-            return np.where(self.linear, (z - 1.0) * self.lin_scale, self.p0 * np.exp(z - 1.0))
+            lin = np.where(self.linear, self.p0, 0.0) + (z - 1.0) * self.lin_scale
+            return np.where(self.linear, lin, self.p0 * np.exp(z - 1.0))
 
     def nuisance(self, x) -> dict:
         no = len(self.offsets)
