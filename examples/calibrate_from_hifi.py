@@ -1,8 +1,9 @@
 """Calibrate the real-time model from high-fidelity records: the worked example of the README.
 
 1. The high-fidelity model (ironbird.hifi: dead time on, the sensor chain's +-2 LSB PRBS noise on)
-   makes the reference records of the first two stages (current_loop, speed_loop) and of a
-   held-out scenario (position_loop, not used in the fit) -- what
+   makes the reference records of the first two stages (current_loop and the calibration's own
+   electrical_fw, which excites the d axis by field weakening; speed_loop) and of a held-out
+   scenario (position_loop, not used in the fit) -- what
    ``ironbird simulate SCENARIO --model hifi --set sensors.noise_enabled=true --out F.parquet``
    writes.
 2. A start parameter set: every electrical and mechanical parameter of the stages 30 % off
@@ -14,6 +15,8 @@ The same from the command line:
 
     N="--set sensors.noise_enabled=true --set sensors.noise_seed=1234567891 --set hifi.rtol=1e-5"
     ironbird simulate current_loop --model hifi $N --out ref/current_loop.parquet
+    FW=$(python -c "from ironbird.analysis.calibration import scenario_file; print(scenario_file('electrical_fw'))")
+    ironbird simulate "$FW" --model hifi $N --out ref/electrical_fw.parquet
     ironbird simulate speed_loop --model hifi $N --out ref/speed_loop.parquet
     ironbird simulate position_loop --model hifi $N --out held/position_loop.parquet
     ironbird calibrate ref --stages electrical,mechanical --params start.toml --validate held \\
@@ -25,19 +28,21 @@ Argument: the output folder (default ./calibrate_from_hifi).
 import sys
 from pathlib import Path
 
-from ironbird.analysis.calibration import STAGES, calibrate, format_calibration
+from ironbird.analysis.calibration import STAGES, calibrate, format_calibration, scenario_file
 from ironbird.hifi import simulate_hifi
 from ironbird.params import load_params
+from ironbird.scenarios import load_scenario
 
 OUT = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("calibrate_from_hifi")
 OUT.mkdir(parents=True, exist_ok=True)
 
 truth = load_params(None, ["sensors.noise_enabled=true", "sensors.noise_seed=1234567891", "hifi.rtol=1e-5"])
 records = []
-for scenario in ("current_loop", "speed_loop", "position_loop"):
+for scenario in ("current_loop", "electrical_fw", "speed_loop", "position_loop"):
     print(f"hifi {scenario} ...", flush=True)
-    records.append((scenario, simulate_hifi(scenario, truth)))
-fit_records, held_out = records[:2], records[2:]
+    source = load_scenario(scenario_file(scenario)) if scenario == "electrical_fw" else scenario
+    records.append((scenario, simulate_hifi(source, truth)))
+fit_records, held_out = records[:3], records[3:]
 
 names = [n for st in ("electrical", "mechanical") for n in STAGES[st].parameters(truth)]
 start = truth.with_overrides(
@@ -69,3 +74,16 @@ for st in rep["stages"]:
             f"{p['name']:40s} {t:11.5g} {p['initial']:11.5g} {v:11.5g} {err}  "
             f"{p['verdict']}{'' if p['fitted'] else ' (kept)'}"
         )
+
+
+def leg_voltage_error(ps):
+    """What currents and voltages see of the dead time and the device drop: their sum [V]."""
+    v_dt = ps["supply.voltage_v"] * ps["inverter.dead_time_s"] * ps["inverter.pwm_frequency_hz"]
+    return v_dt + ps["inverter.device_drop_v"]
+
+
+t, v = leg_voltage_error(truth), leg_voltage_error(rep["params"])
+print(
+    f"{'leg voltage error V_dc t_dead f_pwm + V_f':40s} {t:11.5g} {leg_voltage_error(start):11.5g} "
+    f"{v:11.5g} {100 * (v / t - 1):+7.2f} %  (the identifiable combination)"
+)

@@ -20,7 +20,16 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 
 from ironbird.analysis.calibration.fit import Problem, fit, identifiability, sensitivity
-from ironbird.analysis.calibration.stages import ALIASES, ORDER, SCENARIO_STAGE, SMOOTH, STAGES, Stage
+from ironbird.analysis.calibration.stages import (
+    ALIASES,
+    CALIBRATION_SCENARIOS,
+    ORDER,
+    SCENARIO_STAGE,
+    SMOOTH,
+    STAGES,
+    Stage,
+    scenario_file,
+)
 from ironbird.errors import InputError, close_match
 
 if TYPE_CHECKING:
@@ -35,6 +44,7 @@ __all__ = [
     "fit_stage",
     "format_calibration",
     "load_data",
+    "scenario_file",
     "stage_names",
 ]
 
@@ -69,7 +79,7 @@ def _scenario_of(path, rec, scenario):
     from ironbird.scenarios import builtin_names
 
     name = scenario or rec.metadata.get("scenario_name")
-    known = set(builtin_names())
+    known = set(builtin_names()) | set(CALIBRATION_SCENARIOS)
     if name in known:
         return name
     stem = Path(path).stem

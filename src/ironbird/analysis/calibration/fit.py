@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from ironbird.analysis.calibration.stages import NOISE_OFF, SMOOTH
+from ironbird.analysis.calibration.stages import NOISE_OFF, SMOOTH, scenario_source
 from ironbird.analysis.metrics import nrmse
 from ironbird.errors import InputError, InputErrors
 
@@ -210,7 +210,7 @@ class Problem:
         span = np.where(np.isfinite(hi) & np.isfinite(raw_lo), hi - raw_lo, 100.0)
         self.lin_scale = np.where(self.linear, np.where(self.p0 > 0.0, self.p0, 0.01 * span), 1.0)
         self.lin_lo = raw_lo
-        self.scenarios = [load_scenario(sc) for sc, _ in self.records]
+        self.scenarios = [load_scenario(scenario_source(sc)) for sc, _ in self.records]
         self.step_s = 1.0 / float(base_ps["controller.step_rate_hz"])
         self.step_mean_series: set[tuple[int, str]] = set()
         self.series: list[Series] = []

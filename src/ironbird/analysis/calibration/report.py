@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ironbird.analysis.calibration.stages import scenario_source
+
 
 def _g(x) -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
@@ -32,14 +34,16 @@ def validate_heldout(records, ps_before, ps_after, progress=None) -> list[dict]:
     [(scenario, Results)]: NRMSE per validation signal and the goal of ``analysis.validate``."""
     from ironbird.analysis.metrics import compare_results
     from ironbird.analysis.validate import _signals_for, goal_for
+    from ironbird.scenarios import load_scenario
     from ironbird.sim.simulate import simulate
 
     out = []
     for sc, ref in records:
         if progress is not None:
             print(f"[calibrate] held-out validation on {sc} ...", file=progress, flush=True)
-        before = simulate(sc, ps_before.with_overrides(["sensors.noise_enabled=false"]))
-        after = simulate(sc, ps_after.with_overrides(["sensors.noise_enabled=false"]))
+        scen = load_scenario(scenario_source(sc))
+        before = simulate(scen, ps_before.with_overrides(["sensors.noise_enabled=false"]))
+        after = simulate(scen, ps_after.with_overrides(["sensors.noise_enabled=false"]))
         names = _signals_for(sc, ref, after)
         rb = {r["name"]: r for r in compare_results(ref, before, names)}
         rows = []
@@ -82,6 +86,7 @@ def _overlay(path, ref, before, after, signals, title):
 
 
 def write_report(rep: dict, records, report_dir, progress=None) -> Path:
+    from ironbird.scenarios import load_scenario
     from ironbird.sim.simulate import simulate
 
     d = Path(report_dir)
@@ -163,8 +168,8 @@ def write_report(rep: dict, records, report_dir, progress=None) -> Path:
         )
         for sc, ref in [(c, r) for c, r in records if c in st["scenarios"]]:
             sigs = [s for s in st["signals"] if s in ref]
-            before = simulate(sc, ps_prev)
-            after = simulate(sc, stage_after)
+            before = simulate(load_scenario(scenario_source(sc)), ps_prev)
+            after = simulate(load_scenario(scenario_source(sc)), stage_after)
             png = _overlay(d / f"{st['stage']}_{sc}.png", ref, before, after, sigs, f"{st['stage']}: {sc}")
             md += [f"![{st['stage']} {sc}]({png.name})", ""]
         ps_prev = stage_after

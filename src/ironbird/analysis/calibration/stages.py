@@ -6,8 +6,8 @@ earlier stage fixed at what that stage found:
 ===========  ==================================  =================================================
 stage        scenarios (signals compared)        parameters (default; ``optional`` on request)
 ===========  ==================================  =================================================
-electrical   current_loop (i_q, i_d, v_q, v_d,   R, L_d, L_q, psi; the inverter's dead-time /
-             motor torque)                       device-drop voltage when the parameter set has one
+electrical   current_loop, electrical_fw (i_q,   R, L_d, L_q, psi; the inverter's dead-time /
+             i_d, v_q, v_d, motor torque)        device-drop voltage when the parameter set has one
 mechanical   speed_loop (rotor speed, i_q,       J_e, the four Table 3 friction parameters
              motor torque)                       (eta_d, eta_i, T_NLD, T_NDB), pivot friction
                                                  (viscous, Coulomb); optional: stiction ratio,
@@ -15,6 +15,12 @@ mechanical   speed_loop (rotor speed, i_q,       J_e, the four Table 3 friction 
 structural   position_loop (rod position, rod    k_t, b_t, loading-actuator natural frequency and
              force, surface angle, rotor speed)  damping ratio; optional: surface inertia J_s
 ===========  ==================================  =================================================
+
+``electrical_fw`` is the calibration's own scenario (``scenarios/electrical_fw.toml``, see its
+description): current_loop excites the d axis only through the cross-coupling transient after its
+speed step, so L_d rests there on a 0.15 A transient that the real-time model's forward-Euler
+cross-coupling misses by 0.02 A rms (L_d -19 % on a hifi record); electrical_fw holds i_d at -3 to
+-4 A by field weakening, where L_d shows in the steady v_q.
 
 The dead-time / device-drop voltage of the real-time inverter: every ``inverter.*`` key whose name
 holds ``dead`` or ``drop`` joins the electrical stage (the parameter set's schema decides, so a new
@@ -25,6 +31,24 @@ and ``position`` are accepted for ``electrical``, ``mechanical`` and ``structura
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
+
+#: the calibration's own scenarios (files next to this module): runs designed for identification
+#: that the validation set does not have; ``electrical_fw`` excites the d axis (field weakening)
+SCENARIO_DIR = Path(__file__).parent / "scenarios"
+CALIBRATION_SCENARIOS = {p.stem: p for p in sorted(SCENARIO_DIR.glob("*.toml"))}
+
+
+def scenario_file(name: str) -> Path:
+    """The file of one of the calibration's own scenarios (``electrical_fw``): what
+    ``ironbird simulate FILE --model hifi`` runs to make its reference record."""
+    return CALIBRATION_SCENARIOS[name]
+
+
+def scenario_source(name: str):
+    """What ``load_scenario`` needs for a record's scenario name: a calibration scenario's file,
+    else the name itself (a built-in or a path)."""
+    return CALIBRATION_SCENARIOS.get(name, name)
 
 
 @dataclass(frozen=True)
@@ -56,7 +80,7 @@ STAGES = {
     "electrical": Stage(
         "electrical",
         "electrical (motor and inverter)",
-        ("current_loop",),
+        ("current_loop", "electrical_fw"),
         ("i_q_a", "i_d_a", "v_q_v", "v_d_v", "motor_torque_nm"),
         ("motor.resistance_ohm", "motor.d_inductance_h", "motor.q_inductance_h", "motor.flux_linkage_wb"),
         (),
