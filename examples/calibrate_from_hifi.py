@@ -15,7 +15,7 @@ The same from the command line:
 
     N="--set sensors.noise_enabled=true --set sensors.noise_seed=1234567891 --set hifi.rtol=1e-5"
     ironbird simulate current_loop --model hifi $N --out ref/current_loop.parquet
-    FW=$(python -c "from ironbird.analysis.calibration import scenario_file; print(scenario_file('electrical_fw'))")
+    FW=$(python -c "import ironbird.analysis.calibration as c; print(c.scenario_file('electrical_fw'))")
     ironbird simulate "$FW" --model hifi $N --out ref/electrical_fw.parquet
     ironbird simulate speed_loop --model hifi $N --out ref/speed_loop.parquet
     ironbird simulate position_loop --model hifi $N --out held/position_loop.parquet
