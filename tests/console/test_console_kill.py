@@ -72,7 +72,7 @@ def test_killing_the_browser_and_the_console_mid_run_leaves_the_loop_unchanged(b
     env.pop(TOKEN_ENV, None)
 
     def make_pub(rt):
-        pub = TM.TelemetryPublisher(rt)
+        pub = TM.TelemetryPublisher(rt, slots=1024)  # every one of the 500 frames stays in the ring
         cmd = [
             sys.executable,
             "-m",

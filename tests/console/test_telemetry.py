@@ -232,12 +232,12 @@ def test_the_mailbox_is_bounded_and_a_reader_that_falls_behind_counts_what_it_lo
     r = TM.RingReader(seg)
     rows = r.read()
     # 300 written into 128 slots: the reader keeps the newest it can read safely, counts the rest
-    assert r.lost + rows.shape[0] == 300 and rows.shape[0] == 128 - 64
-    assert np.array_equal(rows[:, TM.F_SEQ], np.arange(300 - 64, 300))
+    assert r.lost + rows.shape[0] == 300 and rows.shape[0] == 128 - TM.reader_margin(128) == 124
+    assert np.array_equal(rows[:, TM.F_SEQ], np.arange(300 - 124, 300))
     # a slot being written (odd sequence word) is not handed out
     stepped.frame(300 * PERIOD_S)
     seg.seq[300 % 128] = 2 * 300 + 1
-    assert r.read().shape[0] == 0 and r.lost == 300 - 64 + 1
+    assert r.read().shape[0] == 0 and r.lost == 300 - 124 + 1
 
 
 def test_serve_publishes_the_link_counters_and_its_safe_state(tmp_path):
@@ -273,8 +273,9 @@ def test_serve_publishes_the_link_counters_and_its_safe_state(tmp_path):
         last = rows[-1]
         assert last[TM.F_LINK0 + 6] == link["safe_entries"] == 1  # link_safe_entries
         assert last[TM.F_LINK0 + 7] == link["safe_frames"]
-        # one output datagram per frame, sent before the frame's block is published
-        assert link["sent"] == 150 and np.array_equal(rows[:, TM.F_LINK0 + 5], np.arange(1, 151))
+        # one output datagram per frame; the block is published inside the models' compiled frame,
+        # before that frame's own datagram goes out: frame k's block counts the k sent before it
+        assert link["sent"] == 150 and np.array_equal(rows[:, TM.F_LINK0 + 5], np.arange(0, 150))
         assert last[TM.F_LINK0 + 0] == link["received"] == 0
         safe = rows[:, TM.F_LINK_SAFE]
         first = int(np.argmax(safe))
@@ -282,3 +283,118 @@ def test_serve_publishes_the_link_counters_and_its_safe_state(tmp_path):
         assert link["console"]["published"] == 150
     finally:
         seg.close()
+
+
+# ---- the 12 kHz probe and the DC bus ------------------------------------------------------------------
+def _probe_block(rows, seg, steps=24):
+    meta = seg.meta()
+    off = TM.bus_offset(len(meta["actuators"]), len(meta["servos"])) + TM.N_BUS
+    n = len(TM.PROBE_SIGNALS)
+    return rows[:, off : off + steps * n].reshape(rows.shape[0], steps, n)
+
+
+def _probe_run(kernel, closing, frames=60, on=10, off=40, actuator=1):
+    """A virtual-clock run whose probe is switched on EMA ``actuator`` at frame ``on`` and off at
+    ``off`` through the mailbox (as the console does); with a bad probe command in between."""
+    rt = _rig().build(kernel=kernel)
+    pub = TM.TelemetryPublisher(rt)
+    seg = TM.Segment.attach(pub.name)
+    closing.append((pub, seg))
+    mb = TM.MailboxWriter(seg)
+    ids = {}
+
+    def hook(k, r):
+        if k == on:
+            ids["on"] = mb.send(TM.KIND_PROBE, actuator=float(actuator))
+        if k == on + 2:
+            ids["bad"] = mb.send(TM.KIND_PROBE, actuator=3.0)  # 3 EMAs: 0 ... 2 (or -1)
+        if k == off:
+            ids["off"] = mb.send(TM.KIND_PROBE, actuator=-1.0)
+
+    holder = {}
+
+    def start(rep):
+        pub.attach(rep, holder["ex"].period_num, holder["ex"].period_den)
+
+    clock = VirtualClock(read_ns=1_000)
+    ex = Executive(pub.wrap(rt), realtime=False, clock=clock, frame_hook=hook, start_hook=start)
+    holder["ex"] = ex
+    rep = ex.run(frames * PERIOD_S)
+    rows = TM.RingReader(seg).read()
+    return rep, rt, rows, seg, mb, ids
+
+
+def test_the_probe_carries_every_step_of_one_actuator_between_its_on_and_off_commands(closing):
+    rep, _rt, rows, seg, mb, ids = _probe_run("lanes", closing)
+    assert rep.frames == rows.shape[0] == 60
+    assert mb.result(ids["on"])[:2] == (TM.OK, 10) and mb.result(ids["off"])[:2] == (TM.OK, 40)
+    assert mb.result(ids["bad"])[0] == TM.R_ACTUATOR  # refused: the probe stays on EMA 1
+    probe = rows[:, TM.F_PROBE]
+    assert np.all(probe[:10] == -1) and np.all(probe[10:40] == 1) and np.all(probe[40:] == -1)
+    assert np.all(rows[10:40, TM.F_PROBE_STEPS] == 24) and np.all(rows[40:, TM.F_PROBE_STEPS] == 0)
+    block = _probe_block(rows, seg)
+    # the last step of each probed frame is the frame-end output the block carries for EMA 1
+    for j, s in enumerate(TM.PROBE_SIGNALS):
+        assert np.array_equal(block[10:40, -1, j], rows[10:40, _col(s, 1)]), s
+    # and the steps in between are the model's trajectory: the rod moves a little every step
+    x = block[10:40, :, TM.PROBE_SIGNALS.index("rod_position_m")].ravel()
+    dx = np.diff(x)
+    assert np.all(np.abs(dx) < 1e-4) and np.count_nonzero(dx) > 0.9 * dx.size
+    # steps before the probe was switched on were never written
+    assert not np.any(block[:10])
+
+
+def test_the_probe_gives_the_same_bits_through_the_lanes_and_the_rows_and_changes_no_model(closing):
+    _, rt_l, rows_l, seg_l, _, _ = _probe_run("lanes", closing, frames=30, on=2, off=20)
+    _, _rt_r, rows_r, seg_r, _, _ = _probe_run("rows", closing, frames=30, on=2, off=20)
+    assert np.array_equal(_probe_block(rows_l, seg_l), _probe_block(rows_r, seg_r))
+    rep_n, rt_n, _, _ = _run(0.06, publisher=False)
+    assert rep_n.frames == 30
+    for name in ("X", "KS", "U", "Y"):
+        assert np.array_equal(getattr(rt_l.batch, name), getattr(rt_n.batch, name)), name
+
+
+def test_the_dc_bus_of_a_rig_network_is_in_the_ring(closing):
+    from ironbird.core.physics import dc_network as DC
+    from ironbird.rt import parse_rig
+
+    doc = {
+        "rig": {"name": "dc"},
+        "dc_network": {"source_voltage_v": 270.0},
+        "actuator": [
+            {"name": f"ema_{i}", "rod_position_m": 0.0, "command_amplitude_m": 0.006,
+             "hinge_moment_amplitude_nm": 150.0, "feeder_resistance_ohm": 0.05 * (i + 1)}
+            for i in range(2)
+        ],
+    }  # fmt: skip
+    rt = parse_rig(doc, "<test>").build()
+    pub = TM.TelemetryPublisher(rt)
+    seg = TM.Segment.attach(pub.name)
+    closing.append((pub, seg))
+    meta = seg.meta()
+    assert meta["dc_network"] is True and [b[0] for b in meta["bus_signals"]] == list(TM.BUS_NAMES)
+    ex = Executive(pub.wrap(rt), realtime=False, clock=VirtualClock(read_ns=1_000))
+    ex.run(0.2)
+    rows = TM.RingReader(seg).read()
+    off = TM.bus_offset(2, 0)
+    bus = rows[:, off : off + TM.N_BUS]
+    assert rows.shape[0] == 100
+    # the last block is the network's state at the end of the frame, exactly
+    assert np.array_equal(bus[-1], rt.net_y) and np.array_equal(bus[-1], rt.net_rec[-1])
+    # the bus load is the sum of the EMAs' DC power at the last step, frame by frame
+    p = rows[:, _col("dc_power_w", 0)] + rows[:, _col("dc_power_w", 1)]
+    assert np.allclose(bus[:, DC.NY_PLOAD], p, rtol=1e-12, atol=1e-9)
+    # where the source is not at a current limit it is its EMF behind its resistance:
+    # v_bus = E - R_s i_s (a hand calculation)
+    r_s = float(rt.net_p[DC.NP_RS])
+    v, free = bus[:, DC.NY_V], bus[:, DC.NY_LIMIT] == 0.0
+    assert np.all((v > 200.0) & (v < 300.0)) and free.sum() > 50
+    assert np.allclose(v[free], 270.0 - r_s * bus[free, DC.NY_IS], rtol=0, atol=1e-6)
+
+
+def test_a_rig_without_a_network_publishes_a_zero_bus(closing):
+    _rep, _rt, pub, seg = _run(0.02)
+    closing.append((pub, seg))
+    rows = TM.RingReader(seg).read()
+    off = TM.bus_offset(3, 2)
+    assert seg.meta()["dc_network"] is False and not np.any(rows[:, off : off + TM.N_BUS])

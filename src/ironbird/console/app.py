@@ -6,7 +6,8 @@
 * ``POST /api/command``: a fault command (``{"kind": "set", "actuator", "fault", "value",
   "onset": "now" | seconds, "ramp_s"}`` or ``{"kind": "clear"}``), checked here, sent through the
   mailbox, answered with the loop's verdict;
-* ``POST /api/record/start`` (``{"signals": [...]}``) and ``/api/record/stop``;
+* ``POST /api/record/start`` (``{"signals": [...], "rate": "frame" | "step"}``; the step rate
+  records one EMA's outputs after every step) and ``/api/record/stop``;
 * ``GET /api/events``, ``GET /api/state``;
 * ``WS /ws``: 25 pushes a second (tiles, health, new chart samples for the signals the page
   subscribed to with ``{"subscribe": [...]}``), the histograms twice a second.
@@ -238,8 +239,11 @@ def build_app(state: ConsoleState, token: str | None = None):
             body = await request.json()
             signals = body.get("signals") if isinstance(body, dict) else None
             if not isinstance(signals, list) or not all(isinstance(s, str) for s in signals):
-                raise ConsoleError('malformed request: expected {"signals": [NAME, ...]}')
-            info = state.start_recording(signals)
+                raise ConsoleError('malformed request: expected {"signals": [NAME, ...], "rate": ...}')
+            rate = body.get("rate", "frame")
+            if not isinstance(rate, str):
+                raise ConsoleError(f"malformed record rate {rate!r} (allowed: frame, step)")
+            info = state.start_recording(signals, rate=rate)
         except (ConsoleError, json.JSONDecodeError) as exc:
             return JSONResponse({"ok": False, "message": str(exc)}, status_code=400)
         return JSONResponse({"ok": True, **info})
@@ -363,6 +367,10 @@ def serve_console(state: ConsoleState, sock: socket.socket, token: str | None, w
         finally:
             w.cancel()
 
-    asyncio.run(main())
+    state.start_drain()  # the ring is small: a thread keeps the console from falling a ring behind
+    try:
+        asyncio.run(main())
+    finally:
+        state.stop_drain()
     if state.recorder is not None:
         state.stop_recording()

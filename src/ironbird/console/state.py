@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import threading
 import time
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from ironbird.rt.stats import Histogram
 
 CHART_DECIMATION = 10  # 500 Hz frames -> 50 Hz chart samples
 TET_EDGES_US = np.linspace(0.0, 2000.0, 101)  # the frame TET histogram on the page (20 us bins)
+DRAIN_S = 0.01  # the drain thread empties the ring this often (the ring holds ~0.5 s)
 WINDOW_FRAMES = 2500  # the p99 / CPU-share window: 5 s of 500 Hz frames
 ALARM_HOLD_S = 5.0  # at most one alarm event per counter in this time
 ALARM_COUNTERS = (
@@ -52,6 +54,13 @@ class ConsoleState:
         self.ema_units = dict(zip(m["ema_signals"], m["ema_units"]))
         self.servo_signals = list(m["servo_signals"])
         self.servo_units = dict(zip(m["servo_signals"], m["servo_units"]))
+        self.bus_signals = [b[0] for b in m.get("bus_signals", [])]
+        self.bus_units = {b[0]: b[1] for b in m.get("bus_signals", [])}
+        self.bus_off = TM.bus_offset(len(m["actuators"]), len(m["servos"]))
+        self.probe_signals = list(m.get("probe_signals", []))
+        self.probe_units = dict(zip(self.probe_signals, m.get("probe_units", [])))
+        self.probe_off = self.bus_off + len(self.bus_signals)
+        self.step_rate_hz = float(m["step_rate_hz"])
         self.frame_names = [f[0] for f in m["frame_fields"]]
         self.frame_units = {f[0]: f[1] for f in m["frame_fields"]}
         self.nse = len(self.ema_signals)
@@ -81,6 +90,33 @@ class ConsoleState:
         self.recorder: Recorder | None = None
         self.last_recording: dict | None = None
         self._step_hist = Histogram(seg.hist_bins, seg.hist_acc)
+        self._lock = threading.Lock()
+        self._pending: list[np.ndarray] = []
+        self._drain: threading.Thread | None = None
+        self._stop = threading.Event()
+
+    def start_drain(self) -> None:
+        """A thread that empties the ring every DRAIN_S into a queue that :meth:`poll` takes: the
+        ring is small (it stays in the loop core's cache) and the page's tick may be late on a
+        loaded machine; the thread keeps the console from falling a ring behind."""
+        if self._drain is not None:
+            return
+
+        def loop():
+            while not self._stop.wait(DRAIN_S):
+                with self._lock:
+                    rows = self.reader.read()
+                    if rows.shape[0]:
+                        self._pending.append(rows)
+
+        self._drain = threading.Thread(target=loop, name="ironbird-console-drain", daemon=True)
+        self._drain.start()
+
+    def stop_drain(self) -> None:
+        self._stop.set()
+        if self._drain is not None:
+            self._drain.join(timeout=1.0)
+            self._drain = None
 
     # ---- columns ----------------------------------------------------------------------------------
     def ema_col(self, a: int, signal: str) -> int:
@@ -103,12 +139,21 @@ class ConsoleState:
             return self.ema_col(self.actuators.index(unit_name), sig), self.ema_units[sig], unit_name
         if unit_name in self.servos and sig in self.servo_units:
             return self.servo_col(self.servos.index(unit_name), sig), self.servo_units[sig], unit_name
-        raise ConsoleError(f"unknown signal {key!r} (ACTUATOR.SIGNAL, SERVO.SIGNAL or a loop field)")
+        if key in self.bus_units:
+            return self.bus_off + self.bus_signals.index(key), self.bus_units[key], "dc_network"
+        raise ConsoleError(
+            f"unknown signal {key!r} (ACTUATOR.SIGNAL, SERVO.SIGNAL, a bus_* signal or a loop field)"
+        )
 
     # ---- the tick ---------------------------------------------------------------------------------
     def poll(self) -> np.ndarray:
         """Read every new frame: health, alarms, the recorder.  Returns the new rows."""
-        rows = self.reader.read()
+        with self._lock:
+            parts = self._pending
+            self._pending = []
+            rows = self.reader.read()
+        if parts:
+            rows = np.concatenate([*parts, rows]) if rows.shape[0] else np.concatenate(parts)
         if rows.shape[0]:
             self.latest = rows[-1]
             self.frames_read += rows.shape[0]
@@ -375,26 +420,62 @@ class ConsoleState:
         return self.log("command", origin=origin, result="refused by the console", message=message, **desc)
 
     # ---- the recorder -------------------------------------------------------------------------------
-    def start_recording(self, signals: list[str], path: str | None = None) -> dict:
+    def start_recording(self, signals: list[str], path: str | None = None, rate: str = "frame") -> dict:
+        """Record ``signals``: at the frame rate (any signal, every frame), or at the step rate
+        (``rate="step"``: the signals of one EMA, every step of every frame, through the loop's
+        probe: the console asks the loop for it through the mailbox and stops it at the end)."""
         if self.recorder is not None:
             raise ConsoleError(f"already recording to {self.recorder.path}")
         if not signals:
             raise ConsoleError("choose at least one signal to record")
-        cols = [(s, *self.column(s)) for s in signals]
+        if rate not in ("frame", "step"):
+            raise ConsoleError(f"unknown record rate {rate!r} (allowed: frame, step)")
+        if rate == "frame":
+            cols = [(s, *self.column(s)) for s in signals]
+        else:
+            cols = self._probe_columns(signals)
         self.record_dir.mkdir(parents=True, exist_ok=True)
         if path is None:
             stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
-            path = self.record_dir / f"{self.meta['rig']}_{stamp}.parquet"
-        self.recorder = Recorder(Path(path), cols, self.meta)
-        self.log("record", message=f"recording started: {len(cols)} signal(s) to {path}")
-        return {"path": str(path), "signals": [c[0] for c in cols]}
+            tag = "" if rate == "frame" else f"_{cols[0][3]}_steps"
+            path = self.record_dir / f"{self.meta['rig']}{tag}_{stamp}.parquet"
+        if rate == "frame":
+            self.recorder = Recorder(Path(path), cols, self.meta)
+        else:
+            a = self.actuators.index(cols[0][3])
+            if self.mailbox.send(TM.KIND_PROBE, actuator=float(a)) is None:
+                raise ConsoleError("the loop's mailbox is full: try again")
+            self.recorder = StepRecorder(Path(path), cols, self.meta, a)
+        hz = 1.0 / self.period_s if rate == "frame" else self.step_rate_hz
+        self.log("record", message=f"recording started: {len(cols)} signal(s) at {hz:g} Hz to {path}")
+        return {"path": str(path), "signals": [c[0] for c in cols], "rate_hz": hz}
+
+    def _probe_columns(self, signals: list[str]):
+        """(name, offset in a step's probe row, unit, actuator) of step-rate signals: one EMA's."""
+        cols, owner = [], None
+        for key in signals:
+            unit_name, _, sig = key.rpartition(".")
+            if unit_name not in self.actuators or sig not in self.probe_units:
+                raise ConsoleError(
+                    f"{key!r} cannot be recorded at the step rate: ACTUATOR.SIGNAL of an EMA, SIGNAL one of "
+                    f"{', '.join(self.probe_signals)}"
+                )
+            if owner is not None and unit_name != owner:
+                raise ConsoleError(
+                    f"the step rate records one actuator: {owner!r} and {unit_name!r} were chosen"
+                )
+            owner = unit_name
+            cols.append((key, self.probe_signals.index(sig), self.probe_units[sig], unit_name))
+        return cols
 
     def stop_recording(self) -> dict:
         if self.recorder is None:
             raise ConsoleError("not recording")
         rec = self.recorder
         self.recorder = None
-        self.log("record", message=f"recording stopped: {rec.rows} frames to {rec.path}")
+        if isinstance(rec, StepRecorder):
+            self.mailbox.send(TM.KIND_PROBE, actuator=-1.0)
+        self.log("record", message=f"recording stopped: {rec.rows} rows to {rec.path}")
         info = rec.close(self.events, lost=self.reader.lost)
         self.last_recording = info
         return info
@@ -418,7 +499,7 @@ class Recorder:
     in row groups as the frames come; ``sequence`` and ``frame`` columns let a reader check that no
     frame is missing.  The event log goes into the metadata and a ``.events.json`` beside it."""
 
-    def __init__(self, path: Path, cols, meta: dict):
+    def __init__(self, path: Path, cols, meta: dict, extra=()):
         import pyarrow.parquet as pq
 
         from ironbird.io.writers import _parquet_schema
@@ -426,8 +507,15 @@ class Recorder:
         self.path = path
         self.cols = cols
         self.meta = meta
-        self.names = ["sequence", "frame", *[c[0] for c in cols]]
-        self.units = {"time_s": "s", "sequence": "1", "frame": "1", **{c[0]: c[2] for c in cols}}
+        self.rate_hz = 1.0 / float(meta["period_s"])
+        self.names = ["sequence", "frame", *extra, *[c[0] for c in cols]]
+        self.units = {
+            "time_s": "s",
+            "sequence": "1",
+            "frame": "1",
+            **dict.fromkeys(extra, "1"),
+            **{c[0]: c[2] for c in cols},
+        }
         self.schema = _parquet_schema(self.units, None)
         path.parent.mkdir(parents=True, exist_ok=True)
         self.writer = pq.ParquetWriter(path, self.schema)
@@ -435,6 +523,7 @@ class Recorder:
         self.buf: list[np.ndarray] = []
         self.nbuf = 0
         self.rows = 0
+        self.frames = 0
         self.first_seq: int | None = None
         self.last_seq: int | None = None
         self.gaps = 0
@@ -442,13 +531,19 @@ class Recorder:
 
     def add(self, rows: np.ndarray) -> None:
         part = rows[:, self.idx]
-        seq = part[:, 1].astype(np.int64)
+        self._sequence(part[:, 1].astype(np.int64))
+        self._append(part)
+
+    def _sequence(self, seq: np.ndarray) -> None:
+        self.frames += seq.size
         if self.first_seq is None:
             self.first_seq = int(seq[0])
         elif seq[0] != self.last_seq + 1:
             self.gaps += 1
         self.gaps += int((np.diff(seq) != 1).sum())
         self.last_seq = int(seq[-1])
+
+    def _append(self, part: np.ndarray) -> None:
         self.buf.append(part)
         self.nbuf += part.shape[0]
         self.rows += part.shape[0]
@@ -478,8 +573,9 @@ class Recorder:
             "ironbird_version": __version__,
             "rig": self.meta["rig"],
             "rig_source": self.meta["source"],
-            "record_rate_hz": 1.0 / self.meta["period_s"],
-            "frames": self.rows,
+            "record_rate_hz": self.rate_hz,
+            "frames": self.frames,
+            "rows": self.rows,
             "first_sequence": self.first_seq,
             "last_sequence": self.last_seq,
             "sequence_gaps": self.gaps,
@@ -499,9 +595,49 @@ class Recorder:
         return {
             "path": str(self.path),
             "events_path": str(side),
-            "frames": self.rows,
+            "frames": self.frames,
+            "rows": self.rows,
+            "rate_hz": self.rate_hz,
             "signals": [c[0] for c in self.cols],
             "sequence_gaps": self.gaps,
             "first_sequence": self.first_seq,
             "last_sequence": self.last_seq,
         }
+
+
+class StepRecorder(Recorder):
+    """One EMA's signals after every step (the step rate, 12 kHz on the half wing), from the
+    probe block of each frame the loop published with that EMA probed: rows ``time_s`` (the end of
+    the step: ``k * period + (s + 1) * dt``), ``sequence``, ``frame``, ``step`` (s, 0 ...
+    steps_per_frame - 1), then the signals; frames before the loop took the probe on are skipped
+    (``sequence_gaps`` counts a frame missing between the first and the last)."""
+
+    def __init__(self, path: Path, cols, meta: dict, actuator: int):
+        super().__init__(path, cols, meta, extra=("step",))
+        self.actuator = actuator
+        n_ema, n_servo = len(meta["actuators"]), len(meta["servos"])
+        self.off = TM.bus_offset(n_ema, n_servo) + len(meta.get("bus_signals", []))
+        self.nps = len(meta["probe_signals"])
+        self.steps = int(meta["steps_per_frame"])
+        self.dt = 1.0 / float(meta["step_rate_hz"])
+        self.rate_hz = float(meta["step_rate_hz"])
+        self.pick = np.array([c[1] for c in cols], np.int64)
+
+    def add(self, rows: np.ndarray) -> None:
+        on = (rows[:, TM.F_PROBE] == self.actuator) & (rows[:, TM.F_PROBE_STEPS] == self.steps)
+        rows = rows[on]
+        if not rows.shape[0]:
+            return
+        seq = rows[:, TM.F_SEQ].astype(np.int64)
+        self._sequence(seq)
+        n, m = rows.shape[0], self.steps
+        block = rows[:, self.off : self.off + m * self.nps].reshape(n, m, self.nps)[:, :, self.pick]
+        k = rows[:, TM.F_K]
+        s = np.arange(m, dtype=np.float64)
+        part = np.empty((n * m, 4 + len(self.cols)))
+        part[:, 0] = (k[:, None] * (m * self.dt) + (s[None, :] + 1.0) * self.dt).ravel()
+        part[:, 1] = np.repeat(rows[:, TM.F_SEQ], m)
+        part[:, 2] = np.repeat(k, m)
+        part[:, 3] = np.tile(s, n)
+        part[:, 4:] = block.reshape(n * m, len(self.cols))
+        self._append(part)

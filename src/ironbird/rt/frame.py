@@ -92,19 +92,24 @@ def rig_frame(
     IA,
     PA,
     NREC,
+    PREC,
+    pa,
 ):
     """One frame: inputs (when ``drive``), n steps of every EMA (``core.drivers.rig``: through the
-    lane kernel when ``lanes``, else one by one; with the DC network when ``net``), n steps of
-    every servo, step TETs into the histogram.  Returns the ticks of the EMA stepping."""
+        lane kernel when ``lanes``, else one by one; with the DC network when ``net``), n steps of
+        every servo, step TETs into the histogram; EMA ``pa``'s outputs after every step into ``PREC``
+    (the console's probe, ``rt.telemetry``; a 0-row PREC: none).  Returns the ticks of the EMA
+    stepping."""
     if drive:
         manoeuvre(U, man, SU, sman, t, ramp, col_pos, col_hinge)
     if lanes:
         ticks = lanes_frame(
-            X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, PA, NREC
-        )
+            X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, PA, NREC, PREC,
+            pa,
+        )  # fmt: skip
         hist_add_cycles(h_step, a_step, cyc, A0.shape[0], n, ns_per_tick)  # per lane
     else:
-        ticks = rows_frame(X, KS, U, C, FL, Y, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, PA, NREC)
+        ticks = rows_frame(X, KS, U, C, FL, Y, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, PA, NREC, PREC, pa)
         hist_add_cycles(h_step, a_step, cyc, X.shape[0], n, ns_per_tick)
     servo_batch_step_n(SS, SK, SP, SU, SY, n)
     return ticks

@@ -83,6 +83,11 @@ class RigRuntime:
         rows = self.A0.shape[0] if self.lanes else len(batch)
         self.cyc = np.zeros((max(rows, 1), self.steps_per_frame), dtype=np.int64)
         self.step_hist = Histogram()
+        # the operator console (rt.telemetry): its compiled frame and arguments, the probed EMA
+        # and its per-step outputs (0 rows: no probe); set by a TelemetryPublisher
+        self.telemetry = None
+        self.probe_row = -1
+        self.probe_rec = np.zeros((0, L.N_OUTPUTS))
         cal = calibrate()
         self.calibration = cal
         self.ns_per_tick = cal.ns_per_tick if cal.ok else 0.0
@@ -242,7 +247,22 @@ class RigRuntime:
         a = self._args
         if a is None or a[1][1] is not self.step_hist.bins:  # (the console moves the histogram)
             a = self._args = self._frame_args()
-        return F.rig_frame(
+        tel = self.telemetry
+        if tel is None:
+            return F.rig_frame(
+                *a[0],
+                t_s,
+                self.ramp_s,
+                self.col_pos,
+                self.col_hinge,
+                self.drive,
+                self.steps_per_frame if n is None else n,
+                *a[1],
+                self.net,
+                *a[2],
+            )
+        # the console attached: the same frame and the telemetry copy in one compiled call
+        return tel[0](
             *a[0],
             t_s,
             self.ramp_s,
@@ -253,6 +273,7 @@ class RigRuntime:
             *a[1],
             self.net,
             *a[2],
+            *tel[1],
         )
 
     def _frame_args(self, rows: int | None = None, srows: int | None = None):
@@ -301,6 +322,8 @@ class RigRuntime:
             self.net_ia[:rows],
             self.net_pa[:rows],
             self.net_rec,
+            self.probe_rec,
+            self.probe_row,
         )
         return head, mid, tail
 

@@ -42,11 +42,12 @@ from ironbird.core import layout as L
 from ironbird.core.drivers import timed as T
 from ironbird.core.jit import kernel
 from ironbird.core.physics import servo as SV
+from ironbird.rt import frame as F
 from ironbird.rt.stats import Histogram
 
 MAGIC = 0x1B1D_C0DE
 VERSION = 1
-DEFAULT_SLOTS = 8192  # 16.4 s of 500 Hz frames
+DEFAULT_SLOTS = 256  # 0.51 s of 500 Hz frames, 0.96 MB on the half wing: the ring stays in L2
 MAILBOX_SLOTS = 64
 MAX_COMMANDS_PER_FRAME = 4
 META_BYTES = 1 << 16
@@ -97,12 +98,14 @@ FRAME_FIELDS = (
     ("link_late", "1", "input frames late"),
     ("link_malformed", "1", "datagrams malformed"),
     ("link_foreign", "1", "datagrams from a foreign address"),
-    ("link_sent", "1", "output datagrams sent"),
+    ("link_sent", "1", "output datagrams sent before this frame's own"),
     ("link_safe_entries", "1", "safe-state entries"),
     ("link_safe_frames", "1", "frames spent in the safe state"),
     ("link_safe", "1", "1 while the link holds the safe state"),
     ("link_age_mean_ns", "ns", "input age (peer stamp to applied), mean so far"),
     ("link_age_max_ns", "ns", "input age, max so far"),
+    ("probe", "1", "EMA whose every step is in the probe block (-1: none; the 12 kHz recorder)"),
+    ("probe_steps", "1", "steps in the probe block of this frame"),
 )
 FRAME_NAMES = tuple(n for n, _, _ in FRAME_FIELDS)
 _FI = {n: i for i, n in enumerate(FRAME_NAMES)}
@@ -115,6 +118,7 @@ F_LINK = _FI["link"]
 F_LINK0 = _FI["link_received"]  # 8 counters, then safe flag, age mean, age max
 N_LINK_COUNTERS = 8
 F_LINK_SAFE, F_AGE_MEAN, F_AGE_MAX = _FI["link_safe"], _FI["link_age_mean_ns"], _FI["link_age_max_ns"]
+F_PROBE, F_PROBE_STEPS = _FI["probe"], _FI["probe_steps"]
 N_FRAME = len(FRAME_FIELDS)
 
 #: the fault inputs, in catalogue order (MTBCKL and REBCKL share backlash_fault)
@@ -151,11 +155,27 @@ EMA_UNITS = tuple(_OUT_UNITS[n] for n in EMA_OUTPUTS) + tuple(_IN_UNITS[n] for n
 SERVO_SIGNALS = ("position_m", "velocity_m_s", "power_w", "load_n", "position_cmd_m")
 SERVO_UNITS = ("m", "m/s", "W", "N", "m")
 _SERVO_Y = (SV.SY_POS, SV.SY_VEL, SV.SY_POWER, SV.SY_LOAD)
+#: the rig's DC network (``core.physics.dc_network`` NY, ``[dc_network]`` in a rig file) at the end
+#: of the frame, after the servos (zeros on a rig without one)
+BUS_SIGNALS = (
+    ("bus_voltage_v", "V", "bus voltage"),
+    ("bus_source_current_a", "A", "source current"),
+    ("bus_source_power_w", "W", "source power at its terminals"),
+    ("bus_chopper_power_w", "W", "chopper (braking resistor) power"),
+    ("bus_load_power_w", "W", "total actuator DC power"),
+    ("bus_load_current_a", "A", "total feeder current"),
+    ("bus_source_limit", "1", "source current limited: +1 at i_max, -1 at i_min, 0 free"),
+    ("bus_chopper_on", "1", "chopper on"),
+)
+BUS_NAMES = tuple(n for n, _, _ in BUS_SIGNALS)
+N_BUS = len(BUS_SIGNALS)
+#: the probe block: the probed EMA's ``EMA_OUTPUTS`` after every step of the frame (step-major)
+PROBE_SIGNALS = EMA_OUTPUTS
 
 # ---- command mailbox (float64 records) -----------------------------------------------------------
 MB_ID, MB_KIND, MB_ACT, MB_FAULT, MB_VALUE, MB_ONSET, MB_RAMP = range(7)
 MB_LEN = 8
-KIND_SET, KIND_CLEAR = 1.0, 2.0
+KIND_SET, KIND_CLEAR, KIND_PROBE = 1.0, 2.0, 3.0  # probe: MB_ACT the EMA (-1: off)
 RES_ID, RES_CODE, RES_FRAME, RES_TIME = range(4)
 RES_LEN = 4
 MAX_ONSET_S = 1e7
@@ -267,6 +287,11 @@ def check_command(rec, n_ema: int, supported, current_inputs=None) -> int:
     kind = vals[MB_KIND]
     if kind == KIND_CLEAR:
         return OK
+    if kind == KIND_PROBE:
+        a = vals[MB_ACT]
+        if not math.isfinite(a) or a != int(a) or not -1 <= a < n_ema:
+            return R_ACTUATOR
+        return OK
     if kind != KIND_SET:
         return R_KIND
     for i in (MB_ACT, MB_FAULT, MB_VALUE, MB_RAMP):
@@ -324,23 +349,35 @@ def apply_overrides(U, ovr, cols, t):
 
 
 # the publisher's control words (int64): its counters, then the constants of the copy
-CT_OVERRUNS, CT_SKIPPED, CT_LAST_K, CT_ACCEPTED, CT_REFUSED, CT_W, CT_STEPS, CT_NUM, CT_DEN, CT_LINK = range(
-    10
-)
-CT_COLS = 10  # then the EMA output columns, the EMA input columns, the link's 9 picks
+(
+    CT_OVERRUNS,
+    CT_SKIPPED,
+    CT_LAST_K,
+    CT_ACCEPTED,
+    CT_REFUSED,
+    CT_ACTIVE,
+    CT_NF,
+    CT_NUM,
+    CT_DEN,
+    CT_LINK,
+) = range(10)
+CT_COLS = 10  # then the EMA output columns, the EMA input columns, the link's 9 picks, the fault cols
 N_YCOLS, N_UCOLS = len(EMA_OUTPUTS), len(EMA_INPUTS)
+CT_FCOLS = CT_COLS + N_YCOLS + N_UCOLS + N_LINK_COUNTERS + 1  # the fault input columns (overrides)
 FC_INV_PERIOD, FC_NS_TICK = 0, 1
 
 
 @kernel
-def publish_frame(data, t, Y, U, SY, SU, cyc, rec_k, rec, ctl, fctl, lcnt, lq, lage):
-    """Frame block ``ctl[CT_W]`` into its slot of ``data`` (``FRAME_FIELDS``, then per EMA
-    ``EMA_SIGNALS``, then per servo ``SERVO_SIGNALS``), at the end of the frame that started at t.
-    The counters in ``ctl`` (overruns, skipped, k of the previous block) are updated here from the
-    executive's frame records ``rec_k``/``rec``; the link's counters are ``lcnt``/``lq`` at the
-    picks in ``ctl`` (when ``ctl[CT_LINK]``), its input-age accumulators ``lage``.  Few
-    arguments: the call's cost is mostly the dispatch of each one."""
-    w = ctl[CT_W]
+def publish_frame(data, hdr, t, n, Y, U, SY, SU, NY, PREC, pa, cyc, rec_k, rec, ctl, fctl, lcnt, lq, lage):
+    """Frame block ``hdr[H_WRITTEN]`` into its slot of ``data`` (``FRAME_FIELDS``, then per EMA
+    ``EMA_SIGNALS``, per servo ``SERVO_SIGNALS``, the ``BUS_SIGNALS``, then the probe block), at the
+    end of the frame of n steps that started at t.  The counters in ``ctl`` (overruns, skipped, k
+    of the previous block) are updated here from the executive's frame records ``rec_k``/``rec``;
+    the link's counters are ``lcnt``/``lq`` at the picks in ``ctl`` (when ``ctl[CT_LINK]``), its
+    input-age accumulators ``lage``; the probe block is EMA ``pa``'s outputs after each step
+    (``PREC``, when it has rows).  Writes the slot only: its sequence word and the header's
+    ``written`` are the caller's (from Python, in program order)."""
+    w = hdr[H_WRITTEN]
     row = data[w % data.shape[0]]
     inv_period = fctl[FC_INV_PERIOD]
     k = int(math.floor(t * inv_period + 0.5))
@@ -372,7 +409,6 @@ def publish_frame(data, t, Y, U, SY, SU, cyc, rec_k, rec, ctl, fctl, lcnt, lq, l
     mx = 0.0
     tot = 0.0
     cnt = 0
-    n = ctl[CT_STEPS]
     ns_tick = fctl[FC_NS_TICK]
     for a in range(cyc.shape[0] if Y.shape[0] > 0 else 0):
         for s in range(n):
@@ -410,10 +446,93 @@ def publish_frame(data, t, Y, U, SY, SU, cyc, rec_k, rec, ctl, fctl, lcnt, lq, l
         row[p + 3] = SY[s, 3]
         row[p + 4] = SU[s, 0]
         p += 5
+    for c in range(N_BUS):
+        row[p + c] = NY[c] if c < NY.shape[0] else 0.0
+    p += N_BUS
+    m = min(n, PREC.shape[0]) if Y.shape[0] > 0 else 0
+    row[F_PROBE] = pa if m > 0 else -1
+    row[F_PROBE_STEPS] = m
+    for s in range(m):  # the probe block: written only while a probe is on
+        for c in range(N_YCOLS):
+            row[p] = PREC[s, ctl[CT_COLS + c]]
+            p += 1
+
+
+@kernel
+def published_frame(
+    X,
+    KS,
+    U,
+    C,
+    FL,
+    Y,
+    SS,
+    SK,
+    SP,
+    SU,
+    SY,
+    man,
+    sman,
+    t,
+    ramp,
+    col_pos,
+    col_hinge,
+    drive,
+    n,
+    cyc,
+    h_step,
+    a_step,
+    ns_per_tick,
+    lanes,
+    A0,
+    NL,
+    BB,
+    UB,
+    CB,
+    net,
+    NP,
+    NS,
+    NY,
+    RF,
+    KV,
+    VT,
+    IA,
+    PA,
+    NREC,
+    PREC,
+    pa,
+    data,
+    hdr,
+    rec_k,
+    rec,
+    ctl,
+    fctl,
+    lcnt,
+    lq,
+    lage,
+    ovr,
+):
+    """``rt.frame.rig_frame`` with the console's per-frame work in the same compiled call: the
+    fault overrides (when ``ctl[CT_ACTIVE]``) into the inputs before the models' frame, the frame
+    block into the ring after it (:func:`publish_frame`).  The arguments are ``rig_frame``'s, then
+    the publisher's; nothing is allocated.  Returns the ticks of the EMA stepping."""
+    if ctl[CT_ACTIVE] != 0:
+        apply_overrides(U, ovr, ctl[CT_FCOLS : CT_FCOLS + ctl[CT_NF]], t)
+    ticks = F.rig_frame(X, KS, U, C, FL, Y, SS, SK, SP, SU, SY, man, sman, t, ramp, col_pos, col_hinge,
+                        drive, n, cyc, h_step, a_step, ns_per_tick, lanes, A0, NL, BB, UB, CB, net, NP,
+                        NS, NY, RF, KV, VT, IA, PA, NREC, PREC, pa)  # fmt: skip
+    publish_frame(data, hdr, t, n, Y, U, SY, SU, NY, PREC, pa, cyc, rec_k, rec, ctl, fctl, lcnt, lq, lage)
+    return ticks
 
 
 # ---- the shared segment ------------------------------------------------------------------------------
-def slot_length(n_ema: int, n_servo: int) -> int:
+def slot_length(n_ema: int, n_servo: int, steps: int = 0) -> int:
+    """float64 values of one slot: the frame fields, the EMAs, the servos, the bus, then the probe
+    block of ``steps`` steps (written only while a probe is on)."""
+    return bus_offset(n_ema, n_servo) + N_BUS + steps * len(PROBE_SIGNALS)
+
+
+def bus_offset(n_ema: int, n_servo: int) -> int:
     return N_FRAME + n_ema * len(EMA_SIGNALS) + n_servo * len(SERVO_SIGNALS)
 
 
@@ -465,8 +584,8 @@ class Segment:
         )
 
     @classmethod
-    def create(cls, n_ema: int, n_servo: int, meta: dict, slots: int = DEFAULT_SLOTS, name=None):
-        slot_len = slot_length(n_ema, n_servo)
+    def create(cls, n_ema: int, n_servo: int, meta: dict, slots: int = DEFAULT_SLOTS, name=None, steps=0):
+        slot_len = slot_length(n_ema, n_servo, steps)
         size = cls.nbytes(slots, slot_len, MAILBOX_SLOTS)
         name = name or f"ironbird-{os.getpid()}-{secrets.token_hex(3)}"
         shm = shared_memory.SharedMemory(name=name, create=True, size=size)
@@ -533,13 +652,16 @@ class Segment:
 class TelemetryPublisher:
     """The console's hooks in the loop around a :class:`~ironbird.rt.runtime.RigRuntime`.
 
-    ``wrap(runtime_like)`` returns the object the executive steps (``frame`` polls the mailbox,
-    applies the fault overrides, runs the wrapped frame, publishes); ``attach(report, num, den)``
-    (the executive's ``start_hook``) gives it the executive's frame records; ``close()`` marks
-    the segment ended and removes it.  ``link``: ``(counters, seq_state, picks, age_acc)`` of a
-    link server (its int64 arrays, updated in place by the server; ``picks``: 8 indices into the
-    counters, in the ``link_*`` order of ``FRAME_FIELDS``, then the safe flag's index into
-    ``seq_state``) or None.
+    ``wrap(runtime_like)`` returns the object the executive steps: its ``frame`` polls the
+    mailbox, marks the slot being written (seqlock), runs the wrapped frame and marks the slot
+    done.  The work on the telemetry itself happens inside the runtime's compiled frame call: the
+    publisher installs :func:`published_frame` and its arguments as ``runtime.telemetry``, so the
+    fault overrides, the models' frame and the copy of the frame block into the ring are one
+    compiled call.  ``attach(report, num, den)`` (the executive's ``start_hook``) gives it the
+    executive's frame records; ``close()`` marks the segment ended, removes it and the hook.
+    ``link``: ``(counters, seq_state, picks, age_acc)`` of a link server (its int64 arrays,
+    updated in place by the server; ``picks``: 8 indices into the counters, in the ``link_*``
+    order of ``FRAME_FIELDS``, then the safe flag's index into ``seq_state``) or None.
     """
 
     def __init__(self, runtime, link=None, slots: int = DEFAULT_SLOTS, name=None, extra_meta=None):
@@ -548,6 +670,7 @@ class TelemetryPublisher:
         self.n_ema, self.n_servo = len(b), len(s)
         self.supported = level_support(b.levels)
         self.period_s = runtime.steps_per_frame / runtime.step_rate_hz
+        self.steps = int(runtime.steps_per_frame)
         meta = {
             "rig": runtime.name,
             "source": str(runtime.source),
@@ -561,6 +684,10 @@ class TelemetryPublisher:
             "ema_units": list(EMA_UNITS),
             "servo_signals": list(SERVO_SIGNALS),
             "servo_units": list(SERVO_UNITS),
+            "bus_signals": [list(f) for f in BUS_SIGNALS],
+            "dc_network": bool(getattr(runtime, "net", 0)),
+            "probe_signals": list(PROBE_SIGNALS),
+            "probe_units": [_OUT_UNITS[n] for n in PROBE_SIGNALS],
             "faults": fault_table(),
             "fault_inputs": list(FAULT_INPUTS),
             "supported": self.supported,
@@ -569,21 +696,19 @@ class TelemetryPublisher:
             "hist": {"bins": T.N_HIST_BINS},
             **(extra_meta or {}),
         }
-        self.seg = Segment.create(self.n_ema, self.n_servo, meta, slots=slots, name=name)
+        self.seg = Segment.create(self.n_ema, self.n_servo, meta, slots=slots, name=name, steps=self.steps)
         seg = self.seg
         self.name = seg.name
         # the runtime's step-TET histogram lives in the segment from now on
         runtime.step_hist = Histogram(seg.hist_bins, seg.hist_acc)
         runtime.step_hist.reset()
         self._hdr = seg.header
-        self._seq = seg.seq
         self._data = seg.data
         self._slots = seg.slots
         ycols = [L.OUTPUT_NAMES.index(n) for n in EMA_OUTPUTS]
         ucols = [L.INPUT_NAMES.index(n) for n in EMA_INPUTS]
         self._fcols = np.array([L.INPUT_NAMES.index(n) for n in FAULT_INPUTS], np.int64)
         self._ovr = np.zeros((self.n_ema, len(FAULT_INPUTS), N_OVR))
-        self._active = False
         if link is None:
             self._lcnt = self._lq = np.zeros(0, np.int64)
             self._lage = np.zeros(T.N_ACC)
@@ -591,12 +716,15 @@ class TelemetryPublisher:
         else:
             self._lcnt, self._lq, picks, self._lage = link
             picks = [int(p) for p in picks]
-        self._ctl = np.array([0] * CT_COLS + ycols + ucols + picks, np.int64)
+        self._ctl = np.array([0] * CT_COLS + ycols + ucols + picks + list(self._fcols), np.int64)
+        assert self._ctl.shape[0] == CT_FCOLS + len(FAULT_INPUTS)
         self._ctl[CT_LAST_K] = -1
-        self._ctl[CT_STEPS] = self._steps = runtime.steps_per_frame
+        self._ctl[CT_NF] = len(FAULT_INPUTS)
         self._ctl[CT_NUM] = self._ctl[CT_DEN] = 1
         self._ctl[CT_LINK] = 0 if link is None else 1
         self._fctl = np.array([1.0 / self.period_s, runtime.ns_per_tick])
+        self._prec = np.zeros((self.steps, L.N_OUTPUTS))  # the probe's per-step outputs
+        self.probe = -1
         self._written = 0
         self._tail = 0
         self._inv_period = 1.0 / self.period_s
@@ -606,24 +734,39 @@ class TelemetryPublisher:
         self._hmv = seg.shm.buf[: N_HEADER * 8].cast("q")
         self._smv = seg.shm.buf[N_HEADER * 8 : N_HEADER * 8 + self._slots * 8].cast("q")
         self._inner = None
+        self._inner_frame = None
         self.refused = {}
         self._warm()
+        self._install()
         self._hdr[H_STATE] = STATE_RUNNING
 
+    def _extra(self):
+        return (self._data, self._hdr, self._rec_k, self._rec, self._ctl, self._fctl, self._lcnt, self._lq,
+                self._lage, self._ovr)  # fmt: skip
+
+    def _install(self) -> None:
+        """The runtime's frame call becomes :func:`published_frame` with the publisher's arrays."""
+        self.runtime.telemetry = (published_frame, self._extra())
+        self.runtime._args = None
+
     def _warm(self) -> None:
+        """Compile and touch :func:`published_frame` with zero rows (no model, no slot of the ring
+        is changed: the block goes into a scratch slot)."""
         rt = self.runtime
+        head, mid, tail = rt._frame_args(0, 0)
         ctl = self._ctl.copy()
-        ctl[CT_STEPS] = 0
+        hdr = np.zeros(N_HEADER, np.int64)
         data = np.zeros((1, self._data.shape[1]))
-        publish_frame(data, 0.0, rt.batch.Y, rt.batch.U, rt.servos.Y, rt.servos.U, rt.cyc, self._rec_k,
-                      self._rec, ctl, self._fctl, self._lcnt, self._lq, self._lage)  # fmt: skip
-        apply_overrides(rt.batch.U[:0], self._ovr[:0], self._fcols, 0.0)
+        published_frame(*head, 0.0, rt.ramp_s, rt.col_pos, rt.col_hinge, False, 0, *mid, 0, *tail[:-2],
+                        self._prec[:0], -1, data, hdr, self._rec_k, self._rec, ctl, self._fctl,
+                        self._lcnt, self._lq, self._lage, self._ovr[:0])  # fmt: skip
 
     # -- wiring -----------------------------------------------------------------------------------------
     def wrap(self, inner):
         """The object the executive steps: ``inner`` (the runtime, or a wrapper of it such as the
         link's) with the publisher's frame."""
         self._inner = inner
+        self._inner_frame = inner.frame
         return _Published(inner, self)
 
     def attach(self, report, period_num: int, period_den: int) -> None:
@@ -631,6 +774,7 @@ class TelemetryPublisher:
         if getattr(report, "record_k", None) is not None:
             self._rec_k = report.record_k
             self._rec = report.record
+            self._install()
         self._ctl[CT_NUM], self._ctl[CT_DEN] = int(period_num), int(period_den)
         self._hdr[H_PERIOD_NUM] = int(period_num)
         self._hdr[H_PERIOD_DEN] = int(period_den)
@@ -639,9 +783,13 @@ class TelemetryPublisher:
         if getattr(self, "seg", None) is None:
             return
         self._hdr[H_STATE] = STATE_ENDED
+        self.runtime.telemetry = None
+        self.runtime.probe_row = -1
+        self.runtime.probe_rec = self.runtime.probe_rec[:0]
+        self.runtime._args = None
         self._hmv.release()
         self._smv.release()
-        self._hdr = self._seq = self._data = self._hmv = self._smv = None
+        self._hdr = self._data = self._hmv = self._smv = None
         self.runtime.step_hist = Histogram(
             self.runtime.step_hist.bins.copy(), self.runtime.step_hist.acc.copy()
         )
@@ -650,25 +798,16 @@ class TelemetryPublisher:
 
     # -- per frame --------------------------------------------------------------------------------------
     def frame(self, t_s: float, n: int | None = None) -> int:
+        """Poll the mailbox; the slot's sequence word odd; the wrapped frame (whose compiled call
+        applies the overrides, runs the models and fills the slot); the word even, ``written``."""
         hmv = self._hmv
         if hmv[H_MB_HEAD] != self._tail:
             self._commands(t_s)
-        rt = self.runtime
-        b = rt.batch
-        if self._active:
-            apply_overrides(b.U, self._ovr, self._fcols, t_s)
         w = self._written
-        ctl = self._ctl
-        ctl[CT_W] = w
-        steps = rt.steps_per_frame if n is None else n
-        if steps != self._steps:
-            self._steps = ctl[CT_STEPS] = steps
         smv = self._smv
         i = w % self._slots
         smv[i] = 2 * w + 1  # seqlock: odd while the slot is written
-        ticks = self._inner.frame(t_s, n)  # the models' frame (and the link's send), unchanged
-        publish_frame(self._data, t_s, b.Y, b.U, rt.servos.Y, rt.servos.U, rt.cyc, self._rec_k, self._rec,
-                      ctl, self._fctl, self._lcnt, self._lq, self._lage)  # fmt: skip
+        ticks = self._inner_frame(t_s, n)  # the models' frame with the copy (and the link's send)
         smv[i] = 2 * w + 2
         w += 1
         hmv[H_WRITTEN] = w
@@ -705,10 +844,21 @@ class TelemetryPublisher:
             self._hdr[H_REFUSED] = self._ctl[CT_REFUSED]
             done += 1
 
+    def set_probe(self, actuator: int) -> None:
+        """Every step of EMA ``actuator`` into the probe block from the next frame on (-1: off)."""
+        rt = self.runtime
+        self.probe = int(actuator)
+        rt.probe_row = self.probe
+        rt.probe_rec = self._prec if self.probe >= 0 else self._prec[:0]
+        rt._args = None  # the frame's arguments are built again (once)
+
     def _apply(self, rec, t_s: float) -> None:
         U = self.runtime.batch.U
         onset = float(rec[MB_ONSET])
         t_on = t_s if math.isnan(onset) else max(onset, 0.0)
+        if rec[MB_KIND] == KIND_PROBE:
+            self.set_probe(int(rec[MB_ACT]))
+            return
         if rec[MB_KIND] == KIND_CLEAR:
             for a in range(self.n_ema):
                 for j, col in enumerate(self._fcols):
@@ -718,7 +868,7 @@ class TelemetryPublisher:
             j = FAULT_INPUTS.index(FAULTS[f].input)
             target = severity_to_input(f, float(rec[MB_VALUE]))
             self._ovr[a, j] = (1.0, U[a, self._fcols[j]], target, t_on, float(rec[MB_RAMP]))
-        self._active = self.n_ema > 0
+        self._ctl[CT_ACTIVE] = 1 if self.n_ema > 0 else 0
 
     # -- after the run ----------------------------------------------------------------------------------
     def stats(self) -> dict:
@@ -745,6 +895,11 @@ class _Published:
 
 
 # ---- a reader (the console process) ---------------------------------------------------------------
+def reader_margin(slots: int) -> int:
+    """Slots behind the writer that a reader leaves alone (it may write them during the copy)."""
+    return max(2, min(64, slots // 32))
+
+
 class RingReader:
     """Reads the frames published since the last call, every one once, in order."""
 
@@ -764,7 +919,9 @@ class RingReader:
         were read are counted in ``lost`` (and skipped)."""
         seg = self.seg
         w = self.written()
-        start = max(self.next, w - seg.slots + 64)  # keep clear of the slot being written
+        # keep clear of the slots the writer may reach while this copy runs (the seqlock words
+        # catch any it does reach)
+        start = max(self.next, w - seg.slots + reader_margin(seg.slots))
         if start > self.next:
             self.lost += start - self.next
         if limit is not None:

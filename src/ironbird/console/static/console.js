@@ -139,23 +139,36 @@ function updateHists(h) {
 function signalChoices() {
   const sel = $("p-signal"); sel.innerHTML = "";
   META.ema_signals.forEach((s, i) => sel.add(new Option(`${s} [${META.ema_units[i]}]`, s)));
+  const bus = META.bus_signals || [];
+  if (META.dc_network) bus.forEach(([b, u]) => sel.add(new Option(`DC bus: ${b} [${u}]`, "bus:" + b)));
   const un = $("p-unit");
   META.actuators.forEach((a) => un.add(new Option(a.name, a.name)));
+  const ra = $("rec-actuator");
+  META.actuators.forEach((a) => ra.add(new Option(a.name, a.name)));
   const rs = $("rec-signals");
+  const frameHz = Math.round(1 / META.period_s), stepHz = Math.round(META.step_rate_hz);
+  $("rec-rate").options[0].text = `frame rate (${frameHz} Hz), every actuator`;
+  $("rec-rate").options[1].text = `step rate (${stepHz / 1000} kHz), one actuator`;
   rs.innerHTML = META.ema_signals.map((s) => `<label><input type="checkbox" value="${s}"${["rod_position_m", "position_cmd_m", "surface_angle_rad", "rod_force_n", "i_q_a"].includes(s) ? " checked" : ""}> ${s}</label>`).join("")
-    + `<br><span class="hint">for every actuator, every frame (500 Hz), to Parquet with units</span>`;
+    + (META.dc_network ? "<br>" + bus.map(([b]) => `<label><input type="checkbox" class="bus" value="${b}"> ${b}</label>`).join("") : "")
+    + `<br><span class="hint">to Parquet with units; at the step rate only the actuator's outputs (not its inputs, not the bus)</span>`;
+  const rateHint = () => { ra.disabled = $("rec-rate").value !== "step"; };
+  $("rec-rate").onchange = rateHint; rateHint();
 }
 function subscribe() {
   if (WS && WS.readyState === 1) WS.send(JSON.stringify({subscribe: plots.flatMap((p) => p.keys)}));
 }
 function addPlot(sig, unit) {
-  const names = unit === "__all__" ? META.actuators.map((a) => a.name) : [unit];
-  const keys = names.map((n) => `${n}.${sig}`);
+  const isBus = sig.startsWith("bus:");
+  const names = isBus ? ["DC bus"] : unit === "__all__" ? META.actuators.map((a) => a.name) : [unit];
+  const keys = isBus ? [sig.slice(4)] : names.map((n) => `${n}.${sig}`);
+  const unitOf = isBus ? (META.bus_signals.find((b) => b[0] === sig.slice(4)) || [, ""])[1]
+    : META.ema_units[META.ema_signals.indexOf(sig)];
   const el = document.createElement("div"); el.className = "plot";
   const close = document.createElement("button"); close.textContent = "×"; close.className = "close"; el.appendChild(close);
   $("plots").appendChild(el);
   const palette = ["#1565c0", "#c62828", "#2e7d32", "#6a1b9a", "#ef6c00", "#00838f", "#5d4037", "#ad1457", "#283593", "#9e9d24", "#00695c", "#4527a0", "#d84315", "#37474f"];
-  const u = new uPlot({title: sig + " [" + META.ema_units[META.ema_signals.indexOf(sig)] + "]", width: 560, height: 230,
+  const u = new uPlot({title: (isBus ? sig.slice(4) : sig) + " [" + unitOf + "]", width: 560, height: 230,
     scales: {x: {time: false}}, legend: {live: false},
     series: [{label: "rig time s"}, ...names.map((n, i) => ({label: n, stroke: palette[i % palette.length], width: 1}))],
     cursor: {drag: {x: true, y: false}}}, [[], ...names.map(() => [])], el);
@@ -199,16 +212,20 @@ function faultControls() {
   };
   $("f-clear").onclick = async () => { showMsg("fault-msg", await api("api/command", {kind: "clear"})); loadEvents(); };
   $("rec-start").onclick = async () => {
-    const sigs = [...document.querySelectorAll("#rec-signals input:checked")].map((c) => c.value);
-    const keys = META.actuators.flatMap((x) => sigs.map((s) => `${x.name}.${s}`));
-    const r = await api("api/record/start", {signals: keys});
-    showMsg("rec-msg", r.ok ? {ok: true, message: `recording ${r.signals.length} signals to ${r.path}`} : r);
+    const sigs = [...document.querySelectorAll("#rec-signals input:not(.bus):checked")].map((c) => c.value);
+    const bus = [...document.querySelectorAll("#rec-signals input.bus:checked")].map((c) => c.value);
+    const rate = $("rec-rate").value;
+    const keys = rate === "step"
+      ? sigs.filter((s) => META.probe_signals.includes(s)).map((s) => `${$("rec-actuator").value}.${s}`)
+      : META.actuators.flatMap((x) => sigs.map((s) => `${x.name}.${s}`)).concat(bus);
+    const r = await api("api/record/start", {signals: keys, rate});
+    showMsg("rec-msg", r.ok ? {ok: true, message: `recording ${r.signals.length} signals at ${r.rate_hz} Hz to ${r.path}`} : r);
     if (r.ok) { $("rec-start").disabled = true; $("rec-stop").disabled = false; }
     loadEvents();
   };
   $("rec-stop").onclick = async () => {
     const r = await api("api/record/stop", {});
-    showMsg("rec-msg", r.ok ? {ok: true, message: `wrote ${r.path}: ${r.frames} frames, ${r.signals.length} signals, sequence gaps ${r.sequence_gaps}`} : r);
+    showMsg("rec-msg", r.ok ? {ok: true, message: `wrote ${r.path}: ${r.rows} rows (${r.frames} frames) at ${r.rate_hz} Hz, ${r.signals.length} signals, sequence gaps ${r.sequence_gaps}`} : r);
     $("rec-start").disabled = false; $("rec-stop").disabled = true;
     loadEvents();
   };

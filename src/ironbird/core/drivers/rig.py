@@ -66,6 +66,23 @@ def _record(NREC, k, NY):
 
 
 @kernel
+def _probe(PREC, k, y):
+    """Console probe (``rt.telemetry``, 12 kHz recording of one actuator): the outputs ``y`` of
+    step k into row k of PREC (when it has that row; a 0-row PREC: no probe)."""
+    if k < PREC.shape[0]:
+        for i in range(y.shape[0]):
+            PREC[k, i] = y[i]
+
+
+@kernel
+def _probe_lane(PREC, k, B, l):
+    """The same from lane l of a block (its outputs ``R_Y + i`` at ``(R_Y + i) * W + l``)."""
+    if k < PREC.shape[0]:
+        for i in range(PREC.shape[1]):
+            PREC[k, i] = B[(S.R_Y + i) * W + l]
+
+
+@kernel
 def set_supply_rows(C, VT, KV):
     """Every row's supply coefficients for its terminal voltage ``VT[a]`` [V]."""
     for a in range(C.shape[0]):
@@ -73,9 +90,10 @@ def set_supply_rows(C, VT, KV):
 
 
 @kernel
-def rows_frame(X, KS, U, C, FL, Y, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, P, NREC):
+def rows_frame(X, KS, U, C, FL, Y, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, P, NREC, PREC, pa):
     """n steps of every actuator (one by one), with the DC network when ``net != 0`` (its outputs
-    after step k into ``NREC[k]`` when ``NREC`` has n rows).  Returns the ticks of the call."""
+    after step k into ``NREC[k]`` when ``NREC`` has n rows; actuator ``pa``'s outputs after step k
+    into ``PREC[k]``, the console's probe, when PREC has n rows).  Returns the ticks of the call."""
     t_start = read_cycles()
     na = X.shape[0]
     if net == 0:
@@ -95,6 +113,8 @@ def rows_frame(X, KS, U, C, FL, Y, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, P, N
                 t1 = read_cycles()
                 cyc[a, k] = t1 - t0
                 guard(x, ks, y, c, th0, b0, xs0)
+                if a == pa:  # console probe (rt.telemetry), outside the timed bracket
+                    _probe(PREC, k, y)
         return read_cycles() - t_start
     for k in range(n):
         for a in range(na):
@@ -110,6 +130,8 @@ def rows_frame(X, KS, U, C, FL, Y, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, P, N
             t1 = read_cycles()
             cyc[a, k] = t1 - t0
             guard(x, ks, y, c, th0, b0, xs0)
+            if a == pa:  # console probe (rt.telemetry)
+                _probe(PREC, k, y)
             P[a] = y[L.Y_PDC]
         network_step(NP, NS, NY, RF, P, VT, IA, na)
         _record(NREC, k, NY)
@@ -155,9 +177,13 @@ def lanes_unpack(BB, A0, NL, X, KS, Y):
 
 
 @kernel
-def lanes_frame(X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, P, NREC):
+def lanes_frame(
+    X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY, RF, KV, VT, IA, P, NREC, PREC, pa
+):
     """n steps of every actuator through the lane kernel (``core.soa.soa_step`` per block), with the
-    DC network when ``net != 0``; rows in, rows out (see the module text).  Returns the ticks."""
+    DC network when ``net != 0``; rows in, rows out (see the module text); actuator ``pa``'s
+    outputs after step k into ``PREC[k]`` (the console's probe) when PREC has n rows.  Returns the
+    ticks."""
     t_start = read_cycles()
     nb = A0.shape[0]
     na = X.shape[0]
@@ -171,11 +197,14 @@ def lanes_frame(X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY,
         for b in range(nb):
             a0 = A0[b]
             m = NL[b]
+            pl = pa - a0 if a0 <= pa < a0 + m else -1  # console probe: its lane in this block
             for k in range(n):
                 t0 = read_cycles()
                 S.soa_step(BB[b], UB[b], CB[b], C[a0 : a0 + m], m, FL[a0])
                 t1 = read_cycles()
                 cyc[b, k] = (t1 - t0) // m
+                if pl >= 0:
+                    _probe_lane(PREC, k, BB[b], pl)
         lanes_unpack(BB, A0, NL, X, KS, Y)
         return read_cycles() - t_start
     for k in range(n):  # coupled by the network: step after step
@@ -186,6 +215,8 @@ def lanes_frame(X, KS, U, C, FL, Y, A0, NL, BB, UB, CB, n, cyc, net, NP, NS, NY,
             S.soa_step(BB[b], UB[b], CB[b], C[a0 : a0 + m], m, FL[a0])
             t1 = read_cycles()
             cyc[b, k] = (t1 - t0) // m
+            if a0 <= pa < a0 + m:  # console probe
+                _probe_lane(PREC, k, BB[b], pa - a0)
         if net != 0:
             for b in range(nb):
                 B = BB[b]
