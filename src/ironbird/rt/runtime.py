@@ -86,6 +86,7 @@ class RigRuntime:
         # the operator console (rt.telemetry): its compiled frame and arguments, the probed EMA
         # and its per-step outputs (0 rows: no probe); set by a TelemetryPublisher
         self.telemetry = None
+        self._pargs = None
         self.probe_row = -1
         self.probe_rec = np.zeros((0, L.N_OUTPUTS))
         cal = calibrate()
@@ -247,22 +248,17 @@ class RigRuntime:
         a = self._args
         if a is None or a[1][1] is not self.step_hist.bins:  # (the console moves the histogram)
             a = self._args = self._frame_args()
+            self._pargs = None
         tel = self.telemetry
-        if tel is None:
-            return F.rig_frame(
-                *a[0],
-                t_s,
-                self.ramp_s,
-                self.col_pos,
-                self.col_hinge,
-                self.drive,
-                self.steps_per_frame if n is None else n,
-                *a[1],
-                self.net,
-                *a[2],
-            )
-        # the console attached: the same frame and the telemetry copy in one compiled call
-        return tel[0](
+        if tel is not None:
+            # the console attached: the same frame and the telemetry copy in one compiled call
+            # (rt.telemetry.published_frame), its arguments after t and n one prebuilt tuple
+            pa = self._pargs
+            if pa is None or pa[0] is not tel or pa[1] != self.drive:
+                args = (*a[0], self.ramp_s, self.col_pos, self.col_hinge, self.drive, *a[1], self.net, *a[2])
+                pa = self._pargs = (tel, self.drive, (*args, *tel[1]))
+            return tel[0](t_s, self.steps_per_frame if n is None else n, *pa[2])
+        return F.rig_frame(
             *a[0],
             t_s,
             self.ramp_s,
@@ -273,7 +269,6 @@ class RigRuntime:
             *a[1],
             self.net,
             *a[2],
-            *tel[1],
         )
 
     def _frame_args(self, rows: int | None = None, srows: int | None = None):

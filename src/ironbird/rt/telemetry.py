@@ -36,6 +36,9 @@ import secrets
 from multiprocessing import shared_memory
 
 import numpy as np
+from numba import literal_unroll, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from ironbird.core import catalog
 from ironbird.core import layout as L
@@ -46,7 +49,7 @@ from ironbird.rt import frame as F
 from ironbird.rt.stats import Histogram
 
 MAGIC = 0x1B1D_C0DE
-VERSION = 1
+VERSION = 2
 DEFAULT_SLOTS = 256  # 0.51 s of 500 Hz frames, 0.96 MB on the half wing: the ring stays in L2
 MAILBOX_SLOTS = 64
 MAX_COMMANDS_PER_FRAME = 4
@@ -72,7 +75,8 @@ META_BYTES = 1 << 16
     H_PERIOD_NUM,
     H_PERIOD_DEN,
 ) = range(17)
-N_HEADER = 32
+CTL_OFF = 64  # the publisher's control words (CT_*) live in the header from here
+N_HEADER = 128
 STATE_READY, STATE_RUNNING, STATE_ENDED = 0, 1, 2
 
 # ---- frame block (float64 per slot): frame fields, link fields, then the units -------------------
@@ -361,25 +365,70 @@ def apply_overrides(U, ovr, cols, t):
     CT_DEN,
     CT_LINK,
 ) = range(10)
-CT_COLS = 10  # then the EMA output columns, the EMA input columns, the link's 9 picks, the fault cols
+CT_COLS = 10  # then the link's 9 picks, then the fault input columns
 N_YCOLS, N_UCOLS = len(EMA_OUTPUTS), len(EMA_INPUTS)
-CT_FCOLS = CT_COLS + N_YCOLS + N_UCOLS + N_LINK_COUNTERS + 1  # the fault input columns (overrides)
-FC_INV_PERIOD, FC_NS_TICK = 0, 1
+CT_FCOLS = CT_COLS + N_LINK_COUNTERS + 1  # the fault input columns (overrides)
+#: the columns of Y and U the block carries (compile-time constants of the copy: no loads of
+#: control words inside its loops)
+YCOLS = tuple(L.OUTPUT_NAMES.index(n) for n in EMA_OUTPUTS)
+UCOLS = tuple(L.INPUT_NAMES.index(n) for n in EMA_INPUTS)
+assert CT_FCOLS + len(FAULT_INPUTS) <= N_HEADER - CTL_OFF
+# the publisher's float controls (one private float64 array): 1 / period, then the override table
+FO_INV_PERIOD = 0
+FO_OVR = 8
+
+
+@intrinsic
+def store_release(typingctx, arr, idx, val):
+    """``arr[idx] = val`` as an atomic store with release ordering: every load and store before it
+    in program order is visible to another core before this one (the seqlock writer's rule; on
+    x86-64 a plain ``mov`` that the compiler may not move earlier)."""
+    sig = types.void(arr, idx, val)
+
+    def codegen(context, builder, signature, args):
+        aryty, idxty, valty = signature.args
+        ary = context.make_array(aryty)(context, builder, args[0])
+        i = context.cast(builder, args[1], idxty, types.intp)
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [i], wraparound=False)
+        v = context.cast(builder, args[2], valty, aryty.dtype)
+        builder.store_atomic(v, ptr, "release", aryty.dtype.bitwidth // 8)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def fence_release(typingctx):
+    """A release fence: no store after it becomes visible before the stores ahead of it (the
+    seqlock's odd word before the slot's values)."""
+    sig = types.void()
+
+    def codegen(context, builder, signature, args):
+        builder.fence("release")
+        return context.get_dummy_value()
+
+    return sig, codegen
 
 
 @kernel
-def publish_frame(data, hdr, t, n, Y, U, SY, SU, NY, PREC, pa, cyc, rec_k, rec, ctl, fctl, lcnt, lq, lage):
-    """Frame block ``hdr[H_WRITTEN]`` into its slot of ``data`` (``FRAME_FIELDS``, then per EMA
+def publish_frame(data, hi, t, n, Y, U, SY, SU, NY, PREC, pa, cyc, ns_tick, rec_k, rec, fo, lcnt, lq, lage):
+    """Frame block ``w = hi[H_WRITTEN]`` into its slot of ``data`` (``FRAME_FIELDS``, then per EMA
     ``EMA_SIGNALS``, per servo ``SERVO_SIGNALS``, the ``BUS_SIGNALS``, then the probe block), at the
     end of the frame of n steps that started at t.  The counters in ``ctl`` (overruns, skipped, k
     of the previous block) are updated here from the executive's frame records ``rec_k``/``rec``;
     the link's counters are ``lcnt``/``lq`` at the picks in ``ctl`` (when ``ctl[CT_LINK]``), its
     input-age accumulators ``lage``; the probe block is EMA ``pa``'s outputs after each step
-    (``PREC``, when it has rows).  Writes the slot only: its sequence word and the header's
-    ``written`` are the caller's (from Python, in program order)."""
-    w = hdr[H_WRITTEN]
-    row = data[w % data.shape[0]]
-    inv_period = fctl[FC_INV_PERIOD]
+    (``PREC``, when it has rows).  ``hi``: the segment's int64 words (the header, the control
+    words ``CT_*`` from ``CTL_OFF``, the slots' sequence words from ``N_HEADER``).  The seqlock:
+    the slot's word ``2w+1`` (then a release fence) before its values, ``2w+2`` after them and
+    then ``written = w+1``, both as release stores."""
+    ctl = hi[CTL_OFF:N_HEADER]
+    w = hi[H_WRITTEN]
+    slot = w % data.shape[0]
+    store_release(hi, N_HEADER + slot, 2 * w + 1)
+    fence_release()
+    row = data[slot]
+    inv_period = fo[FO_INV_PERIOD]
     k = int(math.floor(t * inv_period + 0.5))
     row[F_SEQ] = w
     row[F_K] = k
@@ -409,7 +458,6 @@ def publish_frame(data, hdr, t, n, Y, U, SY, SU, NY, PREC, pa, cyc, rec_k, rec, 
     mx = 0.0
     tot = 0.0
     cnt = 0
-    ns_tick = fctl[FC_NS_TICK]
     for a in range(cyc.shape[0] if Y.shape[0] > 0 else 0):
         for s in range(n):
             v = cyc[a, s] * ns_tick
@@ -419,7 +467,7 @@ def publish_frame(data, hdr, t, n, Y, U, SY, SU, NY, PREC, pa, cyc, rec_k, rec, 
                 mx = v
     row[F_STEP_MAX] = mx
     row[F_STEP_MEAN] = tot / cnt if cnt > 0 else 0.0
-    pk = CT_COLS + N_YCOLS + N_UCOLS
+    pk = CT_COLS
     if ctl[CT_LINK] != 0:
         row[F_LINK] = 1.0
         for c in range(N_LINK_COUNTERS):
@@ -433,11 +481,13 @@ def publish_frame(data, hdr, t, n, Y, U, SY, SU, NY, PREC, pa, cyc, rec_k, rec, 
             row[F_LINK0 + c] = 0.0
     p = N_FRAME
     for a in range(Y.shape[0]):
-        for c in range(N_YCOLS):
-            row[p] = Y[a, ctl[CT_COLS + c]]
+        ya = Y[a]
+        ua = U[a]
+        for c in literal_unroll(YCOLS):  # unrolled: constant columns
+            row[p] = ya[c]
             p += 1
-        for c in range(N_UCOLS):
-            row[p] = U[a, ctl[CT_COLS + N_YCOLS + c]]
+        for c in literal_unroll(UCOLS):
+            row[p] = ua[c]
             p += 1
     for s in range(SY.shape[0]):
         row[p] = SY[s, 0]
@@ -453,13 +503,18 @@ def publish_frame(data, hdr, t, n, Y, U, SY, SU, NY, PREC, pa, cyc, rec_k, rec, 
     row[F_PROBE] = pa if m > 0 else -1
     row[F_PROBE_STEPS] = m
     for s in range(m):  # the probe block: written only while a probe is on
-        for c in range(N_YCOLS):
-            row[p] = PREC[s, ctl[CT_COLS + c]]
+        ps = PREC[s]
+        for c in literal_unroll(YCOLS):
+            row[p] = ps[c]
             p += 1
+    store_release(hi, N_HEADER + slot, 2 * w + 2)
+    store_release(hi, H_WRITTEN, w + 1)
 
 
 @kernel
 def published_frame(
+    t,
+    n,
     X,
     KS,
     U,
@@ -473,12 +528,10 @@ def published_frame(
     SY,
     man,
     sman,
-    t,
     ramp,
     col_pos,
     col_hinge,
     drive,
-    n,
     cyc,
     h_step,
     a_step,
@@ -502,26 +555,33 @@ def published_frame(
     PREC,
     pa,
     data,
-    hdr,
+    hi,
+    fo,
     rec_k,
     rec,
-    ctl,
-    fctl,
     lcnt,
     lq,
     lage,
-    ovr,
 ):
     """``rt.frame.rig_frame`` with the console's per-frame work in the same compiled call: the
-    fault overrides (when ``ctl[CT_ACTIVE]``) into the inputs before the models' frame, the frame
-    block into the ring after it (:func:`publish_frame`).  The arguments are ``rig_frame``'s, then
-    the publisher's; nothing is allocated.  Returns the ticks of the EMA stepping."""
+    fault overrides (when the control word ``CT_ACTIVE`` is set) into the inputs before the
+    models' frame, the frame block into the ring after it (:func:`publish_frame`).  The arguments
+    are ``rig_frame``'s (t and n first: the rest is one prebuilt tuple on the Python side), then
+    the publisher's few arrays (the ring, the segment's int64 words, the
+    float controls with the override table, the executive's frame records, the link's counters):
+    each argument costs its dispatch.  Nothing is allocated.  Returns the ticks of the EMA
+    stepping."""
+    ctl = hi[CTL_OFF:N_HEADER]
     if ctl[CT_ACTIVE] != 0:
-        apply_overrides(U, ovr, ctl[CT_FCOLS : CT_FCOLS + ctl[CT_NF]], t)
+        nf = ctl[CT_NF]
+        ovr = fo[FO_OVR : FO_OVR + U.shape[0] * nf * N_OVR].reshape((U.shape[0], nf, N_OVR))
+        apply_overrides(U, ovr, ctl[CT_FCOLS : CT_FCOLS + nf], t)
     ticks = F.rig_frame(X, KS, U, C, FL, Y, SS, SK, SP, SU, SY, man, sman, t, ramp, col_pos, col_hinge,
                         drive, n, cyc, h_step, a_step, ns_per_tick, lanes, A0, NL, BB, UB, CB, net, NP,
                         NS, NY, RF, KV, VT, IA, PA, NREC, PREC, pa)  # fmt: skip
-    publish_frame(data, hdr, t, n, Y, U, SY, SU, NY, PREC, pa, cyc, rec_k, rec, ctl, fctl, lcnt, lq, lage)
+    publish_frame(
+        data, hi, t, n, Y, U, SY, SU, NY, PREC, pa, cyc, ns_per_tick, rec_k, rec, fo, lcnt, lq, lage
+    )
     return ticks
 
 
@@ -544,6 +604,7 @@ class Segment:
         self.owner = owner
         buf = shm.buf
         self.header = np.ndarray((N_HEADER,), np.int64, buf, 0)
+        self.ints = self.header  # (the header and the sequence words, once the views are made)
         if owner:
             return
         if self.header[H_MAGIC] != MAGIC or self.header[H_VERSION] != VERSION:
@@ -555,7 +616,8 @@ class Segment:
         slots, slot_len, mbn = int(h[H_SLOTS]), int(h[H_SLOT_LEN]), int(h[H_MB_SLOTS])
         buf = self.shm.buf
         off = N_HEADER * 8
-        self.seq = np.ndarray((slots,), np.int64, buf, off)
+        self.ints = np.ndarray((N_HEADER + slots,), np.int64, buf, 0)  # header, then the words
+        self.seq = self.ints[N_HEADER:]
         off += slots * 8
         self.data = np.ndarray((slots, slot_len), np.float64, buf, off)
         off += slots * slot_len * 8
@@ -634,7 +696,7 @@ class Segment:
         return json.loads(bytes(self.shm.buf[self.meta_off : self.meta_off + n]).decode())
 
     def close(self) -> None:
-        for a in ("seq", "data", "mailbox", "results", "hist_bins", "hist_acc", "header"):
+        for a in ("seq", "data", "mailbox", "results", "hist_bins", "hist_acc", "ints", "header"):
             if hasattr(self, a):
                 delattr(self, a)
         try:
@@ -705,10 +767,11 @@ class TelemetryPublisher:
         self._hdr = seg.header
         self._data = seg.data
         self._slots = seg.slots
-        ycols = [L.OUTPUT_NAMES.index(n) for n in EMA_OUTPUTS]
-        ucols = [L.INPUT_NAMES.index(n) for n in EMA_INPUTS]
         self._fcols = np.array([L.INPUT_NAMES.index(n) for n in FAULT_INPUTS], np.int64)
-        self._ovr = np.zeros((self.n_ema, len(FAULT_INPUTS), N_OVR))
+        nf = len(FAULT_INPUTS)
+        self._fo = np.zeros(FO_OVR + self.n_ema * nf * N_OVR)
+        self._fo[FO_INV_PERIOD] = 1.0 / self.period_s
+        self._ovr = self._fo[FO_OVR:].reshape(self.n_ema, nf, N_OVR)  # a view: the table in _fo
         if link is None:
             self._lcnt = self._lq = np.zeros(0, np.int64)
             self._lage = np.zeros(T.N_ACC)
@@ -716,23 +779,23 @@ class TelemetryPublisher:
         else:
             self._lcnt, self._lq, picks, self._lage = link
             picks = [int(p) for p in picks]
-        self._ctl = np.array([0] * CT_COLS + ycols + ucols + picks + list(self._fcols), np.int64)
-        assert self._ctl.shape[0] == CT_FCOLS + len(FAULT_INPUTS)
+        words = [0] * CT_COLS + picks + list(self._fcols)
+        assert len(words) == CT_FCOLS + nf
+        self._ints = seg.ints
+        self._ctl = seg.header[CTL_OFF:]  # the control words live in the shared header
+        self._ctl[: len(words)] = words
         self._ctl[CT_LAST_K] = -1
         self._ctl[CT_NF] = len(FAULT_INPUTS)
         self._ctl[CT_NUM] = self._ctl[CT_DEN] = 1
         self._ctl[CT_LINK] = 0 if link is None else 1
-        self._fctl = np.array([1.0 / self.period_s, runtime.ns_per_tick])
         self._prec = np.zeros((self.steps, L.N_OUTPUTS))  # the probe's per-step outputs
         self.probe = -1
-        self._written = 0
         self._tail = 0
         self._inv_period = 1.0 / self.period_s
         self._rec_k = np.zeros(0, np.int64)
         self._rec = np.zeros((0, 5))
-        # int64 views of the header and the sequence words as memoryviews: the cheapest stores
+        # the header as a memoryview: the cheapest read of the mailbox's head from Python
         self._hmv = seg.shm.buf[: N_HEADER * 8].cast("q")
-        self._smv = seg.shm.buf[N_HEADER * 8 : N_HEADER * 8 + self._slots * 8].cast("q")
         self._inner = None
         self._inner_frame = None
         self.refused = {}
@@ -741,8 +804,7 @@ class TelemetryPublisher:
         self._hdr[H_STATE] = STATE_RUNNING
 
     def _extra(self):
-        return (self._data, self._hdr, self._rec_k, self._rec, self._ctl, self._fctl, self._lcnt, self._lq,
-                self._lage, self._ovr)  # fmt: skip
+        return (self._data, self._ints, self._fo, self._rec_k, self._rec, self._lcnt, self._lq, self._lage)
 
     def _install(self) -> None:
         """The runtime's frame call becomes :func:`published_frame` with the publisher's arrays."""
@@ -754,12 +816,12 @@ class TelemetryPublisher:
         is changed: the block goes into a scratch slot)."""
         rt = self.runtime
         head, mid, tail = rt._frame_args(0, 0)
-        ctl = self._ctl.copy()
-        hdr = np.zeros(N_HEADER, np.int64)
+        ints = self._ints[: N_HEADER + 1].copy()  # a scratch header and one sequence word
+        ints[H_WRITTEN] = 0
         data = np.zeros((1, self._data.shape[1]))
-        published_frame(*head, 0.0, rt.ramp_s, rt.col_pos, rt.col_hinge, False, 0, *mid, 0, *tail[:-2],
-                        self._prec[:0], -1, data, hdr, self._rec_k, self._rec, ctl, self._fctl,
-                        self._lcnt, self._lq, self._lage, self._ovr[:0])  # fmt: skip
+        published_frame(0.0, 0, *head, rt.ramp_s, rt.col_pos, rt.col_hinge, False, *mid, 0, *tail[:-2],
+                        self._prec[:0], -1, data, ints, self._fo, self._rec_k, self._rec, self._lcnt,
+                        self._lq, self._lage)  # fmt: skip
 
     # -- wiring -----------------------------------------------------------------------------------------
     def wrap(self, inner):
@@ -782,14 +844,14 @@ class TelemetryPublisher:
     def close(self) -> None:
         if getattr(self, "seg", None) is None:
             return
+        self._final = self.stats()  # the counters live in the segment: kept for after the run
         self._hdr[H_STATE] = STATE_ENDED
         self.runtime.telemetry = None
         self.runtime.probe_row = -1
         self.runtime.probe_rec = self.runtime.probe_rec[:0]
         self.runtime._args = None
         self._hmv.release()
-        self._smv.release()
-        self._hdr = self._data = self._hmv = self._smv = None
+        self._hdr = self._data = self._hmv = self._ints = self._ctl = None
         self.runtime.step_hist = Histogram(
             self.runtime.step_hist.bins.copy(), self.runtime.step_hist.acc.copy()
         )
@@ -798,21 +860,11 @@ class TelemetryPublisher:
 
     # -- per frame --------------------------------------------------------------------------------------
     def frame(self, t_s: float, n: int | None = None) -> int:
-        """Poll the mailbox; the slot's sequence word odd; the wrapped frame (whose compiled call
-        applies the overrides, runs the models and fills the slot); the word even, ``written``."""
-        hmv = self._hmv
-        if hmv[H_MB_HEAD] != self._tail:
+        """Poll the mailbox (one integer read; the commands when it moved), then the wrapped
+        frame, whose compiled call applies the overrides, runs the models and publishes."""
+        if self._hmv[H_MB_HEAD] != self._tail:
             self._commands(t_s)
-        w = self._written
-        smv = self._smv
-        i = w % self._slots
-        smv[i] = 2 * w + 1  # seqlock: odd while the slot is written
-        ticks = self._inner_frame(t_s, n)  # the models' frame with the copy (and the link's send)
-        smv[i] = 2 * w + 2
-        w += 1
-        hmv[H_WRITTEN] = w
-        self._written = w
-        return ticks
+        return self._inner_frame(t_s, n)
 
     def _commands(self, t_s: float) -> None:
         """Take at most MAX_COMMANDS_PER_FRAME commands from the mailbox (bounded work)."""
@@ -872,9 +924,11 @@ class TelemetryPublisher:
 
     # -- after the run ----------------------------------------------------------------------------------
     def stats(self) -> dict:
+        if self._hdr is None:
+            return dict(self._final)
         return {
             "name": self.name,
-            "published": self._written,
+            "published": int(self._hdr[H_WRITTEN]),
             "commands_accepted": int(self._ctl[CT_ACCEPTED]),
             "commands_refused": int(self._ctl[CT_REFUSED]),
             "refused_reasons": dict(self.refused),
