@@ -54,24 +54,48 @@ def phase_dissipation(w_frac, r, r_f, i_a, i_s, i_f):
 
 
 def build_tts_map(r, l, r_f, w_max, omega_e_max):
-    """Table of shape (N_FRACTION, N_SPEED, N_VALUES) over W in [0, w_max], w in [0, omega_e_max]."""
+    """Table of shape (N_FRACTION, N_SPEED, N_VALUES) over W in [0, w_max], w in [0, omega_e_max].
+
+    The scalar formulas are evaluated on the whole grid at once with ``faults.pygrid`` (the
+    scalars' own arithmetic on arrays): the same bits as :func:`build_tts_map_pointwise`, in about
+    a millisecond instead of twenty."""
+    from ironbird.faults import pygrid as G
+
+    shape = (N_FRACTION, N_SPEED)
+    wf, we = np.meshgrid(
+        np.linspace(0.0, w_max, N_FRACTION), np.linspace(0.0, omega_e_max, N_SPEED), indexing="ij"
+    )
+    try:
+        vals = _tts_values(G.Real(wf), G.Real(we), r, l, r_f)
+        return np.stack([G.values(v, shape) for v in vals], axis=-1)
+    except G.Unsupported:  # a case the array form leaves to the scalars (a zero divisor, ...)
+        return build_tts_map_pointwise(r, l, r_f, w_max, omega_e_max)
+
+
+def build_tts_map_pointwise(r, l, r_f, w_max, omega_e_max):
+    """:func:`build_tts_map`, one grid point after the other (the reference)."""
     table = np.zeros((N_FRACTION, N_SPEED, N_VALUES))
     for i, wf in enumerate(np.linspace(0.0, w_max, N_FRACTION)):
         for j, we in enumerate(np.linspace(0.0, omega_e_max, N_SPEED)):
-            # linearity: unit current (E = 0), unit EMF (I = 0), and both for the cross term
-            ia_i, is_i, if_i = solve_phase_a(wf, we, r, l, r_f, 1.0 + 0j, 0j)
-            ia_e, is_e, if_e = solve_phase_a(wf, we, r, l, r_f, 0j, 1.0 + 0j)
-            ia_b, is_b, if_b = solve_phase_a(wf, we, r, l, r_f, 1.0 + 0j, 1.0 + 0j)
-            ia_c, is_c, if_c = solve_phase_a(wf, we, r, l, r_f, 1.0 + 0j, -1j)
-            g_i = (ia_i - 1.0) / 3.0
-            g_e = ia_e / 3.0
-            p_ii = phase_dissipation(wf, r, r_f, ia_i, is_i, if_i) - 0.5 * r
-            p_ee = phase_dissipation(wf, r, r_f, ia_e, is_e, if_e)
-            # Re(P_IE * 1 * conj(1)) and Re(P_IE * 1 * conj(-j)) = -Im(P_IE)
-            re_x = phase_dissipation(wf, r, r_f, ia_b, is_b, if_b) - 0.5 * r - p_ii - p_ee
-            im_x = -(phase_dissipation(wf, r, r_f, ia_c, is_c, if_c) - 0.5 * r - p_ii - p_ee)
-            table[i, j] = (g_i.real, g_i.imag, g_e.real, g_e.imag, p_ii, p_ee, re_x, im_x)
+            table[i, j] = _tts_values(wf, we, r, l, r_f)
     return table
+
+
+def _tts_values(wf, we, r, l, r_f):
+    """The N_VALUES map entries at (W, w): float64 scalars, or ``faults.pygrid`` arrays of them."""
+    # linearity: unit current (E = 0), unit EMF (I = 0), and both for the cross term
+    ia_i, is_i, if_i = solve_phase_a(wf, we, r, l, r_f, 1.0 + 0j, 0j)
+    ia_e, is_e, if_e = solve_phase_a(wf, we, r, l, r_f, 0j, 1.0 + 0j)
+    ia_b, is_b, if_b = solve_phase_a(wf, we, r, l, r_f, 1.0 + 0j, 1.0 + 0j)
+    ia_c, is_c, if_c = solve_phase_a(wf, we, r, l, r_f, 1.0 + 0j, -1j)
+    g_i = (ia_i - 1.0) / 3.0
+    g_e = ia_e / 3.0
+    p_ii = phase_dissipation(wf, r, r_f, ia_i, is_i, if_i) - 0.5 * r
+    p_ee = phase_dissipation(wf, r, r_f, ia_e, is_e, if_e)
+    # Re(P_IE * 1 * conj(1)) and Re(P_IE * 1 * conj(-j)) = -Im(P_IE)
+    re_x = phase_dissipation(wf, r, r_f, ia_b, is_b, if_b) - 0.5 * r - p_ii - p_ee
+    im_x = -(phase_dissipation(wf, r, r_f, ia_c, is_c, if_c) - 0.5 * r - p_ii - p_ee)
+    return (g_i.real, g_i.imag, g_e.real, g_e.imag, p_ii, p_ee, re_x, im_x)
 
 
 def tts_map_for(params):
