@@ -124,30 +124,59 @@ def _outcome(run: Run, status: str, reason: str | None = None, retryable: bool =
 _WARM: dict = {}  # this process: {"startup_s", "startup_cpu_s"} until the first task reports it
 
 
+def _one_thread() -> bool:
+    """This worker runs the kernel on one Numba thread (then ``campaign.blocks`` drives it)."""
+    import numba
+
+    return numba.get_num_threads() == 1
+
+
 def warm_up() -> dict:
     """Load what every task needs, once per worker process: the model, the compiled lane kernel
     (from Numba's on-disk cache; one 1-frame run), pyarrow's Parquet writer.  Returns (and keeps
-    for the first task's timing) the wall and CPU seconds it took."""
+    for the first task's timing) the wall and CPU seconds it took.  A worker forked from the
+    fork server that did it already (:func:`preload_server`) has nothing left to load."""
     if "done" in _WARM:
         return {}
     w0, c0 = time.perf_counter(), time.process_time()
+    _load(blocks_only=_one_thread())
+    _WARM.update(done=True, startup_s=time.perf_counter() - w0, startup_cpu_s=time.process_time() - c0)
+    return {"startup_s": _WARM["startup_s"], "startup_cpu_s": _WARM["startup_cpu_s"]}
+
+
+def _load(blocks_only: bool) -> None:
     import numpy as np
     import pyarrow.parquet  # noqa: F401
 
-    from ironbird.core import layout as L
-    from ironbird.params import load_params
-    from ironbird.sim.batch import Instance, simulate_batch
+    from ironbird.campaign.blocks import warm_up_blocks
 
-    (res,) = simulate_batch([Instance(load_params(), LEVEL, np.zeros((1, L.N_INPUTS)))], ["i_q_a"], 1000.0)
-    n = res.t_s.size
-    lab = {
-        "label_fault": np.full(n, "healthy"),
-        "label_fault_active": np.zeros(n, bool),
-        "label_severity": res.t_s,
-    }
-    D.encode_run(res.t_s, res.signals, res.units, lab, {"fault": {"label_severity_unit": "1"}}, "warm-up")
-    _WARM.update(done=True, startup_s=time.perf_counter() - w0, startup_cpu_s=time.process_time() - c0)
-    return {"startup_s": _WARM["startup_s"], "startup_cpu_s": _WARM["startup_cpu_s"]}
+    warm_up_blocks()
+    if not blocks_only:
+        from ironbird.core import layout as L
+        from ironbird.params import load_params
+        from ironbird.sim.batch import Instance, simulate_batch
+
+        simulate_batch([Instance(load_params(), LEVEL, np.zeros((1, L.N_INPUTS)))], ["i_q_a"], 1000.0)
+    n = 2
+    t = np.arange(n) * 1e-3
+    lab = {"label_fault": np.full(n, "healthy"), "label_fault_active": np.zeros(n, bool), "label_severity": t}
+    D.encode_run(t, {"i_q_a": t}, {"i_q_a": "A"}, lab, {"fault": {"label_severity_unit": "1"}}, "warm-up")
+
+
+def preload_server() -> None:
+    """In the local workers' fork server (imported through ``campaign._preload``): load the
+    compiled block kernel and the Parquet writer once, without starting Numba's threading layer
+    (a process must not fork after using GNU OpenMP), so that every worker forked from it starts
+    with them loaded.  The seconds it took are reported once per campaign (``server_startup``)."""
+    if "done" in _WARM:
+        return
+    w0, c0 = time.perf_counter(), time.process_time()
+    _load(blocks_only=True)
+    _WARM.update(
+        done=True,
+        server_startup_s=time.perf_counter() - w0,
+        server_startup_cpu_s=time.process_time() - c0,
+    )
 
 
 class _Clock:
@@ -184,8 +213,17 @@ def run_batch(payload: dict) -> dict:
             f"this worker runs ironbird {__version__}, the campaign ironbird "
             f"{payload['ironbird_version']}: install the same version on every worker"
         )
-    startup = warm_up() or {k: _WARM.pop(k) for k in ("startup_s", "startup_cpu_s") if k in _WARM}
-    from ironbird.sim.batch import Instance, simulate_batch
+    startup = warm_up() or {
+        k: _WARM.pop(k)
+        for k in ("startup_s", "startup_cpu_s", "server_startup_s", "server_startup_cpu_s")
+        if k in _WARM
+    }
+    from ironbird.sim.batch import Instance
+
+    if _one_thread():  # this thread alone: the worker's own block driver, same records
+        from ironbird.campaign.blocks import simulate_blocks as simulate_batch
+    else:
+        from ironbird.sim.batch import simulate_batch
 
     clock = _Clock()
     clock.add(startup)
@@ -284,6 +322,7 @@ def _context(mp):
             "ironbird.sim.lanes",
             "ironbird.params",
             "pyarrow.parquet",
+            "ironbird.campaign._preload",
         ]
     )
     return ctx
@@ -309,6 +348,7 @@ def _cores() -> int:
 
 def _worker_init(parent_pid: int, threads: int) -> None:
     """Pool worker start: die with the campaign process (Linux), one share of the cores."""
+    w0, c0 = time.perf_counter(), time.process_time()
     try:
         import ctypes
         import signal
@@ -334,6 +374,8 @@ def _worker_init(parent_pid: int, threads: int) -> None:
     except Exception:
         pass
     warm_up()  # the compiled kernels loaded before the first task: kept for the whole campaign
+    # the worker's start-up, its own share (the fork server's loading is reported apart)
+    _WARM.update(startup_s=time.perf_counter() - w0, startup_cpu_s=time.process_time() - c0)
 
 
 def _infrastructure_failure(batch: list[Run], exc: BaseException) -> dict:
@@ -725,6 +767,9 @@ def _time_split(split: dict, writer: _Writer, wall: float, cpu: float, first, ex
     phases = ("startup", "maps", "kernel", "writing")
     worker_s = {p: split.get(f"{p}_s", 0.0) for p in phases}
     worker_cpu = {p: split.get(f"{p}_cpu_s", 0.0) for p in phases}
+    # start-up: the workers' own and the fork server's loading of the kernels (once)
+    worker_s["startup"] += split.get("server_startup_s", 0.0)
+    worker_cpu["startup"] += split.get("server_startup_cpu_s", 0.0)
     kernel = worker_s["kernel"]
     sim = session["simulated_s"]
     kernel_rate = sim / kernel if kernel > 0 else 0.0
@@ -737,6 +782,11 @@ def _time_split(split: dict, writer: _Writer, wall: float, cpu: float, first, ex
         "worker_s": worker_s,
         "worker_cpu_s": worker_cpu,
         "worker_idle_s": max(0.0, n * wall - sum(worker_s.values())),
+        # of the start-up: the local workers' fork server loading the kernels (once)
+        "fork_server_s": {
+            "startup": split.get("server_startup_s", 0.0),
+            "startup_cpu": split.get("server_startup_cpu_s", 0.0),
+        },
         "campaign_process_s": {
             "writing": writer.busy_s,
             "writing_cpu": writer.busy_cpu_s,
@@ -836,7 +886,8 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
             if first_result is None:
                 first_result = time.perf_counter() - t0
             for k, v in res["timing"].items():
-                split[k] = split.get(k, 0.0) + v
+                # the fork server loaded once for all workers: each reports it, counted once
+                split[k] = max(split.get(k, 0.0), v) if k.startswith("server_") else split.get(k, 0.0) + v
             by_id = {r.run_id: r for r in batch}
             for o in res["outcomes"]:
                 run = by_id[o["run_id"]]

@@ -11,7 +11,7 @@ and where the dataset goes.  ``docs/campaign.md`` is the reference; in short::
     scenarios = ["position_loop", "tet_sequence"]   # built-ins or .toml paths (relative to this file)
     duration_s = 0.5                      # optional: simulate only the first 0.5 s of each
     runs_per_case = 2                     # runs of every (scenario, fault case, grid case)
-    batch_size = 8                        # runs per task (the kernel steps them together)
+    batch_size = 32                       # runs per task (the kernel steps them together)
     params = "my_actuator.toml"           # optional base parameter set (default: reference)
 
     [record]
@@ -76,6 +76,9 @@ MAX_SEED = 2**63 - 1
 
 _STRINGS = {"type": "array", "minItems": 1, "items": {"type": "string", "pattern": r"\S"}}
 #: [campaign] keys; "scenarios" and "duration_s" are checked against the scenarios they name
+#: runs per task by default: one block of the lane kernel (``core.soa.W`` lanes, which the kernel
+#: steps together; measured per CPU second on 4 s runs: 8 lanes 457, 16 502, 32 550 sim-s)
+DEFAULT_BATCH = 32
 CAMPAIGN_FIELDS = {
     f.name: f
     for f in (
@@ -113,7 +116,7 @@ CAMPAIGN_FIELDS = {
             "int",
             min=1,
             max=4096,
-            default=8,
+            default=DEFAULT_BATCH,
             meaning="runs per task (the kernel steps them together)",
         ),
         Field("params", "str", meaning="base parameter file (default: the reference set)", default=None),
@@ -683,7 +686,9 @@ def parse_spec(
     runs_per_case = _read(
         ctx, "campaign.runs_per_case", camp.get("runs_per_case", 1), CAMPAIGN_FIELDS["runs_per_case"]
     )
-    batch_size = _read(ctx, "campaign.batch_size", camp.get("batch_size", 8), CAMPAIGN_FIELDS["batch_size"])
+    batch_size = _read(
+        ctx, "campaign.batch_size", camp.get("batch_size", DEFAULT_BATCH), CAMPAIGN_FIELDS["batch_size"]
+    )
     params, params_ref = _base_params(ctx, camp.get("params"), base_dir)
     scen = _load_scenarios(ctx, camp.get("scenarios"), base_dir) if "scenarios" in camp else []
     if "scenarios" not in camp:

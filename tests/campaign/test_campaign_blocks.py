@@ -1,0 +1,76 @@
+"""The campaign worker's own block driver (campaign.blocks) against sim.batch.simulate_batch: the
+same records bit for bit, the same status counts and energy balance, with the block arrays
+reused from batch to batch (other shapes, fewer lanes, more than one block)."""
+
+import numpy as np
+import pytest
+
+from ironbird.campaign.blocks import _BUFFERS, simulate_blocks
+from ironbird.core import layout as L
+from ironbird.core import soa as K
+from ironbird.params import load_params
+from ironbird.sim.batch import Instance, simulate_batch
+
+SIGNALS = ["rod_position_m", "i_q_a", "i_a_a", "status", "tts_fraction", "common_node_current_a"]
+PS = load_params()
+COL = {n: L.INPUT_NAMES.index(n) for n in L.INPUT_NAMES}
+
+
+def _instances(n: int, frames: int, seed: int) -> list:
+    """Runs with a position step and the electrical faults switched on part way, dispersed."""
+    rng = np.random.default_rng(seed)
+    faults = ["magnet_degradation", "eccentricity", "tts_onset", "switch_open", None]
+    out = []
+    for k in range(n):
+        u = np.zeros((frames, L.N_INPUTS))
+        u[:, COL["position_cmd_m"]] = 0.004 * (k % 3 + 1) * (np.arange(frames) >= 2)
+        name = faults[k % len(faults)]
+        if name is not None:
+            u[frames // 2 :, COL[name]] = {"switch_open": 3.0, "tts_onset": 1.0}.get(name, 0.3)
+        ps = PS.with_overrides(
+            [f"motor.resistance_ohm={PS['motor.resistance_ohm'] * rng.uniform(0.95, 1.05)!r}"]
+        )
+        out.append(Instance(ps, "full", u))
+    return out
+
+
+def _same(a, b) -> None:
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.t_s, y.t_s)
+        assert list(x.signals) == list(y.signals) == SIGNALS
+        for s in SIGNALS:
+            assert x.signals[s].tobytes() == y.signals[s].tobytes(), s
+        assert x.status_counts == y.status_counts
+        assert x.energy_balance == y.energy_balance or (
+            np.isnan(x.energy_balance) and np.isnan(y.energy_balance)
+        )
+
+
+@pytest.mark.parametrize(("n", "frames"), [(3, 40), (K.W + 2, 12), (5, 40)])
+def test_blocks_record_what_simulate_batch_records(n, frames):
+    # in this order: a first shape, then more lanes than a block holds (two blocks) in another
+    # shape, then the first shape again with other runs (buffers of an earlier batch reused)
+    inst = _instances(n, frames, seed=n)
+    t = {}
+    mine = simulate_blocks(inst, SIGNALS, 1000.0, 4, timings=t)
+    _same(mine, simulate_batch(_instances(n, frames, seed=n), SIGNALS, 1000.0, 4))
+    assert set(t) == {"prepare_s", "prepare_cpu_s", "kernel_s", "kernel_cpu_s"}
+    assert len(_BUFFERS) == 1  # only the last shape's arrays are kept
+    assert mine[2].signals["tts_fraction"][-1] > 0.0 == mine[2].signals["tts_fraction"][0]  # EMTTS acted
+
+
+def test_blocks_refuse_what_simulate_batch_refuses():
+    inst = _instances(1, 4, seed=0)
+    with pytest.raises(ValueError, match="anti_alias_order"):
+        simulate_blocks(inst, SIGNALS, 1000.0, 9)
+    with pytest.raises(ValueError, match="unknown signal"):
+        simulate_blocks(inst, ["nope"], 1000.0)
+    with pytest.raises(ValueError, match="must divide the step rate"):
+        simulate_blocks(inst, SIGNALS, 700.0)
+
+
+def test_default_batch_is_one_block_of_the_lane_kernel():
+    from ironbird.campaign.spec import DEFAULT_BATCH
+
+    assert DEFAULT_BATCH == K.W
