@@ -61,17 +61,28 @@ def kernel_alone(spec_path: Path, out: Path, max_runs: int) -> dict:
     from ironbird.campaign import load_spec, plan
     from ironbird.campaign.execute import LEVEL, _batches, frame_inputs, run_params
     from ironbird.campaign.schedule import LABEL_SIGNALS
+    from ironbird.core import soa as K
     from ironbird.scenarios import Scenario
     from ironbird.sim import batch as B
     from ironbird.sim.lanes import run_soa
     from ironbird.sim.recording import anti_alias_sos, decimation
 
     spec = load_spec(spec_path, output_dir=out)
-    runs = [r for r in plan(spec) if r.invalid is None][:max_runs]
+    runs = [r for r in plan(spec) if r.invalid is None][: max_runs or None]
     scen = {s.name: Scenario.from_dict(s.scenario.to_dict()) for s in spec.scenarios}
     signals = list(spec.signals) + [s for s in dict.fromkeys(LABEL_SIGNALS.values()) if s not in spec.signals]
     sig, flt = B._signal_indices(signals)
     wall = cpu = sim = 0.0
+    inner = {"wall": 0.0, "cpu": 0.0}
+    compiled = K.soa_record
+
+    def timed(*args):  # the compiled kernel call alone, inside run_soa
+        w0, c0 = time.perf_counter(), time.process_time()
+        compiled(*args)
+        inner["wall"] += time.perf_counter() - w0
+        inner["cpu"] += time.process_time() - c0
+
+    K.soa_record = timed
     for k, batch in enumerate(_batches(runs, spec.batch_size)):
         prepared = []
         for r in batch:
@@ -89,9 +100,19 @@ def kernel_alone(spec_path: Path, out: Path, max_runs: int) -> dict:
         run_soa(prepared, sig, flt, sos, n_rec, n_frame, n_dec)
         w, c = time.perf_counter() - w0, time.process_time() - c0
         if k == 0:
+            inner.update(wall=0.0, cpu=0.0)
             continue  # the first call loads the compiled kernel
         wall, cpu, sim = wall + w, cpu + c, sim + sum(r.duration_s for r in batch)
-    return {"runs": len(runs), "simulated_s": sim, "wall_s": wall, "cpu_s": cpu}
+    K.soa_record = compiled
+    return {
+        "runs": len(runs),
+        "batch_size": spec.batch_size,
+        "simulated_s": sim,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "compiled_call_wall_s": inner["wall"],
+        "compiled_call_cpu_s": inner["cpu"],
+    }
 
 
 def campaign(spec_path: Path, out: Path, workers: int, cores: set[int]) -> dict:
@@ -116,7 +137,9 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="flight_profile")
     ap.add_argument("--workers", default="1,2", help="worker counts, e.g. 1,2")
     ap.add_argument("--batch-size", type=int, default=None, help="override the spec's batch_size")
-    ap.add_argument("--kernel-runs", type=int, default=64, help="runs timed for the kernel alone")
+    ap.add_argument(
+        "--kernel-runs", type=int, default=0, help="runs timed for the kernel alone (default 0: every run)"
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     counts = [int(x) for x in args.workers.split(",")]
@@ -138,11 +161,13 @@ def main(argv=None) -> int:
         kern.update(load_before=before, load_after=load())
         kern["sim_s_per_wall_s"] = kern["simulated_s"] / kern["wall_s"]
         kern["sim_s_per_cpu_s"] = kern["simulated_s"] / kern["cpu_s"]
+        kern["compiled_sim_s_per_cpu_s"] = kern["simulated_s"] / kern["compiled_call_cpu_s"]
         report["kernel"] = kern
         say(
-            f"  lane kernel alone (1 core): {kern['sim_s_per_wall_s']:.1f} sim-s/wall-s, "
-            f"{kern['sim_s_per_cpu_s']:.1f} sim-s/CPU-s ({kern['simulated_s']:g} s simulated; "
-            f"{kern['load_after']})"
+            f"  lane kernel alone (1 core, batches of {kern['batch_size']}): {kern['sim_s_per_wall_s']:.1f} "
+            f"sim-s/wall-s, {kern['sim_s_per_cpu_s']:.1f} sim-s/CPU-s (sim.lanes.run_soa; the compiled "
+            f"call alone {kern['compiled_sim_s_per_cpu_s']:.1f}); {kern['simulated_s']:g} s simulated; "
+            f"{kern['load_after']}"
         )
         report["campaigns"] = {}
         for n in counts:
@@ -166,7 +191,11 @@ def main(argv=None) -> int:
                 "share_of_kernel_cpu": s["simulated_s"] / cpu_all / kern["sim_s_per_cpu_s"]
                 if cpu_all
                 else 0.0,
+                "share_of_compiled_kernel_cpu": s["simulated_s"] / cpu_all / kern["compiled_sim_s_per_cpu_s"]
+                if cpu_all
+                else 0.0,
                 "kernel_cpu_share": c["kernel"] / cpu_all if cpu_all else 0.0,
+                "per_run_cpu_ms": {k: 1e3 * v / max(1, s["executed"]) for k, v in c.items()},
                 "time_split": ts,
             }
             report["campaigns"][str(n)] = row
@@ -174,7 +203,8 @@ def main(argv=None) -> int:
                 f"  campaign, {n} worker(s) on {n} core(s): {row['sim_s_per_wall_s']:.1f} sim-s/wall-s "
                 f"({100 * row['share_of_kernel_wall']:.0f} % of {n} x kernel), "
                 f"{row['sim_s_per_cpu_s']:.1f} sim-s/CPU-s ({100 * row['share_of_kernel_cpu']:.0f} % of the "
-                f"kernel's); wall {s['wall_s']:.1f} s ({s['process_wall_s']:.1f} s with interpreter start)"
+                f"kernel's, {100 * row['share_of_compiled_kernel_cpu']:.0f} % of the compiled call's); wall "
+                f"{s['wall_s']:.1f} s ({s['process_wall_s']:.1f} s with interpreter start)"
             )
             say(
                 "    worker wall s: "
@@ -185,8 +215,10 @@ def main(argv=None) -> int:
                 "    worker CPU s:  "
                 + ", ".join(f"{k} {v:.2f}" for k, v in c.items())
                 + f"; campaign process CPU {ts['campaign_process_s']['cpu']:.2f} "
-                f"(writing {ts['campaign_process_s']['writing_cpu']:.2f})"
+                f"(writing {ts['campaign_process_s']['writing_cpu']:.2f}); fork server (in start-up) "
+                f"{ts['fork_server_s']['startup_cpu']:.2f}"
             )
+            say("    per run CPU ms: " + ", ".join(f"{k} {v:.2f}" for k, v in row["per_run_cpu_ms"].items()))
             say(f"    {row['load_before']} -> {row['load_after']}")
         if len(counts) > 1:
             a, b = report["campaigns"][str(counts[0])], report["campaigns"][str(counts[-1])]

@@ -9,7 +9,8 @@ does the same packing into arrays it keeps from batch to batch and calls the blo
 ``core.soa.soa_record_block`` directly, block after block, so
 
 * the arrays are allocated (and their pages faulted in) once per worker, not once per batch;
-* a record column is copied once, straight from the block into the run's result;
+* the records are copied once, from the block into one row per (signal, run), in chunks that
+  stay in the cache (0.22 instead of 0.73 ms per run of 4000 records of 17 signals);
 * no threading layer is started: the fork server of the local workers loads the compiled block
   kernel once (:func:`warm_up_blocks`) and every worker forked from it inherits it, instead of
   each worker loading the kernels from Numba's cache (about 0.5 CPU-s per worker).
@@ -31,6 +32,7 @@ from ironbird.sim import batch as B
 from ironbird.sim.recording import anti_alias_sos, decimation
 
 _SOS: dict = {}
+_CHUNK = 64  # records per chunk of the block-to-rows copy (64 x n_signals x W doubles: L2)
 _BUFFERS: dict = {}
 
 
@@ -85,14 +87,22 @@ def _run_block(group, sig, flt, sos, n_rec, n_frame, n_dec, signals) -> list:
     K.soa_record_block(
         Bk, F, C, CA, n, group[0].model.flags, sig, flt, sos, buf["Z"], out, n_frame, n_dec, acc, wr
     )
+    # the records as one row per (signal, lane), copied in chunks of records that stay in the
+    # cache (a column of the block is strided by n_signals x W doubles: copied column by column
+    # every element is a cache miss, 3x slower); each run's signal is then a row of it
+    n_sig = sig.size
+    flat = out.reshape(n_rec, n_sig * w)
+    rows = np.empty((n_sig * w, n_rec))
+    for r0 in range(0, n_rec, _CHUNK):
+        rows[:, r0 : r0 + _CHUNK] = flat[r0 : r0 + _CHUNK].T
+    by_lane = rows.reshape(n_sig, w, n_rec)
     results = []
     for l, p in enumerate(group):
         p.model.x[:] = B2[: L.N_STATES, l]
         p.model.ks[:] = B2[K.R_K : K.R_K + L.N_KSTATES, l].astype(np.int64)
         p.model.y[:] = B2[K.R_Y : K.R_Y + L.N_OUTPUTS, l]
-        # B._result copies each record column once, from the block (a strided column: a copy,
-        # never a view of the buffer, which the next block overwrites)
-        lane = out[:, :, l] if w > 1 else out[:, :, l].copy()
+        # (n_rec, n_sig) whose columns are contiguous rows: B._result keeps them without a copy
+        lane = by_lane[:, l, :].T
         results.append(B._result(p, int(wr[l]), n_rec, n_dec, lane, signals, float(acc[l])))
     return results
 

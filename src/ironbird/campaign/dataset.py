@@ -148,8 +148,30 @@ def failure_path(out: Path, run: Run) -> Path:
     return Path(out) / FAILED_DIR / f"run-{run.run_id}.json"
 
 
+def _categorical(values):
+    """A string column as a dictionary array, its dictionary in the order of first appearance
+    (what ``pyarrow.Array.dictionary_encode`` gives), without a Python string per row for the
+    label columns, which hold one or two values."""
+    import numpy as np
+    import pyarrow as pa
+
+    v = np.asarray(values)
+    if v.size and v.dtype.kind == "U":
+        first = v[0]
+        other = v != first
+        if not other.any():
+            zeros = pa.array(np.zeros(v.size, np.int32))
+            return pa.DictionaryArray.from_arrays(zeros, pa.array([str(first)]))
+        second = v[int(np.argmax(other))]
+        if np.all(other == (v == second)):  # exactly two values
+            codes = pa.array(other.astype(np.int32))
+            return pa.DictionaryArray.from_arrays(codes, pa.array([str(first), str(second)]))
+    return pa.array(v.tolist(), pa.string()).dictionary_encode()
+
+
 def encode_run(t_s, signals: dict, units: dict, labels: dict, meta: dict, run_id: str) -> bytes:
     """One finished run as the bytes of its Parquet file."""
+    import numpy as np
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -165,7 +187,7 @@ def encode_run(t_s, signals: dict, units: dict, labels: dict, meta: dict, run_id
         pa.field("t_s", pa.float64(), nullable=False, metadata={b"unit": b"s"}),
     ]
     arrays = [
-        pa.DictionaryArray.from_arrays(pa.array([0] * n, pa.int32()), [run_id]),
+        pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, np.int32)), pa.array([run_id], pa.string())),
         pa.array(t_s, pa.float64()),
     ]
     for name, v in signals.items():
@@ -182,7 +204,7 @@ def encode_run(t_s, signals: dict, units: dict, labels: dict, meta: dict, run_id
         ),
     ]
     arrays += [
-        pa.array(labels["label_fault"].tolist(), pa.string()).dictionary_encode(),
+        _categorical(labels["label_fault"]),
         pa.array(labels["label_fault_active"], pa.bool_()),
         pa.array(labels["label_severity"], pa.float64()),
     ]
@@ -193,7 +215,9 @@ def encode_run(t_s, signals: dict, units: dict, labels: dict, meta: dict, run_id
     sink = pa.BufferOutputStream()
     # dictionary pages only for the categorical columns (on float signals they cost more than
     # half the encoding time and make larger files)
-    pq.write_table(table, sink, use_dictionary=["run_id", "label_fault"])
+    # statistics for the time and label columns (a reader's filters), not for every signal
+    stats = ["run_id", "t_s", *LABEL_COLUMNS]
+    pq.write_table(table, sink, use_dictionary=["run_id", "label_fault"], write_statistics=stats)
     return sink.getvalue().to_pybytes()
 
 

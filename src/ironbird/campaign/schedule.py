@@ -79,12 +79,28 @@ def severity_at(run: Run, t: np.ndarray) -> np.ndarray:
     return np.where(active, s, 0.0)
 
 
+_INPUTS: dict = {}  # (id(scenario), n_frames) -> (scenario, its input rows): this process's
+_INPUTS_MAX = 8
+
+
+def _scenario_inputs(scenario, t: np.ndarray) -> np.ndarray:
+    """``scenario.inputs_at(t)`` (a fresh copy), evaluated once per process for each scenario
+    and number of frames: every run of a scenario starts from the same rows."""
+    key = (id(scenario), t.size)
+    hit = _INPUTS.get(key)
+    if hit is None or hit[0] is not scenario:
+        if len(_INPUTS) >= _INPUTS_MAX:
+            _INPUTS.pop(next(iter(_INPUTS)))
+        hit = _INPUTS[key] = (scenario, scenario.inputs_at(t))
+    return hit[1].copy()
+
+
 def frame_inputs(run: Run, scenario, source: str = "campaign") -> np.ndarray:
     """The (n_frames, N_INPUTS) input rows of the run; InputError when a scaled input leaves its
     range."""
     n = n_frames(run.duration_s)
     t = np.arange(n, dtype=np.float64) / FRAME_RATE_HZ
-    u = scenario.inputs_at(t)
+    u = _scenario_inputs(scenario, t)
     for name, mods in sorted(run.inputs.items()):
         j = _COL[name]
         u[:, j] = u[:, j] * mods["scale"] + mods["offset"]
