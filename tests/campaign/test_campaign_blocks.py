@@ -74,3 +74,28 @@ def test_default_batch_is_one_block_of_the_lane_kernel():
     from ironbird.campaign.spec import DEFAULT_BATCH
 
     assert DEFAULT_BATCH == K.W
+
+
+def test_the_last_batches_are_halved_so_the_workers_finish_together():
+    from ironbird.campaign.execute import _balanced
+
+    batches = [[f"{i:03d}-{k}" for k in range(32)] for i in range(8)]
+    out = _balanced(batches, 2)
+    assert [r for b in out for r in b] == [r for b in batches for r in b]  # every run once, in order
+    assert [len(b) for b in out] == [32] * 4 + [16] * 8
+    assert _balanced(batches, 1) == batches  # one worker: nothing to balance
+    assert _balanced(batches[:2], 2) == batches[:2]  # as many batches as workers: left alone
+    small = [[1] * 10, [2] * 12, [3] * 9]
+    assert _balanced(small, 1) == small and _balanced(small, 2) == small  # not below 8 runs
+
+
+def test_categorical_labels_are_the_dictionary_encoding_of_the_strings():
+    import pyarrow as pa
+
+    from ironbird.campaign.dataset import _categorical
+
+    for names in (["healthy"] * 5, ["EMSE"] * 4, ["healthy"] * 3 + ["EMSE"] * 2, ["a", "b", "a", "c"], []):
+        v = np.array(names, dtype=str)
+        want = pa.array(names, pa.string()).dictionary_encode()
+        assert _categorical(v).equals(want)
+        assert _categorical(v).dictionary.equals(want.dictionary)

@@ -155,6 +155,9 @@ def _categorical(values):
     import numpy as np
     import pyarrow as pa
 
+    if isinstance(values, tuple):  # (codes, categories): schedule.labels(categorical=True)
+        codes, categories = values
+        return pa.DictionaryArray.from_arrays(pa.array(codes, pa.int32()), pa.array(categories, pa.string()))
     v = np.asarray(values)
     if v.size and v.dtype.kind == "U":
         first = v[0]

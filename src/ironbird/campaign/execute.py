@@ -278,7 +278,7 @@ def run_batch(payload: dict) -> dict:
             own = isinstance(res, (InputError, InputErrors, ValueError, ArithmeticError))
             failed(run, f"simulation: {type(res).__name__}: {_one_line(res)}", not own)
             continue
-        lab = labels(run, res.t_s, frames, res.signals, ps)
+        lab = labels(run, res.t_s, frames, res.signals, ps, categorical=True)
         sig = {s: res.signals[s] for s in signals}
         units = {s: res.units[s] for s in signals}
         meta = _run_meta(payload, run, res, units, sc)
@@ -305,6 +305,24 @@ def _batches(runs: list[Run], size: int) -> list[list[Run]]:
             out[-1].append(r)
         else:
             out.append([r])
+    return out
+
+
+def _balanced(batches: list[list[Run]], workers: int, min_size: int = 8) -> list[list[Run]]:
+    """The last ``2 x workers`` batches halved (down to ``min_size`` runs), so that the workers
+    finish together: a batch is one task, and the campaign ends with its slowest worker.  The
+    records do not depend on the batching (each run is one lane of the kernel, bit for bit the
+    one-by-one path: ``tests/core/test_soa.py``)."""
+    if workers <= 1 or len(batches) <= workers:
+        return batches
+    tail = 2 * workers
+    out = batches[:-tail]
+    for b in batches[-tail:]:
+        if len(b) >= 2 * min_size:
+            h = (len(b) + 1) // 2
+            out += [b[:h], b[h:]]
+        else:
+            out.append(b)
     return out
 
 
@@ -836,7 +854,7 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
     sessions = sessions + [session]
     D.write_manifest(spec, runs, status, sessions)
     scenario_dicts = {s.name: s.scenario.to_dict() for s in spec.scenarios}
-    batches = _batches(pending, spec.batch_size)
+    batches = _balanced(_batches(pending, spec.batch_size), int(getattr(executor, "workers", 1) or 1))
     write = executor.writes_in_workers
     tasks = ((b, _payload(spec, b, scenario_dicts, write)) for b in batches)
     bar = Progress(

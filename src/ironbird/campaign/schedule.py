@@ -125,10 +125,13 @@ def frame_inputs(run: Run, scenario, source: str = "campaign") -> np.ndarray:
     return u
 
 
-def labels(run: Run, t_s: np.ndarray, frames: np.ndarray, recorded: dict, params) -> dict[str, np.ndarray]:
+def labels(
+    run: Run, t_s: np.ndarray, frames: np.ndarray, recorded: dict, params, categorical: bool = False
+) -> dict:
     """``label_fault`` (str), ``label_fault_active`` (bool), ``label_severity`` (float64) of the
     records at ``t_s`` (see the module docstring); ``params``: the run's parameter set (the
-    healthy value a label is measured from)."""
+    healthy value a label is measured from).  ``categorical``: ``label_fault`` as ``(int32
+    codes, categories)`` instead of one string per record (what ``dataset.encode_run`` writes)."""
     t_s = np.asarray(t_s, dtype=np.float64)
     k = np.clip(np.floor(t_s * FRAME_RATE_HZ + 1e-6).astype(np.int64), 0, frames.shape[0] - 1)
     if run.fault == HEALTHY:
@@ -146,7 +149,16 @@ def labels(run: Run, t_s: np.ndarray, frames: np.ndarray, recorded: dict, params
         else:
             sev = np.ones(t_s.shape)
         sev = np.where(active, sev, 0.0)
-    names = np.where(active, run.fault, HEALTHY)
+    if categorical:  # (codes, categories in the order of first appearance), as a dictionary
+        # column is written: active is False up to the onset and True from it
+        if not active.any():
+            names = (np.zeros(active.size, np.int32), [HEALTHY])
+        elif active[0]:
+            names = (np.zeros(active.size, np.int32), [run.fault])
+        else:
+            names = (active.astype(np.int32), [HEALTHY, run.fault])
+    else:
+        names = np.where(active, run.fault, HEALTHY)
     return {"label_fault": names, "label_fault_active": active, "label_severity": sev}
 
 
