@@ -3,26 +3,22 @@ the PRBS sensor noise and the inverter dead time on, R, L_d, L_q, psi within 3 %
 the friction parameters within 10 % where identifiable, and the calibrated real-time model
 meeting the validation goals on a scenario not used in the fit (position_loop).
 
-NOT MET YET (strict xfail, so that this fails once it passes and the marker must go): measured on
-main after the stator-frame hold of the phase voltages (reference set, seed 1234567891, hifi rtol
-1e-5), the electrical stage alone on the hifi current_loop from a 30 % start (`calibrate([
-("current_loop", simulate_hifi("current_loop", TRUE))], stages="electrical", params=start,
-n_noise=0, n_boot=50)`): R -7.3 %, L_d -24 %, L_q +5.0 %, psi +0.08 %, dead time -20 % with the
-device drop at 0.21 V for a true 0 (both act as -V sign(i): only their sum is identifiable from
-currents and voltages).  Two model differences remain: the real-time motor_torque_nm is the
-torque of the step's mean current (energy-consistent) where the hifi samples it at the instant
-(0.11 N*m rms on current_loop, half a step of a 22 kA/s current slope; as a sampled output the fit
-then gets R -0.5 %, L_q -0.2 %, L_d -19 %, but the energy accounting of an imposed rotor needs the
-mean), and forward Euler's cross-coupling w L_q i_q from the start-of-step i_q on the d axis
-(i_d 0.025 A rms off the hifi).  Before the hold: R -5.4 %, L_q +4.9 %, L_d -39 %; before the
-inverter merge: R -49 %, L_q +22 %.  On speed_loop the Table 3 friction parameters do not come
-within 10 % (T_NLD and T_NDB end near 0).
+NOT MET YET (strict xfail, so that this fails once it passes and the marker must go): the
+electrical part is met (test_calibration_electrical.py: on current_loop and the calibration's own
+electrical_fw, R +2.43 %, L_d -0.03 %, L_q -0.39 %, psi -0.01 %), J_e -1.8 % and the held-out
+position_loop passes, but on speed_loop the friction parameters do not come within 10 %: measured
+(examples/calibrate_from_hifi.py, reference set, seed 1234567891, hifi rtol 1e-5) eta_d -9.1 %,
+eta_i +16.7 % (both "identifiable"), T_NLD -53 % and pivot viscous +53 % ("weakly"), T_NDB -61 %
+("identifiable"), pivot Coulomb "not" identifiable (kept); the mechanical residuals are at the
+noise (rotor speed 0.34, i_q 1.08, torque 1.02 x noise) with a condition number of 130: speed_loop
+does not separate the Table 3 friction terms from each other and from the pivot friction.
 """
 
 import pytest
 
-from ironbird.analysis.calibration import STAGES, calibrate
+from ironbird.analysis.calibration import STAGES, calibrate, scenario_file
 from ironbird.params import load_params
+from ironbird.scenarios import load_scenario
 
 TRUE = load_params(None, ["sensors.noise_enabled=true", "sensors.noise_seed=1234567891", "hifi.rtol=1e-5"])
 TOL = {
@@ -39,12 +35,14 @@ FRICTION_TOL = 0.10
 @pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
-    reason="hifi/real-time mismatch: R -7 %, L_d -24 %, friction far off (measured, see docstring)",
+    reason="friction on speed_loop: eta_i +17 %, T_NDB -61 % (measured, see the docstring)",
 )
 def test_goals_on_hifi_records_from_30_percent_off():
     from ironbird.hifi import simulate_hifi
 
+    fw = load_scenario(scenario_file("electrical_fw"))
     records = [(sc, simulate_hifi(sc, TRUE)) for sc in ("current_loop", "speed_loop")]
+    records.append(("electrical_fw", simulate_hifi(fw, TRUE)))
     held_out = [("position_loop", simulate_hifi("position_loop", TRUE))]
     names = [n for st in ("electrical", "mechanical") for n in STAGES[st].parameters(TRUE)]
     start = TRUE.with_overrides(
