@@ -22,6 +22,7 @@ nav:
       - The reference actuator: reference-actuator.md
       - Failure modes: faults.md
       - Frequency response and stiffness: frequency-response.md
+      - Calibration on measured data: calibration.md
       - Result files and long runs: files.md
       - Real-time executive: realtime.md
       - The iron-bird link: link.md

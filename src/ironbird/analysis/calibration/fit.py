@@ -15,7 +15,14 @@ model by d_s) are nuisance parameters, fitted when asked, else zero.  The model 
 sensor noise (it cannot know the bench's noise); the first pass runs it without quantisation too
 (``SMOOTH``: a smooth objective; quantisation makes the objective piecewise constant at the LSB
 scale), the second refines on the model as configured.  Parameters move in log space inside the
-schema's ranges: ``x = 1 + log(p / p_start)``.
+schema's ranges, ``x = 1 + log(p / p_start)``, except those the schema lets be 0 (a dead time, a
+device drop, a Coulomb friction), which move linearly, ``p = p_start (1 + (x - 1))``.
+
+The comparison instant: the model's outputs are samples at the start of each step, except
+``STEP_MEAN_OUTPUTS`` (the motor torque, the torque of the step's mean current), which a record
+the real-time model did not make (a hifi run, a bench log: its metadata name no real-time level)
+gives as instants; those are compared through the record's mean over the model's step after each
+sample (``step_mean``), with the noise floor scaled by the mean's noise gain.
 
 Identifiability (before the fit)
 --------------------------------
@@ -27,6 +34,9 @@ singular values and the condition number of the column-normalised J.  A paramete
 is zero, ``weakly`` when sigma_rel > 0.03 or it is correlated with another by |rho| > 0.99, else
 ``identifiable``.  Parameters that are ``not`` identifiable are kept at their start value and not
 fitted (unless ``fit_unidentifiable``), and the report says so instead of returning a number.
+Collinear columns (|rho| > 0.999: the dead time and the device drop, which act only through their
+sum) are taken out first: the later one is ``not`` identifiable "only with" the earlier, which
+is fitted for both.  At a schema bound the difference is one-sided.
 
 Intervals (after the fit)
 -------------------------
@@ -36,8 +46,14 @@ calls the 95 % interval): a moving-block residual bootstrap: B resamples of the 
 of the residual's correlation length (per signal and record), each refitted by one Gauss-Newton
 step from the solution with the solution's Jacobian, the 2.5 and 97.5 percentiles of the B
 parameter sets.  It keeps the residual's autocorrelation and amplitude, so the interval widens
-with them.  Model error that is not random (hifi vs real-time model) biases the estimate and no
-interval covers that: the residual per signal says how large it is.
+with them.  ``noise``: the parametric sensor-noise bootstrap (the model at the solution with the
+sensor chain's PRBS noise on, one replicate per seed, each refitted by one Gauss-Newton step),
+as the basic bootstrap interval [x - q97.5, x - q2.5] of the replicates' deviations (percentiles,
+not +-1.96 sd: the PRBS noise has heavy tails).  The 95 % interval the report gives is the hull
+of the two.  Over 100 noisy current_loop records of known truth it covers R, L_d, L_q, psi in 98,
+91, 97, 97 (tests/analysis/test_calibration_coverage.py).  Model error that is not random (hifi
+vs real-time model) biases the estimate and no interval covers that: the residual per signal says
+how large it is.
 """
 
 from __future__ import annotations
