@@ -83,6 +83,12 @@ class RigRuntime:
         rows = self.A0.shape[0] if self.lanes else len(batch)
         self.cyc = np.zeros((max(rows, 1), self.steps_per_frame), dtype=np.int64)
         self.step_hist = Histogram()
+        # the operator console (rt.telemetry): its compiled frame and arguments, the probed EMA
+        # and its per-step outputs (0 rows: no probe); set by a TelemetryPublisher
+        self.telemetry = None
+        self._pargs = None
+        self.probe_row = -1
+        self.probe_rec = np.zeros((0, L.N_OUTPUTS))
         cal = calibrate()
         self.calibration = cal
         self.ns_per_tick = cal.ns_per_tick if cal.ok else 0.0
@@ -242,6 +248,16 @@ class RigRuntime:
         a = self._args
         if a is None or a[1][1] is not self.step_hist.bins:  # (the console moves the histogram)
             a = self._args = self._frame_args()
+            self._pargs = None
+        tel = self.telemetry
+        if tel is not None:
+            # the console attached: the same frame and the telemetry copy in one compiled call
+            # (rt.telemetry.published_frame), its arguments after t and n one prebuilt tuple
+            pa = self._pargs
+            if pa is None or pa[0] is not tel or pa[1] != self.drive:
+                args = (*a[0], self.ramp_s, self.col_pos, self.col_hinge, self.drive, *a[1], self.net, *a[2])
+                pa = self._pargs = (tel, self.drive, (*args, *tel[1]))
+            return tel[0](t_s, self.steps_per_frame if n is None else n, *pa[2])
         return F.rig_frame(
             *a[0],
             t_s,
@@ -301,6 +317,8 @@ class RigRuntime:
             self.net_ia[:rows],
             self.net_pa[:rows],
             self.net_rec,
+            self.probe_rec,
+            self.probe_row,
         )
         return head, mid, tail
 
