@@ -36,6 +36,20 @@ def test_lost_half_wave_of_a_removed_half_wave_is_one():
     assert fv.lost_half_wave(_record(t, i_a_a=np.maximum(i, 0.0)), healthy, 1, 0.0) == pytest.approx(0.0)
 
 
+def test_zero_sequence_rms_of_a_sine_with_an_offset():
+    """RMS of i_0 = m + A sin: sqrt(m^2 + A^2/2) over whole periods (the V22 signature), where the
+    C_1 projection over a partial, reversing turn is dominated by the offset's leak."""
+    t = np.arange(0, 0.3, 1 / 12000)
+    theta_m = 0.35 * np.sin(2 * math.pi * 4 * t)  # reversing: about one electrical period
+    i0 = -0.4 + 1.2 * np.sin(2 * math.pi * 48 * t)  # 12 whole periods in the window
+    res = _record(t, rotor_angle_rad=theta_m, common_node_current_a=i0)
+    res.metadata["scenario_name"] = fv.MECH
+    k = t >= fv.MECH_WINDOW_S
+    expect = math.sqrt(np.mean(i0[k]) ** 2 + np.var(i0[k]))
+    assert fv.signature("zero_sequence_rms", res, None, PS, {}) == pytest.approx(expect, rel=1e-12)
+    assert expect == pytest.approx(math.sqrt(0.4**2 + 1.2**2 / 2), rel=2e-3)
+
+
 def test_unknown_fault_code_is_a_clear_error():
     with pytest.raises(InputError, match="EMSE"):
         fv.run_fault_validation(PS, ["EMSEE"])
@@ -50,11 +64,16 @@ def test_rt_and_hifi_signatures_agree_at_one_severity_per_fault():
     # zero-sequence state carries the dead time's zero sequence through the connected common node
     # (before it: 10.3 %, docs/faults.md)
     rep_tts = fv.run_fault_validation(PS, ["EMTTS"], severities=(0,))
-    runs = rep["runs"] + rep_mbdo["runs"] + rep_tts["runs"]
+    # all at once: the eccentric rotor's zero-sequence EMF drives the connected node too
+    rep_all = fv.run_fault_validation(PS, ["V22"])
+    node = next(s for s in rep_all["runs"][0]["signals"] if s["name"] == "common_node_current_a")
+    assert node["nrmse"] <= node["goal_nrmse"], node  # 7.79 % without the zero-sequence EMF
+    runs = rep["runs"] + rep_mbdo["runs"] + rep_tts["runs"] + rep_all["runs"]
     assert [r["severity"] for r in rep_mbdo["runs"]] == ["a upper (1)", "b lower (4)"]
-    assert {r["fault"] for r in runs} == {"EMDMD", "EMSE", "EMTTS", "MBDO", "MTEL", "MTBCKL", "REBCKL"}
+    assert {r["fault"] for r in runs} == {"EMDMD", "EMSE", "EMTTS", "MBDO", "MTEL", "MTBCKL", "REBCKL", "V22"}
     for run in rep_mbdo["runs"]:  # the phases, q current and torque of the drive that lost a switch
-        # (phase a upper: its i_a sits in the hifi's 0.05 A diode window, and P_dc misses, docs/faults.md)
+        # (phase a upper: its i_a is near zero where the hifi's 5 mA diode window lets the
+        # regularised diode through, and P_dc misses, docs/faults.md)
         keep = {"i_b_a", "i_c_a", "i_q_a", "motor_torque_nm"}
         for sig in run["signals"]:
             if sig["name"] in keep:

@@ -25,6 +25,11 @@ EMTTS       fundamental amplitude of the common-node (zero-sequence) current |C1
 MBDO        lost half-wave of the open switch's phase: 1 - (mean of the half-wave the switch
             carried) / (the same in the healthy run), on the phase current
 MTEL        extra mean DC power over the healthy run
+V22         RMS of the common-node current (all faults at once on ``fault_mechanical``: the rotor
+            reverses within about one electrical period, so C_1 over the window is no fundamental:
+            for the hifi run it is 0.05 A, the near-cancellation of a 0.30 A leak of the current's
+            mean through mean(e^(-j theta_e)) = 0.35 and a 0.35 A projection of the rest, of a
+            0.97 A RMS current), and the lost half-wave
 MTBCKL /    dead zone: median of (x_r - x_s(beta) - F_rod / k_t) with the rod force pushing,
 REBCKL      minus the median with it pulling (x_s through the exact linkage, k_t the
             rod/surface stiffness): the free play between the contacts
@@ -154,11 +159,12 @@ ALL_SIGNALS = (
     "dc_power_w",
 )
 # (V22 holds the healthy rod-end backlash, 0 in the reference set: no dead zone to measure)
-ALL_SIGNATURES = ("zero_sequence_fundamental", "lost_half_wave")
+ALL_SIGNATURES = ("zero_sequence_rms", "lost_half_wave")
 SIGNATURE_UNITS = {
     "extra_mean_iq": "A",
     "iq_second_harmonic": "A",
     "zero_sequence_fundamental": "A",
+    "zero_sequence_rms": "A",
     "lost_half_wave": "1",
     "extra_mean_dc_power": "W",
     "dead_zone": "m",
@@ -245,6 +251,8 @@ def signature(kind, res, healthy, ps, inputs) -> float:
     t0 = ELEC_WINDOW_S if res.metadata["scenario_name"] == ELEC else MECH_WINDOW_S
     if kind == "zero_sequence_fundamental":
         return float(abs(harmonic(res, "common_node_current_a", 1, t0)))
+    if kind == "zero_sequence_rms":
+        return float(np.sqrt(np.mean(res["common_node_current_a"][_window(res, t0)] ** 2)))
     if kind == "lost_half_wave":
         return lost_half_wave(res, healthy, int(inputs.get("switch_open", 1)), t0)
     if kind == "extra_mean_dc_power":

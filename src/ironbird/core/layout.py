@@ -473,7 +473,8 @@ C_IN_LO = len(COEFFS)  # N_INPUTS lower input bounds
 C_IN_HI = C_IN_LO + N_INPUTS  # N_INPUTS upper input bounds
 C_TTS_MAP = C_IN_HI + N_INPUTS  # EMTTS map (core.physics.faults.TTS_NF x TTS_NW x TTS_NV)
 C_ECC_MAP = C_TTS_MAP + 16 * 32 * 8  # EMSE map in Fourier form (ECC_NE x 6)
-N_COEFFS = C_ECC_MAP + 10 * 6
+C_ECC_Z = C_ECC_MAP + 10 * 6  # EMSE zero-sequence magnet flux in Fourier form (ECC_NE x 2)
+N_COEFFS = C_ECC_Z + 10 * 2
 
 # --- recorded outputs (the table is core.catalog.OUTPUTS) ---------------------------------------
 OUTPUTS = tuple((s.name, s.unit, s.meaning) for s in catalog.OUTPUTS)  # (name, unit, meaning)

@@ -44,6 +44,7 @@ from ironbird.core.physics.endstops import integrate_elastic, integrate_with_sto
 from ironbird.core.physics.faults import (
     common_node_current,
     eccentricity_flux,
+    eccentricity_zero_flux_rate,
     open_switch_correction,
     tts_gains,
     tts_growth_rate,
@@ -115,8 +116,9 @@ N_SCALAR_COEFFS = L.C_TTS_MAP  # rows of C: coefficients and input bounds, no fa
     T_VDEVQ,
     T_V0,
     T_VDEV0,
-) = range(32)
-N_T = 32
+    T_DPSI0,
+) = range(33)
+N_T = 33
 # int scratch rows (TI)
 TI_STATUS, TI_POS, TI_SPD, TI_VSAT, TI_FINITE = range(5)
 N_TI = 5
@@ -255,6 +257,7 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
         B[(R_T + T_PSIQ) * W + l] = 0.0
         B[(R_T + T_DPSID) * W + l] = 0.0
         B[(R_T + T_DPSIQ) * W + l] = 0.0
+        B[(R_T + T_DPSI0) * W + l] = 0.0
         tts_on = B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
         old = B[(L.S_TTS) * W + l]
         B[(L.S_TTS) * W + l] = 0.0 if (abc and not tts_on) else old
@@ -298,6 +301,9 @@ def _faults_em(B, C, CA, n, dq):
             B[(R_T + T_PSIQ) * W + l] = flux_scale * e_q
             B[(R_T + T_DPSID) * W + l] = flux_scale * de_d
             B[(R_T + T_DPSIQ) * W + l] = flux_scale * de_q
+            B[(R_T + T_DPSI0) * W + l] = flux_scale * eccentricity_zero_flux_rate(
+                c, L.C_ECC_Z, ecc, cos_e, sin_e
+            )
         if tts_on:  # EMTTS
             p = c[L.C_P]
             w = B[(L.S_OMEGA_M) * W + l]
@@ -647,7 +653,9 @@ def _faults_sw(B, C, n):
             inv_lq,
             dt,
             node,
-            -dt * r_sw * B[(L.S_I0Z) * W + l] * inv_lq,
+            -dt
+            * (r_sw * B[(L.S_I0Z) * W + l] + (p * w * B[(R_T + T_DPSI0) * W + l] if node else 0.0))
+            * inv_lq,
             dt * ONE_THIRD * inv_lq if node else 0.0,
             h_a,
             h_b,
@@ -804,8 +812,10 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         node = abc and B[(L.S_U0 + L.IN_TTS_ONSET) * W + l] >= 0.5
         i_z = B[(L.S_I0Z) * W + l]
         v_0 = B[(R_T + T_V0) * W + l]
-        i_z1 = i_z + dt * (v_0 - r_tot * i_z) * C[(L.C_INV_LQ) * W + l]
+        dpsi_0 = B[(R_T + T_DPSI0) * W + l]  # the EMSE zero-sequence EMF p w dpsi_0 (core.step)
+        i_z1 = i_z + dt * (v_0 - r_tot * i_z - p * w * dpsi_0) * C[(L.C_INV_LQ) * W + l]
         p_z = 3.0 * (0.5 * (i_z + i_z1))
+        t_z = p * dpsi_0 * p_z if node else 0.0
         p_dev_z = -B[(R_T + T_VDEV0) * W + l] * p_z
         p_dc = p_dc + (v_0 * p_z + p_dev_z) if node else p_dc
         iz2 = i_z * p_z
@@ -814,7 +824,9 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         B[(L.S_I0Z) * W + l] = i_z1 if node else i_z
         B[(L.S_ID) * W + l] = i_d1
         B[(L.S_IQ) * W + l] = i_q1
-        t_em = torque(im_d, im_q, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l], psi_d, psi_q, dpsi_d, dpsi_q, p)
+        t_em = t_z + torque(
+            im_d, im_q, C[(L.C_LD) * W + l], C[(L.C_LQ) * W + l], psi_d, psi_q, dpsi_d, dpsi_q, p
+        )
         t_cog, _ = cogging(th, C[(L.C_TCOG) * W + l], C[(L.C_NCOG) * W + l])
         t_em = t_em + t_cog if (dq and C[(L.C_TCOG) * W + l] > 0.0) else t_em
 

@@ -46,6 +46,7 @@ from ironbird.core.physics.endstops import integrate_elastic, integrate_with_sto
 from ironbird.core.physics.faults import (
     common_node_current,
     eccentricity_flux,
+    eccentricity_zero_flux_rate,
     open_switch_correction,
     tts_gains,
     tts_growth_rate,
@@ -289,6 +290,7 @@ def step(x, ks, u, c, fl, y):
     psi_q = 0.0
     dpsi_d = 0.0
     dpsi_q = 0.0
+    dpsi_0 = 0.0  # d psi_0 / d theta_e [Wb/rad], the zero-sequence magnet flux (EMSE)
     if abc:
         ecc = x[L.S_U0 + L.IN_ECCENTRICITY]
         if ecc > 0.0:  # EMSE
@@ -297,6 +299,7 @@ def step(x, ks, u, c, fl, y):
             psi_q = flux_scale * e_q
             dpsi_d = flux_scale * de_d
             dpsi_q = flux_scale * de_q
+            dpsi_0 = flux_scale * eccentricity_zero_flux_rate(c, L.C_ECC_Z, ecc, cos_e, sin_e)
         if x[L.S_U0 + L.IN_TTS_ONSET] >= 0.5:  # EMTTS
             wf = x[L.S_TTS]
             g = L.S_TTS_G
@@ -504,7 +507,7 @@ def step(x, ks, u, c, fl, y):
                 c[L.C_INV_LQ],
                 dt,
                 node,
-                -dt * r_sw * i_z * c[L.C_INV_LQ],
+                -dt * (r_sw * i_z + (p * w * dpsi_0 if node else 0.0)) * c[L.C_INV_LQ],
                 dt * ONE_THIRD * c[L.C_INV_LQ] if node else 0.0,
                 h_a,
                 h_b,
@@ -621,12 +624,16 @@ def step(x, ks, u, c, fl, y):
     i2 = 1.5 * (ie_d * im_d + ie_q * im_q)
     p_cu = r_cu * i2
     p_cond = c[L.C_RC] * i2 + p_dev
+    t_z = 0.0
     if node:
-        # the zero-sequence circuit L_0 di_0/dt = v_0 - R_tot i_0 (L_0 = L_q, the phases carry no
-        # mutual coupling; sinusoidal EMFs have no zero sequence), forward Euler as the dq currents;
-        # its power 3 v_0 i_0 from the source, 3 R i_0^2 in each resistance
-        i_z1 = i_z + dt * (v_0 - r_tot * i_z) * c[L.C_INV_LQ]
+        # the zero-sequence circuit L_0 di_0/dt = v_0 - R_tot i_0 - e_0 [V] (L_0 = L_q, the phases
+        # carry no mutual coupling; a balanced machine's EMFs have no zero sequence, an eccentric
+        # one's have e_0 = p w d psi_0/d theta_e), forward Euler as the dq currents; its power
+        # 3 v_0 i_0 from the source, 3 R i_0^2 in each resistance, 3 e_0 i_0 converted: the torque
+        # t_z = 3 p d psi_0/d theta_e i_0 [N*m] at the step's mean i_0
+        i_z1 = i_z + dt * (v_0 - r_tot * i_z - p * w * dpsi_0) * c[L.C_INV_LQ]
         p_z = 3.0 * (0.5 * (i_z + i_z1))
+        t_z = p * dpsi_0 * p_z
         p_dev_z = -v_dev_0 * p_z
         p_dc += v_0 * p_z + p_dev_z
         iz2 = i_z * p_z
@@ -638,7 +645,7 @@ def step(x, ks, u, c, fl, y):
 
     # torque from the mean current of the step: the electrical energy converted (back-EMF times
     # mean current) then equals the mechanical work up to the speed change within the step
-    t_em = torque(im_d, im_q, c[L.C_LD], c[L.C_LQ], psi_d, psi_q, dpsi_d, dpsi_q, p)
+    t_em = torque(im_d, im_q, c[L.C_LD], c[L.C_LQ], psi_d, psi_q, dpsi_d, dpsi_q, p) + t_z
     if dq and c[L.C_TCOG] > 0.0:
         t_cog, _ = cogging(th, c[L.C_TCOG], c[L.C_NCOG])
         t_em += t_cog

@@ -73,6 +73,27 @@ def eccentricity_map_for(params):
     )
 
 
+def zero_sequence_flux(e, gain, psi):
+    """(z_c, z_s) [Wb]: the zero-sequence magnet flux linkage of severity e,
+
+        psi_0(theta_e) = (psi_a + psi_b + psi_c) / 3 = z_c cos theta_e + z_s sin theta_e,
+        z_c = (psi / 3) sum_k (s_k - 1) cos phi_k,   z_s = (psi / 3) sum_k (s_k - 1) sin phi_k,
+
+    phi_k = 0, 2 pi/3, -2 pi/3 the phase axes.  The dq map (Park, amplitude-invariant) drops this
+    part; with the common node connected (EMTTS) its EMF e_0 = d psi_0/dt drives the zero-sequence
+    current L_0 di_0/dt = v_0 - R i_0 - e_0 and its power 3 e_0 i_0 is a torque 3 p i_0 d psi_0/d theta_e.
+    For the symmetric static eccentricity here (s_b = s_c) it is (psi/3)(s_a - s_b) cos theta_e."""
+    s = phase_scales(e, gain) - phase_scales(0.0, gain)
+    phi = np.array((0.0, 2.0 * np.pi / 3.0, -2.0 * np.pi / 3.0))
+    return psi / 3.0 * float(np.sum(s * np.cos(phi))), psi / 3.0 * float(np.sum(s * np.sin(phi)))
+
+
+def eccentricity_zero_sequence_for(params):
+    """Per severity of the map's grid (N_SEVERITY rows) the zero-sequence flux (z_c, z_s) [Wb]."""
+    psi, gain = params["motor.flux_linkage_wb"], params["faults.eccentricity_harmonic_gain"]
+    return np.array([zero_sequence_flux(e, gain, psi) for e in np.linspace(0.0, E_MAX, N_SEVERITY)])
+
+
 def eccentricity_fourier(table):
     """The map's exact Fourier form for the step: per severity (a0, a2c, a2s, b0, b2c, b2s) with
     dpsi_d = a0 + a2c cos 2 theta + a2s sin 2 theta (dpsi_q likewise with b).  Raises if the map

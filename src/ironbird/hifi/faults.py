@@ -45,8 +45,10 @@ K_BOLTZMANN_EV = 8.617333262e-5  # eV/K
 PI = 3.141592653589793
 #: regularisation of the ideal freewheeling diode of an open switch [A]: the leg moves to its
 #: rail over this current window (the sliding current at which the clamped phase settles is
-#: below it); 0.05 A against phase currents of amperes
-DIODE_WINDOW_A = 0.05
+#: below it); 5 mA against phase currents of amperes (0.05 A let +0.04 ... +0.065 A through the
+#: "suppressed" half-wave; at 5 mA Radau's step count on fault_electrical did not grow, 2.3 s
+#: wall for the switch-1 run, and the energy balance closes to 1.3e-10)
+DIODE_WINDOW_A = 0.005
 SPAN = 2.0943951023931953  # 2 pi / 3: each phase's coils fill a third of the bore
 
 

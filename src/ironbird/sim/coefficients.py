@@ -13,7 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ironbird.core import layout as L
-from ironbird.faults.eccentricity_map import eccentricity_fourier, eccentricity_map_for
+from ironbird.faults.eccentricity_map import (
+    eccentricity_fourier,
+    eccentricity_map_for,
+    eccentricity_zero_sequence_for,
+)
 from ironbird.faults.tts_map import tts_map_for
 from ironbird.sim.design import (
     anti_alias_filter,
@@ -304,7 +308,8 @@ def build_coefficients(ps, level: Level, fault_maps=FAULT_MAPS) -> np.ndarray:
         c[L.C_IN_LO + i], c[L.C_IN_HI + i] = L.INPUT_RANGES[name]
     c[L.C_TTS_MAP : L.C_ECC_MAP] = tts_table.ravel()
     if ecc_table is not None:
-        c[L.C_ECC_MAP : L.N_COEFFS] = eccentricity_fourier(ecc_table).ravel()
+        c[L.C_ECC_MAP : L.C_ECC_Z] = eccentricity_fourier(ecc_table).ravel()
+        c[L.C_ECC_Z : L.N_COEFFS] = _memo_params(eccentricity_zero_sequence_for, ps).ravel()
     return c
 
 

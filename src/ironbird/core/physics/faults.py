@@ -131,6 +131,21 @@ def eccentricity_flux(c, base, severity, cos_e, sin_e):
 
 
 @kernel
+def eccentricity_zero_flux_rate(c, base, severity, cos_e, sin_e):
+    """d psi_0 / d theta_e [Wb/rad] of the EMSE zero-sequence magnet flux.
+
+    psi_0 = z_c cos theta_e + z_s sin theta_e [Wb] (``faults.eccentricity_map.zero_sequence_flux``,
+    rows (z_c, z_s) per severity, linear in severity as ``eccentricity_flux``), so
+    d psi_0/d theta_e = z_s cos theta_e - z_c sin theta_e.  Its EMF p w d psi_0/d theta_e [V] acts
+    in the zero-sequence circuit, which exists only with the common node connected (EMTTS)."""
+    i, fi = _cell(severity, ECC_EMAX, ECC_NE)
+    r0 = base + 2 * i
+    zc = (1.0 - fi) * c[r0] + fi * c[r0 + 2]
+    zs = (1.0 - fi) * c[r0 + 1] + fi * c[r0 + 3]
+    return zs * cos_e - zc * sin_e
+
+
+@kernel
 def open_switch_correction(
     v_a,
     v_b,
