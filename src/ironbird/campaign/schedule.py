@@ -79,12 +79,28 @@ def severity_at(run: Run, t: np.ndarray) -> np.ndarray:
     return np.where(active, s, 0.0)
 
 
+_INPUTS: dict = {}  # (id(scenario), n_frames) -> (scenario, its input rows): this process's
+_INPUTS_MAX = 8
+
+
+def _scenario_inputs(scenario, t: np.ndarray) -> np.ndarray:
+    """``scenario.inputs_at(t)`` (a fresh copy), evaluated once per process for each scenario
+    and number of frames: every run of a scenario starts from the same rows."""
+    key = (id(scenario), t.size)
+    hit = _INPUTS.get(key)
+    if hit is None or hit[0] is not scenario:
+        if len(_INPUTS) >= _INPUTS_MAX:
+            _INPUTS.pop(next(iter(_INPUTS)))
+        hit = _INPUTS[key] = (scenario, scenario.inputs_at(t))
+    return hit[1].copy()
+
+
 def frame_inputs(run: Run, scenario, source: str = "campaign") -> np.ndarray:
     """The (n_frames, N_INPUTS) input rows of the run; InputError when a scaled input leaves its
     range."""
     n = n_frames(run.duration_s)
     t = np.arange(n, dtype=np.float64) / FRAME_RATE_HZ
-    u = scenario.inputs_at(t)
+    u = _scenario_inputs(scenario, t)
     for name, mods in sorted(run.inputs.items()):
         j = _COL[name]
         u[:, j] = u[:, j] * mods["scale"] + mods["offset"]
@@ -109,10 +125,13 @@ def frame_inputs(run: Run, scenario, source: str = "campaign") -> np.ndarray:
     return u
 
 
-def labels(run: Run, t_s: np.ndarray, frames: np.ndarray, recorded: dict, params) -> dict[str, np.ndarray]:
+def labels(
+    run: Run, t_s: np.ndarray, frames: np.ndarray, recorded: dict, params, categorical: bool = False
+) -> dict:
     """``label_fault`` (str), ``label_fault_active`` (bool), ``label_severity`` (float64) of the
     records at ``t_s`` (see the module docstring); ``params``: the run's parameter set (the
-    healthy value a label is measured from)."""
+    healthy value a label is measured from).  ``categorical``: ``label_fault`` as ``(int32
+    codes, categories)`` instead of one string per record (what ``dataset.encode_run`` writes)."""
     t_s = np.asarray(t_s, dtype=np.float64)
     k = np.clip(np.floor(t_s * FRAME_RATE_HZ + 1e-6).astype(np.int64), 0, frames.shape[0] - 1)
     if run.fault == HEALTHY:
@@ -130,7 +149,16 @@ def labels(run: Run, t_s: np.ndarray, frames: np.ndarray, recorded: dict, params
         else:
             sev = np.ones(t_s.shape)
         sev = np.where(active, sev, 0.0)
-    names = np.where(active, run.fault, HEALTHY)
+    if categorical:  # (codes, categories in the order of first appearance), as a dictionary
+        # column is written: active is False up to the onset and True from it
+        if not active.any():
+            names = (np.zeros(active.size, np.int32), [HEALTHY])
+        elif active[0]:
+            names = (np.zeros(active.size, np.int32), [run.fault])
+        else:
+            names = (active.astype(np.int32), [HEALTHY, run.fault])
+    else:
+        names = np.where(active, run.fault, HEALTHY)
     return {"label_fault": names, "label_fault_active": active, "label_severity": sev}
 
 

@@ -20,7 +20,16 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 
 from ironbird.analysis.calibration.fit import Problem, fit, identifiability, sensitivity
-from ironbird.analysis.calibration.stages import ALIASES, ORDER, SCENARIO_STAGE, SMOOTH, STAGES, Stage
+from ironbird.analysis.calibration.stages import (
+    ALIASES,
+    CALIBRATION_SCENARIOS,
+    ORDER,
+    SCENARIO_STAGE,
+    SMOOTH,
+    STAGES,
+    Stage,
+    scenario_file,
+)
 from ironbird.errors import InputError, close_match
 
 if TYPE_CHECKING:
@@ -35,6 +44,7 @@ __all__ = [
     "fit_stage",
     "format_calibration",
     "load_data",
+    "scenario_file",
     "stage_names",
 ]
 
@@ -69,7 +79,7 @@ def _scenario_of(path, rec, scenario):
     from ironbird.scenarios import builtin_names
 
     name = scenario or rec.metadata.get("scenario_name")
-    known = set(builtin_names())
+    known = set(builtin_names()) | set(CALIBRATION_SCENARIOS)
     if name in known:
         return name
     stem = Path(path).stem
@@ -215,10 +225,14 @@ def fit_stage(
             row["ci95_jacobian"] = [conv(x[i] - 1.96 * sj), conv(x[i] + 1.96 * sj)]
             lows, highs = [], []
             if out.get("noise_boot") is not None:
-                sn = float(np.std(out["noise_boot"][:, j], ddof=1))
-                row["ci95_noise"] = [conv(x[i] - 1.96 * sn), conv(x[i] + 1.96 * sn)]
-                lows.append(x[i] - 1.96 * sn)
-                highs.append(x[i] + 1.96 * sn)
+                # the basic (pivotal) bootstrap interval: the replicate estimates deviate from the
+                # estimate as the estimate deviates from the truth, quantisation bias included;
+                # percentiles, not +-1.96 sd: the PRBS noise has heavy tails (a seed whose
+                # register runs long acts as an offset), which inflate a standard deviation
+                d_lo, d_hi = np.percentile(out["noise_boot"][:, j], [2.5, 97.5])
+                row["ci95_noise"] = [conv(x[i] - d_hi), conv(x[i] - d_lo)]
+                lows.append(x[i] - d_hi)
+                highs.append(x[i] - d_lo)
             if out.get("boot") is not None:
                 lo, hi = np.percentile(x[i] + out["boot"][:, j], [2.5, 97.5])
                 row["ci95_block"] = [conv(lo), conv(hi)]
@@ -398,6 +412,12 @@ def format_calibration(rep: dict) -> str:
         for p in st["parameters"]:
             i = ident[p["name"]]
             head = f"  {p['name']:38s} {p['verdict']:12s}"
+            if not p["fitted"] and i.get("aliased_with"):
+                lines.append(
+                    f"{head} {_g(p['initial'])} {p['unit']} kept (acts on the data only together with "
+                    f"{i['aliased_with']}, which stands for both: only their combination is identifiable)"
+                )
+                continue
             if not p["fitted"]:
                 lines.append(
                     f"{head} {_g(p['initial'])} {p['unit']} kept (predicted sigma "
