@@ -42,7 +42,7 @@ def main(argv=None) -> int:
     out = {"cpu": cpu_name()}
     if not a.no_capacity:
         for kernel in ("rows", "lanes"):
-            r = capacity(params, sc, cal, say, frames=a.frames, kernel=kernel)
+            r = capacity(params, sc, cal, sys.stderr, frames=a.frames, kernel=kernel)
             out[kernel] = r
             out[f"{kernel}_actuators_per_core"] = r["actuators_per_core"]
         out["lanes_over_rows"] = out["lanes_actuators_per_core"] / out["rows_actuators_per_core"]
