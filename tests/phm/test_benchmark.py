@@ -335,3 +335,63 @@ def test_the_diagnosis_is_also_scored_without_the_unobservable_classes_named_so(
         "diagnosis (above_incipient, without REBCKL on flight_profile: unobservable from the inputs, "
         "4 units): accuracy 0.750, macro-F1 0.778"
     ) in text
+
+
+@pytest.fixture(scope="module")
+def holdout(bench, tmp_path_factory):
+    """The mini spec's healthy-only held-out set: 3 units (of 1 s) on its one manoeuvre."""
+    tmp = tmp_path_factory.mktemp("phm-holdout")
+    out = tmp / "holdout"
+    make_benchmark(_mini_spec(tmp), out, workers=0, progress=False, healthy_holdout=3)
+    return out
+
+
+def test_the_healthy_holdout_has_new_healthy_units_of_the_benchmarks_population(bench, holdout):
+    from ironbird.campaign.plan import plan
+    from ironbird.phm.spec import HOLDOUT_SEED_OFFSET
+
+    man = json.loads((holdout / "manifest.json").read_text())
+    bman = json.loads((bench / "manifest.json").read_text())
+    assert man["holdout_of"] == bman["benchmark_digest"]
+    assert man["benchmark_digest"] != bman["benchmark_digest"]
+    assert man["name"] == bman["name"] + "-holdout" and man["units"] == 3 and man["by_split"]["test"] == 3
+    assert verify(holdout) == []
+    units = json.loads((holdout / "labels" / "units.json").read_text())
+    assert {u["fault"] for u in units} == {"healthy"} and {u["split"] for u in units} == {"test"}
+    # the benchmark's manoeuvre, record length and dispersion keys, but other draws (campaign seed + 2)
+    mini = _mini_spec(holdout.parent)
+    spec = load_benchmark_spec(mini, holdout.parent / "b")
+    hspec = load_benchmark_spec(mini, holdout.parent / "h", holdout_units_per_scenario=3)
+    assert hspec.campaign.seed == spec.campaign.seed + HOLDOUT_SEED_OFFSET
+    bunits = json.loads((bench / "labels" / "units.json").read_text())
+    assert {u["scenario"] for u in units} == {u["scenario"] for u in bunits}
+    assert {u["duration_s"] for u in units} == {u["duration_s"] for u in bunits}
+    camps = [c for c in (spec.campaign, spec.healthy) if c is not None]
+    draws = {json.dumps(r.sampled, sort_keys=True) for c in camps for r in plan(c)}
+    for u in units:
+        assert set(u["sampled"]) == set(bunits[0]["sampled"])
+        assert json.dumps(u["sampled"], sort_keys=True) not in draws
+    # the false alarms are scored with their exact (Clopper-Pearson, one-sided 95 %) upper bound
+    preds = {u["unit"]: {"fault": "healthy", "detected": False} for u in units}
+    first = sorted(preds)[0]
+    preds[first] = {"fault": "EMTTS", "detected": True, "detection_time_s": 0.5}
+    doc = {"benchmark": man["name"], "version": man["version"], "benchmark_digest": man["benchmark_digest"]}
+    r = score({**doc, "split": "test", "units": preds}, holdout)
+    d = r["detection"]
+    assert (d["false_alarms"], d["healthy_units"]) == (1, 3)
+    # k = 1 of n = 3: the bound p solves P(X <= 1 | p) = 0.05, i.e. (1-p)^3 + 3 p (1-p)^2 = 0.05
+    p = d["false_alarm_rate_upper95"]
+    assert (1 - p) ** 3 + 3 * p * (1 - p) ** 2 == pytest.approx(0.05, abs=1e-9)
+    assert d["false_alarm_units"] == [
+        {"unit": first, "scenario": units[0]["scenario"], "detection_time_s": 0.5, "fault": "EMTTS"}
+    ]
+
+
+def test_the_baseline_refuses_a_holdout_of_another_benchmark(bench, holdout, tmp_path):
+    pytest.importorskip("sklearn")
+    from ironbird.phm.baseline import run_baseline
+
+    with pytest.raises(InputError, match="not a held-out set of the benchmark"):
+        run_baseline(holdout, test_on=bench, progress=False)
+    with pytest.raises(InputError, match=r"healthy-holdout.*must be a whole number"):
+        load_benchmark_spec(_mini_spec(tmp_path), tmp_path / "x", holdout_units_per_scenario=0)

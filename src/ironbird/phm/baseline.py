@@ -379,14 +379,37 @@ def observability(bench: Path, units, sep: dict, res, dedicated: dict | None = N
 
 
 def run_baseline(
-    bench: str | Path, *, seed: int = 0, out: str | Path | None = None, progress=True, stream=None
+    bench: str | Path,
+    *,
+    seed: int = 0,
+    out: str | Path | None = None,
+    progress=True,
+    stream=None,
+    test_on: str | Path | None = None,
 ):
-    """Train on train, tune on validation, predict test; returns (predictions, scores)."""
+    """Train on train, tune on validation, predict test; returns (predictions, scores).
+
+    ``test_on``: a held-out set of this benchmark (``make-benchmark --healthy-holdout``):
+    trained and tuned on ``bench`` as always, the predictions and scores are those of the
+    held-out set's units (its false-alarm rate), not of ``bench``'s test split."""
     _need_sklearn()
     from sklearn.ensemble import GradientBoostingRegressor, RandomForestClassifier
 
     bench = Path(bench)
     manifest = load_manifest(bench)
+    held = None
+    if test_on is not None:
+        held = Path(test_on)
+        hm = load_manifest(held)
+        if hm.get("holdout_of") != manifest["benchmark_digest"]:
+            raise InputError(
+                str(held / "manifest.json"),
+                "holdout_of",
+                f"not a held-out set of the benchmark {bench} (make it with "
+                f"`ironbird phm make-benchmark SPEC --healthy-holdout N`)",
+                value=hm.get("holdout_of"),
+                allowed=manifest["benchmark_digest"],
+            )
     units = load_units(bench)
     scen = sorted({u["scenario"] for u in units})
     t0 = time.perf_counter()
@@ -432,6 +455,10 @@ def run_baseline(
     for u in thresholds:
         if "prognosis" in u:
             thr[u["fault"]] = u["prognosis"]["threshold"]
+    if held is not None:
+        test = [u for u in load_units(held) if u["split"] == "test"]
+        feats = extract(held, test, scen, stream, progress)  # (its unit ids may repeat bench's)
+        manifest = load_manifest(held)
     preds = {}
     for u in test:
         _starts, ends, F = feats[u["unit"]]
@@ -463,7 +490,7 @@ def run_baseline(
         "method": "ironbird physics-feature baseline (random forest + gradient boosting)",
         "units": preds,
     }
-    res = score(pred, bench)
+    res = score(pred, bench if held is None else held)
     res["baseline"] = {
         "tau": tau,
         "detector_without": unseen,
@@ -489,7 +516,10 @@ def run_baseline(
         "feature_wall_s": round(t_feat, 2),
         "wall_s": round(time.perf_counter() - t0, 2),
     }
-    res["observability"] = observability(bench, units, sep, res, dedicated)
+    if held is None:
+        res["observability"] = observability(bench, units, sep, res, dedicated)
+    else:
+        res["baseline"]["trained_on"] = str(bench)
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)

@@ -51,7 +51,12 @@ def cmd_make(args) -> int:
 
     spec = resolve_spec(args.name)
     m = make_benchmark(
-        spec, args.out, workers=args.workers, keep_campaign=args.keep_campaign, progress=not args.quiet
+        spec,
+        args.out,
+        workers=args.workers,
+        keep_campaign=args.keep_campaign,
+        progress=not args.quiet,
+        healthy_holdout=args.healthy_holdout,
     )
     g = m["generation"]
     rate = g["sim_seconds_per_wall_second"]
@@ -76,7 +81,7 @@ def cmd_baseline(args) -> int:
     from ironbird.phm.baseline import run_baseline
     from ironbird.phm.score import report_text
 
-    _pred, r = run_baseline(args.benchmark, out=args.out, progress=not args.quiet)
+    _pred, r = run_baseline(args.benchmark, out=args.out, progress=not args.quiet, test_on=args.test_on)
     if args.plots:
         from ironbird.phm.plots import plot_scores
 
@@ -119,6 +124,15 @@ def _workers(text: str) -> int:
     return n
 
 
+def _positive(text: str) -> int:
+    import argparse
+
+    n = _workers(text)
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return n
+
+
 def register(subparsers) -> None:
     """Add ``phm`` to the ``ironbird`` subcommands."""
     s = subparsers.add_parser(
@@ -139,6 +153,13 @@ def register(subparsers) -> None:
     m.add_argument(
         "--keep-campaign", action="store_true", help="keep the raw campaign dataset in DIR/campaign*"
     )
+    m.add_argument(
+        "--healthy-holdout",
+        type=_positive,
+        metavar="N",
+        help="instead: the spec's healthy-only held-out set, N units per manoeuvre with new unit seeds "
+        "(the false-alarm rate: baseline --test-on DIR)",
+    )
     m.add_argument("--quiet", action="store_true", help="no progress output")
     m.set_defaults(func=cmd_make)
     c = sub.add_parser("score", help="score predictions (JSON, docs/phm.md) against a benchmark")
@@ -150,6 +171,12 @@ def register(subparsers) -> None:
     b.add_argument("--benchmark", metavar="DIR", required=True, help="benchmark folder")
     b.add_argument("--out", metavar="DIR", help="write predictions.json and scores.json here")
     b.add_argument("--plots", metavar="DIR", help="write the confusion-matrix and detection plots (PNG) here")
+    b.add_argument(
+        "--test-on",
+        metavar="HOLDOUT",
+        help="train and tune on the benchmark, then predict and score a held-out set of it "
+        "(make-benchmark --healthy-holdout) instead of its test split",
+    )
     b.add_argument("--json", action="store_true", help="print every metric as JSON")
     b.add_argument("--quiet", action="store_true", help="no progress output")
     b.set_defaults(func=cmd_baseline)

@@ -288,15 +288,20 @@ def make_benchmark(
     keep_campaign: bool = False,
     progress: bool = True,
     stream=None,
+    healthy_holdout: int | None = None,
 ) -> dict:
-    """Generate the benchmark of ``spec_path`` into ``out``; returns the manifest."""
+    """Generate the benchmark of ``spec_path`` into ``out``; returns the manifest.  With
+    ``healthy_holdout`` N: the spec's healthy-only held-out set of N units per manoeuvre instead
+    (:func:`ironbird.phm.spec.load_benchmark_spec`; its manifest's ``holdout_of`` is the
+    benchmark's digest)."""
     from ironbird._version import __version__
     from ironbird.campaign.execute import run_campaign
     from ironbird.campaign.plan import plan
 
     stream = stream if stream is not None else sys.stderr
     out = Path(out).expanduser().absolute()
-    spec = load_benchmark_spec(spec_path, out)
+    spec = load_benchmark_spec(spec_path, out, holdout_units_per_scenario=healthy_holdout)
+    holdout_of = None if healthy_holdout is None else load_benchmark_spec(spec_path, out).digest
     if out.exists() and any(not p.name.startswith("campaign") for p in out.iterdir()):
         if not (out / "manifest.json").exists():
             raise InputError(str(out), "--out", "folder exists and is not a benchmark; choose an empty one")
@@ -363,6 +368,9 @@ def make_benchmark(
         "simulated_s": sim_s,
         "files": files,
     }
+    if holdout_of is not None:
+        manifest["holdout_of"] = holdout_of
+        manifest["holdout_units_per_scenario"] = healthy_holdout
     gen = {"wall_s": round(wall, 3), "campaign_wall_s": round(wall_sim, 3), "executed_runs": executed}
     gen["sim_seconds_per_wall_second"] = round(sim_s / wall_sim, 3) if executed == len(units) else None
     (out / "manifest.json").write_text(json.dumps(_jsonable(manifest), indent=1, sort_keys=True) + "\n")

@@ -217,6 +217,16 @@ def score(pred: dict, bench: str | Path, source: str = "predictions") -> dict:
         "false_alarms": fa,
         "false_alarm_rate": fa / len(healthy) if healthy else float("nan"),
         "false_alarm_rate_upper95": clopper_pearson_upper(fa, len(healthy)),
+        "false_alarm_units": [
+            {
+                "unit": u["unit"],
+                "scenario": u["scenario"],
+                "detection_time_s": got[u["unit"]].get("detection_time_s"),
+                "fault": got[u["unit"]].get("fault"),
+            }
+            for u in healthy
+            if got[u["unit"]].get("detected")
+        ],
     }
     by_level: dict = {}
     delays = []
@@ -339,6 +349,12 @@ def report_text(r: dict) -> str:
         f"detection rate {d['detection_rate']:.3f}; early {d['early_detections']}; "
         f"delay mean {d['delay_s']['mean']:.3f} s, median {d['delay_s']['median']:.3f} s",
     ]
+    for f in d.get("false_alarm_units", []):
+        t = f["detection_time_s"]
+        lines.append(
+            f"  false alarm: unit {f['unit']} ({f['scenario']}) called {f['fault']} at "
+            f"{'?' if t is None else f'{t:.3f}'} s"
+        )
     for k, c in d["by_severity"].items():
         lines.append(f"  {k:40s} detected {c['detected']}/{c['units']}")
     for name in ("all", "above_incipient", "above_incipient_observable"):

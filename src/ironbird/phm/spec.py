@@ -71,6 +71,9 @@ class BenchmarkSpec:
     campaign: CampaignSpec
     text: str
     healthy: CampaignSpec | None = None
+    #: the healthy-only held-out set of this spec (:func:`load_benchmark_spec` with
+    #: ``holdout_units_per_scenario``): its units per manoeuvre, all in the test split
+    holdout: int | None = None
 
     def campaigns(self) -> list[tuple[str, CampaignSpec]]:
         """(unit id prefix, campaign): the main one and the extra healthy units ("h" prefix)."""
@@ -88,6 +91,7 @@ class BenchmarkSpec:
             "sensors": dict(sorted(self.sensors.items())),
             "campaign_digest": self.campaign.digest,
             "healthy_campaign_digest": None if self.healthy is None else self.healthy.digest,
+            **({} if self.holdout is None else {"holdout_units_per_scenario": self.holdout}),
         }
 
     @property
@@ -143,9 +147,23 @@ def _fault_table(errs, source, key, raw, allowed_codes, unit_of, hi_of):
     return out
 
 
-def load_benchmark_spec(path: str | Path, out_dir: str | Path) -> BenchmarkSpec:
+#: the campaign seed of a held-out healthy set is the spec's plus this (the main campaign has the
+#: seed, its extra healthy units the seed + 1): other dispersion draws and sensor-noise seeds
+HOLDOUT_SEED_OFFSET = 2
+
+
+def load_benchmark_spec(
+    path: str | Path, out_dir: str | Path, *, holdout_units_per_scenario: int | None = None
+) -> BenchmarkSpec:
     """Read and validate a benchmark spec; its campaign is written into ``out_dir/campaign``.
-    Raises InputError / InputErrors naming the file, key, value, unit and allowed range."""
+    Raises InputError / InputErrors naming the file, key, value, unit and allowed range.
+
+    With ``holdout_units_per_scenario`` N: the spec's healthy-only held-out set instead -- N
+    healthy units per manoeuvre with the spec's dispersion, sensor noise, manoeuvres and
+    recording, drawn from the campaign seed + :data:`HOLDOUT_SEED_OFFSET` (no unit shares its
+    draws with the benchmark's splits), every unit in the ``test`` split, named
+    ``<name>-holdout``: the false-alarm rate of a detector trained on the benchmark, measured on
+    enough healthy units to bound it (``docs/phm.md``)."""
     path = Path(path).expanduser()
     source = str(path)
     doc = dict(tomlfile.read_toml(path, "benchmark spec"))
@@ -279,9 +297,33 @@ def load_benchmark_spec(path: str | Path, out_dir: str | Path) -> BenchmarkSpec:
                 value=rec["signals"],
             )
         )
+    if holdout_units_per_scenario is not None and not (
+        isinstance(holdout_units_per_scenario, int) and 1 <= holdout_units_per_scenario <= 100000
+    ):
+        errs.append(
+            InputError(
+                source,
+                "--healthy-holdout",
+                "must be a whole number of units per manoeuvre",
+                value=holdout_units_per_scenario,
+                allowed="[1, 100000]",
+            )
+        )
     if errs:
         raise InputErrors(errs) if len(errs) > 1 else errs[0]
     doc = dict(doc)
+    if holdout_units_per_scenario is not None:
+        base = doc.get("campaign") if isinstance(doc.get("campaign"), dict) else {}
+        name = base.get("name", path.stem)
+        doc["campaign"] = {
+            **base,
+            "name": f"{name}-holdout",
+            "runs_per_case": holdout_units_per_scenario,
+            "seed": (int(base.get("seed", 0)) + HOLDOUT_SEED_OFFSET) % 2**63,
+        }
+        doc["faults"] = {"types": ["healthy"]}
+        extra = 0
+        splits = {"train": 0.0, "validation": 0.0, "test": 1.0}
     doc["record"] = {**(rec if isinstance(rec, dict) else {}), "signals": list(record_signals())}
     out_dir = Path(out_dir).expanduser().absolute()
     campaign = parse_spec(
@@ -313,4 +355,5 @@ def load_benchmark_spec(path: str | Path, out_dir: str | Path) -> BenchmarkSpec:
         sensors=sensors,
         campaign=campaign,
         text=text,
+        holdout=holdout_units_per_scenario,
     )
