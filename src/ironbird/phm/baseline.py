@@ -464,6 +464,7 @@ def run_baseline(
         _starts, ends, F = feats[u["unit"]]
         p = clf.predict_proba(F)
         detected, td, c, k0 = decide(det.predict_proba(F)[:, 1], p, classes, ends, tau)
+        by = "general" if detected else None
         for (cls, sc), d in dedicated.items():
             if detected or sc != u["scenario"] or d["model"] is None:
                 continue
@@ -471,7 +472,8 @@ def run_baseline(
             got, td_c, _c, k0_c = decide(d["model"].predict_proba(F)[:, 1], p, classes, ends, d["tau"])
             if got:
                 detected, td, c, k0 = True, td_c, cls, k0_c
-        entry = {"detected": detected, "detection_time_s": td, "fault": c}
+                by = f"dedicated {cls} on {sc}"
+        entry = {"detected": detected, "detection_time_s": td, "fault": c, "detector": by}
         if c in regs:
             s_hat = regs[c].predict(F)
             entry["severity"] = float(np.mean(s_hat[-2:]))

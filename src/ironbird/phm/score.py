@@ -223,6 +223,7 @@ def score(pred: dict, bench: str | Path, source: str = "predictions") -> dict:
                 "scenario": u["scenario"],
                 "detection_time_s": got[u["unit"]].get("detection_time_s"),
                 "fault": got[u["unit"]].get("fault"),
+                **({"detector": got[u["unit"]]["detector"]} if "detector" in got[u["unit"]] else {}),
             }
             for u in healthy
             if got[u["unit"]].get("detected")
@@ -354,6 +355,7 @@ def report_text(r: dict) -> str:
         lines.append(
             f"  false alarm: unit {f['unit']} ({f['scenario']}) called {f['fault']} at "
             f"{'?' if t is None else f'{t:.3f}'} s"
+            + (f" by the {f['detector']} detector" if f.get("detector") else "")
         )
     for k, c in d["by_severity"].items():
         lines.append(f"  {k:40s} detected {c['detected']}/{c['units']}")
