@@ -395,3 +395,49 @@ def test_the_baseline_refuses_a_holdout_of_another_benchmark(bench, holdout, tmp
         run_baseline(holdout, test_on=bench, progress=False)
     with pytest.raises(InputError, match=r"healthy-holdout.*must be a whole number"):
         load_benchmark_spec(_mini_spec(tmp_path), tmp_path / "x", holdout_units_per_scenario=0)
+
+
+def test_the_rul_with_a_fleet_growth_rate_is_exact_on_an_exact_line_from_the_detection_on():
+    from ironbird.phm.baseline import rul_with_prior
+
+    # severity 0.05 + 0.05 (t - 0.5) sampled every 0.125 s: with the prior rate the truth, the
+    # RUL to 0.2 is (0.2 - s(t)) / 0.05 at every window from the first one on (no 3-window wait)
+    ts = np.arange(0.75, 2.01, 0.125)
+    s = 0.05 + 0.05 * (ts - 0.5)
+    out = rul_with_prior(ts, s, 0.2, 1, np.full(len(ts), 0.05), 0.1)
+    assert [p[0] for p in out] == pytest.approx(list(ts[1:]))
+    for t, rul, lo, hi in out:
+        assert rul == pytest.approx((0.2 - (0.05 + 0.05 * (t - 0.5))) / 0.05, rel=1e-9)
+        assert lo < rul < hi
+    # a prior 30 % too fast is pulled to the unit's own slope once 3 noiseless windows give it
+    out = rul_with_prior(ts, s, 0.2, 1, np.full(len(ts), 0.065), 0.1)
+    # 2 windows: the prior alone, the present severity their mean carried along it
+    now = s[1] + 0.5 * (0.065 - 0.05) * 0.125
+    assert out[0][1] == pytest.approx((0.2 - now) / 0.065, rel=1e-9)
+    assert out[-1][1] == pytest.approx((0.2 - s[-1]) / 0.05, rel=1e-6)
+
+
+def test_the_arrhenius_growth_prior_recovers_the_activation_energy(tmp_path):
+    import pandas as pd
+
+    from ironbird.phm.baseline import growth_priors, prior_rate
+    from ironbird.phm.make import K_BOLTZMANN_EV
+
+    # 4 train EMTTS units at 270 .. 320 K growing by dW/dt = 0.03 exp(-0.9 eV/kB (1/T - 1/298.15))
+    units = []
+    for k, temp in enumerate((270.0, 290.0, 305.0, 320.0)):
+        t = np.arange(0.0, 2.0, 1e-3)
+        rate = 0.03 * np.exp(-0.9 / K_BOLTZMANN_EV * (1 / temp - 1 / 298.15))
+        w = np.where(t >= 0.4, 0.02 + rate * (t - 0.4), 0.0)
+        u = {"unit": f"u{k}", "split": "train", "fault": "EMTTS", "onset_s": 0.4}
+        for sub, df in (
+            ("labels", pd.DataFrame({"t_s": t, "severity": w})),
+            ("inputs", pd.DataFrame({"t_s": t, "winding_temp_sensor_k": np.full(t.size, temp)})),
+        ):
+            (tmp_path / sub / "train").mkdir(parents=True, exist_ok=True)
+            df.to_parquet(tmp_path / sub / "train" / f"unit-u{k}.parquet")
+        units.append(u)
+    p = growth_priors(tmp_path, units)["EMTTS"]
+    assert -p["b_k"] * K_BOLTZMANN_EV == pytest.approx(0.9, rel=1e-6)
+    assert prior_rate(p, 298.15) == pytest.approx(0.03, rel=1e-6)
+    assert p["rel_sd"] == 0.1  # noiseless: the floor

@@ -238,6 +238,86 @@ def rul_predictions(ts: np.ndarray, s: np.ndarray, thr: float, min_points: int =
     return out
 
 
+#: relative standard deviation floor of a learned growth-rate prior (it is never taken as exact)
+PRIOR_REL_SD_MIN = 0.1
+
+
+def growth_priors(bench: Path, train: list[dict]) -> dict:
+    """The fleet's growth rates from the train split's labels, for the faults whose law has a
+    rate shared by the population (the severity grid sets where they start, not how fast they
+    grow): EMDMD, ``ds/dt`` (its law is linear); EMTTS, ``dW/dt = exp(a + b / T)`` (the Arrhenius
+    law, ``b = -Ea/kB``) against the unit's *measured* winding temperature (the input channel
+    ``winding_temp_sensor_k``), fitted over the train units.  Each with its relative spread
+    over the train units (at least :data:`PRIOR_REL_SD_MIN`).  The wear (MTBCKL, REBCKL) grows
+    with the unit's wear rate, the grid's severity, so its rate has no fleet prior."""
+    out: dict = {}
+    for c in ("EMDMD", "EMTTS"):
+        rates, temps = [], []
+        for u in train:
+            if u["fault"] != c:
+                continue
+            lab = _read(bench / "labels" / u["split"] / f"unit-{u['unit']}.parquet")
+            t = lab["t_s"].to_numpy()
+            sel = t >= u["onset_s"] + 0.05
+            if sel.sum() < 20:
+                continue
+            rates.append(float(np.polyfit(t[sel], lab["severity"].to_numpy()[sel], 1)[0]))
+            if c == "EMTTS":
+                inp = _read(bench / "inputs" / u["split"] / f"unit-{u['unit']}.parquet")
+                temps.append(float(np.mean(inp["winding_temp_sensor_k"].to_numpy()[sel])))
+        r = np.array(rates)
+        if len(r) < 3 or np.any(r <= 0):
+            continue
+        if c == "EMDMD":
+            rel = float(np.std(r, ddof=1) / np.mean(r))
+            out[c] = {"kind": "constant", "rate_per_s": float(np.mean(r)), "units": len(r)}
+        else:
+            inv_t = 1.0 / np.array(temps)
+            b, a = np.polyfit(inv_t, np.log(r), 1)
+            rel = float(np.std(np.log(r) - (a + b * inv_t), ddof=2)) if len(r) > 3 else 0.0
+            out[c] = {"kind": "arrhenius", "a": float(a), "b_k": float(b), "units": len(r)}
+        out[c]["rel_sd"] = max(PRIOR_REL_SD_MIN, rel)
+    return out
+
+
+def prior_rate(prior: dict, temperature_k: float) -> float:
+    if prior["kind"] == "constant":
+        return prior["rate_per_s"]
+    return float(np.exp(prior["a"] + prior["b_k"] / temperature_k))
+
+
+def rul_with_prior(
+    ts: np.ndarray, s: np.ndarray, thr: float, first: int, rates: np.ndarray, rel_sd: float
+) -> list[list[float]]:
+    """Causal RUL predictions at each ``ts[k]``, ``k >= first``, through the severity estimates
+    ``s[:k+1]`` with the growth rate the fleet prior ``rates[k]`` (``rel_sd`` its relative
+    spread) and, from 3 windows on, the unit's own least-squares slope combined by inverse
+    variance; the present severity is the estimates' mean carried to ``ts[k]`` along that rate.
+    The interval: the rate +-2 sigma."""
+    out = []
+    for k in range(first, len(ts)):
+        t, y = ts[: k + 1], s[: k + 1]
+        r0 = float(rates[k])
+        w0 = 1.0 / (rel_sd * r0) ** 2
+        r, w = r0, w0
+        if len(t) >= 3:
+            a = np.column_stack([t - t[-1], np.ones_like(t)])
+            coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+            sig = float(np.sqrt(np.sum((y - a @ coef) ** 2) / max(1, len(t) - 2)))
+            sxx = float(np.sum((t - t.mean()) ** 2)) or 1e-12
+            se = max(sig / np.sqrt(sxx), 1e-12)
+            w1 = 1.0 / se**2
+            r, w = (r0 * w0 + float(coef[0]) * w1) / (w0 + w1), w0 + w1
+        now = float(np.mean(y + r * (t[-1] - t)))
+        sd = 1.0 / np.sqrt(w)
+        if r <= 0:
+            continue
+        rul = max(0.0, (thr - now) / r)
+        hi_r, lo_r = r + 2 * sd, max(r - 2 * sd, 1e-12)
+        out.append([float(ts[k]), rul, max(0.0, (thr - now) / hi_r), max(0.0, (thr - now) / lo_r)])
+    return out
+
+
 def _load_split_dead_zone(x: np.ndarray, ang: np.ndarray, force: np.ndarray) -> float | None:
     """Median of ``ang - fit(x)`` under a positive rod force minus under a negative one: the
     rod-end gap as seen by a surface-angle sensor that knows the load direction (None when the
@@ -459,6 +539,8 @@ def run_baseline(
         test = [u for u in load_units(held) if u["split"] == "test"]
         feats = extract(held, test, scen, stream, progress)  # (its unit ids may repeat bench's)
         manifest = load_manifest(held)
+    priors = growth_priors(bench, train)
+    held_or_bench = bench if held is None else held
     preds = {}
     for u in test:
         _starts, ends, F = feats[u["unit"]]
@@ -477,7 +559,19 @@ def run_baseline(
         if c in regs:
             s_hat = regs[c].predict(F)
             entry["severity"] = float(np.mean(s_hat[-2:]))
-            if c in thr and k0 is not None:
+            if c in thr and k0 is not None and c in priors:
+                # the fleet's growth rate (train labels) with the unit's own slope: predictions
+                # from the detection on, not only once 3 windows give a slope of their own
+                if priors[c]["kind"] == "arrhenius":
+                    inp = _read(held_or_bench / "inputs" / u["split"] / f"unit-{u['unit']}.parquet")
+                    tw = np.interp(ends, inp["t_s"].to_numpy(), inp["winding_temp_sensor_k"].to_numpy())
+                else:
+                    tw = np.zeros(len(ends))
+                rates = np.array([prior_rate(priors[c], x) for x in tw])
+                entry["rul"] = rul_with_prior(
+                    ends[k0:], s_hat[k0:], thr[c], CONSECUTIVE - 1, rates[k0:], priors[c]["rel_sd"]
+                )
+            elif c in thr and k0 is not None:
                 entry["rul"] = rul_predictions(ends[k0:], s_hat[k0:], thr[c])
         elif c == "MBDO":
             entry["severity"] = 1.0
@@ -507,6 +601,7 @@ def run_baseline(
                 if u["fault"] not in ["healthy", *unseen] and not u["incipient"]
             ),
         },
+        "growth_priors": priors,
         "train_windows": int(len(y)),
         "features": list(FEATURES) + [f"scenario={s}" for s in scen],
         "feature_importance": dict(
