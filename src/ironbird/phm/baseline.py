@@ -17,9 +17,14 @@
 4. Severity: one gradient-boosting regressor per fault class on the post-onset windows of the
    train units (target: the true severity at the window end); a unit's severity is the mean
    prediction of its last two windows, with the regressor of its predicted class.
-5. Prognosis (EMDMD, EMTTS, MTBCKL, REBCKL): from the detection on, a causal least-squares line
-   through the window severity estimates gives at each window end ``t`` the RUL to the
-   benchmark's threshold (``(thr - s(t)) / slope``) with a +-2 sigma slope interval.
+5. Prognosis (EMDMD, EMTTS, MTBCKL, REBCKL), causal, through the window severity estimates
+   from the first window of the detection: for EMDMD and EMTTS, whose growth rate the fleet
+   shares, the rate learned from the train split's labels (:func:`growth_priors`: EMDMD's
+   linear rate; EMTTS's Arrhenius law against the measured winding temperature) combined by
+   inverse variance with the unit's own slope (:func:`rul_with_prior`), so a prediction comes
+   at the detection; for the wear (its rate is the unit's), a least-squares line
+   (:func:`rul_predictions`, from 3 windows).  RUL = ``(thr - s(t)) / rate`` with a +-2 sigma
+   rate interval.
 
 6. Observability: for every fault class, the largest standardised difference of any feature
    between its post-onset training windows and the healthy ones of the same manoeuvre; below
