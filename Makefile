@@ -36,7 +36,7 @@ test-fast: $(BIN)/python
 # cache; without the fmu extra (fmpy needs numpy>=2.1.3): tests/fmu skip there; without tests/docs
 # (the documented commands and the notebooks check the docs, which the newest pass runs)
 test-lowest: $(LOWEST_BIN)/python
-	$(LOWEST_BIN)/python -m pip install -q -c $(LOWEST) -e '.[campaign,measured,console,phm]' pytest pandas jsonschema villas-node selenium
+	$(LOWEST_BIN)/python -m pip install -q -c $(LOWEST) -e '.[campaign,measured,console,phm]' pytest pandas jsonschema villas-node selenium marionette-driver
 	NUMBA_CACHE_DIR=$(CURDIR)/$(LOWEST_VENV)/numba-cache $(LOWEST_BIN)/python -m pytest -q --ignore=tests/docs $(PYTEST_ARGS)
 
 # lint (ruff) and type check (mypy on the public API), configured in pyproject.toml

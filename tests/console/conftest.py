@@ -6,6 +6,7 @@ except under CI (``CI`` set), where they fail: .ci/run installs them."""
 
 import os
 import shutil
+import tempfile
 
 import pytest
 
@@ -36,8 +37,9 @@ class FirefoxPage:
 
         from ironbird.console.launch import free_tcp_port
 
+        log = os.path.join(tempfile.gettempdir(), f"ironbird-gecko-{os.getpid()}.log")  # not the cwd
         self.m = Marionette(host="127.0.0.1", port=free_tcp_port(), bin=FIREFOX, headless=True,
-                            startup_timeout=180)  # fmt: skip
+                            startup_timeout=180, gecko_log=log)  # fmt: skip
         self.m.start_session()
         self.m.set_window_rect(width=1400, height=1900)
 

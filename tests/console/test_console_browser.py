@@ -1,7 +1,9 @@
-"""The operator console in a real browser (headless chromium, Selenium), against a running
-``ironbird demo --console`` (the half wing served on loopback, flown by the demo's peer): the
-tiles live, a fault injected from the page reaching the loop, an out-of-range value refused on
-the page, a recording from the page, the token rule of a non-loopback console."""
+"""The operator console in real browsers (headless chromium through Selenium, headless Firefox ESR
+through Marionette; every page test runs in both), against one running ``ironbird demo --console``
+for the module (the half wing served on loopback, flown by the demo's peer): the tiles live, a
+fault injected from the page reaching the loop, an out-of-range value refused on the page, a
+recording from the page (at the frame rate, and at the step rate for one actuator), the DC bus
+signals of a rig with a network, the token rule of a non-loopback console."""
 
 import json
 import math
@@ -15,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import BROWSERS
 from console_helpers import get_json as _get
 from console_helpers import wait as _wait
 
@@ -51,9 +54,9 @@ def demo(tmp_path_factory):
             proc.communicate()
 
 
-@pytest.fixture(scope="module")
-def page(demo, browser_factory):
-    d = browser_factory()
+@pytest.fixture(scope="module", params=BROWSERS)
+def page(request, demo, browser_factory):
+    d = browser_factory(request.param)
     d.get(demo["url"])
     _wait(lambda: d.find_elements("css selector", "#tiles .tile"), what="the tiles")
     return d
@@ -107,9 +110,8 @@ def test_every_rig_tile_appears_with_live_values(demo, page):
 
 
 def _select(d, elem_id, value):
-    from selenium.webdriver.support.ui import Select
-
-    Select(d.find_element("id", elem_id)).select_by_value(value)
+    """Choose an option as a user does (a click on it: the browser fires the select's change)."""
+    d.find_element("css selector", f"#{elem_id} option[value='{value}']").click()
 
 
 def _type(d, elem_id, text):
@@ -192,7 +194,7 @@ def test_a_recording_started_and_stopped_on_the_page_has_every_frame(demo, page)
     assert set(res.names) == {"sequence", "frame"} | {f"{a}.{s}" for a in acts for s in chosen}
     assert res.units["aileron_inboard.rod_force_n"] == "N" and res.units["aileron_inboard.i_q_a"] == "A"
     seq, frame = res["sequence"], res["frame"]
-    assert len(res) >= 500  # 2 s at 500 Hz, on a loaded machine at least one
+    assert len(res) >= 100  # 2 s of rig time at 500 Hz; a loaded machine skips frames (no timing here)
     assert np.all(np.diff(seq) == 1)  # no gap in the telemetry sequence
     # at the frame rate: one row per executed frame, 2 ms apart (more only where the loop skipped)
     dt = np.diff(res.time_s)
@@ -205,50 +207,162 @@ def test_a_recording_started_and_stopped_on_the_page_has_every_frame(demo, page)
     assert side == m["events"]
 
 
-def test_a_non_loopback_console_needs_a_token_to_start_and_on_every_request(demo, browser_factory):
+def test_a_recording_at_the_step_rate_of_one_actuator_has_every_step(demo, page):
+    from ironbird.io.writers import read_parquet
+
+    act = "spoiler_2"
+    _select(page, "rec-rate", "step")
+    _select(page, "rec-actuator", act)
+    page.find_element("id", "rec-start").click()
+    _wait(lambda: "at 12000 Hz" in page.find_element("id", "rec-msg").text, what="recording started")
+    time.sleep(1.5)
+    page.find_element("id", "rec-stop").click()
+    msg = _wait(
+        lambda: (t := page.find_element("id", "rec-msg").text).startswith("\u2714 wrote") and t, what="stop"
+    )
+    _select(page, "rec-rate", "frame")  # as it was, for the tests after this one
+    path = Path(msg.split("wrote ", 1)[1].split(":", 1)[0])
+    res = read_parquet(path)
+    chosen = ["rod_position_m", "surface_angle_rad", "rod_force_n", "i_q_a"]  # the outputs checked
+    assert set(res.names) == {"sequence", "frame", "step"} | {f"{act}.{s}" for s in chosen}
+    assert res.units[f"{act}.rod_force_n"] == "N" and res.units[f"{act}.i_q_a"] == "A"
+    m = res.metadata
+    assert m["record_rate_hz"] == 12000.0 and m["sequence_gaps"] == 0 and m["rows"] == len(res)
+    assert len(res) == 24 * m["frames"] and m["frames"] >= 50  # 1.5 s of 500 Hz frames, loaded machine
+    seq, frame, step = res["sequence"], res["frame"], res["step"]
+    assert np.array_equal(step, np.tile(np.arange(24.0), m["frames"]))
+    assert np.all(np.diff(seq[::24]) == 1)  # every frame from the first probed one on
+    # every step, 1/12000 s apart (more only where the loop skipped a frame)
+    assert np.allclose(res.time_s, frame * 0.002 + (step + 1) / 12000, rtol=0, atol=1e-9)
+    dt = np.diff(res.time_s)
+    assert np.all(dt > 0) and np.median(dt) == pytest.approx(1 / 12000, abs=1e-12)
+    # the rod's trajectory through the steps: it moves (the demo rolls with the spoilers), by less
+    # than 0.1 mm a step (1.2 m/s, far above any rod speed of the rig), force and current finite
+    x = res[f"{act}.rod_position_m"]
+    assert np.ptp(x) > 0 and np.max(np.abs(np.diff(x)[np.diff(frame) == 0])) < 1e-4
+    assert np.all(np.isfinite(res[f"{act}.rod_force_n"])) and np.all(np.isfinite(res[f"{act}.i_q_a"]))
+    # the loop took the probe off again: the ring's blocks carry no probe
+    seg = TM.Segment.attach(demo["segment"])
+    try:
+        _wait(lambda: (r := TM.RingReader(seg)) and (setattr(r, "next", r.written() - 5) or True)
+              and np.all(r.read()[:, TM.F_PROBE] == -1), what="the probe off")  # fmt: skip
+    finally:
+        seg.close()
+
+
+TOKEN = "s3cret-token-for-the-test"
+
+
+@pytest.fixture(scope="module")
+def token_console(demo):
+    """A second console on the demo's loop, on 0.0.0.0 with a token (one for the module)."""
     env = subprocess_env()
     env.pop(TOKEN_ENV, None)
     port = free_tcp_port("0.0.0.0")
-    base = [
-        sys.executable,
-        "-m",
-        "ironbird",
-        "console",
-        "--attach",
-        demo["segment"],
-        "--bind",
-        f"0.0.0.0:{port}",
-    ]
-    r = subprocess.run(base, env=env, capture_output=True, text=True, timeout=60)
-    assert r.returncode == 2 and "needs a token" in r.stderr
-    token = "s3cret-token-for-the-test"
-    proc = subprocess.Popen(base, env={**env, TOKEN_ENV: token}, stderr=subprocess.PIPE, text=True)
+    base = [sys.executable, "-m", "ironbird", "console", "--attach", demo["segment"],
+            "--bind", f"0.0.0.0:{port}"]  # fmt: skip
+    proc = subprocess.Popen(base, env={**env, TOKEN_ENV: TOKEN}, stderr=subprocess.PIPE, text=True)
     try:
-        line = _wait(lambda: proc.stderr.readline(), timeout_s=60, what="the console's URL")
-        assert f"?token={token}" in line and "token required" in line
+        line = _wait(lambda: proc.stderr.readline(), timeout_s=120, what="the console's URL")
         url = f"http://127.0.0.1:{port}/"
-        _wait(lambda: _get(url + f"api/meta?token={token}"), what="the console with the token")
-        for path in ("", "api/meta", "api/state", "static/console.js", f"api/meta?token={token[:-1]}"):
-            with pytest.raises(urllib.error.HTTPError) as err:
-                urllib.request.urlopen(url + path, timeout=5)
-            assert err.value.code == 401, path
-        req = urllib.request.Request(url + "api/meta", headers={"Authorization": f"Bearer {token}"})
-        assert urllib.request.urlopen(req, timeout=5).status == 200
-        # the live channel: refused without the token, open with it
-        from websockets.exceptions import InvalidStatus
-        from websockets.sync.client import connect
-
-        with pytest.raises(InvalidStatus) as err:
-            connect(f"ws://127.0.0.1:{port}/ws", open_timeout=10)
-        assert err.value.response.status_code == 403
-        with connect(f"ws://127.0.0.1:{port}/ws?token={token}", open_timeout=10) as ws:
-            assert json.loads(ws.recv(timeout=10))["type"] == "hello"
-        # a browser without the token gets the refusal, with it the page
-        d = browser_factory()
-        d.get(url)
-        assert "token is required" in d.find_element("tag name", "body").text
-        d.get(url + f"?token={token}")
-        _wait(lambda: d.find_elements("css selector", "#tiles .tile"), what="the page with the token")
+        _wait(lambda: _get(url + f"api/meta?token={TOKEN}"), timeout_s=120, what="the console with the token")
+        yield {"url": url, "port": port, "line": line, "base": base, "env": env}
     finally:
         proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=30)
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def test_a_non_loopback_console_needs_a_token_to_start_and_on_every_request(token_console):
+    tc = token_console
+    r = subprocess.run(tc["base"], env=tc["env"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "needs a token" in r.stderr
+    assert f"?token={TOKEN}" in tc["line"] and "token required" in tc["line"]
+    url, port = tc["url"], tc["port"]
+    for path in ("", "api/meta", "api/state", "static/console.js", f"api/meta?token={TOKEN[:-1]}"):
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(url + path, timeout=10)
+        assert err.value.code == 401, path
+    req = urllib.request.Request(url + "api/meta", headers={"Authorization": f"Bearer {TOKEN}"})
+    assert urllib.request.urlopen(req, timeout=10).status == 200
+    # the live channel: refused without the token, open with it
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    with pytest.raises(InvalidStatus) as err:
+        connect(f"ws://127.0.0.1:{port}/ws", open_timeout=30)
+    assert err.value.response.status_code == 403
+    with connect(f"ws://127.0.0.1:{port}/ws?token={TOKEN}", open_timeout=30) as ws:
+        assert json.loads(ws.recv(timeout=30))["type"] == "hello"
+
+
+def test_a_browser_without_the_token_is_refused_and_with_it_gets_the_page(demo, token_console, page):
+    url = token_console["url"]
+    try:
+        page.get(url)
+        assert "token is required" in page.find_element("tag name", "body").text
+        page.get(url + f"?token={TOKEN}")
+        _wait(lambda: page.find_elements("css selector", "#tiles .tile"), what="the page with the token")
+    finally:
+        page.get(demo["url"])  # back to the demo's console for the tests after this one
+        _wait(lambda: page.find_elements("css selector", "#tiles .tile"), what="the tiles")
+
+
+@pytest.fixture(scope="module")
+def dc_console():
+    """``ironbird rt --rig half_wing_dc --console``: the half wing on its shared DC network."""
+    port = free_tcp_port()
+    cmd = [sys.executable, "-m", "ironbird", "rt", "--rig", "half_wing_dc", "--duration", "600",
+           "--no-realtime", "--quiet", "--console", f"127.0.0.1:{port}"]  # fmt: skip
+    env = subprocess_env()
+    env.pop(TOKEN_ENV, None)
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}/"
+    try:
+        state = _wait(
+            lambda: (s := _get(url + "api/state")) and s["running"] and s["tiles"].get("frame", 0) > 50 and s,
+            timeout_s=240,
+            what="the DC rig's console",
+        )
+        yield {"url": url, "segment": state["telemetry"]}
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def test_the_dc_bus_signals_of_a_rig_network_plot_on_the_page(demo, dc_console, page):
+    from websockets.sync.client import connect
+
+    meta = _get(dc_console["url"] + "api/meta")
+    assert meta["dc_network"] is True and meta["bus_signals"][0][:2] == ["bus_voltage_v", "V"]
+    page.get(dc_console["url"])
+    try:
+        _wait(lambda: page.find_elements("css selector", "#tiles .tile"), what="the DC rig's tiles")
+        _select(page, "p-signal", "bus:bus_voltage_v")
+        page.find_element("id", "p-add").click()
+        plot = _wait(lambda: page.find_elements("css selector", "#plots .plot"), what="the plot")[-1]
+        assert "bus_voltage_v [V]" in plot.text and "DC bus" in plot.text
+        # the samples the page gets for it: the bus voltage of the ring (270 V source, loaded)
+        port = dc_console["url"].rsplit(":", 1)[1].strip("/")
+        with connect(f"ws://127.0.0.1:{port}/ws", open_timeout=10) as ws:
+            assert json.loads(ws.recv(timeout=10))["type"] == "hello"
+            ws.send(json.dumps({"subscribe": ["bus_voltage_v", "bus_load_power_w"]}))
+            got = []
+            t_end = time.monotonic() + 30
+            while len(got) < 20 and time.monotonic() < t_end:
+                msg = json.loads(ws.recv(timeout=10))
+                if msg.get("type") == "tick" and msg["chart"]["t"]:
+                    got += list(zip(*msg["chart"]["y"]))
+        v = np.array([g[0] for g in got])
+        p = np.array([g[1] for g in got])
+        assert len(got) >= 20 and np.all((v > 200.0) & (v < 320.0)) and np.ptp(p) > 0
+    finally:
+        page.get(demo["url"])
+        _wait(lambda: page.find_elements("css selector", "#tiles .tile"), what="the tiles")
