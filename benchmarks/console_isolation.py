@@ -269,6 +269,12 @@ def main(argv=None) -> int:
     over = dict.fromkeys(conds, 0)
     frames = dict.fromkeys(conds, 0)
     cpu_ns = dict.fromkeys(conds, 0)
+    with_lost = with_read = 0  # what the console lost / read while it ran (the "with" blocks)
+
+    def console_counts():
+        h = json.loads(urllib.request.urlopen(url + "api/state", timeout=30).read())["health"]
+        return h.get("telemetry_lost", 0), h.get("frames_read", 0)
+
     sched = ""
     n_blocks = max(1, int(round(args.seconds / args.block)))
     try:
@@ -286,9 +292,15 @@ def main(argv=None) -> int:
             if cond != "without":
                 grid = (ex.period_num, ex.period_den)
                 ex.start_hook = lambda rep, grid=grid: pub.attach(rep, *grid)
+            if cond == "with":
+                lost0, read0 = console_counts()
             c0 = time.thread_time_ns()
             rep = ex.run(args.block)
             cpu_ns[cond] += time.thread_time_ns() - c0
+            if cond == "with":
+                lost1, read1 = console_counts()
+                with_lost += lost1 - lost0
+                with_read += read1 - read0
             _, rec = rep.records()
             tet[cond].append(rec[:, F.R_TET] * 1e-3)
             over[cond] += rep.overruns
@@ -337,6 +349,8 @@ def main(argv=None) -> int:
         out[cond]["cpu_change"] = out[cond]["cpu_per_frame_us"] / out["without"]["cpu_per_frame_us"] - 1.0
         out[cond]["p99_change"] = b["p99"] / a["p99"] - 1.0
         out[cond]["added_overruns"] = out[cond]["overruns"] - out["without"]["overruns"]
+    out["console_frames_read_while_running"] = with_read
+    out["console_frames_lost_while_running"] = with_lost
     out["console_frames_read"] = seen.get("frames_read")
     out["console_frames_lost"] = seen.get("telemetry_lost")
     print(
@@ -357,7 +371,9 @@ def main(argv=None) -> int:
             f"p99 {o['p99_change'] * 100:+.1f} %, CPU per frame {o['cpu_change'] * 100:+.1f} %, "
             f"overruns {o['added_overruns']:+d}"
         )
-    print(f"  the console read {out['console_frames_read']} frames, lost {out['console_frames_lost']}")
+    print(f"  the console read {with_read} frames and lost {with_lost} while it ran (the 'with' blocks; "
+          f"in all {out['console_frames_read']} read, {out['console_frames_lost']} lost: a stopped console "
+          "falls a ring behind)")  # fmt: skip
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=1)

@@ -268,12 +268,8 @@ def token_console(demo):
         _wait(lambda: _get(url + f"api/meta?token={TOKEN}"), timeout_s=120, what="the console with the token")
         yield {"url": url, "port": port, "line": line, "base": base, "env": env}
     finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        proc.kill()  # (how a console ends is not this fixture's subject: test_console_kill.py)
+        proc.wait()
 
 
 def test_a_non_loopback_console_needs_a_token_to_start_and_on_every_request(token_console):
