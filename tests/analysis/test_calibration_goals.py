@@ -3,15 +3,19 @@ the PRBS sensor noise and the inverter dead time on, R, L_d, L_q, psi within 3 %
 the friction parameters within 10 % where identifiable, and the calibrated real-time model
 meeting the validation goals on a scenario not used in the fit (position_loop).
 
-NOT MET YET (strict xfail, so that this fails once it passes and the marker must go): the
-electrical part is met (test_calibration_electrical.py: on current_loop and the calibration's own
-electrical_fw, R +2.43 %, L_d -0.03 %, L_q -0.39 %, psi -0.01 %), J_e -1.8 % and the held-out
-position_loop passes, but on speed_loop the friction parameters do not come within 10 %: measured
-(examples/calibrate_from_hifi.py, reference set, seed 1234567891, hifi rtol 1e-5) eta_d -9.1 %,
-eta_i +16.7 % (both "identifiable"), T_NLD -53 % and pivot viscous +53 % ("weakly"), T_NDB -61 %
-("identifiable"), pivot Coulomb "not" identifiable (kept); the mechanical residuals are at the
-noise (rotor speed 0.34, i_q 1.08, torque 1.02 x noise) with a condition number of 130: speed_loop
-does not separate the Table 3 friction terms from each other and from the pivot friction.
+NOT MET YET (strict xfail, so that this fails once it passes and the marker must go): every
+identifiable parameter outside the table below must come within 10 %, and two stages miss that.
+The electrical stage's leg voltage error (the dead time standing for the sum with the device drop)
+is 16.8 % low (model error where the phase currents pass through zero: docs/calibration.md), and
+the friction below; R, L_d, L_q, psi are met (test_calibration_electrical.py: on current_loop and
+the calibration's own electrical_fw, R +2.43 %, L_d -0.03 %, L_q -0.39 %, psi -0.01 %), J_e -1.8 %
+and the held-out position_loop passes, but on speed_loop the friction parameters do not come
+within 10 %: measured (examples/calibrate_from_hifi.py, reference set, seed 1234567891, hifi rtol
+1e-5) eta_d -9.1 %, eta_i +16.7 % (both "identifiable"), T_NLD -53 % and pivot viscous +53 %
+("weakly"), T_NDB -61 % ("identifiable"), pivot Coulomb "not" identifiable (kept); the mechanical
+residuals are at the noise (rotor speed 0.34, i_q 1.08, torque 1.02 x noise) with a condition
+number of 130: speed_loop does not separate the Table 3 friction terms from each other and from
+the pivot friction.
 """
 
 import pytest
@@ -35,7 +39,7 @@ FRICTION_TOL = 0.10
 @pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
-    reason="friction on speed_loop: eta_i +17 %, T_NDB -61 % (measured, see the docstring)",
+    reason="dead-time voltage -17 %, friction: eta_i +17 %, T_NDB -61 % (measured, see the docstring)",
 )
 def test_goals_on_hifi_records_from_30_percent_off():
     from ironbird.hifi import simulate_hifi
