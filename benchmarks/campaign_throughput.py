@@ -195,6 +195,7 @@ def main(argv=None) -> int:
                 if cpu_all
                 else 0.0,
                 "kernel_cpu_share": c["kernel"] / cpu_all if cpu_all else 0.0,
+                "kernel_call_cpu_share": ts["kernel_call_cpu_share"],
                 "per_run_cpu_ms": {k: 1e3 * v / max(1, s["executed"]) for k, v in c.items()},
                 "time_split": ts,
             }

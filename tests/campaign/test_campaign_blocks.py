@@ -55,7 +55,8 @@ def test_blocks_record_what_simulate_batch_records(n, frames):
     t = {}
     mine = simulate_blocks(inst, SIGNALS, 1000.0, 4, timings=t)
     _same(mine, simulate_batch(_instances(n, frames, seed=n), SIGNALS, 1000.0, 4))
-    assert set(t) == {"prepare_s", "prepare_cpu_s", "kernel_s", "kernel_cpu_s"}
+    assert set(t) == {"prepare_s", "prepare_cpu_s", "kernel_s", "kernel_cpu_s", "call_s", "call_cpu_s"}
+    assert 0.0 < t["call_cpu_s"] <= t["kernel_cpu_s"]
     assert len(_BUFFERS) == 1  # only the last shape's arrays are kept
     assert mine[2].signals["tts_fraction"][-1] > 0.0 == mine[2].signals["tts_fraction"][0]  # EMTTS acted
 

@@ -63,7 +63,7 @@ def _buffers(n_frames: int, n_rec: int, n_sig: int, n_zf: int) -> dict:
     return buf
 
 
-def _run_block(group, sig, flt, sos, n_rec, n_frame, n_dec, signals) -> list:
+def _run_block(group, sig, flt, sos, n_rec, n_frame, n_dec, signals, calls: dict) -> list:
     """One block of at most W lanes, packed as ``sim.lanes.run_soa`` packs a block."""
     w = K.W
     n = len(group)
@@ -84,9 +84,12 @@ def _run_block(group, sig, flt, sos, n_rec, n_frame, n_dec, signals) -> list:
         C2[:, l] = m.coefficients[: K.N_SCALAR_COEFFS]
         CA[l] = m.coefficients
     out, acc, wr = buf["OUT"], buf["ACC"], buf["WR"]
+    w0, c0 = perf_counter(), process_time()
     K.soa_record_block(
         Bk, F, C, CA, n, group[0].model.flags, sig, flt, sos, buf["Z"], out, n_frame, n_dec, acc, wr
     )
+    calls["call_s"] += perf_counter() - w0
+    calls["call_cpu_s"] += process_time() - c0
     # the records as one row per (signal, lane), copied in chunks of records that stay in the
     # cache (a column of the block is strided by n_signals x W doubles: copied column by column
     # every element is a cache miss, 3x slower); each run's signal is then a row of it
@@ -112,7 +115,8 @@ def simulate_blocks(
 ) -> list:
     """``sim.batch.simulate_batch(instances, signals, record_rate_hz, anti_alias_order,
     timings=timings)`` on this thread alone: the same results (``InstanceResult`` in instance
-    order) and the same ``timings`` keys."""
+    order) and the same ``timings`` keys, plus ``call_s`` / ``call_cpu_s``: the compiled block
+    kernel's calls alone (of ``kernel_s``)."""
     w0, c0 = perf_counter(), process_time()
     if not (isinstance(anti_alias_order, int) and 0 <= anti_alias_order <= 8):
         raise ValueError(f"anti_alias_order: {anti_alias_order!r}; allowed: integer 0..8")
@@ -121,6 +125,7 @@ def simulate_blocks(
     prepared = [B.Prepared(inst) for inst in instances]
     w1, c1 = perf_counter(), process_time()
     results: list = [None] * len(prepared)
+    calls = {"call_s": 0.0, "call_cpu_s": 0.0}
     groups: dict[tuple, list[int]] = {}
     for i, p in enumerate(prepared):
         groups.setdefault((p.step_rate_hz, p.frames.shape[0]), []).append(i)
@@ -142,7 +147,9 @@ def simulate_blocks(
         per = int(min(K.W, max(1, len(idx))))
         for k in range(math.ceil(len(idx) / per)):
             part = idx[k * per : (k + 1) * per]
-            res = _run_block([prepared[i] for i in part], sig, flt, sos, n_rec, n_frame, n_dec, signals)
+            res = _run_block(
+                [prepared[i] for i in part], sig, flt, sos, n_rec, n_frame, n_dec, signals, calls
+            )
             for i, r in zip(part, res):
                 results[i] = r
     if timings is not None:
@@ -152,6 +159,8 @@ def simulate_blocks(
             ("prepare_cpu_s", c1 - c0),
             ("kernel_s", w2 - w1),
             ("kernel_cpu_s", c2 - c1),
+            ("call_s", calls["call_s"]),
+            ("call_cpu_s", calls["call_cpu_s"]),
         ):
             timings[key] = timings.get(key, 0.0) + v
     return results

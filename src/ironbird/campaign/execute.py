@@ -271,6 +271,8 @@ def run_batch(payload: dict) -> dict:
         moved = split.get(f"prepare{k}_s", 0.0)
         clock.t[f"kernel{k}_s"] -= moved
         clock.t[f"maps{k}_s"] += moved
+        # of the kernel phase: the compiled kernel's calls alone (the block driver times them)
+        clock.t[f"call{k}_s"] = split.get(f"call{k}_s", 0.0)
     for (run, _inst, frames, ps, sc), res in zip(ready, results):
         if isinstance(res, Exception):
             # a bad value of this run (e.g. an initial position the linkage cannot reach) is the
@@ -789,6 +791,9 @@ def _time_split(split: dict, writer: _Writer, wall: float, cpu: float, first, ex
     worker_s["startup"] += split.get("server_startup_s", 0.0)
     worker_cpu["startup"] += split.get("server_startup_cpu_s", 0.0)
     kernel = worker_s["kernel"]
+    call, call_cpu = split.get("call_s", 0.0), split.get("call_cpu_s", 0.0)
+    # the workers' and this process's CPU (in-process tasks: this process's covers both)
+    cpu_all = cpu if isinstance(executor, InlineExecutor) else sum(worker_cpu.values()) + cpu
     sim = session["simulated_s"]
     kernel_rate = sim / kernel if kernel > 0 else 0.0
     n = max(1, int(getattr(executor, "workers", 1) or 1))
@@ -812,6 +817,11 @@ def _time_split(split: dict, writer: _Writer, wall: float, cpu: float, first, ex
         },
         "kernel_sim_s_per_s": kernel_rate,
         "kernel_share": rate / (n * kernel_rate) if kernel_rate > 0 else 0.0,
+        # of the kernel phase, the compiled kernel's own calls (local workers with one thread;
+        # 0 where simulate_batch runs the kernel) and their share of all the CPU of the workers
+        # and of this process: end-to-end throughput / the compiled kernel's, in CPU terms
+        "kernel_call_s": {"wall": call, "cpu": call_cpu},
+        "kernel_call_cpu_share": call_cpu / cpu_all if cpu_all > 0 else 0.0,
     }
 
 
