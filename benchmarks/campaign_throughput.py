@@ -219,6 +219,13 @@ def main(argv=None) -> int:
                 f"(writing {ts['campaign_process_s']['writing_cpu']:.2f}); fork server (in start-up) "
                 f"{ts['fork_server_s']['startup_cpu']:.2f}"
             )
+            say(
+                f"    in this campaign: the compiled kernel's calls {ts['kernel_call_s']['cpu']:.2f} CPU-s "
+                f"of "
+                f"{cpu_all:.2f} (workers and campaign process): {100 * ts['kernel_call_cpu_share']:.0f} %; "
+                f"the kernel phase (with the block packing and record copy) "
+                f"{100 * row['kernel_cpu_share']:.0f} %"
+            )
             say("    per run CPU ms: " + ", ".join(f"{k} {v:.2f}" for k, v in row["per_run_cpu_ms"].items()))
             say(f"    {row['load_before']} -> {row['load_after']}")
         if len(counts) > 1:
