@@ -2,21 +2,27 @@
 workers (issue 19): a benchmark, not a test.
 
     python benchmarks/campaign_throughput.py                      # 256 runs x 4 s, 1 and 2 workers
+    python benchmarks/campaign_throughput.py --duration 10        # 256 runs x 10 s
     python benchmarks/campaign_throughput.py --runs 64 --duration 2 --workers 1 --json
 
 The campaign is ``examples/campaigns/balanced.toml`` (every fault class, dispersed parameters,
 15 signals at 1 kHz) on one scenario (``--scenario``) with ``runs_per_case`` raised to give
 ``--runs`` runs.  Three measurements, one after the other on this machine:
 
-* the lane kernel alone: the campaign's first batches, set up as the campaign does
-  (parameter sets, frame inputs, coefficient vectors), then only ``simulate_batch``'s kernel
-  call timed, one Numba thread on one core (``taskset``-like affinity);
+* the lane kernel alone: the campaign's batches (every run, ``--kernel-runs`` fewer; the first
+  batch, which loads the compiled kernel, is not timed), set up as the campaign does (parameter
+  sets, frame inputs, coefficient vectors), then only ``sim.lanes.run_soa`` timed, and inside it
+  the compiled ``core.soa.soa_record`` call alone, one Numba thread on one core;
 * ``ironbird campaign --json`` with 1 worker on one core (affinity {0}) and with N workers on N
   cores, each in a fresh output folder; their ``time_split`` says where the time went.
 
 Printed: simulated seconds per wall second and per CPU second of each, the campaign's share of
-the kernel's throughput (wall: end-to-end rate / (workers x kernel rate); CPU: kernel CPU / all
-CPU of workers and campaign process) and the 1 -> N scaling, with the machine's load
+the kernel's throughput (wall: end-to-end rate / (workers x kernel rate); CPU: end-to-end rate
+per CPU second of the workers and the campaign process / the kernel's, for ``run_soa`` and for the
+compiled call), the compiled kernel's share of the campaign's CPU measured inside the campaign
+(``time_split.kernel_call_cpu_share``: the firm figure on a shared machine, since every phase of
+one run sees the same load), the CPU per run by phase and the 1 -> N scaling (wall: on a shared
+machine it says more about the other jobs than about the campaign), with the machine's load
 (``os.getloadavg``) before and after each, since a shared machine depresses wall-clock figures.
 """
 
