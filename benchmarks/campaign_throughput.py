@@ -182,7 +182,9 @@ def main(argv=None) -> int:
             s = campaign(spec_path, work / f"w{n}", n, cores)
             ts = s["time_split"]
             w, c = ts["worker_s"], ts["worker_cpu_s"]
-            cpu_all = sum(c.values()) + ts["campaign_process_s"]["cpu"]
+            # all the CPU: the workers' phases (or their processes' whole CPU, task transfers
+            # included, where larger) with the fork server, and the campaign process
+            cpu_all = ts["cpu_s"]
             row = {
                 "workers": n,
                 "cores": sorted(cores),

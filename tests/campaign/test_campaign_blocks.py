@@ -100,3 +100,35 @@ def test_categorical_labels_are_the_dictionary_encoding_of_the_strings():
         want = pa.array(names, pa.string()).dictionary_encode()
         assert _categorical(v).equals(want)
         assert _categorical(v).dictionary.equals(want.dictionary)
+
+
+def test_a_local_worker_reports_the_compiled_kernel_and_all_of_its_cpu(tmp_path):
+    import multiprocessing as mp
+    import os
+
+    from campaign_helpers import tiny_text, write_spec
+
+    from ironbird.campaign import load_spec, run_campaign
+
+    if not hasattr(os, "sched_setaffinity"):
+        pytest.skip("needs os.sched_setaffinity (one CPU: the worker gets one Numba thread)")
+    spec = load_spec(write_spec(tmp_path, tiny_text(("healthy", "EMTTS"))), output_dir=tmp_path / "ds")
+    cpus = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(cpus)})  # one core: one worker with one Numba thread
+    try:
+        s = run_campaign(spec, workers=1, progress=False)
+    finally:
+        os.sched_setaffinity(0, cpus)
+    assert (s["done"], s["failed"]) == (2, 0)
+    ts = s["time_split"]
+    call, cpu = ts["kernel_call_s"], ts["worker_cpu_s"]
+    # the one-thread worker drove the block kernel itself: its calls are part of the kernel phase
+    assert 0.0 < call["cpu"] <= cpu["kernel"] and 0.0 < call["wall"] <= ts["worker_s"]["kernel"]
+    # all the CPU: at least every phase, and the worker process's own total with the fork server
+    fork = ts["fork_server_s"]["startup_cpu"]
+    assert ts["worker_process_cpu_s"] >= fork
+    assert ts["cpu_s"] >= sum(cpu.values()) + ts["campaign_process_s"]["cpu"] - 1e-9
+    assert ts["cpu_s"] >= ts["worker_process_cpu_s"] + ts["campaign_process_s"]["cpu"] - 1e-9
+    assert ts["kernel_call_cpu_share"] == pytest.approx(call["cpu"] / ts["cpu_s"])
+    if "forkserver" in mp.get_all_start_methods():  # the fork server loaded the block kernel
+        assert fork > 0.0 and cpu["startup"] >= fork

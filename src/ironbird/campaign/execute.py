@@ -295,7 +295,8 @@ def run_batch(payload: dict) -> dict:
             o["data"] = data
         outcomes.append(o)
     clock.lap("writing")
-    return {"outcomes": outcomes, "timing": clock.t}
+    # this worker process's CPU so far: its phases and what lies between (task transfers)
+    return {"outcomes": outcomes, "timing": clock.t, "process": (os.getpid(), time.process_time())}
 
 
 # --- executors (run in the campaign process) ------------------------------------------------------
@@ -792,8 +793,11 @@ def _time_split(split: dict, writer: _Writer, wall: float, cpu: float, first, ex
     worker_cpu["startup"] += split.get("server_startup_cpu_s", 0.0)
     kernel = worker_s["kernel"]
     call, call_cpu = split.get("call_s", 0.0), split.get("call_cpu_s", 0.0)
-    # the workers' and this process's CPU (in-process tasks: this process's covers both)
-    cpu_all = cpu if isinstance(executor, InlineExecutor) else sum(worker_cpu.values()) + cpu
+    # the workers' and this process's CPU (in-process tasks: this process's covers both); of a
+    # local worker process, all of its CPU (phases and task transfers) where it is known
+    processes = split.get("worker_process_cpu_s", 0.0) + split.get("server_startup_cpu_s", 0.0)
+    workers_cpu = max(sum(worker_cpu.values()), processes)
+    cpu_all = cpu if isinstance(executor, InlineExecutor) else workers_cpu + cpu
     sim = session["simulated_s"]
     kernel_rate = sim / kernel if kernel > 0 else 0.0
     n = max(1, int(getattr(executor, "workers", 1) or 1))
@@ -821,6 +825,10 @@ def _time_split(split: dict, writer: _Writer, wall: float, cpu: float, first, ex
         # 0 where simulate_batch runs the kernel) and their share of all the CPU of the workers
         # and of this process: end-to-end throughput / the compiled kernel's, in CPU terms
         "kernel_call_s": {"wall": call, "cpu": call_cpu},
+        # the local worker processes' whole CPU (the phases and what lies between them: task
+        # transfers) with the fork server's start-up; all the CPU of the campaign
+        "worker_process_cpu_s": processes,
+        "cpu_s": cpu_all,
         "kernel_call_cpu_share": call_cpu / cpu_all if cpu_all > 0 else 0.0,
     }
 
@@ -882,6 +890,7 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
     failures: list[dict] = []
     interrupted = False
     split: dict = {}
+    processes: dict = {}  # worker pid -> its CPU seconds at its last task's end
     first_result = None
     writer = _Writer(out)
 
@@ -916,6 +925,9 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
             for k, v in res["timing"].items():
                 # the fork server loaded once for all workers: each reports it, counted once
                 split[k] = max(split.get(k, 0.0), v) if k.startswith("server_") else split.get(k, 0.0) + v
+            pid, proc_cpu = res.get("process", (None, 0.0))
+            if pid is not None and isinstance(executor, LocalExecutor):  # (a Dask worker: its own)
+                processes[pid] = max(processes.get(pid, 0.0), proc_cpu)
             by_id = {r.run_id: r for r in batch}
             for o in res["outcomes"]:
                 run = by_id[o["run_id"]]
@@ -978,6 +990,7 @@ def _run(spec, runs, executor, resume, progress, stream) -> dict:
         session["removed"] += [str(p.relative_to(out)) for p in gone]
     wall = time.perf_counter() - t0
     session["wall_s"] = wall
+    split["worker_process_cpu_s"] = sum(processes.values())
     time_split = _time_split(split, writer, wall, time.process_time() - cpu0, first_result, executor, session)
     bar.close()
     manifest = D.write_manifest(spec, runs, status, sessions)
