@@ -2,21 +2,27 @@
 workers (issue 19): a benchmark, not a test.
 
     python benchmarks/campaign_throughput.py                      # 256 runs x 4 s, 1 and 2 workers
+    python benchmarks/campaign_throughput.py --duration 10        # 256 runs x 10 s
     python benchmarks/campaign_throughput.py --runs 64 --duration 2 --workers 1 --json
 
 The campaign is ``examples/campaigns/balanced.toml`` (every fault class, dispersed parameters,
 15 signals at 1 kHz) on one scenario (``--scenario``) with ``runs_per_case`` raised to give
 ``--runs`` runs.  Three measurements, one after the other on this machine:
 
-* the lane kernel alone: the campaign's first batches, set up as the campaign does
-  (parameter sets, frame inputs, coefficient vectors), then only ``simulate_batch``'s kernel
-  call timed, one Numba thread on one core (``taskset``-like affinity);
+* the lane kernel alone: the campaign's batches (every run, ``--kernel-runs`` fewer; the first
+  batch, which loads the compiled kernel, is not timed), set up as the campaign does (parameter
+  sets, frame inputs, coefficient vectors), then only ``sim.lanes.run_soa`` timed, and inside it
+  the compiled ``core.soa.soa_record`` call alone, one Numba thread on one core;
 * ``ironbird campaign --json`` with 1 worker on one core (affinity {0}) and with N workers on N
   cores, each in a fresh output folder; their ``time_split`` says where the time went.
 
 Printed: simulated seconds per wall second and per CPU second of each, the campaign's share of
-the kernel's throughput (wall: end-to-end rate / (workers x kernel rate); CPU: kernel CPU / all
-CPU of workers and campaign process) and the 1 -> N scaling, with the machine's load
+the kernel's throughput (wall: end-to-end rate / (workers x kernel rate); CPU: end-to-end rate
+per CPU second of the workers and the campaign process / the kernel's, for ``run_soa`` and for the
+compiled call), the compiled kernel's share of the campaign's CPU measured inside the campaign
+(``time_split.kernel_call_cpu_share``: the firm figure on a shared machine, since every phase of
+one run sees the same load), the CPU per run by phase and the 1 -> N scaling (wall: on a shared
+machine it says more about the other jobs than about the campaign), with the machine's load
 (``os.getloadavg``) before and after each, since a shared machine depresses wall-clock figures.
 """
 
@@ -176,7 +182,9 @@ def main(argv=None) -> int:
             s = campaign(spec_path, work / f"w{n}", n, cores)
             ts = s["time_split"]
             w, c = ts["worker_s"], ts["worker_cpu_s"]
-            cpu_all = sum(c.values()) + ts["campaign_process_s"]["cpu"]
+            # all the CPU: the workers' phases (or their processes' whole CPU, task transfers
+            # included, where larger) with the fork server, and the campaign process
+            cpu_all = ts["cpu_s"]
             row = {
                 "workers": n,
                 "cores": sorted(cores),
@@ -195,6 +203,7 @@ def main(argv=None) -> int:
                 if cpu_all
                 else 0.0,
                 "kernel_cpu_share": c["kernel"] / cpu_all if cpu_all else 0.0,
+                "kernel_call_cpu_share": ts["kernel_call_cpu_share"],
                 "per_run_cpu_ms": {k: 1e3 * v / max(1, s["executed"]) for k, v in c.items()},
                 "time_split": ts,
             }
@@ -217,6 +226,13 @@ def main(argv=None) -> int:
                 + f"; campaign process CPU {ts['campaign_process_s']['cpu']:.2f} "
                 f"(writing {ts['campaign_process_s']['writing_cpu']:.2f}); fork server (in start-up) "
                 f"{ts['fork_server_s']['startup_cpu']:.2f}"
+            )
+            say(
+                f"    in this campaign: the compiled kernel's calls {ts['kernel_call_s']['cpu']:.2f} CPU-s "
+                f"of "
+                f"{cpu_all:.2f} (workers and campaign process): {100 * ts['kernel_call_cpu_share']:.0f} %; "
+                f"the kernel phase (with the block packing and record copy) "
+                f"{100 * row['kernel_cpu_share']:.0f} %"
             )
             say("    per run CPU ms: " + ", ".join(f"{k} {v:.2f}" for k, v in row["per_run_cpu_ms"].items()))
             say(f"    {row['load_before']} -> {row['load_after']}")
