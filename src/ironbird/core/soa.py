@@ -16,6 +16,14 @@ per instruction.  The parts that do not pay as selects -- the fault maps of EMSE
 open-switch correction of MBDO -- run lane by lane, and only on the lanes where that fault is on
 (the count comes out of the vector phase).
 
+Per-block specialisation: ``soa_step`` checks whether the block is at the full level with no lane
+having sensor noise or thermal feedback on (the reference parameter set) and then runs the phases
+with constant flags (``_phases`` is inlined at Numba level, the phases at LLVM level), so LLVM
+removes the loop-invariant branches, the PRBS draws and the thermal-factor selects that the
+general path computes and discards.  Both paths do the same operations on the selected values:
+the bits are the same (``tests/core/test_soa.py``).  It is one compiled signature with two copies
+of the phases in it, not a variant per level.
+
 Phases of one step (the line numbers of the single step follow the same order)::
 
     _inputs      sanitise inputs, sample clock, imposed rotor, kinematics, compliance, sin/cos
@@ -51,6 +59,7 @@ from ironbird.core.physics.faults import (
 )
 from ironbird.core.physics.friction import karnopp
 from ironbird.core.physics.inverter import (
+    HOLD_SERIES_MAX,
     ONE_THIRD,
     dc_power,
     dead_time_dq,
@@ -117,8 +126,23 @@ N_SCALAR_COEFFS = L.C_TTS_MAP  # rows of C: coefficients and input bounds, no fa
     T_V0,
     T_VDEV0,
     T_DPSI0,
-) = range(33)
-N_T = 33
+    T_FW,
+    T_IDREF,
+    T_IQREF,
+    T_WFB,
+    T_IDM,
+    T_IQM,
+    T_CD,
+    T_SD,
+    T_COSM,
+    T_SINM,
+    T_LIM,
+    T_VDC,
+    T_VQC,
+    T_HA,
+    T_HB,
+) = range(48)
+N_T = 48
 # int scratch rows (TI)
 TI_STATUS, TI_POS, TI_SPD, TI_VSAT, TI_FINITE = range(5)
 N_TI = 5
@@ -139,13 +163,14 @@ N_ROWS = R_Y + L.N_OUTPUTS
 
 
 @kernel
-def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
+def _inputs(B, U, C, n, poly, stops, sampled, dq, abc, tfb):
     """Inputs, sampling clock, imposed rotor, kinematics, compliance, electrical angle.
     Returns the number of lanes with an electromagnetic fault (EMSE or EMTTS) on."""
-    for l in range(min(n, W)):
-        B[(R_TI + TI_STATUS) * W + l] = 0.0
-    for i in range(L.N_INPUTS):  # the held-input update of core.step._sanitize_inputs
-        for l in range(min(n, W)):
+    for l in range(min(n, W)):  # the held-input update of core.step._sanitize_inputs
+        n_nonfinite = 0.0  # the counts and the status in registers, the input rows unrolled
+        n_clamped = 0.0
+        rejected = False
+        for i in range(L.N_INPUTS):
             v = U[(i) * W + l]
             lo = C[(L.C_IN_LO + i) * W + l]
             hi = C[(L.C_IN_HI + i) * W + l]
@@ -153,10 +178,12 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
             fin = math.isfinite(v)
             old = B[(L.S_U0 + i) * W + l]
             B[(L.S_U0 + i) * W + l] = v if ok else (old if not fin else (lo if v < lo else hi))
-            B[(R_K + L.K_NONFINITE) * W + l] += 0 if (ok or fin) else 1
-            B[(R_K + L.K_CLAMPED) * W + l] += 1 if (fin and not ok) else 0
-            st = B[(R_TI + TI_STATUS) * W + l]
-            B[(R_TI + TI_STATUS) * W + l] = st if ok else float(L.ST_INPUT)
+            n_nonfinite += 0.0 if (ok or fin) else 1.0
+            n_clamped += 1.0 if (fin and not ok) else 0.0
+            rejected |= not ok
+        B[(R_K + L.K_NONFINITE) * W + l] += n_nonfinite
+        B[(R_K + L.K_CLAMPED) * W + l] += n_clamped
+        B[(R_TI + TI_STATUS) * W + l] = float(L.ST_INPUT) if rejected else 0.0
     for l in range(min(n, W)):
         # sample_clock
         pos_cmd = B[(L.S_U0 + L.IN_POSITION_CMD) * W + l]
@@ -252,7 +279,7 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
         B[(R_T + T_DP) * W + l] = 0.0
         B[(R_T + T_PSID) * W + l] = C[(L.C_PSI) * W + l] * (
             (1.0 - B[(L.S_U0 + L.IN_MAGNET_DEGRADATION) * W + l])
-            * _tfactor(C, l, L.C_ALPHA_BR, B[(L.S_TM) * W + l])
+            * _tfactor(C, l, L.C_ALPHA_BR, B[(L.S_TM) * W + l], tfb)
         )  # thermal feedback: psi(T_magnet)
         B[(R_T + T_PSIQ) * W + l] = 0.0
         B[(R_T + T_DPSID) * W + l] = 0.0
@@ -271,10 +298,13 @@ def _inputs(B, U, C, n, poly, stops, sampled, dq, abc):
 
 
 @inline_kernel
-def _tfactor(C, l, k_alpha, t):
+def _tfactor(C, l, k_alpha, t, tfb):
     """The thermal-feedback factor 1 + alpha (T - T_ref) of lane l (coefficient row k_alpha), or
     exactly 1.0 while the lane's feedback is off (as ``core.step`` skips it: a non-finite
-    temperature then leaves the factor finite, as there)."""
+    temperature then leaves the factor finite, as there).  ``tfb`` False: no lane of the block has
+    the feedback on (the factor is 1.0 without the select)."""
+    if not tfb:
+        return 1.0
     f = temperature_factor(C[k_alpha * W + l], t, C[(L.C_TREF) * W + l])
     return f if C[(L.C_TFB) * W + l] != 0.0 else 1.0
 
@@ -351,10 +381,13 @@ def _faults_em(B, C, CA, n, dq):
 
 
 @kernel
-def _control(B, C, n, stops, sampled, dq, abc):
+def _control(B, C, n, stops, sampled, dq, abc, noise):
     """Sensors, EACU cascade, current loop and voltage limit.  Returns the number of lanes with
-    an open switch (MBDO)."""
-    n_sw = 0
+    an open switch (MBDO).  Three lane loops: sensors and the cascade; the current loop's demand
+    and the current limit's test; the voltage limit and the integrators.  Between them, lane by
+    lane on the lanes that need it, the roots of field weakening and the limited voltage (in a
+    vector loop every lane would pay their divisions, square roots and sine)."""
+    n_fw = 0
     for l in range(min(n, W)):
         dt = C[(L.C_DT) * W + l]
         mf = B[(L.S_U0 + L.IN_MODE) * W + l] + 0.5  # int(mode + 0.5) == 0 / == 2 as compares
@@ -379,21 +412,28 @@ def _control(B, C, n, stops, sampled, dq, abc):
         ic = 0.0
         if sampled:
             amp = C[(L.C_NOISE) * W + l]
-            noisy = amp > 0.0
-            reg0 = int(B[(R_K + L.K_PRBS) * W + l])
-            reg, n_lvdt = prbs_next(reg0)
-            reg, n_spd = prbs_next(reg)
-            reg, n_res = prbs_next(reg)
-            reg, n_a = prbs_next(reg)
-            reg, n_b = prbs_next(reg)
-            reg, n_c = prbs_next(reg)
-            B[(R_K + L.K_PRBS) * W + l] = reg if noisy else reg0
-            n_lvdt = n_lvdt if noisy else 0.0
-            n_spd = n_spd if noisy else 0.0
-            n_res = n_res if noisy else 0.0
-            n_a = n_a if noisy else 0.0
-            n_b = n_b if noisy else 0.0
-            n_c = n_c if noisy else 0.0
+            n_lvdt = 0.0
+            n_spd = 0.0
+            n_res = 0.0
+            n_a = 0.0
+            n_b = 0.0
+            n_c = 0.0
+            if noise:  # else no lane of the block is noisy: no draws, the register kept
+                noisy = amp > 0.0
+                reg0 = int(B[(R_K + L.K_PRBS) * W + l])
+                reg, n_lvdt = prbs_next(reg0)
+                reg, n_spd = prbs_next(reg)
+                reg, n_res = prbs_next(reg)
+                reg, n_a = prbs_next(reg)
+                reg, n_b = prbs_next(reg)
+                reg, n_c = prbs_next(reg)
+                B[(R_K + L.K_PRBS) * W + l] = reg if noisy else reg0
+                n_lvdt = n_lvdt if noisy else 0.0
+                n_spd = n_spd if noisy else 0.0
+                n_res = n_res if noisy else 0.0
+                n_a = n_a if noisy else 0.0
+                n_b = n_b if noisy else 0.0
+                n_c = n_c if noisy else 0.0
             lsb = C[(L.C_LVDT_LSB) * W + l]
             x_meas = quantize(x_lvdt + amp * n_lvdt * lsb, lsb)
             lsb = C[(L.C_SPD_LSB) * W + l]
@@ -502,26 +542,63 @@ def _control(B, C, n, stops, sampled, dq, abc):
         )
         B[(R_K + L.K_ISAT) * W + l] += 1 if isat else 0
         status = int(B[(R_TI + TI_STATUS) * W + l]) | (L.ST_ISAT if isat else 0)
-        id_ref, iq_ref = field_weakening(
-            B[(L.S_IQ_CMD) * W + l],
+        # field weakening (core.physics.eacu.field_weakening): here its test of the voltage at
+        # i_d = 0; its roots lane by lane below, on the lanes where it acts (rare: high speed)
+        iq_cmd = B[(L.S_IQ_CMD) * W + l]
+        fw = dq and _weakening(
+            iq_cmd,
             w_fb,
-            dq,
-            C[(L.C_ILIM) * W + l],
             C[(L.C_VFW) * W + l],
             C[(L.C_R) * W + l] + C[(L.C_RC) * W + l],
-            C[(L.C_LD) * W + l],
             C[(L.C_LQ) * W + l],
             C[(L.C_PSI) * W + l],
             p,
         )
+        n_fw += 1 if fw else 0
+        B[(R_T + T_FW) * W + l] = 1.0 if fw else 0.0
+        B[(R_T + T_IDREF) * W + l] = 0.0
+        B[(R_T + T_IQREF) * W + l] = iq_cmd
+        B[(R_T + T_WFB) * W + l] = w_fb
+        B[(R_T + T_IDM) * W + l] = id_m
+        B[(R_T + T_IQM) * W + l] = iq_m
+        B[(R_T + T_CD) * W + l] = cd
+        B[(R_T + T_SD) * W + l] = sd
+        B[(R_T + T_COSM) * W + l] = cos_m
+        B[(R_T + T_SINM) * W + l] = sin_m
+        B[(R_TI + TI_STATUS) * W + l] = status
+        B[(R_T + T_IA) * W + l] = ia
+        B[(R_T + T_IB) * W + l] = ib
+        B[(R_T + T_IC) * W + l] = ic
+        B[(R_T + T_XMEAS) * W + l] = x_meas
+        B[(R_T + T_WMEAS) * W + l] = w_meas
+    if n_fw > 0:
+        for l in range(min(n, W)):
+            if B[(R_T + T_FW) * W + l] != 0.0:
+                B[(R_T + T_IDREF) * W + l], B[(R_T + T_IQREF) * W + l] = field_weakening(
+                    B[(L.S_IQ_CMD) * W + l],
+                    B[(R_T + T_WFB) * W + l],
+                    dq,
+                    C[(L.C_ILIM) * W + l],
+                    C[(L.C_VFW) * W + l],
+                    C[(L.C_R) * W + l] + C[(L.C_RC) * W + l],
+                    C[(L.C_LD) * W + l],
+                    C[(L.C_LQ) * W + l],
+                    C[(L.C_PSI) * W + l],
+                    C[(L.C_P) * W + l],
+                )
+    n_lim = 0
+    for l in range(min(n, W)):
+        p = C[(L.C_P) * W + l]
+        id_m = B[(R_T + T_IDM) * W + l]
+        iq_m = B[(R_T + T_IQM) * W + l]
         vd_c, vq_c, e_d, e_q = voltage_demand(
-            id_ref,
-            iq_ref,
+            B[(R_T + T_IDREF) * W + l],
+            B[(R_T + T_IQREF) * W + l],
             B[(L.S_INT_IQ) * W + l],
             B[(L.S_INT_ID) * W + l],
             id_m,
             iq_m,
-            w_fb,
+            B[(R_T + T_WFB) * W + l],
             dq,
             C[(L.C_KPI) * W + l],
             C[(L.C_FF) * W + l],
@@ -530,16 +607,16 @@ def _control(B, C, n, stops, sampled, dq, abc):
             C[(L.C_LD) * W + l],
             C[(L.C_LQ) * W + l],
         )
-        # the hard current limit (core.physics.eacu.limit_current)
-        vd_c, vq_c, ilim = current_limit(
+        # the hard current limit (core.physics.eacu.current_limit): here its prediction test;
+        # the limited voltage lane by lane below, on the lanes over the limit
+        lim = _over_limit(
             vd_c,
             vq_c,
             id_m,
             iq_m,
-            w_meas,
+            B[(R_T + T_WMEAS) * W + l],
             dq,
             C[(L.C_ILIM) * W + l],
-            C[(L.C_VMAX) * W + l],
             C[(L.C_R) * W + l] + C[(L.C_RC) * W + l],
             C[(L.C_LD) * W + l],
             C[(L.C_LQ) * W + l],
@@ -547,9 +624,47 @@ def _control(B, C, n, stops, sampled, dq, abc):
             C[(L.C_INV_LQ) * W + l],
             C[(L.C_PSI) * W + l],
             p,
-            dt,
-            abc,
+            C[(L.C_DT) * W + l],
         )
+        n_lim += 1 if lim else 0
+        B[(R_T + T_LIM) * W + l] = 1.0 if lim else 0.0
+        B[(R_T + T_VDC) * W + l] = vd_c
+        B[(R_T + T_VQC) * W + l] = vq_c
+        B[(R_T + T_ED) * W + l] = e_d
+        B[(R_T + T_EQ) * W + l] = e_q
+    if n_lim > 0:
+        for l in range(min(n, W)):
+            if B[(R_T + T_LIM) * W + l] != 0.0:
+                B[(R_T + T_VDC) * W + l], B[(R_T + T_VQC) * W + l], _ = current_limit(
+                    B[(R_T + T_VDC) * W + l],
+                    B[(R_T + T_VQC) * W + l],
+                    B[(R_T + T_IDM) * W + l],
+                    B[(R_T + T_IQM) * W + l],
+                    B[(R_T + T_WMEAS) * W + l],
+                    dq,
+                    C[(L.C_ILIM) * W + l],
+                    C[(L.C_VMAX) * W + l],
+                    C[(L.C_R) * W + l] + C[(L.C_RC) * W + l],
+                    C[(L.C_LD) * W + l],
+                    C[(L.C_LQ) * W + l],
+                    C[(L.C_INV_LD) * W + l],
+                    C[(L.C_INV_LQ) * W + l],
+                    C[(L.C_PSI) * W + l],
+                    C[(L.C_P) * W + l],
+                    C[(L.C_DT) * W + l],
+                    abc,
+                )
+    n_sw = 0
+    for l in range(min(n, W)):
+        dt = C[(L.C_DT) * W + l]
+        ilim = B[(R_T + T_LIM) * W + l] != 0.0  # current_limit returns limited on that path
+        vd_c = B[(R_T + T_VDC) * W + l]
+        vq_c = B[(R_T + T_VQC) * W + l]
+        e_d = B[(R_T + T_ED) * W + l]
+        e_q = B[(R_T + T_EQ) * W + l]
+        cd = B[(R_T + T_CD) * W + l]
+        sd = B[(R_T + T_SD) * W + l]
+        status = int(B[(R_TI + TI_STATUS) * W + l])
         status |= L.ST_ISAT if ilim else 0
         v_max = C[(L.C_VMAX) * W + l]
         vd_l, vq_l, vsat_c = limit_circle(vd_c, vq_c, v_max)
@@ -557,7 +672,7 @@ def _control(B, C, n, stops, sampled, dq, abc):
         vsat = vsat_c if dq else vq_k != vq_c
         vd_c = vd_l if dq else vd_c
         vq_c = vq_l if dq else vq_k
-        va_c, vb_c, vc_c = inverse_park(vd_c, vq_c, cos_m, sin_m)
+        va_c, vb_c, vc_c = inverse_park(vd_c, vq_c, B[(R_T + T_COSM) * W + l], B[(R_T + T_SINM) * W + l])
         v_a = va_c if abc else 0.0
         v_b = vb_c if abc else 0.0
         v_c = vc_c if abc else 0.0
@@ -573,9 +688,6 @@ def _control(B, C, n, stops, sampled, dq, abc):
         B[(R_K + L.K_VSAT) * W + l] += 1 if vsat else 0
         n_sw += 1 if (abc and B[(L.S_U0 + L.IN_SWITCH_OPEN) * W + l] + 0.5 >= 1.0) else 0
         B[(R_TI + TI_STATUS) * W + l] = status | (L.ST_VSAT if vsat else 0)
-        B[(R_T + T_IA) * W + l] = ia
-        B[(R_T + T_IB) * W + l] = ib
-        B[(R_T + T_IC) * W + l] = ic
         B[(R_T + T_VA) * W + l] = v_a
         B[(R_T + T_VB) * W + l] = v_b
         B[(R_T + T_VC) * W + l] = v_c
@@ -585,9 +697,44 @@ def _control(B, C, n, stops, sampled, dq, abc):
         B[(R_T + T_VDEVQ) * W + l] = 0.0
         B[(R_T + T_V0) * W + l] = 0.0
         B[(R_T + T_VDEV0) * W + l] = 0.0
-        B[(R_T + T_XMEAS) * W + l] = x_meas
-        B[(R_T + T_WMEAS) * W + l] = w_meas
     return n_sw
+
+
+@inline_kernel
+def _hold_series(psi):
+    """``core.physics.inverter.stator_hold``'s Taylor series (its result for |psi| < 0.1), the
+    same operations."""
+    s2 = psi * psi
+    a = 1.0 - s2 * (1.0 / 6.0 - s2 * (1.0 / 120.0 - s2 * (1.0 / 5040.0)))
+    b = psi * (0.5 - s2 * (1.0 / 24.0 - s2 * (1.0 / 720.0 - s2 * (1.0 / 40320.0))))
+    return a, b
+
+
+@inline_kernel
+def _weakening(iq_cmd, w_fb, v_fw, r, l_q, psi, p):
+    """True where ``core.physics.eacu.field_weakening`` (dq) leaves its first return: the voltage
+    of (0, iq_cmd) at w_fb does not fit in v_fw (c <= 0 false, NaN included).  The same operations
+    as its first lines, so the test is its own."""
+    we = p * w_fb
+    xq = we * l_q
+    e_q = r * iq_cmd + we * psi
+    c = xq * xq * iq_cmd * iq_cmd + e_q * e_q - v_fw * v_fw
+    return not (c <= 0.0)
+
+
+@inline_kernel
+def _over_limit(vd_c, vq_c, id_m, iq_m, w_m, dq, i_max, r, l_d, l_q, inv_ld, inv_lq, psi, p, dt):
+    """True where ``core.physics.eacu.current_limit`` limits: its predicted end-of-step current
+    is not within i_max (m2 <= i_max^2 false, NaN included); the same operations as its lines."""
+    we = p * w_m
+    gd = dt * inv_ld
+    gq = dt * inv_lq
+    fd = id_m + gd * (we * l_q * iq_m - r * id_m) if dq else 0.0
+    fq = iq_m - gq * (r * iq_m + we * (l_d * id_m + psi))
+    pd = fd + gd * vd_c if dq else 0.0
+    pq = fq + gq * vq_c
+    m2 = pd * pd + pq * pq
+    return not (m2 <= i_max * i_max)
 
 
 @kernel
@@ -603,7 +750,7 @@ def _faults_sw(B, C, n):
         i_d = B[(L.S_ID) * W + l]
         i_q = B[(L.S_IQ) * W + l]
         r_sw = (
-            C[(L.C_R) * W + l] * _tfactor(C, l, L.C_ALPHA_CU, B[(L.S_TW) * W + l]) + C[(L.C_RC) * W + l]
+            C[(L.C_R) * W + l] * _tfactor(C, l, L.C_ALPHA_CU, B[(L.S_TW) * W + l], True) + C[(L.C_RC) * W + l]
         )  # thermal feedback: R(T_winding)
         # the rates at the mean of the step's stator-frame hold (core.step)
         h_a, h_b = stator_hold(p * w * C[(L.C_DT) * W + l])
@@ -717,8 +864,21 @@ def _devices(B, C, n):
 
 
 @kernel
-def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
-    """Motor, torque, friction, rotor and surface motion, loads, energy, thermal, outputs."""
+def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic, tfb):
+    """Motor, torque, friction, rotor and surface motion, loads, energy, thermal, outputs.  The
+    stator-frame hold first: its series in a vector loop, its exact form (a sine and two
+    divisions) lane by lane on the lanes past the series' range (|p w dt| >= 0.1, fast rotors)."""
+    if abc:
+        n_big = 0
+        for l in range(min(n, W)):
+            psi = C[(L.C_P) * W + l] * B[(L.S_OMEGA_M) * W + l] * C[(L.C_DT) * W + l]
+            B[(R_T + T_HA) * W + l], B[(R_T + T_HB) * W + l] = _hold_series(psi)
+            n_big += 1 if abs(psi) >= HOLD_SERIES_MAX else 0
+        if n_big > 0:
+            for l in range(min(n, W)):
+                psi = C[(L.C_P) * W + l] * B[(L.S_OMEGA_M) * W + l] * C[(L.C_DT) * W + l]
+                if abs(psi) >= HOLD_SERIES_MAX:
+                    B[(R_T + T_HA) * W + l], B[(R_T + T_HB) * W + l] = stator_hold(psi)
     for l in range(min(n, W)):
         dt = C[(L.C_DT) * W + l]
         status = int(B[(R_TI + TI_STATUS) * W + l])
@@ -756,14 +916,15 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         vm_d = v_d
         vm_q = v_q
         if abc:
-            h_a, h_b = stator_hold(p * w * dt)
+            h_a = B[(R_T + T_HA) * W + l]
+            h_b = B[(R_T + T_HB) * W + l]
             vm_d = h_a * v_d + h_b * v_q
             vm_q = h_a * v_q - h_b * v_d
             vdev_d, vdev_q = h_a * vdev_d + h_b * vdev_q, h_a * vdev_q - h_b * vdev_d
 
         # motor electrical dynamics (forward Euler; trapezoidal past its stability)
         # thermal feedback: copper resistance at the winding temperature
-        r_cu = C[(L.C_R) * W + l] * _tfactor(C, l, L.C_ALPHA_CU, B[(L.S_TW) * W + l])
+        r_cu = C[(L.C_R) * W + l] * _tfactor(C, l, L.C_ALPHA_CU, B[(L.S_TW) * W + l], tfb)
         r_tot = r_cu + C[(L.C_RC) * W + l]
         did, diq = dq_derivatives(
             vm_d,
@@ -1011,10 +1172,10 @@ def _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic):
         B[(L.S_TW) * W + l] = tw + dt * dtw if abc else tw
         B[(L.S_TH) * W + l] = th_h + dt * dth if abc else th_h
         B[(L.S_TP) * W + l] = tp + dt * dtp if abc else tp
-        tfb = abc and C[(L.C_TFB) * W + l] != 0.0  # the feedback's nodes run (core.step)
-        B[(L.S_TM) * W + l] = tm + dt * dtm if tfb else tm
-        B[(L.S_TS) * W + l] = ts + dt * dts if tfb else ts
-        B[(L.S_VISC) * W + l] = viscosity_step(nu, C[(L.C_VISC_B) * W + l], dt * dts) if tfb else nu
+        on = tfb and abc and C[(L.C_TFB) * W + l] != 0.0  # the feedback's nodes run (core.step)
+        B[(L.S_TM) * W + l] = tm + dt * dtm if on else tm
+        B[(L.S_TS) * W + l] = ts + dt * dts if on else ts
+        B[(L.S_VISC) * W + l] = viscosity_step(nu, C[(L.C_VISC_B) * W + l], dt * dts) if on else nu
         B[(R_K + L.K_STEP) * W + l] += 1
 
         B[(R_Y + L.Y_XR) * W + l] = x_r
@@ -1074,15 +1235,30 @@ def soa_step(B, U, C, CA, n, fl):
     dq = fl[L.F_DQ] != 0
     abc = fl[L.F_ABC] != 0
     elastic = fl[L.F_ELASTIC] != 0
-    if _inputs(B, U, C, n, poly, stops, sampled, dq, abc) > 0:
+    quiet = True  # no lane with sensor noise or thermal feedback
+    for l in range(min(n, W)):
+        quiet &= not (C[(L.C_NOISE) * W + l] > 0.0 or C[(L.C_TFB) * W + l] != 0.0)
+    if quiet and poly and loaddep and loader and stops and sampled and dq and abc and elastic:
+        # the full level without noise and thermal feedback: the flags are constants here, so
+        # LLVM drops the branches and selects of the disabled features (the same operations)
+        _phases(B, U, C, CA, n, True, True, True, True, True, True, True, True, False, False)
+    else:
+        _phases(B, U, C, CA, n, poly, loaddep, loader, stops, sampled, dq, abc, elastic, True, True)
+    _outputs(B, n)
+    _guard(B, C, n)
+
+
+@inline_kernel
+def _phases(B, U, C, CA, n, poly, loaddep, loader, stops, sampled, dq, abc, elastic, noise, tfb):
+    """The phases up to the plant, for ``soa_step``'s two paths (inlined there, so that the
+    constant flags of its fast path reach LLVM as constants)."""
+    if _inputs(B, U, C, n, poly, stops, sampled, dq, abc, tfb) > 0:
         _faults_em(B, C, CA, n, dq)
-    if _control(B, C, n, stops, sampled, dq, abc) > 0:
+    if _control(B, C, n, stops, sampled, dq, abc, noise) > 0:
         _faults_sw(B, C, n)
     if abc:
         _devices(B, C, n)
-    _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic)
-    _outputs(B, n)
-    _guard(B, C, n)
+    _plant(B, C, n, poly, loaddep, loader, stops, dq, abc, elastic, tfb)
 
 
 @kernel
@@ -1137,12 +1313,15 @@ def _filter_outputs(B, n, sig, flt, sos, Z, first):
             a2 = sos[s, 4]
             z1 = np.uint64(((j * n_sec + s) * 2) * W)
             z2 = z1 + np.uint64(W)
-            for l in range(m):
-                v = B[row + l]
-                if first:
-                    yv = (b0 + b1 + b2) / (1.0 + a1 + a2) * v
+            if first:  # outside the lane loop: the loop of every other step has no select
+                g = (b0 + b1 + b2) / (1.0 + a1 + a2)
+                for l in range(m):
+                    v = B[row + l]
+                    yv = g * v
                     Z[z2 + l] = b2 * v - a2 * yv
                     Z[z1 + l] = yv - b0 * v
+            for l in range(m):
+                v = B[row + l]
                 y = b0 * v + Z[z1 + l]
                 Z[z1 + l] = b1 * v - a1 * y + Z[z2 + l]
                 Z[z2 + l] = b2 * v - a2 * y
@@ -1174,12 +1353,12 @@ def soa_record_block(B, F, C, CA, n, fl, sig, flt, sos, Z, OUT, n_frame, n_dec, 
             if left == 0:
                 left = n_dec
                 if r < n_rec:
-                    for l in range(min(n, W)):
-                        if WRITTEN[l] < 0:
-                            for i in range(L.N_STATES):
-                                if not math.isfinite(B[i * W + l]):
-                                    WRITTEN[l] = r
-                                    break
+                    for l in range(min(n, W)):  # the states' finite check, vectorised as _guard's
+                        chk = 0.0
+                        for i in range(L.N_STATES):
+                            v = B[i * W + l]
+                            chk += v - v
+                        WRITTEN[l] = r if (WRITTEN[l] < 0 and chk != 0.0) else WRITTEN[l]
                     for j in range(n_sig):
                         row = (R_Y + sig[j]) * W
                         for l in range(min(n, W)):
