@@ -17,9 +17,14 @@
 4. Severity: one gradient-boosting regressor per fault class on the post-onset windows of the
    train units (target: the true severity at the window end); a unit's severity is the mean
    prediction of its last two windows, with the regressor of its predicted class.
-5. Prognosis (EMDMD, EMTTS, MTBCKL, REBCKL): from the detection on, a causal least-squares line
-   through the window severity estimates gives at each window end ``t`` the RUL to the
-   benchmark's threshold (``(thr - s(t)) / slope``) with a +-2 sigma slope interval.
+5. Prognosis (EMDMD, EMTTS, MTBCKL, REBCKL), causal, through the window severity estimates
+   from the first window of the detection: for EMDMD and EMTTS, whose growth rate the fleet
+   shares, the rate learned from the train split's labels (:func:`growth_priors`: EMDMD's
+   linear rate; EMTTS's Arrhenius law against the measured winding temperature) combined by
+   inverse variance with the unit's own slope (:func:`rul_with_prior`), so a prediction comes
+   at the detection; for the wear (its rate is the unit's), a least-squares line
+   (:func:`rul_predictions`, from 3 windows).  RUL = ``(thr - s(t)) / rate`` with a +-2 sigma
+   rate interval.
 
 6. Observability: for every fault class, the largest standardised difference of any feature
    between its post-onset training windows and the healthy ones of the same manoeuvre; below
@@ -238,6 +243,86 @@ def rul_predictions(ts: np.ndarray, s: np.ndarray, thr: float, min_points: int =
     return out
 
 
+#: relative standard deviation floor of a learned growth-rate prior (it is never taken as exact)
+PRIOR_REL_SD_MIN = 0.1
+
+
+def growth_priors(bench: Path, train: list[dict]) -> dict:
+    """The fleet's growth rates from the train split's labels, for the faults whose law has a
+    rate shared by the population (the severity grid sets where they start, not how fast they
+    grow): EMDMD, ``ds/dt`` (its law is linear); EMTTS, ``dW/dt = exp(a + b / T)`` (the Arrhenius
+    law, ``b = -Ea/kB``) against the unit's *measured* winding temperature (the input channel
+    ``winding_temp_sensor_k``), fitted over the train units.  Each with its relative spread
+    over the train units (at least :data:`PRIOR_REL_SD_MIN`).  The wear (MTBCKL, REBCKL) grows
+    with the unit's wear rate, the grid's severity, so its rate has no fleet prior."""
+    out: dict = {}
+    for c in ("EMDMD", "EMTTS"):
+        rates, temps = [], []
+        for u in train:
+            if u["fault"] != c:
+                continue
+            lab = _read(bench / "labels" / u["split"] / f"unit-{u['unit']}.parquet")
+            t = lab["t_s"].to_numpy()
+            sel = t >= u["onset_s"] + 0.05
+            if sel.sum() < 20:
+                continue
+            rates.append(float(np.polyfit(t[sel], lab["severity"].to_numpy()[sel], 1)[0]))
+            if c == "EMTTS":
+                inp = _read(bench / "inputs" / u["split"] / f"unit-{u['unit']}.parquet")
+                temps.append(float(np.mean(inp["winding_temp_sensor_k"].to_numpy()[sel])))
+        r = np.array(rates)
+        if len(r) < 3 or np.any(r <= 0):
+            continue
+        if c == "EMDMD":
+            rel = float(np.std(r, ddof=1) / np.mean(r))
+            out[c] = {"kind": "constant", "rate_per_s": float(np.mean(r)), "units": len(r)}
+        else:
+            inv_t = 1.0 / np.array(temps)
+            b, a = np.polyfit(inv_t, np.log(r), 1)
+            rel = float(np.std(np.log(r) - (a + b * inv_t), ddof=2)) if len(r) > 3 else 0.0
+            out[c] = {"kind": "arrhenius", "a": float(a), "b_k": float(b), "units": len(r)}
+        out[c]["rel_sd"] = max(PRIOR_REL_SD_MIN, rel)
+    return out
+
+
+def prior_rate(prior: dict, temperature_k: float) -> float:
+    if prior["kind"] == "constant":
+        return prior["rate_per_s"]
+    return float(np.exp(prior["a"] + prior["b_k"] / temperature_k))
+
+
+def rul_with_prior(
+    ts: np.ndarray, s: np.ndarray, thr: float, first: int, rates: np.ndarray, rel_sd: float
+) -> list[list[float]]:
+    """Causal RUL predictions at each ``ts[k]``, ``k >= first``, through the severity estimates
+    ``s[:k+1]`` with the growth rate the fleet prior ``rates[k]`` (``rel_sd`` its relative
+    spread) and, from 3 windows on, the unit's own least-squares slope combined by inverse
+    variance; the present severity is the estimates' mean carried to ``ts[k]`` along that rate.
+    The interval: the rate +-2 sigma."""
+    out = []
+    for k in range(first, len(ts)):
+        t, y = ts[: k + 1], s[: k + 1]
+        r0 = float(rates[k])
+        w0 = 1.0 / (rel_sd * r0) ** 2
+        r, w = r0, w0
+        if len(t) >= 3:
+            a = np.column_stack([t - t[-1], np.ones_like(t)])
+            coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+            sig = float(np.sqrt(np.sum((y - a @ coef) ** 2) / max(1, len(t) - 2)))
+            sxx = float(np.sum((t - t.mean()) ** 2)) or 1e-12
+            se = max(sig / np.sqrt(sxx), 1e-12)
+            w1 = 1.0 / se**2
+            r, w = (r0 * w0 + float(coef[0]) * w1) / (w0 + w1), w0 + w1
+        now = float(np.mean(y + r * (t[-1] - t)))
+        sd = 1.0 / np.sqrt(w)
+        if r <= 0:
+            continue
+        rul = max(0.0, (thr - now) / r)
+        hi_r, lo_r = r + 2 * sd, max(r - 2 * sd, 1e-12)
+        out.append([float(ts[k]), rul, max(0.0, (thr - now) / hi_r), max(0.0, (thr - now) / lo_r)])
+    return out
+
+
 def _load_split_dead_zone(x: np.ndarray, ang: np.ndarray, force: np.ndarray) -> float | None:
     """Median of ``ang - fit(x)`` under a positive rod force minus under a negative one: the
     rod-end gap as seen by a surface-angle sensor that knows the load direction (None when the
@@ -379,14 +464,37 @@ def observability(bench: Path, units, sep: dict, res, dedicated: dict | None = N
 
 
 def run_baseline(
-    bench: str | Path, *, seed: int = 0, out: str | Path | None = None, progress=True, stream=None
+    bench: str | Path,
+    *,
+    seed: int = 0,
+    out: str | Path | None = None,
+    progress=True,
+    stream=None,
+    test_on: str | Path | None = None,
 ):
-    """Train on train, tune on validation, predict test; returns (predictions, scores)."""
+    """Train on train, tune on validation, predict test; returns (predictions, scores).
+
+    ``test_on``: a held-out set of this benchmark (``make-benchmark --healthy-holdout``):
+    trained and tuned on ``bench`` as always, the predictions and scores are those of the
+    held-out set's units (its false-alarm rate), not of ``bench``'s test split."""
     _need_sklearn()
     from sklearn.ensemble import GradientBoostingRegressor, RandomForestClassifier
 
     bench = Path(bench)
     manifest = load_manifest(bench)
+    held = None
+    if test_on is not None:
+        held = Path(test_on)
+        hm = load_manifest(held)
+        if hm.get("holdout_of") != manifest["benchmark_digest"]:
+            raise InputError(
+                str(held / "manifest.json"),
+                "holdout_of",
+                f"not a held-out set of the benchmark {bench} (make it with "
+                f"`ironbird phm make-benchmark SPEC --healthy-holdout N`)",
+                value=hm.get("holdout_of"),
+                allowed=manifest["benchmark_digest"],
+            )
     units = load_units(bench)
     scen = sorted({u["scenario"] for u in units})
     t0 = time.perf_counter()
@@ -432,11 +540,18 @@ def run_baseline(
     for u in thresholds:
         if "prognosis" in u:
             thr[u["fault"]] = u["prognosis"]["threshold"]
+    if held is not None:
+        test = [u for u in load_units(held) if u["split"] == "test"]
+        feats = extract(held, test, scen, stream, progress)  # (its unit ids may repeat bench's)
+        manifest = load_manifest(held)
+    priors = growth_priors(bench, train)
+    held_or_bench = bench if held is None else held
     preds = {}
     for u in test:
         _starts, ends, F = feats[u["unit"]]
         p = clf.predict_proba(F)
         detected, td, c, k0 = decide(det.predict_proba(F)[:, 1], p, classes, ends, tau)
+        by = "general" if detected else None
         for (cls, sc), d in dedicated.items():
             if detected or sc != u["scenario"] or d["model"] is None:
                 continue
@@ -444,11 +559,24 @@ def run_baseline(
             got, td_c, _c, k0_c = decide(d["model"].predict_proba(F)[:, 1], p, classes, ends, d["tau"])
             if got:
                 detected, td, c, k0 = True, td_c, cls, k0_c
-        entry = {"detected": detected, "detection_time_s": td, "fault": c}
+                by = f"dedicated {cls} on {sc}"
+        entry = {"detected": detected, "detection_time_s": td, "fault": c, "detector": by}
         if c in regs:
             s_hat = regs[c].predict(F)
             entry["severity"] = float(np.mean(s_hat[-2:]))
-            if c in thr and k0 is not None:
+            if c in thr and k0 is not None and c in priors:
+                # the fleet's growth rate (train labels) with the unit's own slope: predictions
+                # from the detection on, not only once 3 windows give a slope of their own
+                if priors[c]["kind"] == "arrhenius":
+                    inp = _read(held_or_bench / "inputs" / u["split"] / f"unit-{u['unit']}.parquet")
+                    tw = np.interp(ends, inp["t_s"].to_numpy(), inp["winding_temp_sensor_k"].to_numpy())
+                else:
+                    tw = np.zeros(len(ends))
+                rates = np.array([prior_rate(priors[c], x) for x in tw])
+                entry["rul"] = rul_with_prior(
+                    ends[k0:], s_hat[k0:], thr[c], CONSECUTIVE - 1, rates[k0:], priors[c]["rel_sd"]
+                )
+            elif c in thr and k0 is not None:
                 entry["rul"] = rul_predictions(ends[k0:], s_hat[k0:], thr[c])
         elif c == "MBDO":
             entry["severity"] = 1.0
@@ -463,7 +591,7 @@ def run_baseline(
         "method": "ironbird physics-feature baseline (random forest + gradient boosting)",
         "units": preds,
     }
-    res = score(pred, bench)
+    res = score(pred, bench if held is None else held)
     res["baseline"] = {
         "tau": tau,
         "detector_without": unseen,
@@ -478,6 +606,7 @@ def run_baseline(
                 if u["fault"] not in ["healthy", *unseen] and not u["incipient"]
             ),
         },
+        "growth_priors": priors,
         "train_windows": int(len(y)),
         "features": list(FEATURES) + [f"scenario={s}" for s in scen],
         "feature_importance": dict(
@@ -489,7 +618,10 @@ def run_baseline(
         "feature_wall_s": round(t_feat, 2),
         "wall_s": round(time.perf_counter() - t0, 2),
     }
-    res["observability"] = observability(bench, units, sep, res, dedicated)
+    if held is None:
+        res["observability"] = observability(bench, units, sep, res, dedicated)
+    else:
+        res["baseline"]["trained_on"] = str(bench)
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
