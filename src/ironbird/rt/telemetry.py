@@ -4,21 +4,26 @@ process).
 
 Per frame the loop does exactly two things for the console, both bounded and lock-free:
 
-* **publish**: one compiled call copies the frame's decimated telemetry block (the frame-end
-  outputs of every EMA and servo, their commands and fault inputs, the previous frame's timing
-  record, the step TETs of this frame, the link counters) into slot ``w % slots`` of a ring in
-  shared memory.  Each slot has a sequence word (seqlock): ``2w+1`` while it is written, ``2w+2``
-  when done; the header's ``written`` counter is set to ``w+1`` last.  A reader copies the slots
-  it wants and keeps only those whose word reads ``2w+2`` before and after the copy.  The writer
-  never waits: a reader that falls more than ``slots`` frames behind loses frames (it counts
-  them); nothing in the loop depends on it.  (The words are written by numpy from Python, between
-  the compiled copy's calls: stores in program order, which x86-64 keeps for other cores (TSO).)
-* **poll**: one integer read of the mailbox's head.  The console writes a command record, then
-  advances ``head``; when ``head != tail`` the loop takes at most :data:`MAX_COMMANDS_PER_FRAME`
-  records, validates each again (:func:`check_command`, the same rules the console applies
-  before sending; a refused one is counted and never reaches the model), answers in the result
-  ring and advances ``tail``.  Accepted fault commands become *overrides* of the fault inputs,
-  re-applied every frame after the link's inputs (onset at a time, step or linear ramp).
+* **publish**, inside the runtime's compiled frame call: the publisher installs
+  :func:`published_frame` as ``RigRuntime.telemetry``, the runtime's ``rt.frame.rig_frame`` with
+  the console's work in the same call: the fault overrides into the inputs before the models'
+  frame, then the copy of the frame's decimated telemetry block (the frame-end outputs of every
+  EMA and servo, their commands and fault inputs, the DC bus, the previous frame's timing record,
+  the step TETs of this frame, the link counters, and the probe block of one EMA's every step
+  while a 12 kHz recording runs) into slot ``w % slots`` of a ring in shared memory (256 slots by
+  default: the ring stays in the loop core's L2).  Each slot has a sequence word (seqlock):
+  ``2w+1`` while it is written, ``2w+2`` when done; the header's ``written`` counter is set to
+  ``w+1`` last; the compiled copy stores them itself (release stores, :func:`store_release`).  A
+  reader copies the slots it wants and keeps only those whose word reads ``2w+2`` before and after
+  the copy.  The writer never waits: a reader that falls more than ``slots`` frames behind loses
+  frames (it counts them); nothing in the loop depends on it.
+* **poll**: one integer read of the mailbox's head, from Python before the frame.  The console
+  writes a command record, then advances ``head``; when ``head != tail`` the loop takes at most
+  :data:`MAX_COMMANDS_PER_FRAME` records, validates each again (:func:`check_command`, the same
+  rules the console applies before sending; a refused one is counted and never reaches the
+  model), answers in the result ring and advances ``tail``.  Accepted fault commands become
+  *overrides* of the fault inputs, re-applied every frame after the link's inputs (onset at a
+  time, step or linear ramp); a probe command switches the per-step record of one EMA on or off.
 
 The step-TET histogram of the runtime lives in the shared segment too (the compiled frame adds
 to it there at no extra cost), so the console reads it without a copy.
