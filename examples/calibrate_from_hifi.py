@@ -2,7 +2,8 @@
 
 1. The high-fidelity model (ironbird.hifi: dead time on, the sensor chain's +-2 LSB PRBS noise on)
    makes the reference records of the first two stages (current_loop and the calibration's own
-   electrical_fw, which excites the d axis by field weakening; speed_loop) and of a held-out
+   electrical_fw, which excites the d axis by field weakening; speed_loop and the calibration's
+   own friction_4q, four quadrants of speed and hinge moment at three speeds) and of a held-out
    scenario (position_loop, not used in the fit) -- what
    ``ironbird simulate SCENARIO --model hifi --set sensors.noise_enabled=true --out F.parquet``
    writes.
@@ -18,6 +19,8 @@ The same from the command line:
     FW=$(python -c "import ironbird.analysis.calibration as c; print(c.scenario_file('electrical_fw'))")
     ironbird simulate "$FW" --model hifi $N --out ref/electrical_fw.parquet
     ironbird simulate speed_loop --model hifi $N --out ref/speed_loop.parquet
+    F4=$(python -c "import ironbird.analysis.calibration as c; print(c.scenario_file('friction_4q'))")
+    ironbird simulate "$F4" --model hifi $N --out ref/friction_4q.parquet
     ironbird simulate position_loop --model hifi $N --out held/position_loop.parquet
     ironbird calibrate ref --stages electrical,mechanical --params start.toml --validate held \\
         --out calibrated.toml --report report
@@ -38,11 +41,12 @@ OUT.mkdir(parents=True, exist_ok=True)
 
 truth = load_params(None, ["sensors.noise_enabled=true", "sensors.noise_seed=1234567891", "hifi.rtol=1e-5"])
 records = []
-for scenario in ("current_loop", "electrical_fw", "speed_loop", "position_loop"):
+for scenario in ("current_loop", "electrical_fw", "speed_loop", "friction_4q", "position_loop"):
     print(f"hifi {scenario} ...", flush=True)
-    source = load_scenario(scenario_file(scenario)) if scenario == "electrical_fw" else scenario
+    own = scenario in ("electrical_fw", "friction_4q")  # the calibration's own scenarios
+    source = load_scenario(scenario_file(scenario)) if own else scenario
     records.append((scenario, simulate_hifi(source, truth)))
-fit_records, held_out = records[:3], records[3:]
+fit_records, held_out = records[:4], records[4:]
 
 names = [n for st in ("electrical", "mechanical") for n in STAGES[st].parameters(truth)]
 start = truth.with_overrides(
@@ -87,3 +91,13 @@ print(
     f"{'leg voltage error V_dc t_dead f_pwm + V_f':40s} {t:11.5g} {leg_voltage_error(start):11.5g} "
     f"{v:11.5g} {100 * (v / t - 1):+7.2f} %  (the identifiable combination)"
 )
+
+
+for st in rep["stages"]:
+    for a, w in st["identifiability"].get("combinations", {}).get("surface.pivot_coulomb_nm", {}).items():
+        t = truth[a] + w * truth["surface.pivot_coulomb_nm"]
+        s = start[a] + w * start["surface.pivot_coulomb_nm"]
+        v = rep["params"][a] + w * rep["params"]["surface.pivot_coulomb_nm"]
+        label = f"{a.split('.')[-1]} + {w:.4g} T_c"
+        err = f"{100 * (v / t - 1):+7.2f} %"
+        print(f"{label:40s} {t:11.5g} {s:11.5g} {v:11.5g} {err}  (the identifiable combination)")

@@ -399,6 +399,12 @@ def _g(x) -> str:
     return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.6g}"
 
 
+def _combo_text(name: str, combo: dict) -> str:
+    """' ' + 'a + w x b, ...' of the combinations {partner a: w} that stand for ``name`` (b)."""
+    parts = [f"{a} + {w:.4g} x {name}" for a, w in combo.items() if math.isfinite(w)]
+    return (": " if len(combo) == 1 else " ") + ", ".join(parts) if parts else ""
+
+
 def format_calibration(rep: dict) -> str:
     lines = []
     for st in rep["stages"]:
@@ -413,10 +419,19 @@ def format_calibration(rep: dict) -> str:
             i = ident[p["name"]]
             head = f"  {p['name']:38s} {p['verdict']:12s}"
             if not p["fitted"] and i.get("aliased_with"):
-                lines.append(
-                    f"{head} {_g(p['initial'])} {p['unit']} kept (acts on the data only together with "
-                    f"{i['aliased_with']}, which stands for both: only their combination is identifiable)"
-                )
+                combo = i.get("combination") or {i["aliased_with"]: math.nan}
+                if len(combo) == 1:
+                    lines.append(
+                        f"{head} {_g(p['initial'])} {p['unit']} kept (acts on the data only together with "
+                        f"{i['aliased_with']}, which stands for both: only their combination is identifiable"
+                        f"{_combo_text(p['name'], combo)})"
+                    )
+                else:
+                    lines.append(
+                        f"{head} {_g(p['initial'])} {p['unit']} kept (acts on the data only together with "
+                        f"{', '.join(combo)}, which stand for it: only the combinations"
+                        f"{_combo_text(p['name'], combo)} are identifiable)"
+                    )
                 continue
             if not p["fitted"]:
                 lines.append(

@@ -34,9 +34,14 @@ singular values and the condition number of the column-normalised J.  A paramete
 is zero, ``weakly`` when sigma_rel > 0.03 or it is correlated with another by |rho| > 0.99, else
 ``identifiable``.  Parameters that are ``not`` identifiable are kept at their start value and not
 fitted (unless ``fit_unidentifiable``), and the report says so instead of returning a number.
-Collinear columns (|rho| > 0.999: the dead time and the device drop, which act only through their
-sum) are taken out first: the later one is ``not`` identifiable "only with" the earlier, which
-is fitted for both.  At a schema bound the difference is one-sided.
+Aliased parameters are taken out first (``_most_aliased``): a column that the other columns
+explain (multiple correlation > 0.999: the dead time and the device drop, which act only through
+their sum), or whose change of 30 %, once the others have compensated, leaves less than a tenth
+of the sensor noise per sample (the pivot Coulomb torque on friction_4q: a constant torque
+opposing the motion like T_NLD and T_NDB).  Such a parameter is ``not`` identifiable "only with"
+its partners, which are fitted for it; the table names the combinations ``p_i + w_i p_j`` the
+data see (``combination``: {partner: w_i}, from the regression of its column on theirs).  At a
+schema bound the difference is one-sided.
 
 Intervals (after the fit)
 -------------------------
@@ -72,6 +77,8 @@ SIGMA_NOT = 0.3
 SIGMA_WEAK = 0.03
 CORR_WEAK = 0.99
 CORR_ALIAS = 0.999
+SIGNATURE_CHANGE = 0.3  # the relative change whose compensated signature is measured
+SIGNATURE_ALIAS = 0.1  # noise units per sample: below it a model error fakes the parameter
 DELAY_SCALE_S = 1e-3  # x units of a delay
 MAX_DELAY_S = 5e-3
 
@@ -312,6 +319,10 @@ class Problem:
             lin = np.where(self.linear, self.p0, 0.0) + (z - 1.0) * self.lin_scale
             return np.where(self.linear, lin, self.p0 * np.exp(z - 1.0))
 
+    def dp_dx(self, i: int) -> float:
+        """d p_i / d x_i at the start (x = 1): p_start in log space, the linear scale else."""
+        return float(self.lin_scale[i] if self.linear[i] else self.p0[i])
+
     def nuisance(self, x) -> dict:
         no = len(self.offsets)
         off = {s: float(x[self.n_p + i] * self.offset_scale[i]) for i, s in enumerate(self.offsets)}
@@ -440,32 +451,99 @@ def identifiability(problem: Problem, J: np.ndarray) -> dict:
     labels = problem.labels
     keep = list(range(len(labels)))
     aliased: dict[int, int] = {}
+    combos: dict[int, dict[int, float]] = {}
     while True:
         tab = _table(problem, J, keep)
-        corr = np.asarray(tab["correlation"])
-        pairs = [
-            (a, b)
-            for a in range(len(keep))
-            for b in range(a + 1, len(keep))
-            if keep[a] < problem.n_p and keep[b] < problem.n_p and abs(corr[a, b]) > CORR_ALIAS
-        ]
-        if not pairs:
+        found = _most_aliased(problem, J, keep)
+        if found is None:
             break
-        a, b = pairs[0]
-        aliased[keep[b]] = keep[a]
-        keep.pop(b)
+        j, coef = found
+        # the partner that carries most of it: |beta_i| |J_i|, beta_i = w_i (dp_j/dx_j) / (dp_i/dx_i)
+        aliased[j] = max(coef, key=lambda i: abs(coef[i] / problem.dp_dx(i)) * np.linalg.norm(J[:, i]))
+        combos[j] = coef
+        keep.remove(j)
     rows = {keep[k]: r for k, r in enumerate(tab["parameters"])}
+    par_keep = [k for k in keep if k < problem.n_p]
+    for k in par_keep:
+        rows[k]["signature"] = signature(J, par_keep, k)
     full = _table(problem, J, list(range(len(labels))))
     for i, j in aliased.items():
         r = dict(full["parameters"][i])
-        r.update(verdict="not", aliased_with=labels[j], most_correlated_with=labels[j])
+        r.update(
+            signature=signature(J, par_keep + [i], i),
+            verdict="not",
+            aliased_with=labels[j],
+            most_correlated_with=labels[j],
+            combination={labels[k]: w for k, w in combos[i].items()},
+        )
         rows[i] = r
     tab["parameters"] = [rows[i] for i in range(len(labels))]
     tab["aliased"] = {labels[i]: labels[j] for i, j in aliased.items()}
+    tab["combinations"] = {labels[i]: {labels[k]: w for k, w in combos[i].items()} for i in combos}
     tab["n"] = len(labels)
     tab["labels"] = labels
     tab["correlation"] = full["correlation"]
     return tab
+
+
+def _most_aliased(problem: Problem, J: np.ndarray, keep: list[int]):
+    """A parameter among ``keep`` that the data see only through the other kept parameters, with
+    the weights of the combinations that stand for it, or None.
+
+    The column J_j (per unit x) is regressed on the other kept parameters' columns,
+    ``J_j = sum_i beta_i J_i + r_j``: a change dp_j then moves the data as the changes
+    dp_i = beta_i (dp_i/dx_i)/(dp_j/dx_j) dp_j do, up to ``r_j``, so the data see
+    ``p_i + w_i p_j`` with ``w_i = beta_i (dp_i/dx_i) / (dp_j/dx_j)``.  A parameter is aliased when
+
+    * its column lies in the others' span (multiple correlation R > ``CORR_ALIAS``: the dead time
+      and the device drop), the last such parameter first; or
+    * what is left of a ``SIGNATURE_CHANGE`` (30 %) change of it once the others have compensated,
+      ``0.3 |r_j| / sqrt(m)`` in noise units per sample, is below ``SIGNATURE_ALIAS`` (a tenth of
+      the sensor noise): a model that differs from the data by that much (the hifi record against
+      the real-time model: 0.5 x noise in i_q at the true parameters of friction_4q) fakes it, however
+      long the record (the Cramér-Rao sigma shrinks as 1/sqrt(m), this does not).  The smallest
+      such residue first.  On the hifi friction_4q the pivot Coulomb torque leaves 0.05 x noise
+      (the others 0.2 and more): it acts like T_NLD and T_NDB, constant torques opposing the motion.
+
+    Returns (j, {i: w_i}) for the partners that carry it (|beta_i J_i| > 10 % of |J_j|)."""
+    par = [k for k in keep if k < problem.n_p]
+    norms = np.linalg.norm(J, axis=0)
+    m = max(J.shape[0], 1)
+    cands = []
+    for j in reversed(par):
+        others = [k for k in par if k != j and norms[k] > 0]
+        if norms[j] == 0 or not others:
+            continue
+        A = J[:, others]
+        beta, *_ = np.linalg.lstsq(A, J[:, j], rcond=None)
+        res = float(np.linalg.norm(J[:, j] - A @ beta))
+        r_mult = math.sqrt(max(1.0 - (res / norms[j]) ** 2, 0.0))
+        share = {k: abs(b) * norms[k] / norms[j] for k, b in zip(others, beta)}
+        coef = {
+            k: float(b * problem.dp_dx(k) / problem.dp_dx(j)) for k, b in zip(others, beta) if share[k] > 0.1
+        }
+        if not coef:  # the strongest partner at least
+            k = max(share, key=lambda k: share[k])
+            coef = {k: float(beta[others.index(k)] * problem.dp_dx(k) / problem.dp_dx(j))}
+        if r_mult > CORR_ALIAS:
+            return j, coef
+        cands.append((SIGNATURE_CHANGE * res / math.sqrt(m), j, coef))
+    low = [c for c in cands if c[0] < SIGNATURE_ALIAS]
+    if not low:
+        return None
+    _, j, coef = min(low, key=lambda c: c[0])
+    return j, coef
+
+
+def signature(J: np.ndarray, keep: list[int], j: int) -> float:
+    """What is left of a ``SIGNATURE_CHANGE`` change of parameter ``j`` once the parameters in
+    ``keep`` have compensated: rms over the samples, in noise units."""
+    others = [k for k in keep if k != j]
+    r = J[:, j]
+    if others:
+        beta, *_ = np.linalg.lstsq(J[:, others], r, rcond=None)
+        r = r - J[:, others] @ beta
+    return SIGNATURE_CHANGE * float(np.linalg.norm(r)) / math.sqrt(max(J.shape[0], 1))
 
 
 def _table(problem: Problem, J: np.ndarray, keep: list[int]) -> dict:

@@ -89,7 +89,7 @@ STAGES = {
     "mechanical": Stage(
         "mechanical",
         "mechanical and friction",
-        ("speed_loop",),
+        ("speed_loop", "friction_4q"),
         ("rotor_speed_rad_s", "i_q_a", "motor_torque_nm"),
         (
             "motor.ema_inertia_kg_m2",
