@@ -65,7 +65,8 @@ def test_friction_4q_covers_four_quadrants_at_three_speeds(rt_record):
             assert np.mean(w) == pytest.approx(w_cmd, rel=0.1)
             # the loading actuator (30 Hz, damping ratio 0.7) overshoots a step by exp(-pi z/sqrt(1-z^2)),
             # 4.6 % of the 160 N*m step from +120 to -40 N*m, in the second half of a block
-            assert np.asarray(r["hinge_moment_applied_nm"])[sel].mean() == pytest.approx(moment, abs=0.05 * 160)
+            m_app = np.asarray(r["hinge_moment_applied_nm"])[sel].mean()
+            assert m_app == pytest.approx(moment, abs=0.05 * 160)
             lever = float(np.mean(r["lever_arm_m"][sel]))
             mode = expected_mode(TRUE, w_cmd, moment, lever)
             modes = np.asarray(r["friction_mode"])[sel].astype(int)
@@ -158,5 +159,5 @@ def test_friction_goals_on_hifi_records_from_30_percent_off(hifi_fit):
     reason="pivot viscous +12.6 % on hifi friction_4q + speed_loop (model error; docs/calibration.md)",
 )
 def test_pivot_viscous_within_10_percent_on_hifi_records(hifi_fit):
-    _, rep, got = hifi_fit
+    _, _rep, got = hifi_fit
     assert abs(err(got, "surface.pivot_viscous_nm_s_per_rad")) <= 0.10
