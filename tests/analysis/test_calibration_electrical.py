@@ -88,6 +88,10 @@ def test_dead_time_and_device_drop_are_aliased_and_their_sum_is_recovered():
     assert ident["inverter.device_drop_v"]["aliased_with"] == "inverter.dead_time_s"
     assert rep["identifiability"]["aliased"] == {"inverter.device_drop_v": "inverter.dead_time_s"}
     assert rep["identifiability"]["rank"] == 2  # of 3: the pair counts once
+    # the combination named is the leg voltage error over V_dc f_pwm: t_dead + V_f / (V_dc f_pwm)
+    w = rep["identifiability"]["combinations"]["inverter.device_drop_v"]["inverter.dead_time_s"]
+    v_dc_f_pwm = truth["supply.voltage_v"] * truth["inverter.pwm_frequency_hz"]
+    assert w == pytest.approx(1.0 / v_dc_f_pwm, rel=0.01)
     # the others' predicted sigma is a real number, not the pseudo-inverse's 1e-19
     for n in ("motor.resistance_ohm", "inverter.dead_time_s"):
         assert 1e-5 < ident[n]["sigma_rel"] < 0.3, ident[n]

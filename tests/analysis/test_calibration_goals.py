@@ -4,18 +4,19 @@ the friction parameters within 10 % where identifiable, and the calibrated real-
 meeting the validation goals on a scenario not used in the fit (position_loop).
 
 NOT MET YET (strict xfail, so that this fails once it passes and the marker must go): every
-identifiable parameter outside the table below must come within 10 %, and two stages miss that.
+identifiable parameter outside the table below must come within 10 %, and two miss that.
 The electrical stage's leg voltage error (the dead time standing for the sum with the device drop)
-is 16.8 % low (model error where the phase currents pass through zero: docs/calibration.md), and
-the friction below; R, L_d, L_q, psi are met (test_calibration_electrical.py: on current_loop and
-the calibration's own electrical_fw, R +2.43 %, L_d -0.03 %, L_q -0.39 %, psi -0.01 %), J_e -1.8 %
-and the held-out position_loop passes, but on speed_loop the friction parameters do not come
-within 10 %: measured (examples/calibrate_from_hifi.py, reference set, seed 1234567891, hifi rtol
-1e-5) eta_d -9.1 %, eta_i +16.7 % (both "identifiable"), T_NLD -53 % and pivot viscous +53 %
-("weakly"), T_NDB -61 % ("identifiable"), pivot Coulomb "not" identifiable (kept); the mechanical
-residuals are at the noise (rotor speed 0.34, i_q 1.08, torque 1.02 x noise) with a condition
-number of 130: speed_loop does not separate the Table 3 friction terms from each other and from
-the pivot friction.
+is 16.8 % low (model error where the phase currents pass through zero: docs/calibration.md); R,
+L_d, L_q, psi are met (test_calibration_electrical.py: R +2.43 %, L_d -0.03 %, L_q -0.39 %, psi
+-0.01 %).  The mechanical stage, on speed_loop and the calibration's own friction_4q (four quadrants
+of speed and hinge moment at three speeds, test_calibration_friction.py): measured with
+examples/calibrate_from_hifi.py (reference set, seed 1234567891, hifi rtol 1e-5, the mechanical
+stage after the electrical one) J_e -0.09 %, eta_d +0.05 %, eta_i -0.28 %, T_NLD -3.79 %, the pivot
+Coulomb torque reported aliased with T_NLD and T_NDB (kept; T_NLD + 0.0179 T_c +1.34 %, T_NDB +
+0.0119 T_c -7.90 %), but T_NDB -11.65 % and the pivot viscous coefficient +12.52 % (both
+"identifiable"): the hifi record prefers them (the two models differ by about 0.5 x the i_q noise
+at the true parameters).  With the electrical parameters at the truth instead
+(test_calibration_friction.py) T_NDB comes to -6.5 %, the viscous to +12.6 %.
 """
 
 import pytest
@@ -39,14 +40,16 @@ FRICTION_TOL = 0.10
 @pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
-    reason="dead-time voltage -17 %, friction: eta_i +17 %, T_NDB -61 % (measured, see the docstring)",
+    reason="dead-time voltage -17 %, T_NDB -11.7 %, pivot viscous +12.5 % (measured, see the docstring)",
 )
 def test_goals_on_hifi_records_from_30_percent_off():
     from ironbird.hifi import simulate_hifi
 
     fw = load_scenario(scenario_file("electrical_fw"))
+    f4 = load_scenario(scenario_file("friction_4q"))
     records = [(sc, simulate_hifi(sc, TRUE)) for sc in ("current_loop", "speed_loop")]
     records.append(("electrical_fw", simulate_hifi(fw, TRUE)))
+    records.append(("friction_4q", simulate_hifi(f4, TRUE)))
     held_out = [("position_loop", simulate_hifi("position_loop", TRUE))]
     names = [n for st in ("electrical", "mechanical") for n in STAGES[st].parameters(TRUE)]
     start = TRUE.with_overrides(
