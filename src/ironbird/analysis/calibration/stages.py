@@ -8,8 +8,8 @@ stage        scenarios (signals compared)        parameters (default; ``optional
 ===========  ==================================  =================================================
 electrical   current_loop, electrical_fw (i_q,   R, L_d, L_q, psi; the inverter's dead-time /
              i_d, v_q, v_d, motor torque)        device-drop voltage when the parameter set has one
-mechanical   speed_loop (rotor speed, i_q,       J_e, the four Table 3 friction parameters
-             motor torque)                       (eta_d, eta_i, T_NLD, T_NDB), pivot friction
+mechanical   speed_loop, friction_4q (rotor      J_e, the four Table 3 friction parameters
+             speed, i_q, motor torque)           (eta_d, eta_i, T_NLD, T_NDB), pivot friction
                                                  (viscous, Coulomb); optional: stiction ratio,
                                                  cogging torque
 structural   position_loop (rod position, rod    k_t, b_t, loading-actuator natural frequency and
@@ -21,6 +21,14 @@ description): current_loop excites the d axis only through the cross-coupling tr
 speed step, so L_d rests there on a 0.15 A transient that the real-time model's forward-Euler
 cross-coupling misses by 0.02 A rms (L_d -19 % on a hifi record); electrical_fw holds i_d at -3 to
 -4 A by field weakening, where L_d shows in the steady v_q.
+
+``friction_4q`` (``scenarios/friction_4q.toml``) is its friction run: speed plateaus of +-40, 80
+and 120 rad/s, each under hinge moments of +6, +120 and -40 N*m, so that both directions of
+rotation are seen driving (eta_d) and driven (eta_i) at two load levels and the driving quadrant at
+three speeds (the pivot's viscous torque apart from the constant ones).  speed_loop alone (one
+speed, no hinge moment) leaves eta_i +17 %, T_NDB -61 % on a hifi record.  The pivot Coulomb torque
+stays aliased with T_NLD and T_NDB (a constant torque opposing the motion, reflected through the
+lead and the lever arm); the identifiability table names the combinations.
 
 The dead-time / device-drop voltage of the real-time inverter: every ``inverter.*`` key whose name
 holds ``dead`` or ``drop`` joins the electrical stage (the parameter set's schema decides, so a new
@@ -34,13 +42,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 #: the calibration's own scenarios (files next to this module): runs designed for identification
-#: that the validation set does not have; ``electrical_fw`` excites the d axis (field weakening)
+#: that the validation set does not have; ``electrical_fw`` excites the d axis (field weakening),
+#: ``friction_4q`` the four quadrants of speed and load
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 CALIBRATION_SCENARIOS = {p.stem: p for p in sorted(SCENARIO_DIR.glob("*.toml"))}
 
 
 def scenario_file(name: str) -> Path:
-    """The file of one of the calibration's own scenarios (``electrical_fw``): what
+    """The file of one of the calibration's own scenarios (``electrical_fw``, ``friction_4q``): what
     ``ironbird simulate FILE --model hifi`` runs to make its reference record."""
     return CALIBRATION_SCENARIOS[name]
 
