@@ -624,16 +624,18 @@ def step(x, ks, u, c, fl, y):
     i2 = 1.5 * (ie_d * im_d + ie_q * im_q)
     p_cu = r_cu * i2
     p_cond = c[L.C_RC] * i2 + p_dev
-    t_z = 0.0
+    # torque from the mean current of the step: the electrical energy converted (back-EMF times
+    # mean current) then equals the mechanical work up to the speed change within the step
+    t_em = torque(im_d, im_q, c[L.C_LD], c[L.C_LQ], psi_d, psi_q, dpsi_d, dpsi_q, p)
     if node:
         # the zero-sequence circuit L_0 di_0/dt = v_0 - R_tot i_0 - e_0 [V] (L_0 = L_q, the phases
         # carry no mutual coupling; a balanced machine's EMFs have no zero sequence, an eccentric
         # one's have e_0 = p w d psi_0/d theta_e), forward Euler as the dq currents; its power
         # 3 v_0 i_0 from the source, 3 R i_0^2 in each resistance, 3 e_0 i_0 converted: the torque
-        # t_z = 3 p d psi_0/d theta_e i_0 [N*m] at the step's mean i_0
+        # 3 p d psi_0/d theta_e i_0 [N*m] at the step's mean i_0 (added here, off the healthy path)
         i_z1 = i_z + dt * (v_0 - r_tot * i_z - p * w * dpsi_0) * c[L.C_INV_LQ]
         p_z = 3.0 * (0.5 * (i_z + i_z1))
-        t_z = p * dpsi_0 * p_z
+        t_em += p * dpsi_0 * p_z
         p_dev_z = -v_dev_0 * p_z
         p_dc += v_0 * p_z + p_dev_z
         iz2 = i_z * p_z
@@ -643,9 +645,6 @@ def step(x, ks, u, c, fl, y):
     x[L.S_ID] = i_d1
     x[L.S_IQ] = i_q1
 
-    # torque from the mean current of the step: the electrical energy converted (back-EMF times
-    # mean current) then equals the mechanical work up to the speed change within the step
-    t_em = torque(im_d, im_q, c[L.C_LD], c[L.C_LQ], psi_d, psi_q, dpsi_d, dpsi_q, p) + t_z
     if dq and c[L.C_TCOG] > 0.0:
         t_cog, _ = cogging(th, c[L.C_TCOG], c[L.C_NCOG])
         t_em += t_cog
