@@ -190,3 +190,66 @@ def test_thermal_feedback_on_and_hot_with_the_electrical_faults(monkeypatch):
     a, _b, bad = _compare(insts, lanes=3, monkeypatch=monkeypatch)
     assert bad == []
     assert all(r.status_counts["nonfinite_resets"] == 0 for r in a)
+
+
+def test_one_noisy_or_hot_lane_in_a_quiet_block(monkeypatch):
+    """``soa_step`` takes its fast path (no noise draws, thermal factors 1) only when no lane of
+    the block has sensor noise or thermal feedback on; one such lane among quiet ones sends the
+    whole block down the general path, and every lane still gives the single step's bits: the
+    quiet lanes draw no noise, the noisy lane's PRBS advances, the hot lane's resistance moves."""
+    from ironbird.analysis.thermal_drift import FEEDBACK_ON
+
+    quiet = load_params()
+    noisy = load_params(overrides=["sensors.noise_enabled=true"])
+    hot = load_params(overrides=[*FEEDBACK_ON, "thermal.ambient_temperature_k=353.15"])
+    frames = _frames("flight_profile", 0.2)
+    # blocks of 3 lanes: (quiet, noisy, quiet), (quiet, hot, quiet), (quiet, quiet): fast path
+    sets = (quiet, noisy, quiet, quiet, hot, quiet, quiet, quiet)
+    insts = [Instance(ps, "full", frames.copy()) for ps in sets]
+    _a, b, bad = _compare(insts, lanes=3, monkeypatch=monkeypatch)
+    assert bad == []
+    sig = {s: [r.signals[s].tobytes() for r in b] for s in ("rotor_speed_measured_rad_s", "i_q_a")}
+    # the noise shows in the noisy lane only; the quiet lanes of its block equal the fast block's
+    w = sig["rotor_speed_measured_rad_s"]
+    assert w[0] == w[2] == w[3] == w[5] == w[6] == w[7] != w[1]
+    # the hot lane's feedback acted (R and psi at temperature): its current differs
+    assert sig["i_q_a"][4] != sig["i_q_a"][3] == sig["i_q_a"][6]
+
+
+def test_field_weakening_and_the_current_limit_lane_by_lane(monkeypatch):
+    """``_control`` tests field weakening and the hard current limit in its vector loops and
+    computes their roots lane by lane only where they act: lanes that weaken the field and lanes
+    over the limit, in one block with lanes that do neither, give the single step's bits.  At
+    half the voltage share the speed_loop run weakens the field (i_d < 0) for about a third of
+    its steps and hits the current limit in about a quarter (measured with core.soa's T_FW and
+    T_LIM rows: 1522 and 1154 of 4800 steps)."""
+    weak = load_params(overrides=["controller.field_weakening_voltage_share=0.5"])
+    base = load_params()
+    f = _frames("speed_loop", 0.3)
+    g = _frames("flight_profile", 0.3)
+    insts = [Instance(weak, "full", f), Instance(base, "full", g), Instance(base, "full", f.copy())]
+    insts += [Instance(weak, "full", f.copy()), Instance(base, "full", g.copy())]
+    a, _b, bad = _compare(insts, lanes=5, monkeypatch=monkeypatch)
+    assert bad == []
+    assert a[0].signals["i_d_a"].min() < -1.0  # the field weakened
+    assert a[1].signals["i_d_a"].min() > -1.0  # not in the flight profile at full voltage
+    assert any(int(s) & L.ST_ISAT for s in a[2].signals["status"])  # the current limited
+
+
+def test_fast_rotor_past_the_hold_series(monkeypatch):
+    """``_plant`` takes the stator-frame hold's series in its vector loop and the exact form
+    (sine and divisions) lane by lane where |p w dt| >= 0.1: a rig imposing 600 rad/s (p w dt =
+    0.15 at 12 kHz, p = 3) and one ramping through 0.1 share a block with a lane at rest."""
+    ps = load_params()
+    f = _frames("position_loop", 0.2)
+    fast = f.copy()
+    fast[20:, L.IN_ROTOR_CONDITION] = 2.0  # speed-imposing rig
+    fast[20:, L.IN_IMPOSED_SPEED] = 600.0
+    ramp = f.copy()
+    ramp[:, L.IN_ROTOR_CONDITION] = 2.0
+    ramp[:, L.IN_IMPOSED_SPEED] = np.linspace(0.0, -800.0, len(f))  # |p w dt| 0 .. 0.2
+    a, _b, bad = _compare([Instance(ps, "full", f), Instance(ps, "full", fast), Instance(ps, "full", ramp)])
+    assert bad == []
+    assert abs(a[1].signals["rotor_speed_rad_s"][-1] - 600.0) < 1e-9
+    # the hold's lag at that speed shows: the phase voltages differ from a lane at rest
+    assert np.abs(a[1].signals["v_a_v"]).max() > np.abs(a[0].signals["v_a_v"]).max()

@@ -9,7 +9,8 @@ does the same packing into arrays it keeps from batch to batch and calls the blo
 ``core.soa.soa_record_block`` directly, block after block, so
 
 * the arrays are allocated (and their pages faulted in) once per worker, not once per batch;
-* a record column is copied once, straight from the block into the run's result;
+* the records are copied once, from the block into one row per (signal, run), in chunks that
+  stay in the cache (0.22 instead of 0.73 ms per run of 4000 records of 17 signals);
 * no threading layer is started: the fork server of the local workers loads the compiled block
   kernel once (:func:`warm_up_blocks`) and every worker forked from it inherits it, instead of
   each worker loading the kernels from Numba's cache (about 0.5 CPU-s per worker).
@@ -31,6 +32,7 @@ from ironbird.sim import batch as B
 from ironbird.sim.recording import anti_alias_sos, decimation
 
 _SOS: dict = {}
+_CHUNK = 64  # records per chunk of the block-to-rows copy (64 x n_signals x W doubles: L2)
 _BUFFERS: dict = {}
 
 
@@ -61,7 +63,7 @@ def _buffers(n_frames: int, n_rec: int, n_sig: int, n_zf: int) -> dict:
     return buf
 
 
-def _run_block(group, sig, flt, sos, n_rec, n_frame, n_dec, signals) -> list:
+def _run_block(group, sig, flt, sos, n_rec, n_frame, n_dec, signals, calls: dict) -> list:
     """One block of at most W lanes, packed as ``sim.lanes.run_soa`` packs a block."""
     w = K.W
     n = len(group)
@@ -82,17 +84,28 @@ def _run_block(group, sig, flt, sos, n_rec, n_frame, n_dec, signals) -> list:
         C2[:, l] = m.coefficients[: K.N_SCALAR_COEFFS]
         CA[l] = m.coefficients
     out, acc, wr = buf["OUT"], buf["ACC"], buf["WR"]
+    w0, c0 = perf_counter(), process_time()
     K.soa_record_block(
         Bk, F, C, CA, n, group[0].model.flags, sig, flt, sos, buf["Z"], out, n_frame, n_dec, acc, wr
     )
+    calls["call_s"] += perf_counter() - w0
+    calls["call_cpu_s"] += process_time() - c0
+    # the records as one row per (signal, lane), copied in chunks of records that stay in the
+    # cache (a column of the block is strided by n_signals x W doubles: copied column by column
+    # every element is a cache miss, 3x slower); each run's signal is then a row of it
+    n_sig = sig.size
+    flat = out.reshape(n_rec, n_sig * w)
+    rows = np.empty((n_sig * w, n_rec))
+    for r0 in range(0, n_rec, _CHUNK):
+        rows[:, r0 : r0 + _CHUNK] = flat[r0 : r0 + _CHUNK].T
+    by_lane = rows.reshape(n_sig, w, n_rec)
     results = []
     for l, p in enumerate(group):
         p.model.x[:] = B2[: L.N_STATES, l]
         p.model.ks[:] = B2[K.R_K : K.R_K + L.N_KSTATES, l].astype(np.int64)
         p.model.y[:] = B2[K.R_Y : K.R_Y + L.N_OUTPUTS, l]
-        # B._result copies each record column once, from the block (a strided column: a copy,
-        # never a view of the buffer, which the next block overwrites)
-        lane = out[:, :, l] if w > 1 else out[:, :, l].copy()
+        # (n_rec, n_sig) whose columns are contiguous rows: B._result keeps them without a copy
+        lane = by_lane[:, l, :].T
         results.append(B._result(p, int(wr[l]), n_rec, n_dec, lane, signals, float(acc[l])))
     return results
 
@@ -102,7 +115,8 @@ def simulate_blocks(
 ) -> list:
     """``sim.batch.simulate_batch(instances, signals, record_rate_hz, anti_alias_order,
     timings=timings)`` on this thread alone: the same results (``InstanceResult`` in instance
-    order) and the same ``timings`` keys."""
+    order) and the same ``timings`` keys, plus ``call_s`` / ``call_cpu_s``: the compiled block
+    kernel's calls alone (of ``kernel_s``)."""
     w0, c0 = perf_counter(), process_time()
     if not (isinstance(anti_alias_order, int) and 0 <= anti_alias_order <= 8):
         raise ValueError(f"anti_alias_order: {anti_alias_order!r}; allowed: integer 0..8")
@@ -111,6 +125,7 @@ def simulate_blocks(
     prepared = [B.Prepared(inst) for inst in instances]
     w1, c1 = perf_counter(), process_time()
     results: list = [None] * len(prepared)
+    calls = {"call_s": 0.0, "call_cpu_s": 0.0}
     groups: dict[tuple, list[int]] = {}
     for i, p in enumerate(prepared):
         groups.setdefault((p.step_rate_hz, p.frames.shape[0]), []).append(i)
@@ -132,7 +147,9 @@ def simulate_blocks(
         per = int(min(K.W, max(1, len(idx))))
         for k in range(math.ceil(len(idx) / per)):
             part = idx[k * per : (k + 1) * per]
-            res = _run_block([prepared[i] for i in part], sig, flt, sos, n_rec, n_frame, n_dec, signals)
+            res = _run_block(
+                [prepared[i] for i in part], sig, flt, sos, n_rec, n_frame, n_dec, signals, calls
+            )
             for i, r in zip(part, res):
                 results[i] = r
     if timings is not None:
@@ -142,6 +159,8 @@ def simulate_blocks(
             ("prepare_cpu_s", c1 - c0),
             ("kernel_s", w2 - w1),
             ("kernel_cpu_s", c2 - c1),
+            ("call_s", calls["call_s"]),
+            ("call_cpu_s", calls["call_cpu_s"]),
         ):
             timings[key] = timings.get(key, 0.0) + v
     return results
