@@ -45,7 +45,7 @@ def span_mean_closed_form(e, centre, span=2.0 * math.pi / 3.0):
 
 
 def test_zero_sequence_flux_matches_the_closed_form_span_means():
-    rows = PSI * eccentricity_zero_sequence_for(PS)  # per unit psi in the coefficients
+    rows = eccentricity_zero_sequence_for(PS)
     assert rows.shape == (N_SEVERITY, 2)
     assert rows[0, 0] == 0.0 and rows[0, 1] == 0.0  # healthy: no zero sequence
     for e, (zc, zs) in zip(np.linspace(0.0, E_MAX, N_SEVERITY), rows):
@@ -91,7 +91,7 @@ def test_zero_sequence_current_reaches_the_circuits_steady_state_at_an_imposed_s
         th[k] = m.x[L.S_THETA_M]
         m.run(u[k : k + 1])
         iz[k] = m.x[L.S_I0Z]
-    zc = PSI * eccentricity_zero_sequence_for(PS)[3, 0]  # e = 0.3 is grid row 3
+    zc, _ = eccentricity_zero_sequence_for(PS)[3]  # e = 0.3 is grid row 3
     p = PS["motor.pole_pairs"]
     r = PS["motor.resistance_ohm"] + PS["inverter.conduction_resistance_ohm"]
     xl = p * w * PS["motor.q_inductance_h"]

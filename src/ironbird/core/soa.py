@@ -331,7 +331,9 @@ def _faults_em(B, C, CA, n, dq):
             B[(R_T + T_PSIQ) * W + l] = flux_scale * e_q
             B[(R_T + T_DPSID) * W + l] = flux_scale * de_d
             B[(R_T + T_DPSIQ) * W + l] = flux_scale * de_q
-            B[(R_T + T_DPSI0) * W + l] = psi * eccentricity_zero_flux_rate(c, L.C_ECC_Z, ecc, cos_e, sin_e)
+            B[(R_T + T_DPSI0) * W + l] = flux_scale * eccentricity_zero_flux_rate(
+                c, L.C_ECC_Z, ecc, cos_e, sin_e
+            )
         if tts_on:  # EMTTS
             p = c[L.C_P]
             w = B[(L.S_OMEGA_M) * W + l]

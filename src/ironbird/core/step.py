@@ -290,6 +290,7 @@ def step(x, ks, u, c, fl, y):
     psi_q = 0.0
     dpsi_d = 0.0
     dpsi_q = 0.0
+    dpsi_0 = 0.0  # d psi_0 / d theta_e [Wb/rad], the zero-sequence magnet flux (EMSE)
     if abc:
         ecc = x[L.S_U0 + L.IN_ECCENTRICITY]
         if ecc > 0.0:  # EMSE
@@ -298,6 +299,7 @@ def step(x, ks, u, c, fl, y):
             psi_q = flux_scale * e_q
             dpsi_d = flux_scale * de_d
             dpsi_q = flux_scale * de_q
+            dpsi_0 = flux_scale * eccentricity_zero_flux_rate(c, L.C_ECC_Z, ecc, cos_e, sin_e)
         if x[L.S_U0 + L.IN_TTS_ONSET] >= 0.5:  # EMTTS
             wf = x[L.S_TTS]
             g = L.S_TTS_G
@@ -463,12 +465,6 @@ def step(x, ks, u, c, fl, y):
             # the clamp on the current predicted at the end of the step, from the step's own
             # dq integration (the rates at the mean of the uncorrected voltages over the step)
             r_sw = r_cu + c[L.C_RC]
-            e_z = 0.0  # the EMSE zero-sequence EMF p w d psi_0/d theta_e [V] (connected node)
-            if node and x[L.S_U0 + L.IN_ECCENTRICITY] > 0.0:
-                dpsi_0 = psi * eccentricity_zero_flux_rate(
-                    c, L.C_ECC_Z, x[L.S_U0 + L.IN_ECCENTRICITY], cos_e, sin_e
-                )
-                e_z = p * w * dpsi_0
             did0, diq0 = dq_derivatives(
                 h_a * v_d + h_b * v_q,
                 h_a * v_q - h_b * v_d,
@@ -511,7 +507,7 @@ def step(x, ks, u, c, fl, y):
                 c[L.C_INV_LQ],
                 dt,
                 node,
-                -dt * (r_sw * i_z + e_z) * c[L.C_INV_LQ],
+                -dt * (r_sw * i_z + (p * w * dpsi_0 if node else 0.0)) * c[L.C_INV_LQ],
                 dt * ONE_THIRD * c[L.C_INV_LQ] if node else 0.0,
                 h_a,
                 h_b,
@@ -637,11 +633,6 @@ def step(x, ks, u, c, fl, y):
         # one's have e_0 = p w d psi_0/d theta_e), forward Euler as the dq currents; its power
         # 3 v_0 i_0 from the source, 3 R i_0^2 in each resistance, 3 e_0 i_0 converted: the torque
         # 3 p d psi_0/d theta_e i_0 [N*m] at the step's mean i_0 (added here, off the healthy path)
-        # (the EMF evaluated here, off the healthy path: psi_0 per unit psi, C_ECC_Z)
-        dpsi_0 = 0.0
-        ecc = x[L.S_U0 + L.IN_ECCENTRICITY]
-        if ecc > 0.0:
-            dpsi_0 = psi * eccentricity_zero_flux_rate(c, L.C_ECC_Z, ecc, cos_e, sin_e)
         i_z1 = i_z + dt * (v_0 - r_tot * i_z - p * w * dpsi_0) * c[L.C_INV_LQ]
         p_z = 3.0 * (0.5 * (i_z + i_z1))
         t_em += p * dpsi_0 * p_z

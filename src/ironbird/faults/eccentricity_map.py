@@ -89,11 +89,9 @@ def zero_sequence_flux(e, gain, psi):
 
 
 def eccentricity_zero_sequence_for(params):
-    """Per severity of the map's grid (N_SEVERITY rows) the zero-sequence flux per unit magnet flux
-    (z_c, z_s) / psi [1] (the step scales it by its psi, which holds EMDMD and the magnet
-    temperature)."""
-    gain = params["faults.eccentricity_harmonic_gain"]
-    return np.array([zero_sequence_flux(e, gain, 1.0) for e in np.linspace(0.0, E_MAX, N_SEVERITY)])
+    """Per severity of the map's grid (N_SEVERITY rows) the zero-sequence flux (z_c, z_s) [Wb]."""
+    psi, gain = params["motor.flux_linkage_wb"], params["faults.eccentricity_harmonic_gain"]
+    return np.array([zero_sequence_flux(e, gain, psi) for e in np.linspace(0.0, E_MAX, N_SEVERITY)])
 
 
 def eccentricity_fourier(table):

@@ -132,11 +132,11 @@ def eccentricity_flux(c, base, severity, cos_e, sin_e):
 
 @kernel
 def eccentricity_zero_flux_rate(c, base, severity, cos_e, sin_e):
-    """d psi_0 / d theta_e per unit magnet flux [1/rad] of the EMSE zero-sequence magnet flux.
+    """d psi_0 / d theta_e [Wb/rad] of the EMSE zero-sequence magnet flux.
 
-    psi_0 = psi (z_c cos theta_e + z_s sin theta_e) [Wb] (``faults.eccentricity_map.zero_sequence_flux``,
-    rows (z_c, z_s) per unit psi per severity, linear in severity as ``eccentricity_flux``), so
-    d psi_0/d theta_e = psi (z_s cos theta_e - z_c sin theta_e).  Its EMF p w d psi_0/d theta_e [V] acts
+    psi_0 = z_c cos theta_e + z_s sin theta_e [Wb] (``faults.eccentricity_map.zero_sequence_flux``,
+    rows (z_c, z_s) per severity, linear in severity as ``eccentricity_flux``), so
+    d psi_0/d theta_e = z_s cos theta_e - z_c sin theta_e.  Its EMF p w d psi_0/d theta_e [V] acts
     in the zero-sequence circuit, which exists only with the common node connected (EMTTS)."""
     i, fi = _cell(severity, ECC_EMAX, ECC_NE)
     r0 = base + 2 * i
