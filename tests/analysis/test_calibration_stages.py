@@ -1,24 +1,25 @@
 """The three stages in the paper's order on the real-time model's own records.
 
-Records: the real-time model (the truth is known exactly) on current_loop, speed_loop and
-position_loop with the sensor chain's PRBS noise on (+-2 LSB, 12-bit ADCs); the fit's model has no
+Records: the real-time model (the truth is known exactly) on every stage's scenarios (current_loop
+and the calibration's electrical_fw, speed_loop and its friction_4q, position_loop) with the sensor
+chain's PRBS noise on (+-2 LSB, 12-bit ADCs); the fit's model has no
 noise.  Start: every parameter of every stage 30 % off (alternating signs, clipped to the schema
 range).  Each stage fixes what the earlier ones found; a parameter found ``not`` identifiable is
 kept at its start value.  The electrical parameters and J_e must come within 5 % of the truth (and
 within 3 half-widths of their 95 % interval).
 
-Not asserted, because not met (measured on this branch after the inverter merge): the mechanical
-stage's friction parameters from a 30 % start land in another minimum of the poorly conditioned
-friction fit (condition number ~100, correlations up to 0.98): eta_d -12.7 %, eta_i +17.6 %,
-T_NLD -7.7 %, T_NDB +15.8 %, pivot viscous -28 %, pivot Coulomb to 0; the structural stage gives
-k_t -1.4 %, b_t -1.8 %, but the loading actuator +18 % / +24 %.  The motor: R -0.05 %, L_d
-+2.4 %, L_q +0.13 %, psi +0.14 %, J_e -2.1 %.
+Not asserted, because not met (measured after the friction_4q merge): from a 30 % start the
+friction fit on the real-time model's own records lands in another minimum: eta_d -10.4 %,
+eta_i +17.6 %, T_NLD -3.2 %, T_NDB +31 %, pivot viscous -46 % (pivot Coulomb aliased with the
+constant screw torques, kept); the structural stage gives k_t +0.7 %, b_t +11 %, the loading
+actuator +11 % / +34 %.  The motor: R -0.03 %, L_d -0.16 %, L_q -0.08 %, psi -0.005 %, J_e -1.8 %.
 """
 
 import pytest
 
-from ironbird.analysis.calibration import ORDER, STAGES, calibrate
+from ironbird.analysis.calibration import ORDER, STAGES, calibrate, scenario_file
 from ironbird.params import load_params
+from ironbird.scenarios import load_scenario
 from ironbird.sim.simulate import simulate
 
 TRUE = load_params(None, ["sensors.noise_enabled=true", "sensors.noise_seed=1234567891"])
@@ -27,7 +28,12 @@ RECOVERED = ("motor.resistance_ohm", "motor.d_inductance_h", "motor.q_inductance
 
 @pytest.mark.slow
 def test_three_stages_in_order_recover_the_motor_and_the_inertia_from_30_percent_off():
-    records = [(sc, simulate(sc, TRUE)) for sc in ("current_loop", "speed_loop", "position_loop")]
+    own = ("electrical_fw", "friction_4q")  # the calibration's own scenarios, by file
+    records = [
+        (sc, simulate(load_scenario(scenario_file(sc)) if sc in own else sc, TRUE))
+        for st in ORDER
+        for sc in STAGES[st].scenarios
+    ]
     names = [n for st in ORDER for n in STAGES[st].parameters(TRUE)]
     start = TRUE.with_overrides(
         [
