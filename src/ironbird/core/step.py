@@ -236,8 +236,15 @@ def step(x, ks, u, c, fl, y):
     # coefficients are 0 (then every factor below would be exactly 1.0 anyway)
     tfb = c[L.C_TFB] != 0.0
     flux_scale = 1.0 - x[L.S_U0 + L.IN_MAGNET_DEGRADATION]  # EMDMD
-    if tfb:  # and the magnet temperature
+    r_cu = c[L.C_R]
+    t_nld = c[L.C_TNLD]
+    t_ndb = c[L.C_TNDB]
+    if tfb:  # the magnet temperature; the copper resistance at the winding temperature; the
+        # lubricant's drag at the screw temperature (the no-load torques scale with its viscosity)
         flux_scale = flux_scale * temperature_factor(c[L.C_ALPHA_BR], x[L.S_TM], c[L.C_TREF])
+        r_cu = r_cu * temperature_factor(c[L.C_ALPHA_CU], x[L.S_TW], c[L.C_TREF])
+        t_nld = t_nld * x[L.S_VISC]
+        t_ndb = t_ndb * x[L.S_VISC]
     psi = c[L.C_PSI] * flux_scale
     eff = 1.0 - x[L.S_U0 + L.IN_EFFICIENCY_LOSS]  # MTEL
     bk_fault = int(x[L.S_U0 + L.IN_BACKLASH_FAULT] + 0.5) if stops else 0
@@ -245,8 +252,6 @@ def step(x, ks, u, c, fl, y):
     eta_i = c[L.C_ETAI] * eff
     lead_k = c[L.C_LEADK]
     p = c[L.C_P]
-    # thermal feedback: copper resistance at the winding temperature
-    r_cu = c[L.C_R] * temperature_factor(c[L.C_ALPHA_CU], x[L.S_TW], c[L.C_TREF]) if tfb else c[L.C_R]
 
     # ---- imposed rotor conditions act on the state before the step (current-loop test rig) ----
     j_e = c[L.C_JE]
@@ -660,11 +665,6 @@ def step(x, ks, u, c, fl, y):
         t_ds = t_ds + c[L.C_KSTOP_R] * pen_r
     t_a = t_em - t_ds - t_load
     t_brake = c[L.C_BRAKET] if brake else 0.0
-    t_nld = c[L.C_TNLD]
-    t_ndb = c[L.C_TNDB]
-    if tfb:  # thermal feedback: the lubricant drags at the screw temperature
-        t_nld = t_nld * x[L.S_VISC]
-        t_ndb = t_ndb * x[L.S_VISC]
     t_f, stick, fmode = karnopp(
         w,
         t_a,
