@@ -338,12 +338,12 @@ def _context(mp):
     ctx = mp.get_context("forkserver")
     ctx.set_forkserver_preload(
         [
+            "ironbird.campaign._preload",  # first: the server and its workers ignore Ctrl-C
             "ironbird.campaign.execute",
             "ironbird.sim.batch",
             "ironbird.sim.lanes",
             "ironbird.params",
             "pyarrow.parquet",
-            "ironbird.campaign._preload",
         ]
     )
     return ctx
