@@ -24,3 +24,13 @@ def test_a_worker_ignores_ctrl_c_before_any_initializer():
         assert pool.submit(_sigint_handler).result(timeout=300) == signal.SIG_IGN
     # the campaign process itself keeps Python's handler: its Ctrl-C stops the pool cleanly
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_importing_the_preload_module_elsewhere_leaves_ctrl_c_alone():
+    # a test that imports every module of the package (tests/core/test_jit.py) imported it into
+    # pytest's process, whose SIG_IGN the command-line Ctrl-C tests' subprocesses then inherited
+    import importlib
+
+    mod = importlib.import_module("ironbird.campaign._preload")
+    assert not mod._imported_by_the_fork_server()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
